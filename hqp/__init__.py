@@ -1,0 +1,23 @@
+"""hqp — task-priority control of robots: hierarchical QPs solved level by level.
+
+The paper's null-space-based behavioural (NSB) control (Antonelli, Arrichiello,
+Chiaverini 2008) is the equality special case; the layered and motor-schema
+schemes are recovered through level weights.
+
+>>> import numpy as np, hqp
+>>> levels = [hqp.Level(A=[1.0, 0.0], b=[1.0]), hqp.Level(A=np.eye(2), b=[0.0, 2.0])]
+>>> hqp.solve(levels, method="strict").u
+array([1., 2.])
+"""
+
+from .backends import DEFAULT_SOLVER, installed_solvers
+from .errors import HQPError, InfeasibleError, InputError, SolverError, SolverNotFound
+from .level import Level
+from .solution import LevelReport, Solution
+from .solver import METHODS, HierarchySolver, solve
+
+__all__ = [
+    "DEFAULT_SOLVER", "METHODS", "HQPError", "HierarchySolver", "InfeasibleError", "InputError", "Level",
+    "LevelReport", "Solution", "SolverError", "SolverNotFound", "installed_solvers", "solve",
+]
+__version__ = "0.1.0"

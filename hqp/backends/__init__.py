@@ -1,0 +1,88 @@
+"""QP back-ends: direct paths for the hot ones, qpsolvers for the rest, and DAQP's native hierarchy.
+
+Names are qpsolvers' names. ``"daqp"``, ``"proxqp"``, ``"osqp"`` and ``"quadprog"``
+take the direct path; ``"qpsolvers:NAME"`` forces the qpsolvers path for any
+installed qpsolvers back-end; other qpsolvers names (``"clarabel"``, ``"piqp"``,
+``"highs"``, ...) go through qpsolvers. ``"daqp_hierarchical"`` is DAQP's own
+lexicographic mode (one call for the whole hierarchy), usable with ``method="hqp"``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from functools import cache
+from typing import Any
+
+from ..errors import InputError, SolverNotFound
+from .base import QP, Backend, Preset, QPResult
+from .direct import DaqpBackend, OsqpBackend, ProxqpBackend, QuadprogBackend
+from .generic import QpsolversBackend
+from .presets import ACCURACIES, PRESETS, preset_for
+
+__all__ = [
+    "QP", "Backend", "Preset", "QPResult", "ACCURACIES", "PRESETS", "DEFAULT_SOLVER",
+    "HIERARCHICAL", "installed_solvers", "make_backend", "resolve",
+]
+
+#: default back-end: measured fastest on the small dense QPs of control loops,
+#: an exact active-set method, and a light dependency installed with the package
+DEFAULT_SOLVER = "daqp"
+#: DAQP's native hierarchical mode
+HIERARCHICAL = "daqp_hierarchical"
+
+_DIRECT: dict[str, tuple[type[Backend], str]] = {
+    "daqp": (DaqpBackend, "daqp"),
+    "quadprog": (QuadprogBackend, "quadprog"),
+    "proxqp": (ProxqpBackend, "proxsuite"),
+    "osqp": (OsqpBackend, "osqp"),
+}
+
+
+@cache
+def _qpsolvers_available() -> tuple[str, ...]:
+    import qpsolvers
+
+    return tuple(sorted(qpsolvers.available_solvers))
+
+
+@cache
+def _module_present(module: str) -> bool:
+    return importlib.util.find_spec(module) is not None
+
+
+def installed_solvers() -> list[str]:
+    """Every ``solver=`` name that works on this machine."""
+    names = [name for name, (_, mod) in _DIRECT.items() if _module_present(mod)]
+    if _module_present("daqp"):
+        names.append(HIERARCHICAL)
+    names += [s for s in _qpsolvers_available() if s not in _DIRECT]
+    names += [f"qpsolvers:{s}" for s in _qpsolvers_available()]
+    return names
+
+
+def resolve(solver: str) -> tuple[str, str]:
+    """``(path, qpsolvers_name)`` with path ``"direct"``, ``"qpsolvers"`` or ``"hierarchical"``."""
+    if not isinstance(solver, str):
+        raise InputError(f"solver must be a string (a qpsolvers name), got {type(solver).__name__}")
+    if solver == HIERARCHICAL and _module_present("daqp"):
+        return "hierarchical", "daqp"
+    if solver in _DIRECT and _module_present(_DIRECT[solver][1]):
+        return "direct", solver
+    name = solver.removeprefix("qpsolvers:")
+    if name in _qpsolvers_available():
+        return "qpsolvers", name
+    raise SolverNotFound(solver, installed_solvers())
+
+
+def make_backend(solver: str, accuracy: str, settings: dict[str, Any]) -> tuple[Backend, Preset]:
+    """A fresh back-end for ``solver`` whose settings are the preset's, updated by ``settings``."""
+    if accuracy not in ACCURACIES:
+        raise InputError(f"accuracy must be one of {', '.join(ACCURACIES)}, got {accuracy!r}")
+    path, name = resolve(solver)
+    preset = preset_for(name, accuracy)
+    merged = {**preset.settings, **settings}
+    if path == "qpsolvers":
+        return QpsolversBackend(name, merged), preset
+    if path == "hierarchical":
+        return DaqpBackend(merged), preset
+    return _DIRECT[name][0](merged), preset

@@ -1,0 +1,93 @@
+r"""The back-end interface: one dense convex QP in, a primal solution and a status out.
+
+.. math::
+
+    \min_x \tfrac12 x^T P x + q^T x \quad\text{s.t.}\quad G x \le h,\; lb \le x \le ub .
+
+Equality constraints never reach a back-end: the cascade eliminates them by a
+null-space parameterisation, so back-ends that reject dependent equality rows are
+safe. This layer knows nothing of levels, robots or files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class QP:
+    """Dense QP data. ``G``/``h`` and ``lb``/``ub`` may be ``None`` (absent)."""
+
+    P: Array
+    q: Array
+    G: Array | None = None
+    h: Array | None = None
+    lb: Array | None = None
+    ub: Array | None = None
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[0]
+
+    def violation(self, x: Array) -> float:
+        """Largest constraint violation of ``x`` (0 when feasible)."""
+        v = 0.0
+        if self.G is not None and self.G.shape[0]:
+            v = max(v, float(np.max(self.G @ x - self.h)))
+        if self.lb is not None:
+            v = max(v, float(np.max(self.lb - x)))
+        if self.ub is not None:
+            v = max(v, float(np.max(x - self.ub)))
+        return v
+
+
+@dataclass
+class QPResult:
+    """What a back-end returned: ``x`` is ``None`` unless ``found``."""
+
+    x: Array | None
+    found: bool
+    status: str
+    solve_time: float = 0.0
+    iterations: int = 0
+    infeasible: bool = False
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Settings of one back-end at one accuracy, with the tolerance they deliver.
+
+    Attributes:
+        settings: keyword arguments passed to the back-end untouched.
+        tolerance: constraint violation accepted from this back-end [same unit as
+            the rows]; also the amount by which held inequality rows are relaxed.
+    """
+
+    settings: dict[str, Any] = field(default_factory=dict)
+    tolerance: float = 1e-9
+
+
+class Backend:
+    """A QP back-end with optional persistent workspaces, one per ``slot``.
+
+    A ``slot`` is a stable key for "the same QP as last control step" (the level
+    index in the cascade): back-ends that can update data and warm-start reuse
+    the workspace stored under it when the dimensions match.
+    """
+
+    name: str = ""
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        self.settings = dict(settings or {})
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget every workspace (next solves start cold)."""

@@ -1,0 +1,222 @@
+"""Direct paths to the hot back-ends: no per-call conversions, persistent workspaces.
+
+qpsolvers rebuilds the problem and the solver on every call (15-40 us on a
+2-variable QP, and a sparse conversion for OSQP); a control loop solves the same
+structure every step, so these classes keep what can be kept.
+"""
+
+from __future__ import annotations
+
+import time
+from ctypes import c_int
+from typing import Any
+
+import numpy as np
+from scipy import sparse
+
+from .base import QP, Backend, QPResult
+
+#: DAQP and OSQP take "infinite" as a large number
+BIG = 1e30
+
+
+def _bounds_or_inf(qp: QP) -> tuple[np.ndarray, np.ndarray]:
+    n = qp.n
+    lb = qp.lb if qp.lb is not None else np.full(n, -np.inf)
+    ub = qp.ub if qp.ub is not None else np.full(n, np.inf)
+    return lb, ub
+
+
+class DaqpBackend(Backend):
+    """DAQP (dual active set). Stateless per call: its setup costs microseconds."""
+
+    name = "daqp"
+    _STATUS = {1: "optimal", 2: "optimal (soft)", -1: "infeasible", -2: "cycling",
+               -3: "unbounded", -4: "iteration limit", -5: "nonconvex", -6: "initial point infeasible",
+               -7: "time limit", -8: "setup failed"}
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        super().__init__(settings)
+        import daqp
+
+        self._daqp = daqp
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        n = qp.n
+        has_box = qp.lb is not None or qp.ub is not None
+        ms = n if has_box else 0
+        mg = 0 if qp.G is None else qp.G.shape[0]
+        bu = np.empty(ms + mg)
+        bl = np.full(ms + mg, -BIG)
+        if has_box:
+            lb, ub = _bounds_or_inf(qp)
+            bu[:ms] = np.minimum(ub, BIG)
+            bl[:ms] = np.maximum(lb, -BIG)
+        if mg:
+            bu[ms:] = qp.h
+            A = qp.G
+        else:
+            A = np.zeros((0, n))
+        sense = np.zeros(ms + mg, dtype=c_int)
+        t0 = time.perf_counter()
+        x, _, flag, info = self._daqp.solve(qp.P, qp.q, A, bu, bl, sense, **self.settings)
+        dt = time.perf_counter() - t0
+        found = flag == 1
+        return QPResult(np.asarray(x) if found else None, found, self._STATUS.get(flag, f"exit flag {flag}"),
+                        dt, int(info.get("iterations", 0)), infeasible=flag == -1)
+
+
+class QuadprogBackend(Backend):
+    """quadprog (Goldfarb-Idnani dual active set); needs a positive-definite ``P``."""
+
+    name = "quadprog"
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        super().__init__(settings)
+        import quadprog
+
+        self._solve_qp = quadprog.solve_qp
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        n = qp.n
+        blocks, rhs = [], []
+        if qp.G is not None and qp.G.shape[0]:
+            blocks.append(-qp.G)
+            rhs.append(-qp.h)
+        for sign, bound in ((1.0, qp.lb), (-1.0, qp.ub)):
+            if bound is not None:
+                keep = np.isfinite(bound)
+                blocks.append(sign * np.eye(n)[keep])
+                rhs.append(sign * bound[keep])
+        C = np.vstack(blocks).T if blocks else np.zeros((n, 0))
+        b = np.concatenate(rhs) if rhs else np.zeros(0)
+        t0 = time.perf_counter()
+        try:
+            x, _, _, iters, _, _ = self._solve_qp(qp.P, -qp.q, C, b, 0, **self.settings)
+        except ValueError as exc:  # quadprog reports failure by raising
+            msg = str(exc)
+            return QPResult(None, False, msg, time.perf_counter() - t0,
+                            infeasible="inconsistent" in msg or "infeasible" in msg)
+        return QPResult(x, True, "optimal", time.perf_counter() - t0, int(iters[0]))
+
+
+class ProxqpBackend(Backend):
+    """ProxQP (proxsuite dense), one persistent workspace per slot, warm-started.
+
+    proxsuite 0.8.0 crashes if the warm-start option is set between ``init()`` and
+    the first ``solve()`` of a constrained problem: it is set after the first solve.
+    """
+
+    name = "proxqp"
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        super().__init__(settings)
+        from proxsuite import proxqp
+
+        self._proxqp = proxqp
+        self._work: dict[int, tuple[tuple[int, int, bool], Any]] = {}
+
+    def reset(self) -> None:
+        self._work.clear()
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        px = self._proxqp
+        n = qp.n
+        mg = 0 if qp.G is None else qp.G.shape[0]
+        box = qp.lb is not None or qp.ub is not None
+        C = qp.G if mg else None
+        lg = np.full(mg, -np.inf) if mg else None
+        lb, ub = _bounds_or_inf(qp) if box else (None, None)
+        key = (n, mg, box)
+        t0 = time.perf_counter()
+        entry = self._work.get(slot)
+        if entry is None or entry[0] != key:
+            solver = px.dense.QP(n, 0, mg, box)
+            for name, value in self.settings.items():
+                setattr(solver.settings, name, value)
+            if box:
+                solver.init(qp.P, qp.q, None, None, C, lg, qp.h if mg else None, lb, ub)
+            else:
+                solver.init(qp.P, qp.q, None, None, C, lg, qp.h if mg else None)
+            solver.solve()
+            solver.settings.initial_guess = px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            self._work[slot] = (key, solver)
+        else:
+            solver = entry[1]
+            if box:
+                solver.update(qp.P, qp.q, None, None, C, lg, qp.h if mg else None, lb, ub)
+            else:
+                solver.update(qp.P, qp.q, None, None, C, lg, qp.h if mg else None)
+            solver.solve()
+        dt = time.perf_counter() - t0
+        res = solver.results
+        status = res.info.status
+        found = status == px.QPSolverOutput.PROXQP_SOLVED
+        return QPResult(res.x.copy() if found else None, found, str(status).split(".")[-1], dt,
+                        int(res.info.iter), infeasible=status == px.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE)
+
+
+class OsqpBackend(Backend):
+    """OSQP with one persistent workspace per slot: later calls only update values.
+
+    The matrices are stored with a *full* sparsity pattern (every entry, zeros
+    included), so a dense problem of the same dimensions can always be updated in
+    place, and OSQP warm-starts from its previous iterate.
+    """
+
+    name = "osqp"
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        super().__init__(settings)
+        import osqp
+
+        self._osqp = osqp
+        self._work: dict[int, tuple[tuple[int, int, bool], Any, np.ndarray, np.ndarray]] = {}
+
+    def reset(self) -> None:
+        self._work.clear()
+
+    @staticmethod
+    def _stack(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = qp.n
+        mg = 0 if qp.G is None else qp.G.shape[0]
+        box = qp.lb is not None or qp.ub is not None
+        rows = [qp.G] if mg else []
+        lo = [np.full(mg, -BIG)] if mg else []
+        hi = [np.minimum(qp.h, BIG)] if mg else []
+        if box:
+            lb, ub = _bounds_or_inf(qp)
+            rows.append(np.eye(n))
+            lo.append(np.maximum(lb, -BIG))
+            hi.append(np.minimum(ub, BIG))
+        if not rows:  # OSQP needs at least the matrix; one empty row
+            return np.zeros((0, n)), np.zeros(0), np.zeros(0)
+        return np.vstack(rows), np.concatenate(lo), np.concatenate(hi)
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        n = qp.n
+        A, lo, hi = self._stack(qp)
+        key = (n, A.shape[0], True)
+        # the upper triangle of P in CSC order (column by column): the lower triangle of P^T, row by row
+        Px = qp.P.T[np.tril_indices(n)]
+        Ax = A.T.reshape(-1)  # CSC of a full dense matrix: column after column
+        t0 = time.perf_counter()
+        entry = self._work.get(slot)
+        if entry is None or entry[0] != key:
+            solver = self._osqp.OSQP()
+            P_csc = sparse.csc_matrix(np.triu(np.ones((n, n))))
+            P_csc.data[:] = Px
+            A_csc = sparse.csc_matrix(np.ones(A.shape)) if A.size else sparse.csc_matrix((0, n))
+            if A.size:
+                A_csc.data[:] = Ax
+            solver.setup(P_csc, qp.q, A_csc, lo, hi, **self.settings)
+            self._work[slot] = (key, solver, Px, Ax)
+        else:
+            solver = entry[1]
+            solver.update(q=qp.q, l=lo, u=hi, Px=Px, Ax=Ax if A.size else None)
+        res = solver.solve()
+        dt = time.perf_counter() - t0
+        st = self._osqp.SolverStatus
+        found = res.info.status_val == st.OSQP_SOLVED
+        return QPResult(np.array(res.x) if found else None, found, res.info.status, dt, int(res.info.iter),
+                        infeasible=res.info.status_val == st.OSQP_PRIMAL_INFEASIBLE)

@@ -1,0 +1,37 @@
+"""Any qpsolvers back-end, through ``qpsolvers.solve_problem``: breadth over speed."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any
+
+from .base import QP, Backend, QPResult
+
+
+class QpsolversBackend(Backend):
+    """Calls ``qpsolvers.solve_problem(..., solver=name, **settings)`` once per QP."""
+
+    def __init__(self, solver: str, settings: dict[str, Any] | None = None) -> None:
+        super().__init__(settings)
+        import qpsolvers
+
+        self._qpsolvers = qpsolvers
+        self.solver = solver
+        self.name = f"qpsolvers:{solver}"
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        qps = self._qpsolvers
+        problem = qps.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                # qpsolvers warns on non-optimal exits; the status is reported instead
+                warnings.simplefilter("ignore")
+                sol = qps.solve_problem(problem, solver=self.solver, **self.settings)
+        except qps.SolverError as exc:
+            return QPResult(None, False, f"solver error: {exc}", time.perf_counter() - t0)
+        dt = time.perf_counter() - t0
+        if not sol.found or sol.x is None:
+            return QPResult(None, False, "not found", dt, infeasible=False)
+        return QPResult(sol.x, True, "optimal", dt)

@@ -1,0 +1,61 @@
+"""Accuracy presets per back-end, in the style of qpbenchmark, and the tolerances they deliver.
+
+``tolerance`` is what the cascade accepts as constraint violation from that
+back-end and the amount by which it relaxes held inequality rows. The values were
+measured here on the test hierarchies (see ``docs/engine.md``): a first-order
+method like OSQP at its default ``eps = 1e-3`` cannot hold a higher level to the
+precision an active-set method gives, so its ``high`` preset tightens ``eps`` and
+polishes, and its tolerance is looser.
+"""
+
+from __future__ import annotations
+
+from .base import Preset
+
+ACCURACIES = ("default", "low", "mid", "high")
+
+
+def _ipm(gap: str, feas: str, extra: dict | None = None) -> dict[str, Preset]:
+    extra = extra or {}
+    return {
+        "default": Preset(dict(extra), 1e-6),
+        "low": Preset({gap: 1e-3, feas: 1e-3, **extra}, 1e-3),
+        "mid": Preset({gap: 1e-6, feas: 1e-6, **extra}, 1e-6),
+        "high": Preset({gap: 1e-9, feas: 1e-9, **extra}, 1e-7),
+    }
+
+
+PRESETS: dict[str, dict[str, Preset]] = {
+    "daqp": {
+        "default": Preset({}, 1e-6),
+        "low": Preset({"primal_tol": 1e-3}, 1e-3),
+        "mid": Preset({"primal_tol": 1e-6}, 1e-6),
+        "high": Preset({"primal_tol": 1e-10}, 1e-8),
+    },
+    "quadprog": {acc: Preset({}, 1e-8) for acc in ACCURACIES},
+    "osqp": {
+        "default": Preset({"verbose": False}, 1e-3),
+        "low": Preset({"verbose": False, "eps_abs": 1e-3, "eps_rel": 1e-3}, 1e-3),
+        "mid": Preset({"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True}, 1e-5),
+        "high": Preset(
+            {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100_000}, 1e-6
+        ),
+    },
+    "proxqp": {
+        "default": Preset({}, 1e-6),
+        "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
+        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0}, 1e-6),
+        "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0}, 1e-7),
+    },
+    "piqp": _ipm("eps_abs", "eps_rel", {"verbose": False}),
+    "clarabel": _ipm("tol_gap_abs", "tol_feas", {"verbose": False}),
+    "highs": _ipm("primal_feasibility_tolerance", "dual_feasibility_tolerance", {"output_flag": False}),
+}
+
+#: preset for a qpsolvers back-end this table does not know: its own defaults
+UNKNOWN = {acc: Preset({}, 1e-6) for acc in ACCURACIES}
+
+
+def preset_for(solver: str, accuracy: str) -> Preset:
+    """The preset of ``solver`` (a qpsolvers name) at ``accuracy``."""
+    return PRESETS.get(solver, UNKNOWN)[accuracy]

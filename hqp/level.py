@@ -1,0 +1,169 @@
+r"""One priority level of a hierarchy: equality rows, inequality rows, weights.
+
+A level asks, in order of preference and without giving up any higher level,
+
+.. math::
+
+    A u = b \quad\text{(least squares)}, \qquad G u \le h \quad\text{(least violation)},
+
+and its cost is
+
+.. math::
+
+    f(u) = \tfrac12 \| W_A^{1/2} (A u - b) \|^2
+         + \tfrac12 \| W_G^{1/2} \max(0,\, G u - h) \|^2 ,
+
+with :math:`W = \operatorname{diag}(w)` the per-row weights (equality rows first,
+then inequality rows). Inside a hierarchy only the ratios of weights inside one
+level matter; the ``"weighted"`` method also compares weights across levels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError
+
+Array = NDArray[np.float64]
+
+
+def _label(name: str | None) -> str:
+    return f"level {name!r}" if name else "level"
+
+
+def _matrix(value: ArrayLike | None, what: str, label: str) -> Array | None:
+    if value is None:
+        return None
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{label}: {what} must be a numeric matrix, got {type(value).__name__}") from exc
+    if arr.ndim == 1:  # one row, as qpsolvers accepts it
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2:
+        raise InputError(f"{label}: {what} must be 2-D (rows x n), got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise InputError(f"{label}: {what} contains NaN or inf")
+    return arr
+
+
+def _vector(value: ArrayLike | None, what: str, label: str) -> Array | None:
+    if value is None:
+        return None
+    try:
+        arr = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{label}: {what} must be a numeric vector, got {type(value).__name__}") from exc
+    if not np.isfinite(arr).all():
+        raise InputError(f"{label}: {what} contains NaN or inf")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Level:
+    r"""Rows of one priority level: ``A u = b`` and ``G u <= h``.
+
+    Args:
+        A: equality-row matrix, shape ``(m, n)`` (a 1-D array is one row).
+        b: right-hand side, shape ``(m,)``.
+        G: inequality-row matrix, shape ``(p, n)``.
+        h: inequality bound, shape ``(p,)``.
+        weight: a scalar, or one non-negative weight per row (``m + p`` values,
+            equality rows first). A row of weight 0 is switched off.
+        name: label used in reports and error messages.
+
+    Arrays are copied to ``float64`` and checked once here (shapes, NaN/inf), so
+    :func:`hqp.solve` does not check them again on the control loop's hot path.
+    """
+
+    A: ArrayLike | None = None
+    b: ArrayLike | None = None
+    G: ArrayLike | None = None
+    h: ArrayLike | None = None
+    weight: float | ArrayLike = 1.0
+    name: str | None = None
+    n: int = field(init=False)
+    row_weights: Array | None = field(init=False)
+
+    def __post_init__(self) -> None:
+        label = _label(self.name)
+        A = _matrix(self.A, "A", label)
+        b = _vector(self.b, "b", label)
+        G = _matrix(self.G, "G", label)
+        h = _vector(self.h, "h", label)
+        if (A is None) != (b is None):
+            raise InputError(f"{label}: A and b must be given together (got only {'A' if b is None else 'b'})")
+        if (G is None) != (h is None):
+            raise InputError(f"{label}: G and h must be given together (got only {'G' if h is None else 'h'})")
+        if A is None and G is None:
+            raise InputError(f"{label}: has no rows; give A, b and/or G, h")
+        if A is not None and A.shape[0] != b.shape[0]:
+            raise InputError(f"{label}: A has {A.shape[0]} rows but b has {b.shape[0]} entries")
+        if G is not None and G.shape[0] != h.shape[0]:
+            raise InputError(f"{label}: G has {G.shape[0]} rows but h has {h.shape[0]} entries")
+        if A is not None and G is not None and A.shape[1] != G.shape[1]:
+            raise InputError(f"{label}: A has {A.shape[1]} columns but G has {G.shape[1]}")
+        n = A.shape[1] if A is not None else G.shape[1]
+        if n == 0:
+            raise InputError(f"{label}: matrices have zero columns")
+        m = 0 if A is None else A.shape[0]
+        p = 0 if G is None else G.shape[0]
+        row_weights = self._check_weight(label, m + p)
+        set_ = object.__setattr__
+        set_(self, "A", A if A is not None else np.zeros((0, n)))
+        set_(self, "b", b if b is not None else np.zeros(0))
+        set_(self, "G", G if G is not None else np.zeros((0, n)))
+        set_(self, "h", h if h is not None else np.zeros(0))
+        set_(self, "n", n)
+        set_(self, "row_weights", row_weights)
+
+    def _check_weight(self, label: str, rows: int) -> Array | None:
+        w = np.array(self.weight, dtype=np.float64) if not isinstance(self.weight, float) else None
+        if w is None or w.ndim == 0:
+            scalar = float(self.weight)
+            if not np.isfinite(scalar) or scalar < 0:
+                raise InputError(f"{label}: weight must be a finite number >= 0, got {scalar}")
+            object.__setattr__(self, "weight", scalar)
+            return None
+        w = w.reshape(-1)
+        if w.shape[0] != rows:
+            raise InputError(
+                f"{label}: weight has {w.shape[0]} entries, expected one per row ({rows}: equality rows then inequality rows)"
+            )
+        if not np.isfinite(w).all() or (w < 0).any():
+            raise InputError(f"{label}: every weight must be finite and >= 0")
+        object.__setattr__(self, "weight", 1.0)
+        return w
+
+    @property
+    def m(self) -> int:
+        """Number of equality rows."""
+        return self.A.shape[0]  # type: ignore[union-attr]
+
+    @property
+    def p(self) -> int:
+        """Number of inequality rows."""
+        return self.G.shape[0]  # type: ignore[union-attr]
+
+    def weights(self) -> tuple[Array | None, Array | None]:
+        """Per-row weights ``(w_A, w_G)``, or ``None`` where every row weighs 1."""
+        if self.row_weights is None:
+            return None, None
+        return self.row_weights[: self.m], self.row_weights[self.m :]
+
+    def cost(self, u: Array) -> float:
+        """Level cost :math:`f(u)` of the module docstring (unscaled by ``weight``)."""
+        res, viol = self.residuals(u)
+        wa, wg = self.weights()
+        ca = res @ res if wa is None else res @ (wa * res)
+        cg = viol @ viol if wg is None else viol @ (wg * viol)
+        return 0.5 * float(ca + cg)
+
+    def residuals(self, u: Array) -> tuple[Array, Array]:
+        """``(A u - b, max(0, G u - h))`` at ``u``."""
+        res = self.A @ u - self.b  # type: ignore[operator]
+        viol = np.maximum(self.G @ u - self.h, 0.0)  # type: ignore[operator]
+        return res, viol

@@ -1,0 +1,71 @@
+r"""Small dense linear algebra shared by the methods: weighted rows, pseudo-inverses, null spaces.
+
+Everything goes through one SVD, :math:`M = U \Sigma V^T`, which yields at once the
+(damped) pseudo-inverse and an orthonormal basis of the null space:
+
+.. math::
+
+    M^{\#} = V_r \operatorname{diag}\!\Big(\frac{s_i}{s_i^2 + \lambda^2}\Big) U_r^T,
+    \qquad \mathcal N(M) = \operatorname{span} V_{r+1:n},
+
+with :math:`r` the numerical rank (singular values above ``rcond * s_max``) and
+:math:`\lambda` the damping (:math:`\lambda = 0` gives the Moore–Penrose inverse).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .level import Level
+
+Array = NDArray[np.float64]
+
+#: default relative threshold below which a singular value counts as zero
+RCOND = 1e-10
+
+
+def weighted_equality_rows(level: Level) -> tuple[Array, Array]:
+    r"""Equality rows scaled by the square root of their weights: :math:`(W^{1/2}A, W^{1/2}b)`."""
+    wa, _ = level.weights()
+    if wa is None:
+        return level.A, level.b  # type: ignore[return-value]
+    s = np.sqrt(wa)
+    return level.A * s[:, None], level.b * s  # type: ignore[operator]
+
+
+def rank_of(s: Array, rcond: float) -> int:
+    """Numerical rank from singular values sorted in decreasing order."""
+    if s.size == 0 or s[0] == 0.0:
+        return 0
+    return int(np.count_nonzero(s > rcond * s[0]))
+
+
+def solve_and_null_space(
+    M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
+) -> tuple[Array, Array]:
+    r"""Minimum-norm (damped) least-squares solution of :math:`M z = r` and a basis of :math:`\mathcal N(M)`.
+
+    Returns ``(z, Z)`` with ``z = M^# r`` and ``Z`` of shape ``(n, n - rank)``,
+    orthonormal columns.
+    """
+    n = M.shape[1]
+    if M.shape[0] == 0:
+        return np.zeros(n), np.eye(n)
+    U, s, Vt = np.linalg.svd(M, full_matrices=True)
+    k = rank_of(s, rcond)
+    sk = s[:k]
+    inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
+    z = Vt[:k].T @ ((U[:, :k].T @ r) * inv)
+    return z, Vt[k:].T
+
+
+def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
+    r"""(Damped) pseudo-inverse :math:`M^{\#}` of the module docstring."""
+    if M.shape[0] == 0:
+        return np.zeros((M.shape[1], 0))
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    k = rank_of(s, rcond)
+    sk = s[:k]
+    inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
+    return (Vt[:k].T * inv) @ U[:, :k].T

@@ -1,0 +1,1 @@
+"""The coordination methods: closed forms (``nsb``, ``strict``) and QP-based (``hqp``, ``weighted``)."""

@@ -1,0 +1,205 @@
+r"""The hierarchical QP, solved level by level (``method="hqp"``).
+
+Level :math:`k` solves, over the correction :math:`z` and the slacks :math:`w` of
+its own inequality rows,
+
+.. math::
+
+    \min_{z,w}\; \tfrac12\|W_A^{1/2}(A_k (u_{k-1} + Z z) - b_k)\|^2 + \tfrac12 \|W_G^{1/2} w\|^2
+                 + \tfrac12 \epsilon (\|z\|^2 + \|w\|^2)
+
+    \text{s.t.}\quad G_k (u_{k-1} + Z z) - w \le h_k,\qquad
+    G_j (u_{k-1} + Z z) \le h_j + w_j^\star + \tau \;\; (j < k),\qquad
+    \text{hard rows and bounds on } u_{k-1} + Z z,
+
+where :math:`Z` is an orthonormal basis of the null space of every equality row
+above (so those rows keep exactly the values they reached — no equality
+constraint is ever handed to a back-end, which makes dependent rows harmless and
+shrinks the later QPs), :math:`w_j^\star = \max(0, G_j u_j - h_j)` the slack level
+:math:`j` settled on, :math:`\tau` the back-end's tolerance and
+:math:`\epsilon = \lambda^2 + \epsilon_0` the damping plus a tiny regularisation
+that makes every QP strictly convex (quadprog and DAQP need it). When :math:`Z`
+has no column left, the lower levels cannot move :math:`u` and the cascade stops.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..backends import QP, Backend
+from ..errors import InfeasibleError, SolverError
+from ..linalg import solve_and_null_space, weighted_equality_rows
+from ..problem import Hierarchy
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class CascadeResult:
+    u: Array
+    optimised: list[bool]
+    build_time: float
+    solve_time: float
+    iterations: int
+
+
+def _fail(hierarchy: Hierarchy, k: int, backend: Backend, status: str, why: str) -> SolverError:
+    name = hierarchy.names[k]
+    return SolverError(
+        f"level {k} ({name!r}): back-end {backend.name!r} {why} (status: {status}); no u is returned",
+        level=k, level_name=name, solver=backend.name, status=status,
+    )
+
+
+def solve_cascade(
+    hierarchy: Hierarchy, backend: Backend, *, tolerance: float, epsilon: float, rcond: float
+) -> CascadeResult:
+    """Run the cascade of the module docstring with ``backend``."""
+    n = hierarchy.n
+    u = np.zeros(n)
+    Z: Array | None = None  # None: identity, nothing fixed yet
+    held_G: list[Array] = []  # inequality rows of higher levels, in u-space
+    held_h: list[Array] = []
+    optimised: list[bool] = []
+    build = solve = 0.0
+    iterations = 0
+    last = len(hierarchy.levels) - 1
+    for k, level in enumerate(hierarchy.levels):
+        if Z is not None and Z.shape[1] == 0:
+            optimised.append(False)
+            continue
+        t0 = time.perf_counter()
+        qp = _level_qp(hierarchy, level, u, Z, held_G, held_h, epsilon)
+        t1 = time.perf_counter()
+        res = backend.solve(qp, slot=k)
+        build += t1 - t0
+        solve += res.solve_time
+        iterations += res.iterations
+        if not res.found:
+            if res.infeasible and k == 0:
+                raise InfeasibleError(
+                    f"the hard constraints (bounds and G u <= h) admit no u: back-end {backend.name!r} "
+                    f"reports {res.status!r} at level 0 ({hierarchy.names[0]!r})"
+                )
+            raise _fail(hierarchy, k, backend, res.status, "found no solution")
+        t2 = time.perf_counter()
+        x = res.x
+        scale = 1.0 + float(np.max(np.abs(qp.h))) if qp.h is not None and qp.h.size else 1.0
+        if qp.violation(x) > tolerance * scale:
+            raise _fail(
+                hierarchy, k, backend, res.status,
+                f"returned a point violating its constraints by {qp.violation(x):.3g} (tolerance {tolerance:g})",
+            )
+        nz = n if Z is None else Z.shape[1]
+        z = x[:nz]
+        u = u + (z if Z is None else Z @ z)
+        if level.p:
+            held_G.append(level.G)
+            held_h.append(level.h + np.maximum(level.G @ u - level.h, 0.0) + tolerance)
+        if level.m and k < last:
+            A, _ = weighted_equality_rows(level)
+            M = A if Z is None else A @ Z
+            _, null = solve_and_null_space(M, np.zeros(M.shape[0]), rcond=rcond)
+            Z = null if Z is None else Z @ null
+        build += time.perf_counter() - t2
+        optimised.append(True)
+    viol = hard_violation(hierarchy, u)
+    if viol > tolerance * _hard_scale(hierarchy):
+        k = len(optimised) - 1
+        raise _fail(hierarchy, k, backend, "hard constraints violated",
+                    f"left the hard constraints violated by {viol:.3g} (tolerance {tolerance:g})")
+    return CascadeResult(u, optimised, build, solve, iterations)
+
+
+def hard_violation(hierarchy: Hierarchy, u: Array) -> float:
+    """Largest violation of the bounds and hard rows at ``u`` (0 when they hold)."""
+    v = 0.0
+    if hierarchy.lb is not None:
+        v = max(v, float(np.max(hierarchy.lb - u)))
+    if hierarchy.ub is not None:
+        v = max(v, float(np.max(u - hierarchy.ub)))
+    if hierarchy.G is not None and hierarchy.G.shape[0]:
+        v = max(v, float(np.max(hierarchy.G @ u - hierarchy.h)))
+    return v
+
+
+def _hard_scale(hierarchy: Hierarchy) -> float:
+    s = 1.0
+    for arr in (hierarchy.lb, hierarchy.ub, hierarchy.h):
+        if arr is not None and arr.size:
+            fin = arr[np.isfinite(arr)]
+            if fin.size:
+                s = max(s, 1.0 + float(np.max(np.abs(fin))))
+    return s
+
+
+def _level_qp(
+    hierarchy: Hierarchy,
+    level,
+    u: Array,
+    Z: Array | None,
+    held_G: list[Array],
+    held_h: list[Array],
+    epsilon: float,
+) -> QP:
+    """The QP of one level in the variables ``x = (z, w)``."""
+    n = hierarchy.n
+    nz = n if Z is None else Z.shape[1]
+    p = level.p
+    nx = nz + p
+    A, b = weighted_equality_rows(level)
+    M = A if Z is None else A @ Z
+    r = b - A @ u
+    P = np.zeros((nx, nx))
+    P[:nz, :nz] = M.T @ M
+    P.flat[:: nx + 1] += epsilon
+    q = np.zeros(nx)
+    q[:nz] = -(M.T @ r)
+    if p:
+        _, wg = level.weights()
+        idx = np.arange(nz, nx)
+        P[idx, idx] += 1.0 if wg is None else wg
+
+    rows: list[Array] = []
+    rhs: list[Array] = []
+
+    def add(Gu: Array, hu: Array, slack: bool = False) -> None:
+        # rows Gu (u0 + Z z) <= hu, in x-space
+        block = np.zeros((Gu.shape[0], nx))
+        block[:, :nz] = Gu if Z is None else Gu @ Z
+        if slack:
+            block[:, nz:] = -np.eye(p)
+            rhs.append(hu - Gu @ u)
+        else:
+            # a row that u0 already violates (by at most the back-end's tolerance, which the
+            # level above was checked against) is relaxed to that violation, so z = 0 stays
+            # feasible: otherwise a 1e-8 violation at level 0 can empty the set at level 1
+            rhs.append(np.maximum(hu - Gu @ u, 0.0))
+        rows.append(block)
+
+    if p:
+        add(level.G, level.h, slack=True)
+    for Gj, hj in zip(held_G, held_h):
+        add(Gj, hj)
+    if hierarchy.G is not None:
+        add(hierarchy.G, hierarchy.h)
+    lb = ub = None
+    if hierarchy.has_bounds:
+        lo = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
+        hi = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
+        if Z is None:  # bounds stay native box bounds on z (slacks unbounded)
+            lb = np.concatenate((np.minimum(lo - u, 0.0), np.full(p, -np.inf)))
+            ub = np.concatenate((np.maximum(hi - u, 0.0), np.full(p, np.inf)))
+        else:  # bounds become general rows on z
+            fin_hi, fin_lo = np.isfinite(hi), np.isfinite(lo)
+            if fin_hi.any():
+                add(np.eye(n)[fin_hi], hi[fin_hi])
+            if fin_lo.any():
+                add(-np.eye(n)[fin_lo], -lo[fin_lo])
+    G = np.vstack(rows) if rows else None
+    h = np.concatenate(rhs) if rhs else None
+    return QP(P, q, G, h, lb, ub)

@@ -1,0 +1,87 @@
+r"""The closed-form methods: the paper's NSB composition and the strict lexicographic recursion.
+
+**NSB** (Antonelli, Arrichiello, Chiaverini 2008, Eq. 6, chained for ``K`` levels):
+each task velocity is computed alone, :math:`v_i = A_i^{\#} b_i`, and each lower
+one is projected on the null space of the level *immediately above it*,
+
+.. math::
+
+    u = v_1 + N_1\big(v_2 + N_2(v_3 + \dots + N_{K-1} v_K)\big),
+    \qquad N_i = I - A_i^{\#} A_i .
+
+**Strict** (Siciliano–Slotine): each level is solved in the null space of *all*
+levels above it, which gives the lexicographic least-squares optimum of minimum norm,
+
+.. math::
+
+    u_k = u_{k-1} + Z_{k-1} (A_k Z_{k-1})^{\#} (b_k - A_k u_{k-1}),
+    \qquad Z_k = Z_{k-1}\,\operatorname{null}(A_k Z_{k-1}),
+
+with :math:`u_0 = 0`, :math:`Z_0 = I`. The two coincide when every lower task
+velocity already lies in the null space above (e.g. :math:`A_2 = I`, the paper's
+move-to-goal) and differ otherwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..linalg import pinv, solve_and_null_space, weighted_equality_rows
+from ..problem import Hierarchy
+
+Array = NDArray[np.float64]
+
+
+def solve_nsb(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple[Array, list[bool]]:
+    """Eq. (6) of the paper, evaluated from the lowest level up; returns ``(u, optimised)``."""
+    acc = np.zeros(hierarchy.n)
+    for level in reversed(hierarchy.levels):
+        A, b = weighted_equality_rows(level)
+        if A.shape[0] == 0:
+            continue  # a level without equality rows projects nothing away
+        Ainv = pinv(A, damping=damping, rcond=rcond)
+        # v_i + N_i acc, with N_i acc = acc - A^# (A acc): no n x n projector formed
+        acc = Ainv @ b + acc - Ainv @ (A @ acc)
+    return acc, [True] * len(hierarchy.levels)
+
+
+def solve_strict(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple[Array, list[bool]]:
+    """Null-space recursion of the module docstring; returns ``(u, optimised)``."""
+    n = hierarchy.n
+    u = np.zeros(n)
+    Z: Array | None = None  # None stands for the identity (nothing fixed yet)
+    optimised = []
+    for level in hierarchy.levels:
+        if Z is not None and Z.shape[1] == 0:
+            optimised.append(False)  # empty null space: this level cannot move u
+            continue
+        A, b = weighted_equality_rows(level)
+        M = A if Z is None else A @ Z
+        z, null = solve_and_null_space(M, b - A @ u, damping=damping, rcond=rcond)
+        if Z is None:
+            u = u + z
+            Z = null
+        else:
+            u = u + Z @ z
+            Z = Z @ null
+        optimised.append(True)
+    return u, optimised
+
+
+def saturate(u: Array, lb: Array | None, ub: Array | None) -> float:
+    r"""Largest :math:`s \in (0, 1]` with :math:`lb \le s\,u \le ub` (the paper's "saturation").
+
+    Scaling keeps the direction of ``u`` and so the priorities' geometry; it needs
+    ``lb <= 0 <= ub``, which the caller checks.
+    """
+    s = 1.0
+    if ub is not None:
+        over = u > ub
+        if over.any():
+            s = min(s, float(np.min(ub[over] / u[over])))
+    if lb is not None:
+        under = u < lb
+        if under.any():
+            s = min(s, float(np.min(lb[under] / u[under])))
+    return s

@@ -1,0 +1,100 @@
+"""A validated hierarchy: the levels, the hard constraints under them, the input size."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError
+from .level import Level, _matrix, _vector
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Hierarchy:
+    """Levels (highest priority first) and the hard constraints that hold under all of them.
+
+    Hard constraints are ``lb <= u <= ub`` (entries may be ``-inf`` / ``+inf``) and
+    ``G u <= h``; they are never relaxed.
+    """
+
+    levels: tuple[Level, ...]
+    names: tuple[str, ...]
+    n: int
+    lb: Array | None
+    ub: Array | None
+    G: Array | None
+    h: Array | None
+
+    @property
+    def has_inequality_rows(self) -> bool:
+        return any(level.p > 0 for level in self.levels)
+
+    @property
+    def has_bounds(self) -> bool:
+        return self.lb is not None or self.ub is not None
+
+
+def build_hierarchy(
+    levels: Sequence[Level],
+    *,
+    lb: ArrayLike | None = None,
+    ub: ArrayLike | None = None,
+    G: ArrayLike | None = None,
+    h: ArrayLike | None = None,
+) -> Hierarchy:
+    """Check that the levels fit together and with the hard constraints."""
+    if isinstance(levels, Level):
+        levels = [levels]
+    try:
+        levels = tuple(levels)
+    except TypeError:
+        raise InputError(f"levels must be a list of hqp.Level, got {type(levels).__name__}") from None
+    if not levels:
+        raise InputError("levels is empty: give at least one hqp.Level")
+    names = []
+    for k, level in enumerate(levels):
+        if not isinstance(level, Level):
+            raise InputError(f"level {k}: expected hqp.Level, got {type(level).__name__}")
+        names.append(level.name or f"level {k}")
+    n = levels[0].n
+    for k, level in enumerate(levels[1:], start=1):
+        if level.n != n:
+            raise InputError(f"level {k} ({names[k]!r}): rows have {level.n} columns, level 0 has {n}")
+    lb_ = _bound(lb, "lb", n, -np.inf)
+    ub_ = _bound(ub, "ub", n, np.inf)
+    if lb_ is not None and ub_ is not None and (lb_ > ub_).any():
+        i = int(np.argmax(lb_ > ub_))
+        raise InputError(f"bounds: lb[{i}] = {lb_[i]} is above ub[{i}] = {ub_[i]}")
+    G_ = _matrix(G, "G", "hard constraints")
+    h_ = _vector(h, "h", "hard constraints")
+    if (G_ is None) != (h_ is None):
+        raise InputError("hard constraints: G and h must be given together")
+    if G_ is not None:
+        if G_.shape[1] != n:
+            raise InputError(f"hard constraints: G has {G_.shape[1]} columns, the levels have {n}")
+        if G_.shape[0] != h_.shape[0]:
+            raise InputError(f"hard constraints: G has {G_.shape[0]} rows but h has {h_.shape[0]} entries")
+    return Hierarchy(levels, tuple(names), n, lb_, ub_, G_, h_)
+
+
+def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> Array | None:
+    if value is None:
+        return None
+    try:
+        arr = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"bounds: {what} must be a numeric vector, got {type(value).__name__}") from None
+    if arr.size == 1 and n > 1:
+        arr = np.full(n, arr[0])
+    if arr.shape[0] != n:
+        raise InputError(f"bounds: {what} has {arr.shape[0]} entries, expected {n}")
+    if np.isnan(arr).any() or (arr == -infinite).any():
+        raise InputError(f"bounds: {what} contains NaN or {-infinite}")
+    if np.isinf(arr).all():
+        return None  # no bound at all
+    return arr

@@ -1,0 +1,77 @@
+"""The result of :func:`hqp.solve`: the input ``u`` and what every level achieved."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LevelReport:
+    """What one level achieved at the returned ``u``.
+
+    Attributes:
+        name: the level's name (``"level k"`` when it has none).
+        residual: equality residual ``A u - b``, shape ``(m,)``.
+        slack: inequality violation ``max(0, G u - h)``, shape ``(p,)``.
+        cost: the level cost ``0.5 (|A u - b|^2_W + |slack|^2_W)``.
+        optimised: ``False`` when the level was skipped because the levels above it
+            left no freedom (empty null space) — it cannot move ``u``.
+    """
+
+    name: str
+    residual: Array
+    slack: Array
+    cost: float
+    optimised: bool = True
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Outcome of one hierarchical solve.
+
+    Attributes:
+        u: the input vector, shape ``(n,)``.
+        method: ``"nsb"``, ``"strict"``, ``"hqp"`` or ``"weighted"``.
+        solver: the back-end that ran (e.g. ``"daqp"``, ``"qpsolvers:clarabel"``),
+            or ``"numpy"`` for the closed-form methods.
+        status: ``"optimal"``, or ``"optimal (saturated)"`` when a closed-form
+            method scaled ``u`` into the bounds.
+        levels: one :class:`LevelReport` per level, highest priority first.
+        build_time: seconds spent building the problems (this library's work).
+        solve_time: seconds spent inside the back-end calls (0 for closed forms).
+        hold_tolerance: the tolerance by which higher-level inequality rows were
+            relaxed when held at the lower levels (0 when nothing was relaxed).
+        saturation_scale: factor ``s`` in ``(0, 1]`` that closed-form methods
+            applied to bring ``u`` into ``[lb, ub]`` (1 when no scaling was needed).
+        iterations: back-end iterations summed over the levels, when reported.
+    """
+
+    u: Array
+    method: str
+    solver: str
+    status: str
+    levels: list[LevelReport] = field(default_factory=list)
+    build_time: float = 0.0
+    solve_time: float = 0.0
+    hold_tolerance: float = 0.0
+    saturation_scale: float = 1.0
+    iterations: int = 0
+
+    def level(self, key: int | str) -> LevelReport:
+        """The report of a level by index or by name."""
+        if isinstance(key, int):
+            return self.levels[key]
+        for report in self.levels:
+            if report.name == key:
+                return report
+        raise KeyError(f"no level named {key!r}; levels: {[r.name for r in self.levels]}")
+
+    @property
+    def costs(self) -> Array:
+        """Level costs, highest priority first (the lexicographic objective)."""
+        return np.array([r.cost for r in self.levels])
