@@ -17,7 +17,18 @@ from .solution import LevelReport, Solution
 from .solver import METHODS, HierarchySolver, solve
 
 __all__ = [
-    "DEFAULT_SOLVER", "METHODS", "HQPError", "HierarchySolver", "InfeasibleError", "InputError", "Level",
-    "LevelReport", "Solution", "SolverError", "SolverNotFound", "installed_solvers", "solve",
+    "DEFAULT_SOLVER",
+    "METHODS",
+    "HQPError",
+    "HierarchySolver",
+    "InfeasibleError",
+    "InputError",
+    "Level",
+    "LevelReport",
+    "Solution",
+    "SolverError",
+    "SolverNotFound",
+    "installed_solvers",
+    "solve",
 ]
 __version__ = "0.1.0"

@@ -42,11 +42,10 @@ class SolverError(HQPError):
         level_name: the level's name.
         solver: name of the back-end that failed.
         status: the back-end's own status text.
+
     """
 
-    def __init__(
-        self, message: str, *, level: int | None, level_name: str | None, solver: str, status: str
-    ) -> None:
+    def __init__(self, message: str, *, level: int | None, level_name: str | None, solver: str, status: str) -> None:
         self.level = level
         self.level_name = level_name
         self.solver = solver

@@ -77,6 +77,7 @@ class Level:
 
     Arrays are copied to ``float64`` and checked once here (shapes, NaN/inf), so
     :func:`hqp.solve` does not check them again on the control loop's hot path.
+
     """
 
     A: ArrayLike | None = None
@@ -131,7 +132,8 @@ class Level:
         w = w.reshape(-1)
         if w.shape[0] != rows:
             raise InputError(
-                f"{label}: weight has {w.shape[0]} entries, expected one per row ({rows}: equality rows then inequality rows)"
+                f"{label}: weight has {w.shape[0]} entries, expected one per row "
+                f"({rows}: equality rows then inequality rows)"
             )
         if not np.isfinite(w).all() or (w < 0).any():
             raise InputError(f"{label}: every weight must be finite and >= 0")

@@ -34,26 +34,36 @@ def weighted_equality_rows(level: Level) -> tuple[Array, Array]:
     return level.A * s[:, None], level.b * s  # type: ignore[operator]
 
 
-def rank_of(s: Array, rcond: float) -> int:
-    """Numerical rank from singular values sorted in decreasing order."""
-    if s.size == 0 or s[0] == 0.0:
+def rank_of(s: Array, rcond: float, scale: float | None = None) -> int:
+    """Numerical rank from singular values sorted in decreasing order.
+
+    A singular value counts when it exceeds ``rcond * scale``; ``scale`` defaults
+    to the largest singular value. Projected rows ``A Z`` must pass the norm of
+    ``A`` as ``scale``: when ``A`` lies in the span of the rows above, every
+    singular value of ``A Z`` is round-off, and a purely relative test would
+    promote that noise to a direction.
+    """
+    if s.size == 0:
         return 0
-    return int(np.count_nonzero(s > rcond * s[0]))
+    ref = s[0] if scale is None else max(scale, s[0])
+    if ref == 0.0:
+        return 0
+    return int(np.count_nonzero(s > rcond * ref))
 
 
 def solve_and_null_space(
-    M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
+    M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND, scale: float | None = None
 ) -> tuple[Array, Array]:
     r"""Minimum-norm (damped) least-squares solution of :math:`M z = r` and a basis of :math:`\mathcal N(M)`.
 
     Returns ``(z, Z)`` with ``z = M^# r`` and ``Z`` of shape ``(n, n - rank)``,
-    orthonormal columns.
+    orthonormal columns. ``scale`` is the reference of the rank test (see :func:`rank_of`).
     """
     n = M.shape[1]
     if M.shape[0] == 0:
         return np.zeros(n), np.eye(n)
     U, s, Vt = np.linalg.svd(M, full_matrices=True)
-    k = rank_of(s, rcond)
+    k = rank_of(s, rcond, scale)
     sk = s[:k]
     inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
     z = Vt[:k].T @ ((U[:, :k].T @ r) * inv)

@@ -38,6 +38,27 @@ class Hierarchy:
     def has_bounds(self) -> bool:
         return self.lb is not None or self.ub is not None
 
+    def hard_constraints_feasible(self) -> bool:
+        """Whether some ``u`` meets the bounds and ``G u <= h`` (an LP, asked only after a failure).
+
+        Back-ends report an empty hard set in many ways (infeasible, iteration limit, "not
+        found"); this independent check tells a caller's infeasible constraints from a
+        back-end's failure.
+        """
+        if self.G is None:
+            return True  # lb <= ub was checked on input
+        from scipy.optimize import linprog
+
+        bounds = list(
+            zip(
+                self.lb if self.lb is not None else [None] * self.n,
+                self.ub if self.ub is not None else [None] * self.n,
+            )
+        )
+        bounds = [(None if lo == -np.inf else lo, None if hi == np.inf else hi) for lo, hi in bounds]
+        res = linprog(np.zeros(self.n), A_ub=self.G, b_ub=self.h, bounds=bounds, method="highs")
+        return res.status != 2  # 2: infeasible
+
 
 def build_hierarchy(
     levels: Sequence[Level],

@@ -21,6 +21,7 @@ class LevelReport:
         cost: the level cost ``0.5 (|A u - b|^2_W + |slack|^2_W)``.
         optimised: ``False`` when the level was skipped because the levels above it
             left no freedom (empty null space) — it cannot move ``u``.
+
     """
 
     name: str
@@ -49,6 +50,7 @@ class Solution:
         saturation_scale: factor ``s`` in ``(0, 1]`` that closed-form methods
             applied to bring ``u`` into ``[lb, ub]`` (1 when no scaling was needed).
         iterations: back-end iterations summed over the levels, when reported.
+
     """
 
     u: Array

@@ -54,6 +54,7 @@ class HierarchySolver:
             shrinks ``u`` along its direction until it fits (the paper's
             saturation; needs ``lb <= 0 <= ub``), ``"error"`` refuses bounds.
         **solver_settings: passed to the back-end untouched, over the preset.
+
     """
 
     def __init__(
@@ -141,10 +142,16 @@ class HierarchySolver:
             solver_name = self._backend.name
         status = "optimal" if scale == 1.0 else "optimal (saturated)"
         return Solution(
-            u=u, method=method, solver=solver_name, status=status,
+            u=u,
+            method=method,
+            solver=solver_name,
+            status=status,
             levels=_reports(hierarchy, u, optimised),
-            build_time=build_time, solve_time=solve_time, hold_tolerance=hold,
-            saturation_scale=scale, iterations=iterations,
+            build_time=build_time,
+            solve_time=solve_time,
+            hold_tolerance=hold,
+            saturation_scale=scale,
+            iterations=iterations,
         )
 
     def _closed_form(self, hierarchy: Hierarchy) -> tuple[Array, list[bool], float]:
@@ -180,7 +187,7 @@ class HierarchySolver:
         qp = weighted_qp(hierarchy, self.epsilon)
         res = self._backend.solve(qp, slot=0)
         if not res.found:
-            if res.infeasible:
+            if not hierarchy.hard_constraints_feasible():
                 raise InfeasibleError(
                     f"the hard constraints (bounds and G u <= h) admit no u: back-end "
                     f"{self._backend.name!r} reports {res.status!r}"
@@ -188,14 +195,20 @@ class HierarchySolver:
             raise SolverError(
                 f"method 'weighted': back-end {self._backend.name!r} found no solution "
                 f"(status: {res.status}); no u is returned",
-                level=None, level_name=None, solver=self._backend.name, status=res.status,
+                level=None,
+                level_name=None,
+                solver=self._backend.name,
+                status=res.status,
             )
         tol = self._preset.tolerance
         if qp.violation(res.x) > tol * (1.0 + float(np.max(np.abs(qp.h), initial=0.0)) if qp.h is not None else 1.0):
             raise SolverError(
                 f"method 'weighted': back-end {self._backend.name!r} returned a point violating its "
                 f"constraints by {qp.violation(res.x):.3g}; no u is returned",
-                level=None, level_name=None, solver=self._backend.name, status=res.status,
+                level=None,
+                level_name=None,
+                solver=self._backend.name,
+                status=res.status,
             )
         u = res.x[: hierarchy.n]
         return u, _since(t0) - res.solve_time, res.solve_time, self._backend.name

@@ -20,8 +20,17 @@ from .generic import QpsolversBackend
 from .presets import ACCURACIES, PRESETS, preset_for
 
 __all__ = [
-    "QP", "Backend", "Preset", "QPResult", "ACCURACIES", "PRESETS", "DEFAULT_SOLVER",
-    "HIERARCHICAL", "installed_solvers", "make_backend", "resolve",
+    "ACCURACIES",
+    "DEFAULT_SOLVER",
+    "HIERARCHICAL",
+    "PRESETS",
+    "QP",
+    "Backend",
+    "Preset",
+    "QPResult",
+    "installed_solvers",
+    "make_backend",
+    "resolve",
 ]
 
 #: default back-end: measured fastest on the small dense QPs of control loops,

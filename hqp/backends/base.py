@@ -56,7 +56,6 @@ class QPResult:
     status: str
     solve_time: float = 0.0
     iterations: int = 0
-    infeasible: bool = False
 
 
 @dataclass(frozen=True)
@@ -67,6 +66,7 @@ class Preset:
         settings: keyword arguments passed to the back-end untouched.
         tolerance: constraint violation accepted from this back-end [same unit as
             the rows]; also the amount by which held inequality rows are relaxed.
+
     """
 
     settings: dict[str, Any] = field(default_factory=dict)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from ctypes import c_int
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy import sparse
@@ -28,12 +28,27 @@ def _bounds_or_inf(qp: QP) -> tuple[np.ndarray, np.ndarray]:
 
 
 class DaqpBackend(Backend):
-    """DAQP (dual active set). Stateless per call: its setup costs microseconds."""
+    """DAQP (dual active set). Stateless per call: its setup costs microseconds.
+
+    The nearly singular Hessians of rank-deficient levels (regularised by 1e-10) can
+    make DAQP report a feasible QP infeasible. On such a failure the QP is solved
+    again with a positive ``eps_prox`` (DAQP's proximal-point iterations, made for
+    singular Hessians): exact answers stay exact, the rare hard case costs a retry.
+    """
 
     name = "daqp"
-    _STATUS = {1: "optimal", 2: "optimal (soft)", -1: "infeasible", -2: "cycling",
-               -3: "unbounded", -4: "iteration limit", -5: "nonconvex", -6: "initial point infeasible",
-               -7: "time limit", -8: "setup failed"}
+    _STATUS: ClassVar[dict[int, str]] = {
+        1: "optimal",
+        2: "optimal (soft)",
+        -1: "infeasible",
+        -2: "cycling",
+        -3: "unbounded",
+        -4: "iteration limit",
+        -5: "nonconvex",
+        -6: "initial point infeasible",
+        -7: "time limit",
+        -8: "setup failed",
+    }
 
     def __init__(self, settings: dict[str, Any] | None = None) -> None:
         super().__init__(settings)
@@ -60,10 +75,17 @@ class DaqpBackend(Backend):
         sense = np.zeros(ms + mg, dtype=c_int)
         t0 = time.perf_counter()
         x, _, flag, info = self._daqp.solve(qp.P, qp.q, A, bu, bl, sense, **self.settings)
+        if flag in (-1, -2) and "eps_prox" not in self.settings:  # infeasible or cycling: see docstring
+            x, _, flag, info = self._daqp.solve(qp.P, qp.q, A, bu, bl, sense, **self.settings, eps_prox=1e-8)
         dt = time.perf_counter() - t0
         found = flag == 1
-        return QPResult(np.asarray(x) if found else None, found, self._STATUS.get(flag, f"exit flag {flag}"),
-                        dt, int(info.get("iterations", 0)), infeasible=flag == -1)
+        return QPResult(
+            np.asarray(x) if found else None,
+            found,
+            self._STATUS.get(flag, f"exit flag {flag}"),
+            dt,
+            int(info.get("iterations", 0)),
+        )
 
 
 class QuadprogBackend(Backend):
@@ -88,15 +110,13 @@ class QuadprogBackend(Backend):
                 keep = np.isfinite(bound)
                 blocks.append(sign * np.eye(n)[keep])
                 rhs.append(sign * bound[keep])
-        C = np.vstack(blocks).T if blocks else np.zeros((n, 0))
-        b = np.concatenate(rhs) if rhs else np.zeros(0)
+        C = np.vstack(blocks).T if blocks else None  # quadprog rejects an empty (n, 0) matrix
+        b = np.concatenate(rhs) if rhs else None
         t0 = time.perf_counter()
         try:
             x, _, _, iters, _, _ = self._solve_qp(qp.P, -qp.q, C, b, 0, **self.settings)
         except ValueError as exc:  # quadprog reports failure by raising
-            msg = str(exc)
-            return QPResult(None, False, msg, time.perf_counter() - t0,
-                            infeasible="inconsistent" in msg or "infeasible" in msg)
+            return QPResult(None, False, str(exc), time.perf_counter() - t0)
         return QPResult(x, True, "optimal", time.perf_counter() - t0, int(iters[0]))
 
 
@@ -152,8 +172,7 @@ class ProxqpBackend(Backend):
         res = solver.results
         status = res.info.status
         found = status == px.QPSolverOutput.PROXQP_SOLVED
-        return QPResult(res.x.copy() if found else None, found, str(status).split(".")[-1], dt,
-                        int(res.info.iter), infeasible=status == px.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE)
+        return QPResult(res.x.copy() if found else None, found, str(status).split(".")[-1], dt, int(res.info.iter))
 
 
 class OsqpBackend(Backend):
@@ -218,5 +237,4 @@ class OsqpBackend(Backend):
         dt = time.perf_counter() - t0
         st = self._osqp.SolverStatus
         found = res.info.status_val == st.OSQP_SOLVED
-        return QPResult(np.array(res.x) if found else None, found, res.info.status, dt, int(res.info.iter),
-                        infeasible=res.info.status_val == st.OSQP_PRIMAL_INFEASIBLE)
+        return QPResult(np.array(res.x) if found else None, found, res.info.status, dt, int(res.info.iter))

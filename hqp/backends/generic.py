@@ -33,5 +33,5 @@ class QpsolversBackend(Backend):
             return QPResult(None, False, f"solver error: {exc}", time.perf_counter() - t0)
         dt = time.perf_counter() - t0
         if not sol.found or sol.x is None:
-            return QPResult(None, False, "not found", dt, infeasible=False)
+            return QPResult(None, False, "not found", dt)
         return QPResult(sol.x, True, "optimal", dt)

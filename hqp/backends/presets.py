@@ -45,11 +45,17 @@ PRESETS: dict[str, dict[str, Preset]] = {
         "default": Preset({}, 1e-6),
         "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
         "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0}, 1e-6),
-        "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0}, 1e-7),
+        # ProxQP's default infeasibility thresholds (1e-4) misfire at eps_abs = 1e-9
+        "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0, "eps_primal_inf": 1e-14, "eps_dual_inf": 1e-14}, 1e-7),
     },
     "piqp": _ipm("eps_abs", "eps_rel", {"verbose": False}),
     "clarabel": _ipm("tol_gap_abs", "tol_feas", {"verbose": False}),
-    "highs": _ipm("primal_feasibility_tolerance", "dual_feasibility_tolerance", {"output_flag": False}),
+    # HiGHS can loop on nearly singular Hessians: bound its iterations so it fails instead of hanging
+    "highs": _ipm(
+        "primal_feasibility_tolerance",
+        "dual_feasibility_tolerance",
+        {"output_flag": False, "qp_iteration_limit": 10_000, "time_limit": 10.0},
+    ),
 }
 
 #: preset for a qpsolvers back-end this table does not know: its own defaults

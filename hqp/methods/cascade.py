@@ -37,9 +37,17 @@ from ..problem import Hierarchy
 
 Array = NDArray[np.float64]
 
+#: margin given to rows active at the previous level's solution [row units]: small
+#: enough not to change what the levels below achieve (a margin of 1e-8 moved
+#: lower-level costs by 1e-6 on the test hierarchies), large enough to spare the
+#: active-set back-ends the degenerate vertex that many rows active at z = 0 form
+MARGIN = 1e-10
+
 
 @dataclass
 class CascadeResult:
+    """``u``, which levels were optimised, and the time spent building and solving [s]."""
+
     u: Array
     optimised: list[bool]
     build_time: float
@@ -51,7 +59,10 @@ def _fail(hierarchy: Hierarchy, k: int, backend: Backend, status: str, why: str)
     name = hierarchy.names[k]
     return SolverError(
         f"level {k} ({name!r}): back-end {backend.name!r} {why} (status: {status}); no u is returned",
-        level=k, level_name=name, solver=backend.name, status=status,
+        level=k,
+        level_name=name,
+        solver=backend.name,
+        status=status,
     )
 
 
@@ -73,17 +84,17 @@ def solve_cascade(
             optimised.append(False)
             continue
         t0 = time.perf_counter()
-        qp = _level_qp(hierarchy, level, u, Z, held_G, held_h, epsilon)
+        qp = _level_qp(hierarchy, level, u, Z, held_G, held_h, epsilon, MARGIN if k else None)
         t1 = time.perf_counter()
         res = backend.solve(qp, slot=k)
         build += t1 - t0
         solve += res.solve_time
         iterations += res.iterations
         if not res.found:
-            if res.infeasible and k == 0:
+            if k == 0 and not hierarchy.hard_constraints_feasible():
                 raise InfeasibleError(
-                    f"the hard constraints (bounds and G u <= h) admit no u: back-end {backend.name!r} "
-                    f"reports {res.status!r} at level 0 ({hierarchy.names[0]!r})"
+                    "the hard constraints (bounds and G u <= h) admit no u "
+                    f"(back-end {backend.name!r} reported {res.status!r} at level 0)"
                 )
             raise _fail(hierarchy, k, backend, res.status, "found no solution")
         t2 = time.perf_counter()
@@ -91,7 +102,10 @@ def solve_cascade(
         scale = 1.0 + float(np.max(np.abs(qp.h))) if qp.h is not None and qp.h.size else 1.0
         if qp.violation(x) > tolerance * scale:
             raise _fail(
-                hierarchy, k, backend, res.status,
+                hierarchy,
+                k,
+                backend,
+                res.status,
                 f"returned a point violating its constraints by {qp.violation(x):.3g} (tolerance {tolerance:g})",
             )
         nz = n if Z is None else Z.shape[1]
@@ -99,19 +113,24 @@ def solve_cascade(
         u = u + (z if Z is None else Z @ z)
         if level.p:
             held_G.append(level.G)
-            held_h.append(level.h + np.maximum(level.G @ u - level.h, 0.0) + tolerance)
+            held_h.append(level.h + np.maximum(level.G @ u - level.h, 0.0))
         if level.m and k < last:
             A, _ = weighted_equality_rows(level)
             M = A if Z is None else A @ Z
-            _, null = solve_and_null_space(M, np.zeros(M.shape[0]), rcond=rcond)
+            _, null = solve_and_null_space(M, np.zeros(M.shape[0]), rcond=rcond, scale=float(np.sqrt(np.sum(A * A))))
             Z = null if Z is None else Z @ null
         build += time.perf_counter() - t2
         optimised.append(True)
     viol = hard_violation(hierarchy, u)
-    if viol > tolerance * _hard_scale(hierarchy):
+    if viol > tolerance * _hard_scale(hierarchy) + MARGIN * len(optimised):
         k = len(optimised) - 1
-        raise _fail(hierarchy, k, backend, "hard constraints violated",
-                    f"left the hard constraints violated by {viol:.3g} (tolerance {tolerance:g})")
+        raise _fail(
+            hierarchy,
+            k,
+            backend,
+            "hard constraints violated",
+            f"left the hard constraints violated by {viol:.3g} (tolerance {tolerance:g})",
+        )
     return CascadeResult(u, optimised, build, solve, iterations)
 
 
@@ -145,8 +164,13 @@ def _level_qp(
     held_G: list[Array],
     held_h: list[Array],
     epsilon: float,
+    tau: float | None,
 ) -> QP:
-    """The QP of one level in the variables ``x = (z, w)``."""
+    """The QP of one level in the variables ``x = (z, w)``.
+
+    ``tau`` is the margin of rows active at ``u``; ``None`` at the first level, whose
+    ``u = 0`` is no solution of anything yet, so nothing is relaxed there.
+    """
     n = hierarchy.n
     nz = n if Z is None else Z.shape[1]
     p = level.p
@@ -175,10 +199,10 @@ def _level_qp(
             block[:, nz:] = -np.eye(p)
             rhs.append(hu - Gu @ u)
         else:
-            # a row that u0 already violates (by at most the back-end's tolerance, which the
-            # level above was checked against) is relaxed to that violation, so z = 0 stays
-            # feasible: otherwise a 1e-8 violation at level 0 can empty the set at level 1
-            rhs.append(np.maximum(hu - Gu @ u, 0.0))
+            # a row active at u0, or violated by no more than the back-end's tolerance (the level
+            # above was checked against it), is relaxed to the margin tau: z = 0 stays feasible,
+            # else a 1e-8 violation at level 0 can empty the set at level 1
+            rhs.append(hu - Gu @ u if tau is None else np.maximum(hu - Gu @ u, tau))
         rows.append(block)
 
     if p:
@@ -192,8 +216,11 @@ def _level_qp(
         lo = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
         hi = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
         if Z is None:  # bounds stay native box bounds on z (slacks unbounded)
-            lb = np.concatenate((np.minimum(lo - u, 0.0), np.full(p, -np.inf)))
-            ub = np.concatenate((np.maximum(hi - u, 0.0), np.full(p, np.inf)))
+            lo_z, hi_z = lo - u, hi - u
+            if tau is not None:
+                lo_z, hi_z = np.minimum(lo_z, -tau), np.maximum(hi_z, tau)
+            lb = np.concatenate((lo_z, np.full(p, -np.inf)))
+            ub = np.concatenate((hi_z, np.full(p, np.inf)))
         else:  # bounds become general rows on z
             fin_hi, fin_lo = np.isfinite(hi), np.isfinite(lo)
             if fin_hi.any():

@@ -1,15 +1,23 @@
 r"""DAQP's native hierarchical mode (``method="hqp", solver="daqp_hierarchical"``).
 
-DAQP solves a lexicographic sequence of soft-constraint problems in one call: the
+DAQP solves a lexicographic sequence of soft-constraint problems in one call: its
 constraints are grouped into priority levels by ``break_points`` (cumulative row
-counts), and each level minimises the squared violation of its rows while the
-levels above keep theirs. Equality rows are rows with equal lower and upper
-bounds; the cost ``H = \epsilon I`` only regularises (DAQP needs ``H`` positive
-definite). The hard constraints are the first level.
+counts), each level minimising the squared violation of its rows while the levels
+above keep theirs. DAQP measures a row's violation after normalising the row
+(:math:`|a_i^T u - b_i| / \|a_i\|`), so fed the task rows directly it would
+minimise a row-normalised least squares, not the cascade's. The rows are therefore
+lifted: one residual variable per row,
 
-Its formulation differs from the cascade in the details (soft-constraint
-weights, proximal iterations), so it is a fast alternative whose accuracy is
-measured, not a reference: on equality-only levels it agrees with ``"strict"``.
+.. math::
+
+    x = (u, e), \qquad \text{level 0 (hard):}\;\; W^{1/2}(A_k u - b_k) - e_{A,k} = 0,\;
+    W^{1/2}(G_k u - h_k) - e_{G,k} = 0,\; lb \le u \le ub,\; G u \le h,
+
+    \text{level } k:\;\; e_{A,k} = 0,\; e_{G,k} \le 0,
+
+whose rows at level ``k`` are unit rows, so DAQP's violation there is exactly
+:math:`\|W^{1/2}(A_k u - b_k)\|^2 + \|W^{1/2}\max(0, G_k u - h_k)\|^2`. DAQP needs
+a positive-definite Hessian: ``H = \epsilon I``.
 """
 
 from __future__ import annotations
@@ -25,6 +33,9 @@ from ..errors import InfeasibleError, SolverError
 from ..linalg import weighted_equality_rows
 from ..problem import Hierarchy
 
+#: smallest regularising Hessian DAQP's hierarchy accepts here (1e-10 gives exit flag -8)
+HESSIAN = 1e-8
+
 
 def solve_daqp_hierarchy(
     hierarchy: Hierarchy, settings: dict[str, Any], *, epsilon: float, tolerance: float
@@ -34,58 +45,64 @@ def solve_daqp_hierarchy(
 
     t0 = time.perf_counter()
     n = hierarchy.n
-    rows, lo, hi, breaks = [], [], [], []
-    count = 0
-    if hierarchy.has_bounds:
-        lb = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
-        ub = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
-        lo.append(np.maximum(lb, -BIG))
-        hi.append(np.minimum(ub, BIG))
-        count += n
-    if hierarchy.G is not None:
-        rows.append(hierarchy.G)
-        lo.append(np.full(hierarchy.G.shape[0], -BIG))
-        hi.append(hierarchy.h)
-        count += hierarchy.G.shape[0]
-    if count:
-        breaks.append(count)
+    sizes = [level.m + level.p for level in hierarchy.levels]
+    ne = sum(sizes)
+    nx = n + ne
+    lo_b = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
+    hi_b = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
+    hard_G = hierarchy.G if hierarchy.G is not None else np.zeros((0, n))
+    hard_h = hierarchy.h if hierarchy.h is not None else np.zeros(0)
+    # rows: [hard G | linking equalities | unit rows of each level]; simple bounds on u first
+    A = np.zeros((hard_G.shape[0] + 2 * ne, nx))
+    bu = np.empty(n + A.shape[0])
+    bl = np.empty(n + A.shape[0])
+    bl[:n], bu[:n] = np.maximum(lo_b, -BIG), np.minimum(hi_b, BIG)
+    r = hard_G.shape[0]
+    A[:r, :n] = hard_G
+    bl[n : n + r], bu[n : n + r] = -BIG, hard_h
+    col = n
     for level in hierarchy.levels:
-        A, b = weighted_equality_rows(level)
+        Aw, bw = weighted_equality_rows(level)
         _, wg = level.weights()
-        G, h = level.G, level.h
-        if wg is not None:
-            s = np.sqrt(wg)
-            G, h = G * s[:, None], h * s
-        rows += [A, G]
-        lo += [b, np.full(level.p, -BIG)]
-        hi += [b, h]
-        count += level.m + level.p
-        breaks.append(count)
-    A_all = np.vstack(rows) if rows else np.zeros((0, n))
-    bu, bl = np.concatenate(hi), np.concatenate(lo)
-    sense = np.zeros(count, dtype=c_int)
-    H = epsilon * np.eye(n)
+        Gw, hw = (level.G, level.h) if wg is None else (level.G * np.sqrt(wg)[:, None], level.h * np.sqrt(wg))
+        k = level.m + level.p
+        A[r : r + level.m, :n] = Aw
+        A[r + level.m : r + k, :n] = Gw
+        A[r : r + k, col : col + k] = -np.eye(k)
+        bl[n + r : n + r + k] = bu[n + r : n + r + k] = np.concatenate((bw, hw))
+        r += k
+        col += k
+    breaks = [n + r]  # level 0: bounds, hard rows and the linking equalities
+    col = n
+    for level, k in zip(hierarchy.levels, sizes):
+        A[r : r + k, col : col + k] = np.eye(k)
+        bu[n + r : n + r + k] = 0.0
+        bl[n + r : n + r + level.m] = 0.0
+        bl[n + r + level.m : n + r + k] = -BIG
+        r += k
+        col += k
+        breaks.append(n + r)
+    sense = np.zeros(bu.shape[0], dtype=c_int)
+    H = max(epsilon, HESSIAN) * np.eye(nx)
     t1 = time.perf_counter()
-    x, _, flag, _ = daqp.solve(H, np.zeros(n), A_all, bu, bl, sense,
-                               break_points=np.array(breaks, dtype=c_int), **settings)
+    x, _, flag, _ = daqp.solve(
+        H, np.zeros(nx), A, bu, bl, sense, break_points=np.array(breaks, dtype=c_int), **settings
+    )
     t2 = time.perf_counter()
     if flag <= 0:
+        if not hierarchy.hard_constraints_feasible():
+            raise InfeasibleError("the hard constraints (bounds and G u <= h) admit no u")
         raise SolverError(
             f"back-end 'daqp_hierarchical' failed on the whole hierarchy (exit flag {flag}); no u is returned",
-            level=None, level_name=None, solver="daqp_hierarchical", status=f"exit flag {flag}",
+            level=None,
+            level_name=None,
+            solver="daqp_hierarchical",
+            status=f"exit flag {flag}",
         )
-    x = np.asarray(x)
-    hard = hierarchy.has_bounds or hierarchy.G is not None
-    if hard:
-        viol, scale = 0.0, 1.0
-        if hierarchy.has_bounds:
-            viol = max(float(np.max(bl[:n] - x)), float(np.max(x - bu[:n])))
-        if hierarchy.G is not None:
-            viol = max(viol, float(np.max(hierarchy.G @ x - hierarchy.h)))
-            scale += float(np.max(np.abs(hierarchy.h), initial=0.0))
-        if viol > tolerance * scale:
-            raise InfeasibleError(
-                "the hard constraints (bounds and G u <= h) admit no u: "
-                f"DAQP's hierarchy violates them by {viol:.3g}"
-            )
-    return x, t1 - t0, t2 - t1
+    u = np.asarray(x)[:n]
+    viol = max(float(np.max(lo_b - u)), float(np.max(u - hi_b)), float(np.max(hard_G @ u - hard_h, initial=0.0)))
+    if viol > tolerance * (1.0 + float(np.max(np.abs(hard_h), initial=0.0))):
+        raise InfeasibleError(
+            f"the hard constraints (bounds and G u <= h) admit no u: DAQP's hierarchy violates them by {viol:.3g}"
+        )
+    return u, t1 - t0, t2 - t1

@@ -1,0 +1,180 @@
+"""The QP cascade (method="hqp") against independent references, on every installed back-end."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from reference import conditional_optima, lexicographic_reference
+from strategies import hierarchies, make_case
+
+import hqp
+
+# Per-back-end tolerance on level costs: |cost - reference| <= TOL * (1 + reference).
+# Measured here at accuracy="high"; first-order OSQP is the loosest.
+TOL = {
+    "daqp": 1e-6,
+    "quadprog": 1e-6,
+    "proxqp": 1e-4,  # measured worst 2.2e-5: ProxQP stops early on some rank-deficient levels
+    "osqp": 1e-4,
+    "clarabel": 1e-5,
+    "piqp": 1e-4,
+    "highs": 1e-3,  # HiGHS stops early on ill-conditioned QPs (u off by 1e-4 where the cost is flat)
+}
+BACKENDS = [s for s in TOL if s in hqp.installed_solvers()]
+# clear errors allowed on the fixed batch of 40 (measured here: HiGHS fails on 7 by its
+# iteration limit on nearly singular Hessians, the others on at most 1)
+ALLOWED_FAILURES = {"highs": 10}
+
+
+def assert_lexicographically_optimal(case, sol, tol):
+    """Feasible, and no level could do better than ``tol`` while the levels above keep their values."""
+    best = conditional_optima(case.rows, case.n, sol.u, case.lb, case.ub, case.G0, case.h0)
+    for k, (c, r) in enumerate(zip(sol.costs, best)):
+        assert c <= r + tol * (1 + abs(r)), f"level {k}: cost {c:.10g}, best reachable {r:.10g}"
+
+
+def assert_lexicographically_equal(costs, ref, tol):
+    """Compare level by level; the first level that differs decides."""
+    for k, (c, r) in enumerate(zip(costs, ref)):
+        assert abs(c - r) <= tol * (1 + abs(r)), f"level {k}: cost {c:.10g}, reference {r:.10g}"
+
+
+def case_args(case):
+    return dict(lb=case.lb, ub=case.ub, G=case.G0, h=case.h0)
+
+
+def reference_costs(case):
+    return lexicographic_reference(case.rows, case.n, case.lb, case.ub, case.G0, case.h0)
+
+
+def test_every_backend_of_the_table_is_installed():
+    # the dev extra installs them all: a missing one would silently shrink the test matrix
+    assert list(TOL) == BACKENDS
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+@given(case=hierarchies())
+def test_hqp_is_the_lexicographic_optimum_or_a_clear_error(solver, case):
+    try:
+        sol = hqp.solve(case.levels(), method="hqp", solver=solver, **case_args(case))
+    except hqp.SolverError as exc:  # allowed: a clear error naming the back-end, never a wrong u
+        assert solver in str(exc)  # noqa: PT017 - the property accepts either outcome
+        return
+    assert_lexicographically_optimal(case, sol, TOL[solver])
+    for k, report in enumerate(sol.levels):
+        assert report.name == f"L{k}"
+    if case.lb is not None:
+        assert np.all(sol.u >= case.lb - 10 * TOL[solver])
+        assert np.all(sol.u <= case.ub + 10 * TOL[solver])
+    if case.G0 is not None:
+        assert np.all(case.G0 @ sol.u <= case.h0 + 10 * TOL[solver])
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+def test_each_backend_solves_most_of_a_fixed_batch(solver):
+    """The property above accepts a clear error; this makes sure errors stay rare."""
+    batch = [make_case(np.random.default_rng(seed)) for seed in range(40)]
+    failures = 0
+    for case in batch:
+        try:
+            sol = hqp.solve(case.levels(), method="hqp", solver=solver, **case_args(case))
+        except hqp.SolverError:
+            failures += 1
+            continue
+        assert_lexicographically_optimal(case, sol, TOL[solver])
+    assert failures <= ALLOWED_FAILURES.get(solver, 2), f"{solver} failed on {failures} of {len(batch)} hierarchies"
+
+
+@given(case=hierarchies(inequalities=False, bounds=False, hard_rows=False))
+def test_equality_only_hqp_matches_strict(case):
+    strict = hqp.solve(case.levels(), method="strict")
+    cascade = hqp.solve(case.levels(), method="hqp", solver="daqp")
+    assert_lexicographically_equal(cascade.costs, strict.costs, 1e-7)
+
+
+def test_daqp_native_hierarchy_is_mostly_the_lexicographic_optimum():
+    """DAQP's own hierarchy is a fast alternative, not a reference: its measured miss rate is bounded.
+
+    Measured here on 300 random hierarchies: no failure, 2 misses (equality-only hierarchies
+    where a conflicting, dependent level makes DAQP leave the last free direction unused).
+    """
+    misses = 0
+    total = 0
+    for seed in range(60):
+        for flags in ({}, dict(inequalities=False, bounds=False, hard_rows=False)):
+            case = make_case(np.random.default_rng(seed), **flags)
+            sol = hqp.solve(case.levels(), method="hqp", solver="daqp_hierarchical", **case_args(case))
+            try:
+                assert_lexicographically_optimal(case, sol, 1e-5)
+            except AssertionError:
+                misses += 1
+            total += 1
+    assert misses <= 3, f"DAQP's hierarchy missed the optimum on {misses} of {total} hierarchies"
+
+
+def test_daqp_native_hierarchy_on_the_paper_case():
+    levels = [hqp.Level(A=[0.6, 0.8], b=[0.5]), hqp.Level(A=np.eye(2), b=[0.3, -0.4])]
+    strict = hqp.solve(levels, method="strict")
+    native = hqp.solve(levels, method="hqp", solver="daqp_hierarchical", lb=[-1, -1], ub=[1, 1])
+    np.testing.assert_allclose(native.u, strict.u, atol=1e-6)
+
+
+def test_conflicting_levels_keep_the_higher_one():
+    # u1 = 1 (top) against u1 = -1 (below), with u2 free: the lower level loses entirely in u1
+    levels = [hqp.Level(A=[1.0, 0.0], b=[1.0]), hqp.Level(A=np.eye(2), b=[-1.0, 3.0])]
+    for solver in BACKENDS:
+        np.testing.assert_allclose(hqp.solve(levels, solver=solver).u, [1.0, 3.0], atol=1e-4)
+
+
+def test_inequality_level_binds_only_near_its_bound():
+    # level 0: u1 <= 0.5 (set-based); level 1: reach u = (1, 1)
+    levels = [hqp.Level(G=[[1.0, 0.0]], h=[0.5]), hqp.Level(A=np.eye(2), b=[1.0, 1.0])]
+    np.testing.assert_allclose(hqp.solve(levels).u, [0.5, 1.0], atol=1e-8)
+    levels = [hqp.Level(G=[[1.0, 0.0]], h=[2.0]), hqp.Level(A=np.eye(2), b=[1.0, 1.0])]
+    np.testing.assert_allclose(hqp.solve(levels).u, [1.0, 1.0], atol=1e-8)
+
+
+def test_infeasible_inequality_level_is_least_violated_and_held():
+    # level 0 asks u1 <= -1 and u1 >= 1: best is u1 = 0 with both violated by 1; level 1 cannot undo it
+    levels = [hqp.Level(G=[[1.0, 0.0], [-1.0, 0.0]], h=[-1.0, -1.0]), hqp.Level(A=np.eye(2), b=[5.0, 2.0])]
+    for solver in BACKENDS:
+        sol = hqp.solve(levels, solver=solver)
+        np.testing.assert_allclose(sol.u, [0.0, 2.0], atol=1e-3)
+        np.testing.assert_allclose(sol.levels[0].slack, [1.0, 1.0], atol=1e-3)
+
+
+def test_bounds_hold_under_every_level():
+    levels = [hqp.Level(A=np.eye(2), b=[3.0, -3.0])]
+    for solver in BACKENDS:
+        sol = hqp.solve(levels, solver=solver, lb=[-1, -1], ub=[1, 1])
+        np.testing.assert_allclose(sol.u, [1.0, -1.0], atol=1e-5)
+
+
+def test_empty_null_space_stops_early():
+    levels = [
+        hqp.Level(A=np.eye(3), b=[1.0, 2.0, 3.0]),
+        hqp.Level(A=[1.0, 1.0, 1.0], b=[0.0]),
+        hqp.Level(G=[[1.0, 0.0, 0.0]], h=[0.0]),
+    ]
+    sol = hqp.solve(levels, solver="daqp")
+    np.testing.assert_allclose(sol.u, [1.0, 2.0, 3.0], atol=1e-9)
+    assert [r.optimised for r in sol.levels] == [True, False, False]
+
+
+def test_first_order_backend_reports_its_relaxation():
+    levels = [hqp.Level(G=[[1.0, 1.0]], h=[0.5]), hqp.Level(A=np.eye(2), b=[1.0, 1.0])]
+    sol = hqp.solve(levels, solver="osqp")
+    assert sol.hold_tolerance > 0
+    assert sol.levels[0].slack[0] <= sol.hold_tolerance * 10
+    np.testing.assert_allclose(sol.u, [0.25, 0.25], atol=1e-4)
+
+
+def test_warm_started_solver_matches_cold_solves_over_a_sequence():
+    rng = np.random.default_rng(7)
+    for solver in ("proxqp", "osqp"):
+        loop = hqp.HierarchySolver("hqp", solver)
+        for _ in range(20):
+            J = rng.standard_normal((1, 2))
+            levels = [hqp.Level(A=J, b=rng.standard_normal(1)), hqp.Level(A=np.eye(2), b=rng.standard_normal(2))]
+            warm = loop.solve(levels, lb=[-1, -1], ub=[1, 1])
+            cold = hqp.solve(levels, solver="daqp", lb=[-1, -1], ub=[1, 1])
+            assert_lexicographically_equal(warm.costs, cold.costs, TOL[solver])

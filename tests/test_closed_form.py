@@ -1,0 +1,122 @@
+"""NSB (paper Eq. 6) and strict recursion against hand-derived closed forms."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import given
+from strategies import hierarchies
+
+import hqp
+
+
+def paper_case(p=(0.13, -0.045)):
+    """Case study 5.1 at one robot position: obstacle avoidance over move-to-goal [m, m/s]."""
+    p = np.array(p)
+    po, pg, d, lam1 = np.array([0.20, -0.05]), np.array([0.40, -0.03]), 0.08, 10.0
+    dist = np.linalg.norm(p - po)
+    rhat = (p - po) / dist
+    levels = [
+        hqp.Level(A=rhat, b=[lam1 * (d - dist)], name="obstacle_avoidance"),
+        hqp.Level(A=np.eye(2), b=pg - p, name="move_to_goal"),
+    ]
+    return levels, rhat, lam1 * (d - dist), pg - p
+
+
+def test_paper_case_all_methods_give_v1_plus_tangent_projection():
+    levels, rhat, e1, v2 = paper_case()
+    v1 = rhat * e1  # J1^† λ1 (d - |p - po|), J1^† = r̂ for a unit row
+    expected = v1 + (np.eye(2) - np.outer(rhat, rhat)) @ v2
+    for method in ("nsb", "strict", "hqp"):
+        np.testing.assert_allclose(hqp.solve(levels, method=method).u, expected, atol=1e-9)
+
+
+def test_nsb_is_suboptimal_on_non_conflicting_tasks_where_strict_is_not():
+    # u = (1, 2, 0) meets both tasks; Eq. (6) projects v2 = A2^† b2 = (1.5, 1.5, 0) and misses
+    levels = [hqp.Level(A=[1.0, 0.0, 0.0], b=[1.0]), hqp.Level(A=[1.0, 1.0, 0.0], b=[3.0])]
+    nsb = hqp.solve(levels, method="nsb")
+    strict = hqp.solve(levels, method="strict")
+    np.testing.assert_allclose(nsb.u, [1.0, 1.5, 0.0], atol=1e-12)
+    np.testing.assert_allclose(strict.u, [1.0, 2.0, 0.0], atol=1e-12)
+    assert nsb.levels[1].cost == pytest.approx(0.125)
+    assert strict.levels[1].cost == pytest.approx(0.0, abs=1e-20)
+    np.testing.assert_allclose(hqp.solve(levels, method="hqp").u, [1.0, 2.0, 0.0], atol=1e-7)
+
+
+def test_nsb_three_levels_projects_on_the_level_immediately_above():
+    rng = np.random.default_rng(3)
+    A = [rng.standard_normal((1, 4)), rng.standard_normal((2, 4)), rng.standard_normal((2, 4))]
+    b = [rng.standard_normal(1), rng.standard_normal(2), rng.standard_normal(2)]
+    P = [np.linalg.pinv(a) for a in A]
+    v = [P[i] @ b[i] for i in range(3)]
+    N = [np.eye(4) - P[i] @ A[i] for i in range(3)]
+    expected = v[0] + N[0] @ (v[1] + N[1] @ v[2])  # Eq. (6) written out
+    levels = [hqp.Level(A=A[i], b=b[i]) for i in range(3)]
+    np.testing.assert_allclose(hqp.solve(levels, method="nsb").u, expected, atol=1e-12)
+
+
+def test_strict_matches_the_siciliano_slotine_projector_form():
+    rng = np.random.default_rng(4)
+    n = 5
+    A = [rng.standard_normal((2, n)), rng.standard_normal((1, n)), rng.standard_normal((3, n))]
+    b = [rng.standard_normal(a.shape[0]) for a in A]
+    u, NA = np.zeros(n), np.eye(n)  # textbook: u_k = u_{k-1} + (A_k N)^† (b_k - A_k u), N from stacked A
+    stacked = np.zeros((0, n))
+    for a, bk in zip(A, b):
+        u = u + np.linalg.pinv(a @ NA) @ (bk - a @ u)
+        stacked = np.vstack([stacked, a])
+        NA = np.eye(n) - np.linalg.pinv(stacked) @ stacked
+    levels = [hqp.Level(A=a, b=bk) for a, bk in zip(A, b)]
+    np.testing.assert_allclose(hqp.solve(levels, method="strict").u, u, atol=1e-10)
+
+
+def test_full_rank_primary_task_empties_the_null_space():
+    levels = [hqp.Level(A=np.eye(2), b=[1.0, 2.0], name="full"), hqp.Level(A=[1.0, 1.0], b=[10.0], name="low")]
+    for method in ("nsb", "strict", "hqp"):
+        sol = hqp.solve(levels, method=method)
+        np.testing.assert_allclose(sol.u, [1.0, 2.0], atol=1e-8)
+    assert hqp.solve(levels, method="strict").levels[1].optimised is False
+    assert hqp.solve(levels, method="hqp").level("low").optimised is False
+
+
+def test_damped_pseudo_inverse_is_the_tikhonov_solution():
+    A = np.array([[1.0, 1.0], [1.0, 1.0 + 1e-9]])  # nearly singular
+    b = np.array([1.0, -1.0])
+    lam = 0.1
+    expected = np.linalg.solve(A.T @ A + lam**2 * np.eye(2), A.T @ b)
+    for method in ("nsb", "strict"):
+        u = hqp.solve([hqp.Level(A=A, b=b)], method=method, damping=lam).u
+        np.testing.assert_allclose(u, expected, atol=1e-10)
+        assert np.all(np.isfinite(u))
+
+
+def test_saturation_scales_along_the_direction():
+    levels, *_ = paper_case()
+    free = hqp.solve(levels, method="nsb").u
+    sol = hqp.solve(levels, method="nsb", lb=[-0.05, -0.05], ub=[0.05, 0.05])
+    assert sol.status == "optimal (saturated)"
+    assert np.max(np.abs(sol.u)) == pytest.approx(0.05)
+    np.testing.assert_allclose(sol.u / np.linalg.norm(sol.u), free / np.linalg.norm(free), atol=1e-12)
+    assert sol.saturation_scale == pytest.approx(0.05 / np.max(np.abs(free)))
+
+
+@given(hierarchies(inequalities=False, bounds=False, hard_rows=False))
+def test_strict_is_lexicographically_optimal(case):
+    """Each level's cost under strict is the least squares of that level over the optimal set above.
+
+    Independent check with scipy: the set where the higher levels keep strict's values is
+    u0 + null(held) z; the best cost of level k there comes from lstsq.
+    """
+    sol = hqp.solve(case.levels(), method="strict")
+    n = case.n
+    held = np.zeros((0, n))
+    for k, (A, b, _, _) in enumerate(case.rows):
+        Z = scipy.linalg.null_space(held, rcond=1e-10) if held.shape[0] else np.eye(n)
+        if Z.shape[1] == 0:
+            break
+        u0 = sol.u  # any point of the set works: lstsq below re-optimises over the whole null space
+        # rcond relative to |A|: A Z is pure round-off when A depends on the rows above
+        M = A @ Z
+        z = np.linalg.pinv(M, rtol=1e-10 * np.linalg.norm(A) / max(np.linalg.norm(M, 2), 1e-300)) @ (b - A @ u0)
+        best = 0.5 * np.sum((A @ (u0 + Z @ z) - b) ** 2)
+        assert sol.levels[k].cost <= best + 1e-8 * (1 + best)
+        held = np.vstack([held, A])

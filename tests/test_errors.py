@@ -1,0 +1,98 @@
+"""Bad input raises a ValueError subclass naming the level and what is wrong; failures never pass silently."""
+
+import numpy as np
+import pytest
+
+import hqp
+
+
+def two_levels():
+    return [hqp.Level(A=[1.0, 0.0], b=[1.0], name="top"), hqp.Level(A=np.eye(2), b=[0.0, 0.0], name="goal")]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(A=np.eye(2), b=[1.0, 2.0, 3.0], name="goal"), "level 'goal': A has 2 rows but b has 3"),
+        (dict(A=[[1.0, np.nan]], b=[1.0], name="obstacle"), "level 'obstacle': A contains NaN or inf"),
+        (dict(A=[[1.0, 0.0]], b=[np.inf]), "b contains NaN or inf"),
+        (dict(A=[[1.0, 0.0]]), "A and b must be given together"),
+        (dict(), "has no rows"),
+        (dict(A=[[1.0, 0.0]], b=[1.0], G=[[1.0, 0.0, 0.0]], h=[0.0]), "A has 2 columns but G has 3"),
+        (dict(A=[[1.0, 0.0]], b=[1.0], weight=-1.0), "weight must be a finite number >= 0"),
+        (dict(A=[[1.0, 0.0]], b=[1.0], weight=[1.0, 2.0]), "weight has 2 entries, expected one per row (1"),
+        (dict(A=[["a", 0.0]], b=[1.0]), "A must be a numeric matrix"),
+    ],
+)
+def test_malformed_level(kwargs, message):
+    with pytest.raises(hqp.InputError) as info:
+        hqp.Level(**kwargs)
+    assert message in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+def test_levels_of_different_widths_name_the_level():
+    levels = [hqp.Level(A=[1.0, 0.0], b=[1.0]), hqp.Level(A=np.eye(3), b=np.zeros(3), name="wide")]
+    with pytest.raises(ValueError, match=r"level 1 \('wide'\): rows have 3 columns, level 0 has 2"):
+        hqp.solve(levels)
+
+
+def test_unknown_solver_lists_the_installed_ones_and_the_extra():
+    with pytest.raises(hqp.SolverNotFound) as info:
+        hqp.solve(two_levels(), solver="gurobi-but-misspelt")
+    msg = str(info.value)
+    assert "'gurobi-but-misspelt'" in msg
+    for name in ("daqp", "proxqp", "osqp", "quadprog"):
+        assert name in msg
+    assert "[solvers]" in msg
+    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize("method", ["nsb", "strict"])
+def test_inequality_rows_given_to_closed_forms(method):
+    levels = [hqp.Level(A=[1.0, 0.0], b=[1.0]), hqp.Level(A=np.eye(2), b=[0, 0], G=[[0.0, 1.0]], h=[0.0], name="g")]
+    with pytest.raises(hqp.InputError, match=rf"level 1 \('g'\) has 1 inequality rows; method '{method}'"):
+        hqp.solve(levels, method=method)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(method="magic"), "method must be one of nsb, strict, hqp, weighted"),
+        (dict(method="nsb", solver="daqp"), "closed-form and takes no solver"),
+        (dict(accuracy="extreme"), "accuracy must be one of"),
+        (dict(damping=-0.1), "damping must be a finite number >= 0"),
+        (dict(lb=[1.0, 1.0], ub=[0.0, 0.0]), "lb[0] = 1.0 is above ub[0] = 0.0"),
+        (dict(lb=[0.0, 0.0, 0.0]), "lb has 3 entries, expected 2"),
+        (dict(method="weighted", solver="daqp_hierarchical"), "use it with method='hqp'"),
+        (dict(G=[[1.0, 0.0]], h=[0.0, 1.0]), "G has 1 rows but h has 2"),
+        (dict(method="nsb", lb=[0.1, 0.1], ub=[1.0, 1.0]), "needs lb <= 0 <= ub"),
+    ],
+)
+def test_bad_options(kwargs, message):
+    with pytest.raises(hqp.InputError) as info:
+        hqp.solve(two_levels(), **kwargs)
+    assert message in str(info.value)
+
+
+def test_empty_hierarchy():
+    with pytest.raises(hqp.InputError, match="levels is empty"):
+        hqp.solve([])
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog", "proxqp", "osqp", "clarabel", "daqp_hierarchical"])
+def test_infeasible_hard_constraints_are_a_clear_error(solver):
+    # u1 <= -1 and u1 >= 1 as hard rows
+    with pytest.raises(hqp.InfeasibleError, match="hard constraints"):
+        hqp.solve(two_levels(), solver=solver, G=[[1.0, 0.0], [-1.0, 0.0]], h=[-1.0, -1.0])
+
+
+def test_failing_backend_names_the_level_and_the_backend():
+    # one iteration is not enough for OSQP: the error names level and back-end, no u comes back
+    levels = [hqp.Level(A=[1.0, 1.0], b=[1.0], name="top"), hqp.Level(A=np.eye(2), b=[3.0, 0.0], name="goal")]
+    with pytest.raises(hqp.SolverError) as info:
+        hqp.solve(levels, solver="osqp", max_iter=1, lb=[-2, -2], ub=[2, 2])
+    err = info.value
+    assert (err.level, err.level_name, err.solver) == (0, "top", "osqp")
+    for part in ("level 0 ('top')", "'osqp'", "no u is returned"):
+        assert part in str(err)
