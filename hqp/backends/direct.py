@@ -27,6 +27,41 @@ def _bounds_or_inf(qp: QP) -> tuple[np.ndarray, np.ndarray]:
     return lb, ub
 
 
+def daqp_arguments(qp: QP) -> tuple[np.ndarray, ...]:
+    """``(H, f, A, bupper, blower, sense)`` for ``daqp.solve``: bounds first, as DAQP's simple bounds."""
+    n = qp.n
+    has_box = qp.lb is not None or qp.ub is not None
+    ms = n if has_box else 0
+    mg = 0 if qp.G is None else qp.G.shape[0]
+    bu = np.empty(ms + mg)
+    bl = np.full(ms + mg, -BIG)
+    if has_box:
+        lb, ub = _bounds_or_inf(qp)
+        bu[:ms] = np.minimum(ub, BIG)
+        bl[:ms] = np.maximum(lb, -BIG)
+    if mg:
+        bu[ms:] = qp.h
+    A = qp.G if mg else np.zeros((0, n))
+    return qp.P, qp.q, A, bu, bl, np.zeros(ms + mg, dtype=c_int)
+
+
+def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """``(G, a, C, b)`` for ``quadprog.solve_qp`` (``min 1/2 x'Gx - a'x``, ``C' x >= b``)."""
+    n = qp.n
+    blocks, rhs = [], []
+    if qp.G is not None and qp.G.shape[0]:
+        blocks.append(-qp.G)
+        rhs.append(-qp.h)
+    for sign, bound in ((1.0, qp.lb), (-1.0, qp.ub)):
+        if bound is not None:
+            keep = np.isfinite(bound)
+            blocks.append(sign * np.eye(n)[keep])
+            rhs.append(sign * bound[keep])
+    if not blocks:  # quadprog rejects an empty (n, 0) matrix
+        return qp.P, -qp.q, None, None
+    return qp.P, -qp.q, np.vstack(blocks).T, np.concatenate(rhs)
+
+
 class DaqpBackend(Backend):
     """DAQP (dual active set). Stateless per call: its setup costs microseconds.
 
@@ -57,26 +92,11 @@ class DaqpBackend(Backend):
         self._daqp = daqp
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
-        n = qp.n
-        has_box = qp.lb is not None or qp.ub is not None
-        ms = n if has_box else 0
-        mg = 0 if qp.G is None else qp.G.shape[0]
-        bu = np.empty(ms + mg)
-        bl = np.full(ms + mg, -BIG)
-        if has_box:
-            lb, ub = _bounds_or_inf(qp)
-            bu[:ms] = np.minimum(ub, BIG)
-            bl[:ms] = np.maximum(lb, -BIG)
-        if mg:
-            bu[ms:] = qp.h
-            A = qp.G
-        else:
-            A = np.zeros((0, n))
-        sense = np.zeros(ms + mg, dtype=c_int)
+        args = daqp_arguments(qp)
         t0 = time.perf_counter()
-        x, _, flag, info = self._daqp.solve(qp.P, qp.q, A, bu, bl, sense, **self.settings)
+        x, _, flag, info = self._daqp.solve(*args, **self.settings)
         if flag in (-1, -2) and "eps_prox" not in self.settings:  # infeasible or cycling: see docstring
-            x, _, flag, info = self._daqp.solve(qp.P, qp.q, A, bu, bl, sense, **self.settings, eps_prox=1e-8)
+            x, _, flag, info = self._daqp.solve(*args, **self.settings, eps_prox=1e-8)
         dt = time.perf_counter() - t0
         found = flag == 1
         return QPResult(
@@ -100,21 +120,10 @@ class QuadprogBackend(Backend):
         self._solve_qp = quadprog.solve_qp
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
-        n = qp.n
-        blocks, rhs = [], []
-        if qp.G is not None and qp.G.shape[0]:
-            blocks.append(-qp.G)
-            rhs.append(-qp.h)
-        for sign, bound in ((1.0, qp.lb), (-1.0, qp.ub)):
-            if bound is not None:
-                keep = np.isfinite(bound)
-                blocks.append(sign * np.eye(n)[keep])
-                rhs.append(sign * bound[keep])
-        C = np.vstack(blocks).T if blocks else None  # quadprog rejects an empty (n, 0) matrix
-        b = np.concatenate(rhs) if rhs else None
+        P, a, C, b = quadprog_arguments(qp)
         t0 = time.perf_counter()
         try:
-            x, _, _, iters, _, _ = self._solve_qp(qp.P, -qp.q, C, b, 0, **self.settings)
+            x, _, _, iters, _, _ = self._solve_qp(P, a, C, b, 0, **self.settings)
         except ValueError as exc:  # quadprog reports failure by raising
             return QPResult(None, False, str(exc), time.perf_counter() - t0)
         return QPResult(x, True, "optimal", time.perf_counter() - t0, int(iters[0]))

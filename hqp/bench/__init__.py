@@ -1,0 +1,1 @@
+"""Benchmarks: the engine's overhead over bare back-end calls (``hqp overhead``)."""

@@ -1,0 +1,193 @@
+"""How much ``hqp.solve`` costs over the bare computation it wraps, measured in one run.
+
+The problem is the paper's case study 5.1 at one robot position: obstacle
+avoidance (one row) over move-to-goal (``J = I``), two variables, bounds of
+0.05 m/s on each velocity component. For each method and back-end it times
+
+* the library call (``HierarchySolver.solve`` with the solver built once, as in a
+  control loop, and the one-shot ``hqp.solve``),
+* the bare computation doing the same work: numpy's Eq. (6) for ``nsb``; for a QP
+  back-end, the library's own calls on exactly the QPs the cascade builds (captured
+  from one solve, converted to the library's format before timing),
+
+and prints medians and the ratio library / bare. Absolute times on a shared
+machine mean little; the ratios are measured in the same run.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import HierarchySolver, Level, installed_solvers, solve
+from ..backends import QP, Backend, make_backend
+from ..backends.direct import daqp_arguments, quadprog_arguments
+
+#: robot position and paper's numbers [m, m/s]
+P, P_OBSTACLE, P_GOAL, SAFE, LAMBDA1 = (0.13, -0.045), (0.20, -0.05), (0.40, -0.03), 0.08, 10.0
+BOUND = 0.05
+
+
+def paper_levels() -> list[Level]:
+    """The two levels of case study 5.1 at the benchmark's robot position."""
+    p, po, pg = np.array(P), np.array(P_OBSTACLE), np.array(P_GOAL)
+    dist = float(np.linalg.norm(p - po))
+    rhat = (p - po) / dist
+    return [Level(A=rhat, b=[LAMBDA1 * (SAFE - dist)], name="obstacle_avoidance"),
+            Level(A=np.eye(2), b=pg - p, name="move_to_goal")]
+
+
+def median_time(fn: Callable[[], object], *, repeat: int, number: int) -> float:
+    """Median over ``repeat`` batches of the mean time of ``number`` calls, after a warm-up [s]."""
+    for _ in range(max(number // 4, 5)):
+        fn()
+    samples = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        samples.append((time.perf_counter() - t0) / number)
+    return statistics.median(samples)
+
+
+class _Recorder(Backend):
+    """Wraps a back-end and keeps the QPs it is given."""
+
+    def __init__(self, inner: Backend) -> None:
+        super().__init__(inner.settings)
+        self.inner, self.name, self.qps = inner, inner.name, []
+
+    def solve(self, qp: QP, slot: int = 0):
+        self.qps.append(qp)
+        return self.inner.solve(qp, slot)
+
+
+def captured_qps(solver: str, levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> list[QP]:
+    """The QPs the cascade hands to ``solver`` on this hierarchy."""
+    loop = HierarchySolver("hqp", solver)
+    recorder = _Recorder(loop._backend)
+    loop._backend = recorder
+    loop.solve(levels, lb=lb, ub=ub)
+    return recorder.qps
+
+
+def bare_call(solver: str, qps: list[QP]) -> Callable[[], None]:
+    """The back-end library's own calls on ``qps``, arguments prepared beforehand."""
+    if solver == "daqp":
+        import daqp
+
+        args = [daqp_arguments(qp) for qp in qps]
+        return lambda: [daqp.solve(*a) for a in args]
+    if solver == "quadprog":
+        import quadprog
+
+        args = [quadprog_arguments(qp) for qp in qps]
+        return lambda: [quadprog.solve_qp(*a) for a in args]
+    if solver in ("proxqp", "osqp"):
+        # the library's own persistent objects, updated and re-solved (what the direct path does)
+        backend, _ = make_backend(solver, "high", {})
+        for k, qp in enumerate(qps):
+            backend.solve(qp, slot=k)
+        works = [backend._work[k][1] for k in range(len(qps))]
+        return lambda: [w.solve() for w in works]
+    import qpsolvers
+
+    name = solver.removeprefix("qpsolvers:")
+    backend, _ = make_backend(solver, "high", {})
+    problems = [qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub) for qp in qps]
+    return lambda: [qpsolvers.solve_problem(pb, solver=name, **backend.settings) for pb in problems]
+
+
+@dataclass
+class Row:
+    """One line of the report: times in seconds."""
+
+    method: str
+    solver: str
+    library: float
+    one_shot: float
+    bare: float
+    bare_what: str
+
+    @property
+    def ratio(self) -> float:
+        return self.library / self.bare
+
+
+def bare_nsb(levels: list[Level]) -> Callable[[], np.ndarray]:
+    """Eq. (6) in plain numpy on the same rows."""
+    J1, r1 = levels[0].A, levels[0].b
+    J2, r2 = levels[1].A, levels[1].b
+    eye = np.eye(J1.shape[1])
+
+    def eq6() -> np.ndarray:
+        P1 = np.linalg.pinv(J1)
+        return P1 @ r1 + (eye - P1 @ J1) @ (np.linalg.pinv(J2) @ r2)
+
+    return eq6
+
+
+def run(*, repeat: int = 15, number: int = 200, solvers: list[str] | None = None) -> list[Row]:
+    """Measure every method and back-end; returns the rows of the report."""
+    levels = paper_levels()
+    lb, ub = np.full(2, -BOUND), np.full(2, BOUND)
+    rows = []
+    t_numpy = median_time(bare_nsb(levels), repeat=repeat, number=number)
+    for method in ("nsb", "strict"):
+        loop = HierarchySolver(method)
+        lib = median_time(lambda loop=loop: loop.solve(levels), repeat=repeat, number=number)
+        one = median_time(lambda m=method: solve(levels, method=m), repeat=repeat, number=number)
+        rows.append(Row(method, "numpy", lib, one, t_numpy, "numpy Eq. (6)"))
+    installed = installed_solvers()
+    for solver in solvers or [s for s in installed if not s.startswith("qpsolvers:")]:
+        loop = HierarchySolver("hqp", solver)
+        lib = median_time(lambda loop=loop: loop.solve(levels, lb=lb, ub=ub), repeat=repeat, number=number)
+        one = median_time(lambda s=solver: solve(levels, solver=s, lb=lb, ub=ub), repeat=repeat, number=number)
+        if solver == "daqp_hierarchical":
+            bare, what = _bare_daqp_hierarchy(levels, lb, ub), "one daqp.solve(break_points)"
+        else:
+            qps = captured_qps(solver, levels, lb, ub)
+            bare = median_time(bare_call(solver, qps), repeat=repeat, number=number)
+            what = f"{len(qps)} bare {solver} calls"
+        rows.append(Row("hqp", solver, lib, one, bare, what))
+    return rows
+
+
+def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> float:
+    import daqp
+
+    from ..methods import daqp_hierarchy
+
+    captured = {}
+    real = daqp.solve
+
+    def spy(*args, **kwargs):
+        captured["call"] = (args, kwargs)
+        return real(*args, **kwargs)
+
+    daqp.solve = spy
+    try:
+        solve(levels, solver="daqp_hierarchical", lb=lb, ub=ub)
+    finally:
+        daqp.solve = real
+    del daqp_hierarchy
+    args, kwargs = captured["call"]
+    return median_time(lambda: real(*args, **kwargs), repeat=15, number=200)
+
+
+def format_report(rows: list[Row]) -> str:
+    """The table printed by ``hqp overhead``."""
+    head = f"{'method':<8} {'solver':<20} {'loop [us]':>10} {'one-shot [us]':>14} {'bare [us]':>10} {'ratio':>6}  bare"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(
+            f"{r.method:<8} {r.solver:<20} {r.library * 1e6:>10.1f} {r.one_shot * 1e6:>14.1f} "
+            f"{r.bare * 1e6:>10.1f} {r.ratio:>6.2f}  {r.bare_what}"
+        )
+    lines.append("")
+    lines.append("loop: HierarchySolver built once, solve() per step; one-shot: hqp.solve(); ratio = loop / bare")
+    return "\n".join(lines)
