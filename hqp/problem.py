@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +38,21 @@ class Hierarchy:
     @property
     def has_bounds(self) -> bool:
         return self.lb is not None or self.ub is not None
+
+    @cached_property
+    def lb_or_inf(self) -> Array:
+        return self.lb if self.lb is not None else np.full(self.n, -np.inf)
+
+    @cached_property
+    def ub_or_inf(self) -> Array:
+        return self.ub if self.ub is not None else np.full(self.n, np.inf)
+
+    @cached_property
+    def bound_rows(self) -> tuple[Array, Array]:
+        """The finite bounds as rows ``[I; -I] u <= [ub; -lb]``."""
+        eye = np.eye(self.n)
+        hi, lo = np.isfinite(self.ub_or_inf), np.isfinite(self.lb_or_inf)
+        return np.vstack((eye[hi], -eye[lo])), np.concatenate((self.ub_or_inf[hi], -self.lb_or_inf[lo]))
 
     def hard_constraints_feasible(self) -> bool:
         """Whether some ``u`` meets the bounds and ``G u <= h`` (an LP, asked only after a failure).

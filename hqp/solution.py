@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .problem import Hierarchy
 
 Array = NDArray[np.float64]
 
@@ -42,7 +47,10 @@ class Solution:
             or ``"numpy"`` for the closed-form methods.
         status: ``"optimal"``, or ``"optimal (saturated)"`` when a closed-form
             method scaled ``u`` into the bounds.
-        levels: one :class:`LevelReport` per level, highest priority first.
+        levels: one :class:`LevelReport` per level, highest priority first (computed
+            on first access, so a control loop that only needs ``u`` does not pay for it).
+        hierarchy: the validated problem that was solved.
+        optimised: per level, whether it was optimised (``False`` past an empty null space).
         build_time: seconds spent building the problems (this library's work).
         solve_time: seconds spent inside the back-end calls (0 for closed forms).
         hold_tolerance: the tolerance by which higher-level inequality rows were
@@ -57,12 +65,21 @@ class Solution:
     method: str
     solver: str
     status: str
-    levels: list[LevelReport] = field(default_factory=list)
+    hierarchy: Hierarchy = field(repr=False)
+    optimised: list[bool] = field(repr=False)
     build_time: float = 0.0
     solve_time: float = 0.0
     hold_tolerance: float = 0.0
     saturation_scale: float = 1.0
     iterations: int = 0
+
+    @cached_property
+    def levels(self) -> list[LevelReport]:
+        reports = []
+        for name, level, opt in zip(self.hierarchy.names, self.hierarchy.levels, self.optimised):
+            res, viol = level.residuals(self.u)
+            reports.append(LevelReport(name, res, viol, level.cost(self.u), opt))
+        return reports
 
     def level(self, key: int | str) -> LevelReport:
         """The report of a level by index or by name."""

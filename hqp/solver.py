@@ -18,7 +18,7 @@ from .methods.closed_form import saturate, solve_nsb, solve_strict
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
 from .problem import Hierarchy, build_hierarchy
-from .solution import LevelReport, Solution
+from .solution import Solution
 
 Array = NDArray[np.float64]
 
@@ -146,7 +146,8 @@ class HierarchySolver:
             method=method,
             solver=solver_name,
             status=status,
-            levels=_reports(hierarchy, u, optimised),
+            hierarchy=hierarchy,
+            optimised=optimised,
             build_time=build_time,
             solve_time=solve_time,
             hold_tolerance=hold,
@@ -244,11 +245,3 @@ def solve(
 
 def _since(t0: float) -> float:
     return time.perf_counter() - t0
-
-
-def _reports(hierarchy: Hierarchy, u: Array, optimised: list[bool]) -> list[LevelReport]:
-    reports = []
-    for name, level, opt in zip(hierarchy.names, hierarchy.levels, optimised):
-        res, viol = level.residuals(u)
-        reports.append(LevelReport(name, res, viol, level.cost(u), opt))
-    return reports

@@ -120,3 +120,20 @@ def test_strict_is_lexicographically_optimal(case):
         best = 0.5 * np.sum((A @ (u0 + Z @ z) - b) ** 2)
         assert sol.levels[k].cost <= best + 1e-8 * (1 + best)
         held = np.vstack([held, A])
+
+
+def test_single_row_null_space_by_householder_matches_scipy():
+    from hqp.linalg import null_space
+
+    rng = np.random.default_rng(11)
+    for n in (2, 3, 6):
+        for _ in range(20):
+            row = rng.standard_normal((1, n))
+            row[0, 0] *= rng.choice([-1.0, 1.0, 0.0])  # both signs of the pivot, and a zero pivot
+            Z = null_space(row)
+            assert Z.shape == (n, n - 1)
+            np.testing.assert_allclose(Z.T @ Z, np.eye(n - 1), atol=1e-12)
+            np.testing.assert_allclose(row @ Z, 0.0, atol=1e-12)
+            ref = scipy.linalg.null_space(row)  # same subspace: equal projectors
+            np.testing.assert_allclose(Z @ Z.T, ref @ ref.T, atol=1e-12)
+    np.testing.assert_allclose(null_space(np.zeros((1, 3))), np.eye(3))

@@ -35,7 +35,8 @@ def test_cli_bad_input_exits_2():
     assert "duration" in result.output
     result = CliRunner().invoke(main, ["overhead", "--solver", "nosuchsolver", "--repeat", "3", "--number", "1"])
     assert result.exit_code == 2
-    assert "nosuchsolver" in result.output and "installed back-ends" in result.output
+    assert "nosuchsolver" in result.output
+    assert "installed back-ends" in result.output
 
 
 def test_cli_overhead_prints_every_method():

@@ -38,13 +38,13 @@ class QP:
     def violation(self, x: Array) -> float:
         """Largest constraint violation of ``x`` (0 when feasible)."""
         v = 0.0
-        if self.G is not None and self.G.shape[0]:
-            v = max(v, float(np.max(self.G @ x - self.h)))
+        if self.G is not None:
+            v = max(v, (self.G @ x - self.h).max(initial=0.0))
         if self.lb is not None:
-            v = max(v, float(np.max(self.lb - x)))
+            v = max(v, (self.lb - x).max())
         if self.ub is not None:
-            v = max(v, float(np.max(x - self.ub)))
-        return v
+            v = max(v, (x - self.ub).max())
+        return float(v)
 
 
 @dataclass

@@ -8,7 +8,6 @@ structure every step, so these classes keep what can be kept.
 from __future__ import annotations
 
 import time
-from ctypes import c_int
 from typing import Any, ClassVar
 
 import numpy as np
@@ -28,21 +27,23 @@ def _bounds_or_inf(qp: QP) -> tuple[np.ndarray, np.ndarray]:
 
 
 def daqp_arguments(qp: QP) -> tuple[np.ndarray, ...]:
-    """``(H, f, A, bupper, blower, sense)`` for ``daqp.solve``: bounds first, as DAQP's simple bounds."""
+    """``(H, f, A, bupper, blower, sense)`` for ``daqp.solve``: bounds first, as DAQP's simple bounds.
+
+    DAQP takes infinite bounds as they are (checked in the test suite through the
+    unbounded slacks of the cascade).
+    """
     n = qp.n
     has_box = qp.lb is not None or qp.ub is not None
-    ms = n if has_box else 0
     mg = 0 if qp.G is None else qp.G.shape[0]
-    bu = np.empty(ms + mg)
-    bl = np.full(ms + mg, -BIG)
     if has_box:
         lb, ub = _bounds_or_inf(qp)
-        bu[:ms] = np.minimum(ub, BIG)
-        bl[:ms] = np.maximum(lb, -BIG)
-    if mg:
-        bu[ms:] = qp.h
+        bu = np.concatenate((ub, qp.h)) if mg else ub
+        bl = np.concatenate((lb, np.full(mg, -np.inf))) if mg else lb
+    else:
+        bu = qp.h if mg else np.zeros(0)
+        bl = np.full(mg, -np.inf)
     A = qp.G if mg else np.zeros((0, n))
-    return qp.P, qp.q, A, bu, bl, np.zeros(ms + mg, dtype=c_int)
+    return qp.P, qp.q, A, bu, bl, np.zeros(bu.shape[0], dtype=np.intc)
 
 
 def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:

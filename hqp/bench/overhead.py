@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import HierarchySolver, Level, installed_solvers, solve
 from ..backends import QP, Backend, make_backend
-from ..backends.direct import daqp_arguments, quadprog_arguments
+from ..backends.direct import OsqpBackend, daqp_arguments, quadprog_arguments
 
 #: robot position and paper's numbers [m, m/s]
 P, P_OBSTACLE, P_GOAL, SAFE, LAMBDA1 = (0.13, -0.045), (0.20, -0.05), (0.40, -0.03), 0.08, 10.0
@@ -88,12 +88,36 @@ def bare_call(solver: str, qps: list[QP]) -> Callable[[], None]:
         args = [quadprog_arguments(qp) for qp in qps]
         return lambda: [quadprog.solve_qp(*a) for a in args]
     if solver in ("proxqp", "osqp"):
-        # the library's own persistent objects, updated and re-solved (what the direct path does)
+        # the library's own persistent objects, given the new data and re-solved: what a
+        # hand-written control loop with these libraries would do
         backend, _ = make_backend(solver, "high", {})
         for k, qp in enumerate(qps):
             backend.solve(qp, slot=k)
         works = [backend._work[k][1] for k in range(len(qps))]
-        return lambda: [w.solve() for w in works]
+        if solver == "proxqp":
+            args = []
+            for qp in qps:
+                mg = 0 if qp.G is None else qp.G.shape[0]
+                box = () if qp.lb is None else (qp.lb, qp.ub)
+                args.append((qp.P, qp.q, None, None, qp.G, np.full(mg, -np.inf), qp.h, *box))
+
+            def proxqp_calls() -> None:
+                for work, a in zip(works, args):
+                    work.update(*a)
+                    work.solve()
+
+            return proxqp_calls
+        data = []
+        for qp in qps:
+            A, lo, hi = OsqpBackend._stack(qp)
+            data.append({"q": qp.q, "l": lo, "u": hi, "Px": qp.P.T[np.tril_indices(qp.n)], "Ax": A.T.reshape(-1)})
+
+        def osqp_calls() -> None:
+            for work, d in zip(works, data):
+                work.update(**d)
+                work.solve()
+
+        return osqp_calls
     import qpsolvers
 
     name = solver.removeprefix("qpsolvers:")

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from ..backends import QP, Backend
 from ..errors import InfeasibleError, SolverError
-from ..linalg import solve_and_null_space, weighted_equality_rows
+from ..linalg import frobenius, null_space, weighted_equality_rows
 from ..problem import Hierarchy
 
 Array = NDArray[np.float64]
@@ -84,7 +84,9 @@ def solve_cascade(
             optimised.append(False)
             continue
         t0 = time.perf_counter()
-        qp = _level_qp(hierarchy, level, u, Z, held_G, held_h, epsilon, MARGIN if k else None)
+        A, b = weighted_equality_rows(level)
+        M = A if Z is None else A @ Z
+        qp = _level_qp(hierarchy, level, A, b, M, u, Z, held_G, held_h, epsilon, MARGIN if k else None)
         t1 = time.perf_counter()
         res = backend.solve(qp, slot=k)
         build += t1 - t0
@@ -99,14 +101,14 @@ def solve_cascade(
             raise _fail(hierarchy, k, backend, res.status, "found no solution")
         t2 = time.perf_counter()
         x = res.x
-        scale = 1.0 + float(np.max(np.abs(qp.h))) if qp.h is not None and qp.h.size else 1.0
-        if qp.violation(x) > tolerance * scale:
+        viol = qp.violation(x)
+        if viol > tolerance and viol > tolerance * (1.0 + np.abs(qp.h).max(initial=0.0)):
             raise _fail(
                 hierarchy,
                 k,
                 backend,
                 res.status,
-                f"returned a point violating its constraints by {qp.violation(x):.3g} (tolerance {tolerance:g})",
+                f"returned a point violating its constraints by {viol:.3g} (tolerance {tolerance:g})",
             )
         nz = n if Z is None else Z.shape[1]
         z = x[:nz]
@@ -115,14 +117,12 @@ def solve_cascade(
             held_G.append(level.G)
             held_h.append(level.h + np.maximum(level.G @ u - level.h, 0.0))
         if level.m and k < last:
-            A, _ = weighted_equality_rows(level)
-            M = A if Z is None else A @ Z
-            _, null = solve_and_null_space(M, np.zeros(M.shape[0]), rcond=rcond, scale=float(np.sqrt(np.sum(A * A))))
+            null = null_space(M, rcond=rcond, scale=frobenius(A))
             Z = null if Z is None else Z @ null
         build += time.perf_counter() - t2
         optimised.append(True)
     viol = hard_violation(hierarchy, u)
-    if viol > tolerance * _hard_scale(hierarchy) + MARGIN * len(optimised):
+    if viol > tolerance and viol > tolerance * _hard_scale(hierarchy) + MARGIN * len(optimised):
         k = len(optimised) - 1
         raise _fail(
             hierarchy,
@@ -138,12 +138,12 @@ def hard_violation(hierarchy: Hierarchy, u: Array) -> float:
     """Largest violation of the bounds and hard rows at ``u`` (0 when they hold)."""
     v = 0.0
     if hierarchy.lb is not None:
-        v = max(v, float(np.max(hierarchy.lb - u)))
+        v = max(v, (hierarchy.lb - u).max())
     if hierarchy.ub is not None:
-        v = max(v, float(np.max(u - hierarchy.ub)))
-    if hierarchy.G is not None and hierarchy.G.shape[0]:
-        v = max(v, float(np.max(hierarchy.G @ u - hierarchy.h)))
-    return v
+        v = max(v, (u - hierarchy.ub).max())
+    if hierarchy.G is not None:
+        v = max(v, (hierarchy.G @ u - hierarchy.h).max(initial=0.0))
+    return float(v)
 
 
 def _hard_scale(hierarchy: Hierarchy) -> float:
@@ -159,6 +159,9 @@ def _hard_scale(hierarchy: Hierarchy) -> float:
 def _level_qp(
     hierarchy: Hierarchy,
     level,
+    A: Array,
+    b: Array,
+    M: Array,
     u: Array,
     Z: Array | None,
     held_G: list[Array],
@@ -175,8 +178,6 @@ def _level_qp(
     nz = n if Z is None else Z.shape[1]
     p = level.p
     nx = nz + p
-    A, b = weighted_equality_rows(level)
-    M = A if Z is None else A @ Z
     r = b - A @ u
     P = np.zeros((nx, nx))
     P[:nz, :nz] = M.T @ M
@@ -185,48 +186,39 @@ def _level_qp(
     q[:nz] = -(M.T @ r)
     if p:
         _, wg = level.weights()
-        idx = np.arange(nz, nx)
-        P[idx, idx] += 1.0 if wg is None else wg
+        P.flat[nz * (nx + 1) :: nx + 1] += 1.0 if wg is None else wg
 
-    rows: list[Array] = []
-    rhs: list[Array] = []
-
-    def add(Gu: Array, hu: Array, slack: bool = False) -> None:
-        # rows Gu (u0 + Z z) <= hu, in x-space
-        block = np.zeros((Gu.shape[0], nx))
-        block[:, :nz] = Gu if Z is None else Gu @ Z
-        if slack:
-            block[:, nz:] = -np.eye(p)
-            rhs.append(hu - Gu @ u)
-        else:
-            # a row active at u0, or violated by no more than the back-end's tolerance (the level
-            # above was checked against it), is relaxed to the margin tau: z = 0 stays feasible,
-            # else a 1e-8 violation at level 0 can empty the set at level 1
-            rhs.append(hu - Gu @ u if tau is None else np.maximum(hu - Gu @ u, tau))
-        rows.append(block)
-
-    if p:
-        add(level.G, level.h, slack=True)
-    for Gj, hj in zip(held_G, held_h):
-        add(Gj, hj)
+    # rows in u-space: the level's own (with slacks), the held ones, the hard ones; with
+    # Z != I the bounds join them as rows, with Z = I they stay native box bounds
+    blocks = ([level.G] if p else []) + held_G
+    limits = ([level.h] if p else []) + held_h
     if hierarchy.G is not None:
-        add(hierarchy.G, hierarchy.h)
+        blocks.append(hierarchy.G)
+        limits.append(hierarchy.h)
+    if Z is not None and hierarchy.has_bounds:
+        bound_G, bound_h = hierarchy.bound_rows
+        blocks.append(bound_G)
+        limits.append(bound_h)
     lb = ub = None
-    if hierarchy.has_bounds:
-        lo = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
-        hi = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
-        if Z is None:  # bounds stay native box bounds on z (slacks unbounded)
-            lo_z, hi_z = lo - u, hi - u
-            if tau is not None:
-                lo_z, hi_z = np.minimum(lo_z, -tau), np.maximum(hi_z, tau)
-            lb = np.concatenate((lo_z, np.full(p, -np.inf)))
-            ub = np.concatenate((hi_z, np.full(p, np.inf)))
-        else:  # bounds become general rows on z
-            fin_hi, fin_lo = np.isfinite(hi), np.isfinite(lo)
-            if fin_hi.any():
-                add(np.eye(n)[fin_hi], hi[fin_hi])
-            if fin_lo.any():
-                add(-np.eye(n)[fin_lo], -lo[fin_lo])
-    G = np.vstack(rows) if rows else None
-    h = np.concatenate(rhs) if rhs else None
+    if Z is None and hierarchy.has_bounds:
+        lo_z, hi_z = hierarchy.lb_or_inf - u, hierarchy.ub_or_inf - u
+        if tau is not None:
+            lo_z, hi_z = np.minimum(lo_z, -tau), np.maximum(hi_z, tau)
+        if p:  # the slacks are unbounded
+            lo_z = np.concatenate((lo_z, np.full(p, -np.inf)))
+            hi_z = np.concatenate((hi_z, np.full(p, np.inf)))
+        lb, ub = lo_z, hi_z
+    if not blocks:
+        return QP(P, q, None, None, lb, ub)
+    Gu = np.vstack(blocks) if len(blocks) > 1 else blocks[0]
+    h = (np.concatenate(limits) if len(limits) > 1 else limits[0]) - Gu @ u
+    if tau is not None:
+        # a row active at u0, or violated by no more than the back-end's tolerance (the level
+        # above was checked against it), is relaxed to the margin tau: z = 0 stays feasible,
+        # else a 1e-8 violation at level 0 can empty the set at level 1
+        h[p:] = np.maximum(h[p:], tau)
+    G = np.zeros((Gu.shape[0], nx))
+    G[:, :nz] = Gu if Z is None else Gu @ Z
+    if p:
+        G[:p, nz:] = -np.eye(p)
     return QP(P, q, G, h, lb, ub)

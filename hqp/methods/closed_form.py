@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..linalg import pinv, solve_and_null_space, weighted_equality_rows
+from ..linalg import frobenius, pinv, solve_and_null_space, weighted_equality_rows
 from ..problem import Hierarchy
 
 Array = NDArray[np.float64]
@@ -58,7 +58,7 @@ def solve_strict(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple
             continue
         A, b = weighted_equality_rows(level)
         M = A if Z is None else A @ Z
-        z, null = solve_and_null_space(M, b - A @ u, damping=damping, rcond=rcond, scale=_norm(A))
+        z, null = solve_and_null_space(M, b - A @ u, damping=damping, rcond=rcond, scale=frobenius(A))
         if Z is None:
             u = u + z
             Z = null
@@ -67,10 +67,6 @@ def solve_strict(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple
             Z = Z @ null
         optimised.append(True)
     return u, optimised
-
-
-def _norm(A: Array) -> float:
-    return float(np.sqrt(np.sum(A * A)))  # Frobenius norm: an upper bound of the singular values
 
 
 def saturate(u: Array, lb: Array | None, ub: Array | None) -> float:
