@@ -16,10 +16,16 @@ def main() -> None:
 
 
 @main.command()
-@click.option("--out", default="demo.png", show_default=True, type=click.Path(dir_okay=False),
-              help="Where to write the figure (PNG).")
-@click.option("--duration", default=20.0, show_default=True, type=click.FloatRange(min=0.05),
-              help="Simulated time [s].")
+@click.option(
+    "--out",
+    default="demo.png",
+    show_default=True,
+    type=click.Path(dir_okay=False),
+    help="Where to write the figure (PNG).",
+)
+@click.option(
+    "--duration", default=20.0, show_default=True, type=click.FloatRange(min=0.05), help="Simulated time [s]."
+)
 def demo(out: str, duration: float) -> None:
     """Run the paper's case study 5.1 (move to goal past an obstacle) under nsb and hqp, and plot it."""
     from .demo import GOAL, SAFE, plot, simulate
@@ -27,9 +33,11 @@ def demo(out: str, duration: float) -> None:
     runs = [simulate(method, duration) for method in ("nsb", "hqp")]
     click.echo(f"goal {GOAL.tolist()} m, safe distance {SAFE} m, {duration:g} s at 50 ms")
     for run in runs:
-        click.echo(f"  {run.method:<4} final error {1000 * run.final_error:7.3f} mm   "
-                   f"min clearance {100 * run.min_clearance:6.3f} cm   "
-                   f"obstacle task active/binding {run.active.sum() * 0.05:5.2f} s")
+        click.echo(
+            f"  {run.method:<4} final error {1000 * run.final_error:7.3f} mm   "
+            f"min clearance {100 * run.min_clearance:6.3f} cm   "
+            f"obstacle task active/binding {run.active.sum() * 0.05:5.2f} s"
+        )
     plot(runs, out)
     click.echo(f"figure written to {out}")
 

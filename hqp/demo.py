@@ -108,8 +108,12 @@ def plot(runs: list[Run], path: str) -> None:
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     circle = np.linspace(0, 2 * np.pi, 200)
     for radius, style in ((SAFE, "-"), (DETECT, ":")):
-        ax.plot(100 * (OBSTACLE[0] + radius * np.cos(circle)), 100 * (OBSTACLE[1] + radius * np.sin(circle)),
-                "k" + style, lw=0.8)
+        ax.plot(
+            100 * (OBSTACLE[0] + radius * np.cos(circle)),
+            100 * (OBSTACLE[1] + radius * np.sin(circle)),
+            "k" + style,
+            lw=0.8,
+        )
     ax.plot(*(100 * OBSTACLE), "kx")
     ax.plot(*(100 * GOAL), "g*", ms=12, label="goal")
     for run in runs:

@@ -7,7 +7,10 @@ structure every step, so these classes keep what can be kept.
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+from contextlib import contextmanager
 from typing import Any, ClassVar
 
 import numpy as np
@@ -24,6 +27,24 @@ def _bounds_or_inf(qp: QP) -> tuple[np.ndarray, np.ndarray]:
     lb = qp.lb if qp.lb is not None else np.full(n, -np.inf)
     ub = qp.ub if qp.ub is not None else np.full(n, np.inf)
     return lb, ub
+
+
+@contextmanager
+def _c_stdout_silenced():
+    """Silence what C code prints on file descriptor 1.
+
+    OSQP 1.1 prints "Polishing not needed" even with ``verbose=False``.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def daqp_arguments(qp: QP) -> tuple[np.ndarray, ...]:
@@ -200,6 +221,7 @@ class OsqpBackend(Backend):
         import osqp
 
         self._osqp = osqp
+        self._polishing = bool(self.settings.get("polishing", False))
         self._work: dict[int, tuple[tuple[int, int, bool], Any, np.ndarray, np.ndarray]] = {}
 
     def reset(self) -> None:
@@ -243,7 +265,11 @@ class OsqpBackend(Backend):
         else:
             solver = entry[1]
             solver.update(q=qp.q, l=lo, u=hi, Px=Px, Ax=Ax if A.size else None)
-        res = solver.solve()
+        if self._polishing:
+            with _c_stdout_silenced():
+                res = solver.solve()
+        else:
+            res = solver.solve()
         dt = time.perf_counter() - t0
         st = self._osqp.SolverStatus
         found = res.info.status_val == st.OSQP_SOLVED

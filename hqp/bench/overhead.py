@@ -37,8 +37,10 @@ def paper_levels() -> list[Level]:
     p, po, pg = np.array(P), np.array(P_OBSTACLE), np.array(P_GOAL)
     dist = float(np.linalg.norm(p - po))
     rhat = (p - po) / dist
-    return [Level(A=rhat, b=[LAMBDA1 * (SAFE - dist)], name="obstacle_avoidance"),
-            Level(A=np.eye(2), b=pg - p, name="move_to_goal")]
+    return [
+        Level(A=rhat, b=[LAMBDA1 * (SAFE - dist)], name="obstacle_avoidance"),
+        Level(A=np.eye(2), b=pg - p, name="move_to_goal"),
+    ]
 
 
 def median_time(fn: Callable[[], object], *, repeat: int, number: int) -> float:
