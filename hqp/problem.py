@@ -120,18 +120,21 @@ def build_hierarchy(
 
 
 def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> Array | None:
+    """Checked bound vector, ``None`` when absent or infinite everywhere (hot path: few numpy calls)."""
     if value is None:
         return None
     try:
-        arr = np.array(value, dtype=np.float64).reshape(-1)
+        arr = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         raise InputError(f"bounds: {what} must be a numeric vector, got {type(value).__name__}") from None
     if arr.size == 1 and n > 1:
         arr = np.full(n, arr[0])
     if arr.shape[0] != n:
         raise InputError(f"bounds: {what} has {arr.shape[0]} entries, expected {n}")
-    if np.isnan(arr).any() or (arr == -infinite).any():
+    # one comparison rejects NaN and the wrong infinity (lb = +inf, ub = -inf) together
+    ok = (arr < np.inf) if infinite < 0 else (arr > -np.inf)
+    if not ok.all():
         raise InputError(f"bounds: {what} contains NaN or {-infinite}")
-    if np.isinf(arr).all():
+    if (arr == infinite).all():
         return None  # no bound at all
     return arr

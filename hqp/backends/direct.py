@@ -265,11 +265,12 @@ class OsqpBackend(Backend):
         else:
             solver = entry[1]
             solver.update(q=qp.q, l=lo, u=hi, Px=Px, Ax=Ax if A.size else None)
+        # failures are reported through the status, as for every back-end
         if self._polishing:
             with _c_stdout_silenced():
-                res = solver.solve()
+                res = solver.solve(raise_error=False)
         else:
-            res = solver.solve()
+            res = solver.solve(raise_error=False)
         dt = time.perf_counter() - t0
         st = self._osqp.SolverStatus
         found = res.info.status_val == st.OSQP_SOLVED

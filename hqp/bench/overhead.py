@@ -117,7 +117,7 @@ def bare_call(solver: str, qps: list[QP]) -> Callable[[], None]:
         def osqp_calls() -> None:
             for work, d in zip(works, data):
                 work.update(**d)
-                work.solve()
+                work.solve(raise_error=False)
 
         return osqp_calls
     import qpsolvers
