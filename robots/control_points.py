@@ -1,0 +1,140 @@
+r"""Control points: what the decision variable ``u`` of the hierarchy is, for each robot.
+
+A control point gives the position :math:`p(q)` [m] of the point the tasks act on,
+its Jacobian :math:`J_p(q)` with :math:`\dot p = J_p(q)\,u`, the heading Jacobian
+:math:`J_\theta` with :math:`\dot\theta = J_\theta u` (for heading tasks), the input
+limits as bounds and rows, and the robot input that realises ``u``.
+
+* :class:`HolonomicPoint` — the paper's set-up: ``u = v_d`` [m/s], the desired
+  velocity of the axle midpoint, :math:`J_p = I`. The unicycle cannot follow it
+  sideways; a :class:`~robots.heading.HeadingController` turns it into
+  :math:`(v, \omega)`, with saturation, after the hierarchy has spoken.
+* :class:`OffsetPoint` — the point :math:`p = (x + \ell\cos\theta, y + \ell\sin\theta)`
+  a distance :math:`\ell` ahead of the axle, ``u = (v, ω)``:
+
+  .. math::
+
+      J_p = \begin{bmatrix}\cos\theta & -\ell\sin\theta\\ \sin\theta & \ell\cos\theta\end{bmatrix},
+      \qquad \det J_p = \ell ,
+
+  invertible for :math:`\ell \ne 0`, so a task on :math:`p` is met exactly and the
+  speed limits are bounds of the same QP (no clip after the priorities).
+* :class:`WheelSpeeds` — the same offset point, ``u = (ω_R, ω_L)`` [rad/s] of a
+  :class:`~robots.differential_drive.DifferentialDrive`: :math:`J_p T` with
+  :math:`T` the wheel matrix; the wheel-speed limits are the bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .differential_drive import DifferentialDrive
+from .heading import HeadingController
+
+Array = NDArray[np.float64]
+
+
+def _limit(value: float | None) -> float:
+    return np.inf if value is None else float(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class HolonomicPoint:
+    """``u = v_d`` [m/s]: the velocity asked of the axle midpoint (the paper's choice).
+
+    Args:
+        controller: turns ``v_d`` into ``(v, omega)`` for the unicycle.
+        speed_max: bound on each component of ``v_d`` [m/s] in the hierarchy, ``None``
+            for none (the paper saturates after the composition instead).
+
+    """
+
+    controller: HeadingController
+    speed_max: float | None = None
+    n: int = 2
+
+    def position(self, state: ArrayLike) -> Array:
+        return np.asarray(state, dtype=np.float64)[:2].copy()
+
+    def jacobian(self, state: ArrayLike) -> Array:
+        return np.eye(2)
+
+    def heading_jacobian(self, state: ArrayLike) -> Array:
+        """The heading does not depend on ``v_d`` at this level: zero."""
+        return np.zeros(2)
+
+    def bounds(self) -> tuple[Array, Array]:
+        s = _limit(self.speed_max)
+        return np.full(2, -s), np.full(2, s)
+
+    def command(self, state: ArrayLike, u: ArrayLike) -> Array:
+        """``(v, omega)`` for the unicycle, from the heading controller."""
+        return self.controller.command(np.asarray(state)[2], u)
+
+
+@dataclass(frozen=True, kw_only=True)
+class OffsetPoint:
+    r"""``u = (v, omega)``; the controlled point is ``offset`` [m] ahead of the axle.
+
+    Args:
+        offset: :math:`\ell` [m]; ``0`` is allowed but makes :math:`J_p` singular (the
+            axle midpoint cannot move sideways): tasks then get a rank-1 Jacobian.
+        v_max, omega_max: input limits [m/s], [rad/s] as bounds of the hierarchy.
+
+    """
+
+    offset: float
+    v_max: float | None = None
+    omega_max: float | None = None
+    n: int = 2
+
+    def position(self, state: ArrayLike) -> Array:
+        x, y, theta = np.asarray(state, dtype=np.float64)[:3]
+        return np.array([x + self.offset * np.cos(theta), y + self.offset * np.sin(theta)])
+
+    def jacobian(self, state: ArrayLike) -> Array:
+        theta = float(np.asarray(state)[2])
+        c, s, ell = np.cos(theta), np.sin(theta), self.offset
+        return np.array([[c, -ell * s], [s, ell * c]])
+
+    def heading_jacobian(self, state: ArrayLike) -> Array:
+        return np.array([0.0, 1.0])
+
+    def bounds(self) -> tuple[Array, Array]:
+        hi = np.array([_limit(self.v_max), _limit(self.omega_max)])
+        return -hi, hi
+
+    def command(self, state: ArrayLike, u: ArrayLike) -> Array:
+        return np.asarray(u, dtype=np.float64)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WheelSpeeds:
+    """``u = (omega_R, omega_L)`` [rad/s] of ``drive``; the controlled point is ``offset`` [m] ahead.
+
+    The wheel-speed limit of the drive is the bound; quantisation and lag stay in
+    the drive (they are what the wheels do to the command, not constraints on it).
+    """
+
+    drive: DifferentialDrive
+    offset: float
+    n: int = 2
+
+    def position(self, state: ArrayLike) -> Array:
+        return OffsetPoint(offset=self.offset).position(state)
+
+    def jacobian(self, state: ArrayLike) -> Array:
+        return OffsetPoint(offset=self.offset).jacobian(state) @ self.drive.wheel_matrix
+
+    def heading_jacobian(self, state: ArrayLike) -> Array:
+        return self.drive.wheel_matrix[1].copy()
+
+    def bounds(self) -> tuple[Array, Array]:
+        s = _limit(self.drive.wheel_speed_max)
+        return np.full(2, -s), np.full(2, s)
+
+    def command(self, state: ArrayLike, u: ArrayLike) -> Array:
+        return np.asarray(u, dtype=np.float64)

@@ -1,0 +1,76 @@
+r"""The unicycle: state :math:`(x, y, \theta)` [m, m, rad], input :math:`(v, \omega)` [m/s, rad/s].
+
+.. math::
+
+    \dot x = v\cos\theta, \qquad \dot y = v\sin\theta, \qquad \dot\theta = \omega .
+
+With the input held over a step :math:`\Delta t` the motion is an arc, integrated
+exactly: with :math:`\delta = \omega\Delta t`,
+
+.. math::
+
+    x^+ = x + v\Delta t\,\operatorname{sinc}(\delta/2)\cos(\theta + \delta/2),\quad
+    y^+ = y + v\Delta t\,\operatorname{sinc}(\delta/2)\sin(\theta + \delta/2),\quad
+    \theta^+ = \theta + \delta,
+
+where :math:`\operatorname{sinc}(a) = \sin(a)/a` — the chord of the arc. This form
+has no :math:`v/\omega` and tends smoothly to the straight line as
+:math:`\omega \to 0` (no branch, no cancellation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def arc_step(state: ArrayLike, v: float, omega: float, dt: float) -> Array:
+    """Exact pose after ``dt`` [s] at constant ``v`` [m/s] and ``omega`` [rad/s]."""
+    x, y, theta = np.asarray(state, dtype=np.float64)[:3]
+    half = 0.5 * omega * dt
+    chord = v * dt * np.sinc(half / np.pi)  # numpy's sinc is sin(pi a)/(pi a)
+    mid = theta + half
+    return np.array([x + chord * np.cos(mid), y + chord * np.sin(mid), theta + 2.0 * half])
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle in ``[-pi, pi)`` [rad]."""
+    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Unicycle:
+    r"""A unicycle with optional saturation of its inputs.
+
+    Args:
+        v_max: linear speed limit [m/s], ``None`` for none; ``|v| <= v_max``.
+        omega_max: angular speed limit [rad/s], ``None`` for none.
+
+    """
+
+    v_max: float | None = None
+    omega_max: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("v_max", "omega_max"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise ValueError(f"Unicycle: {name} must be a positive number [SI], got {value!r}")
+
+    def saturate(self, u: ArrayLike) -> Array:
+        """``(v, omega)`` clipped to the limits, each on its own."""
+        v, omega = np.asarray(u, dtype=np.float64)
+        if self.v_max is not None:
+            v = float(np.clip(v, -self.v_max, self.v_max))
+        if self.omega_max is not None:
+            omega = float(np.clip(omega, -self.omega_max, self.omega_max))
+        return np.array([v, omega])
+
+    def step(self, state: ArrayLike, u: ArrayLike, dt: float) -> Array:
+        """Next state ``(x, y, theta)`` after ``dt`` [s] with ``u = (v, omega)`` held (saturated first)."""
+        v, omega = self.saturate(u)
+        return arc_step(state, v, omega, dt)
