@@ -104,7 +104,7 @@ def test_motor_lag_against_a_fine_reference_integration():
         k1 = f(s)
         k2 = f(s + h / 2 * k1)
         k3 = f(s + h / 2 * k2)
-        k4 = f(s + h * k3)  # noqa: E702
+        k4 = f(s + h * k3)
         s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_allclose(out[3:], s[3:], atol=1e-9)  # wheel speeds: exact exponential
     np.testing.assert_allclose(out[:3], s[:3], atol=2e-5)  # pose: mean-speed arcs per substep

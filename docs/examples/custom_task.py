@@ -35,7 +35,7 @@ solver = hqp.HierarchySolver("strict")
 state = np.array([0.0, 0.03, 0.0])
 lb, ub = point_of.bounds()
 closest = np.inf
-for step in range(400):  # 20 s at 50 ms
+for _ in range(400):  # 20 s at 50 ms
     point = PointState.of(point_of, state)
     # line and goal share one level (a weighted compromise); the obstacle, when active, is above both
     lower = [line, goal]
