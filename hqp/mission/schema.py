@@ -1,0 +1,292 @@
+"""The mission file format: pydantic models, SI units, unknown keys rejected.
+
+The reference page ``docs/mission_reference.md`` is generated from these models
+(``hqp schema``), and a test checks the committed page is what they generate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+
+
+def _finite(x: float) -> float:
+    if not math.isfinite(x):
+        raise ValueError(f"expected a finite number, found {x}")
+    return x
+
+
+Real = Annotated[float, AfterValidator(_finite)]
+Positive = Annotated[float, AfterValidator(_finite), Field(gt=0)]
+NonNegative = Annotated[float, AfterValidator(_finite), Field(ge=0)]
+Vec2 = tuple[Real, Real]
+
+
+class Spec(BaseModel):
+    """Base of every section: unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# -- robot --------------------------------------------------------------------------------------
+class ControlPointSpec(Spec):
+    """What the hierarchy's ``u`` is (see docs/robots.md)."""
+
+    type: Literal["holonomic", "offset", "wheels"] = Field(
+        "holonomic",
+        description="holonomic: u = v_d of the axle midpoint, then a heading controller; "
+        "offset: u = (v, omega) of a point ahead of the axle; wheels: u = wheel speeds",
+    )
+    offset: NonNegative = Field(0.02, description="distance of the controlled point ahead of the axle [m]")
+    heading_gain: Positive = Field(5.0, description="gain of the heading controller (holonomic) [1/s]")
+
+
+class RobotSpec(Spec):
+    """The robot, its control point and its limits."""
+
+    model: Literal["unicycle", "differential_drive"] = Field("unicycle", description="kinematic model")
+    preset: Literal["khepera_ii"] | None = Field(None, description="wheel geometry and quantisation of a known robot")
+    control_point: ControlPointSpec = Field(default_factory=ControlPointSpec)
+    pose: tuple[Real, Real, Real] = Field(description="initial pose (x [m], y [m], theta [rad])")
+    v_max: Positive = Field(description="linear speed saturation [m/s]")
+    omega_max: Positive = Field(description="angular speed saturation [rad/s]")
+    quantized: bool = Field(False, description="apply the preset's wheel-speed quantisation to the commands")
+    radius: Positive = Field(0.04, description="radius of the robot's body, for contacts with the ball [m]")
+
+
+# -- world --------------------------------------------------------------------------------------
+class ObstacleSpec(Spec):
+    """A point obstacle (the tasks keep a safe distance from its centre)."""
+
+    name: str = Field(description="name the tasks refer to")
+    center: Vec2 = Field(description="position [m]")
+
+
+class FieldSpec(Spec):
+    """The rectangular field [m]."""
+
+    x_min: Real
+    x_max: Real
+    y_min: Real
+    y_max: Real
+
+    @model_validator(mode="after")
+    def _ordered(self) -> FieldSpec:
+        if self.x_min >= self.x_max or self.y_min >= self.y_max:
+            raise ValueError("expected x_min < x_max and y_min < y_max")
+        return self
+
+
+class GoalSpec(Spec):
+    """The goal mouth the ball must cross: a segment on the field's x_max wall [m]."""
+
+    center: Vec2 = Field(description="centre of the goal mouth, the kick target [m]")
+    width: Positive = Field(description="width of the mouth [m]")
+
+
+class BallSpec(Spec):
+    """A small rubber ball (see docs/missions.md for the model)."""
+
+    position: Vec2 = Field(description="initial position [m]")
+    radius: Positive = Field(0.02, description="[m]")
+    rolling_deceleration: NonNegative = Field(0.15, description="rolling friction as a deceleration [m/s^2]")
+    restitution: Annotated[float, Field(ge=0, le=1)] = Field(0.6, description="normal restitution of impacts")
+    stopped_speed: Positive = Field(0.005, description="below this speed the ball counts as stopped [m/s]")
+
+
+class WorldSpec(Spec):
+    """Obstacles, field, goal mouth, ball, rest position."""
+
+    obstacles: list[ObstacleSpec] = Field(default_factory=list)
+    field: FieldSpec | None = None
+    goal: GoalSpec | None = None
+    ball: BallSpec | None = None
+    rest: Vec2 | None = Field(None, description="rest position [m]")
+
+
+# -- tasks --------------------------------------------------------------------------------------
+class ObstacleAvoidanceSpec(Spec):
+    """The paper's obstacle avoidance: keep safe_distance, active closer than detection_distance."""
+
+    type: Literal["obstacle_avoidance"]
+    obstacle: str = Field(description="an obstacle's name, or 'ball'")
+    safe_distance: Positive = Field(description="d [m]")
+    detection_distance: Positive = Field(description="activation distance [m]")
+    gain: Positive = Field(description="lambda [1/s]")
+
+
+class ObstacleClearanceSpec(Spec):
+    """Set-based obstacle task (distance >= safe_distance), for method hqp."""
+
+    type: Literal["obstacle_clearance"]
+    obstacle: str
+    safe_distance: Positive
+    gain: Positive
+
+
+class MoveToGoalSpec(Spec):
+    """Move the controlled point to a target: a point [m], 'kick_point' or 'rest'."""
+
+    type: Literal["move_to_goal"]
+    target: Vec2 | Literal["kick_point", "rest"] = Field(description="a point [m], 'kick_point' or 'rest'")
+    gain: Positive = Field(description="Lambda [1/s]")
+    kick_distance: Positive = Field(0.06, description="distance of the kick point behind the ball [m]")
+
+
+class ExecuteKickSpec(Spec):
+    """The paper's execute-kick task (gains lambda_c1, lambda_c2, alpha)."""
+
+    type: Literal["execute_kick"]
+    gain_line: Positive = 3.0
+    gain_along: Positive = 30.0
+    alpha: Positive = 0.8
+
+
+class StayInFieldSpec(Spec):
+    """Set-based: stay inside the field, shrunk by margin [m]."""
+
+    type: Literal["stay_in_field"]
+    margin: NonNegative = 0.0
+    gain: Positive = 1.0
+
+
+TaskSpec = Annotated[
+    ObstacleAvoidanceSpec | ObstacleClearanceSpec | MoveToGoalSpec | ExecuteKickSpec | StayInFieldSpec,
+    Field(discriminator="type"),
+]
+
+
+# -- coordination -------------------------------------------------------------------------------
+class CoordinationSpec(Spec):
+    """How the active tasks are composed."""
+
+    method: Literal["nsb", "strict", "hqp", "weighted", "layered", "motor_schema"] = "nsb"
+    solver: str | None = Field(None, description="QP back-end (qpsolvers name) for hqp and weighted")
+    weights: dict[str, NonNegative] = Field(
+        default_factory=dict, description="alpha per task for motor_schema and weighted (default 1)"
+    )
+    scheme: Literal["motor_schema", "layered"] = Field(
+        "motor_schema", description="for weighted: the weights of Eq. (9) each step, the alphas or one-hot"
+    )
+    fulfilled_tolerance: NonNegative = Field(
+        0.002, description="layered: an obstacle task within this of its safe distance counts as fulfilled [m]"
+    )
+
+
+# -- supervisor ---------------------------------------------------------------------------------
+class ReachedSpec(Spec):
+    """The controlled point is within tolerance of a move_to_goal task's target."""
+
+    task: str
+    tolerance: Positive = Field(description="[m]")
+
+
+class BallStoppedSpec(Spec):
+    """The ball's speed is below the ball's stopped_speed."""
+
+
+class Condition(Spec):
+    """Exactly one of the keys."""
+
+    reached: ReachedSpec | None = None
+    timer: Positive | None = Field(None, description="seconds since the state was entered [s]")
+    ball_in_goal: bool | None = None
+    ball_out_of_field: bool | None = None
+    ball_stopped: bool | None = None
+    all: list[Condition] | None = None
+    any: list[Condition] | None = None
+    not_: Condition | None = Field(None, alias="not")
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> Condition:
+        given = [k for k in type(self).model_fields if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "expected exactly one of reached, timer, ball_in_goal, ball_out_of_field, ball_stopped, "
+                f"all, any, not; found {len(given)}"
+            )
+        return self
+
+
+class StateSpec(Spec):
+    """A supervisor state: its stack of task names per priority level, gains overriding the tasks'."""
+
+    stack: list[list[str]] = Field(description="task names per priority level, highest first")
+    gains: dict[str, Positive] = Field(default_factory=dict, description="per-state gains by task name")
+
+
+class TransitionSpec(Spec):
+    """Go from one state to another when the condition holds."""
+
+    from_: str = Field(alias="from")
+    to: str
+    when: Condition
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+class SupervisorSpec(Spec):
+    """A finite-state machine over stacks."""
+
+    initial: str
+    states: dict[str, StateSpec]
+    transitions: list[TransitionSpec] = Field(default_factory=list)
+
+
+# -- simulation and outputs ---------------------------------------------------------------------
+class SensorSpec(Spec):
+    """Vision: sampling period and bounded noise of the measured poses."""
+
+    period: Positive | None = Field(None, description="sampling period [s]; none: every control step")
+    position_noise: NonNegative = Field(0.0, description="bound of the uniform position error [m]")
+    heading_noise: NonNegative = Field(0.0, description="bound of the uniform heading error [rad]")
+
+
+class LinkSpec(Spec):
+    """Radio link from controller to robot: most packets after delay, the rest later."""
+
+    delay: NonNegative = Field(0.0, description="usual delay [s]")
+    late_fraction: Annotated[float, Field(ge=0, le=1)] = Field(0.0, description="share of late packets")
+    late_delay: NonNegative = Field(0.0, description="extra delay of a late packet [s]")
+
+
+class SimulationSpec(Spec):
+    """Fixed control step, duration, seed."""
+
+    dt: Positive = Field(description="control step [s]")
+    duration: Positive = Field(description="[s]")
+    seed: Annotated[int, Field(ge=0)] = 0
+    sensors: SensorSpec = Field(default_factory=SensorSpec)
+    link: LinkSpec = Field(default_factory=LinkSpec)
+
+    @model_validator(mode="after")
+    def _steps(self) -> SimulationSpec:
+        if self.duration / self.dt > 1e6:
+            raise ValueError(f"expected at most 1e6 steps, found {self.duration / self.dt:.3g}")
+        return self
+
+
+class OutputSpec(Spec):
+    """What ``hqp run`` writes besides trajectory.csv and summary.json."""
+
+    figures: bool = True
+    animation: bool = False
+    goal_tolerance: Positive = Field(0.01, description="the summary's goal_reached: final error below this [m]")
+
+
+class MissionSpec(Spec):
+    """A mission file."""
+
+    name: str
+    description: str = ""
+    robot: RobotSpec
+    world: WorldSpec = Field(default_factory=WorldSpec)
+    tasks: dict[str, TaskSpec]
+    coordination: CoordinationSpec = Field(default_factory=CoordinationSpec)
+    supervisor: SupervisorSpec
+    simulation: SimulationSpec
+    outputs: OutputSpec = Field(default_factory=OutputSpec)

@@ -1,0 +1,215 @@
+"""What ``hqp run`` writes: trajectory.csv, summary.json, figures in the paper's layout, a GIF on request."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..mission.schema import MissionSpec
+from .behaviours import Scene, target_of
+from .runner import Trace
+
+
+def _num(x: float) -> str:
+    return f"{x:.12g}"
+
+
+def write_trajectory(trace: Trace, path: Path) -> None:
+    """``t,x,y,theta,v,omega,state,active`` (+ ``ball_x,ball_y``): SI units, one row per control step."""
+    has_ball = bool(trace.ball)
+    head = "t,x,y,theta,v,omega,state,active" + (",ball_x,ball_y" if has_ball else "")
+    lines = [head]
+    for i, t in enumerate(trace.t):
+        x, y, th = trace.pose[i]
+        v, w = trace.command[i]
+        row = [_num(t), _num(x), _num(y), _num(th), _num(v), _num(w), trace.state[i], trace.active[i]]
+        if has_ball:
+            row += [_num(trace.ball[i][0]), _num(trace.ball[i][1])]
+        lines.append(",".join(row))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def summarize(mission: MissionSpec, trace: Trace, method: str, solver: str | None, seed: int) -> dict:
+    """What happened; everything but ``timing`` is the same on every replay."""
+    points = np.array(trace.point)
+    final_state = trace.state[-1]
+    result: dict = {"final_state": final_state}
+    goal_tasks = [
+        n
+        for level in mission.supervisor.states[final_state].stack
+        for n in level
+        if mission.tasks[n].type == "move_to_goal"
+    ]
+    if goal_tasks:
+        scene = Scene(ball=np.array(trace.ball[-1]) if trace.ball else None)
+        target = target_of(mission, goal_tasks[0], scene)
+        err = float(np.hypot(*(points[-1] - target)))
+        result.update(goal_task=goal_tasks[0], final_error=err, goal_reached=err <= mission.outputs.goal_tolerance)
+    clearance = {o.name: float(np.min(np.hypot(*(points - np.asarray(o.center)).T))) for o in mission.world.obstacles}
+    if clearance:
+        result["min_clearance"] = clearance
+    if trace.ball:
+        ball = np.array(trace.ball)
+        result["min_clearance_ball"] = float(np.min(np.hypot(*(np.array(trace.pose)[:, :2] - ball).T)))
+        result["kicks"] = len(trace.kicks)
+        result["kick_times"] = [round(k, 6) for k in trace.kicks]
+        result["ball_final"] = [float(b) for b in ball[-1]]
+        result["scored"] = final_state == "hold_rest_position" and _ball_in_goal(mission, ball[-1])
+    cmd = np.array(trace.command)
+    result["max_v"] = float(np.max(np.abs(cmd[:, 0])))
+    result["max_omega"] = float(np.max(np.abs(cmd[:, 1])))
+    steps = len(trace.t)
+    duration = mission.simulation.duration
+    return {
+        "mission": mission.name,
+        "method": method,
+        "solver": solver,
+        "seed": seed,
+        "dt": mission.simulation.dt,
+        "duration": duration,
+        "steps": steps,
+        "result": result,
+        "timing": {
+            "mean_step_time": float(np.mean(trace.step_times)),
+            "max_step_time": float(np.max(trace.step_times)),
+            "wall_time": trace.wall_time,
+            "realtime_factor": duration / trace.wall_time if trace.wall_time > 0 else None,
+        },
+    }
+
+
+def _ball_in_goal(mission: MissionSpec, ball: np.ndarray) -> bool:
+    g = mission.world.goal
+    f = mission.world.field
+    return bool(ball[0] >= f.x_max - mission.world.ball.radius - 1e-9 and abs(ball[1] - g.center[1]) <= g.width / 2)
+
+
+def write_summary(summary: dict, path: Path) -> None:
+    """``summary.json``, keys sorted so that replays compare equal."""
+    path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+
+
+def _circle(ax, center, radius, style, scale=100.0):
+    a = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(scale * (center[0] + radius * np.cos(a)), scale * (center[1] + radius * np.sin(a)), style, lw=0.8)
+
+
+def _obstacles(ax, mission: MissionSpec) -> None:
+    for name, spec in mission.tasks.items():
+        if spec.type in ("obstacle_avoidance", "obstacle_clearance") and spec.obstacle != "ball":
+            center = next(o.center for o in mission.world.obstacles if o.name == spec.obstacle)
+            ax.plot(100 * center[0], 100 * center[1], "kx")
+            _circle(ax, center, spec.safe_distance, "k-")
+            if spec.type == "obstacle_avoidance":
+                _circle(ax, center, spec.detection_distance, "k:")
+            del name
+
+
+def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
+    """Paths (cm, as in the paper), linear and angular velocity; for missions with a ball, the
+    ball's path and the active-task timeline (Fig. 15).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with_ball = any(tr.ball for tr in traces.values())
+    rows = 4 if with_ball else 3
+    fig = plt.figure(figsize=(5.2 * len(traces) if len(traces) > 1 else 7, 2.6 * rows + 1))
+    grid = fig.add_gridspec(rows, len(traces), height_ratios=[2.2] + [1] * (rows - 1))
+    for j, (label, tr) in enumerate(traces.items()):
+        ax = fig.add_subplot(grid[0, j])
+        _obstacles(ax, mission)
+        pts = np.array(tr.point)
+        ax.plot(100 * pts[:, 0], 100 * pts[:, 1], "b-", lw=1.2, label="robot")
+        if tr.ball:
+            b = np.array(tr.ball)
+            ax.plot(100 * b[:, 0], 100 * b[:, 1], "r--", lw=1, label="ball")
+            ax.plot(100 * b[0, 0], 100 * b[0, 1], "ro", ms=4)
+            ax.plot(100 * b[-1, 0], 100 * b[-1, 1], "ro", ms=6, mfc="none")
+        for spec_name, spec in mission.tasks.items():
+            if spec.type == "move_to_goal" and not isinstance(spec.target, str):
+                ax.plot(100 * spec.target[0], 100 * spec.target[1], "g*", ms=10)
+            del spec_name
+        w = mission.world
+        if w.field is not None:
+            f = w.field
+            ax.plot(
+                100 * np.array([f.x_min, f.x_max, f.x_max, f.x_min, f.x_min]),
+                100 * np.array([f.y_min, f.y_min, f.y_max, f.y_max, f.y_min]),
+                "k-",
+                lw=0.6,
+            )
+        if w.goal is not None:
+            g = w.goal
+            ax.plot(
+                [100 * g.center[0]] * 2,
+                [100 * (g.center[1] - g.width / 2), 100 * (g.center[1] + g.width / 2)],
+                "g-",
+                lw=4,
+            )
+        if w.rest is not None:
+            ax.plot(100 * w.rest[0], 100 * w.rest[1], "ks", ms=5, mfc="none")
+        ax.set(title=f"{mission.name}: {label}", xlabel="x [cm]", ylabel="y [cm]", aspect="equal")
+        t = np.array(tr.t)
+        cmd = np.array(tr.command)
+        ax = fig.add_subplot(grid[1, j])
+        ax.plot(t, 100 * cmd[:, 0])
+        ax.set(ylabel="v [cm/s]")
+        ax = fig.add_subplot(grid[2, j])
+        ax.plot(t, np.degrees(cmd[:, 1]))
+        ax.set(ylabel="ω [deg/s]", xlabel="" if with_ball else "t [s]")
+        if with_ball:
+            ax = fig.add_subplot(grid[3, j])
+            names = list(mission.supervisor.states)
+            idx = np.array([names.index(s) for s in tr.state])
+            ax.step(t, idx, where="post")
+            ax.set_yticks(range(len(names)), names, fontsize=7)
+            ax.set(xlabel="t [s]", title="supervisor state")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 10) -> None:
+    """A GIF of the run (robot disc, its path, the ball), at ``fps`` frames per simulated second."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    pts = np.array(trace.pose)
+    stride = max(1, round(1.0 / (fps * mission.simulation.dt)))
+    frames = range(0, len(trace.t), stride)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    _obstacles(ax, mission)
+    lo, hi = pts[:, :2].min(axis=0) - 0.1, pts[:, :2].max(axis=0) + 0.1
+    ax.set(
+        xlim=(100 * lo[0], 100 * hi[0]),
+        ylim=(100 * lo[1], 100 * hi[1]),
+        aspect="equal",
+        xlabel="x [cm]",
+        ylabel="y [cm]",
+    )
+    (path_line,) = ax.plot([], [], "b-", lw=1)
+    body = plt.Circle((0, 0), 100 * mission.robot.radius, fc="none", ec="b")
+    ax.add_patch(body)
+    ball = plt.Circle((0, 0), 100 * (mission.world.ball.radius if mission.world.ball else 0.01), fc="r", ec="r")
+    if trace.ball:
+        ax.add_patch(ball)
+    title = ax.set_title("")
+
+    def draw(i):
+        path_line.set_data(100 * pts[: i + 1, 0], 100 * pts[: i + 1, 1])
+        body.center = (100 * pts[i, 0], 100 * pts[i, 1])
+        if trace.ball:
+            ball.center = (100 * trace.ball[i][0], 100 * trace.ball[i][1])
+        title.set_text(f"t = {trace.t[i]:.1f} s   {trace.state[i]}")
+        return path_line, body, ball, title
+
+    FuncAnimation(fig, draw, frames=frames, blit=False).save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)

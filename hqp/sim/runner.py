@@ -1,0 +1,220 @@
+"""The simulator: a fixed control step on the robot models, a seeded world, exact replays.
+
+Each control step: the controller reads the (sampled, noisy) measurements, the
+supervisor picks its state, the state's stack is evaluated and composed into
+``u``, the control point turns ``u`` into the robot's command, and the command
+travels over the link (delayed) to the robot. Between steps the robot integrates
+exactly (arcs) piecewise between command arrivals, the ball rolls, bounces and is
+hit. Everything random draws from one ``numpy.random.Generator`` seeded by the
+mission, so a file and a seed give the same run, byte for byte.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+import robots
+
+from ..mission.schema import Condition, MissionSpec
+from ..tasks import PointState
+from .ball import Ball
+from .behaviours import Scene, build_task, target_of
+from .coordination import Coordinator
+
+Array = NDArray[np.float64]
+
+#: an impact faster than this [m/s] counts as a kick
+KICK_SPEED = 0.02
+
+
+@dataclass
+class Trace:
+    """What happened, one row per control step (true robot pose, applied v and omega)."""
+
+    t: list[float] = field(default_factory=list)
+    pose: list[Array] = field(default_factory=list)
+    command: list[Array] = field(default_factory=list)  # applied (v, omega) [m/s, rad/s]
+    point: list[Array] = field(default_factory=list)  # the controlled point [m]
+    state: list[str] = field(default_factory=list)
+    active: list[str] = field(default_factory=list)
+    ball: list[Array] = field(default_factory=list)
+    kicks: list[float] = field(default_factory=list)
+    step_times: list[float] = field(default_factory=list)  # controller wall time per step [s]
+    wall_time: float = 0.0
+
+
+class Simulation:
+    """A mission ready to run; ``coordination`` and ``solver`` override the file's."""
+
+    def __init__(
+        self,
+        mission: MissionSpec,
+        *,
+        seed: int | None = None,
+        coordination: str | None = None,
+        solver: str | None = None,
+    ) -> None:
+        self.m = mission
+        c = mission.coordination
+        self.method = coordination or c.method
+        self.solver_name = solver if solver is not None else c.solver
+        self.seed = mission.simulation.seed if seed is None else seed
+        self.rng = np.random.default_rng(self.seed)
+        r = mission.robot
+        self.drive = robots.khepera_ii(quantized=r.quantized) if r.preset else None
+        cp = r.control_point
+        if cp.type == "holonomic":
+            self.cp = robots.HolonomicPoint(
+                controller=robots.HeadingController(gain=cp.heading_gain, v_max=r.v_max, omega_max=r.omega_max)
+            )
+        elif cp.type == "offset":
+            self.cp = robots.OffsetPoint(offset=cp.offset, v_max=r.v_max, omega_max=r.omega_max)
+        else:
+            self.cp = robots.WheelSpeeds(drive=self.drive, offset=cp.offset)
+        self.unicycle = robots.Unicycle(v_max=r.v_max, omega_max=r.omega_max)
+        self.lb, self.ub = self.cp.bounds()
+        qp_solver = self.solver_name if self.method in ("hqp", "weighted") else None
+        self.coordinator = Coordinator(self.method, qp_solver, dict(c.weights), c.scheme, c.fulfilled_tolerance)
+
+    # -- the robot ------------------------------------------------------------------------------
+    def _to_unicycle(self, command: Array) -> Array:
+        """The (v, omega) the robot actually executes for a command (limits, quantisation)."""
+        if isinstance(self.cp, robots.WheelSpeeds):
+            return self.drive.to_unicycle(self.drive.applied(command))
+        vw = self.unicycle.saturate(command)
+        if self.drive is not None and (self.m.robot.quantized or self.m.robot.model == "differential_drive"):
+            vw = self.drive.to_unicycle(self.drive.applied(self.drive.to_wheels(vw)))
+        return vw
+
+    # -- the supervisor -------------------------------------------------------------------------
+    def _holds(self, c: Condition, ctx: dict) -> bool:
+        if c.reached is not None:
+            target = target_of(self.m, c.reached.task, ctx["scene"])
+            return float(np.hypot(*(ctx["point"] - target))) <= c.reached.tolerance
+        if c.timer is not None:
+            return ctx["t"] - ctx["entered"] >= c.timer - 1e-12
+        if c.ball_in_goal is not None:
+            return ctx["ball"].in_goal == c.ball_in_goal
+        if c.ball_out_of_field is not None:
+            f = self.m.world.field
+            x, y = ctx["ball"].position
+            out = not (f.x_min <= x <= f.x_max and f.y_min <= y <= f.y_max)
+            return out == c.ball_out_of_field
+        if c.ball_stopped is not None:
+            stopped = ctx["ball"].speed < self.m.world.ball.stopped_speed
+            return stopped == c.ball_stopped
+        if c.all is not None:
+            return all(self._holds(s, ctx) for s in c.all)
+        if c.any is not None:
+            return any(self._holds(s, ctx) for s in c.any)
+        return not self._holds(c.not_, ctx)
+
+    # -- the loop -------------------------------------------------------------------------------
+    def run(self, progress: Callable[[float], None] | None = None) -> Trace:
+        m, sim = self.m, self.m.simulation
+        dt = sim.dt
+        steps = round(sim.duration / dt)
+        pose = np.array(m.robot.pose, dtype=np.float64)
+        wb = m.world.ball
+        ball = Ball(np.array(wb.position, float), wb.radius, wb.rolling_deceleration, wb.restitution) if wb else None
+        goal = m.world.goal
+        mouth = (goal.center[1] - goal.width / 2, goal.center[1] + goal.width / 2) if goal else None
+        state, entered = m.supervisor.initial, 0.0
+        trace = Trace()
+        measured_pose, measured_ball = pose.copy(), None if ball is None else ball.position.copy()
+        next_sample = 0.0
+        queue: list[tuple[float, Array]] = []  # (arrival time, robot command)
+        applied = np.zeros(2)
+        last_kick = -np.inf
+        start = time.perf_counter()
+        for k in range(steps + 1):
+            t = k * dt
+            # sensors: sample-and-hold with bounded uniform noise
+            if sim.sensors.period is None or t >= next_sample - 1e-12:
+                noise = sim.sensors
+                measured_pose = pose + np.array(
+                    [
+                        *self.rng.uniform(-noise.position_noise, noise.position_noise, 2),
+                        self.rng.uniform(-noise.heading_noise, noise.heading_noise),
+                    ]
+                )
+                if ball is not None:
+                    measured_ball = ball.position + self.rng.uniform(-noise.position_noise, noise.position_noise, 2)
+                next_sample = t + (sim.sensors.period or dt)
+            tick = time.perf_counter()
+            scene = Scene(ball=measured_ball)
+            point = PointState.of(self.cp, measured_pose)
+            ctx = {"t": t, "entered": entered, "scene": scene, "point": point.position, "ball": ball}
+            for tr in m.supervisor.transitions:
+                if tr.from_ == state and self._holds(tr.when, ctx):
+                    state, entered = tr.to, t
+                    break
+            spec = m.supervisor.states[state]
+            levels = [[build_task(m, name, scene, spec.gains) for name in level] for level in spec.stack]
+            decision = self.coordinator.decide(levels, point, self.lb, self.ub)
+            command = self.cp.command(measured_pose, decision.u)
+            trace.step_times.append(time.perf_counter() - tick)
+            # the link: most packets after `delay`, a share later
+            delay = sim.link.delay
+            if sim.link.late_fraction and self.rng.random() < sim.link.late_fraction:
+                delay += sim.link.late_delay
+            queue.append((t + delay, command))
+            trace.t.append(t)
+            trace.pose.append(pose.copy())
+            trace.point.append(self.cp.position(pose))
+            trace.state.append(state)
+            trace.active.append(">".join(decision.active))
+            if ball is not None:
+                trace.ball.append(ball.position.copy())
+            if k == steps:
+                trace.command.append(self._to_unicycle(applied))
+                break
+            # integrate to t + dt, switching commands at their arrival times
+            applied = self._arrived(queue, t, applied)
+            trace.command.append(self._to_unicycle(applied))
+            tau = t
+            while tau < t + dt - 1e-12:
+                applied = self._arrived(queue, tau, applied)
+                nxt = min([a for a, _ in queue if a > tau + 1e-12] + [t + dt])
+                h = nxt - tau
+                vw = self._to_unicycle(applied)
+                before = pose
+                pose = robots.arc_step(pose, vw[0], vw[1], h)
+                if ball is not None:
+                    ball.roll(h)
+                    velocity = (pose[:2] - before[:2]) / h
+                    w = ball.hit_by(pose[:2], velocity, m.robot.radius)
+                    if w > KICK_SPEED and tau - last_kick > 0.3:
+                        trace.kicks.append(tau)
+                    if w > 0:
+                        last_kick = tau
+                    f = m.world.field
+                    if f is not None:
+                        ball.walls(f.x_min, f.x_max, f.y_min, f.y_max, mouth)
+                tau = nxt
+            if progress is not None:
+                progress(t / sim.duration)
+        trace.wall_time = time.perf_counter() - start
+        return trace
+
+    @staticmethod
+    def _arrived(queue: list[tuple[float, Array]], tau: float, current: Array) -> Array:
+        """The newest command that has arrived by ``tau`` (zero-order hold).
+
+        Packets are kept in sending order; once a newer one has arrived, older ones
+        still in flight (late packets) are obsolete and dropped.
+        """
+        newest = -1
+        for i, (arrival, _) in enumerate(queue):
+            if arrival <= tau + 1e-12:
+                newest = i
+        if newest < 0:
+            return current
+        command = queue[newest][1]
+        del queue[: newest + 1]
+        return command
