@@ -97,19 +97,19 @@ def _circle(ax, center, radius, style, scale=100.0):
 
 
 def _obstacles(ax, mission: MissionSpec) -> None:
-    for name, spec in mission.tasks.items():
+    for spec in mission.tasks.values():
         if spec.type in ("obstacle_avoidance", "obstacle_clearance") and spec.obstacle != "ball":
             center = next(o.center for o in mission.world.obstacles if o.name == spec.obstacle)
             ax.plot(100 * center[0], 100 * center[1], "kx")
             _circle(ax, center, spec.safe_distance, "k-")
             if spec.type == "obstacle_avoidance":
                 _circle(ax, center, spec.detection_distance, "k:")
-            del name
 
 
 def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
-    """Paths (cm, as in the paper), linear and angular velocity; for missions with a ball, the
-    ball's path and the active-task timeline (Fig. 15).
+    """The paper's layout: paths (cm), linear and angular velocity over time.
+
+    For missions with a ball, also the ball's path and the supervisor's timeline (Fig. 15).
     """
     import matplotlib
 
@@ -130,10 +130,9 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
             ax.plot(100 * b[:, 0], 100 * b[:, 1], "r--", lw=1, label="ball")
             ax.plot(100 * b[0, 0], 100 * b[0, 1], "ro", ms=4)
             ax.plot(100 * b[-1, 0], 100 * b[-1, 1], "ro", ms=6, mfc="none")
-        for spec_name, spec in mission.tasks.items():
+        for spec in mission.tasks.values():
             if spec.type == "move_to_goal" and not isinstance(spec.target, str):
                 ax.plot(100 * spec.target[0], 100 * spec.target[1], "g*", ms=10)
-            del spec_name
         w = mission.world
         if w.field is not None:
             f = w.field
