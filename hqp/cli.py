@@ -1,45 +1,171 @@
-"""The ``hqp`` command line."""
+"""The ``hqp`` command line: run, compare and validate missions; the schema; the overhead benchmark.
+
+Bad input (a malformed mission, an unknown name) exits with status 2 and a message
+naming the file, the key path and the line; never a traceback.
+"""
 
 from __future__ import annotations
 
 import sys
+import warnings
+from contextlib import contextmanager
+from pathlib import Path
 
 import click
 
 from . import __version__
+from .errors import HQPError
+
+METHODS = ["nsb", "strict", "hqp", "weighted", "layered", "motor_schema"]
+
+
+@contextmanager
+def _bad_input_exits_2():
+    try:
+        yield
+    except HQPError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="hqp")
 def main() -> None:
-    """Task-priority control of robots: hierarchical QPs, the paper's NSB as their equality case."""
+    """Task-priority control of robots: hierarchical QPs, the paper's NSB as their equality case.
+
+    Missions are YAML files (see docs/mission_reference.md); try
+    `hqp run missions/move_to_goal.yaml`.
+    """
+
+
+def _simulate(mission, path: str, seed, coordination, solver, quiet: bool):
+    from .sim import Simulation
+
+    sim = Simulation(mission, seed=seed, coordination=coordination, solver=solver)
+    if quiet or not sys.stderr.isatty():
+        return sim, sim.run()
+    with click.progressbar(length=1000, label=f"{Path(path).name} [{sim.method}]", file=sys.stderr) as bar:
+        done = [0]
+
+        def tick(fraction: float) -> None:
+            n = int(1000 * fraction)
+            bar.update(n - done[0])
+            done[0] = n
+
+        trace = sim.run(progress=tick)
+        bar.update(1000 - done[0])
+    return sim, trace
+
+
+def _report(summary: dict) -> str:
+    r = summary["result"]
+    parts = [f"{summary['method']:<12}", f"final state {r['final_state']}"]
+    if "final_error" in r:
+        parts.append(f"error {1000 * r['final_error']:.1f} mm ({'reached' if r['goal_reached'] else 'not reached'})")
+    for name, c in r.get("min_clearance", {}).items():
+        parts.append(f"min clearance to {name} {100 * c:.2f} cm")
+    if "kicks" in r:
+        parts.append(f"kicks {r['kicks']}, {'scored' if r['scored'] else 'not scored'}")
+    t = summary["timing"]
+    parts.append(f"{1e6 * t['mean_step_time']:.0f} us/step, {t['realtime_factor']:.0f}x real time")
+    return "  ".join(parts)
 
 
 @main.command()
-@click.option(
-    "--out",
-    default="demo.png",
-    show_default=True,
-    type=click.Path(dir_okay=False),
-    help="Where to write the figure (PNG).",
-)
-@click.option(
-    "--duration", default=20.0, show_default=True, type=click.FloatRange(min=0.05), help="Simulated time [s]."
-)
-def demo(out: str, duration: float) -> None:
-    """Run the paper's case study 5.1 (move to goal past an obstacle) under nsb and hqp, and plot it."""
-    from .demo import GOAL, SAFE, plot, simulate
+@click.argument("mission", type=click.Path(dir_okay=False))
+@click.option("--out", default="out", show_default=True, type=click.Path(file_okay=False), help="Output directory.")
+@click.option("--seed", type=click.IntRange(min=0), help="Override simulation.seed.")
+@click.option("--coordination", type=click.Choice(METHODS), help="Override coordination.method.")
+@click.option("--solver", help="Override coordination.solver (a qpsolvers name).")
+@click.option("--animation/--no-animation", default=None, help="Write animation.gif (default: the file's outputs).")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def run(mission, out, seed, coordination, solver, animation, quiet) -> None:
+    """Run MISSION; write trajectory.csv, summary.json and figures to --out."""
+    from .mission import load_mission
+    from .sim import outputs
 
-    runs = [simulate(method, duration) for method in ("nsb", "hqp")]
-    click.echo(f"goal {GOAL.tolist()} m, safe distance {SAFE} m, {duration:g} s at 50 ms")
-    for run in runs:
-        click.echo(
-            f"  {run.method:<4} final error {1000 * run.final_error:7.3f} mm   "
-            f"min clearance {100 * run.min_clearance:6.3f} cm   "
-            f"obstacle task active/binding {run.active.sum() * 0.05:5.2f} s"
+    with _bad_input_exits_2():
+        spec = load_mission(mission)
+        sim, trace = _simulate(spec, mission, seed, coordination, solver, quiet)
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    outputs.write_trajectory(trace, folder / "trajectory.csv")
+    summary = outputs.summarize(spec, trace, sim.method, sim.solver_name, sim.seed)
+    outputs.write_summary(summary, folder / "summary.json")
+    written = ["trajectory.csv", "summary.json"]
+    if spec.outputs.figures:
+        outputs.figure(spec, {sim.method: trace}, folder / "figure.png")
+        written.append("figure.png")
+    if animation or (animation is None and spec.outputs.animation):
+        outputs.animation(spec, trace, folder / "animation.gif")
+        written.append("animation.gif")
+    click.echo(_report(summary))
+    click.echo(f"wrote {', '.join(written)} to {folder}")
+
+
+@main.command()
+@click.argument("mission", type=click.Path(dir_okay=False))
+@click.option(
+    "--coordination",
+    default="nsb,layered,motor_schema",
+    show_default=True,
+    help="Comma-separated methods to run side by side.",
+)
+@click.option("--out", default="out", show_default=True, type=click.Path(file_okay=False), help="Output directory.")
+@click.option("--seed", type=click.IntRange(min=0), help="Override simulation.seed.")
+@click.option("--solver", help="QP back-end for hqp and weighted.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def compare(mission, coordination, out, seed, solver, quiet) -> None:
+    """Run MISSION under several coordination schemes; one figure with them side by side."""
+    import json
+
+    from .mission import load_mission
+    from .sim import outputs
+
+    methods = [m.strip() for m in coordination.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        raise click.BadParameter(
+            f"expected names among {', '.join(METHODS)}, found {coordination!r}", param_hint="--coordination"
         )
-    plot(runs, out)
-    click.echo(f"figure written to {out}")
+    with _bad_input_exits_2():
+        spec = load_mission(mission)
+        runs = {m: _simulate(spec, mission, seed, m, solver, quiet) for m in methods}
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    summaries = {m: outputs.summarize(spec, tr, sim.method, sim.solver_name, sim.seed) for m, (sim, tr) in runs.items()}
+    for s in summaries.values():
+        click.echo(_report(s))
+    outputs.figure(spec, {m: tr for m, (_, tr) in runs.items()}, folder / "compare.png")
+    (folder / "compare.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    click.echo(f"wrote compare.png, compare.json to {folder}")
+
+
+@main.command()
+@click.argument("missions", nargs=-1, required=True, type=click.Path(dir_okay=False))
+def validate(missions) -> None:
+    """Check mission files; report every problem with file, line and key path."""
+    from .mission import MissionError, load_mission
+
+    bad = 0
+    for path in missions:
+        try:
+            load_mission(path)
+            click.echo(f"ok: {path}")
+        except MissionError as exc:
+            bad += 1
+            click.echo(str(exc), err=True)
+    if bad:
+        sys.exit(2)
+
+
+@main.command()
+def schema() -> None:
+    """Print the mission-file reference (Markdown), generated from the schema."""
+    from .mission.reference import markdown
+
+    click.echo(markdown(), nl=False)
+    click.echo("")
 
 
 @main.command()
@@ -48,18 +174,12 @@ def demo(out: str, duration: float) -> None:
 @click.option("--solver", "solvers", multiple=True, help="Only these back-ends (repeatable).")
 def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
     """Time hqp.solve against the bare computation it wraps, on the paper's 2-variable case."""
-    import warnings
-
     from .bench.overhead import format_report, run
-    from .errors import HQPError
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # qpsolvers' sparse-conversion notices
-        try:
+        with _bad_input_exits_2():
             rows = run(repeat=repeat, number=number, solvers=list(solvers) or None)
-        except HQPError as exc:
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(2)
     click.echo(format_report(rows))
 
 

@@ -12,7 +12,7 @@ robot:
   quantized: true              # ~0.8 cm/s and ~9 deg/s steps of the Khepera II's wheel speeds
   control_point:
     type: holonomic            # u = desired velocity of the robot's centre, as in the paper
-    heading_gain: 5.0          # [1/s] our heading controller (the paper's ref. [16] is not given)
+    heading_gain: 10.0         # [1/s] our heading controller (the paper's ref. [16] is not given)
   pose: [0.0, 0.0, 0.0]        # [m, m, rad] ours
   v_max: 0.05                  # [m/s] 5 cm/s
   omega_max: 2.2689280275926285  # [rad/s] 130 deg/s

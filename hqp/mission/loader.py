@@ -94,38 +94,37 @@ def _found(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _clean(loc: tuple[Any, ...]) -> tuple[Any, ...]:
+    """The YAML key path of a pydantic location: drop the union branches and tags pydantic inserts."""
+    out = []
+    for i, part in enumerate(loc):
+        if isinstance(part, str) and ("[" in part or part.startswith("function-")):
+            continue  # a union branch such as 'tuple[float, float]'
+        if i == 2 and loc[0] == "tasks" and part in _TASK_TYPES:
+            continue  # the discriminator tag of tasks.NAME
+        out.append(part)
+    return tuple(out)
+
+
+_TASK_TYPES = {"obstacle_avoidance", "obstacle_clearance", "move_to_goal", "execute_kick", "stay_in_field"}
+
+
 def _from_pydantic(err: ValidationError, root: yaml.Node | None) -> list[Problem]:
     problems = []
     for e in err.errors():
-        loc = tuple(p for p in e["loc"] if not (isinstance(p, str) and p.startswith("function-")))
-        # drop discriminator tags and union branch names pydantic inserts into the location
-        clean = tuple(p for p in loc if p not in _TAGS)
+        clean = _clean(tuple(e["loc"]))
         kind = e["type"]
         if kind == "extra_forbidden":
             key = clean[-1] if clean else "?"
             msg = f"unknown key {key!r}{_near(key, VOCABULARY)}"
         elif kind == "missing":
             msg = "missing key"
-        elif kind == "union_tag_invalid" or kind == "union_tag_not_found":
-            msg = f"{e['msg']}"
         else:
-            msg = e["msg"].removeprefix("Value error, ")
-            if "input" in e and kind not in ("model_type",):
-                msg += f" (found {_found(e['input'])})"
+            msg = e["msg"].removeprefix("Value error, ").replace("Input should be", "expected")
+            if "found" not in msg and "input" in e:
+                msg += f", found {_found(e['input'])}"
         problems.append(Problem(_path(clean), _line(root, clean), msg))
     return problems
-
-
-_TAGS = {
-    "obstacle_avoidance",
-    "obstacle_clearance",
-    "move_to_goal",
-    "execute_kick",
-    "stay_in_field",
-    "tuple[float, float]",
-    "literal['kick_point','rest']",
-    "str",
-}
 
 
 def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:

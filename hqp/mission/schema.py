@@ -281,12 +281,12 @@ class OutputSpec(Spec):
 class MissionSpec(Spec):
     """A mission file."""
 
-    name: str
-    description: str = ""
-    robot: RobotSpec
-    world: WorldSpec = Field(default_factory=WorldSpec)
-    tasks: dict[str, TaskSpec]
-    coordination: CoordinationSpec = Field(default_factory=CoordinationSpec)
-    supervisor: SupervisorSpec
-    simulation: SimulationSpec
-    outputs: OutputSpec = Field(default_factory=OutputSpec)
+    name: str = Field(description="the mission's name, used in outputs")
+    description: str = Field("", description="free text")
+    robot: RobotSpec = Field(description="the robot")
+    world: WorldSpec = Field(default_factory=WorldSpec, description="obstacles, field, goal, ball")
+    tasks: dict[str, TaskSpec] = Field(description="the tasks by name; the supervisor's stacks refer to them")
+    coordination: CoordinationSpec = Field(default_factory=CoordinationSpec, description="how tasks are composed")
+    supervisor: SupervisorSpec = Field(description="the finite-state machine over stacks")
+    simulation: SimulationSpec = Field(description="step, duration, seed, sensors, link")
+    outputs: OutputSpec = Field(default_factory=OutputSpec, description="what hqp run writes")

@@ -88,8 +88,20 @@ class Simulation:
             return self.drive.to_unicycle(self.drive.applied(command))
         vw = self.unicycle.saturate(command)
         if self.drive is not None and (self.m.robot.quantized or self.m.robot.model == "differential_drive"):
-            vw = self.drive.to_unicycle(self.drive.applied(self.drive.to_wheels(vw)))
+            wheels = self.drive.applied(self.drive.to_wheels(vw))
+            vw = self.drive.to_unicycle(wheels)
+            q = self.drive.quantization
+            # rounding to the speed unit can step past a saturation: step the faster wheel back
+            # one unit toward zero until (v, omega) is within the limits again
+            while q and not self._within_limits(vw):
+                i = int(np.argmax(np.abs(wheels)))
+                wheels[i] -= np.sign(wheels[i]) * q
+                vw = self.drive.to_unicycle(wheels)
         return vw
+
+    def _within_limits(self, vw: Array) -> bool:
+        r = self.m.robot
+        return abs(vw[0]) <= r.v_max * (1 + 1e-12) and abs(vw[1]) <= r.omega_max * (1 + 1e-12)
 
     # -- the supervisor -------------------------------------------------------------------------
     def _holds(self, c: Condition, ctx: dict) -> bool:

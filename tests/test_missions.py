@@ -1,0 +1,136 @@
+"""The paper's move-to-goal mission from its file: qualitative results, Eq. (9) in closed loop, replays."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hqp.cli import main
+from hqp.mission import load_mission
+from hqp.sim import Simulation
+
+ROOT = Path(__file__).parent.parent
+MOVE = ROOT / "missions" / "move_to_goal.yaml"
+OBSTACLE = np.array([0.20, -0.05])
+GOAL = np.array([0.40, -0.03])
+V_MAX, OMEGA_MAX = 0.05, np.radians(130.0)
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return load_mission(MOVE)
+
+
+@pytest.fixture(scope="module")
+def runs(mission):
+    return {m: Simulation(mission, coordination=m).run() for m in ("nsb", "layered", "motor_schema")}
+
+
+def clearance(trace):
+    return np.hypot(*(np.array(trace.point) - OBSTACLE).T)
+
+
+def test_nsb_reaches_the_goal_and_slides_on_the_safety_circle(runs):
+    tr = runs["nsb"]
+    d = clearance(tr)
+    # the Khepera's 0.8 cm/s quantisation stops it once the goal velocity rounds to zero (~4 mm)
+    assert np.hypot(*(tr.point[-1] - GOAL)) < 5e-3
+    # while the obstacle task is active the robot is on the 8 cm circle: the unicycle follows v_d
+    # only along its heading and its turn rate comes in 9 deg/s steps, so "exactly" is 2 mm here
+    active = np.flatnonzero(["obstacle_avoidance" in a for a in tr.active])
+    assert active.size * 0.05 > 2.0  # seconds of sliding
+    settled = active[active.size // 3 :]  # after the approach transient
+    assert np.abs(d[settled] - 0.08).max() < 2e-3
+    assert d.min() > 0.08 - 1e-3
+    angles = np.arctan2(*(np.array(tr.point)[settled] - OBSTACLE).T[::-1])
+    assert np.ptp(angles) > 1.0  # it slides around, more than a radian of arc
+
+
+def test_motor_schema_enters_the_safety_circle(runs):
+    tr = runs["motor_schema"]
+    assert clearance(tr).min() < 0.08 - 5e-3
+    assert np.hypot(*(tr.point[-1] - GOAL)) < 1e-2
+
+
+def test_layered_switches_to_avoidance_and_back(runs):
+    active = runs["layered"].active
+    switches = sum(1 for a, b in zip(active, active[1:]) if a != b)
+    assert switches >= 2
+    assert "obstacle_avoidance" in active  # avoidance alone subsumes move-to-goal...
+    assert all(">" not in a for a in active)  # ...one behaviour at a time
+    assert active[-1] == "move_to_goal"  # and hands back
+    assert np.hypot(*(runs["layered"].point[-1] - GOAL)) < 1e-2
+
+
+@pytest.mark.parametrize("method", ["nsb", "layered", "motor_schema"])
+def test_saturations_hold(runs, method):
+    cmd = np.array(runs[method].command)
+    assert np.all(np.abs(cmd[:, 0]) <= V_MAX * (1 + 1e-12))
+    assert np.all(np.abs(cmd[:, 1]) <= OMEGA_MAX * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("scheme", ["motor_schema", "layered"])
+def test_weighted_recovers_the_literal_schemes_in_closed_loop(mission, runs, scheme):
+    """Eq. (9): the weighted least squares with the alphas (or one-hot) gives the literal trajectory."""
+    spec = mission.model_copy(
+        update={"coordination": mission.coordination.model_copy(update={"method": "weighted", "scheme": scheme})}
+    )
+    weighted = Simulation(spec).run()
+    literal = runs[scheme]
+    np.testing.assert_allclose(np.array(weighted.pose), np.array(literal.pose), atol=1e-9, rtol=0)
+    assert weighted.active == literal.active
+
+
+def test_replays_are_byte_identical(tmp_path):
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(out), "--quiet", "--seed", "3"])
+        assert res.exit_code == 0, res.output
+        outs.append(out)
+    assert (outs[0] / "trajectory.csv").read_bytes() == (outs[1] / "trajectory.csv").read_bytes()
+    a, b = (json.loads((o / "summary.json").read_text()) for o in outs)
+    a.pop("timing")
+    b.pop("timing")
+    assert a == b
+    assert (outs[0] / "figure.png").stat().st_size > 20_000
+
+
+def test_trajectory_csv_columns_and_units(tmp_path):
+    res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    lines = (tmp_path / "trajectory.csv").read_text().splitlines()
+    assert lines[0] == "t,x,y,theta,v,omega,state,active"
+    assert len(lines) == 1 + 401  # 20 s at 50 ms, both ends
+    row = lines[1].split(",")
+    assert float(row[0]) == 0.0 and row[6] == "go"  # noqa: PT018
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["timing"]["mean_step_time"] > 0
+    assert summary["result"]["goal_reached"] is True
+
+
+def test_compare_writes_one_figure(tmp_path):
+    res = CliRunner().invoke(
+        main, ["compare", str(MOVE), "--coordination", "nsb,motor_schema", "--out", str(tmp_path), "--quiet"]
+    )
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "compare.png").stat().st_size > 20_000
+    assert set(json.loads((tmp_path / "compare.json").read_text())) == {"nsb", "motor_schema"}
+
+
+def test_overrides_from_the_command_line(tmp_path):
+    res = CliRunner().invoke(
+        main, ["run", str(MOVE), "--out", str(tmp_path), "--quiet", "--coordination", "hqp", "--solver", "quadprog"]
+    )
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["method"], summary["solver"]) == ("hqp", "quadprog")
+
+
+def test_reference_page_is_generated_from_the_schema():
+    from hqp.mission.reference import markdown
+
+    page = (ROOT / "docs" / "mission_reference.md").read_text()
+    assert page == markdown() + "\n", "docs/mission_reference.md is stale: run `hqp schema > docs/mission_reference.md`"
