@@ -1,6 +1,7 @@
 """The paper's move-to-goal mission from its file: qualitative results, Eq. (9) in closed loop, replays."""
 
 import json
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +57,7 @@ def test_motor_schema_enters_the_safety_circle(runs):
 
 def test_layered_switches_to_avoidance_and_back(runs):
     active = runs["layered"].active
-    switches = sum(1 for a, b in zip(active, active[1:]) if a != b)
+    switches = sum(1 for a, b in pairwise(active) if a != b)
     assert switches >= 2
     assert "obstacle_avoidance" in active  # avoidance alone subsumes move-to-goal...
     assert all(">" not in a for a in active)  # ...one behaviour at a time
