@@ -41,6 +41,11 @@ class ControlPointSpec(Spec):
     )
     offset: NonNegative = Field(0.02, description="distance of the controlled point ahead of the axle [m]")
     heading_gain: Positive = Field(5.0, description="gain of the heading controller (holonomic) [1/s]")
+    dead_speed: NonNegative = Field(
+        1e-6,
+        description="holonomic: desired speeds below this give a zero command, so the robot does not "
+        "turn after measurement noise at rest [m/s]",
+    )
 
 
 class RobotSpec(Spec):
@@ -94,6 +99,7 @@ class BallSpec(Spec):
     rolling_deceleration: NonNegative = Field(0.15, description="rolling friction as a deceleration [m/s^2]")
     restitution: Annotated[float, Field(ge=0, le=1)] = Field(0.6, description="normal restitution of impacts")
     stopped_speed: Positive = Field(0.005, description="below this speed the ball counts as stopped [m/s]")
+    walls: bool = Field(True, description="the field's sides are walls the ball bounces off (else it can leave)")
 
 
 class WorldSpec(Spec):
@@ -251,7 +257,7 @@ class LinkSpec(Spec):
 
     delay: NonNegative = Field(0.0, description="usual delay [s]")
     late_fraction: Annotated[float, Field(ge=0, le=1)] = Field(0.0, description="share of late packets")
-    late_delay: NonNegative = Field(0.0, description="extra delay of a late packet [s]")
+    late_delay: NonNegative = Field(0.0, description="a late packet's extra delay is uniform in (0, late_delay] [s]")
 
 
 class SimulationSpec(Spec):

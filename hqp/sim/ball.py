@@ -66,8 +66,17 @@ class Ball:
         self.velocity = self.velocity - (1.0 + self.restitution) * w * n
         return -w
 
-    def walls(self, x_min: float, x_max: float, y_min: float, y_max: float, mouth: tuple[float, float] | None) -> None:
-        """Bounce off the field's sides; enter the goal through the mouth ``(y_low, y_high)`` on ``x_max``."""
+    def walls(
+        self,
+        x_min: float,
+        x_max: float,
+        y_min: float,
+        y_max: float,
+        mouth: tuple[float, float] | None,
+        *,
+        bounce: bool = True,
+    ) -> None:
+        """Enter the goal through the mouth ``(y_low, y_high)`` on ``x_max``; bounce off the sides if ``bounce``."""
         if self.in_goal:
             return
         x, y = self.position
@@ -75,6 +84,8 @@ class Ball:
         if x + r > x_max and mouth is not None and mouth[0] <= y <= mouth[1]:
             self.in_goal = True
             self.velocity = np.zeros(2)
+            return
+        if not bounce:
             return
         for axis, lo, hi in ((0, x_min, x_max), (1, y_min, y_max)):
             if self.position[axis] - r < lo and self.velocity[axis] < 0:

@@ -70,7 +70,9 @@ class Simulation:
         cp = r.control_point
         if cp.type == "holonomic":
             self.cp = robots.HolonomicPoint(
-                controller=robots.HeadingController(gain=cp.heading_gain, v_max=r.v_max, omega_max=r.omega_max)
+                controller=robots.HeadingController(
+                    gain=cp.heading_gain, v_max=r.v_max, omega_max=r.omega_max, v_dead=cp.dead_speed
+                )
             )
         elif cp.type == "offset":
             self.cp = robots.OffsetPoint(offset=cp.offset, v_max=r.v_max, omega_max=r.omega_max)
@@ -174,7 +176,7 @@ class Simulation:
             # the link: most packets after `delay`, a share later
             delay = sim.link.delay
             if sim.link.late_fraction and self.rng.random() < sim.link.late_fraction:
-                delay += sim.link.late_delay
+                delay += sim.link.late_delay * (1.0 - self.rng.random())  # uniform in (0, late_delay]
             queue.append((t + delay, command))
             trace.t.append(t)
             trace.pose.append(pose.copy())
@@ -207,7 +209,7 @@ class Simulation:
                         last_kick = tau
                     f = m.world.field
                     if f is not None:
-                        ball.walls(f.x_min, f.x_max, f.y_min, f.y_max, mouth)
+                        ball.walls(f.x_min, f.x_max, f.y_min, f.y_max, mouth, bounce=wb.walls)
                 tau = nxt
             if progress is not None:
                 progress(t / sim.duration)
