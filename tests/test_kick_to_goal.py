@@ -35,7 +35,7 @@ def test_scores_in_most_seeds_sometimes_with_a_second_kick(batch):
 
 def test_the_papers_states_in_the_papers_order(batch):
     _, runs = batch
-    trace, result = next((t, r) for t, r in runs if r["scored"])
+    trace = next(t for t, r in runs if r["scored"])
     seen = list(dict.fromkeys(trace.state))
     assert seen == ["prepare_kick", "execute_kick", "wait", "hold_rest_position"]
     assert trace.state[-1] == "hold_rest_position"

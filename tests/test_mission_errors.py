@@ -1,5 +1,6 @@
 """Malformed mission files get exit status 2 and a message naming file, line, key path; never a traceback."""
 
+import contextlib
 import math
 from pathlib import Path
 
@@ -162,10 +163,12 @@ def test_mutated_missions_give_a_clear_error_or_run(mutations):
     text = yaml.safe_dump(doc, allow_unicode=True)
     try:
         mission = parse_mission(text, "mutated.yaml")
-    except MissionError as exc:
-        assert exc.problems
-        for p in exc.problems:
-            assert p.message and "mutated.yaml" in p.format("mutated.yaml")
+    except MissionError as exc:  # the property accepts a clear error
+        problems = exc.problems
+        assert problems  # noqa: PT017
+        for p in problems:
+            assert p.message
+            assert p.format("mutated.yaml").startswith("mutated.yaml")
         return
     # a valid mutation must also run (a short run: the first second)
     from hqp.errors import HQPError
@@ -179,7 +182,5 @@ def test_mutated_missions_give_a_clear_error_or_run(mutations):
         or short.simulation.duration / short.simulation.dt > 5000
     ):
         return
-    try:
+    with contextlib.suppress(HQPError):  # a clear error from the engine (an unknown solver name) is acceptable
         Simulation(short).run()
-    except HQPError:
-        pass  # a clear error from the engine (e.g. an unknown solver name) is acceptable
