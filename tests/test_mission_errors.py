@@ -165,7 +165,7 @@ def test_mutated_missions_give_a_clear_error_or_run(mutations):
         mission = parse_mission(text, "mutated.yaml")
     except MissionError as exc:  # the property accepts a clear error
         problems = exc.problems
-        assert problems  # noqa: PT017
+        assert problems
         for p in problems:
             assert p.message
             assert p.format("mutated.yaml").startswith("mutated.yaml")
