@@ -59,6 +59,9 @@ class RobotSpec(Spec):
     omega_max: Positive = Field(description="angular speed saturation [rad/s]")
     quantized: bool = Field(False, description="apply the preset's wheel-speed quantisation to the commands")
     radius: Positive = Field(0.04, description="radius of the robot's body, for contacts with the ball [m]")
+    wheel_speed_max: Positive | None = Field(
+        None, description="wheel-speed limit overriding the preset's [rad/s]; the bounds of wheels control"
+    )
 
 
 # -- world --------------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ mission, so a file and a seed give the same run, byte for byte.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -67,6 +68,8 @@ class Simulation:
         self.rng = np.random.default_rng(self.seed)
         r = mission.robot
         self.drive = robots.khepera_ii(quantized=r.quantized) if r.preset else None
+        if self.drive is not None and r.wheel_speed_max is not None:
+            self.drive = dataclasses.replace(self.drive, wheel_speed_max=r.wheel_speed_max)
         cp = r.control_point
         if cp.type == "holonomic":
             self.cp = robots.HolonomicPoint(
