@@ -1,4 +1,9 @@
-"""Make the figures of docs/robots.md: ``python docs/make_figures.py`` (writes docs/figures/)."""
+"""Make the figures of the docs: ``python docs/make_figures.py`` (writes docs/figures/, prints timings).
+
+robots.md: control_points.png. reproduction.md: the paper's Figs. 10-12 (fig10_12.png) and
+14-17 (fig14_paths.png, fig15_timeline.png, fig17_velocities.png), our missions
+(corridor.png, patrol.png), and the wall time of every shipped mission.
+"""
 
 from pathlib import Path
 
@@ -80,6 +85,79 @@ def robots_figure():
     plt.close(fig)
 
 
+MISSIONS = Path(__file__).parent.parent / "missions"
+
+
+def mission_figures():
+    from hqp.mission import load_mission
+    from hqp.sim import Simulation, outputs
+
+    move = load_mission(MISSIONS / "move_to_goal.yaml")
+    runs = {m: Simulation(move, coordination=m).run() for m in ("layered", "motor_schema", "nsb")}
+    outputs.figure(move, runs, OUT / "fig10_12.png")
+
+    kick = load_mission(MISSIONS / "kick_to_goal.yaml")
+    results = []
+    for seed in range(8):
+        trace = Simulation(kick, seed=seed).run()
+        results.append((seed, trace, outputs.summarize(kick, trace, "nsb", None, seed)["result"]))
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    f, g = kick.world.field, kick.world.goal
+    ax.plot(
+        100 * np.array([f.x_min, f.x_max, f.x_max, f.x_min, f.x_min]),
+        100 * np.array([f.y_min, f.y_min, f.y_max, f.y_max, f.y_min]),
+        "k-",
+        lw=0.6,
+    )
+    ax.plot([100 * g.center[0]] * 2, [100 * (g.center[1] - g.width / 2), 100 * (g.center[1] + g.width / 2)], "g-", lw=5)
+    for seed, trace, result in results:
+        pts, ball = np.array(trace.point), np.array(trace.ball)
+        (line,) = ax.plot(
+            100 * pts[:, 0],
+            100 * pts[:, 1],
+            "-",
+            lw=1,
+            label=f"seed {seed}: {result['kicks']} kick(s), {'scored' if result['scored'] else 'missed'}",
+        )
+        ax.plot(100 * ball[:, 0], 100 * ball[:, 1], "--", color=line.get_color(), lw=1)
+        ax.plot(100 * ball[-1, 0], 100 * ball[-1, 1], "o", color=line.get_color(), mfc="none")
+    ax.plot(100 * ball[0, 0], 100 * ball[0, 1], "ko")
+    ax.plot(100 * kick.world.rest[0], 100 * kick.world.rest[1], "ks", mfc="none", ms=8)
+    ax.set(
+        title="kick-to-goal, 8 seeds: robot (solid) and ball (dashed)", xlabel="x [cm]", ylabel="y [cm]", aspect="equal"
+    )
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(OUT / "fig14_paths.png", dpi=100)
+    plt.close(fig)
+    two = next((t for _, t, r in results if r["scored"] and r["kicks"] >= 2), results[0][1])
+    outputs.figure(kick, {"a run with a second kick": two}, OUT / "fig15_timeline.png")
+    one = next(t for _, t, r in results if r["scored"] and r["kicks"] == 1)
+    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    cmd = np.array(one.command)
+    a.plot(one.t, 100 * cmd[:, 0])
+    a.set(ylabel="v [cm/s]", title="commanded velocities, a one-kick run (cf. Fig. 17)")
+    b.plot(one.t, np.degrees(cmd[:, 1]))
+    b.set(ylabel="ω [deg/s]", xlabel="t [s]")
+    fig.tight_layout()
+    fig.savefig(OUT / "fig17_velocities.png", dpi=100)
+    plt.close(fig)
+
+    timings = []
+    for name in ("move_to_goal", "kick_to_goal", "corridor", "patrol"):
+        m = load_mission(MISSIONS / f"{name}.yaml")
+        trace = Simulation(m).run()
+        if name in ("corridor", "patrol"):
+            outputs.figure(m, {m.coordination.method: trace}, OUT / f"{name}.png")
+        timings.append((name, m.simulation.duration, trace.wall_time, float(np.mean(trace.step_times))))
+    print("| mission | simulated [s] | wall [s] | faster than real time | controller per step [ms] |")
+    print("| --- | --- | --- | --- | --- |")
+    for name, dur, wall, step in timings:
+        print(f"| {name} | {dur:.0f} | {wall:.2f} | {dur / wall:.0f}x | {1000 * step:.2f} |")
+
+
 if __name__ == "__main__":
+    OUT.mkdir(exist_ok=True)
     robots_figure()
+    mission_figures()
     print(f"figures written to {OUT}")

@@ -135,3 +135,13 @@ def test_reference_page_is_generated_from_the_schema():
 
     page = (ROOT / "docs" / "mission_reference.md").read_text()
     assert page == markdown() + "\n", "docs/mission_reference.md is stale: run `hqp schema > docs/mission_reference.md`"
+
+
+def test_animation_on_request(tmp_path):
+    short = tmp_path / "short.yaml"
+    short.write_text(MOVE.read_text().replace("  duration: 20.0", "  duration: 2.0"))
+    res = CliRunner().invoke(main, ["run", str(short), "--out", str(tmp_path), "--quiet", "--animation"])
+    assert res.exit_code == 0, res.output
+    gif = (tmp_path / "animation.gif").read_bytes()
+    assert gif[:6] in (b"GIF87a", b"GIF89a")
+    assert len(gif) > 5_000

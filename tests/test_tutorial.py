@@ -13,3 +13,18 @@ def test_tutorial_example_reaches_the_goal_and_keeps_the_safety_distance(capsys)
     np.testing.assert_allclose(scope["final"], [0.60, 0.0], atol=1e-3)
     assert scope["closest"] > 0.08 - 5e-4
     assert "closest approach" in capsys.readouterr().out
+
+
+def test_mission_tutorial_file_runs_to_its_goal():
+    from itertools import groupby
+
+    from hqp.mission import load_mission
+    from hqp.sim import Simulation
+
+    mission = load_mission(EXAMPLE.parent / "my_mission.yaml")
+    trace = Simulation(mission).run()
+    assert [k for k, _ in groupby(trace.state)] == ["first", "pause", "second"]
+    points = np.array(trace.point)
+    assert np.hypot(*(points[-1] - np.array([0.40, -0.03]))) < 5e-3
+    rock = np.array(mission.world.obstacles[1].center)
+    assert np.hypot(*(points - rock).T).min() > 0.06 - 2e-3

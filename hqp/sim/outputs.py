@@ -173,7 +173,7 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
     plt.close(fig)
 
 
-def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 10) -> None:
+def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 5) -> None:
     """A GIF of the run (robot disc, its path, the ball), at ``fps`` frames per simulated second."""
     import matplotlib
 
@@ -210,5 +210,5 @@ def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 10) -> 
         title.set_text(f"t = {trace.t[i]:.1f} s   {trace.state[i]}")
         return path_line, body, ball, title
 
-    FuncAnimation(fig, draw, frames=frames, blit=False).save(path, writer=PillowWriter(fps=fps))
+    FuncAnimation(fig, draw, frames=frames, blit=False).save(path, writer=PillowWriter(fps=fps), dpi=70)
     plt.close(fig)
