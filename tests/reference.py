@@ -1,10 +1,10 @@
-"""An independent reference for the lexicographic optimum, written apart from hqp's code.
+"""An independent certificate of the lexicographic optimum, written apart from hqp's code.
 
 Each level is one QP over ``(u, w)`` in the original variables (no null-space
 parameterisation): the equality rows of the levels above are *explicit* equality
 constraints (reduced to an orthonormal row basis with scipy), their inequality rows
 are held at their slack; the back-end is Clarabel (an interior-point method hqp's
-fast paths do not use) at tight tolerances.
+fast paths do not use) at tight tolerances, ProxQP as a fallback.
 """
 
 from __future__ import annotations
@@ -38,49 +38,6 @@ def _solve_accurately(problem):
             if sol.found and sol.x is not None:
                 return sol.x
     raise AssertionError("reference QP not solved by any reference solver")
-
-
-def lexicographic_reference(levels, n, lb=None, ub=None, G0=None, h0=None, eps=1e-12):
-    """Level costs of the lexicographic optimum; ``levels`` is a list of ``(A, b, G, h)``."""
-    held_eq = np.zeros((0, n))
-    held_val = np.zeros(0)
-    held_G, held_h = [], []
-    costs = []
-    for A, b, G, h in levels:
-        m, p = A.shape[0], G.shape[0]
-        nx = n + p
-        P = np.zeros((nx, nx))
-        P[:n, :n] = A.T @ A + eps * np.eye(n)
-        P[n:, n:] = np.eye(p)
-        q = np.concatenate([-(A.T @ b), np.zeros(p)])
-        rows = [np.hstack([G, -np.eye(p)])] if p else []
-        rhs = [h] if p else []
-        for Gj, hj in zip(held_G, held_h):
-            rows.append(np.hstack([Gj, np.zeros((Gj.shape[0], p))]))
-            rhs.append(hj)
-        if G0 is not None:
-            rows.append(np.hstack([G0, np.zeros((G0.shape[0], p))]))
-            rhs.append(h0)
-        Aeq = beq = None
-        if held_eq.shape[0]:
-            Aeq = np.hstack([held_eq, np.zeros((held_eq.shape[0], p))])
-            beq = held_val
-        lbx = None if lb is None else np.concatenate([lb, np.full(p, -np.inf)])
-        ubx = None if ub is None else np.concatenate([ub, np.full(p, np.inf)])
-        problem = qpsolvers.Problem(
-            P, q, np.vstack(rows) if rows else None, np.concatenate(rhs) if rhs else None, Aeq, beq, lbx, ubx
-        )
-        x = _solve_accurately(problem)
-        u = x[:n]
-        costs.append(level_cost(A, b, G, h, u))
-        if m:
-            stacked = np.vstack([held_eq, A])
-            basis = scipy.linalg.orth(stacked.T, rcond=1e-10).T  # orthonormal rows spanning the held rows
-            held_eq, held_val = basis, basis @ u
-        if p:
-            held_G.append(G)
-            held_h.append(h + np.maximum(G @ u - h, 0.0) + 1e-9)
-    return np.array(costs)
 
 
 def conditional_optima(levels, n, u, lb=None, ub=None, G0=None, h0=None, delta=1e-9, eps=1e-12):

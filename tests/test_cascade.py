@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from hypothesis import given
-from reference import conditional_optima, lexicographic_reference
+from reference import conditional_optima
 from strategies import hierarchies, make_case
 
 import hqp
@@ -40,10 +40,6 @@ def assert_lexicographically_equal(costs, ref, tol):
 
 def case_args(case):
     return dict(lb=case.lb, ub=case.ub, G=case.G0, h=case.h0)
-
-
-def reference_costs(case):
-    return lexicographic_reference(case.rows, case.n, case.lb, case.ub, case.G0, case.h0)
 
 
 def test_every_backend_of_the_table_is_installed():
