@@ -169,6 +169,79 @@ def schema() -> None:
 
 
 @main.command()
+@click.option(
+    "--out",
+    default="out/bench",
+    show_default=True,
+    type=click.Path(file_okay=False),
+    help="Folder of results.csv, report.md and the plots; an existing results.csv is resumed.",
+)
+@click.option("--quick", is_flag=True, help="A small sweep (under two minutes here).")
+@click.option(
+    "--set",
+    "sets",
+    multiple=True,
+    type=click.Choice(["missions", "random", "teams"]),
+    help="Problem sets (repeatable; default all).",
+)
+@click.option("--solver", "solvers", multiple=True, help="Back-ends for method hqp (repeatable).")
+@click.option(
+    "--preset",
+    "presets",
+    multiple=True,
+    type=click.Choice(["default", "low", "mid", "high"]),
+    help="Accuracy presets (repeatable).",
+)
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1), help="Local processes.")
+@click.option("--dask", "dask_address", help="Run the cells on the Dask scheduler at this address instead.")
+@click.option(
+    "--compare",
+    "compare_with",
+    type=click.Path(dir_okay=False, exists=True),
+    help="An older results.csv: the report shows what changed.",
+)
+def bench(out, quick, sets, solvers, presets, workers, dask_address, compare_with) -> None:
+    """Compare QP back-ends and methods on hierarchical control problems; write results.csv and report.md."""
+    from .backends import installed_solvers
+    from .bench import run_benchmark
+    from .errors import SolverNotFound
+
+    with _bad_input_exits_2():
+        for s in solvers:
+            if s not in installed_solvers():
+                raise SolverNotFound(s, installed_solvers())
+    command = "hqp bench " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["bench"] else "hqp bench"
+    bar = None
+
+    def progress(done: int, total: int) -> None:
+        nonlocal bar
+        if not sys.stderr.isatty():
+            return
+        if bar is None:
+            bar = click.progressbar(length=total, label="cells", file=sys.stderr)
+            bar.__enter__()
+        bar.update(1)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        report = run_benchmark(
+            out,
+            quick=quick,
+            sets=tuple(sets) or ("missions", "random", "teams"),
+            solvers=list(solvers) or None,
+            presets=list(presets) or None,
+            workers=workers,
+            dask=dask_address,
+            compare_with=compare_with,
+            progress=progress,
+            command=command.strip(),
+        )
+    if bar is not None:
+        bar.__exit__(None, None, None)
+    click.echo(f"wrote {Path(out) / 'results.csv'} and {report}")
+
+
+@main.command()
 @click.option("--repeat", default=15, show_default=True, type=click.IntRange(min=3), help="Timed batches.")
 @click.option("--number", default=200, show_default=True, type=click.IntRange(min=1), help="Calls per batch.")
 @click.option("--solver", "solvers", multiple=True, help="Only these back-ends (repeatable).")

@@ -1,1 +1,85 @@
-"""Benchmarks: the engine's overhead over bare back-end calls (``hqp overhead``)."""
+"""Benchmarks: the engine's overhead (``hqp overhead``) and the solver comparison (``hqp bench``).
+
+Python entry point of the comparison::
+
+    from hqp.bench import run_benchmark
+    report = run_benchmark("out/bench", quick=True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from .metrics import lexicographic_success, shifted_geometric_mean
+from .problems import problem_set
+from .runner import Cell, ResultsFile, reference_costs, run_cells
+
+__all__ = ["Cell", "lexicographic_success", "run_benchmark", "shifted_geometric_mean"]
+
+QUICK_SOLVERS = ["daqp", "quadprog", "proxqp", "osqp", "clarabel"]
+FULL_SOLVERS = [
+    "daqp",
+    "quadprog",
+    "proxqp",
+    "osqp",
+    "clarabel",
+    "piqp",
+    "highs",
+    "qpsolvers:daqp",
+    "qpsolvers:quadprog",
+    "qpsolvers:proxqp",
+    "qpsolvers:osqp",
+]
+
+
+def cells_for(problems, solvers: list[str], presets: list[str]) -> list[Cell]:
+    """Every (method, back-end, preset) that applies to each problem."""
+    from ..backends import installed_solvers
+
+    have = set(installed_solvers())
+    out = []
+    for pb in problems:
+        if all(h.equality_only for h in pb.hierarchies):
+            out += [Cell(pb.id, "nsb", "numpy", "n/a"), Cell(pb.id, "strict", "numpy", "n/a")]
+        for preset in presets:
+            out += [Cell(pb.id, "hqp", s, preset) for s in solvers if s in have]
+            if "daqp_hierarchical" in have:
+                out.append(Cell(pb.id, "hqp", "daqp_hierarchical", preset))
+        out.append(Cell(pb.id, "weighted", "daqp", "high"))
+    return out
+
+
+def run_benchmark(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    sets: tuple[str, ...] = ("missions", "random", "teams"),
+    solvers: list[str] | None = None,
+    presets: list[str] | None = None,
+    workers: int = 2,
+    dask: str | None = None,
+    compare_with: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    command: str = "hqp bench",
+) -> Path:
+    """Run (or resume) the benchmark into ``out``; returns the report's path."""
+    from .report import write_report
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    problems = [p for s in sets for p in problem_set(s, quick=quick)]
+    by_id = {p.id: p for p in problems}
+    solvers = solvers or (QUICK_SOLVERS if quick else FULL_SOLVERS)
+    presets = presets or (["default", "high"] if quick else ["default", "low", "mid", "high"])
+    cells = cells_for(problems, solvers, presets)
+    results = ResultsFile(folder / "results.csv")
+    try:
+        pending = {c.problem for c in cells if c.key not in results.done}
+        references = {pid: (reference_costs(by_id[pid]) if pid in pending else []) for pid in by_id}
+        run_cells(cells, by_id, references, results, workers=workers, dask=dask, progress=progress)
+    finally:
+        results.close()
+    return write_report(
+        folder / "results.csv", folder, command=command, compare_with=Path(compare_with) if compare_with else None
+    )

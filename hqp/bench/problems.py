@@ -1,0 +1,217 @@
+"""Problem sets of the solver benchmark: named, versioned, rebuilt identically from their seeds.
+
+* ``missions`` — every control-step hierarchy of the shipped missions, in sequence
+  (so warm start can be measured), recorded by running each mission;
+* ``random`` — families by size ``n`` and number of levels, with dependent rows,
+  conflicts, inequality rows and bounds (seeded);
+* ``teams`` — ``N`` planar robots (``n = 2N``): pairwise clearance inequalities at
+  the top level, a formation task below, speed bounds.
+
+A :class:`Problem` holds one or more hierarchies (a mission's sequence, or one).
+``save``/``load`` write and read a set as ``.npz`` files anyone can re-run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..level import Level
+
+Array = NDArray[np.float64]
+VERSION = "1"
+
+
+@dataclass
+class Hier:
+    """One hierarchy as plain arrays: ``levels`` of ``(A, b, G, h)``, bounds and hard rows."""
+
+    levels: list[tuple[Array, Array, Array, Array]]
+    lb: Array | None = None
+    ub: Array | None = None
+    G: Array | None = None
+    h: Array | None = None
+
+    @property
+    def n(self) -> int:
+        A, _, G, _ = self.levels[0]
+        return A.shape[1] if A.size or A.shape[1] else G.shape[1]
+
+    @property
+    def equality_only(self) -> bool:
+        return all(G.shape[0] == 0 for _, _, G, _ in self.levels) and self.G is None
+
+    def as_levels(self) -> list[Level]:
+        return [
+            Level(
+                A=A if A.shape[0] else None,
+                b=b if A.shape[0] else None,
+                G=G if G.shape[0] else None,
+                h=h if G.shape[0] else None,
+                name=f"L{k}",
+            )
+            for k, (A, b, G, h) in enumerate(self.levels)
+        ]
+
+    def bounds(self) -> dict:
+        return {"lb": self.lb, "ub": self.ub, "G": self.G, "h": self.h}
+
+
+@dataclass
+class Problem:
+    """A benchmark problem: an id, its set, and its hierarchies (a sequence for missions)."""
+
+    id: str
+    set: str
+    hierarchies: list[Hier]
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return self.hierarchies[0].n
+
+    @property
+    def depth(self) -> int:
+        """The largest number of levels among its hierarchies."""
+        return max(len(h.levels) for h in self.hierarchies)
+
+
+def _level(rng: np.random.Generator, n: int, m: int, p: int, pool: list[Array]) -> tuple[Array, ...]:
+    A = rng.standard_normal((m, n))
+    if m and pool and rng.random() < 0.5:  # a row dependent on the levels above
+        above = np.vstack(pool)
+        A[-1] = rng.standard_normal(above.shape[0]) @ above
+    if m > 1 and rng.random() < 0.3:  # rank deficiency inside the level
+        A[0] = A[-1] * 1.5
+    return A, rng.standard_normal(m) * 2.0, rng.standard_normal((p, n)), rng.standard_normal(p)
+
+
+def random_problem(n: int, depth: int, seed: int) -> Problem:
+    """A random hierarchy of ``depth`` levels over ``n`` variables (rows per level ~ n / depth)."""
+    rng = np.random.default_rng([n, depth, seed])
+    rows = max(1, n // depth)
+    levels, pool = [], []
+    for _ in range(depth):
+        m = int(rng.integers(max(1, rows // 2), rows + 1))
+        p = int(rng.integers(0, max(1, rows // 2) + 1))
+        lv = _level(rng, n, m, p, pool)
+        pool.append(lv[0])
+        levels.append(lv)
+    lb, ub = -rng.uniform(0.5, 2.0, n), rng.uniform(0.5, 2.0, n)
+    return Problem(f"random/n{n}-L{depth}-s{seed}", "random", [Hier(levels, lb, ub)], {"seed": seed})
+
+
+def team_problem(robots: int, seed: int = 0) -> Problem:
+    """``robots`` planar points: clearance >= 0.1 m between every pair (top), formation (below), |u_i| <= 0.2."""
+    rng = np.random.default_rng([robots, seed])
+    n = 2 * robots
+    side = int(np.ceil(np.sqrt(robots)))
+    p = rng.uniform(0, 0.15 * side, (robots, 2))
+    slots = 0.15 * np.array([(i % side, i // side) for i in range(robots)], dtype=float)[::-1]
+    d, lam = 0.1, 1.0
+    rows, rhs = [], []
+    for i in range(robots):
+        for j in range(i + 1, robots):
+            diff = p[i] - p[j]
+            dist = float(np.hypot(*diff))
+            if dist > 4 * d:  # far pairs cannot meet within a step: no row (as a real team would)
+                continue
+            r = diff / max(dist, 1e-9)
+            g = np.zeros(n)
+            g[2 * i : 2 * i + 2], g[2 * j : 2 * j + 2] = -r, r  # -(d/dt)|p_i - p_j| <= lam (dist - d)
+            rows.append(g)
+            rhs.append(lam * (dist - d))
+    G = np.array(rows) if rows else np.zeros((0, n))
+    top = (np.zeros((0, n)), np.zeros(0), G, np.array(rhs))
+    formation = (np.eye(n), (slots - p).reshape(-1), np.zeros((0, n)), np.zeros(0))
+    return Problem(
+        f"teams/N{robots}", "teams", [Hier([top, formation], np.full(n, -0.2), np.full(n, 0.2))], {"robots": robots}
+    )
+
+
+def mission_problem(path: Path, steps: int | None = None) -> Problem:
+    """Every hierarchy a mission solves, in order (recorded from a run of its file)."""
+    from ..mission import load_mission
+    from ..sim import Simulation
+    from ..solver import HierarchySolver
+
+    mission = load_mission(path)
+    if steps is not None:
+        mission = mission.model_copy(
+            update={"simulation": mission.simulation.model_copy(update={"duration": steps * mission.simulation.dt})}
+        )
+    sim = Simulation(mission)
+    recorded: list[Hier] = []
+    inner = sim.coordinator.solver
+    method = inner.method if inner is not None else "nsb"
+
+    class Recorder(HierarchySolver):
+        def solve(self, levels, **kw):
+            recorded.append(
+                Hier(
+                    [(lv.A, lv.b, lv.G, lv.h) for lv in levels],
+                    *(None if kw.get(k) is None else np.asarray(kw[k], float) for k in ("lb", "ub", "G", "h")),
+                )
+            )
+            return super().solve(levels, **kw)
+
+    sim.coordinator.solver = Recorder(method) if method in ("nsb", "strict") else Recorder(method, inner.solver)
+    sim.run()
+    # keep bounds only where finite (the holonomic point has none)
+    for hr in recorded:
+        if hr.lb is not None and not np.isfinite(hr.lb).any():
+            hr.lb = hr.ub = None
+    return Problem(f"missions/{mission.name}", "missions", recorded, {"steps": len(recorded)})
+
+
+MISSIONS_DIR = Path(__file__).resolve().parent.parent.parent / "missions"
+
+
+def problem_set(name: str, *, quick: bool = False) -> list[Problem]:
+    """The problems of set ``name`` (``missions``, ``random`` or ``teams``)."""
+    if name == "missions":
+        files = (
+            ["move_to_goal.yaml"]
+            if quick
+            else ["move_to_goal.yaml", "kick_to_goal.yaml", "corridor.yaml", "patrol.yaml"]
+        )
+        return [mission_problem(MISSIONS_DIR / f, steps=100 if quick else None) for f in files]
+    if name == "random":
+        sizes = [2, 10, 50] if quick else [2, 5, 10, 20, 50, 100, 200]
+        depths = [2, 4] if quick else [2, 3, 4, 6]
+        seeds = [0] if quick else [0, 1]
+        return [random_problem(n, d, s) for n in sizes for d in depths for s in seeds]
+    if name == "teams":
+        return [team_problem(N) for N in ([2, 10] if quick else [2, 5, 10, 20, 50, 100])]
+    raise ValueError(f"unknown problem set {name!r}; expected missions, random or teams")
+
+
+def save(problems: list[Problem], folder: Path) -> None:
+    """One ``.npz`` per problem under ``folder/<set>/``."""
+    for pb in problems:
+        target = folder / f"{pb.id}.npz"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {"version": np.array(VERSION), "steps": np.array(len(pb.hierarchies))}
+        for s, hr in enumerate(pb.hierarchies):
+            arrays[f"{s}/depth"] = np.array(len(hr.levels))
+            for k, lv in enumerate(hr.levels):
+                for name, arr in zip("AbGh", lv):
+                    arrays[f"{s}/{k}/{name}"] = arr
+            for name in ("lb", "ub", "G", "h"):
+                if getattr(hr, name) is not None:
+                    arrays[f"{s}/{name}"] = getattr(hr, name)
+        np.savez_compressed(target, **arrays)
+
+
+def load(path: Path, set_name: str, problem_id: str) -> Problem:
+    """A problem written by :func:`save`."""
+    data = np.load(path)
+    hiers = []
+    for s in range(int(data["steps"])):
+        levels = [tuple(data[f"{s}/{k}/{c}"] for c in "AbGh") for k in range(int(data[f"{s}/depth"]))]
+        extra = [data.get(f"{s}/{c}", None) for c in ("lb", "ub", "G", "h")]
+        hiers.append(Hier(levels, *extra))
+    return Problem(problem_id, set_name, hiers)

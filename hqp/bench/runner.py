@@ -1,0 +1,256 @@
+"""The benchmark runner: cells (problem, method, back-end, preset), resumable results, local or Dask workers.
+
+Each cell solves every hierarchy of its problem, checks it against the reference
+(the cascade on quadprog at high accuracy, computed once per problem), and times
+it: the median over repeats after a warm-up, build and solve apart, and for a
+sequence (or a repeated solve) the total time with one persistent solver (warm)
+against a new solver each time (cold).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import os
+import statistics
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import HQPError
+from ..solver import HierarchySolver
+from .metrics import TOLERANCE, lexicographic_success
+from .problems import Hier, Problem
+
+COLUMNS = [
+    "problem",
+    "set",
+    "n",
+    "levels",
+    "steps",
+    "method",
+    "solver",
+    "preset",
+    "solved",
+    "success_rate",
+    "max_level_error",
+    "hard_violation",
+    "time_median",
+    "build_median",
+    "solve_median",
+    "warm_total",
+    "cold_total",
+]
+REFERENCE_SOLVER = "quadprog"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One unit of work."""
+
+    problem: str
+    method: str
+    solver: str
+    preset: str
+
+    @property
+    def key(self) -> tuple[str, str, str, str]:
+        return (self.problem, self.method, self.solver, self.preset)
+
+
+def reference_costs(problem: Problem) -> list[np.ndarray | None]:
+    """Level costs of the lexicographic optimum of each hierarchy (None where the reference fails)."""
+    out = []
+    for hr in problem.hierarchies:
+        try:
+            out.append(HierarchySolver("hqp", REFERENCE_SOLVER).solve(hr.as_levels(), **hr.bounds()).costs)
+        except HQPError:
+            try:
+                out.append(HierarchySolver("hqp", "clarabel").solve(hr.as_levels(), **hr.bounds()).costs)
+            except HQPError:
+                out.append(None)
+    return out
+
+
+def _make(cell: Cell) -> HierarchySolver:
+    if cell.method in ("nsb", "strict"):
+        return HierarchySolver(cell.method)
+    return HierarchySolver(cell.method, cell.solver, accuracy=cell.preset)
+
+
+def _hard_violation(hr: Hier, u: np.ndarray) -> float:
+    v = 0.0
+    if hr.lb is not None:
+        v = max(v, float(np.max(hr.lb - u)), float(np.max(u - hr.ub)))
+    if hr.G is not None and hr.G.shape[0]:
+        v = max(v, float(np.max(hr.G @ u - hr.h)))
+    return v
+
+
+def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2.0) -> dict:
+    """Solve, check and time one cell; never raises for a failing back-end (it is counted)."""
+    tol = TOLERANCE.get(cell.preset, TOLERANCE["high"])  # closed forms: judged at the high tolerance
+    hiers = problem.hierarchies
+    solved = successes = 0
+    worst = hard = 0.0
+    warm_solver = _make(cell)
+    _times, builds, solves = [], [], []
+    t_warm = 0.0
+    for hr, ref in zip(hiers, reference):
+        levels, bounds = hr.as_levels(), hr.bounds()
+        t0 = time.perf_counter()
+        try:
+            sol = warm_solver.solve(levels, **bounds)
+        except HQPError:
+            t_warm += time.perf_counter() - t0
+            continue
+        t_warm += time.perf_counter() - t0
+        solved += 1
+        hard = max(hard, _hard_violation(hr, sol.u))
+        if ref is not None:
+            ok, err = lexicographic_success(sol.costs, ref, tol)
+            successes += ok and hard <= max(tol, 1e-6)
+            worst = max(worst, err)
+        builds.append(sol.build_time)
+        solves.append(sol.solve_time)
+    # timing: the first hierarchy (or, for sequences, a sample of them), repeated after a warm-up
+    sample = hiers if len(hiers) == 1 else hiers[:: max(1, len(hiers) // 20)]
+    per_call = []
+    start = time.perf_counter()
+    for hr in sample:
+        levels, bounds = hr.as_levels(), hr.bounds()
+        try:
+            warm_solver.solve(levels, **bounds)  # warm-up
+        except HQPError:
+            continue
+        reps = []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            warm_solver.solve(levels, **bounds)
+            reps.append(time.perf_counter() - t0)
+            if time.perf_counter() - start > budget:
+                break
+        per_call.append(statistics.median(reps))
+        if time.perf_counter() - start > budget:
+            break
+    # cold: a new solver for every hierarchy of the sample (what a one-shot hqp.solve pays)
+    t_cold = 0.0
+    cold_n = 0
+    for hr in sample[: max(1, len(per_call))]:
+        t0 = time.perf_counter()
+        with contextlib.suppress(HQPError):
+            _make(cell).solve(hr.as_levels(), **hr.bounds())
+        t_cold += time.perf_counter() - t0
+        cold_n += 1
+    nan = float("nan")
+    return {
+        "problem": problem.id,
+        "set": problem.set,
+        "n": problem.n,
+        "levels": problem.depth,
+        "steps": len(hiers),
+        "method": cell.method,
+        "solver": cell.solver,
+        "preset": cell.preset,
+        "solved": solved,
+        "success_rate": successes / len(hiers),
+        "max_level_error": worst,
+        "hard_violation": hard,
+        "time_median": statistics.median(per_call) if per_call else nan,
+        "build_median": statistics.median(builds) if builds else nan,
+        "solve_median": statistics.median(solves) if solves else nan,
+        "warm_total": t_warm / len(hiers),
+        "cold_total": t_cold / cold_n if cold_n else nan,
+    }
+
+
+# -- the results file -------------------------------------------------------------------------
+def read_results(path: Path) -> list[dict]:
+    """Rows of a results file; a truncated last line (an interrupted write) is dropped and cut off."""
+    if not path.exists():
+        return []
+    text = path.read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):  # interrupted mid-row: cut the partial line
+        text = text[: text.rfind("\n") + 1]
+        path.write_text(text, encoding="utf-8")
+    rows = list(csv.DictReader(io.StringIO(text)))
+    return [r for r in rows if None not in r.values() and len(r) == len(COLUMNS)]
+
+
+class ResultsFile:
+    """Append-only CSV: one row per finished cell, flushed and synced, so a crash loses at most one row."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        existing = read_results(path)
+        self.done = {(r["problem"], r["method"], r["solver"], r["preset"]) for r in existing}
+        new = not path.exists() or path.stat().st_size == 0
+        self.handle = path.open("a", encoding="utf-8", newline="")
+        self.writer = csv.DictWriter(self.handle, fieldnames=COLUMNS, lineterminator="\n")
+        if new:
+            self.writer.writeheader()
+            self._sync()
+
+    def _sync(self) -> None:
+        self.handle.flush()
+        os.fsync(self.handle.fileno())
+
+    def add(self, row: dict) -> None:
+        self.writer.writerow({k: row[k] for k in COLUMNS})
+        self._sync()
+
+    def close(self) -> None:
+        self.handle.close()
+
+
+def _work(args: tuple[Cell, Problem, list]) -> dict:
+    cell, problem, reference = args
+    return run_cell(cell, problem, reference)
+
+
+def run_cells(
+    cells: Iterable[Cell],
+    problems: dict[str, Problem],
+    references: dict[str, list],
+    results: ResultsFile,
+    *,
+    workers: int = 2,
+    dask: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> int:
+    """Run the cells not yet in ``results``; returns how many ran."""
+    todo = [c for c in cells if c.key not in results.done]
+    jobs = [(c, problems[c.problem], references[c.problem]) for c in todo]
+    done = 0
+    if dask:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+
+        client = Client(dask) if isinstance(dask, str) else dask
+        futures = client.map(_work, jobs, pure=False)
+        for fut in dask_completed(futures):
+            results.add(fut.result())
+            done += 1
+            if progress:
+                progress(done, len(jobs))
+        return done
+    if workers <= 1:
+        for job in jobs:
+            results.add(_work(job))
+            done += 1
+            if progress:
+                progress(done, len(jobs))
+        return done
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_work, job) for job in jobs]
+        for fut in as_completed(futures):
+            results.add(fut.result())
+            done += 1
+            if progress:
+                progress(done, len(jobs))
+    return done

@@ -1,0 +1,124 @@
+"""The solver benchmark: its success metric, its mean, resuming, the Dask path, the quick run."""
+
+import csv
+import math
+
+import distributed
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hqp.bench import lexicographic_success, shifted_geometric_mean
+from hqp.bench.problems import random_problem, team_problem
+from hqp.bench.runner import COLUMNS, Cell, ResultsFile, read_results, reference_costs, run_cells
+from hqp.cli import main
+
+
+def test_planted_failure_at_level_two_fails():
+    ref = [0.5, 2.0, 1.0]
+    assert lexicographic_success([0.5, 2.0, 1.0], ref, 1e-7) == (True, 0.0)
+    ok, err = lexicographic_success([0.5, 2.1, 0.3], ref, 1e-7)  # optimal at level 1, worse at level 2
+    assert not ok
+    assert err == pytest.approx(0.1 / 3.0)
+    assert not lexicographic_success([0.6, 2.0, 1.0], ref, 1e-7)[0]  # worse at the top
+    # better at level 1 than the reference: the levels below cannot be compared any more
+    assert lexicographic_success([0.4, 9.0, 9.0], ref, 1e-7)[0]
+    assert lexicographic_success([0.5 + 1e-9, 2.0, 1.0], ref, 1e-7)[0]  # within tolerance
+
+
+def test_planted_failure_through_the_runner():
+    """A 'solver' whose level-2 answer is off is caught by the runner's check."""
+    from hqp.bench import runner
+
+    problem = random_problem(6, 3, 0)
+    ref = reference_costs(problem)
+    bad = [r.copy() for r in ref]
+    bad[0][1] -= 0.5  # pretend the optimum of level 2 were lower: the real solver is now "worse"
+    row = runner.run_cell(Cell(problem.id, "hqp", "daqp", "high"), problem, bad, budget=0.2)
+    assert row["success_rate"] == 0.0
+    good = runner.run_cell(Cell(problem.id, "hqp", "daqp", "high"), problem, ref, budget=0.2)
+    assert good["success_rate"] == 1.0
+
+
+def test_shifted_geometric_mean_by_hand():
+    x, s = [1e-5, 4e-5, 1.6e-4], 1e-5
+    by_hand = math.exp((math.log(2e-5) + math.log(5e-5) + math.log(1.7e-4)) / 3) - 1e-5
+    assert shifted_geometric_mean(x, s) == pytest.approx(by_hand, rel=1e-12)
+    assert shifted_geometric_mean([3.0, 3.0], 10.0) == pytest.approx(3.0)
+    # a large shift flattens ratios toward the arithmetic mean: why the shift must fit the scale
+    assert shifted_geometric_mean([1e-5, 1e-3], 10.0) == pytest.approx(np.mean([1e-5, 1e-3]), rel=1e-3)
+
+
+def _setup(tmp_path):
+    problems = {p.id: p for p in (random_problem(4, 2, 0), team_problem(3))}
+    refs = {pid: reference_costs(p) for pid, p in problems.items()}
+    cells = [Cell(pid, "hqp", s, "high") for pid in problems for s in ("daqp", "quadprog")]
+    return problems, refs, cells
+
+
+def test_resume_after_an_interrupted_run(tmp_path):
+    problems, refs, cells = _setup(tmp_path)
+    path = tmp_path / "results.csv"
+    results = ResultsFile(path)
+    run_cells(cells[:3], problems, refs, results, workers=1)
+    results.close()
+    text = path.read_text()
+    path.write_text(text + text.splitlines()[-1][:25])  # a crash in the middle of writing a row
+    results = ResultsFile(path)
+    assert len(results.done) == 3
+    ran = run_cells(cells, problems, refs, results, workers=1)
+    results.close()
+    assert ran == 1  # only the missing cell
+    rows = read_results(path)
+    assert len(rows) == 4
+    assert len({(r["problem"], r["solver"]) for r in rows}) == 4
+    with path.open() as fh:
+        assert next(csv.reader(fh)) == COLUMNS
+
+
+def test_dask_path_on_a_local_cluster(tmp_path):
+    problems, refs, cells = _setup(tmp_path)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as lc:
+        with distributed.Client(lc) as client:
+            results = ResultsFile(tmp_path / "results.csv")
+            ran = run_cells(cells, problems, refs, results, dask=client)
+            results.close()
+    assert ran == len(cells)
+    rows = read_results(tmp_path / "results.csv")
+    assert {float(r["success_rate"]) for r in rows} == {1.0}
+
+
+def test_quick_bench_writes_results_and_report(tmp_path):
+    out = tmp_path / "bench"
+    res = CliRunner().invoke(main, ["bench", "--quick", "--out", str(out), "--set", "random", "--set", "teams"])
+    assert res.exit_code == 0, res.output
+    rows = read_results(out / "results.csv")
+    assert len(rows) > 20
+    report = (out / "report.md").read_text()
+    for part in ("## Machine", "## Answers", "shifted", "time_vs_n.png", "cold / warm"):
+        assert part in report
+    # rerunning resumes: nothing is redone, the report is rewritten, and --compare works
+    res = CliRunner().invoke(
+        main,
+        [
+            "bench",
+            "--quick",
+            "--out",
+            str(out),
+            "--set",
+            "random",
+            "--set",
+            "teams",
+            "--compare",
+            str(out / "results.csv"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert len(read_results(out / "results.csv")) == len(rows)
+    assert "## Compared with results.csv" in (out / "report.md").read_text()
+
+
+def test_bench_rejects_an_unknown_solver(tmp_path):
+    res = CliRunner().invoke(main, ["bench", "--quick", "--out", str(tmp_path), "--solver", "nosuch"])
+    assert res.exit_code == 2
+    assert "nosuch" in res.output
