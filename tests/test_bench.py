@@ -78,11 +78,11 @@ def test_resume_after_an_interrupted_run(tmp_path):
 
 def test_dask_path_on_a_local_cluster(tmp_path):
     problems, refs, cells = _setup(tmp_path)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as lc:
-        with distributed.Client(lc) as client:
-            results = ResultsFile(tmp_path / "results.csv")
-            ran = run_cells(cells, problems, refs, results, dask=client)
-            results.close()
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
+        results = ResultsFile(tmp_path / "results.csv")
+        ran = run_cells(cells, problems, refs, results, dask=client)
+        results.close()
     assert ran == len(cells)
     rows = read_results(tmp_path / "results.csv")
     assert {float(r["success_rate"]) for r in rows} == {1.0}
