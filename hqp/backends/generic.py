@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
 from typing import Any
 
 from .base import QP, Backend, QPResult
+from .direct import _c_stdout_silenced
 
 
 class QpsolversBackend(Backend):
@@ -24,8 +26,9 @@ class QpsolversBackend(Backend):
         qps = self._qpsolvers
         problem = qps.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
         t0 = time.perf_counter()
+        quiet = _c_stdout_silenced() if self.settings.get("polishing") else contextlib.nullcontext()
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), quiet:
                 # qpsolvers warns on non-optimal exits; the status is reported instead
                 warnings.simplefilter("ignore")
                 sol = qps.solve_problem(problem, solver=self.solver, **self.settings)

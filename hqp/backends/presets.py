@@ -54,7 +54,7 @@ PRESETS: dict[str, dict[str, Preset]] = {
     "highs": _ipm(
         "primal_feasibility_tolerance",
         "dual_feasibility_tolerance",
-        {"output_flag": False, "qp_iteration_limit": 10_000, "time_limit": 10.0},
+        {"output_flag": False, "qp_iteration_limit": 10_000, "time_limit": 1.0},
     ),
 }
 

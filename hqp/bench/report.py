@@ -262,7 +262,8 @@ def write_report(results: Path, folder: Path, *, command: str, compare_with: Pat
         f"{TOLERANCE}, and hard constraints within that tolerance. Time: median of repeated solves after a "
         "warm-up, per hierarchy; aggregated by a shifted geometric mean with a shift of "
         f"{1e6 * TIME_SHIFT:.0f} µs (the scale of a control-loop QP), normalised by the fastest method "
-        "with full success. `nsb` and `weighted` are not lexicographic by design: their success rate "
+        "with full success. A cell that spends more than 30 s checking a sequence stops; the hierarchies it did "
+        "not reach count as failed. `nsb` and `weighted` are not lexicographic by design: their success rate "
         "says how often they happen to coincide with the strict optimum.",
         "",
     ]

@@ -92,6 +92,10 @@ def _hard_violation(hr: Hier, u: np.ndarray) -> float:
     return v
 
 
+#: a cell stops checking a sequence after this long [s]; the hierarchies not reached count as failed
+CHECK_BUDGET = 30.0
+
+
 def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2.0) -> dict:
     """Solve, check and time one cell; never raises for a failing back-end (it is counted)."""
     tol = TOLERANCE.get(cell.preset, TOLERANCE["high"])  # closed forms: judged at the high tolerance
@@ -101,7 +105,11 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
     warm_solver = _make(cell)
     _times, builds, solves = [], [], []
     t_warm = 0.0
+    checked = 0
     for hr, ref in zip(hiers, reference):
+        if t_warm > CHECK_BUDGET:
+            break
+        checked += 1
         levels, bounds = hr.as_levels(), hr.bounds()
         t0 = time.perf_counter()
         try:
@@ -164,7 +172,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         "time_median": statistics.median(per_call) if per_call else nan,
         "build_median": statistics.median(builds) if builds else nan,
         "solve_median": statistics.median(solves) if solves else nan,
-        "warm_total": t_warm / len(hiers),
+        "warm_total": t_warm / max(checked, 1),
         "cold_total": t_cold / cold_n if cold_n else nan,
     }
 
