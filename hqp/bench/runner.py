@@ -15,10 +15,11 @@ import io
 import os
 import statistics
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -231,34 +232,35 @@ def run_cells(
     dask: str | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> int:
-    """Run the cells not yet in ``results``; returns how many ran."""
+    """Run the cells not yet in ``results``; returns how many ran.
+
+    ``dask`` is a scheduler address (or a ``distributed.Client``); otherwise a local
+    process pool of ``workers`` (1: in this process). Rows are written as cells finish,
+    whatever the order.
+    """
     todo = [c for c in cells if c.key not in results.done]
     jobs = [(c, problems[c.problem], references[c.problem]) for c in todo]
     done = 0
+    for row in _finished(jobs, workers, dask):
+        results.add(row)
+        done += 1
+        if progress:
+            progress(done, len(jobs))
+    return done
+
+
+def _finished(jobs: list, workers: int, dask: Any) -> Iterator[dict]:
+    """Rows of ``jobs`` in the order they finish."""
     if dask:
         from distributed import Client
         from distributed import as_completed as dask_completed
 
         client = Client(dask) if isinstance(dask, str) else dask
-        futures = client.map(_work, jobs, pure=False)
-        for fut in dask_completed(futures):
-            results.add(fut.result())
-            done += 1
-            if progress:
-                progress(done, len(jobs))
-        return done
-    if workers <= 1:
-        for job in jobs:
-            results.add(_work(job))
-            done += 1
-            if progress:
-                progress(done, len(jobs))
-        return done
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_work, job) for job in jobs]
-        for fut in as_completed(futures):
-            results.add(fut.result())
-            done += 1
-            if progress:
-                progress(done, len(jobs))
-    return done
+        for fut in dask_completed(client.map(_work, jobs, pure=False)):
+            yield fut.result()
+    elif workers <= 1:
+        yield from map(_work, jobs)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for fut in as_completed([pool.submit(_work, job) for job in jobs]):
+                yield fut.result()

@@ -124,14 +124,8 @@ def _gain_matrix(gain: float | ArrayLike, m: int, name: str) -> Array:
 
 
 @dataclass
-class Task(ABC):
-    r"""An equality task. Subclasses implement :meth:`evaluate` (σ and its Jacobian), nothing else.
-
-    Args:
-        gain: :math:`\Lambda` [1/s], a number or one per component of σ.
-        name: label of the task's rows.
-
-    """
+class _Named(ABC):
+    """What every task has: a gain and a name (keyword-only, so subclasses add fields freely)."""
 
     gain: float | ArrayLike = field(default=1.0, kw_only=True)
     name: str | None = field(default=None, kw_only=True)
@@ -143,6 +137,17 @@ class Task(ABC):
     @property
     def label(self) -> str:
         return self.name or type(self).__name__
+
+
+@dataclass
+class Task(_Named):
+    r"""An equality task. Subclasses implement :meth:`evaluate` (σ and its Jacobian), nothing else.
+
+    Args:
+        gain: :math:`\Lambda` [1/s], a number or one per component of σ.
+        name: label of the task's rows.
+
+    """
 
     def rows(self, point: PointState) -> tuple[Array, Array]:
         """``(A, b)`` with ``A = J_σ J_s`` and ``b = σ̇_d + Λ (σ_d - σ)`` (Eq. 5)."""
@@ -162,15 +167,12 @@ class Task(ABC):
 
 
 @dataclass
-class SetTask(ABC):
+class SetTask(_Named):
     r"""A set-based task :math:`\sigma_{\min} \le \sigma \le \sigma_{\max}`, as inequality rows.
 
     Subclasses implement :meth:`evaluate` (σ and its Jacobian; ``sigma_d`` unused)
     and set ``lower`` / ``upper`` (either may be ``None``).
     """
-
-    gain: float | ArrayLike = field(default=1.0, kw_only=True)
-    name: str | None = field(default=None, kw_only=True)
 
     @property
     @abstractmethod
@@ -179,14 +181,6 @@ class SetTask(ABC):
     @property
     @abstractmethod
     def upper(self) -> ArrayLike | None: ...
-
-    @abstractmethod
-    def evaluate(self, point: PointState) -> TaskValue:
-        """σ and its Jacobian at ``point``."""
-
-    @property
-    def label(self) -> str:
-        return self.name or type(self).__name__
 
     def rows(self, point: PointState) -> tuple[Array, Array]:
         """``(G, h)`` of the module docstring."""
