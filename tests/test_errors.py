@@ -96,3 +96,18 @@ def test_failing_backend_names_the_level_and_the_backend():
     assert (err.level, err.level_name, err.solver) == (0, "top", "osqp")
     for part in ("level 0 ('top')", "'osqp'", "no u is returned"):
         assert part in str(err)
+
+
+def test_a_backend_that_raises_becomes_a_solver_error_naming_level_and_backend():
+    # an option the back-end does not know makes qpsolvers' proxqp raise a TypeError inside
+    with pytest.raises(hqp.SolverError) as info:
+        hqp.solve(two_levels(), solver="qpsolvers:proxqp", no_such_option=1.0)
+    assert "level 0 ('top')" in str(info.value)
+    assert "qpsolvers:proxqp" in str(info.value)
+
+
+def test_every_backend_accepts_every_preset_on_both_paths():
+    for solver in hqp.installed_solvers():
+        for accuracy in ("default", "low", "mid", "high"):
+            sol = hqp.solve(two_levels(), solver=solver, accuracy=accuracy, lb=[-5, -5], ub=[5, 5])
+            np.testing.assert_allclose(sol.u, [1.0, 0.0], atol=1e-2)

@@ -88,7 +88,7 @@ def make_backend(solver: str, accuracy: str, settings: dict[str, Any]) -> tuple[
     if accuracy not in ACCURACIES:
         raise InputError(f"accuracy must be one of {', '.join(ACCURACIES)}, got {accuracy!r}")
     path, name = resolve(solver)
-    preset = preset_for(name, accuracy)
+    preset = preset_for(name, accuracy, path=path)
     merged = {**preset.settings, **settings}
     if path == "qpsolvers":
         return QpsolversBackend(name, merged), preset

@@ -32,8 +32,9 @@ class QpsolversBackend(Backend):
                 # qpsolvers warns on non-optimal exits; the status is reported instead
                 warnings.simplefilter("ignore")
                 sol = qps.solve_problem(problem, solver=self.solver, **self.settings)
-        except qps.SolverError as exc:
-            return QPResult(None, False, f"solver error: {exc}", time.perf_counter() - t0)
+        except Exception as exc:
+            return QPResult(None, False, f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}",
+                            time.perf_counter() - t0)
         dt = time.perf_counter() - t0
         if not sol.found or sol.x is None:
             return QPResult(None, False, "not found", dt)

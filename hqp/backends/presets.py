@@ -48,6 +48,13 @@ PRESETS: dict[str, dict[str, Preset]] = {
         # ProxQP's default infeasibility thresholds (1e-4) misfire at eps_abs = 1e-9
         "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0, "eps_primal_inf": 1e-14, "eps_dual_inf": 1e-14}, 1e-7),
     },
+    # qpsolvers calls proxsuite's one-shot solve(), which takes no infeasibility thresholds
+    "qpsolvers:proxqp": {
+        "default": Preset({}, 1e-6),
+        "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
+        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0}, 1e-6),
+        "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0}, 1e-7),
+    },
     "piqp": _ipm("eps_abs", "eps_rel", {"verbose": False}),
     "clarabel": _ipm("tol_gap_abs", "tol_feas", {"verbose": False}),
     # HiGHS can loop on nearly singular Hessians: bound its iterations so it fails instead of hanging
@@ -62,6 +69,7 @@ PRESETS: dict[str, dict[str, Preset]] = {
 UNKNOWN = {acc: Preset({}, 1e-6) for acc in ACCURACIES}
 
 
-def preset_for(solver: str, accuracy: str) -> Preset:
-    """The preset of ``solver`` (a qpsolvers name) at ``accuracy``."""
-    return PRESETS.get(solver, UNKNOWN)[accuracy]
+def preset_for(solver: str, accuracy: str, *, path: str = "direct") -> Preset:
+    """The preset of ``solver`` (a qpsolvers name) at ``accuracy``; the qpsolvers path may have its own."""
+    table = PRESETS.get(f"qpsolvers:{solver}") if path == "qpsolvers" else None
+    return (table or PRESETS.get(solver, UNKNOWN))[accuracy]

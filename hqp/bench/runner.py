@@ -115,7 +115,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         t0 = time.perf_counter()
         try:
             sol = warm_solver.solve(levels, **bounds)
-        except HQPError:
+        except Exception:  # noqa: BLE001 - a back-end that fails in any way is counted, not fatal
             t_warm += time.perf_counter() - t0
             continue
         t_warm += time.perf_counter() - t0
@@ -135,7 +135,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         levels, bounds = hr.as_levels(), hr.bounds()
         try:
             warm_solver.solve(levels, **bounds)  # warm-up
-        except HQPError:
+        except Exception:  # noqa: BLE001
             continue
         reps = []
         for _ in range(7):
@@ -152,7 +152,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
     cold_n = 0
     for hr in sample[: max(1, len(per_call))]:
         t0 = time.perf_counter()
-        with contextlib.suppress(HQPError):
+        with contextlib.suppress(Exception):
             _make(cell).solve(hr.as_levels(), **hr.bounds())
         t_cold += time.perf_counter() - t0
         cold_n += 1
