@@ -33,8 +33,9 @@ class QpsolversBackend(Backend):
                 warnings.simplefilter("ignore")
                 sol = qps.solve_problem(problem, solver=self.solver, **self.settings)
         except Exception as exc:
-            return QPResult(None, False, f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}",
-                            time.perf_counter() - t0)
+            return QPResult(
+                None, False, f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}", time.perf_counter() - t0
+            )
         dt = time.perf_counter() - t0
         if not sol.found or sol.x is None:
             return QPResult(None, False, "not found", dt)

@@ -115,7 +115,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         t0 = time.perf_counter()
         try:
             sol = warm_solver.solve(levels, **bounds)
-        except Exception:  # noqa: BLE001 - a back-end that fails in any way is counted, not fatal
+        except Exception:
             t_warm += time.perf_counter() - t0
             continue
         t_warm += time.perf_counter() - t0
@@ -135,7 +135,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         levels, bounds = hr.as_levels(), hr.bounds()
         try:
             warm_solver.solve(levels, **bounds)  # warm-up
-        except Exception:  # noqa: BLE001
+        except Exception:
             continue
         reps = []
         for _ in range(7):
