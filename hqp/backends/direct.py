@@ -30,7 +30,7 @@ def _bounds_or_inf(qp: QP) -> tuple[np.ndarray, np.ndarray]:
 
 
 @contextmanager
-def _c_stdout_silenced():
+def silence_c_stdout():
     """Silence what C code prints on file descriptor 1.
 
     OSQP 1.1 prints "Polishing not needed" even with ``verbose=False``.
@@ -267,7 +267,7 @@ class OsqpBackend(Backend):
             solver.update(q=qp.q, l=lo, u=hi, Px=Px, Ax=Ax if A.size else None)
         # failures are reported through the status, as for every back-end
         if self._polishing:
-            with _c_stdout_silenced():
+            with silence_c_stdout():
                 res = solver.solve(raise_error=False)
         else:
             res = solver.solve(raise_error=False)

@@ -8,7 +8,7 @@ import warnings
 from typing import Any
 
 from .base import QP, Backend, QPResult
-from .direct import _c_stdout_silenced
+from .direct import silence_c_stdout
 
 
 class QpsolversBackend(Backend):
@@ -26,7 +26,7 @@ class QpsolversBackend(Backend):
         qps = self._qpsolvers
         problem = qps.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
         t0 = time.perf_counter()
-        quiet = _c_stdout_silenced() if self.settings.get("polishing") else contextlib.nullcontext()
+        quiet = silence_c_stdout() if self.settings.get("polishing") else contextlib.nullcontext()
         try:
             with warnings.catch_warnings(), quiet:
                 # qpsolvers warns on non-optimal exits; the status is reported instead

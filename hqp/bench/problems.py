@@ -37,8 +37,7 @@ class Hier:
 
     @property
     def n(self) -> int:
-        A, _, G, _ = self.levels[0]
-        return A.shape[1] if A.size or A.shape[1] else G.shape[1]
+        return self.levels[0][0].shape[1]  # A is (m, n) even with no rows
 
     @property
     def equality_only(self) -> bool:
