@@ -122,3 +122,32 @@ def test_bench_rejects_an_unknown_solver(tmp_path):
     res = CliRunner().invoke(main, ["bench", "--quick", "--out", str(tmp_path), "--solver", "nosuch"])
     assert res.exit_code == 2
     assert "nosuch" in res.output
+
+
+def _fake_work(job):
+    """Stands in for a cell in the crash test: one cell kills its process, as a segfault would."""
+    import os
+
+    cell, problem, _ = job
+    if cell.solver == "quadprog" and problem.id.startswith("teams"):
+        os._exit(139)
+    from hqp.bench.runner import crashed_row
+
+    row = crashed_row(cell, problem)
+    row["note"] = "ran"
+    return row
+
+
+def test_a_backend_that_crashes_its_worker_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch):
+    from hqp.bench import runner
+
+    problems, refs, cells = _setup(tmp_path)
+    monkeypatch.setattr(runner, "_work", _fake_work)  # inherited by the forked workers
+    results = ResultsFile(tmp_path / "results.csv")
+    ran = run_cells(cells, problems, refs, results, workers=2)
+    results.close()
+    assert ran == len(cells)
+    rows = read_results(tmp_path / "results.csv")
+    notes = {(r["problem"], r["solver"]): r["note"] for r in rows}
+    assert notes[("teams/N3", "quadprog")] == "the back-end crashed the worker process"
+    assert sum(n == "ran" for n in notes.values()) == len(cells) - 1

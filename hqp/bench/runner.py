@@ -17,6 +17,7 @@ import statistics
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,7 @@ COLUMNS = [
     "solve_median",
     "warm_total",
     "cold_total",
+    "note",
 ]
 REFERENCE_SOLVER = "quadprog"
 
@@ -140,11 +142,15 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         reps = []
         for _ in range(7):
             t0 = time.perf_counter()
-            warm_solver.solve(levels, **bounds)
+            try:
+                warm_solver.solve(levels, **bounds)
+            except Exception:
+                break
             reps.append(time.perf_counter() - t0)
             if time.perf_counter() - start > budget:
                 break
-        per_call.append(statistics.median(reps))
+        if reps:
+            per_call.append(statistics.median(reps))
         if time.perf_counter() - start > budget:
             break
     # cold: a new solver for every hierarchy of the sample (what a one-shot hqp.solve pays)
@@ -175,6 +181,32 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         "solve_median": statistics.median(solves) if solves else nan,
         "warm_total": t_warm / max(checked, 1),
         "cold_total": t_cold / cold_n if cold_n else nan,
+        "note": "",
+    }
+
+
+def crashed_row(cell: Cell, problem: Problem) -> dict:
+    """The row of a cell whose back-end killed its worker process (a native crash)."""
+    nan = float("nan")
+    return {
+        "problem": problem.id,
+        "set": problem.set,
+        "n": problem.n,
+        "levels": problem.depth,
+        "steps": len(problem.hierarchies),
+        "method": cell.method,
+        "solver": cell.solver,
+        "preset": cell.preset,
+        "solved": 0,
+        "success_rate": 0.0,
+        "max_level_error": nan,
+        "hard_violation": nan,
+        "time_median": nan,
+        "build_median": nan,
+        "solve_median": nan,
+        "warm_total": nan,
+        "cold_total": nan,
+        "note": "the back-end crashed the worker process",
     }
 
 
@@ -261,6 +293,37 @@ def _finished(jobs: list, workers: int, dask: Any) -> Iterator[dict]:
     elif workers <= 1:
         yield from map(_work, jobs)
     else:
+        yield from _pool(jobs, workers)
+
+
+def _pool(jobs: list, workers: int) -> Iterator[dict]:
+    """A process pool that survives a native crash in a back-end.
+
+    When a worker dies, the cells that were in flight are run again one by one, each
+    in a pool of its own: the one that crashes again is recorded as crashed, the
+    others give their rows, and the remaining cells go on in a new pool.
+    """
+    pending = list(jobs)
+    while pending:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for fut in as_completed([pool.submit(_work, job) for job in jobs]):
-                yield fut.result()
+            futures = {pool.submit(_work, job): job for job in pending}
+            finished: set = set()
+            try:
+                for fut in as_completed(futures):
+                    row = fut.result()
+                    finished.add(id(futures[fut]))
+                    yield row
+                pending = []
+            except BrokenProcessPool:
+                unfinished = [job for fut, job in futures.items() if id(job) not in finished]
+                for job in unfinished[:workers]:  # the ones that were running
+                    yield _isolated(job)
+                pending = unfinished[workers:]
+
+
+def _isolated(job: tuple) -> dict:
+    try:
+        with ProcessPoolExecutor(max_workers=1) as pool:
+            return pool.submit(_work, job).result()
+    except BrokenProcessPool:
+        return crashed_row(job[0], job[1])
