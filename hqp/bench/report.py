@@ -115,8 +115,12 @@ def answers(rows: list[dict]) -> list[str]:
     """The questions the report must answer, with numbers from ``rows``."""
     out = ["## Answers", ""]
     missions = sorted({r["problem"] for r in rows if r["set"] == "missions"})
+    out.append("Fastest back-end with every hierarchy at the lexicographic optimum (preset high):")
+    out.append("")
+    paper = {"missions/move_to_goal", "missions/kick_to_goal"}
     for p in missions:
-        out.append(f"- **{p}** (the paper's 2-variable problems where it is a paper mission): {_fastest(rows, p)}.")
+        what = "the paper's 2-variable problems" if p in paper else "2-variable problems of our missions"
+        out.append(f"- **{p}** ({what}): {_fastest(rows, p)}.")
     for team in ("teams/N20", "teams/N100"):
         if any(r["problem"] == team for r in rows):
             out.append(f"- **{team}** ({team[7:]} robots): {_fastest(rows, team)}.")
@@ -264,7 +268,8 @@ def write_report(results: Path, folder: Path, *, command: str, compare_with: Pat
         f"{1e6 * TIME_SHIFT:.0f} µs (the scale of a control-loop QP), normalised by the fastest method "
         "with full success. A cell that spends more than 30 s checking a sequence stops; the hierarchies it did "
         "not reach count as failed. `nsb` and `weighted` are not lexicographic by design: their success rate "
-        "says how often they happen to coincide with the strict optimum.",
+        "says how often they happen to coincide with the strict optimum (`nsb` and `strict` meet bounds by the "
+        "paper's saturation, a scaling, so under binding bounds they are not the constrained optimum either).",
         "",
     ]
     for s in ("missions", "random", "teams"):
