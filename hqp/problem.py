@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,8 +50,10 @@ class Hierarchy:
     @cached_property
     def bound_rows(self) -> tuple[Array, Array]:
         """The finite bounds as rows ``[I; -I] u <= [ub; -lb]``."""
-        eye = np.eye(self.n)
         hi, lo = np.isfinite(self.ub_or_inf), np.isfinite(self.lb_or_inf)
+        if hi.all() and lo.all():  # the common case: the stacked identities are cached per n
+            return _plus_minus_eye(self.n), np.concatenate((self.ub, -self.lb))
+        eye = np.eye(self.n)
         return np.vstack((eye[hi], -eye[lo])), np.concatenate((self.ub_or_inf[hi], -self.lb_or_inf[lo]))
 
     def hard_constraints_feasible(self) -> bool:
@@ -74,6 +76,13 @@ class Hierarchy:
         bounds = [(None if lo == -np.inf else lo, None if hi == np.inf else hi) for lo, hi in bounds]
         res = linprog(np.zeros(self.n), A_ub=self.G, b_ub=self.h, bounds=bounds, method="highs")
         return res.status != 2  # 2: infeasible
+
+
+@cache
+def _plus_minus_eye(n: int) -> Array:
+    out = np.vstack((np.eye(n), -np.eye(n)))
+    out.setflags(write=False)  # shared between calls
+    return out
 
 
 def build_hierarchy(

@@ -178,15 +178,20 @@ def _level_qp(
     nz = n if Z is None else Z.shape[1]
     p = level.p
     nx = nz + p
-    r = b - A @ u
-    P = np.zeros((nx, nx))
-    P[:nz, :nz] = M.T @ M
-    P.flat[:: nx + 1] += epsilon
-    q = np.zeros(nx)
-    q[:nz] = -(M.T @ r)
+    first = tau is None  # the first level starts from u = 0: no product with u needed
+    r = b if first else b - A @ u
     if p:
+        P = np.zeros((nx, nx))
+        P[:nz, :nz] = M.T @ M
+        P.flat[:: nx + 1] += epsilon
         _, wg = level.weights()
         P.flat[nz * (nx + 1) :: nx + 1] += 1.0 if wg is None else wg
+        q = np.zeros(nx)
+        q[:nz] = -(M.T @ r)
+    else:  # the common case (no slack): the products are the QP, no copies
+        P = M.T @ M
+        P.flat[:: nx + 1] += epsilon
+        q = -(M.T @ r)
 
     # rows in u-space: the level's own (with slacks), the held ones, the hard ones; with
     # Z != I the bounds join them as rows, with Z = I they stay native box bounds
@@ -211,14 +216,17 @@ def _level_qp(
     if not blocks:
         return QP(P, q, None, None, lb, ub)
     Gu = np.vstack(blocks) if len(blocks) > 1 else blocks[0]
-    h = (np.concatenate(limits) if len(limits) > 1 else limits[0]) - Gu @ u
+    h = np.concatenate(limits) if len(limits) > 1 else limits[0]
+    if not first:
+        h = h - Gu @ u
     if tau is not None:
         # a row active at u0, or violated by no more than the back-end's tolerance (the level
         # above was checked against it), is relaxed to the margin tau: z = 0 stays feasible,
         # else a 1e-8 violation at level 0 can empty the set at level 1
         h[p:] = np.maximum(h[p:], tau)
+    if not p:
+        return QP(P, q, Gu if Z is None else Gu @ Z, h, lb, ub)
     G = np.zeros((Gu.shape[0], nx))
     G[:, :nz] = Gu if Z is None else Gu @ Z
-    if p:
-        G[:p, nz:] = -np.eye(p)
+    G[:p, nz:] = -np.eye(p)
     return QP(P, q, G, h, lb, ub)
