@@ -202,7 +202,8 @@ class HierarchySolver:
                 status=res.status,
             )
         tol = self._preset.tolerance
-        if qp.violation(res.x) > tol * (1.0 + float(np.max(np.abs(qp.h), initial=0.0)) if qp.h is not None else 1.0):
+        scale = 1.0 + (float(np.abs(qp.h).max(initial=0.0)) if qp.h is not None else 0.0)
+        if qp.violation(res.x) > tol * scale:
             raise SolverError(
                 f"method 'weighted': back-end {self._backend.name!r} returned a point violating its "
                 f"constraints by {qp.violation(res.x):.3g}; no u is returned",

@@ -56,3 +56,10 @@ def test_per_row_weights_inside_a_level_shape_the_compromise():
     for method in ("strict", "nsb", "weighted"):
         assert hqp.solve([level], method=method).u[0] == pytest.approx(2.0)
     assert hqp.solve([level], method="hqp").u[0] == pytest.approx(2.0, abs=1e-8)
+
+
+def test_weighted_with_bounds_only_is_the_clipped_least_squares():
+    # no inequality rows, only bounds: the box-constrained least squares of u = (3, 3) is (1, 1)
+    for solver in ("daqp", "proxqp", "quadprog", "osqp"):
+        u = hqp.solve([hqp.Level(A=np.eye(2), b=[3.0, 3.0])], method="weighted", solver=solver, ub=[1, 1]).u
+        np.testing.assert_allclose(u, [1.0, 1.0], atol=1e-5)

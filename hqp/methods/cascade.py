@@ -16,7 +16,8 @@ where :math:`Z` is an orthonormal basis of the null space of every equality row
 above (so those rows keep exactly the values they reached — no equality
 constraint is ever handed to a back-end, which makes dependent rows harmless and
 shrinks the later QPs), :math:`w_j^\star = \max(0, G_j u_j - h_j)` the slack level
-:math:`j` settled on, :math:`\tau` the back-end's tolerance and
+:math:`j` settled on, :math:`\tau` a margin of :data:`MARGIN` (10⁻¹⁰) given to the
+held and hard rows active at :math:`u_{k-1}` (so :math:`z = 0` stays feasible), and
 :math:`\epsilon = \lambda^2 + \epsilon_0` the damping plus a tiny regularisation
 that makes every QP strictly convex (quadprog and DAQP need it). When :math:`Z`
 has no column left, the lower levels cannot move :math:`u` and the cascade stops.
