@@ -11,7 +11,7 @@ from hqp.sim.outputs import summarize
 
 MISSION = Path(__file__).parent.parent / "missions" / "kick_to_goal.yaml"
 SEEDS = range(20)
-#: required share of seeds that score and end at rest (measured here: 15 of 20)
+#: required share of seeds that score and end at rest (measured here: 14 of 20)
 REQUIRED = 0.6
 
 
@@ -25,12 +25,23 @@ def batch():
     return mission, out
 
 
+def _fulfilled(mission, trace):
+    """From the trace alone: the ball in the goal mouth, the robot at rest in hold_rest_position."""
+    g, f = mission.world.goal, mission.world.field
+    bx, by = trace.ball[-1]
+    in_goal = bx >= f.x_max - mission.world.ball.radius - 1e-9 and abs(by - g.center[1]) <= g.width / 2
+    at_rest = np.hypot(*(trace.point[-1] - np.array(mission.world.rest))) < 0.02
+    return bool(in_goal and at_rest and trace.state[-1] == "hold_rest_position")
+
+
 def test_scores_in_most_seeds_sometimes_with_a_second_kick(batch):
-    _, runs = batch
-    success = [r["scored"] and r["goal_reached"] for _, r in runs]
-    assert np.mean(success) >= REQUIRED, f"scored in {sum(success)} of {len(runs)} seeds"
-    assert any(r["scored"] and r["kicks"] >= 2 for _, r in runs), "no run needed a second kick"
-    assert any(r["scored"] and r["kicks"] == 1 for _, r in runs)
+    mission, runs = batch
+    success = [_fulfilled(mission, t) for t, _ in runs]
+    assert np.mean(success) >= REQUIRED, f"fulfilled in {sum(success)} of {len(runs)} seeds"
+    assert any(ok and len(t.kicks) >= 2 for ok, (t, _) in zip(success, runs)), "no run needed a second kick"
+    assert any(ok and len(t.kicks) == 1 for ok, (t, _) in zip(success, runs))
+    # the summary agrees with the trace
+    assert success == [r["scored"] and r["goal_reached"] for _, r in runs]
 
 
 def test_the_papers_states_in_the_papers_order(batch):
@@ -43,15 +54,12 @@ def test_the_papers_states_in_the_papers_order(batch):
     assert {a for s, a in zip(trace.state, trace.active) if s == "execute_kick"} == {"execute_kick"}
 
 
-def test_robot_ends_at_the_rest_position_and_saturations_hold(batch):
-    mission, runs = batch
-    rest = np.array(mission.world.rest)
-    for trace, result in runs:
+def test_saturations_hold_in_every_run(batch):
+    _, runs = batch
+    for trace, _ in runs:
         cmd = np.array(trace.command)
         assert np.all(np.abs(cmd[:, 0]) <= 0.23 * (1 + 1e-12))
         assert np.all(np.abs(cmd[:, 1]) <= np.radians(100) * (1 + 1e-12))
-        if result["scored"]:
-            assert np.hypot(*(trace.point[-1] - rest)) < 0.02
 
 
 def test_ball_in_goal_stays_in_the_mouth(batch):

@@ -143,26 +143,31 @@ class Simulation:
         mouth = (goal.center[1] - goal.width / 2, goal.center[1] + goal.width / 2) if goal else None
         state, entered = m.supervisor.initial, 0.0
         trace = Trace()
+        noise = sim.sensors
+        period = noise.period  # None: a measurement at every control step
+
+        def measure() -> tuple[Array, Array | None]:
+            """A vision frame: the true poses with bounded uniform errors."""
+            e = self.rng.uniform(-noise.position_noise, noise.position_noise, 2)
+            frame = pose + np.array([*e, self.rng.uniform(-noise.heading_noise, noise.heading_noise)])
+            if ball is None:
+                return frame, None
+            return frame, ball.position + self.rng.uniform(-noise.position_noise, noise.position_noise, 2)
+
         measured_pose, measured_ball = pose.copy(), None if ball is None else ball.position.copy()
-        next_sample = 0.0
+        next_frame = 0.0
         queue: list[tuple[float, Array]] = []  # (arrival time, robot command)
         applied = np.zeros(2)
         last_kick = -np.inf
         start = time.perf_counter()
         for k in range(steps + 1):
             t = k * dt
-            # sensors: sample-and-hold with bounded uniform noise
-            if sim.sensors.period is None or t >= next_sample - 1e-12:
-                noise = sim.sensors
-                measured_pose = pose + np.array(
-                    [
-                        *self.rng.uniform(-noise.position_noise, noise.position_noise, 2),
-                        self.rng.uniform(-noise.heading_noise, noise.heading_noise),
-                    ]
-                )
-                if ball is not None:
-                    measured_ball = ball.position + self.rng.uniform(-noise.position_noise, noise.position_noise, 2)
-                next_sample = t + (sim.sensors.period or dt)
+            # sensors: the controller sees the latest vision frame, taken at its own period
+            if period is None:
+                measured_pose, measured_ball = measure()
+            while period is not None and next_frame <= t + 1e-12:
+                measured_pose, measured_ball = measure()
+                next_frame += period
             tick = time.perf_counter()
             scene = Scene(ball=measured_ball)
             point = PointState.of(self.cp, measured_pose)
@@ -197,7 +202,9 @@ class Simulation:
             tau = t
             while tau < t + dt - 1e-12:
                 applied = self._arrived(queue, tau, applied)
-                nxt = min([a for a, _ in queue if a > tau + 1e-12] + [t + dt])
+                # break the step at command arrivals and at vision frames
+                frame = [next_frame] if period is not None and tau + 1e-12 < next_frame < t + dt - 1e-12 else []
+                nxt = min([a for a, _ in queue if a > tau + 1e-12] + frame + [t + dt])
                 h = nxt - tau
                 vw = self._to_unicycle(applied)
                 before = pose
@@ -214,6 +221,9 @@ class Simulation:
                     if f is not None:
                         ball.walls(f.x_min, f.x_max, f.y_min, f.y_max, mouth, bounce=wb.walls)
                 tau = nxt
+                if frame and abs(tau - next_frame) <= 1e-12:
+                    measured_pose, measured_ball = measure()
+                    next_frame += period
             if progress is not None:
                 progress(t / sim.duration)
         trace.wall_time = time.perf_counter() - start
