@@ -164,14 +164,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         cold_n += 1
     nan = float("nan")
     return {
-        "problem": problem.id,
-        "set": problem.set,
-        "n": problem.n,
-        "levels": problem.depth,
-        "steps": len(hiers),
-        "method": cell.method,
-        "solver": cell.solver,
-        "preset": cell.preset,
+        **_identity(cell, problem),
         "solved": solved,
         "success_rate": successes / len(hiers),
         "max_level_error": worst,
@@ -185,9 +178,8 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
     }
 
 
-def crashed_row(cell: Cell, problem: Problem) -> dict:
-    """The row of a cell whose back-end killed its worker process (a native crash)."""
-    nan = float("nan")
+def _identity(cell: Cell, problem: Problem) -> dict:
+    """The columns that say which cell a row is."""
     return {
         "problem": problem.id,
         "set": problem.set,
@@ -197,6 +189,14 @@ def crashed_row(cell: Cell, problem: Problem) -> dict:
         "method": cell.method,
         "solver": cell.solver,
         "preset": cell.preset,
+    }
+
+
+def crashed_row(cell: Cell, problem: Problem) -> dict:
+    """The row of a cell whose back-end killed its worker process (a native crash)."""
+    nan = float("nan")
+    return {
+        **_identity(cell, problem),
         "solved": 0,
         "success_rate": 0.0,
         "max_level_error": nan,
