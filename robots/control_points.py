@@ -123,14 +123,19 @@ class WheelSpeeds:
     offset: float
     n: int = 2
 
+    def __post_init__(self) -> None:
+        # the point's geometry is the offset point's; built once, not at every control step
+        object.__setattr__(self, "_point", OffsetPoint(offset=self.offset))
+        object.__setattr__(self, "_wheels", self.drive.wheel_matrix)
+
     def position(self, state: ArrayLike) -> Array:
-        return OffsetPoint(offset=self.offset).position(state)
+        return self._point.position(state)
 
     def jacobian(self, state: ArrayLike) -> Array:
-        return OffsetPoint(offset=self.offset).jacobian(state) @ self.drive.wheel_matrix
+        return self._point.jacobian(state) @ self._wheels
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
-        return self.drive.wheel_matrix[1].copy()
+        return self._wheels[1].copy()
 
     def bounds(self) -> tuple[Array, Array]:
         s = _limit(self.drive.wheel_speed_max)

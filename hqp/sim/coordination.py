@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from ..level import Level
 from ..linalg import pinv
+from ..methods.closed_form import saturate
 from ..solver import HierarchySolver
 from ..tasks import ObstacleAvoidance, PointState, SetTask, Task, stack
 
@@ -90,10 +91,12 @@ class Coordinator:
         for k, level in enumerate(levels):
             below = levels[k + 1] if k + 1 < len(levels) else None
             keep = []
+            lower_dir = None  # the point's velocity under the level below, computed once if needed
             for task in level:
                 if isinstance(task, ObstacleAvoidance):
-                    v_lower = level_velocity(below, point) if below else np.zeros(point.n)
-                    lower_dir = point.jacobian @ v_lower  # the point's velocity under the lower level
+                    if lower_dir is None:
+                        v_lower = level_velocity(below, point) if below else np.zeros(point.n)
+                        lower_dir = point.jacobian @ v_lower
                     if not task.is_active(point, lower_dir):
                         continue
                 keep.append(task)
@@ -136,15 +139,5 @@ class Coordinator:
         else:  # motor schema
             total = alphas.sum()
             u = sum(a * v for a, v in zip(alphas, velocities)) / total if total > 0 else np.zeros(point.n)
-        return Decision(_scale_into(u, lb, ub), names)
-
-
-def _scale_into(u: Array, lb: Array, ub: Array) -> Array:
-    """The paper's saturation for the literal schemes: shrink ``u`` along itself into the bounds."""
-    s = 1.0
-    for i in range(u.shape[0]):
-        if u[i] > ub[i]:
-            s = min(s, ub[i] / u[i])
-        elif u[i] < lb[i]:
-            s = min(s, lb[i] / u[i])
-    return u * s
+        # the paper's saturation for the literal schemes: shrink u along itself into the bounds
+        return Decision(u * saturate(u, lb, ub), names)
