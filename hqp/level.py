@@ -21,6 +21,7 @@ level matter; the ``"weighted"`` method also compares weights across levels.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -87,6 +88,10 @@ class Level:
     weight: float | ArrayLike = 1.0
     name: str | None = None
     n: int = field(init=False)
+    #: number of equality rows
+    m: int = field(init=False)
+    #: number of inequality rows
+    p: int = field(init=False)
     row_weights: Array | None = field(init=False)
 
     def __post_init__(self) -> None:
@@ -119,6 +124,8 @@ class Level:
         set_(self, "G", G if G is not None else np.zeros((0, n)))
         set_(self, "h", h if h is not None else np.zeros(0))
         set_(self, "n", n)
+        set_(self, "m", m)
+        set_(self, "p", p)
         set_(self, "row_weights", row_weights)
 
     def _check_weight(self, label: str, rows: int) -> Array | None:
@@ -140,15 +147,25 @@ class Level:
         object.__setattr__(self, "weight", 1.0)
         return w
 
-    @property
-    def m(self) -> int:
-        """Number of equality rows."""
-        return self.A.shape[0]  # type: ignore[union-attr]
+    @cached_property
+    def packed(self) -> Array:
+        r"""The rows in one C-contiguous array of shape ``(m + p, n + 2)``, as the cascade takes them.
 
-    @property
-    def p(self) -> int:
-        """Number of inequality rows."""
-        return self.G.shape[0]  # type: ignore[union-attr]
+        Row ``i < m`` is :math:`\sqrt{w_i}\,[a_i \mid b_i \mid 0]` (weight-scaled equality
+        row), row ``m + j`` is :math:`[g_j \mid h_j \mid w_j]` (inequality row and the
+        weight of its slack). Computed once per level.
+        """
+        m, n = self.m, self.n
+        out = np.zeros((m + self.p, n + 2))
+        wa, wg = self.weights()
+        out[:m, :n] = self.A
+        out[:m, n] = self.b
+        if wa is not None:
+            out[:m, : n + 1] *= np.sqrt(wa)[:, None]
+        out[m:, :n] = self.G
+        out[m:, n] = self.h
+        out[m:, n + 1] = 1.0 if wg is None else wg
+        return out
 
     def weights(self) -> tuple[Array | None, Array | None]:
         """Per-row weights ``(w_A, w_G)``, or ``None`` where every row weighs 1."""

@@ -94,28 +94,82 @@ def build_hierarchy(
     h: ArrayLike | None = None,
 ) -> Hierarchy:
     """Check that the levels fit together and with the hard constraints."""
+    levels, n = check_levels(levels)
+    names = tuple(level.name or f"level {k}" for k, level in enumerate(levels))
+    lb_ = _bound(lb, "lb", n, -np.inf)
+    ub_ = _bound(ub, "ub", n, np.inf)
+    if lb_ is not None and ub_ is not None and (lb_ > ub_).any():
+        i = int(np.argmax(lb_ > ub_))
+        raise InputError(f"bounds: lb[{i}] = {lb_[i]} is above ub[{i}] = {ub_[i]}")
+    G_, h_ = _hard_rows(G, h, n)
+    return Hierarchy(levels, names, n, lb_, ub_, G_, h_)
+
+
+def check_levels(levels: Sequence[Level] | Level) -> tuple[tuple[Level, ...], int]:
+    """The levels as a tuple and their number of columns; checks types and widths (no arrays)."""
     if isinstance(levels, Level):
-        levels = [levels]
+        return (levels,), levels.n
     try:
         levels = tuple(levels)
     except TypeError:
         raise InputError(f"levels must be a list of hqp.Level, got {type(levels).__name__}") from None
     if not levels:
         raise InputError("levels is empty: give at least one hqp.Level")
-    names = []
+    first = levels[0]
+    if not isinstance(first, Level):
+        raise InputError(f"level 0: expected hqp.Level, got {type(first).__name__}")
+    n = first.n
     for k, level in enumerate(levels):
         if not isinstance(level, Level):
             raise InputError(f"level {k}: expected hqp.Level, got {type(level).__name__}")
-        names.append(level.name or f"level {k}")
-    n = levels[0].n
-    for k, level in enumerate(levels[1:], start=1):
         if level.n != n:
-            raise InputError(f"level {k} ({names[k]!r}): rows have {level.n} columns, level 0 has {n}")
-    lb_ = _bound(lb, "lb", n, -np.inf)
-    ub_ = _bound(ub, "ub", n, np.inf)
-    if lb_ is not None and ub_ is not None and (lb_ > ub_).any():
-        i = int(np.argmax(lb_ > ub_))
-        raise InputError(f"bounds: lb[{i}] = {lb_[i]} is above ub[{i}] = {ub_[i]}")
+            name = level.name or f"level {k}"
+            raise InputError(f"level {k} ({name!r}): rows have {level.n} columns, level 0 has {n}")
+    return levels, n
+
+
+def cascade_inputs(
+    levels: Sequence[Level] | Level,
+    lb: ArrayLike | None,
+    ub: ArrayLike | None,
+    G: ArrayLike | None,
+    h: ArrayLike | None,
+) -> tuple[tuple[Level, ...], Array, Array, Array, Array]:
+    """``(levels, lb, ub, G, h)`` in the form the cascade's kernels take, on its hot path.
+
+    Bounds become C-contiguous float vectors of length ``n`` (infinite where absent)
+    and hard rows zero rows when absent. The bounds' values (NaN, infinities,
+    ``lb <= ub``) are checked by the first kernel, not here; anything that is not
+    a plain vector of the right length takes the fully checked path.
+    """
+    if levels.__class__ is list or levels.__class__ is tuple:
+        n = levels[0].n if levels and levels[0].__class__ is Level else -1
+        for level in levels:
+            if level.__class__ is not Level or level.n != n:
+                levels, n = check_levels(levels)  # raises the message
+                break
+        else:
+            if levels.__class__ is list:
+                levels = tuple(levels)
+    else:
+        levels, n = check_levels(levels)
+    try:
+        lo = _no_lower(n) if lb is None else np.ascontiguousarray(lb, dtype=np.float64)
+        hi = _no_upper(n) if ub is None else np.ascontiguousarray(ub, dtype=np.float64)
+        plain = lo.ndim == 1 and hi.ndim == 1 and lo.shape[0] == n and hi.shape[0] == n
+    except (TypeError, ValueError):
+        plain = False
+    if not plain:  # scalars, nested lists, wrong lengths: converted or refused with a message
+        checked = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
+        lo, hi = checked.lb_or_inf, checked.ub_or_inf
+    if G is None and h is None:
+        G_, h_ = _no_rows(n)
+    else:
+        G_, h_ = hard_rows_or_empty(G, h, n)
+    return levels, lo, hi, G_, h_
+
+
+def _hard_rows(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array | None, Array | None]:
     G_ = _matrix(G, "G", "hard constraints")
     h_ = _vector(h, "h", "hard constraints")
     if (G_ is None) != (h_ is None):
@@ -125,7 +179,32 @@ def build_hierarchy(
             raise InputError(f"hard constraints: G has {G_.shape[1]} columns, the levels have {n}")
         if G_.shape[0] != h_.shape[0]:
             raise InputError(f"hard constraints: G has {G_.shape[0]} rows but h has {h_.shape[0]} entries")
-    return Hierarchy(levels, tuple(names), n, lb_, ub_, G_, h_)
+    return G_, h_
+
+
+def hard_rows_or_empty(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array, Array]:
+    """Checked hard rows, or zero rows when there are none (the kernels' form)."""
+    if G is None and h is None:
+        return _no_rows(n)
+    G_, h_ = _hard_rows(G, h, n)
+    if G_ is None:
+        return _no_rows(n)
+    return np.ascontiguousarray(G_), h_
+
+
+@cache
+def _no_lower(n: int) -> Array:
+    return np.full(n, -np.inf)
+
+
+@cache
+def _no_upper(n: int) -> Array:
+    return np.full(n, np.inf)
+
+
+@cache
+def _no_rows(n: int) -> tuple[Array, Array]:
+    return np.zeros((0, n)), np.zeros(0)
 
 
 def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> Array | None:

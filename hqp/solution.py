@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from .problem import Hierarchy
+    from .level import Level
 
 Array = NDArray[np.float64]
 
@@ -49,7 +49,7 @@ class Solution:
             method scaled ``u`` into the bounds.
         levels: one :class:`LevelReport` per level, highest priority first (computed
             on first access, so a control loop that only needs ``u`` does not pay for it).
-        hierarchy: the validated problem that was solved.
+        inputs: the levels that were solved, as given.
         optimised: per level, whether it was optimised (``False`` past an empty null space).
         build_time: seconds spent building the problems (this library's work).
         solve_time: seconds spent inside the back-end calls (0 for closed forms).
@@ -65,7 +65,7 @@ class Solution:
     method: str
     solver: str
     status: str
-    hierarchy: Hierarchy = field(repr=False)
+    inputs: tuple[Level, ...] = field(repr=False)
     optimised: list[bool] = field(repr=False)
     build_time: float = 0.0
     solve_time: float = 0.0
@@ -73,10 +73,18 @@ class Solution:
     saturation_scale: float = 1.0
     iterations: int = 0
 
+    @classmethod
+    def _of(cls, **fields: object) -> Solution:
+        """Build without the frozen dataclass's per-field ``object.__setattr__`` (3 us of a 25 us solve)."""
+        sol = object.__new__(cls)
+        sol.__dict__.update(fields)
+        return sol
+
     @cached_property
     def levels(self) -> list[LevelReport]:
         reports = []
-        for name, level, opt in zip(self.hierarchy.names, self.hierarchy.levels, self.optimised):
+        for k, (level, opt) in enumerate(zip(self.inputs, self.optimised)):
+            name = level.name or f"level {k}"
             res, viol = level.residuals(self.u)
             reports.append(LevelReport(name, res, viol, level.cost(self.u), opt))
         return reports

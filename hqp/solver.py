@@ -13,11 +13,11 @@ from .backends import DEFAULT_SOLVER, HIERARCHICAL, make_backend, resolve
 from .errors import InfeasibleError, InputError, SolverError
 from .level import Level
 from .linalg import RCOND
-from .methods.cascade import solve_cascade
+from .methods.cascade import CascadeWorkspace, solve_cascade, solve_cascade_daqp
 from .methods.closed_form import saturate, solve_nsb, solve_strict
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
-from .problem import Hierarchy, build_hierarchy
+from .problem import Hierarchy, build_hierarchy, cascade_inputs
 from .solution import Solution
 
 Array = NDArray[np.float64]
@@ -90,9 +90,17 @@ class HierarchySolver:
         self.solver = None if closed else (solver or DEFAULT_SOLVER)
         self._backend = None
         self._preset = None
+        self._work: CascadeWorkspace | None = None  # set for the cascade
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
             self._backend, self._preset = make_backend(self.solver, accuracy, solver_settings)
+            if method == "hqp" and self._path != "hierarchical":
+                self._work = CascadeWorkspace(
+                    epsilon=self.epsilon,
+                    rcond=self.rcond,
+                    tolerance=self._preset.tolerance,
+                    native=getattr(self._backend, "native", None),
+                )
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
 
@@ -112,6 +120,8 @@ class HierarchySolver:
     ) -> Solution:
         """Solve one hierarchy; ``lb <= u <= ub`` and ``G u <= h`` hold under every level."""
         t0 = time.perf_counter()
+        if self._work is not None:
+            return self._cascade(levels, lb, ub, G, h, t0)
         hierarchy = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
         method = self.method
         solve_time = 0.0
@@ -131,22 +141,13 @@ class HierarchySolver:
             )
             build_time += _since(t0) - build_time - solve_time
             solver_name = HIERARCHICAL
-        else:
-            result = solve_cascade(
-                hierarchy, self._backend, tolerance=self._preset.tolerance, epsilon=self.epsilon, rcond=self.rcond
-            )
-            u, optimised = result.u, result.optimised
-            solve_time, iterations = result.solve_time, result.iterations
-            build_time = _since(t0) - solve_time
-            hold = self._preset.tolerance if hierarchy.has_inequality_rows else 0.0
-            solver_name = self._backend.name
         status = "optimal" if scale == 1.0 else "optimal (saturated)"
-        return Solution(
+        return Solution._of(
             u=u,
             method=method,
             solver=solver_name,
             status=status,
-            hierarchy=hierarchy,
+            inputs=hierarchy.levels,
             optimised=optimised,
             build_time=build_time,
             solve_time=solve_time,
@@ -154,6 +155,36 @@ class HierarchySolver:
             saturation_scale=scale,
             iterations=iterations,
         )
+
+    def _cascade(self, levels, lb, ub, G, h, t0: float) -> Solution:
+        """The cascade's path: only what the compiled kernels cannot check is checked here."""
+        levels, lb_, ub_, G_, h_ = cascade_inputs(levels, lb, ub, G, h)
+        run = solve_cascade if self._work.words is None else solve_cascade_daqp
+        u, optimised, solve_time, iterations, held = run(
+            levels,
+            lb_,
+            ub_,
+            G_,
+            h_,
+            self._backend,
+            self._work,
+            lambda: build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h),
+        )
+        sol = object.__new__(Solution)  # as Solution._of, without the keyword-argument dict
+        sol.__dict__.update(
+            u=u,
+            method="hqp",
+            solver=self._backend.name,
+            status="optimal",
+            inputs=levels,
+            optimised=optimised,
+            build_time=time.perf_counter() - t0 - solve_time,
+            solve_time=solve_time,
+            hold_tolerance=self._preset.tolerance if held else 0.0,
+            saturation_scale=1.0,
+            iterations=iterations,
+        )
+        return sol
 
     def _closed_form(self, hierarchy: Hierarchy) -> tuple[Array, list[bool], float]:
         for k, level in enumerate(hierarchy.levels):

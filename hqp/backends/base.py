@@ -22,7 +22,12 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True, eq=False)
 class QP:
-    """Dense QP data. ``G``/``h`` and ``lb``/``ub`` may be ``None`` (absent)."""
+    """Dense QP data. ``G``/``h`` and ``lb``/``ub`` may be ``None`` (absent).
+
+    ``stacked``, when given, is the same QP as DAQP takes it, box first:
+    ``(P, q, A, upper, lower, sense)`` with ``lower <= [x; A x] <= upper`` (the
+    cascade builds it, and ``G``, ``h``, ``lb``, ``ub`` are views into it).
+    """
 
     P: Array
     q: Array
@@ -30,6 +35,7 @@ class QP:
     h: Array | None = None
     lb: Array | None = None
     ub: Array | None = None
+    stacked: tuple[Array, ...] | None = None
 
     @property
     def n(self) -> int:
@@ -47,7 +53,7 @@ class QP:
         return float(v)
 
 
-@dataclass
+@dataclass(slots=True)
 class QPResult:
     """What a back-end returned: ``x`` is ``None`` unless ``found``."""
 

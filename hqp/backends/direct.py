@@ -20,6 +20,9 @@ from .base import QP, Backend, QPResult
 
 #: DAQP and OSQP take "infinite" as a large number
 BIG = 1e30
+#: DAQP's exit flag for "optimal, found after cycling; may violate a row by more than
+#: primal_tol" (DAQP_EXIT_OPTIMAL_INEXACT)
+INEXACT = 4
 
 
 def _bounds_or_inf(qp: QP) -> tuple[np.ndarray, np.ndarray]:
@@ -87,6 +90,10 @@ def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
 class DaqpBackend(Backend):
     """DAQP (dual active set). Stateless per call: its setup costs microseconds.
 
+    Exit flag 4 (optimal after cycling, possibly violating a row by more than
+    ``primal_tol``) counts as found: the cascade checks every back-end's point
+    against its own tolerance anyway, and raises when it is violated.
+
     The nearly singular Hessians of rank-deficient levels (regularised by 1e-10) can
     make DAQP report a feasible QP infeasible. On such a failure the QP is solved
     again with a positive ``eps_prox`` (DAQP's proximal-point iterations, made for
@@ -97,6 +104,7 @@ class DaqpBackend(Backend):
     _STATUS: ClassVar[dict[int, str]] = {
         1: "optimal",
         2: "optimal (soft)",
+        4: "optimal (inexact)",
         -1: "infeasible",
         -2: "cycling",
         -3: "unbounded",
@@ -111,23 +119,22 @@ class DaqpBackend(Backend):
         super().__init__(settings)
         import daqp
 
+        from .daqp_native import load
+
         self._daqp = daqp
+        #: DAQP's C entry point for the cascade's compiled kernels (None: through daqp.solve)
+        self.native = load(self.settings)
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
-        args = daqp_arguments(qp)
+        args = qp.stacked or daqp_arguments(qp)
         t0 = time.perf_counter()
         x, _, flag, info = self._daqp.solve(*args, **self.settings)
         if flag in (-1, -2) and "eps_prox" not in self.settings:  # infeasible or cycling: see docstring
             x, _, flag, info = self._daqp.solve(*args, **self.settings, eps_prox=1e-8)
         dt = time.perf_counter() - t0
-        found = flag == 1
-        return QPResult(
-            np.asarray(x) if found else None,
-            found,
-            self._STATUS.get(flag, f"exit flag {flag}"),
-            dt,
-            int(info.get("iterations", 0)),
-        )
+        if flag == 1 or flag == INEXACT:  # inexact: the cascade's violation check judges x
+            return QPResult(x, True, self._STATUS[flag], dt, info["iterations"])
+        return QPResult(None, False, self._STATUS.get(flag, f"exit flag {flag}"), dt, info.get("iterations", 0))
 
 
 class QuadprogBackend(Backend):

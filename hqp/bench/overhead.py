@@ -64,7 +64,7 @@ class _Recorder(Backend):
         self.inner, self.name, self.qps = inner, inner.name, []
 
     def solve(self, qp: QP, slot: int = 0):
-        self.qps.append(qp)
+        self.qps.append(_copy(qp))
         return self.inner.solve(qp, slot)
 
 
@@ -73,8 +73,15 @@ def captured_qps(solver: str, levels: list[Level], lb: np.ndarray, ub: np.ndarra
     loop = HierarchySolver("hqp", solver)
     recorder = _Recorder(loop._backend)
     loop._backend = recorder
+    loop._work.words = None  # through the back-end's Python interface, where the recorder sits
     loop.solve(levels, lb=lb, ub=ub)
     return recorder.qps
+
+
+def _copy(qp: QP) -> QP:
+    """A QP owning its arrays (the cascade's are views of its workspace)."""
+    own = [None if a is None else np.array(a) for a in (qp.P, qp.q, qp.G, qp.h, qp.lb, qp.ub)]
+    return QP(*own)
 
 
 def bare_call(solver: str, qps: list[QP]) -> Callable[[], None]:
@@ -83,7 +90,8 @@ def bare_call(solver: str, qps: list[QP]) -> Callable[[], None]:
         import daqp
 
         args = [daqp_arguments(qp) for qp in qps]
-        return lambda: [daqp.solve(*a) for a in args]
+        settings = make_backend(solver, "high", {})[0].settings  # the same settings as the library's
+        return lambda: [daqp.solve(*a, **settings) for a in args]
     if solver == "quadprog":
         import quadprog
 

@@ -21,20 +21,26 @@ held and hard rows active at :math:`u_{k-1}` (so :math:`z = 0` stays feasible), 
 :math:`\epsilon = \lambda^2 + \epsilon_0` the damping plus a tiny regularisation
 that makes every QP strictly convex (quadprog and DAQP need it). When :math:`Z`
 has no column left, the lower levels cannot move :math:`u` and the cascade stops.
+
+The arithmetic around the back-end calls is compiled
+(:mod:`hqp.methods.cascade_kernels`); this module drives it, calls the back-end and
+turns the kernels' status codes into errors.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..backends import QP, Backend
-from ..errors import InfeasibleError, SolverError
-from ..linalg import frobenius, null_space, weighted_equality_rows
+from ..backends.daqp_native import NativeDaqp
+from ..errors import InfeasibleError, InputError, SolverError
+from ..level import Level
 from ..problem import Hierarchy
+from . import cascade_kernels as kern
 
 Array = NDArray[np.float64]
 
@@ -45,19 +51,96 @@ Array = NDArray[np.float64]
 MARGIN = 1e-10
 
 
-@dataclass
-class CascadeResult:
-    """``u``, which levels were optimised, and the time spent building and solving [s]."""
+class CascadeResult(NamedTuple):
+    """``u``, which levels were optimised, the back-end's time [s] and iterations, rows held."""
 
     u: Array
     optimised: list[bool]
-    build_time: float
     solve_time: float
     iterations: int
+    held_rows: bool  #: whether inequality rows were held (relaxed by the tolerance) below their level
 
 
-def _fail(hierarchy: Hierarchy, k: int, backend: Backend, status: str, why: str) -> SolverError:
-    name = hierarchy.names[k]
+class _Layout:
+    """Views of one QP's dimensions into the workspace's ``qbuf``, for the back-ends."""
+
+    __slots__ = ("qp",)
+
+    def __init__(self, qbuf: Array, nx: int, rows: int, nbox: int) -> None:
+        o_f = nx * nx
+        o_a = o_f + nx
+        o_up = o_a + rows * nx
+        o_lo = o_up + nbox + rows
+        H = qbuf[:o_f].reshape(nx, nx)
+        f = qbuf[o_f:o_a]
+        A = qbuf[o_a:o_up].reshape(rows, nx)
+        upper = qbuf[o_up:o_lo]
+        lower = qbuf[o_lo : o_lo + nbox + rows]
+        sense = np.zeros(nbox + rows, dtype=np.intc)
+        self.qp = QP(
+            H,
+            f,
+            A if rows else None,
+            upper[nbox:] if rows else None,
+            lower[:nbox] if nbox else None,
+            upper[:nbox] if nbox else None,
+            stacked=(H, f, A, upper, lower, sense),
+        )
+
+
+class CascadeWorkspace:
+    """The kernels' state arrays, kept from one solve to the next and grown on demand.
+
+    The QPs handed to back-ends are views into ``qbuf``: valid until the next level
+    is built (a back-end that keeps data copies it, as OSQP and ProxQP do).
+    """
+
+    def __init__(self, *, epsilon: float, rcond: float, tolerance: float, native: NativeDaqp | None = None) -> None:
+        self.fstate = np.zeros(64)
+        self.istate = np.zeros(kern.I_SIZE, dtype=np.int64)
+        self.qbuf = np.zeros(256)
+        self.tolerance = tolerance
+        self.fstate[kern.F_EPSILON], self.fstate[kern.F_RCOND] = epsilon, rcond
+        self.fstate[kern.F_TOL], self.fstate[kern.F_MARGIN] = tolerance, MARGIN
+        self._layouts: dict[int, _Layout] = {}
+        #: DAQP's structs for the kernels that call it (None: the back-end is called from Python)
+        self.words = None if native is None else native.words()
+
+    def grow_state(self, size: int) -> None:
+        """Room for ``size`` values, keeping what is there (the held rows come last)."""
+        new = np.zeros(max(size, 2 * self.fstate.shape[0]))
+        new[: self.fstate.shape[0]] = self.fstate
+        self.fstate = new
+
+    def grow_qp(self, size: int) -> None:
+        self.qbuf = np.zeros(max(size, 2 * self.qbuf.shape[0]))
+        self._layouts.clear()
+
+    def grown(self, code: int, value: float) -> tuple[Array, Array, Array]:
+        """Grow what a kernel's ``GROW_*`` code asks for; the state arrays to call again with."""
+        if code == kern.GROW_STATE:
+            self.grow_state(int(value))
+        elif code == kern.GROW_QP:
+            self.grow_qp(int(value))
+        else:  # pragma: no cover - callers only pass GROW_* codes
+            raise ValueError(f"not a grow code: {code}")
+        return self.fstate, self.istate, self.qbuf
+
+    def qp(self, key: int) -> QP:
+        """The QP the kernels last built, of dimensions ``key`` (:func:`~hqp.methods.cascade_kernels.layout_key`)."""
+        layout = self._layouts.get(key)
+        if layout is None:
+            mask = (1 << 21) - 1
+            layout = self._layouts[key] = _Layout(self.qbuf, key >> 42, (key >> 21) & mask, key & mask)
+        return layout.qp
+
+
+def _name(levels: tuple[Level, ...], k: int) -> str:
+    return levels[k].name or f"level {k}"
+
+
+def _fail(levels: tuple[Level, ...], k: int, backend: Backend, status: str, why: str) -> SolverError:
+    name = _name(levels, k)
     return SolverError(
         f"level {k} ({name!r}): back-end {backend.name!r} {why} (status: {status}); no u is returned",
         level=k,
@@ -68,166 +151,170 @@ def _fail(hierarchy: Hierarchy, k: int, backend: Backend, status: str, why: str)
 
 
 def solve_cascade(
-    hierarchy: Hierarchy, backend: Backend, *, tolerance: float, epsilon: float, rcond: float
+    levels: tuple[Level, ...],
+    lb: Array,
+    ub: Array,
+    G: Array,
+    h: Array,
+    backend: Backend,
+    work: CascadeWorkspace,
+    problem: Callable[[], Hierarchy],
 ) -> CascadeResult:
-    """Run the cascade of the module docstring with ``backend``."""
-    n = hierarchy.n
-    u = np.zeros(n)
-    Z: Array | None = None  # None: identity, nothing fixed yet
-    held_G: list[Array] = []  # inequality rows of higher levels, in u-space
-    held_h: list[Array] = []
-    optimised: list[bool] = []
-    build = solve = 0.0
+    """Run the cascade of the module docstring with ``backend``.
+
+    ``lb``/``ub`` have one entry per input (infinite where unbounded), ``G``/``h``
+    are the hard rows (zero rows when there are none); the bounds' values are
+    checked here, by the first kernel. ``problem()`` builds the fully validated
+    hierarchy, asked for only on the rare paths: it raises the precise message for
+    bad bounds, and tells infeasible hard constraints from a back-end's failure.
+    Raises :class:`InputError`, :class:`InfeasibleError` or :class:`SolverError`.
+    Calls the back-end through :meth:`Backend.solve`; see :func:`solve_cascade_daqp`
+    for DAQP called from the kernels.
+    """
+    n_levels = len(levels)
+    tolerance = work.tolerance
+    u = np.empty(lb.shape[0])
+    level = levels[0]
+    args = (lb, ub, G, h, n_levels, level.packed, level.m)
+    code, value, key = kern.first_step(*args, work.fstate, work.istate, work.qbuf)
+    while code in (kern.GROW_STATE, kern.GROW_QP):  # first calls with a new size only
+        work.grow_state(int(value)) if code == kern.GROW_STATE else work.grow_qp(int(value))
+        code, value, key = kern.first_step(*args, work.fstate, work.istate, work.qbuf)
+    if code == kern.BAD_BOUNDS:
+        problem()  # raises the message naming the bound
+        raise InputError(f"bounds: invalid entry at index {int(value)}")  # pragma: no cover - safety net
+    solve = 0.0
     iterations = 0
-    last = len(hierarchy.levels) - 1
-    for k, level in enumerate(hierarchy.levels):
-        if Z is not None and Z.shape[1] == 0:
-            optimised.append(False)
-            continue
-        t0 = time.perf_counter()
-        A, b = weighted_equality_rows(level)
-        M = A if Z is None else A @ Z
-        qp = _level_qp(hierarchy, level, A, b, M, u, Z, held_G, held_h, epsilon, MARGIN if k else None)
-        t1 = time.perf_counter()
-        res = backend.solve(qp, slot=k)
-        build += t1 - t0
+    optimised = [False] * n_levels
+    k = 0
+    while True:
+        res = backend.solve(work.qp(key), slot=k)
         solve += res.solve_time
         iterations += res.iterations
         if not res.found:
-            if k == 0 and not hierarchy.hard_constraints_feasible():
+            if k == 0 and not problem().hard_constraints_feasible():
                 raise InfeasibleError(
                     "the hard constraints (bounds and G u <= h) admit no u "
                     f"(back-end {backend.name!r} reported {res.status!r} at level 0)"
                 )
-            raise _fail(hierarchy, k, backend, res.status, "found no solution")
-        t2 = time.perf_counter()
+            raise _fail(levels, k, backend, res.status, "found no solution")
+        optimised[k] = True
         x = res.x
-        viol = qp.violation(x)
-        if viol > tolerance and viol > tolerance * (1.0 + np.abs(qp.h).max(initial=0.0)):
-            raise _fail(
-                hierarchy,
-                k,
-                backend,
-                res.status,
-                f"returned a point violating its constraints by {viol:.3g} (tolerance {tolerance:g})",
+        if k + 1 == n_levels:
+            code, value = kern.last_step(x, level.packed, level.m, work.fstate, work.istate, work.qbuf, u)
+            done = True  # the last level holds nothing: no GROW_STATE
+        else:
+            nxt = levels[k + 1]
+            code, value, key = kern.next_step(
+                x, level.packed, level.m, nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf
             )
-        nz = n if Z is None else Z.shape[1]
-        z = x[:nz]
-        u = u + (z if Z is None else Z @ z)
-        if level.p:
-            held_G.append(level.G)
-            held_h.append(level.h + np.maximum(level.G @ u - level.h, 0.0))
-        if level.m and k < last:
-            null = null_space(M, rcond=rcond, scale=frobenius(A))
-            Z = null if Z is None else Z @ null
-        build += time.perf_counter() - t2
-        optimised.append(True)
-    viol = hard_violation(hierarchy, u)
-    if viol > tolerance and viol > tolerance * _hard_scale(hierarchy) + MARGIN * len(optimised):
-        k = len(optimised) - 1
-        raise _fail(
-            hierarchy,
-            k,
-            backend,
-            "hard constraints violated",
-            f"left the hard constraints violated by {viol:.3g} (tolerance {tolerance:g})",
-        )
-    return CascadeResult(u, optimised, build, solve, iterations)
+            if code <= kern.GROW_STATE:
+                code, value, key = _grown(code, value, work, x, level, nxt)
+            done = code == kern.EMPTY  # no freedom left: the levels below cannot move u
+            if done:
+                code, value = kern.finish(work.fstate, work.istate, u)
+        _raise_for(code, value, levels, k, backend, tolerance, problem)
+        if done:
+            return CascadeResult(u, optimised, solve, iterations, work.istate[kern.I_NHELD] > 0)
+        k += 1
+        level = levels[k]
 
 
-def hard_violation(hierarchy: Hierarchy, u: Array) -> float:
-    """Largest violation of the bounds and hard rows at ``u`` (0 when they hold)."""
-    v = 0.0
-    if hierarchy.lb is not None:
-        v = max(v, (hierarchy.lb - u).max())
-    if hierarchy.ub is not None:
-        v = max(v, (u - hierarchy.ub).max())
-    if hierarchy.G is not None:
-        v = max(v, (hierarchy.G @ u - hierarchy.h).max(initial=0.0))
-    return float(v)
+def solve_cascade_daqp(
+    levels: tuple[Level, ...],
+    lb: Array,
+    ub: Array,
+    G: Array,
+    h: Array,
+    backend: Backend,
+    work: CascadeWorkspace,
+    problem: Callable[[], Hierarchy],
+) -> CascadeResult:
+    """:func:`solve_cascade` with DAQP called from the kernels: one compiled call per level.
 
-
-def _hard_scale(hierarchy: Hierarchy) -> float:
-    s = 1.0
-    for arr in (hierarchy.lb, hierarchy.ub, hierarchy.h):
-        if arr is not None and arr.size:
-            fin = arr[np.isfinite(arr)]
-            if fin.size:
-                s = max(s, 1.0 + float(np.max(np.abs(fin))))
-    return s
-
-
-def _level_qp(
-    hierarchy: Hierarchy,
-    level,
-    A: Array,
-    b: Array,
-    M: Array,
-    u: Array,
-    Z: Array | None,
-    held_G: list[Array],
-    held_h: list[Array],
-    epsilon: float,
-    tau: float | None,
-) -> QP:
-    """The QP of one level in the variables ``x = (z, w)``.
-
-    ``tau`` is the margin of rows active at ``u``; ``None`` at the first level, whose
-    ``u = 0`` is no solution of anything yet, so nothing is relaxed there.
+    Needs a workspace made with ``native`` (:mod:`hqp.backends.daqp_native`). The
+    solve time reported is DAQP's own (its setup and solve, as it measures them).
     """
-    n = hierarchy.n
-    nz = n if Z is None else Z.shape[1]
-    p = level.p
-    nx = nz + p
-    first = tau is None  # the first level starts from u = 0: no product with u needed
-    r = b if first else b - A @ u
-    if p:
-        P = np.zeros((nx, nx))
-        P[:nz, :nz] = M.T @ M
-        P.flat[:: nx + 1] += epsilon
-        _, wg = level.weights()
-        P.flat[nz * (nx + 1) :: nx + 1] += 1.0 if wg is None else wg
-        q = np.zeros(nx)
-        q[:nz] = -(M.T @ r)
-    else:  # the common case (no slack): the products are the QP, no copies
-        P = M.T @ M
-        P.flat[:: nx + 1] += epsilon
-        q = -(M.T @ r)
+    n_levels = len(levels)
+    last = n_levels - 1
+    u = np.empty(lb.shape[0])
+    fstate, istate, qbuf, words = work.fstate, work.istate, work.qbuf, work.words
+    level = levels[0]
+    code, value = kern.daqp_first(
+        lb, ub, G, h, n_levels, level.packed, level.m, last == 0, fstate, istate, qbuf, words, u
+    )
+    while code == kern.GROW_STATE or code == kern.GROW_QP:  # a new size: grow, run again
+        fstate, istate, qbuf = work.grown(code, value)
+        code, value = kern.daqp_first(
+            lb, ub, G, h, n_levels, level.packed, level.m, last == 0, fstate, istate, qbuf, words, u
+        )
+    k = 0
+    while code == kern.OK and k < last:
+        k += 1
+        level = levels[k]
+        code, value = kern.daqp_next(level.packed, level.m, k == last, fstate, istate, qbuf, words, u)
+        while code == kern.GROW_STATE or code == kern.GROW_QP:
+            fstate, istate, qbuf = work.grown(code, value)
+            code, value = kern.daqp_next(level.packed, level.m, k == last, fstate, istate, qbuf, words, u)
+    if code == kern.OK:  # the common case: every level optimised
+        optimised = [True] * n_levels
+    else:
+        if code == kern.EMPTY:  # no freedom left: the levels below cannot move u
+            code, value = kern.finish(fstate, istate, u)
+        optimised = [j < k or (j == k and code != kern.SOLVER_FAILED) for j in range(n_levels)]
+        _raise_for(code, value, levels, k, backend, work.tolerance, problem)
+    return CascadeResult(u, optimised, fstate[kern.F_SOLVE_TIME], int(istate[kern.I_ITER]), istate[kern.I_NHELD] > 0)
 
-    # rows in u-space: the level's own (with slacks), the held ones, the hard ones; with
-    # Z != I the bounds join them as rows, with Z = I they stay native box bounds
-    blocks = ([level.G] if p else []) + held_G
-    limits = ([level.h] if p else []) + held_h
-    if hierarchy.G is not None:
-        blocks.append(hierarchy.G)
-        limits.append(hierarchy.h)
-    if Z is not None and hierarchy.has_bounds:
-        bound_G, bound_h = hierarchy.bound_rows
-        blocks.append(bound_G)
-        limits.append(bound_h)
-    lb = ub = None
-    if Z is None and hierarchy.has_bounds:
-        lo_z, hi_z = hierarchy.lb_or_inf - u, hierarchy.ub_or_inf - u
-        if tau is not None:
-            lo_z, hi_z = np.minimum(lo_z, -tau), np.maximum(hi_z, tau)
-        if p:  # the slacks are unbounded
-            lo_z = np.concatenate((lo_z, np.full(p, -np.inf)))
-            hi_z = np.concatenate((hi_z, np.full(p, np.inf)))
-        lb, ub = lo_z, hi_z
-    if not blocks:
-        return QP(P, q, None, None, lb, ub)
-    Gu = np.vstack(blocks) if len(blocks) > 1 else blocks[0]
-    h = np.concatenate(limits) if len(limits) > 1 else limits[0]
-    if not first:
-        h = h - Gu @ u
-    if tau is not None:
-        # a row active at u0, or violated by no more than the back-end's tolerance (the level
-        # above was checked against it), is relaxed to the margin tau: z = 0 stays feasible,
-        # else a 1e-8 violation at level 0 can empty the set at level 1
-        h[p:] = np.maximum(h[p:], tau)
-    if not p:
-        return QP(P, q, Gu if Z is None else Gu @ Z, h, lb, ub)
-    G = np.zeros((Gu.shape[0], nx))
-    G[:, :nz] = Gu if Z is None else Gu @ Z
-    G[:p, nz:] = -np.eye(p)
-    return QP(P, q, G, h, lb, ub)
+
+def _raise_for(
+    code: int,
+    value: float,
+    levels: tuple[Level, ...],
+    k: int,
+    backend: Backend,
+    tolerance: float,
+    problem: Callable[[], Hierarchy],
+) -> None:
+    """Raise the error a kernel's code stands for at level ``k`` (none for OK and EMPTY)."""
+    if code == kern.BAD_BOUNDS:
+        problem()  # raises the message naming the bound
+        raise InputError(f"bounds: invalid entry at index {int(value)}")  # pragma: no cover - safety net
+    if code == kern.SOLVER_FAILED:
+        flag = int(value)
+        status = backend._STATUS.get(flag, f"exit flag {flag}")
+        if k == 0 and not problem().hard_constraints_feasible():
+            raise InfeasibleError(
+                "the hard constraints (bounds and G u <= h) admit no u "
+                f"(back-end {backend.name!r} reported {status!r} at level 0)"
+            )
+        raise _fail(levels, k, backend, status, "found no solution")
+    if code == kern.VIOLATED:
+        why = f"returned a point violating its constraints by {value:.3g} (tolerance {tolerance:g})"
+        raise _fail(levels, k, backend, "optimal", why)
+    if code == kern.HARD_VIOLATED:
+        why = f"left the hard constraints violated by {value:.3g} (tolerance {tolerance:g})"
+        raise _fail(levels, k, backend, "hard constraints violated", why)
+    if code != kern.OK and code != kern.EMPTY:  # never a u the kernels did not finish
+        raise SolverError(
+            f"level {k}: internal error (kernel code {code}); no u is returned",
+            level=k,
+            level_name=_name(levels, k),
+            solver=backend.name,
+            status=f"code {code}",
+        )
+
+
+def _grown(
+    code: int, value: float, work: CascadeWorkspace, x: Array, level: Level, nxt: Level
+) -> tuple[int, float, int]:
+    """Grow the arrays a kernel found too small and redo its step (rare: first calls only)."""
+    key = 0
+    while code == kern.GROW_STATE:  # nothing was changed: take x in again
+        work.grow_state(int(value))
+        code, value, key = kern.next_step(
+            x, level.packed, level.m, nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf
+        )
+    while code == kern.GROW_QP:  # x was taken in: build the next QP again
+        work.grow_qp(int(value))
+        code, value, key = kern.rebuild(nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf)
+    return code, value, key
