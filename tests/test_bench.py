@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import hqp
+from hqp.backends import make_backend
 from hqp.bench import lexicographic_success, shifted_geometric_mean
 from hqp.bench.problems import random_problem, team_problem
 from hqp.bench.runner import COLUMNS, Cell, ResultsFile, read_results, reference_costs, run_cells
@@ -151,3 +153,30 @@ def test_a_backend_that_crashes_its_worker_is_recorded_and_the_run_goes_on(tmp_p
     notes = {(r["problem"], r["solver"]): r["note"] for r in rows}
     assert notes[("teams/N3", "quadprog")] == "the back-end crashed the worker process"
     assert sum(n == "ran" for n in notes.values()) == len(cells) - 1
+
+
+def test_overhead_measures_the_library_next_to_the_same_qps_bare():
+    from hqp.bench import overhead
+
+    levels = overhead.paper_levels()
+    lb, ub = np.full(2, -overhead.BOUND), np.full(2, overhead.BOUND)
+    qps = overhead.captured_qps("daqp", levels, lb, ub)
+    assert len(qps) == 2  # one QP per level, captured even though DAQP is called from the kernels
+    first = hqp.solve(levels, solver="daqp", lb=lb, ub=ub)
+    # level 0 works in u itself (Z = I): its QP's solution is u after level 0, within the bounds
+    x0 = make_backend("daqp", "high", {})[0].solve(qps[0]).x
+    assert np.all(np.abs(x0[:2]) <= overhead.BOUND + 1e-12)
+    assert abs(levels[0].A @ x0[:2] - levels[0].b)[0] <= abs(levels[0].A @ first.u - levels[0].b)[0] + 1e-9
+    rows = overhead.run(repeat=3, number=10, solvers=["daqp", "quadprog"])
+    names = [(r.method, r.solver) for r in rows]
+    assert names == [
+        ("nsb", "numpy"),
+        ("strict", "numpy"),
+        ("hqp", "daqp"),
+        ("hqp", "daqp (via daqp.solve)"),
+        ("hqp", "quadprog"),
+    ]
+    assert all(r.library > 0 and r.bare > 0 for r in rows)
+    report = overhead.format_report(rows)
+    assert "2 bare daqp calls" in report
+    assert "ratio" in report

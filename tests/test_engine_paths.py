@@ -40,7 +40,8 @@ def test_daqp_from_the_kernels_agrees_with_daqp_solve(case):
     np.testing.assert_allclose(direct.u, python.u, rtol=1e-9, atol=1e-9)
     assert direct.optimised == python.optimised
     assert direct.hold_tolerance == python.hold_tolerance
-    assert direct.solve_time > 0 and direct.iterations >= 0
+    assert direct.solve_time > 0
+    assert direct.iterations >= 0
 
 
 @pytest.fixture
@@ -62,7 +63,8 @@ def test_without_the_c_entry_point_daqp_is_called_through_daqp_solve(monkeypatch
     else:
         monkeypatch.setenv("HQP_DAQP_NATIVE", "0")
     loop = hqp.HierarchySolver("hqp", "daqp")
-    assert loop._backend.native is None and loop._work.words is None
+    assert loop._backend.native is None
+    assert loop._work.words is None
     levels = [hqp.Level(A=[1.0, 0.0], b=[2.0]), hqp.Level(A=np.eye(2), b=[0.0, 3.0])]
     np.testing.assert_allclose(loop.solve(levels, lb=[-1, -1], ub=[1, 1]).u, [1.0, 1.0], atol=1e-9)
 
@@ -93,7 +95,8 @@ def test_the_workspace_grows_for_a_big_hierarchy_and_serves_small_ones_after(sol
     loop = hqp.HierarchySolver("hqp", solver)
     before = loop.solve(small).u
     sol = loop.solve(big, lb=lb, ub=ub)
-    assert loop._work.fstate.size > 64 and loop._work.qbuf.size > 256  # it did grow
+    assert loop._work.fstate.size > 64
+    assert loop._work.qbuf.size > 256
     best = conditional_optima(rows, n, sol.u, lb, ub)
     for k, (c, r) in enumerate(zip(sol.costs, best)):
         assert c <= r + 1e-6 * (1 + abs(r)), f"level {k}: cost {c}, best reachable {r}"

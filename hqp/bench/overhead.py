@@ -8,7 +8,11 @@ avoidance (one row) over move-to-goal (``J = I``), two variables, bounds of
   control loop, and the one-shot ``hqp.solve``),
 * the bare computation doing the same work: numpy's Eq. (6) for ``nsb``; for a QP
   back-end, the library's own calls on exactly the QPs the cascade builds (captured
-  from one solve, converted to the library's format before timing),
+  from one solve, converted to the library's format before timing, with the
+  settings the cascade uses),
+
+and for DAQP also the cascade calling ``daqp.solve`` from Python instead of DAQP's
+C entry point from the kernels (the difference is what the direct call saves),
 
 and prints medians and the ratio library / bare. Absolute times on a shared
 machine mean little; the ratios are measured in the same run.
@@ -188,6 +192,11 @@ def run(*, repeat: int = 15, number: int = 200, solvers: list[str] | None = None
             bare = median_time(bare_call(solver, qps), repeat=repeat, number=number)
             what = f"{len(qps)} bare {solver} calls"
         rows.append(Row("hqp", solver, lib, one, bare, what))
+        if solver == "daqp" and loop._work.words is not None:
+            # the same cascade calling daqp.solve from Python: what calling DAQP's C entry saves
+            loop._work.words = None
+            lib = median_time(lambda loop=loop: loop.solve(levels, lb=lb, ub=ub), repeat=repeat, number=number)
+            rows.append(Row("hqp", "daqp (via daqp.solve)", lib, float("nan"), bare, what))
     return rows
 
 
@@ -215,11 +224,12 @@ def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) ->
 
 def format_report(rows: list[Row]) -> str:
     """The table printed by ``hqp overhead``."""
-    head = f"{'method':<8} {'solver':<20} {'loop [us]':>10} {'one-shot [us]':>14} {'bare [us]':>10} {'ratio':>6}  bare"
+    head = f"{'method':<8} {'solver':<22} {'loop [us]':>10} {'one-shot [us]':>14} {'bare [us]':>10} {'ratio':>6}  bare"
     lines = [head, "-" * len(head)]
     for r in rows:
+        one_shot = "-" if r.one_shot != r.one_shot else f"{r.one_shot * 1e6:.1f}"  # NaN: not measured
         lines.append(
-            f"{r.method:<8} {r.solver:<20} {r.library * 1e6:>10.1f} {r.one_shot * 1e6:>14.1f} "
+            f"{r.method:<8} {r.solver:<22} {r.library * 1e6:>10.1f} {one_shot:>14} "
             f"{r.bare * 1e6:>10.1f} {r.ratio:>6.2f}  {r.bare_what}"
         )
     lines.append("")
