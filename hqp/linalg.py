@@ -84,27 +84,3 @@ def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
 def frobenius(A: Array) -> float:
     """Frobenius norm, an upper bound of the largest singular value (cheaper than ``norm(A, 2)``)."""
     return float(np.sqrt(np.einsum("ij,ij->", A, A)))
-
-
-def null_space(M: Array, *, rcond: float = RCOND, scale: float | None = None) -> Array:
-    r"""Orthonormal basis of :math:`\mathcal N(M)`, shape ``(n, n - rank)``.
-
-    One row (a distance, a heading, one obstacle: the common case in mobile
-    robotics) takes a Householder reflection instead of an SVD: with
-    :math:`w = \hat m + \operatorname{sign}(\hat m_1) e_1`, the reflection
-    :math:`I - 2ww^T/w^Tw` maps :math:`\hat m` to :math:`\mp e_1`, so its other
-    columns span the null space. Same result, a fifth of the cost at n = 2.
-    """
-    n = M.shape[1]
-    if M.shape[0] == 1:
-        row = M[0]
-        norm = float(np.sqrt(row @ row))
-        ref = norm if scale is None else max(norm, scale)
-        if norm <= rcond * ref:
-            return np.eye(n)
-        w = row / norm
-        w[0] += 1.0 if w[0] >= 0 else -1.0
-        H = np.eye(n) - (2.0 / (w @ w)) * np.outer(w, w)
-        return H[:, 1:]
-    _, null = solve_and_null_space(M, np.zeros(M.shape[0]), rcond=rcond, scale=scale)
-    return null
