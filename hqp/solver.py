@@ -32,8 +32,11 @@ class HierarchySolver:
     r"""Solves hierarchies again and again with the same method and back-end.
 
     Keeps the back-end's workspaces between calls (OSQP and ProxQP update their
-    data and warm-start from the previous step), so a control loop should make
-    one and call :meth:`solve` every step. :func:`hqp.solve` is the one-shot form.
+    data and warm-start from the previous step) and the cascade's compiled state
+    (:mod:`hqp.methods.cascade`), so a control loop should make one and call
+    :meth:`solve` every step: on the paper's case a one-shot :func:`hqp.solve`
+    costs about three times a loop step. One solver per thread: its workspace is
+    not shared safely.
 
     Args:
         method: ``"nsb"`` (paper Eq. 6), ``"strict"`` (lexicographic null-space

@@ -172,6 +172,7 @@ class ProxqpBackend(Backend):
         from proxsuite import proxqp
 
         self._proxqp = proxqp
+        self._solved = proxqp.QPSolverOutput.PROXQP_SOLVED
         self._work: dict[int, tuple[tuple[int, int, bool], Any]] = {}
 
     def reset(self) -> None:
@@ -208,9 +209,10 @@ class ProxqpBackend(Backend):
             solver.solve()
         dt = time.perf_counter() - t0
         res = solver.results
-        status = res.info.status
-        found = status == px.QPSolverOutput.PROXQP_SOLVED
-        return QPResult(res.x.copy() if found else None, found, str(status).split(".")[-1], dt, int(res.info.iter))
+        info = res.info
+        if info.status == self._solved:  # the status's name is made only on failure (1.4 us)
+            return QPResult(res.x.copy(), True, "PROXQP_SOLVED", dt, info.iter)
+        return QPResult(None, False, str(info.status).split(".")[-1], dt, info.iter)
 
 
 class OsqpBackend(Backend):
