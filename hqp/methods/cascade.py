@@ -106,22 +106,22 @@ class CascadeWorkspace:
         #: DAQP's structs for the kernels that call it (None: the back-end is called from Python)
         self.words = None if native is None else native.words()
 
-    def grow_state(self, size: int) -> None:
+    def _grow_state(self, size: int) -> None:
         """Room for ``size`` values, keeping what is there (the held rows come last)."""
         new = np.zeros(max(size, 2 * self.fstate.shape[0]))
         new[: self.fstate.shape[0]] = self.fstate
         self.fstate = new
 
-    def grow_qp(self, size: int) -> None:
+    def _grow_qp(self, size: int) -> None:
         self.qbuf = np.zeros(max(size, 2 * self.qbuf.shape[0]))
         self._layouts.clear()
 
     def grown(self, code: int, value: float) -> tuple[Array, Array, Array]:
         """Grow what a kernel's ``GROW_*`` code asks for; the state arrays to call again with."""
         if code == kern.GROW_STATE:
-            self.grow_state(int(value))
+            self._grow_state(int(value))
         elif code == kern.GROW_QP:
-            self.grow_qp(int(value))
+            self._grow_qp(int(value))
         else:  # pragma: no cover - callers only pass GROW_* codes
             raise ValueError(f"not a grow code: {code}")
         return self.fstate, self.istate, self.qbuf
@@ -177,8 +177,8 @@ def solve_cascade(
     level = levels[0]
     args = (lb, ub, G, h, n_levels, level.packed, level.m)
     code, value, key = kern.first_step(*args, work.fstate, work.istate, work.qbuf)
-    while code in (kern.GROW_STATE, kern.GROW_QP):  # first calls with a new size only
-        work.grow_state(int(value)) if code == kern.GROW_STATE else work.grow_qp(int(value))
+    while code == kern.GROW_STATE or code == kern.GROW_QP:  # first calls with a new size only
+        work.grown(code, value)
         code, value, key = kern.first_step(*args, work.fstate, work.istate, work.qbuf)
     if code == kern.BAD_BOUNDS:
         problem()  # raises the message naming the bound
@@ -310,11 +310,11 @@ def _grown(
     """Grow the arrays a kernel found too small and redo its step (rare: first calls only)."""
     key = 0
     while code == kern.GROW_STATE:  # nothing was changed: take x in again
-        work.grow_state(int(value))
+        work.grown(code, value)
         code, value, key = kern.next_step(
             x, level.packed, level.m, nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf
         )
     while code == kern.GROW_QP:  # x was taken in: build the next QP again
-        work.grow_qp(int(value))
+        work.grown(code, value)
         code, value, key = kern.rebuild(nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf)
     return code, value, key
