@@ -220,7 +220,7 @@ class HierarchySolver:
             u = solve_weighted_closed_form(hierarchy, damping=self.damping, rcond=self.rcond)
             return u, _since(t0), 0.0, "numpy"
         qp = weighted_qp(hierarchy, self.epsilon)
-        res = self._backend.solve(qp, slot=0)
+        res = self._backend.solve_or_fail(qp, slot=0)
         if not res.found:
             if not hierarchy.hard_constraints_feasible():
                 raise InfeasibleError(

@@ -111,3 +111,16 @@ def test_every_backend_accepts_every_preset_on_both_paths():
         for accuracy in ("default", "low", "mid", "high"):
             sol = hqp.solve(two_levels(), solver=solver, accuracy=accuracy, lb=[-5, -5], ub=[5, 5])
             np.testing.assert_allclose(sol.u, [1.0, 0.0], atol=1e-2)
+
+
+@pytest.mark.parametrize("solver", ["daqp", "daqp_hierarchical", "quadprog", "proxqp", "osqp", "qpsolvers:daqp"])
+def test_a_setting_the_backend_does_not_know_is_a_solver_error_naming_it(solver):
+    with pytest.raises(hqp.SolverError) as info:
+        hqp.solve(two_levels(), solver=solver, no_such_setting=1.0)
+    assert solver in str(info.value)
+    assert "no u is returned" in str(info.value)
+
+
+def test_a_setting_of_the_wrong_type_is_a_solver_error_too():
+    with pytest.raises(hqp.SolverError, match="'daqp'"):
+        hqp.solve(two_levels(), solver="daqp", iter_limit="many")

@@ -97,3 +97,15 @@ class Backend:
 
     def reset(self) -> None:
         """Forget every workspace (next solves start cold)."""
+
+    def solve_or_fail(self, qp: QP, slot: int = 0) -> QPResult:
+        """:meth:`solve`, an exception raised inside the back-end turned into a failed result.
+
+        A setting the back-end does not know, a value it cannot take: the result's status
+        names the exception, and the caller raises an error naming the level.
+        """
+        try:
+            return self.solve(qp, slot)
+        except Exception as exc:  # whatever a back-end raises becomes its status
+            first_line = (str(exc).splitlines() or [""])[0][:200]
+            return QPResult(None, False, f"{type(exc).__name__}: {first_line}")

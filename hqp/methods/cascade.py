@@ -188,7 +188,7 @@ def solve_cascade(
     optimised = [False] * n_levels
     k = 0
     while True:
-        res = backend.solve(work.qp(key), slot=k)
+        res = backend.solve_or_fail(work.qp(key), slot=k)
         solve += res.solve_time
         iterations += res.iterations
         if not res.found:

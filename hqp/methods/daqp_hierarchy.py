@@ -85,9 +85,18 @@ def solve_daqp_hierarchy(
     sense = np.zeros(bu.shape[0], dtype=c_int)
     H = max(epsilon, HESSIAN) * np.eye(nx)
     t1 = time.perf_counter()
-    x, _, flag, _ = daqp.solve(
-        H, np.zeros(nx), A, bu, bl, sense, break_points=np.array(breaks, dtype=c_int), **settings
-    )
+    try:
+        x, _, flag, _ = daqp.solve(
+            H, np.zeros(nx), A, bu, bl, sense, break_points=np.array(breaks, dtype=c_int), **settings
+        )
+    except (TypeError, ValueError) as exc:  # a setting DAQP does not know or cannot take
+        raise SolverError(
+            f"back-end 'daqp_hierarchical' refused its settings: {exc}; no u is returned",
+            level=None,
+            level_name=None,
+            solver="daqp_hierarchical",
+            status=type(exc).__name__,
+        ) from None
     t2 = time.perf_counter()
     if flag <= 0:
         if not hierarchy.hard_constraints_feasible():
