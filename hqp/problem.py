@@ -142,15 +142,14 @@ def cascade_inputs(
     ``lb <= ub``) are checked by the first kernel, not here; anything that is not
     a plain vector of the right length takes the fully checked path.
     """
-    if levels.__class__ is list or levels.__class__ is tuple:
-        n = levels[0].n if levels and levels[0].__class__ is Level else -1
-        for level in levels:
+    if (levels.__class__ is list or levels.__class__ is tuple) and levels and levels[0].__class__ is Level:
+        n = levels[0].n
+        for level in levels:  # the common case in a few attribute reads
             if level.__class__ is not Level or level.n != n:
-                levels, n = check_levels(levels)  # raises the message
+                levels, n = check_levels(levels)  # raises the message (or accepts a subclass)
                 break
         else:
-            if levels.__class__ is list:
-                levels = tuple(levels)
+            levels = tuple(levels)
     else:
         levels, n = check_levels(levels)
     try:

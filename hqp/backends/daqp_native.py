@@ -100,8 +100,11 @@ class NativeDaqp:
 
 
 @cache
-def _library() -> tuple[int, Any] | None:
-    """``(address of daqp_quadprog, daqp_default_settings)``, or ``None`` where not usable."""
+def _library() -> tuple[int, Any, ctypes.CDLL] | None:
+    """``(address of daqp_quadprog, daqp_default_settings, the library)``, or ``None`` where not usable.
+
+    The library handle is kept with them: the address must stay valid for the process.
+    """
     if os.environ.get("HQP_DAQP_NATIVE", "1") == "0":
         return None
     if sys.byteorder != "little" or ctypes.sizeof(ctypes.c_void_p) != 8:
@@ -118,7 +121,7 @@ def _library() -> tuple[int, Any] | None:
         return None
     defaults.argtypes = [ctypes.POINTER(DAQPSettings)]
     defaults.restype = None
-    return ctypes.cast(solve, ctypes.c_void_p).value, defaults
+    return ctypes.cast(solve, ctypes.c_void_p).value, defaults, lib
 
 
 def load(settings: dict[str, Any]) -> NativeDaqp | None:
@@ -135,7 +138,7 @@ def _load(items: tuple[tuple[str, Any], ...]) -> NativeDaqp | None:
     lib = _library()
     if lib is None:
         return None
-    address, defaults = lib
+    address, defaults, _ = lib
     structs = []
     for extra in ({}, {"eps_prox": 1e-8}):
         s = DAQPSettings()
