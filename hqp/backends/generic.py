@@ -26,7 +26,9 @@ class QpsolversBackend(Backend):
         qps = self._qpsolvers
         problem = qps.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
         t0 = time.perf_counter()
-        quiet = silence_c_stdout() if self.settings.get("polishing") else contextlib.nullcontext()
+        # OSQP's polish prints even when told not to; HiGHS prints its banner on the first solve
+        loud = self.settings.get("polishing") or self.solver == "highs"
+        quiet = silence_c_stdout() if loud else contextlib.nullcontext()
         try:
             with warnings.catch_warnings(), quiet:
                 # qpsolvers warns on non-optimal exits; the status is reported instead
