@@ -173,7 +173,7 @@ class HierarchySolver:
             self._work,
             lambda: build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h),
         )
-        sol = object.__new__(Solution)  # as Solution._of, without the keyword-argument dict
+        sol = object.__new__(Solution)  # Solution._of inlined: the extra call measured ~2 us here
         sol.__dict__.update(
             u=u,
             method="hqp",
