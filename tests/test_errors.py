@@ -124,3 +124,28 @@ def test_a_setting_the_backend_does_not_know_is_a_solver_error_naming_it(solver)
 def test_a_setting_of_the_wrong_type_is_a_solver_error_too():
     with pytest.raises(hqp.SolverError, match="'daqp'"):
         hqp.solve(two_levels(), solver="daqp", iter_limit="many")
+
+
+def test_a_backend_returning_nan_is_a_solver_error_not_a_nan_u():
+    from hqp.backends.base import QPResult
+
+    loop = hqp.HierarchySolver("hqp", "quadprog")
+    real = loop._backend.solve
+
+    def nan_at_level_one(qp, slot=0):
+        res = real(qp, slot)
+        return QPResult(np.full_like(res.x, np.nan), True, "optimal") if slot == 1 else res
+
+    loop._backend.solve = nan_at_level_one
+    with pytest.raises(hqp.SolverError, match=r"level 1 \('goal'\).*NaN or inf"):
+        loop.solve(two_levels(), lb=[-5, -5], ub=[5, 5])
+
+
+def test_weighted_with_a_backend_returning_nan_is_a_solver_error():
+    from hqp.backends.base import QPResult
+
+    loop = hqp.HierarchySolver("weighted", "quadprog")
+    real = loop._backend.solve
+    loop._backend.solve = lambda qp, slot=0: QPResult(np.full_like(real(qp, slot).x, np.nan), True, "optimal")
+    with pytest.raises(hqp.SolverError, match="violating its constraints by inf"):
+        loop.solve(two_levels(), lb=[-5, -5], ub=[5, 5])

@@ -42,7 +42,9 @@ class QP:
         return self.q.shape[0]
 
     def violation(self, x: Array) -> float:
-        """Largest constraint violation of ``x`` (0 when feasible)."""
+        """Largest constraint violation of ``x`` (0 when feasible, ``inf`` when ``x`` has NaN or inf)."""
+        if not np.isfinite(x).all():
+            return float("inf")
         v = 0.0
         if self.G is not None:
             v = max(v, (self.G @ x - self.h).max(initial=0.0))

@@ -291,6 +291,8 @@ def _raise_for(
     if code == kern.VIOLATED:
         why = f"returned a point violating its constraints by {value:.3g} (tolerance {tolerance:g})"
         raise _fail(levels, k, backend, "optimal", why)
+    if code == kern.NOT_FINITE:
+        raise _fail(levels, k, backend, "optimal", f"returned a point with NaN or inf (entry {int(value)})")
     if code == kern.HARD_VIOLATED:
         why = f"left the hard constraints violated by {value:.3g} (tolerance {tolerance:g})"
         raise _fail(levels, k, backend, "hard constraints violated", why)

@@ -44,6 +44,7 @@ BAD_BOUNDS = -3  #: lb/ub contain NaN, the wrong infinity, or lb > ub
 GROW_STATE = -4  #: fstate too small for the held rows: value = size needed
 GROW_QP = -5  #: qbuf too small for this level's QP: value = size needed
 SOLVER_FAILED = -6  #: DAQP (called from here) found no solution: value = its exit flag
+NOT_FINITE = -7  #: the back-end's x has a NaN or an infinity: value = its index
 
 # fstate: settings first
 F_EPSILON, F_RCOND, F_TOL, F_MARGIN, F_HARD_SCALE, F_SOLVE_TIME = 0, 1, 2, 3, 4, 5
@@ -349,6 +350,9 @@ def _take(x, packed, m, last, fstate, istate, qbuf):
     o_a = nx * nx + nx
     o_up = o_a + rows * nx
     o_lo = o_up + nbox + rows
+    for j in range(nx):
+        if not np.isfinite(x[j]):  # NaN would pass every comparison below
+            return NOT_FINITE, float(j)
     viol = 0.0
     hmax = 0.0
     for i in range(rows):

@@ -109,6 +109,14 @@ def solve_daqp_hierarchy(
             status=f"exit flag {flag}",
         )
     u = np.asarray(x)[:n]
+    if not np.isfinite(u).all():
+        raise SolverError(
+            "back-end 'daqp_hierarchical' returned a point with NaN or inf; no u is returned",
+            level=None,
+            level_name=None,
+            solver="daqp_hierarchical",
+            status=f"exit flag {flag}",
+        )
     viol = max(float(np.max(lo_b - u)), float(np.max(u - hi_b)), float(np.max(hard_G @ u - hard_h, initial=0.0)))
     if viol > tolerance * (1.0 + float(np.max(np.abs(hard_h), initial=0.0))):
         raise InfeasibleError(
