@@ -11,6 +11,7 @@ import os
 import sys
 import time
 from contextlib import contextmanager
+from functools import cache
 from typing import Any, ClassVar
 
 import numpy as np
@@ -80,11 +81,23 @@ def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
     for sign, bound in ((1.0, qp.lb), (-1.0, qp.ub)):
         if bound is not None:
             keep = np.isfinite(bound)
-            blocks.append(sign * np.eye(n)[keep])
-            rhs.append(sign * bound[keep])
+            rows = _signed_eye(n, sign)
+            if keep.all():  # the common case: no boolean indexing
+                blocks.append(rows)
+                rhs.append(bound if sign > 0 else -bound)
+            else:
+                blocks.append(rows[keep])
+                rhs.append(sign * bound[keep])
     if not blocks:  # quadprog rejects an empty (n, 0) matrix
         return qp.P, -qp.q, None, None
     return qp.P, -qp.q, np.vstack(blocks).T, np.concatenate(rhs)
+
+
+@cache
+def _signed_eye(n: int, sign: float) -> np.ndarray:
+    out = sign * np.eye(n)
+    out.setflags(write=False)  # shared between calls
+    return out
 
 
 class DaqpBackend(Backend):
