@@ -1,11 +1,11 @@
 """DAQP's C entry point, for compiled callers: ``daqp_quadprog`` without the Python wrapper.
 
-``daqp.solve`` spends about two thirds of its time on a 2-variable QP in its Python
-layer (argument parsing, output arrays, the info dict); the C solver itself takes
-a few microseconds. The cascade's compiled kernels call ``daqp_quadprog`` directly
-through this module: the function's address in the ``daqp`` extension module that
-is already loaded, and its argument structs laid out as in DAQP's ``types.h`` and
-``api.h``.
+``daqp.solve`` spends most of its time on a 2-variable QP in its Python layer
+(argument parsing, output arrays, the info dict); the C solver itself takes a
+couple of microseconds. The cascade's compiled kernels call ``daqp_quadprog``
+directly through :func:`daqp_call` (compiled, numba): the function's address in the
+``daqp`` extension module that is already loaded, and its argument structs laid out
+as in DAQP's ``types.h`` and ``api.h``, written into a word array.
 
 Struct layouts are an ABI, not an API, so the direct path is taken only when
 
@@ -41,12 +41,17 @@ from importlib import metadata
 from typing import Any
 
 import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 #: DAQP versions (prefixes) whose C headers these layouts were written from
 LAYOUT_VERSIONS = ("0.11.",)
 
-PROBLEM_WORDS = 10
-RESULT_WORDS = 8
+# the word array a kernel gets (int64): three addresses, then the structs
+W_SOLVE, W_SETTINGS, W_RETRY = 0, 1, 2  # daqp_quadprog, the settings, the retry settings
+W_PROBLEM, W_RESULT = 3, 13  # DAQPProblem (10 words), DAQPResult (8 words)
+W_SIZE = 21
 
 
 class DAQPSettings(ctypes.Structure):
@@ -90,8 +95,6 @@ class NativeDaqp:
 
     def words(self) -> np.ndarray:
         """A fresh word array for the kernels (one per workspace: the structs are written in it)."""
-        from ..methods.cascade_kernels import W_SIZE
-
         words = np.zeros(W_SIZE, dtype=np.int64)
         words[0] = self.solve_address
         words[1] = ctypes.addressof(self.settings)
@@ -161,8 +164,6 @@ def _agrees_with_daqp_solve(native: NativeDaqp) -> bool:
     """Whether both ways give the same x and flag on a QP with bounds, rows and infinite bounds."""
     import daqp
 
-    from ..methods.cascade_kernels import daqp_call
-
     H = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.1], [0.0, 0.1, 1.5]])
     f = np.array([-1.0, 2.0, -0.5])
     A = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 0.0]])
@@ -177,3 +178,70 @@ def _agrees_with_daqp_solve(native: NativeDaqp) -> bool:
 
 def _as_kwargs(native: NativeDaqp) -> dict[str, Any]:
     return {name: getattr(native.settings, name) for name, _ in DAQPSettings._fields_}
+
+
+@intrinsic
+def _call_void3(typingctx, fn, a, b, c):
+    """Call the C function ``void fn(void*, void*, void*)`` at address ``fn`` (addresses as integers).
+
+    The address is an argument, not a constant, so functions using this can be cached.
+    """
+    sig = types.void(types.intp, types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr])
+        target = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(target, [builder.inttoptr(v, ptr) for v in args[1:]])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def daqp_call(qbuf, nx, rows, nbox, words):
+    """Solve the QP laid out in ``qbuf`` with ``daqp_quadprog``; ``x`` lands after it in ``qbuf``.
+
+    ``qbuf`` holds, one after the other, ``H`` (nx x nx, row-major), ``f`` (nx), ``A``
+    (rows x nx), ``upper`` and ``lower`` (nbox + rows each: the box of the first
+    ``nbox`` variables, then the rows), then room for ``x`` (nx) and DAQP's ``sense``
+    flags (int32, zeroed here: every constraint an inactive inequality). Returns
+    DAQP's exit flag and iterations. A false infeasibility or cycling (flags
+    -1, -2) is solved again with the retry settings, as the Python path does.
+    """
+    m = nbox + rows
+    o_f = nx * nx
+    o_a = o_f + nx
+    o_up = o_a + rows * nx
+    o_lo = o_up + m
+    o_x = o_lo + m
+    o_sense = o_x + nx
+    for i in range((m + 1) // 2):
+        qbuf[o_sense + i] = 0.0  # the bits of two int32 zeros: every row an inequality, inactive
+    base = qbuf.ctypes.data
+    problem = words[W_PROBLEM : W_PROBLEM + 10]
+    problem[0] = nx | (m << 32)
+    problem[1] = nbox
+    problem[2] = base + 8 * 0
+    problem[3] = base + 8 * o_f
+    problem[4] = base + 8 * o_a if rows else 0
+    problem[5] = base + 8 * o_up if m else 0
+    problem[6] = base + 8 * o_lo if m else 0
+    problem[7] = base + 8 * o_sense if m else 0
+    problem[8] = 0  # no break points
+    problem[9] = 0  # nh = 0, a QP
+    result = words[W_RESULT : W_RESULT + 8]
+    result[:] = 0
+    result[0] = base + 8 * o_x
+    addr = words.ctypes.data
+    _call_void3(words[W_SOLVE], addr + 8 * W_RESULT, addr + 8 * W_PROBLEM, words[W_SETTINGS])
+    flag = np.int32(result[4] & 0xFFFFFFFF)
+    if (flag == -1 or flag == -2) and words[W_RETRY] != words[W_SETTINGS]:
+        for i in range((m + 1) // 2):
+            qbuf[o_sense + i] = 0.0
+        result[:] = 0
+        result[0] = base + 8 * o_x
+        _call_void3(words[W_SOLVE], addr + 8 * W_RESULT, addr + 8 * W_PROBLEM, words[W_RETRY])
+        flag = np.int32(result[4] & 0xFFFFFFFF)
+    iterations = result[4] >> 32
+    return flag, iterations

@@ -31,9 +31,9 @@ and grows the arrays when asked to.
 from __future__ import annotations
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
+
+from ..backends.daqp_native import W_RESULT, daqp_call
 
 # status codes
 OK = 0
@@ -53,9 +53,6 @@ F_HEAD = 8
 I_N, I_NZ, I_ZID, I_NHELD, I_R, I_HAS_LB, I_HAS_UB, I_LEVELS = 0, 1, 2, 3, 4, 5, 6, 7
 I_NX, I_ROWS, I_NBOX, I_K, I_ITER = 8, 9, 10, 11, 12
 I_SIZE = 13
-# words (DAQP's structs, see hqp.backends.daqp_native): addresses, then the structs
-W_SOLVE, W_SETTINGS, W_RETRY, W_PROBLEM, W_RESULT = 0, 1, 2, 3, 13
-W_SIZE = 21
 
 
 @njit(cache=True)
@@ -469,70 +466,7 @@ def rebuild(packed, m, fstate, istate, qbuf):
     return _build(packed, m, fstate, istate, qbuf)
 
 
-# --- DAQP called from here (see hqp.backends.daqp_native) ---------------------------
-
-
-@intrinsic
-def _call_void3(typingctx, fn, a, b, c):
-    """Call the C function ``void fn(void*, void*, void*)`` at address ``fn`` (addresses as integers).
-
-    The address is an argument, not a constant, so functions using this can be cached.
-    """
-    sig = types.void(types.intp, types.intp, types.intp, types.intp)
-
-    def codegen(context, builder, signature, args):
-        ptr = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr, ptr])
-        target = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(target, [builder.inttoptr(v, ptr) for v in args[1:]])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@njit(cache=True)
-def daqp_call(qbuf, nx, rows, nbox, words):
-    """Solve the QP laid out in ``qbuf`` with ``daqp_quadprog``; ``x`` lands after it in ``qbuf``.
-
-    Returns DAQP's exit flag and iterations. A false infeasibility or cycling (flags
-    -1, -2) is solved again with the retry settings, as the Python path does.
-    """
-    m = nbox + rows
-    o_f = nx * nx
-    o_a = o_f + nx
-    o_up = o_a + rows * nx
-    o_lo = o_up + m
-    o_x = o_lo + m
-    o_sense = o_x + nx
-    for i in range((m + 1) // 2):
-        qbuf[o_sense + i] = 0.0  # the bits of two int32 zeros: every row an inequality, inactive
-    base = qbuf.ctypes.data
-    problem = words[W_PROBLEM : W_PROBLEM + 10]
-    problem[0] = nx | (m << 32)
-    problem[1] = nbox
-    problem[2] = base + 8 * 0
-    problem[3] = base + 8 * o_f
-    problem[4] = base + 8 * o_a if rows else 0
-    problem[5] = base + 8 * o_up if m else 0
-    problem[6] = base + 8 * o_lo if m else 0
-    problem[7] = base + 8 * o_sense if m else 0
-    problem[8] = 0  # no break points
-    problem[9] = 0  # nh = 0, a QP
-    result = words[W_RESULT : W_RESULT + 8]
-    result[:] = 0
-    result[0] = base + 8 * o_x
-    addr = words.ctypes.data
-    _call_void3(words[W_SOLVE], addr + 8 * W_RESULT, addr + 8 * W_PROBLEM, words[W_SETTINGS])
-    flag = np.int32(result[4] & 0xFFFFFFFF)
-    if (flag == -1 or flag == -2) and words[W_RETRY] != words[W_SETTINGS]:
-        for i in range((m + 1) // 2):
-            qbuf[o_sense + i] = 0.0
-        result[:] = 0
-        result[0] = base + 8 * o_x
-        _call_void3(words[W_SOLVE], addr + 8 * W_RESULT, addr + 8 * W_PROBLEM, words[W_RETRY])
-        flag = np.int32(result[4] & 0xFFFFFFFF)
-    iterations = result[4] >> 32
-    return flag, iterations
+# --- the cascade with DAQP called from the kernels ------------------------------
 
 
 @njit(cache=True)
