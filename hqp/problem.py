@@ -47,15 +47,6 @@ class Hierarchy:
     def ub_or_inf(self) -> Array:
         return self.ub if self.ub is not None else np.full(self.n, np.inf)
 
-    @cached_property
-    def bound_rows(self) -> tuple[Array, Array]:
-        """The finite bounds as rows ``[I; -I] u <= [ub; -lb]``."""
-        hi, lo = np.isfinite(self.ub_or_inf), np.isfinite(self.lb_or_inf)
-        if hi.all() and lo.all():  # the common case: the stacked identities are cached per n
-            return _plus_minus_eye(self.n), np.concatenate((self.ub, -self.lb))
-        eye = np.eye(self.n)
-        return np.vstack((eye[hi], -eye[lo])), np.concatenate((self.ub_or_inf[hi], -self.lb_or_inf[lo]))
-
     def hard_constraints_feasible(self) -> bool:
         """Whether some ``u`` meets the bounds and ``G u <= h`` (an LP, asked only after a failure).
 
@@ -76,13 +67,6 @@ class Hierarchy:
         bounds = [(None if lo == -np.inf else lo, None if hi == np.inf else hi) for lo, hi in bounds]
         res = linprog(np.zeros(self.n), A_ub=self.G, b_ub=self.h, bounds=bounds, method="highs")
         return res.status != 2  # 2: infeasible
-
-
-@cache
-def _plus_minus_eye(n: int) -> Array:
-    out = np.vstack((np.eye(n), -np.eye(n)))
-    out.setflags(write=False)  # shared between calls
-    return out
 
 
 def build_hierarchy(
@@ -161,11 +145,12 @@ def cascade_inputs(
     if not plain:  # scalars, nested lists, wrong lengths: converted or refused with a message
         checked = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
         lo, hi = checked.lb_or_inf, checked.ub_or_inf
-    if G is None and h is None:
-        G_, h_ = _no_rows(n)
-    else:
-        G_, h_ = hard_rows_or_empty(G, h, n)
-    return levels, lo, hi, G_, h_
+    if G is None and h is None:  # the common case, without a call
+        return levels, lo, hi, *_no_rows(n)
+    G_, h_ = _hard_rows(G, h, n)
+    if G_ is None:
+        return levels, lo, hi, *_no_rows(n)
+    return levels, lo, hi, np.ascontiguousarray(G_), h_
 
 
 def _hard_rows(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array | None, Array | None]:
@@ -179,16 +164,6 @@ def _hard_rows(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array 
         if G_.shape[0] != h_.shape[0]:
             raise InputError(f"hard constraints: G has {G_.shape[0]} rows but h has {h_.shape[0]} entries")
     return G_, h_
-
-
-def hard_rows_or_empty(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array, Array]:
-    """Checked hard rows, or zero rows when there are none (the kernels' form)."""
-    if G is None and h is None:
-        return _no_rows(n)
-    G_, h_ = _hard_rows(G, h, n)
-    if G_ is None:
-        return _no_rows(n)
-    return np.ascontiguousarray(G_), h_
 
 
 @cache
