@@ -30,24 +30,50 @@ class SolverNotFound(InputError):
 
 
 class InfeasibleError(HQPError):
-    """The hard constraints (bounds and ``G u <= h`` under every level) admit no ``u``."""
+    """The hard constraints (bounds and ``G u <= h`` under every level) admit no ``u``.
+
+    Attributes:
+        rows: indices of the hard rows ``G u <= h`` that conflict (a Farkas certificate's support).
+        bounds: the bounds in the conflict, as ``"lb[i]"`` / ``"ub[i]"``.
+        violation: the least total violation any ``u`` leaves (> 0).
+
+    """
+
+    def __init__(
+        self, message: str, *, rows: tuple[int, ...] = (), bounds: tuple[str, ...] = (), violation: float = 0.0
+    ) -> None:
+        self.rows = rows
+        self.bounds = bounds
+        self.violation = violation
+        super().__init__(message)
 
 
 class SolverError(HQPError):
-    """A QP back-end failed on one level; ``u`` is not returned.
+    """Every attempt to solve one level failed, though its hard constraints are feasible; no ``u``.
 
     Attributes:
         level: index of the failing level (0 = highest priority), or ``None`` for
             a single-QP method.
         level_name: the level's name.
-        solver: name of the back-end that failed.
-        status: the back-end's own status text.
+        solver: name of the back-end the solver was made with.
+        status: that back-end's own status text.
+        attempts: every attempt made, each ``"what: outcome"``, in order.
 
     """
 
-    def __init__(self, message: str, *, level: int | None, level_name: str | None, solver: str, status: str) -> None:
+    def __init__(
+        self,
+        message: str,
+        *,
+        level: int | None,
+        level_name: str | None,
+        solver: str,
+        status: str,
+        attempts: tuple[str, ...] = (),
+    ) -> None:
         self.level = level
         self.level_name = level_name
         self.solver = solver
         self.status = status
+        self.attempts = attempts
         super().__init__(message)

@@ -14,6 +14,8 @@ with :math:`r` the numerical rank (singular values above ``rcond * s_max``) and
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -68,6 +70,30 @@ def solve_and_null_space(
     inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
     z = Vt[:k].T @ ((U[:, :k].T @ r) * inv)
     return z, Vt[k:].T
+
+
+def null_space(M: Array, *, rcond: float = RCOND, scale: float | None = None) -> Array:
+    r"""Orthonormal basis of :math:`\mathcal N(M)`, shape ``(n, n - rank)`` (rank test as :func:`rank_of`).
+
+    One row takes a Householder reflection (a third of an SVD's time on the paper's
+    rows): with :math:`w = \hat m + \operatorname{sign}(\hat m_1) e_1`,
+    :math:`I - 2ww^T/w^Tw` maps :math:`\hat m` to :math:`\mp e_1`, so its other columns
+    span the null space. More rows take an SVD.
+    """
+    m, n = M.shape
+    if m == 0:
+        return np.eye(n)
+    if m == 1:
+        norm = math.sqrt(float(M[0] @ M[0]))
+        if norm <= rcond * max(norm, 0.0 if scale is None else scale) or norm == 0.0:
+            return np.eye(n)
+        w = M[0] / norm
+        w[0] += 1.0 if w[0] >= 0 else -1.0
+        H = np.outer(w, w * (-2.0 / float(w @ w)))
+        H.ravel()[:: n + 1] += 1.0
+        return H[:, 1:]
+    _, s, Vt = np.linalg.svd(M, full_matrices=True)
+    return Vt[rank_of(s, rcond, scale) :].T
 
 
 def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:

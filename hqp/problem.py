@@ -9,7 +9,7 @@ from functools import cache, cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import InputError
+from .errors import InfeasibleError, InputError
 from .level import Level, _matrix, _vector
 
 Array = NDArray[np.float64]
@@ -47,26 +47,54 @@ class Hierarchy:
     def ub_or_inf(self) -> Array:
         return self.ub if self.ub is not None else np.full(self.n, np.inf)
 
-    def hard_constraints_feasible(self) -> bool:
-        """Whether some ``u`` meets the bounds and ``G u <= h`` (an LP, asked only after a failure).
+    @cached_property
+    def finite_bounds(self) -> tuple[Array | None, Array | None]:
+        """Masks of the finite ``ub`` and ``lb`` entries; ``(None, None)`` when every one is finite."""
+        up, down = np.isfinite(self.ub_or_inf), np.isfinite(self.lb_or_inf)
+        if up.all() and down.all():
+            return None, None
+        return up, down
 
-        Back-ends report an empty hard set in many ways (infeasible, iteration limit, "not
-        found"); this independent check tells a caller's infeasible constraints from a
-        back-end's failure.
+    def hard_conflict(self) -> InfeasibleError | None:
+        r"""``None`` if some ``u`` meets the bounds and ``G u <= h``; else the error, with its proof.
+
+        Asked only after a back-end failed (back-ends report an empty set in many ways:
+        infeasible, iteration limit, "not found"). The proof is the elastic LP
+
+        .. math:: \min_{u, s} \mathbf 1^T s \quad\text{s.t.}\quad G u - s \le h,\; s \ge 0,\; lb \le u \le ub
+
+        (solved by HiGHS through scipy): a positive optimum means no ``u`` exists, and its
+        multipliers (a Farkas certificate) name the rows and bounds that conflict.
         """
         if self.G is None:
-            return True  # lb <= ub was checked on input
+            return None  # lb <= ub was checked on input: the box alone is never empty
         from scipy.optimize import linprog
 
-        bounds = list(
-            zip(
-                self.lb if self.lb is not None else [None] * self.n,
-                self.ub if self.ub is not None else [None] * self.n,
-            )
+        n, r = self.n, self.G.shape[0]
+        lo, hi = self.lb_or_inf, self.ub_or_inf
+        bounds = [(None if a == -np.inf else a, None if b == np.inf else b) for a, b in zip(lo, hi)]
+        bounds += [(0.0, None)] * r
+        A = np.hstack([self.G, -np.eye(r)])
+        cost = np.concatenate([np.zeros(n), np.ones(r)])
+        res = linprog(cost, A_ub=A, b_ub=self.h, bounds=bounds, method="highs")
+        scale = 1.0 + float(np.max(np.abs(self.h), initial=0.0))
+        if res.status != 0 or res.fun <= 1e-9 * scale:
+            return None
+        tiny = 1e-9 * max(1.0, float(np.max(np.abs(res.ineqlin.marginals))))
+        rows = tuple(int(i) for i in np.flatnonzero(np.abs(res.ineqlin.marginals) > tiny))
+        lower = [f"lb[{i}]" for i in np.flatnonzero(np.abs(res.lower.marginals[:n]) > tiny)]
+        upper = [f"ub[{i}]" for i in np.flatnonzero(np.abs(res.upper.marginals[:n]) > tiny)]
+        bounds_in = tuple(lower + upper)
+        what = f"row{'s' if len(rows) != 1 else ''} {', '.join(map(str, rows)) or '?'} of G u <= h"
+        if bounds_in:
+            what += f" and the bounds {', '.join(bounds_in)}"
+        return InfeasibleError(
+            f"the hard constraints admit no u: {what} cannot hold together "
+            f"(the least total violation of those rows is {res.fun:.3g})",
+            rows=rows,
+            bounds=bounds_in,
+            violation=float(res.fun),
         )
-        bounds = [(None if lo == -np.inf else lo, None if hi == np.inf else hi) for lo, hi in bounds]
-        res = linprog(np.zeros(self.n), A_ub=self.G, b_ub=self.h, bounds=bounds, method="highs")
-        return res.status != 2  # 2: infeasible
 
 
 def build_hierarchy(

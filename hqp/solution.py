@@ -37,14 +37,37 @@ class LevelReport:
 
 
 @dataclass(frozen=True)
+class Recovery:
+    """What was done when the back-end a solver was made with missed one QP.
+
+    Attributes:
+        level: the level's index (``None`` for a single-QP method).
+        level_name: the level's name.
+        failed: each attempt that failed, ``"what: why"``, in order.
+        answered: the attempt whose point was taken.
+
+    """
+
+    level: int | None
+    level_name: str | None
+    failed: tuple[str, ...]
+    answered: str
+
+    def __str__(self) -> str:
+        where = "the QP" if self.level is None else f"level {self.level} ({self.level_name!r})"
+        return f"{where}: {'; '.join(self.failed)}; answered by {self.answered}"
+
+
+@dataclass(frozen=True)
 class Solution:
     """Outcome of one hierarchical solve.
 
     Attributes:
         u: the input vector, shape ``(n,)``.
         method: ``"nsb"``, ``"strict"``, ``"hqp"`` or ``"weighted"``.
-        solver: the back-end that ran (e.g. ``"daqp"``, ``"qpsolvers:clarabel"``),
-            or ``"numpy"`` for the closed-form methods.
+        solver: the back-end the solver was made with (e.g. ``"daqp"``,
+            ``"qpsolvers:clarabel"``), or ``"numpy"`` for the closed-form methods;
+            ``level_solvers`` says which one answered each level.
         status: ``"optimal"``, or ``"optimal (saturated)"`` when a closed-form
             method scaled ``u`` into the bounds.
         levels: one :class:`LevelReport` per level, highest priority first (computed
@@ -53,11 +76,15 @@ class Solution:
         optimised: per level, whether it was optimised (``False`` past an empty null space).
         build_time: seconds spent building the problems (this library's work).
         solve_time: seconds spent inside the back-end calls (0 for closed forms).
-        hold_tolerance: the tolerance by which higher-level inequality rows were
-            relaxed when held at the lower levels (0 when nothing was relaxed).
+        hold_tolerance: the largest margin by which higher-level inequality rows
+            were relaxed when held at the lower levels (0 when none was held).
         saturation_scale: factor ``s`` in ``(0, 1]`` that closed-form methods
             applied to bring ``u`` into ``[lb, ub]`` (1 when no scaling was needed).
         iterations: back-end iterations summed over the levels, when reported.
+        recovered: one :class:`Recovery` per QP the first back-end missed (empty
+            when none was): what failed and what answered instead.
+        level_solvers: per level, the back-end whose point was taken (``None`` for a
+            level not optimised).
 
     """
 
@@ -72,6 +99,8 @@ class Solution:
     hold_tolerance: float = 0.0
     saturation_scale: float = 1.0
     iterations: int = 0
+    recovered: tuple[Recovery, ...] = ()
+    level_solvers: tuple[str | None, ...] = ()
 
     @classmethod
     def _of(cls, **fields: object) -> Solution:

@@ -9,16 +9,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .backends import DEFAULT_SOLVER, HIERARCHICAL, make_backend, resolve
-from .errors import InfeasibleError, InputError, SolverError
+from .backends import DEFAULT_SOLVER, HIERARCHICAL, Backend, make_backend, resolve
+from .errors import InputError, SolverError
 from .level import Level
 from .linalg import RCOND
-from .methods.cascade import CascadeWorkspace, solve_cascade, solve_cascade_daqp
+from .methods.attempts import Attempts
+from .methods.cascade import solve_cascade
 from .methods.closed_form import saturate, solve_nsb, solve_strict
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
-from .problem import Hierarchy, build_hierarchy, cascade_inputs
-from .solution import Solution
+from .problem import Hierarchy, build_hierarchy
+from .solution import Recovery, Solution
 
 Array = NDArray[np.float64]
 
@@ -32,11 +33,15 @@ class HierarchySolver:
     r"""Solves hierarchies again and again with the same method and back-end.
 
     Keeps the back-end's workspaces between calls (OSQP and ProxQP update their
-    data and warm-start from the previous step) and the cascade's compiled state
-    (:mod:`hqp.methods.cascade`), so a control loop should make one and call
-    :meth:`solve` every step: on the paper's case a one-shot :func:`hqp.solve`
-    costs about three times a loop step. One solver per thread: its workspace is
+    data and warm-start from the previous step), so a control loop should make one
+    and call :meth:`solve` every step. One solver per thread: its workspaces are
     not shared safely.
+
+    A QP the back-end misses is recovered (:mod:`hqp.methods.attempts`: a wider
+    margin for the held rows, then the other installed exact back-ends) and the
+    solution says so (:attr:`Solution.recovered`); an error is raised only when the
+    hard constraints admit no ``u`` (:class:`InfeasibleError`, with the rows that
+    conflict) or when every attempt failed (:class:`SolverError`, listing them).
 
     Args:
         method: ``"nsb"`` (paper Eq. 6), ``"strict"`` (lexicographic null-space
@@ -44,7 +49,8 @@ class HierarchySolver:
             ``"weighted"`` (one QP under the level weights, paper Eq. 9).
         solver: qpsolvers name of the QP back-end (``"daqp"``, ``"proxqp"``,
             ``"osqp"``, ``"quadprog"``, ``"clarabel"``, ...), ``"qpsolvers:NAME"``
-            to force the qpsolvers path, or ``"daqp_hierarchical"``. ``None``
+            to force the qpsolvers path, ``"daqp_hierarchical"``, or an instance
+            of :class:`hqp.backends.Backend` (a back-end of your own). ``None``
             means ``"daqp"`` for the QP methods (fastest here on small dense
             QPs, exact active set, installed with the package) and no back-end
             for the closed forms.
@@ -56,6 +62,11 @@ class HierarchySolver:
         saturation: what the closed forms do with bounds ``lb``/``ub``: ``"scale"``
             shrinks ``u`` along its direction until it fits (the paper's
             saturation; needs ``lb <= 0 <= ub``), ``"error"`` refuses bounds.
+        recover: ``False`` reports the back-end's first miss as a
+            :class:`SolverError` instead of recovering (to measure a back-end as it is).
+        fallbacks: the back-ends recovery tries after ``solver`` (names or
+            instances), in order; ``None``: the installed ones of
+            ``hqp.methods.attempts.FALLBACKS`` (daqp, quadprog, clarabel, proxqp, piqp).
         **solver_settings: passed to the back-end untouched, over the preset.
 
     """
@@ -63,12 +74,14 @@ class HierarchySolver:
     def __init__(
         self,
         method: str = "hqp",
-        solver: str | None = None,
+        solver: str | Backend | None = None,
         *,
         accuracy: str = "high",
         damping: float = 0.0,
         rcond: float = RCOND,
         saturation: str = "scale",
+        recover: bool = True,
+        fallbacks: Sequence[str | Backend] | None = None,
         **solver_settings: Any,
     ) -> None:
         if method not in METHODS:
@@ -90,27 +103,22 @@ class HierarchySolver:
         if solver == HIERARCHICAL and method != "hqp":
             raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
         self._explicit_solver = solver is not None
-        self.solver = None if closed else (solver or DEFAULT_SOLVER)
-        self._backend = None
-        self._preset = None
-        self._work: CascadeWorkspace | None = None  # set for the cascade
+        self.solver = None if closed else (DEFAULT_SOLVER if solver is None else solver)
+        self.accuracy = accuracy
+        self._attempts: Attempts | None = None
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
-            self._backend, self._preset = make_backend(self.solver, accuracy, solver_settings)
-            if method == "hqp" and self._path != "hierarchical":
-                self._work = CascadeWorkspace(
-                    epsilon=self.epsilon,
-                    rcond=self.rcond,
-                    tolerance=self._preset.tolerance,
-                    native=getattr(self._backend, "native", None),
-                )
+            backend, preset = make_backend(self.solver, accuracy, solver_settings)
+            self._attempts = Attempts(backend, preset, accuracy, recover=recover, fallbacks=fallbacks)
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
+        elif fallbacks is not None:
+            raise InputError(f"fallbacks given to closed-form method {method!r}: it calls no back-end")
 
     def reset(self) -> None:
-        """Drop the back-end's workspaces: the next solve starts cold."""
-        if self._backend is not None:
-            self._backend.reset()
+        """Drop the back-ends' workspaces: the next solve starts cold."""
+        if self._attempts is not None:
+            self._attempts.reset()
 
     def solve(
         self,
@@ -123,71 +131,49 @@ class HierarchySolver:
     ) -> Solution:
         """Solve one hierarchy; ``lb <= u <= ub`` and ``G u <= h`` hold under every level."""
         t0 = time.perf_counter()
-        if self._work is not None:
-            return self._cascade(levels, lb, ub, G, h, t0)
         hierarchy = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
         method = self.method
-        solve_time = 0.0
-        iterations = 0
-        scale = 1.0
-        hold = 0.0
-        optimised = [True] * len(hierarchy.levels)
-        solver_name = "numpy"
+        fields: dict[str, Any] = {}
         if method in ("nsb", "strict"):
             u, optimised, scale = self._closed_form(hierarchy)
-            build_time = time.perf_counter() - t0
+            fields.update(solver="numpy", saturation_scale=scale)
+            if scale != 1.0:
+                fields["status"] = "optimal (saturated)"
         elif method == "weighted":
-            u, build_time, solve_time, solver_name = self._weighted(hierarchy, t0)
+            u, fields = self._weighted(hierarchy)
+            optimised = [True] * len(hierarchy.levels)
         elif self._path == "hierarchical":
-            u, build_time, solve_time = solve_daqp_hierarchy(
-                hierarchy, self._backend.settings, epsilon=self.epsilon, tolerance=self._preset.tolerance
+            u, optimised, fields = self._daqp_hierarchy(hierarchy)
+        else:
+            res = solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+            u, optimised = res.u, res.optimised
+            fields.update(
+                solve_time=res.solve_time,
+                iterations=res.iterations,
+                recovered=res.recovered,
+                level_solvers=res.level_solvers,
+                hold_tolerance=res.hold_margin,
             )
-            build_time += _since(t0) - build_time - solve_time
-            solver_name = HIERARCHICAL
-        status = "optimal" if scale == 1.0 else "optimal (saturated)"
+        solve_time = fields.get("solve_time", 0.0)
+        base = {
+            "solver": self._attempts.backend.name if self._attempts is not None else "numpy",
+            "status": "optimal",
+            "hold_tolerance": 0.0,
+            "saturation_scale": 1.0,
+            "iterations": 0,
+            "recovered": (),
+            "level_solvers": (),
+            "solve_time": 0.0,
+        }
+        base.update(fields)
         return Solution._of(
             u=u,
             method=method,
-            solver=solver_name,
-            status=status,
             inputs=hierarchy.levels,
             optimised=optimised,
-            build_time=build_time,
-            solve_time=solve_time,
-            hold_tolerance=hold,
-            saturation_scale=scale,
-            iterations=iterations,
-        )
-
-    def _cascade(self, levels, lb, ub, G, h, t0: float) -> Solution:
-        """The cascade's path: only what the compiled kernels cannot check is checked here."""
-        levels, lb_, ub_, G_, h_ = cascade_inputs(levels, lb, ub, G, h)
-        run = solve_cascade if self._work.words is None else solve_cascade_daqp
-        u, optimised, solve_time, iterations, held = run(
-            levels,
-            lb_,
-            ub_,
-            G_,
-            h_,
-            self._backend,
-            self._work,
-            lambda: build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h),
-        )
-        sol = object.__new__(Solution)  # Solution._of inlined: the extra call measured ~2 us here
-        sol.__dict__.update(
-            u=u,
-            method="hqp",
-            solver=self._backend.name,
-            status="optimal",
-            inputs=levels,
-            optimised=optimised,
             build_time=time.perf_counter() - t0 - solve_time,
-            solve_time=solve_time,
-            hold_tolerance=self._preset.tolerance if held else 0.0,
-            saturation_scale=1.0,
-            iterations=iterations,
+            **base,
         )
-        return sol
 
     def _closed_form(self, hierarchy: Hierarchy) -> tuple[Array, list[bool], float]:
         for k, level in enumerate(hierarchy.levels):
@@ -214,46 +200,78 @@ class HierarchySolver:
             u = u * scale
         return u, optimised, scale
 
-    def _weighted(self, hierarchy: Hierarchy, t0: float) -> tuple[Array, float, float, str]:
+    def _weighted(self, hierarchy: Hierarchy) -> tuple[Array, dict[str, Any]]:
         needs_qp = hierarchy.has_inequality_rows or hierarchy.has_bounds or hierarchy.G is not None
         if not needs_qp and not self._explicit_solver:
             u = solve_weighted_closed_form(hierarchy, damping=self.damping, rcond=self.rcond)
-            return u, _since(t0), 0.0, "numpy"
+            return u, {"solver": "numpy"}
         qp = weighted_qp(hierarchy, self.epsilon)
-        res = self._backend.solve_or_fail(qp, slot=0)
-        if not res.found:
-            if not hierarchy.hard_constraints_feasible():
-                raise InfeasibleError(
-                    f"the hard constraints (bounds and G u <= h) admit no u: back-end "
-                    f"{self._backend.name!r} reports {res.status!r}"
-                )
+
+        def check_feasible() -> None:
+            conflict = hierarchy.hard_conflict()
+            if conflict is not None:
+                raise conflict
+
+        outcome = self._attempts.solve(lambda margin: qp, slot=0, relaxable=False, check_feasible=check_feasible)
+        answer = outcome.answer
+        if answer is None:
             raise SolverError(
-                f"method 'weighted': back-end {self._backend.name!r} found no solution "
-                f"(status: {res.status}); no u is returned",
+                f"method 'weighted': no back-end solved its QP (tried: {'; '.join(outcome.failed)}); no u is returned",
                 level=None,
                 level_name=None,
-                solver=self._backend.name,
-                status=res.status,
+                solver=self._attempts.backend.name,
+                status=outcome.failed[0].split(": ", 1)[-1],
+                attempts=tuple(outcome.failed),
             )
-        tol = self._preset.tolerance
-        scale = 1.0 + (float(np.abs(qp.h).max(initial=0.0)) if qp.h is not None else 0.0)
-        if qp.violation(res.x) > tol * scale:
+        recovered = (Recovery(None, None, tuple(answer.failed), answer.label),) if answer.failed else ()
+        fields = {
+            "solve_time": outcome.solve_time,
+            "iterations": outcome.iterations,
+            "recovered": recovered,
+            "level_solvers": (answer.path,) * len(hierarchy.levels),
+        }
+        return answer.x[: hierarchy.n], fields
+
+    def _daqp_hierarchy(self, hierarchy: Hierarchy) -> tuple[Array, list[bool], dict[str, Any]]:
+        """DAQP's own hierarchy; when it misses, the cascade on DAQP answers, and the solution says so."""
+        backend = self._attempts.backend
+        out = solve_daqp_hierarchy(
+            hierarchy, backend.settings, epsilon=self.epsilon, tolerance=self._attempts.preset.tolerance
+        )
+        n_levels = len(hierarchy.levels)
+        if out.u is not None:
+            fields = {"solver": HIERARCHICAL, "solve_time": out.solve_time, "level_solvers": (HIERARCHICAL,) * n_levels}
+            return out.u, [True] * n_levels, fields
+        conflict = hierarchy.hard_conflict()
+        if conflict is not None:
+            raise conflict
+        if not self._attempts.recover:
             raise SolverError(
-                f"method 'weighted': back-end {self._backend.name!r} returned a point violating its "
-                f"constraints by {qp.violation(res.x):.3g}; no u is returned",
+                f"back-end {HIERARCHICAL!r} failed on the whole hierarchy ({out.status}); no u is returned",
                 level=None,
                 level_name=None,
-                solver=self._backend.name,
-                status=res.status,
+                solver=HIERARCHICAL,
+                status=out.status,
+                attempts=(f"{HIERARCHICAL}: {out.status}",),
             )
-        u = res.x[: hierarchy.n]
-        return u, _since(t0) - res.solve_time, res.solve_time, self._backend.name
+        res = solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+        why = f"{HIERARCHICAL}: {out.status}"
+        recovered = (Recovery(None, None, (why,), f"the cascade ({backend.name})"), *res.recovered)
+        fields = {
+            "solver": HIERARCHICAL,
+            "solve_time": out.solve_time + res.solve_time,
+            "iterations": res.iterations,
+            "recovered": recovered,
+            "level_solvers": res.level_solvers,
+            "hold_tolerance": res.hold_margin,
+        }
+        return res.u, res.optimised, fields
 
 
 def solve(
     levels: Sequence[Level] | Level,
     method: str = "hqp",
-    solver: str | None = None,
+    solver: str | Backend | None = None,
     *,
     lb: ArrayLike | None = None,
     ub: ArrayLike | None = None,
@@ -263,6 +281,8 @@ def solve(
     damping: float = 0.0,
     rcond: float = RCOND,
     saturation: str = "scale",
+    recover: bool = True,
+    fallbacks: Sequence[str | Backend] | None = None,
     **solver_settings: Any,
 ) -> Solution:
     """Solve a task hierarchy once. See :class:`HierarchySolver` for every argument.
@@ -274,9 +294,13 @@ def solve(
         sol.u
     """
     return HierarchySolver(
-        method, solver, accuracy=accuracy, damping=damping, rcond=rcond, saturation=saturation, **solver_settings
+        method,
+        solver,
+        accuracy=accuracy,
+        damping=damping,
+        rcond=rcond,
+        saturation=saturation,
+        recover=recover,
+        fallbacks=fallbacks,
+        **solver_settings,
     ).solve(levels, lb=lb, ub=ub, G=G, h=h)
-
-
-def _since(t0: float) -> float:
-    return time.perf_counter() - t0

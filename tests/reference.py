@@ -1,10 +1,23 @@
 """An independent certificate of the lexicographic optimum, written apart from hqp's code.
 
-Each level is one QP over ``(u, w)`` in the original variables (no null-space
-parameterisation): the equality rows of the levels above are *explicit* equality
-constraints (reduced to an orthonormal row basis with scipy), their inequality rows
-are held at their slack; the back-end is Clarabel (an interior-point method hqp's
-fast paths do not use) at tight tolerances, ProxQP as a fallback.
+For a candidate ``u`` and each level ``k``: the least cost level ``k`` could reach while
+every level above keeps what ``u`` gives it. One QP per level over ``(u, w)`` in the
+original variables (no null-space parameterisation, no back-end hqp's default path
+uses): the levels above keep their equality residuals and the values of the
+inequality rows they violate as *explicit* equality constraints (an orthonormal row
+basis, scipy), the rows they meet stay met (``<= max(h, G u) + delta``), the hard
+constraints hold (relaxed by ``delta``).
+
+Why the violated rows are equalities: a level's residual vector at its optimum is
+unique (its cost is strictly convex in that vector), so every point that keeps the
+level optimal has the same ``g_i u`` on each violated row. Holding them as the
+inequality ``g_i u <= h_i + w_i`` instead makes a set with no interior, on which the
+interior-point reference itself stalls.
+
+The QPs go to Clarabel (interior point; "almost solved" is taken when the point's
+constraints hold), then quadprog, then ProxQP, at tight tolerances; when none meets
+the constraints to 1e-10, the same QP with the equalities eliminated (``u = u_0 + N y``,
+``N`` a scipy null-space basis) goes to Clarabel and quadprog.
 """
 
 from __future__ import annotations
@@ -15,6 +28,15 @@ import numpy as np
 import qpsolvers
 import scipy.linalg
 
+#: an inequality row violated by more than this (relative to 1 + |h|) at u is held as an equality
+VIOLATED = 1e-8
+#: a reference point may violate its constraints by this much (relative to 1 + its largest
+#: right-hand side). A violation makes the certificate stricter, never looser: where the rows
+#: above are nearly degenerate, a held row relaxed by 4e-9 bought a lower level 5e-5 of cost
+#: (seed 37 of the random set), so the bound is as tight as Clarabel reaches (it stops at
+#: 7e-10 on some of them)
+FEASIBLE = 1e-9
+
 
 def level_cost(A, b, G, h, u):
     res = A @ u - b
@@ -22,38 +44,98 @@ def level_cost(A, b, G, h, u):
     return 0.5 * float(res @ res + viol @ viol)
 
 
-# interior point first (a method hqp's fast paths do not use), then a proximal method
-_ATTEMPTS = [
-    ("clarabel", dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=500)),
-    ("clarabel", dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=500)),
-    ("proxqp", dict(eps_abs=1e-10, eps_rel=0.0, max_iter=100_000)),
-]
+def _violation(problem, x):
+    v = 0.0
+    if problem.G is not None:
+        v = max(v, float(np.max(problem.G @ x - problem.h, initial=0.0)))
+    if problem.A is not None:
+        v = max(v, float(np.max(np.abs(problem.A @ x - problem.b), initial=0.0)))
+    if problem.lb is not None:
+        v = max(v, float(np.max(problem.lb - x)), float(np.max(x - problem.ub)))
+    return v
+
+
+def _eliminated(problem):
+    """The QP with its equality rows eliminated: ``x = x0 + N y``; returns it and ``(x0, N)``."""
+    A, b = problem.A, problem.b
+    x0 = np.linalg.lstsq(A, b, rcond=None)[0]
+    N = scipy.linalg.null_space(A)
+    P = N.T @ problem.P @ N
+    q = N.T @ (problem.P @ x0 + problem.q)
+    G = h = None
+    rows, rhs = [], []
+    if problem.G is not None:
+        rows.append(problem.G @ N)
+        rhs.append(problem.h - problem.G @ x0)
+    if problem.lb is not None:
+        finite = np.isfinite(problem.lb)
+        rows.append(-N[finite])
+        rhs.append(x0[finite] - problem.lb[finite])
+    if problem.ub is not None:
+        finite = np.isfinite(problem.ub)
+        rows.append(N[finite])
+        rhs.append(problem.ub[finite] - x0[finite])
+    if rows:
+        G, h = np.vstack(rows), np.concatenate(rhs)
+    return qpsolvers.Problem(0.5 * (P + P.T), q, G, h), (x0, N)
 
 
 def _solve_accurately(problem):
+    x = _first_accurate(problem, ["clarabel", "quadprog", "proxqp"])
+    if x is None and problem.A is not None:
+        reduced, (x0, N) = _eliminated(problem)
+        y = _first_accurate(reduced, ["clarabel", "quadprog"])
+        if y is not None and _violation(problem, x0 + N @ y) <= FEASIBLE * _scale(problem):
+            x = x0 + N @ y
+    if x is None:
+        raise AssertionError("reference QP not solved by any reference solver")
+    return x
+
+
+def _scale(problem):
+    return (
+        1.0 + max(float(np.max(np.abs(v), initial=0.0)) for v in (problem.h, problem.b) if v is not None)
+        if (problem.h is not None or problem.b is not None)
+        else 1.0
+    )
+
+
+def _first_accurate(problem, solvers):
+    attempts = [
+        ("clarabel", dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=500)),
+        ("quadprog", {}),
+        ("proxqp", dict(eps_abs=1e-11, eps_rel=0.0, max_iter=100_000, check_duality_gap=True)),
+    ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for solver, settings in _ATTEMPTS:
-            sol = qpsolvers.solve_problem(problem, solver=solver, **settings)
-            if sol.found and sol.x is not None:
-                return sol.x
-    raise AssertionError("reference QP not solved by any reference solver")
+        for solver, settings in attempts:
+            if solver not in solvers:
+                continue
+            try:
+                sol = qpsolvers.solve_problem(problem, solver=solver, **settings)
+            except Exception:
+                continue
+            x = sol.x
+            if x is None or not np.all(np.isfinite(x)):
+                continue
+            almost = solver == "clarabel" and str(sol.extras.get("status")) == "AlmostSolved"
+            if (sol.found or almost) and _violation(problem, x) <= FEASIBLE * _scale(problem):
+                return x
+    return None
 
 
-def conditional_optima(levels, n, u, lb=None, ub=None, G0=None, h0=None, delta=1e-9, eps=1e-12):
+def conditional_optima(levels, n, u, lb=None, ub=None, G0=None, h0=None, delta=0.0, eps=1e-10):
     """For each level k, the least cost it could reach while the levels above keep what ``u`` gives them.
 
-    The higher levels' equality rows are held at ``A_j u`` and their inequality rows at
-    ``max(h_j, G_j u) + delta``; hard constraints are relaxed by ``delta`` too. ``u`` is
-    lexicographically optimal within ``tol`` iff it is feasible and each level's cost at ``u``
-    is at most the returned optimum + ``tol``: a certificate that does not depend on how
-    sensitive a lower level is to tiny changes of the levels above it.
+    ``u`` is lexicographically optimal within ``tol`` iff it is feasible and each level's
+    cost at ``u`` is at most the returned optimum + ``tol``: a certificate that does not
+    depend on how sensitive a lower level is to tiny changes of the levels above it.
     """
     held_eq = np.zeros((0, n))
     held_G, held_h = [], []
     best = []
     for A, b, G, h in levels:
-        m, p = A.shape[0], G.shape[0]
+        _m, p = A.shape[0], G.shape[0]
         nx = n + p
         P = np.zeros((nx, nx))
         P[:n, :n] = A.T @ A + eps * np.eye(n)
@@ -78,9 +160,17 @@ def conditional_optima(levels, n, u, lb=None, ub=None, G0=None, h0=None, delta=1
         )
         x = _solve_accurately(problem)
         best.append(level_cost(A, b, G, h, x[:n]))
-        if m:
-            held_eq = scipy.linalg.orth(np.vstack([held_eq, A]).T, rcond=1e-10).T
+        fixed = [held_eq, A]
         if p:
-            held_G.append(G)
-            held_h.append(np.maximum(h, G @ u) + delta)
+            v = G @ u - h
+            violated = v > VIOLATED * (1 + np.abs(h))
+            fixed.append(G[violated])
+            if (~violated).any():
+                held_G.append(G[~violated])
+                held_h.append(np.maximum(h, G @ u)[~violated] + delta)
+        stacked = np.vstack(fixed)
+        if stacked.shape[0]:
+            norms = np.linalg.norm(stacked, axis=1)
+            stacked = stacked[norms > 0] / norms[norms > 0, None]
+            held_eq = scipy.linalg.orth(stacked.T, rcond=1e-10).T if stacked.shape[0] else held_eq
     return np.array(best)

@@ -161,7 +161,7 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     levels = overhead.paper_levels()
     lb, ub = np.full(2, -overhead.BOUND), np.full(2, overhead.BOUND)
     qps = overhead.captured_qps("daqp", levels, lb, ub)
-    assert len(qps) == 2  # one QP per level, captured even though DAQP is called from the kernels
+    assert len(qps) == 2  # one QP per level, captured by a recording back-end
     first = hqp.solve(levels, solver="daqp", lb=lb, ub=ub)
     # level 0 works in u itself (Z = I): its QP's solution is u after level 0, within the bounds
     x0 = make_backend("daqp", "high", {})[0].solve(qps[0]).x
@@ -173,7 +173,6 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
         ("nsb", "numpy"),
         ("strict", "numpy"),
         ("hqp", "daqp"),
-        ("hqp", "daqp (via daqp.solve)"),
         ("hqp", "quadprog"),
     ]
     assert all(r.library > 0 and r.bare > 0 for r in rows)

@@ -8,21 +8,19 @@ from strategies import hierarchies, make_case
 
 import hqp
 
-# Per-back-end tolerance on level costs: |cost - reference| <= TOL * (1 + reference).
-# Measured here at accuracy="high"; first-order OSQP is the loosest.
+# Per-back-end tolerance on level costs: cost <= best reachable + TOL * (1 + best), at the
+# default accuracy ("high"). The exact back-ends are held to the guarantee of docs/engine.md;
+# first-order OSQP is the loosest (measured worst 2.2e-6 on the random set).
 TOL = {
     "daqp": 1e-6,
     "quadprog": 1e-6,
-    "proxqp": 1e-4,  # measured worst 2.2e-5: ProxQP stops early on some rank-deficient levels
-    "osqp": 1e-4,
-    "clarabel": 1e-5,
-    "piqp": 1e-4,
-    "highs": 1e-3,  # HiGHS stops early on ill-conditioned QPs (u off by 1e-4 where the cost is flat)
+    "proxqp": 1e-6,
+    "clarabel": 1e-6,
+    "piqp": 1e-6,
+    "highs": 1e-6,
+    "osqp": 1e-5,
 }
-BACKENDS = [s for s in TOL if s in hqp.installed_solvers()]
-# clear errors allowed on the fixed batch of 40 (measured here: HiGHS fails on 7 by its
-# iteration limit on nearly singular Hessians, the others on at most 1)
-ALLOWED_FAILURES = {"highs": 10}
+BACKENDS = list(TOL)
 
 
 def assert_lexicographically_optimal(case, sol, tol):
@@ -42,19 +40,10 @@ def case_args(case):
     return dict(lb=case.lb, ub=case.ub, G=case.G0, h=case.h0)
 
 
-def test_every_backend_of_the_table_is_installed():
-    # the dev extra installs them all: a missing one would silently shrink the test matrix
-    assert list(TOL) == BACKENDS
-
-
 @pytest.mark.parametrize("solver", BACKENDS)
 @given(case=hierarchies())
-def test_hqp_is_the_lexicographic_optimum_or_a_clear_error(solver, case):
-    try:
-        sol = hqp.solve(case.levels(), method="hqp", solver=solver, **case_args(case))
-    except hqp.SolverError as exc:  # allowed: a clear error naming the back-end, never a wrong u
-        assert solver in str(exc)  # noqa: PT017 - the property accepts either outcome
-        return
+def test_hqp_is_the_lexicographic_optimum(solver, case):
+    sol = hqp.solve(case.levels(), method="hqp", solver=solver, **case_args(case))  # never refused
     assert_lexicographically_optimal(case, sol, TOL[solver])
     for k, report in enumerate(sol.levels):
         assert report.name == f"L{k}"
@@ -63,21 +52,6 @@ def test_hqp_is_the_lexicographic_optimum_or_a_clear_error(solver, case):
         assert np.all(sol.u <= case.ub + 10 * TOL[solver])
     if case.G0 is not None:
         assert np.all(case.G0 @ sol.u <= case.h0 + 10 * TOL[solver])
-
-
-@pytest.mark.parametrize("solver", BACKENDS)
-def test_each_backend_solves_most_of_a_fixed_batch(solver):
-    """The property above accepts a clear error; this makes sure errors stay rare."""
-    batch = [make_case(np.random.default_rng(seed)) for seed in range(40)]
-    failures = 0
-    for case in batch:
-        try:
-            sol = hqp.solve(case.levels(), method="hqp", solver=solver, **case_args(case))
-        except hqp.SolverError:
-            failures += 1
-            continue
-        assert_lexicographically_optimal(case, sol, TOL[solver])
-    assert failures <= ALLOWED_FAILURES.get(solver, 2), f"{solver} failed on {failures} of {len(batch)} hierarchies"
 
 
 @given(case=hierarchies(inequalities=False, bounds=False, hard_rows=False))
@@ -156,12 +130,16 @@ def test_empty_null_space_stops_early():
     assert [r.optimised for r in sol.levels] == [True, False, False]
 
 
-def test_first_order_backend_reports_its_relaxation():
+def test_the_margin_given_to_held_rows_is_reported():
+    # the wall u1 + u2 <= 0.5 is met at level 0 and held at level 1, which pulls into it
     levels = [hqp.Level(G=[[1.0, 1.0]], h=[0.5]), hqp.Level(A=np.eye(2), b=[1.0, 1.0])]
-    sol = hqp.solve(levels, solver="osqp")
-    assert sol.hold_tolerance > 0
-    assert sol.levels[0].slack[0] <= sol.hold_tolerance * 10
-    np.testing.assert_allclose(sol.u, [0.25, 0.25], atol=1e-4)
+    for solver in BACKENDS:
+        sol = hqp.solve(levels, solver=solver)
+        assert sol.hold_tolerance == pytest.approx(1e-10), solver
+        assert sol.levels[0].slack[0] <= 1e-6, solver
+        np.testing.assert_allclose(sol.u, [0.25, 0.25], atol=1e-5)
+    unheld = hqp.solve([hqp.Level(A=np.eye(2), b=[1.0, 1.0])])
+    assert unheld.hold_tolerance == 0.0
 
 
 def test_warm_started_solver_matches_cold_solves_over_a_sequence():

@@ -124,7 +124,7 @@ def test_strict_is_lexicographically_optimal(case):
 
 def test_the_cascades_null_space_matches_scipy():
     # one row by a Householder reflection, more rows by an SVD; the rank is judged against `scale`
-    from hqp.methods.cascade_kernels import _null_space
+    from hqp.linalg import null_space
 
     rng = np.random.default_rng(11)
     for n in (2, 3, 6):
@@ -132,14 +132,14 @@ def test_the_cascades_null_space_matches_scipy():
             for _ in range(20):
                 rows = rng.standard_normal((m, n))
                 rows[0, 0] *= rng.choice([-1.0, 1.0, 0.0])  # both signs of the pivot, and a zero pivot
-                Z = _null_space(rows, 0.0, 1e-10)
+                Z = null_space(rows, rcond=1e-10)
                 assert Z.shape == (n, n - m)
                 np.testing.assert_allclose(Z.T @ Z, np.eye(n - m), atol=1e-12)
                 np.testing.assert_allclose(rows @ Z, 0.0, atol=1e-12)
                 ref = scipy.linalg.null_space(rows)  # same subspace: equal projectors
                 np.testing.assert_allclose(Z @ Z.T, ref @ ref.T, atol=1e-12)
-    np.testing.assert_allclose(_null_space(np.zeros((1, 3)), 0.0, 1e-10), np.eye(3))
+    np.testing.assert_allclose(null_space(np.zeros((1, 3)), rcond=1e-10), np.eye(3))
     # round-off rows (a projected block whose rows lie above): no direction, judged against |A| = 1
     for m in (1, 2):
-        Z = _null_space(np.full((m, 3), 1e-14), 1.0, 1e-10)
+        Z = null_space(np.full((m, 3), 1e-14), rcond=1e-10, scale=1.0)
         np.testing.assert_allclose(Z @ Z.T, np.eye(3), atol=1e-12)  # the whole space is left free

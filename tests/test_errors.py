@@ -83,27 +83,35 @@ def test_empty_hierarchy():
 @pytest.mark.parametrize("solver", ["daqp", "quadprog", "proxqp", "osqp", "clarabel", "daqp_hierarchical"])
 def test_infeasible_hard_constraints_are_a_clear_error(solver):
     # u1 <= -1 and u1 >= 1 as hard rows
-    with pytest.raises(hqp.InfeasibleError, match="hard constraints"):
+    with pytest.raises(hqp.InfeasibleError, match="hard constraints admit no u: rows 0, 1 of G u <= h"):
         hqp.solve(two_levels(), solver=solver, G=[[1.0, 0.0], [-1.0, 0.0]], h=[-1.0, -1.0])
 
 
-def test_failing_backend_names_the_level_and_the_backend():
+def test_a_failing_backend_without_recovery_names_the_level_and_the_backend():
     # one iteration is not enough for OSQP: the error names level and back-end, no u comes back
     levels = [hqp.Level(A=[1.0, 1.0], b=[1.0], name="top"), hqp.Level(A=np.eye(2), b=[3.0, 0.0], name="goal")]
     with pytest.raises(hqp.SolverError) as info:
-        hqp.solve(levels, solver="osqp", max_iter=1, lb=[-2, -2], ub=[2, 2])
+        hqp.solve(levels, solver="osqp", max_iter=1, lb=[-2, -2], ub=[2, 2], recover=False)
     err = info.value
     assert (err.level, err.level_name, err.solver) == (0, "top", "osqp")
-    for part in ("level 0 ('top')", "'osqp'", "no u is returned"):
+    for part in ("level 0 ('top')", "osqp: maximum iterations reached", "no u is returned"):
         assert part in str(err)
+
+
+def test_with_recovery_the_same_failure_is_answered_by_another_backend():
+    levels = [hqp.Level(A=[1.0, 1.0], b=[1.0], name="top"), hqp.Level(A=np.eye(2), b=[3.0, 0.0], name="goal")]
+    sol = hqp.solve(levels, solver="osqp", max_iter=1, lb=[-2, -2], ub=[2, 2])
+    np.testing.assert_allclose(sol.u, [2.0, -1.0], atol=1e-7)
+    assert sol.level_solvers == ("daqp", "daqp")
+    assert all(r.failed[0] == "osqp: maximum iterations reached" for r in sol.recovered)
 
 
 def test_a_backend_that_raises_becomes_a_solver_error_naming_level_and_backend():
     # an option the back-end does not know makes qpsolvers' proxqp raise a TypeError inside
     with pytest.raises(hqp.SolverError) as info:
-        hqp.solve(two_levels(), solver="qpsolvers:proxqp", no_such_option=1.0)
+        hqp.solve(two_levels(), solver="qpsolvers:proxqp", no_such_option=1.0, recover=False)
     assert "level 0 ('top')" in str(info.value)
-    assert "qpsolvers:proxqp" in str(info.value)
+    assert "qpsolvers:proxqp: TypeError" in str(info.value)
 
 
 def test_every_backend_accepts_every_preset_on_both_paths():
@@ -111,41 +119,35 @@ def test_every_backend_accepts_every_preset_on_both_paths():
         for accuracy in ("default", "low", "mid", "high"):
             sol = hqp.solve(two_levels(), solver=solver, accuracy=accuracy, lb=[-5, -5], ub=[5, 5])
             np.testing.assert_allclose(sol.u, [1.0, 0.0], atol=1e-2)
+            assert sol.recovered == (), (solver, accuracy, sol.recovered)
 
 
 @pytest.mark.parametrize("solver", ["daqp", "daqp_hierarchical", "quadprog", "proxqp", "osqp", "qpsolvers:daqp"])
-def test_a_setting_the_backend_does_not_know_is_a_solver_error_naming_it(solver):
+def test_a_setting_the_backend_does_not_know_is_named_when_it_fails(solver):
     with pytest.raises(hqp.SolverError) as info:
-        hqp.solve(two_levels(), solver=solver, no_such_setting=1.0)
+        hqp.solve(two_levels(), solver=solver, no_such_setting=1.0, recover=False)
     assert solver in str(info.value)
     assert "no u is returned" in str(info.value)
+    # with recovery, another back-end answers and the solution says why
+    sol = hqp.solve(two_levels(), solver=solver, no_such_setting=1.0)
+    np.testing.assert_allclose(sol.u, [1.0, 0.0], atol=1e-7)
+    assert sol.recovered
+    assert "no_such_setting" in str(sol.recovered[0])
 
 
-def test_a_setting_of_the_wrong_type_is_a_solver_error_too():
-    with pytest.raises(hqp.SolverError, match="'daqp'"):
-        hqp.solve(two_levels(), solver="daqp", iter_limit="many")
+def test_a_setting_of_the_wrong_type_is_named_too():
+    with pytest.raises(hqp.SolverError, match="daqp: TypeError"):
+        hqp.solve(two_levels(), solver="daqp", iter_limit="many", recover=False)
 
 
-def test_a_backend_returning_nan_is_a_solver_error_not_a_nan_u():
-    from hqp.backends.base import QPResult
-
-    loop = hqp.HierarchySolver("hqp", "quadprog")
-    real = loop._backend.solve
-
-    def nan_at_level_one(qp, slot=0):
-        res = real(qp, slot)
-        return QPResult(np.full_like(res.x, np.nan), True, "optimal") if slot == 1 else res
-
-    loop._backend.solve = nan_at_level_one
-    with pytest.raises(hqp.SolverError, match=r"level 1 \('goal'\).*NaN or inf"):
-        loop.solve(two_levels(), lb=[-5, -5], ub=[5, 5])
+def test_a_closed_form_method_takes_no_fallbacks():
+    with pytest.raises(hqp.InputError, match="fallbacks given to closed-form method 'nsb'"):
+        hqp.solve(two_levels(), method="nsb", fallbacks=["daqp"])
 
 
-def test_weighted_with_a_backend_returning_nan_is_a_solver_error():
-    from hqp.backends.base import QPResult
+def test_a_backend_instance_takes_no_settings():
+    from hqp.backends import make_backend
 
-    loop = hqp.HierarchySolver("weighted", "quadprog")
-    real = loop._backend.solve
-    loop._backend.solve = lambda qp, slot=0: QPResult(np.full_like(real(qp, slot).x, np.nan), True, "optimal")
-    with pytest.raises(hqp.SolverError, match="violating its constraints by inf"):
-        loop.solve(two_levels(), lb=[-5, -5], ub=[5, 5])
+    backend = make_backend("daqp", "high", {})[0]
+    with pytest.raises(hqp.InputError, match="given with a back-end instance"):
+        hqp.solve(two_levels(), solver=backend, primal_tol=1e-9)

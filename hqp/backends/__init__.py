@@ -69,8 +69,13 @@ def installed_solvers() -> list[str]:
     return names
 
 
-def resolve(solver: str) -> tuple[str, str]:
-    """``(path, qpsolvers_name)`` with path ``"direct"``, ``"qpsolvers"`` or ``"hierarchical"``."""
+def resolve(solver: str | Backend) -> tuple[str, str]:
+    """``(path, qpsolvers_name)`` with path ``"direct"``, ``"qpsolvers"`` or ``"hierarchical"``.
+
+    A :class:`Backend` instance (a back-end of the caller's own) takes the direct path.
+    """
+    if isinstance(solver, Backend):
+        return "direct", solver.name
     if not isinstance(solver, str):
         raise InputError(f"solver must be a string (a qpsolvers name), got {type(solver).__name__}")
     if solver == HIERARCHICAL and _module_present("daqp"):
@@ -83,10 +88,19 @@ def resolve(solver: str) -> tuple[str, str]:
     raise SolverNotFound(solver, installed_solvers())
 
 
-def make_backend(solver: str, accuracy: str, settings: dict[str, Any]) -> tuple[Backend, Preset]:
-    """A fresh back-end for ``solver`` whose settings are the preset's, updated by ``settings``."""
+def make_backend(solver: str | Backend, accuracy: str, settings: dict[str, Any]) -> tuple[Backend, Preset]:
+    """A fresh back-end for ``solver`` whose settings are the preset's, updated by ``settings``.
+
+    A :class:`Backend` instance is used as it is, with the preset of its ``name``
+    when that is a known back-end's (else a tolerance of 1e-6); ``settings`` are
+    then refused, they belong to the instance.
+    """
     if accuracy not in ACCURACIES:
         raise InputError(f"accuracy must be one of {', '.join(ACCURACIES)}, got {accuracy!r}")
+    if isinstance(solver, Backend):
+        if settings:
+            raise InputError(f"solver settings {sorted(settings)} given with a back-end instance: set them on it")
+        return solver, preset_for(solver.name, accuracy)
     path, name = resolve(solver)
     preset = preset_for(name, accuracy, path=path)
     merged = {**preset.settings, **settings}

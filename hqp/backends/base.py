@@ -22,12 +22,7 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True, eq=False)
 class QP:
-    """Dense QP data. ``G``/``h`` and ``lb``/``ub`` may be ``None`` (absent).
-
-    ``stacked``, when given, is the same QP as DAQP takes it, box first:
-    ``(P, q, A, upper, lower, sense)`` with ``lower <= [x; A x] <= upper`` (the
-    cascade builds it, and ``G``, ``h``, ``lb``, ``ub`` are views into it).
-    """
+    """Dense QP data. ``G``/``h`` and ``lb``/``ub`` may be ``None`` (absent)."""
 
     P: Array
     q: Array
@@ -35,7 +30,6 @@ class QP:
     h: Array | None = None
     lb: Array | None = None
     ub: Array | None = None
-    stacked: tuple[Array, ...] | None = None
 
     @property
     def n(self) -> int:
@@ -46,8 +40,8 @@ class QP:
         if not np.isfinite(x).all():
             return float("inf")
         v = 0.0
-        if self.G is not None:
-            v = max(v, (self.G @ x - self.h).max(initial=0.0))
+        if self.G is not None and self.G.shape[0]:
+            v = max(v, (self.G @ x - self.h).max())
         if self.lb is not None:
             v = max(v, (self.lb - x).max())
         if self.ub is not None:

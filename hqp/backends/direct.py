@@ -101,16 +101,16 @@ def _signed_eye(n: int, sign: float) -> np.ndarray:
 
 
 class DaqpBackend(Backend):
-    """DAQP (dual active set). Stateless per call: its setup costs microseconds.
+    """DAQP (dual active set) through ``daqp.solve``, its public one-call API.
+
+    Stateless per call: the same QP gives the same point, bit for bit. ``daqp.Model``
+    (DAQP's persistent workspace) was measured against it on the paper's 2-variable
+    QPs and saves nothing there (``update`` + ``solve`` 5.1 us, ``daqp.solve`` 4.9 us;
+    see docs/engine.md), so the simpler, path-independent call is kept.
 
     Exit flag 4 (optimal after cycling, possibly violating a row by more than
     ``primal_tol``) counts as found: the cascade checks every back-end's point
-    against its own tolerance anyway, and raises when it is violated.
-
-    The nearly singular Hessians of rank-deficient levels (regularised by 1e-10) can
-    make DAQP report a feasible QP infeasible. On such a failure the QP is solved
-    again with a positive ``eps_prox`` (DAQP's proximal-point iterations, made for
-    singular Hessians): exact answers stay exact, the rare hard case costs a retry.
+    against its own tolerance anyway, and recovers when it is violated.
     """
 
     name = "daqp"
@@ -132,18 +132,12 @@ class DaqpBackend(Backend):
         super().__init__(settings)
         import daqp
 
-        from .daqp_native import load
-
-        self._daqp = daqp
-        #: DAQP's C entry point for the cascade's compiled kernels (None: through daqp.solve)
-        self.native = load(self.settings)
+        self._solve = daqp.solve
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
-        args = qp.stacked or daqp_arguments(qp)
+        args = daqp_arguments(qp)
         t0 = time.perf_counter()
-        x, _, flag, info = self._daqp.solve(*args, **self.settings)
-        if flag in (-1, -2) and "eps_prox" not in self.settings:  # infeasible or cycling: see docstring
-            x, _, flag, info = self._daqp.solve(*args, **self.settings, eps_prox=1e-8)
+        x, _, flag, info = self._solve(*args, **self.settings)
         dt = time.perf_counter() - t0
         if flag == 1 or flag == INEXACT:  # inexact: the cascade's violation check judges x
             return QPResult(x, True, self._STATUS[flag], dt, info["iterations"])
@@ -172,8 +166,20 @@ class QuadprogBackend(Backend):
 
 
 class ProxqpBackend(Backend):
-    """ProxQP (proxsuite dense), one persistent workspace per slot, warm-started.
+    """ProxQP (proxsuite), its sparse solver, one persistent workspace per slot, warm-started.
 
+    The sparse solver, not the dense one, because the dense solver is not
+    reproducible: on this machine's AVX-512 build both of its factorisations
+    (``PrimalDualLDLT``, which ``Automatic`` picks, and ``PrimalLDLT``) return
+    different bits for the same QP from one fresh workspace to the next — 10 of 40
+    random QPs, the outcome following where its buffers land in memory, not the
+    number of threads or the alignment of the inputs — and on an ill-conditioned
+    level the difference decides between "solved" and "infeasible". The sparse
+    solver gave the same bits every time; it costs 1.1x the dense one on the paper's
+    2-variable QPs and 2-4x on dense QPs of 20-200 variables (docs/engine.md).
+
+    The matrices are passed with a full sparsity pattern (every entry, zeros
+    included), so a QP of the same dimensions can always be updated in place.
     proxsuite 0.8.0 crashes if the warm-start option is set between ``init()`` and
     the first ``solve()`` of a constrained problem: it is set after the first solve.
     """
@@ -186,7 +192,7 @@ class ProxqpBackend(Backend):
 
         self._proxqp = proxqp
         self._solved = proxqp.QPSolverOutput.PROXQP_SOLVED
-        self._work: dict[int, tuple[tuple[int, int, bool], Any]] = {}
+        self._work: dict[int, tuple[tuple[int, int], Any, sparse.csc_matrix, sparse.csc_matrix]] = {}
 
     def reset(self) -> None:
         self._work.clear()
@@ -194,31 +200,29 @@ class ProxqpBackend(Backend):
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
         px = self._proxqp
         n = qp.n
-        mg = 0 if qp.G is None else qp.G.shape[0]
-        box = qp.lb is not None or qp.ub is not None
-        C = qp.G if mg else None
-        lg = np.full(mg, -np.inf) if mg else None
-        lb, ub = _bounds_or_inf(qp) if box else (None, None)
-        key = (n, mg, box)
+        C, lo, hi = stacked_rows(qp, big=np.inf)
+        key = (n, C.shape[0])
         t0 = time.perf_counter()
         entry = self._work.get(slot)
         if entry is None or entry[0] != key:
-            solver = px.dense.QP(n, 0, mg, box)
+            P_csc = _full_csc(np.ones((n, n)))
+            C_csc = _full_csc(np.ones(C.shape)) if C.size else None
+            P_csc.data[:] = qp.P.T.reshape(-1)
+            if C_csc is not None:
+                C_csc.data[:] = C.T.reshape(-1)
+            solver = px.sparse.QP(n, 0, C.shape[0])
             for name, value in self.settings.items():
                 setattr(solver.settings, name, value)
-            if box:
-                solver.init(qp.P, qp.q, None, None, C, lg, qp.h if mg else None, lb, ub)
-            else:
-                solver.init(qp.P, qp.q, None, None, C, lg, qp.h if mg else None)
+            solver.init(P_csc, qp.q, None, None, C_csc, lo if C.size else None, hi if C.size else None)
             solver.solve()
             solver.settings.initial_guess = px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            self._work[slot] = (key, solver)
+            self._work[slot] = (key, solver, P_csc, C_csc)
         else:
-            solver = entry[1]
-            if box:
-                solver.update(qp.P, qp.q, None, None, C, lg, qp.h if mg else None, lb, ub)
-            else:
-                solver.update(qp.P, qp.q, None, None, C, lg, qp.h if mg else None)
+            _, solver, P_csc, C_csc = entry
+            P_csc.data[:] = qp.P.T.reshape(-1)
+            if C_csc is not None:
+                C_csc.data[:] = C.T.reshape(-1)
+            solver.update(P_csc, qp.q, None, None, C_csc, lo if C.size else None, hi if C.size else None)
             solver.solve()
         dt = time.perf_counter() - t0
         res = solver.results
@@ -226,6 +230,35 @@ class ProxqpBackend(Backend):
         if info.status == self._solved:  # the status's name is made only on failure (1.4 us)
             return QPResult(res.x.copy(), True, "PROXQP_SOLVED", dt, info.iter)
         return QPResult(None, False, str(info.status).split(".")[-1], dt, info.iter)
+
+
+def stacked_rows(qp: QP, *, big: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(C, lower, upper)`` with ``lower <= C x <= upper``: the rows ``G``, then the box as identity rows.
+
+    Infinite bounds become ``+-big`` (OSQP and DAQP take "infinite" as a large number).
+    """
+    n = qp.n
+    mg = 0 if qp.G is None else qp.G.shape[0]
+    box = qp.lb is not None or qp.ub is not None
+    rows = [qp.G] if mg else []
+    lo = [np.full(mg, -big)] if mg else []
+    hi = [np.minimum(qp.h, big)] if mg else []
+    if box:
+        lb, ub = _bounds_or_inf(qp)
+        rows.append(np.eye(n))
+        lo.append(np.maximum(lb, -big))
+        hi.append(np.minimum(ub, big))
+    if not rows:
+        return np.zeros((0, n)), np.zeros(0), np.zeros(0)
+    return np.vstack(rows), np.concatenate(lo), np.concatenate(hi)
+
+
+def _full_csc(pattern: np.ndarray) -> sparse.csc_matrix:
+    """A CSC matrix storing every entry of ``pattern``'s shape (its ``data`` is filled column by column)."""
+    m, n = pattern.shape
+    indptr = np.arange(0, m * n + 1, m, dtype=np.int32)
+    indices = np.tile(np.arange(m, dtype=np.int32), n)
+    return sparse.csc_matrix((np.ones(m * n), indices, indptr), shape=(m, n))
 
 
 class OsqpBackend(Backend):
@@ -251,20 +284,7 @@ class OsqpBackend(Backend):
 
     @staticmethod
     def _stack(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = qp.n
-        mg = 0 if qp.G is None else qp.G.shape[0]
-        box = qp.lb is not None or qp.ub is not None
-        rows = [qp.G] if mg else []
-        lo = [np.full(mg, -BIG)] if mg else []
-        hi = [np.minimum(qp.h, BIG)] if mg else []
-        if box:
-            lb, ub = _bounds_or_inf(qp)
-            rows.append(np.eye(n))
-            lo.append(np.maximum(lb, -BIG))
-            hi.append(np.minimum(ub, BIG))
-        if not rows:  # OSQP needs at least the matrix; one empty row
-            return np.zeros((0, n)), np.zeros(0), np.zeros(0)
-        return np.vstack(rows), np.concatenate(lo), np.concatenate(hi)
+        return stacked_rows(qp, big=BIG)
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
         n = qp.n

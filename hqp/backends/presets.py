@@ -25,8 +25,25 @@ def _ipm(gap: str, feas: str, extra: dict | None = None) -> dict[str, Preset]:
     }
 
 
+def _gap(tol: float) -> dict:
+    """ProxQP's settings that make it stop only when its duality gap is below ``tol`` too."""
+    return {"check_duality_gap": True, "eps_duality_gap_abs": tol, "eps_duality_gap_rel": 0.0}
+
+
 PRESETS: dict[str, dict[str, Preset]] = {
+    # DAQP works on the dual, through a Cholesky factor of P: the cascade's Hessians are
+    # M'M + 1e-10 I, singular but for the regularisation, and DAQP then declares feasible QPs
+    # infeasible (half of the random hierarchies with n >= 12). Proximal iterations
+    # (eps_prox > 0) are DAQP's own remedy for singular Hessians; on a well-conditioned
+    # Hessian they end after one pass and cost nothing (measured on the paper's QPs).
     "daqp": {
+        "default": Preset({"eps_prox": 1e-4}, 1e-6),
+        "low": Preset({"primal_tol": 1e-3, "eps_prox": 1e-4}, 1e-3),
+        "mid": Preset({"primal_tol": 1e-6, "eps_prox": 1e-4}, 1e-6),
+        "high": Preset({"primal_tol": 1e-10, "eps_prox": 1e-4}, 1e-8),
+    },
+    # DAQP's hierarchical mode takes no proximal iterations (exit flag -8 with eps_prox > 0)
+    "daqp_hierarchical": {
         "default": Preset({}, 1e-6),
         "low": Preset({"primal_tol": 1e-3}, 1e-3),
         "mid": Preset({"primal_tol": 1e-6}, 1e-6),
@@ -41,28 +58,49 @@ PRESETS: dict[str, dict[str, Preset]] = {
             {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100_000}, 1e-6
         ),
     },
+    # ProxQP stops on its primal and dual residuals alone unless told to check the duality
+    # gap; on the cascade's nearly singular Hessians it then reports "solved" with a gap of
+    # up to 3e-4 (a level's cost that far above its optimum). Its default infeasibility
+    # thresholds (1e-4) misfire at eps_abs = 1e-9.
     "proxqp": {
-        "default": Preset({}, 1e-6),
+        "default": Preset(_gap(1e-6), 1e-6),
         "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
-        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0}, 1e-6),
-        # ProxQP's default infeasibility thresholds (1e-4) misfire at eps_abs = 1e-9
-        "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0, "eps_primal_inf": 1e-14, "eps_dual_inf": 1e-14}, 1e-7),
+        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0, **_gap(1e-7)}, 1e-6),
+        "high": Preset(
+            {"eps_abs": 1e-9, "eps_rel": 0.0, "eps_primal_inf": 1e-14, "eps_dual_inf": 1e-14, **_gap(1e-8)}, 1e-7
+        ),
     },
-    # qpsolvers calls proxsuite's one-shot solve(), which takes no infeasibility thresholds
+    # qpsolvers calls proxsuite's one-shot solve(), which takes no infeasibility thresholds;
+    # its sparse back-end, as the direct path, for reproducible answers (ProxqpBackend)
     "qpsolvers:proxqp": {
-        "default": Preset({}, 1e-6),
-        "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
-        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0}, 1e-6),
-        "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0}, 1e-7),
+        "default": Preset({"backend": "sparse", **_gap(1e-6)}, 1e-6),
+        "low": Preset({"backend": "sparse", "eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
+        "mid": Preset({"backend": "sparse", "eps_abs": 1e-6, "eps_rel": 0.0, **_gap(1e-7)}, 1e-6),
+        "high": Preset({"backend": "sparse", "eps_abs": 1e-9, "eps_rel": 0.0, **_gap(1e-8)}, 1e-7),
     },
     "piqp": _ipm("eps_abs", "eps_rel", {"verbose": False}),
     "clarabel": _ipm("tol_gap_abs", "tol_feas", {"verbose": False}),
-    # HiGHS can loop on nearly singular Hessians: bound its iterations so it fails instead of hanging
-    "highs": _ipm(
-        "primal_feasibility_tolerance",
-        "dual_feasibility_tolerance",
-        {"output_flag": False, "qp_iteration_limit": 10_000, "time_limit": 1.0},
-    ),
+    # HiGHS can loop on nearly singular Hessians: bound its iterations so it fails instead of
+    # hanging. Its QP solver is an active-set method, exact at any tolerance; at feasibility
+    # tolerances of 1e-9 it reports "not found" on 3 of 4 random hierarchies (1e-8: 1 in 3,
+    # 1e-7: 1 in 7, measured here), so its "high" preset asks for 1e-7.
+    "highs": {
+        **_ipm(
+            "primal_feasibility_tolerance",
+            "dual_feasibility_tolerance",
+            {"output_flag": False, "qp_iteration_limit": 10_000, "time_limit": 1.0},
+        ),
+        "high": Preset(
+            {
+                "primal_feasibility_tolerance": 1e-7,
+                "dual_feasibility_tolerance": 1e-7,
+                "output_flag": False,
+                "qp_iteration_limit": 10_000,
+                "time_limit": 1.0,
+            },
+            1e-7,
+        ),
+    },
 }
 
 #: preset for a qpsolvers back-end this table does not know: its own defaults
@@ -70,6 +108,11 @@ UNKNOWN = {acc: Preset({}, 1e-6) for acc in ACCURACIES}
 
 
 def preset_for(solver: str, accuracy: str, *, path: str = "direct") -> Preset:
-    """The preset of ``solver`` (a qpsolvers name) at ``accuracy``; the qpsolvers path may have its own."""
+    """The preset of ``solver`` (a qpsolvers name) at ``accuracy``.
+
+    The qpsolvers path and DAQP's hierarchical mode may have presets of their own.
+    """
     table = PRESETS.get(f"qpsolvers:{solver}") if path == "qpsolvers" else None
+    if path == "hierarchical":
+        table = PRESETS["daqp_hierarchical"]
     return (table or PRESETS.get(solver, UNKNOWN))[accuracy]

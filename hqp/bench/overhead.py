@@ -8,11 +8,8 @@ avoidance (one row) over move-to-goal (``J = I``), two variables, bounds of
   control loop, and the one-shot ``hqp.solve``),
 * the bare computation doing the same work: numpy's Eq. (6) for ``nsb``; for a QP
   back-end, the library's own calls on exactly the QPs the cascade builds (captured
-  from one solve, converted to the library's format before timing, with the
-  settings the cascade uses),
-
-and for DAQP also the cascade calling ``daqp.solve`` from Python instead of DAQP's
-C entry point from the kernels (the difference is what the direct call saves),
+  from one solve by a recording back-end, converted to the library's format before
+  timing, with the settings the cascade uses),
 
 and prints medians and the ratio library / bare. Absolute times on a shared
 machine mean little; the ratios are measured in the same run.
@@ -29,7 +26,7 @@ import numpy as np
 
 from .. import HierarchySolver, Level, installed_solvers, solve
 from ..backends import QP, Backend, make_backend
-from ..backends.direct import OsqpBackend, daqp_arguments, quadprog_arguments
+from ..backends.direct import BIG, daqp_arguments, quadprog_arguments, stacked_rows
 
 #: robot position and paper's numbers [m, m/s]
 P, P_OBSTACLE, P_GOAL, SAFE, LAMBDA1 = (0.13, -0.045), (0.20, -0.05), (0.40, -0.03), 0.08, 10.0
@@ -61,83 +58,93 @@ def median_time(fn: Callable[[], object], *, repeat: int, number: int) -> float:
 
 
 class _Recorder(Backend):
-    """Wraps a back-end and keeps the QPs it is given."""
+    """Wraps a back-end and keeps the QPs it is given (passed to the solver as its back-end)."""
 
     def __init__(self, inner: Backend) -> None:
         super().__init__(inner.settings)
         self.inner, self.name, self.qps = inner, inner.name, []
 
     def solve(self, qp: QP, slot: int = 0):
-        self.qps.append(_copy(qp))
+        self.qps.append(qp)
         return self.inner.solve(qp, slot)
 
 
 def captured_qps(solver: str, levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> list[QP]:
     """The QPs the cascade hands to ``solver`` on this hierarchy."""
-    loop = HierarchySolver("hqp", solver)
-    recorder = _Recorder(loop._backend)
-    loop._backend = recorder
-    loop._work.words = None  # through the back-end's Python interface, where the recorder sits
-    loop.solve(levels, lb=lb, ub=ub)
+    recorder = _Recorder(make_backend(solver, "high", {})[0])
+    HierarchySolver("hqp", recorder).solve(levels, lb=lb, ub=ub)
     return recorder.qps
 
 
-def _copy(qp: QP) -> QP:
-    """A QP owning its arrays (the cascade's are views of its workspace)."""
-    own = [None if a is None else np.array(a) for a in (qp.P, qp.q, qp.G, qp.h, qp.lb, qp.ub)]
-    return QP(*own)
-
-
 def bare_call(solver: str, qps: list[QP]) -> Callable[[], None]:
-    """The back-end library's own calls on ``qps``, arguments prepared beforehand."""
+    """The back-end library's own calls on ``qps``, arguments prepared beforehand.
+
+    For ProxQP and OSQP: one persistent object per QP, given the data again and
+    re-solved, what a hand-written control loop with these libraries would do.
+    """
+    settings = make_backend(solver, "high", {})[0].settings  # the same settings as the library's
     if solver == "daqp":
         import daqp
 
         args = [daqp_arguments(qp) for qp in qps]
-        settings = make_backend(solver, "high", {})[0].settings  # the same settings as the library's
         return lambda: [daqp.solve(*a, **settings) for a in args]
     if solver == "quadprog":
         import quadprog
 
         args = [quadprog_arguments(qp) for qp in qps]
         return lambda: [quadprog.solve_qp(*a) for a in args]
-    if solver in ("proxqp", "osqp"):
-        # the library's own persistent objects, given the new data and re-solved: what a
-        # hand-written control loop with these libraries would do
-        backend, _ = make_backend(solver, "high", {})
-        for k, qp in enumerate(qps):
-            backend.solve(qp, slot=k)
-        works = [backend._work[k][1] for k in range(len(qps))]
-        if solver == "proxqp":
-            args = []
-            for qp in qps:
-                mg = 0 if qp.G is None else qp.G.shape[0]
-                box = () if qp.lb is None else (qp.lb, qp.ub)
-                args.append((qp.P, qp.q, None, None, qp.G, np.full(mg, -np.inf), qp.h, *box))
-
-            def proxqp_calls() -> None:
-                for work, a in zip(works, args):
-                    work.update(*a)
-                    work.solve()
-
-            return proxqp_calls
-        data = []
-        for qp in qps:
-            A, lo, hi = OsqpBackend._stack(qp)
-            data.append({"q": qp.q, "l": lo, "u": hi, "Px": qp.P.T[np.tril_indices(qp.n)], "Ax": A.T.reshape(-1)})
-
-        def osqp_calls() -> None:
-            for work, d in zip(works, data):
-                work.update(**d)
-                work.solve(raise_error=False)
-
-        return osqp_calls
+    if solver == "proxqp":
+        return _bare_proxqp(qps, settings)
+    if solver == "osqp":
+        return _bare_osqp(qps, settings)
     import qpsolvers
 
     name = solver.removeprefix("qpsolvers:")
-    backend, _ = make_backend(solver, "high", {})
     problems = [qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub) for qp in qps]
-    return lambda: [qpsolvers.solve_problem(pb, solver=name, **backend.settings) for pb in problems]
+    return lambda: [qpsolvers.solve_problem(pb, solver=name, **settings) for pb in problems]
+
+
+def _bare_proxqp(qps: list[QP], settings: dict) -> Callable[[], None]:
+    from proxsuite import proxqp
+    from scipy import sparse
+
+    works = []
+    for qp in qps:
+        C, lo, hi = stacked_rows(qp, big=np.inf)
+        P, Cs = sparse.csc_matrix(qp.P), sparse.csc_matrix(C) if C.size else None
+        work = proxqp.sparse.QP(qp.n, 0, C.shape[0])
+        for key, value in settings.items():
+            setattr(work.settings, key, value)
+        args = (P, qp.q, None, None, Cs, lo if C.size else None, hi if C.size else None)
+        work.init(*args)
+        work.solve()
+        works.append((work, args))
+
+    def calls() -> None:
+        for work, args in works:
+            work.update(*args)
+            work.solve()
+
+    return calls
+
+
+def _bare_osqp(qps: list[QP], settings: dict) -> Callable[[], None]:
+    import osqp
+    from scipy import sparse
+
+    works = []
+    for qp in qps:
+        A, lo, hi = stacked_rows(qp, big=BIG)
+        work = osqp.OSQP()
+        work.setup(sparse.csc_matrix(np.triu(qp.P)), qp.q, sparse.csc_matrix(A), lo, hi, **settings)
+        works.append((work, {"q": qp.q, "l": lo, "u": hi}))
+
+    def calls() -> None:
+        for work, data in works:
+            work.update(**data)
+            work.solve(raise_error=False)
+
+    return calls
 
 
 @dataclass
@@ -192,34 +199,19 @@ def run(*, repeat: int = 15, number: int = 200, solvers: list[str] | None = None
             bare = median_time(bare_call(solver, qps), repeat=repeat, number=number)
             what = f"{len(qps)} bare {solver} calls"
         rows.append(Row("hqp", solver, lib, one, bare, what))
-        if solver == "daqp" and loop._work.words is not None:
-            # the same cascade calling daqp.solve from Python: what calling DAQP's C entry saves
-            loop._work.words = None
-            lib = median_time(lambda loop=loop: loop.solve(levels, lb=lb, ub=ub), repeat=repeat, number=number)
-            rows.append(Row("hqp", "daqp (via daqp.solve)", lib, float("nan"), bare, what))
     return rows
 
 
 def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> float:
     import daqp
 
-    from ..methods import daqp_hierarchy
+    from ..methods.daqp_hierarchy import daqp_hierarchy_arguments
+    from ..problem import build_hierarchy
+    from ..solver import EPSILON
 
-    captured = {}
-    real = daqp.solve
-
-    def spy(*args, **kwargs):
-        captured["call"] = (args, kwargs)
-        return real(*args, **kwargs)
-
-    daqp.solve = spy
-    try:
-        solve(levels, solver="daqp_hierarchical", lb=lb, ub=ub)
-    finally:
-        daqp.solve = real
-    del daqp_hierarchy
-    args, kwargs = captured["call"]
-    return median_time(lambda: real(*args, **kwargs), repeat=15, number=200)
+    args, extra = daqp_hierarchy_arguments(build_hierarchy(levels, lb=lb, ub=ub), epsilon=EPSILON)
+    settings = make_backend("daqp_hierarchical", "high", {})[0].settings
+    return median_time(lambda: daqp.solve(*args, **extra, **settings), repeat=15, number=200)
 
 
 def format_report(rows: list[Row]) -> str:

@@ -5,7 +5,11 @@
 * ``random`` — families by size ``n`` and number of levels, with dependent rows,
   conflicts, inequality rows and bounds (seeded);
 * ``teams`` — ``N`` planar robots (``n = 2N``): pairwise clearance inequalities at
-  the top level, a formation task below, speed bounds.
+  the top level, a formation task below, speed bounds;
+* ``feasible`` — a few hundred small hierarchies built to be hard on the back-ends
+  but always solvable (``n`` 2-30, 2-5 levels, inequality rows at every level,
+  conflicting and dependent rows, ``u = 0`` inside the hard constraints): how often
+  a back-end needs the cascade's recovery.
 
 A :class:`Problem` holds one or more hierarchies (a mission's sequence, or one).
 ``save``/``load`` write and read a set as ``.npz`` files anyone can re-run.
@@ -103,6 +107,45 @@ def random_problem(n: int, depth: int, seed: int) -> Problem:
     return Problem(f"random/n{n}-L{depth}-s{seed}", "random", [Hier(levels, lb, ub)], {"seed": seed})
 
 
+def feasible_problem(seed: int) -> Problem:
+    """A random hierarchy that has a lexicographic optimum, made to be hard on the back-ends.
+
+    ``n`` from 2 to 30 and 2 to 5 levels; each level has up to ``n/2`` equality rows
+    (the last one often a combination of the rows above, the first sometimes a
+    multiple of the last) and 1 to ``n/2`` inequality rows (sometimes a pair that
+    cannot both hold); bounds (70 %) and hard rows (50 %) that ``u = 0`` meets, so the
+    hard constraints are never empty.
+    """
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 31))
+    depth = int(rng.integers(2, 6))
+    levels, pool = [], []
+    for _ in range(depth):
+        m = int(rng.integers(0, max(2, n // 2) + 1))
+        p = int(rng.integers(1, max(2, n // 2) + 1))
+        A = rng.standard_normal((m, n))
+        if m and pool and rng.random() < 0.5:  # a row dependent on the levels above
+            above = np.vstack(pool)
+            A[-1] = rng.standard_normal(above.shape[0]) @ above
+        if m > 1 and rng.random() < 0.3:  # rank deficiency inside the level
+            A[0] = A[-1] * rng.uniform(0.5, 2.0)
+        G = rng.standard_normal((p, n))
+        h = rng.standard_normal(p)
+        if p > 1 and rng.random() < 0.3:  # a pair of rows that cannot both hold
+            G[1] = -G[0]
+            h[1] = -h[0] - rng.uniform(0.1, 1.0)
+        levels.append((A, rng.standard_normal(m) * 2.0, G, h))
+        if m:
+            pool.append(A)
+    lb = ub = G0 = h0 = None
+    if rng.random() < 0.7:
+        lb, ub = -rng.uniform(0.1, 2.0, n), rng.uniform(0.1, 2.0, n)
+    if rng.random() < 0.5:
+        rows = int(rng.integers(1, 4))
+        G0, h0 = rng.standard_normal((rows, n)), rng.uniform(0.0, 1.0, rows)
+    return Problem(f"feasible/s{seed}", "feasible", [Hier(levels, lb, ub, G0, h0)], {"seed": seed})
+
+
 def team_problem(robots: int, seed: int = 0) -> Problem:
     """``robots`` planar points: clearance >= 0.1 m between every pair (top), formation (below), |u_i| <= 0.2."""
     rng = np.random.default_rng([robots, seed])
@@ -170,7 +213,7 @@ MISSIONS_DIR = Path(__file__).resolve().parent.parent.parent / "missions"
 
 
 def problem_set(name: str, *, quick: bool = False) -> list[Problem]:
-    """The problems of set ``name`` (``missions``, ``random`` or ``teams``)."""
+    """The problems of set ``name`` (``missions``, ``random``, ``teams`` or ``feasible``)."""
     if name == "missions":
         files = (
             ["move_to_goal.yaml"]
@@ -185,7 +228,9 @@ def problem_set(name: str, *, quick: bool = False) -> list[Problem]:
         return [random_problem(n, d, s) for n in sizes for d in depths for s in seeds]
     if name == "teams":
         return [team_problem(N) for N in ([2, 10] if quick else [2, 5, 10, 20, 50, 100])]
-    raise ValueError(f"unknown problem set {name!r}; expected missions, random or teams")
+    if name == "feasible":
+        return [feasible_problem(seed) for seed in range(20 if quick else 300)]
+    raise ValueError(f"unknown problem set {name!r}; expected missions, random, teams or feasible")
 
 
 def save(problems: list[Problem], folder: Path) -> None:

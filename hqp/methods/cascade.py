@@ -9,314 +9,319 @@ its own inequality rows,
                  + \tfrac12 \epsilon (\|z\|^2 + \|w\|^2)
 
     \text{s.t.}\quad G_k (u_{k-1} + Z z) - w \le h_k,\qquad
-    G_j (u_{k-1} + Z z) \le h_j + w_j^\star + \tau \;\; (j < k),\qquad
-    \text{hard rows and bounds on } u_{k-1} + Z z,
+    G_j (u_{k-1} + Z z) \le h_j + w_j^\star \;\; (j < k,\ \text{held rows}),\qquad
+    \text{hard rows and bounds on } u_{k-1} + Z z .
 
-where :math:`Z` is an orthonormal basis of the null space of every equality row
-above (so those rows keep exactly the values they reached — no equality
-constraint is ever handed to a back-end, which makes dependent rows harmless and
-shrinks the later QPs), :math:`w_j^\star = \max(0, G_j u_j - h_j)` the slack level
-:math:`j` settled on, :math:`\tau` a margin of :data:`MARGIN` (10⁻¹⁰) given to the
-held and hard rows active at :math:`u_{k-1}` (so :math:`z = 0` stays feasible), and
-:math:`\epsilon = \lambda^2 + \epsilon_0` the damping plus a tiny regularisation
-that makes every QP strictly convex (quadprog and DAQP need it). When :math:`Z`
-has no column left, the lower levels cannot move :math:`u` and the cascade stops.
+**What a level fixes.** The residuals of a level at its optimum are unique: its
+cost is a strictly convex function of the vector :math:`(A_k u - b_k,\ \max(0, G_k u - h_k))`,
+each entry convex in :math:`u`, so two optima with different vectors would have a
+better midpoint. Hence every optimum shares :math:`A_k u` and, for each inequality
+row the level had to violate (:math:`w_i^\star > 0`), :math:`g_i^T u = h_i + w_i^\star`.
+Both are *equalities* for the levels below: they shrink :math:`Z` to an orthonormal
+basis of the null space of those rows (projected on the current :math:`Z`), so no
+equality is ever handed to a back-end, dependent rows are harmless, and the later
+QPs shrink. Only the rows the level met (:math:`w_i^\star = 0`) are held as
+inequalities :math:`g_i^T u \le h_i`. Holding a violated row as the inequality
+:math:`g_i^T u \le h_i + w_i^\star` instead, as a plain cascade does, leaves the
+equality implied by a combination of other rows: a feasible set with no interior
+in that direction, which is where active-set and interior-point back-ends fail.
 
-The arithmetic around the back-end calls is compiled
-(:mod:`hqp.methods.cascade_kernels`); this module drives it, calls the back-end and
-turns the kernels' status codes into errors.
+**Margins.** A held, hard or bound row that is active at :math:`u_{k-1}` (or met
+only within the back-end's tolerance) is given a margin :math:`\tau` =
+:data:`MARGIN` (10⁻¹⁰), so :math:`z = 0` stays feasible; a row whose projection on
+:math:`Z` vanishes cannot change any more and is left out of the QP. When a
+back-end still misses a level, :mod:`hqp.methods.attempts` recovers (a wider
+margin, other back-ends) and the solution records it. :math:`\epsilon = \lambda^2 +
+\epsilon_0` is the damping plus a tiny regularisation that makes every QP strictly
+convex. When :math:`Z` has no column left, the lower levels cannot move :math:`u`
+and the cascade stops.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..backends import QP, Backend
-from ..backends.daqp_native import NativeDaqp
-from ..errors import InfeasibleError, InputError, SolverError
+from ..backends import QP
+from ..errors import SolverError
 from ..level import Level
+from ..linalg import null_space, weighted_equality_rows
 from ..problem import Hierarchy
-from . import cascade_kernels as kern
+from ..solution import Recovery
+from .attempts import Attempts
 
 Array = NDArray[np.float64]
 
 #: margin given to rows active at the previous level's solution [row units]: small
-#: enough not to change what the levels below achieve (a margin of 1e-8 moved
-#: lower-level costs by 1e-6 on the test hierarchies), large enough to spare the
-#: active-set back-ends the degenerate vertex that many rows active at z = 0 form
+#: enough not to change what the levels below achieve, large enough to spare the
+#: back-ends a point exactly on many rows at once
 MARGIN = 1e-10
+#: a projected row shorter than this (relative to the row) can no longer move: left out
+PRUNE = 1e-10
+#: an inequality row violated by more than this many tolerances counts as violated
+#: (fixed as an equality below); within it, as met (held as an inequality)
+VIOLATED = 10.0
 
 
 class CascadeResult(NamedTuple):
-    """``u``, which levels were optimised, the back-end's time [s] and iterations, rows held."""
+    """``u`` and how each level was reached."""
 
     u: Array
     optimised: list[bool]
+    level_solvers: tuple[str | None, ...]
+    recovered: tuple[Recovery, ...]
     solve_time: float
     iterations: int
-    held_rows: bool  #: whether inequality rows were held (relaxed by the tolerance) below their level
+    hold_margin: float  #: the largest margin given to held rows (0 when none were held)
 
 
-class _Layout:
-    """Views of one QP's dimensions into the workspace's ``qbuf``, for the back-ends."""
+class _Rows(NamedTuple):
+    """Inequality rows ``G u <= h`` with unit rows ``G``, so that margins and pruning are distances [m of u]."""
 
-    __slots__ = ("qp",)
+    G: Array
+    h: Array
 
-    def __init__(self, qbuf: Array, nx: int, rows: int, nbox: int) -> None:
-        o_f = nx * nx
-        o_a = o_f + nx
-        o_up = o_a + rows * nx
-        o_lo = o_up + nbox + rows
-        H = qbuf[:o_f].reshape(nx, nx)
-        f = qbuf[o_f:o_a]
-        A = qbuf[o_a:o_up].reshape(rows, nx)
-        upper = qbuf[o_up:o_lo]
-        lower = qbuf[o_lo : o_lo + nbox + rows]
-        sense = np.zeros(nbox + rows, dtype=np.intc)
-        self.qp = QP(
-            H,
-            f,
-            A if rows else None,
-            upper[nbox:] if rows else None,
-            lower[:nbox] if nbox else None,
-            upper[:nbox] if nbox else None,
-            stacked=(H, f, A, upper, lower, sense),
+
+def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, rcond: float) -> CascadeResult:
+    """Run the cascade of the module docstring on a validated hierarchy.
+
+    Raises :class:`hqp.InfeasibleError` when the hard constraints admit no ``u`` and
+    :class:`hqp.SolverError` when every attempt at a level failed.
+    """
+    n = hierarchy.n
+    levels = hierarchy.levels
+    u = np.zeros(n)
+    Z: Array | None = None  # None: the identity, nothing fixed yet
+    held: _Rows | None = None  # inequality rows held from the levels above
+    hard = _unit_rows(hierarchy.G, hierarchy.h) if hierarchy.G is not None else None
+    optimised = [False] * len(levels)
+    solvers: list[str | None] = [None] * len(levels)
+    recovered: list[Recovery] = []
+    solve_time, iterations, hold_margin = 0.0, 0, 0.0
+    tolerance = attempts.preset.tolerance
+    for k, level in enumerate(levels):
+        if Z is not None and Z.shape[1] == 0:
+            break  # no freedom left: the levels below cannot move u
+        build = _LevelQP(level, u, Z, held, hard, hierarchy, epsilon, first=k == 0)
+        outcome = attempts.solve(
+            build,
+            slot=k,
+            relaxable=build.n_held > 0,
+            check_feasible=_raise_if_infeasible(hierarchy) if k == 0 else None,
         )
+        solve_time += outcome.solve_time
+        iterations += outcome.iterations
+        answer = outcome.answer
+        if answer is None:
+            name = hierarchy.names[k]
+            raise SolverError(
+                f"level {k} ({name!r}): no back-end solved it (tried: {'; '.join(outcome.failed)}); no u is returned",
+                level=k,
+                level_name=name,
+                solver=attempts.backend.name,
+                status=outcome.failed[0].split(": ", 1)[-1],
+                attempts=tuple(outcome.failed),
+            )
+        if answer.failed:
+            recovered.append(Recovery(k, hierarchy.names[k], tuple(answer.failed), answer.label))
+        if build.n_held:
+            hold_margin = max(hold_margin, MARGIN if answer.relaxed is None else answer.relaxed)
+        tolerance = max(tolerance, answer.tolerance)
+        optimised[k], solvers[k] = True, answer.path
+        z = answer.x[: build.nz]
+        u = u + (z if Z is None else Z @ z)
+        if k + 1 < len(levels):
+            Z, held = _hold(level, u, Z, held, answer.tolerance, rcond)
+    _check_hard(hierarchy, u, tolerance, attempts.backend.name, optimised)
+    return CascadeResult(u, optimised, tuple(solvers), tuple(recovered), solve_time, iterations, hold_margin)
 
 
-class CascadeWorkspace:
-    """The kernels' state arrays, kept from one solve to the next and grown on demand.
+_NO_RHS = np.zeros(0)
 
-    The QPs handed to back-ends are views into ``qbuf``: valid until the next level
-    is built (a back-end that keeps data copies it, as OSQP and ProxQP do).
+
+class _LevelQP:
+    """One level's QP in ``x = (z, w)``, built when called with the held rows' margin (``None``: :data:`MARGIN`).
+
+    The rows other than the level's own are, in order: the held rows (``n_held`` of
+    them, the only ones a wider margin applies to), the hard rows and, once ``Z`` is
+    not the identity, the finite bounds; each in z-space with its right-hand side at
+    ``u``, those whose projection vanished left out.
     """
 
-    def __init__(self, *, epsilon: float, rcond: float, tolerance: float, native: NativeDaqp | None = None) -> None:
-        self.fstate = np.zeros(64)
-        self.istate = np.zeros(kern.I_SIZE, dtype=np.int64)
-        self.qbuf = np.zeros(256)
-        self.tolerance = tolerance
-        self.fstate[kern.F_EPSILON], self.fstate[kern.F_RCOND] = epsilon, rcond
-        self.fstate[kern.F_TOL], self.fstate[kern.F_MARGIN] = tolerance, MARGIN
-        self._layouts: dict[int, _Layout] = {}
-        #: DAQP's structs for the kernels that call it (None: the back-end is called from Python)
-        self.words = None if native is None else native.words()
+    def __init__(
+        self,
+        level: Level,
+        u: Array,
+        Z: Array | None,
+        held: _Rows | None,
+        hard: _Rows | None,
+        hierarchy: Hierarchy,
+        epsilon: float,
+        *,
+        first: bool,
+    ) -> None:
+        A, b = weighted_equality_rows(level)
+        p = level.p
+        nz = u.shape[0] if Z is None else Z.shape[1]
+        M = A if Z is None else A @ Z
+        r = b if first else b - A @ u
+        if p:
+            nx = nz + p
+            P = np.zeros((nx, nx))
+            P[:nz, :nz] = M.T @ M
+            _, wg = level.weights()
+            P.ravel()[nz * (nx + 1) :: nx + 1] = 1.0 if wg is None else wg
+            q = np.zeros(nx)
+            q[:nz] = -(M.T @ r)
+        else:  # the common case: the products are the QP, no copies
+            nx = nz
+            P = M.T @ M
+            q = -(M.T @ r)
+        P.ravel()[:: nx + 1] += epsilon
+        self.P, self.q, self.nz, self.p, self.first = P, q, nz, p, first
 
-    def _grow_state(self, size: int) -> None:
-        """Room for ``size`` values, keeping what is there (the held rows come last)."""
-        new = np.zeros(max(size, 2 * self.fstate.shape[0]))
-        new[: self.fstate.shape[0]] = self.fstate
-        self.fstate = new
-
-    def _grow_qp(self, size: int) -> None:
-        self.qbuf = np.zeros(max(size, 2 * self.qbuf.shape[0]))
-        self._layouts.clear()
-
-    def grown(self, code: int, value: float) -> tuple[Array, Array, Array]:
-        """Grow what a kernel's ``GROW_*`` code asks for; the state arrays to call again with."""
-        if code == kern.GROW_STATE:
-            self._grow_state(int(value))
-        elif code == kern.GROW_QP:
-            self._grow_qp(int(value))
-        else:  # pragma: no cover - callers only pass GROW_* codes
-            raise ValueError(f"not a grow code: {code}")
-        return self.fstate, self.istate, self.qbuf
-
-    def qp(self, key: int) -> QP:
-        """The QP the kernels last built, of dimensions ``key`` (:func:`~hqp.methods.cascade_kernels.layout_key`)."""
-        layout = self._layouts.get(key)
-        if layout is None:
-            mask = (1 << 21) - 1
-            layout = self._layouts[key] = _Layout(self.qbuf, key >> 42, (key >> 21) & mask, key & mask)
-        return layout.qp
-
-
-def _name(levels: tuple[Level, ...], k: int) -> str:
-    return levels[k].name or f"level {k}"
-
-
-def _fail(levels: tuple[Level, ...], k: int, backend: Backend, status: str, why: str) -> SolverError:
-    name = _name(levels, k)
-    return SolverError(
-        f"level {k} ({name!r}): back-end {backend.name!r} {why} (status: {status}); no u is returned",
-        level=k,
-        level_name=name,
-        solver=backend.name,
-        status=status,
-    )
-
-
-def solve_cascade(
-    levels: tuple[Level, ...],
-    lb: Array,
-    ub: Array,
-    G: Array,
-    h: Array,
-    backend: Backend,
-    work: CascadeWorkspace,
-    problem: Callable[[], Hierarchy],
-) -> CascadeResult:
-    """Run the cascade of the module docstring with ``backend``.
-
-    ``lb``/``ub`` have one entry per input (infinite where unbounded), ``G``/``h``
-    are the hard rows (zero rows when there are none); the bounds' values are
-    checked here, by the first kernel. ``problem()`` builds the fully validated
-    hierarchy, asked for only on the rare paths: it raises the precise message for
-    bad bounds, and tells infeasible hard constraints from a back-end's failure.
-    Raises :class:`InputError`, :class:`InfeasibleError` or :class:`SolverError`.
-    Calls the back-end through :meth:`Backend.solve`; see :func:`solve_cascade_daqp`
-    for DAQP called from the kernels.
-    """
-    n_levels = len(levels)
-    tolerance = work.tolerance
-    u = np.empty(lb.shape[0])
-    level = levels[0]
-    args = (lb, ub, G, h, n_levels, level.packed, level.m)
-    code, value, key = kern.first_step(*args, work.fstate, work.istate, work.qbuf)
-    while code == kern.GROW_STATE or code == kern.GROW_QP:  # first calls with a new size only
-        work.grown(code, value)
-        code, value, key = kern.first_step(*args, work.fstate, work.istate, work.qbuf)
-    if code == kern.BAD_BOUNDS:
-        problem()  # raises the message naming the bound
-        raise InputError(f"bounds: invalid entry at index {int(value)}")  # pragma: no cover - safety net
-    solve = 0.0
-    iterations = 0
-    optimised = [False] * n_levels
-    k = 0
-    while True:
-        res = backend.solve_or_fail(work.qp(key), slot=k)
-        solve += res.solve_time
-        iterations += res.iterations
-        if not res.found:
-            if k == 0 and not problem().hard_constraints_feasible():
-                raise InfeasibleError(
-                    "the hard constraints (bounds and G u <= h) admit no u "
-                    f"(back-end {backend.name!r} reported {res.status!r} at level 0)"
-                )
-            raise _fail(levels, k, backend, res.status, "found no solution")
-        optimised[k] = True
-        x = res.x
-        if k + 1 == n_levels:
-            code, value = kern.last_step(x, level.packed, level.m, work.fstate, work.istate, work.qbuf, u)
-            done = True  # the last level holds nothing: no GROW_STATE
+        if p:
+            self.own_G = level.G if Z is None else level.G @ Z
+            self.own_h = level.h if first else level.h - level.G @ u
+        G: list[Array] = []
+        h: list[Array] = []
+        for rows in (held, hard):
+            if rows is not None:
+                G.append(rows.G if Z is None else rows.G @ Z)
+                h.append(rows.h if first else rows.h - rows.G @ u)
+        self.n_held = 0 if held is None else held.h.shape[0]
+        self.box: tuple[Array, Array] | None = None
+        if hierarchy.has_bounds:
+            if Z is None:  # native box bounds on z
+                self.box = (hierarchy.lb_or_inf - u, hierarchy.ub_or_inf - u)
+            else:  # the finite bounds as unit rows in u, projected on Z
+                up, down = hierarchy.finite_bounds
+                if up is None:
+                    G += [Z, -Z]
+                    h += [hierarchy.ub - u, u - hierarchy.lb]
+                else:
+                    G += [Z[up], -Z[down]]
+                    h += [hierarchy.ub_or_inf[up] - u[up], u[down] - hierarchy.lb_or_inf[down]]
+        if len(G) > 1:
+            G, h = np.concatenate(G), np.concatenate(h)
+        elif G:
+            G, h = G[0], h[0]
         else:
-            nxt = levels[k + 1]
-            code, value, key = kern.next_step(
-                x, level.packed, level.m, nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf
-            )
-            if code <= kern.GROW_STATE:
-                code, value, key = _grown(code, value, work, x, level, nxt)
-            done = code == kern.EMPTY  # no freedom left: the levels below cannot move u
-            if done:
-                code, value = kern.finish(work.fstate, work.istate, u)
-        _raise_for(code, value, levels, k, backend, tolerance, problem)
-        if done:
-            return CascadeResult(u, optimised, solve, iterations, work.istate[kern.I_NHELD] > 0)
-        k += 1
-        level = levels[k]
+            G, h = np.zeros((0, nz)), _NO_RHS
+        if Z is not None and G.shape[0]:
+            # a unit row whose projection on Z vanished cannot move any more: it was met at the
+            # level that fixed it, and kept it would hand the back-end a row 0 <= margin
+            keep = (G * G).sum(axis=1) > PRUNE * PRUNE
+            if not keep.all():
+                self.n_held = int(keep[: self.n_held].sum())
+                G, h = G[keep], h[keep]
+        self.others_G, self.others_h = G, h
+
+    def __call__(self, margin: float | None) -> QP:
+        nz, p = self.nz, self.p
+        h = self.others_h
+        if not self.first:
+            # rows active at u (or met within the tolerance the level above was accepted at)
+            # get a margin, so that z = 0 is feasible; held rows get the wider one when asked
+            h = np.maximum(h, MARGIN)
+            if margin is not None and self.n_held:
+                h[: self.n_held] = np.maximum(h[: self.n_held], margin)
+        lb = ub = None
+        if self.box is not None:
+            lb, ub = self.box
+            if not self.first:
+                lb, ub = np.minimum(lb, -MARGIN), np.maximum(ub, MARGIN)
+            if p:  # the slacks are free
+                lb = np.concatenate((lb, np.full(p, -np.inf)))
+                ub = np.concatenate((ub, np.full(p, np.inf)))
+        if not p:
+            if not h.shape[0]:
+                return QP(self.P, self.q, None, None, lb, ub)
+            return QP(self.P, self.q, self.others_G, h, lb, ub)
+        rows = p + h.shape[0]
+        G = np.zeros((rows, nz + p))
+        G[:p, :nz] = self.own_G
+        G[:p, nz:] = -np.eye(p)
+        if h.shape[0]:
+            G[p:, :nz] = self.others_G
+        return QP(self.P, self.q, G, np.concatenate((self.own_h, h)), lb, ub)
 
 
-def solve_cascade_daqp(
-    levels: tuple[Level, ...],
-    lb: Array,
-    ub: Array,
-    G: Array,
-    h: Array,
-    backend: Backend,
-    work: CascadeWorkspace,
-    problem: Callable[[], Hierarchy],
-) -> CascadeResult:
-    """:func:`solve_cascade` with DAQP called from the kernels: one compiled call per level.
-
-    Needs a workspace made with ``native`` (:mod:`hqp.backends.daqp_native`). The
-    solve time reported is DAQP's own (its setup and solve, as it measures them).
-    """
-    n_levels = len(levels)
-    last = n_levels - 1
-    u = np.empty(lb.shape[0])
-    fstate, istate, qbuf, words = work.fstate, work.istate, work.qbuf, work.words
-    level = levels[0]
-    code, value = kern.daqp_first(
-        lb, ub, G, h, n_levels, level.packed, level.m, last == 0, fstate, istate, qbuf, words, u
-    )
-    while code == kern.GROW_STATE or code == kern.GROW_QP:  # a new size: grow, run again
-        fstate, istate, qbuf = work.grown(code, value)
-        code, value = kern.daqp_first(
-            lb, ub, G, h, n_levels, level.packed, level.m, last == 0, fstate, istate, qbuf, words, u
-        )
-    k = 0
-    while code == kern.OK and k < last:
-        k += 1
-        level = levels[k]
-        code, value = kern.daqp_next(level.packed, level.m, k == last, fstate, istate, qbuf, words, u)
-        while code == kern.GROW_STATE or code == kern.GROW_QP:
-            fstate, istate, qbuf = work.grown(code, value)
-            code, value = kern.daqp_next(level.packed, level.m, k == last, fstate, istate, qbuf, words, u)
-    if code == kern.OK:  # the common case: every level optimised
-        optimised = [True] * n_levels
-    else:
-        if code == kern.EMPTY:  # no freedom left: the levels below cannot move u
-            code, value = kern.finish(fstate, istate, u)
-        optimised = [j < k or (j == k and code != kern.SOLVER_FAILED) for j in range(n_levels)]
-        _raise_for(code, value, levels, k, backend, work.tolerance, problem)
-    return CascadeResult(u, optimised, fstate[kern.F_SOLVE_TIME], int(istate[kern.I_ITER]), istate[kern.I_NHELD] > 0)
+def _hold(level: Level, u: Array, Z: Array | None, held: _Rows | None, tolerance: float, rcond: float):
+    """What the level fixes for the levels below (module docstring): a smaller ``Z``, more held rows."""
+    A, _ = weighted_equality_rows(level)
+    fixed = A
+    if level.p:
+        G, h = level.G, level.h
+        v = G @ u - h
+        _, wg = level.weights()
+        on = np.ones(level.p, dtype=bool) if wg is None else wg > 0  # weight 0: the row is off
+        violated = on & (v > VIOLATED * tolerance * (1.0 + np.abs(h)))
+        met = on & ~violated
+        if violated.any():
+            fixed = np.vstack([A, G[violated]])
+        if met.any():
+            new = _unit_rows(G[met], h[met] + np.maximum(v[met], 0.0))
+            held = new if held is None else _Rows(np.vstack([held.G, new.G]), np.concatenate([held.h, new.h]))
+    if fixed.shape[0]:
+        norms = np.sqrt((fixed * fixed).sum(axis=1))
+        if not norms.all():  # rows of weight 0 fix nothing
+            fixed, norms = fixed[norms > 0], norms[norms > 0]
+        # unit rows: the rank test is against 1, whatever the rows' scales
+        F = fixed / norms[:, None] if Z is None else (fixed / norms[:, None]) @ Z
+        if F.shape[0]:
+            null = null_space(F, rcond=rcond, scale=1.0)
+            Z = null if Z is None else Z @ null
+    return Z, held
 
 
-def _raise_for(
-    code: int,
-    value: float,
-    levels: tuple[Level, ...],
-    k: int,
-    backend: Backend,
-    tolerance: float,
-    problem: Callable[[], Hierarchy],
-) -> None:
-    """Raise the error a kernel's code stands for at level ``k`` (none for OK and EMPTY)."""
-    if code == kern.BAD_BOUNDS:
-        problem()  # raises the message naming the bound
-        raise InputError(f"bounds: invalid entry at index {int(value)}")  # pragma: no cover - safety net
-    if code == kern.SOLVER_FAILED:
-        flag = int(value)
-        status = backend._STATUS.get(flag, f"exit flag {flag}")
-        if k == 0 and not problem().hard_constraints_feasible():
-            raise InfeasibleError(
-                "the hard constraints (bounds and G u <= h) admit no u "
-                f"(back-end {backend.name!r} reported {status!r} at level 0)"
-            )
-        raise _fail(levels, k, backend, status, "found no solution")
-    if code == kern.VIOLATED:
-        why = f"returned a point violating its constraints by {value:.3g} (tolerance {tolerance:g})"
-        raise _fail(levels, k, backend, "optimal", why)
-    if code == kern.NOT_FINITE:
-        raise _fail(levels, k, backend, "optimal", f"returned a point with NaN or inf (entry {int(value)})")
-    if code == kern.HARD_VIOLATED:
-        why = f"left the hard constraints violated by {value:.3g} (tolerance {tolerance:g})"
-        raise _fail(levels, k, backend, "hard constraints violated", why)
-    if code != kern.OK and code != kern.EMPTY:  # never a u the kernels did not finish
+def _unit_rows(G: Array, h: Array) -> _Rows:
+    """``G u <= h`` with each row scaled to unit norm (zero rows kept as they are)."""
+    norms = np.sqrt((G * G).sum(axis=1))
+    norms[norms == 0] = 1.0
+    return _Rows(G / norms[:, None], h / norms)
+
+
+def _raise_if_infeasible(hierarchy: Hierarchy):
+    def check() -> None:
+        conflict = hierarchy.hard_conflict()
+        if conflict is not None:
+            raise conflict
+
+    return check
+
+
+def hard_violation(hierarchy: Hierarchy, u: Array) -> float:
+    """Largest violation of the bounds and hard rows at ``u`` (0 when they hold)."""
+    v = 0.0
+    if hierarchy.lb is not None:
+        v = max(v, float((hierarchy.lb - u).max()))
+    if hierarchy.ub is not None:
+        v = max(v, float((u - hierarchy.ub).max()))
+    if hierarchy.G is not None:
+        v = max(v, float((hierarchy.G @ u - hierarchy.h).max(initial=0.0)))
+    return v
+
+
+def _check_hard(hierarchy: Hierarchy, u: Array, tolerance: float, solver: str, optimised: list[bool]) -> None:
+    """The safety net: every level's QP held the hard rows, so the final ``u`` must too."""
+    viol = hard_violation(hierarchy, u)
+    if viol <= tolerance:
+        return
+    scale = 1.0
+    for arr in (hierarchy.lb, hierarchy.ub, hierarchy.h):
+        if arr is not None and arr.size:
+            fin = arr[np.isfinite(arr)]
+            scale = max(scale, 1.0 + float(np.max(np.abs(fin), initial=0.0)))
+    if viol > tolerance * scale + MARGIN * sum(optimised):
+        k = max(i for i, done in enumerate(optimised) if done)
         raise SolverError(
-            f"level {k}: internal error (kernel code {code}); no u is returned",
+            f"level {k}: the cascade left the hard constraints violated by {viol:.3g} "
+            f"(tolerance {tolerance:g}); no u is returned",
             level=k,
-            level_name=_name(levels, k),
-            solver=backend.name,
-            status=f"code {code}",
+            level_name=hierarchy.names[k],
+            solver=solver,
+            status="hard constraints violated",
         )
-
-
-def _grown(
-    code: int, value: float, work: CascadeWorkspace, x: Array, level: Level, nxt: Level
-) -> tuple[int, float, int]:
-    """Grow the arrays a kernel found too small and redo its step (rare: first calls only)."""
-    key = 0
-    while code == kern.GROW_STATE:  # nothing was changed: take x in again
-        work.grown(code, value)
-        code, value, key = kern.next_step(
-            x, level.packed, level.m, nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf
-        )
-    while code == kern.GROW_QP:  # x was taken in: build the next QP again
-        work.grown(code, value)
-        code, value, key = kern.rebuild(nxt.packed, nxt.m, work.fstate, work.istate, work.qbuf)
-    return code, value, key

@@ -24,12 +24,11 @@ from __future__ import annotations
 
 import time
 from ctypes import c_int
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..backends.direct import BIG
-from ..errors import InfeasibleError, SolverError
 from ..linalg import weighted_equality_rows
 from ..problem import Hierarchy
 
@@ -37,19 +36,21 @@ from ..problem import Hierarchy
 HESSIAN = 1e-8
 
 
-def solve_daqp_hierarchy(
-    hierarchy: Hierarchy, settings: dict[str, Any], *, epsilon: float, tolerance: float
-) -> tuple[np.ndarray, float, float]:
-    """Returns ``(u, build_time, solve_time)``."""
-    import daqp
+class HierarchyOutcome(NamedTuple):
+    """DAQP's answer for the whole hierarchy: ``u`` (``None`` when it missed) and why."""
 
-    t0 = time.perf_counter()
+    u: np.ndarray | None
+    status: str
+    solve_time: float
+
+
+def daqp_hierarchy_arguments(hierarchy: Hierarchy, *, epsilon: float) -> tuple[tuple, dict[str, Any]]:
+    """The positional arguments and ``break_points`` of the one ``daqp.solve`` call (module docstring)."""
     n = hierarchy.n
     sizes = [level.m + level.p for level in hierarchy.levels]
     ne = sum(sizes)
     nx = n + ne
-    lo_b = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
-    hi_b = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
+    lo_b, hi_b = hierarchy.lb_or_inf, hierarchy.ub_or_inf
     hard_G = hierarchy.G if hierarchy.G is not None else np.zeros((0, n))
     hard_h = hierarchy.h if hierarchy.h is not None else np.zeros(0)
     # rows: [hard G | linking equalities | unit rows of each level]; simple bounds on u first
@@ -84,42 +85,35 @@ def solve_daqp_hierarchy(
         breaks.append(n + r)
     sense = np.zeros(bu.shape[0], dtype=c_int)
     H = max(epsilon, HESSIAN) * np.eye(nx)
-    t1 = time.perf_counter()
+    return (H, np.zeros(nx), A, bu, bl, sense), {"break_points": np.array(breaks, dtype=c_int)}
+
+
+def solve_daqp_hierarchy(
+    hierarchy: Hierarchy, settings: dict[str, Any], *, epsilon: float, tolerance: float
+) -> HierarchyOutcome:
+    """One ``daqp.solve`` for the whole hierarchy; a miss is returned, not raised (the solver recovers)."""
+    import daqp
+
+    n = hierarchy.n
+    args, extra = daqp_hierarchy_arguments(hierarchy, epsilon=epsilon)
+    t0 = time.perf_counter()
     try:
-        x, _, flag, _ = daqp.solve(
-            H, np.zeros(nx), A, bu, bl, sense, break_points=np.array(breaks, dtype=c_int), **settings
-        )
+        x, _, flag, _ = daqp.solve(*args, **extra, **settings)
     except (TypeError, ValueError) as exc:  # a setting DAQP does not know or cannot take
-        raise SolverError(
-            f"back-end 'daqp_hierarchical' refused its settings: {exc}; no u is returned",
-            level=None,
-            level_name=None,
-            solver="daqp_hierarchical",
-            status=type(exc).__name__,
-        ) from None
-    t2 = time.perf_counter()
+        return HierarchyOutcome(None, f"its settings were refused ({exc})", time.perf_counter() - t0)
+    dt = time.perf_counter() - t0
     if flag <= 0:
-        if not hierarchy.hard_constraints_feasible():
-            raise InfeasibleError("the hard constraints (bounds and G u <= h) admit no u")
-        raise SolverError(
-            f"back-end 'daqp_hierarchical' failed on the whole hierarchy (exit flag {flag}); no u is returned",
-            level=None,
-            level_name=None,
-            solver="daqp_hierarchical",
-            status=f"exit flag {flag}",
-        )
+        return HierarchyOutcome(None, f"exit flag {flag}", dt)
     u = np.asarray(x)[:n]
     if not np.isfinite(u).all():
-        raise SolverError(
-            "back-end 'daqp_hierarchical' returned a point with NaN or inf; no u is returned",
-            level=None,
-            level_name=None,
-            solver="daqp_hierarchical",
-            status=f"exit flag {flag}",
-        )
-    viol = max(float(np.max(lo_b - u)), float(np.max(u - hi_b)), float(np.max(hard_G @ u - hard_h, initial=0.0)))
+        return HierarchyOutcome(None, "a point with NaN or inf", dt)
+    hard_G = hierarchy.G if hierarchy.G is not None else np.zeros((0, n))
+    hard_h = hierarchy.h if hierarchy.h is not None else np.zeros(0)
+    viol = max(
+        float(np.max(hierarchy.lb_or_inf - u)),
+        float(np.max(u - hierarchy.ub_or_inf)),
+        float(np.max(hard_G @ u - hard_h, initial=0.0)),
+    )
     if viol > tolerance * (1.0 + float(np.max(np.abs(hard_h), initial=0.0))):
-        raise InfeasibleError(
-            f"the hard constraints (bounds and G u <= h) admit no u: DAQP's hierarchy violates them by {viol:.3g}"
-        )
-    return u, t1 - t0, t2 - t1
+        return HierarchyOutcome(None, f"a point violating the hard constraints by {viol:.3g}", dt)
+    return HierarchyOutcome(u, "optimal", dt)

@@ -1,0 +1,278 @@
+"""The cascade never refuses a feasible hierarchy, is accurate to 1e-6, and says what it recovered."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from reference import conditional_optima
+
+import hqp
+from hqp.backends import QP, Backend, QPResult, make_backend
+from hqp.bench.problems import feasible_problem
+
+#: the back-ends issue 9 calls exact: each level within 1e-6 (relative) of the lexicographic optimum
+EXACT = ["daqp", "quadprog", "clarabel", "piqp", "proxqp", "qpsolvers:proxqp"]
+#: the others never refuse either; their measured accuracy (docs/engine.md) is looser
+OTHERS = {"osqp": 1e-5, "highs": 1e-6, "daqp_hierarchical": None}
+ACCURACY = 1e-6
+
+
+def solve_case(pb, solver, **kw):
+    hr = pb.hierarchies[0]
+    return hqp.solve(hr.as_levels(), solver=solver, **hr.bounds(), **kw)
+
+
+def worst_error(pb, sol):
+    """max over levels of (cost - best reachable) / (1 + best): 0 or less is optimal."""
+    hr = pb.hierarchies[0]
+    best = conditional_optima(hr.levels, hr.n, sol.u, hr.lb, hr.ub, hr.G, hr.h)
+    return float(np.max((sol.costs - best) / (1 + np.abs(best))))
+
+
+def hard_violation(pb, u):
+    hr = pb.hierarchies[0]
+    v = 0.0
+    if hr.lb is not None:
+        v = max(v, float(np.max(hr.lb - u)), float(np.max(u - hr.ub)))
+    if hr.G is not None:
+        v = max(v, float(np.max(hr.G @ u - hr.h)))
+    return v
+
+
+def test_every_backend_of_the_tables_is_installed():
+    # the dev extra installs them all: a missing one would silently shrink the test matrix
+    have = set(hqp.installed_solvers())
+    assert set(EXACT) | set(OTHERS) <= have
+
+
+@pytest.mark.parametrize("solver", EXACT)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_an_exact_backend_solves_every_feasible_hierarchy_to_the_optimum(solver, seed):
+    pb = feasible_problem(seed)
+    sol = solve_case(pb, solver)  # never SolverError: the hard constraints are feasible
+    assert worst_error(pb, sol) <= ACCURACY
+    assert hard_violation(pb, sol.u) <= 1e-6
+    assert len(sol.level_solvers) == len(pb.hierarchies[0].levels)
+
+
+@pytest.mark.parametrize("solver", EXACT)
+def test_a_few_hundred_feasible_hierarchies_none_refused_none_off(solver):
+    """The done-when of issue 9 on a fixed batch: 300 hierarchies, n 2-30, 2-5 levels."""
+    errors = []
+    for seed in range(300):
+        pb = feasible_problem(seed)
+        errors.append(worst_error(pb, solve_case(pb, solver)))
+    worst = max(errors)
+    assert worst <= ACCURACY, f"{solver}: worst level error {worst:.2e} (seed {int(np.argmax(errors))})"
+
+
+@pytest.mark.parametrize("solver", list(OTHERS))
+def test_the_other_backends_never_refuse_either(solver):
+    for seed in range(100):
+        pb = feasible_problem(seed)
+        sol = solve_case(pb, solver)
+        assert hard_violation(pb, sol.u) <= 1e-5
+        if OTHERS[solver] is not None:
+            assert worst_error(pb, sol) <= OTHERS[solver], f"seed {seed}"
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog", "clarabel", "piqp", "proxqp", "osqp"])
+def test_the_same_call_gives_the_same_u_bit_for_bit(solver):
+    # seeds where ProxQP's dense solver gave two different answers (or an answer and a refusal)
+    for seed in (8, 13, 21, 31, 45, 58):
+        pb = feasible_problem(seed)
+        first = solve_case(pb, solver)
+        for _ in range(8):
+            again = solve_case(pb, solver)
+            assert again.u.tobytes() == first.u.tobytes(), f"seed {seed}"
+            assert again.recovered == first.recovered
+
+
+def test_the_workspace_serves_a_big_hierarchy_and_small_ones_after():
+    """The test that failed on AVX-512 machines: a 24-variable, 5-level hierarchy between two small ones."""
+    rng = np.random.default_rng(3)
+    n = 24
+    rows = [(rng.standard_normal((2, n)), rng.standard_normal(2), rng.standard_normal((8, n)), rng.random(8))]
+    rows += [
+        (rng.standard_normal((2, n)), rng.standard_normal(2), rng.standard_normal((8, n)), rng.random(8))
+        for _ in range(4)
+    ]
+    big = [hqp.Level(A=A, b=b, G=G, h=h) for A, b, G, h in rows]
+    small = [hqp.Level(A=[1.0, 1.0], b=[1.0]), hqp.Level(A=np.eye(2), b=[2.0, 0.0])]
+    lb, ub = -np.ones(n), np.ones(n)
+    for solver in EXACT:
+        loop = hqp.HierarchySolver("hqp", solver)
+        before = loop.solve(small).u
+        sol = loop.solve(big, lb=lb, ub=ub)
+        best = conditional_optima(rows, n, sol.u, lb, ub)
+        assert np.all(sol.costs <= best + ACCURACY * (1 + np.abs(best))), solver
+        np.testing.assert_allclose(loop.solve(small).u, before, atol=1e-9)
+        np.testing.assert_allclose(before, [1.5, -0.5], atol=1e-7)  # u1 + u2 = 1, nearest (2, 0)
+
+
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux") or os.uname().machine != "x86_64",
+    reason="OpenBLAS's x86-64 kernels (OPENBLAS_CORETYPE) exist on x86-64 Linux only",
+)
+def test_the_outcome_does_not_depend_on_the_cpus_blas_kernels():
+    """Issue 9's CI failure came from OpenBLAS picking other kernels on other CPUs: the same
+    batch under the AVX2, AVX and SSE3 kernels (every x86-64 CPU with AVX2 runs them) must
+    give no refusal and the same level costs within the accuracy guarantee (each within 1e-6
+    of the optimum, so within 2e-6 of each other; measured: 1.8e-7 at most)."""
+    script = (
+        "import numpy as np, hqp\n"
+        "from hqp.bench.problems import feasible_problem\n"
+        "out = []\n"
+        "for seed in range(60):\n"
+        "    hr = feasible_problem(seed).hierarchies[0]\n"
+        "    sol = hqp.solve(hr.as_levels(), **hr.bounds())\n"
+        "    out.append(sol.costs.sum())\n"
+        "print(' '.join(repr(float(c)) for c in out))\n"
+    )
+    results = {}
+    for kernel in ("Haswell", "Sandybridge", "Prescott"):
+        env = {**os.environ, "OPENBLAS_CORETYPE": kernel}
+        done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, f"{kernel}: {done.stderr[-2000:]}"
+        results[kernel] = np.array([float(c) for c in done.stdout.split()])
+    ref = results["Haswell"]
+    for kernel, costs in results.items():
+        np.testing.assert_allclose(costs, ref, rtol=2 * ACCURACY, atol=1e-9, err_msg=kernel)
+
+
+# --- recovery, told --------------------------------------------------------------------------
+
+
+class Refusing(Backend):
+    """A back-end that reports every QP infeasible (what DAQP did on degenerate levels)."""
+
+    name = "refusing"
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        return QPResult(None, False, "infeasible")
+
+
+class NanAtLevel(Backend):
+    """quadprog, except that its point at one level is NaN."""
+
+    name = "nan-at-level"
+
+    def __init__(self, level: int) -> None:
+        super().__init__()
+        self.level = level
+        self.inner = make_backend("quadprog", "high", {})[0]
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        res = self.inner.solve(qp, slot)
+        return QPResult(np.full_like(res.x, np.nan), True, "optimal") if slot == self.level else res
+
+
+def two_levels():
+    return [hqp.Level(A=[1.0, 1.0], b=[1.0], name="top"), hqp.Level(A=np.eye(2), b=[3.0, 0.0], name="goal")]
+
+
+def test_a_refused_level_is_recovered_by_the_next_backend_and_the_solution_says_so():
+    sol = hqp.solve(two_levels(), solver=Refusing(), lb=[-2, -2], ub=[2, 2], fallbacks=["quadprog"])
+    np.testing.assert_allclose(sol.u, [2.0, -1.0], atol=1e-7)  # u1 + u2 = 1, nearest (3, 0) in the box
+    assert sol.solver == "refusing"
+    assert sol.level_solvers == ("quadprog", "quadprog")
+    assert [r.level for r in sol.recovered] == [0, 1]
+    top = sol.recovered[0]
+    assert top.failed == ("refusing: infeasible",)
+    assert top.answered == "quadprog"
+    assert str(top) == "level 0 ('top'): refusing: infeasible; answered by quadprog"
+
+
+def test_a_nan_point_is_a_miss_recovered_at_its_level_only():
+    sol = hqp.solve(two_levels(), solver=NanAtLevel(1), lb=[-5, -5], ub=[5, 5], fallbacks=["daqp"])
+    np.testing.assert_allclose(sol.u, [2.0, -1.0], atol=1e-7)
+    assert sol.level_solvers == ("nan-at-level", "daqp")
+    (rec,) = sol.recovered
+    assert rec.level == 1
+    assert rec.failed[0] == "nan-at-level: a point with NaN or inf"
+
+
+def test_without_recovery_the_first_miss_is_a_solver_error_naming_level_and_backend():
+    with pytest.raises(hqp.SolverError) as info:
+        hqp.solve(two_levels(), solver=NanAtLevel(1), lb=[-5, -5], ub=[5, 5], recover=False)
+    err = info.value
+    assert (err.level, err.level_name, err.solver) == (1, "goal", "nan-at-level")
+    assert err.attempts == ("nan-at-level: a point with NaN or inf",)
+    assert "no u is returned" in str(err)
+
+
+def test_when_every_attempt_fails_the_error_lists_them_all():
+    with pytest.raises(hqp.SolverError) as info:
+        hqp.solve(two_levels(), solver=Refusing(), lb=[-2, -2], ub=[2, 2], fallbacks=[Refusing()])
+    assert info.value.attempts == ("refusing: infeasible", "refusing: infeasible")
+    assert "level 0 ('top')" in str(info.value)
+
+
+def test_held_rows_are_relaxed_before_another_backend_is_asked():
+    class RefusesTightHolds(Backend):
+        """quadprog, but it refuses a QP whose held rows sit closer than 1e-9 to their bound."""
+
+        name = "tight"
+
+        def __init__(self):
+            super().__init__()
+            self.inner = make_backend("quadprog", "high", {})[0]
+
+        def solve(self, qp: QP, slot: int = 0) -> QPResult:
+            if slot == 2 and qp.h is not None and np.min(qp.h, initial=1.0) < 1e-9:
+                return QPResult(None, False, "infeasible")
+            return self.inner.solve(qp, slot)
+
+    # a set-based wall u1 <= 0.5; then u1 + u2 = 2 ends on the wall (the held row active); then a
+    # goal that pulls along u1 + u2 = 2 into the wall: its QP starts on the held row
+    levels = [
+        hqp.Level(G=[[1.0, 0.0]], h=[0.5], name="wall"),
+        hqp.Level(A=[1.0, 1.0], b=[2.0], name="line"),
+        hqp.Level(A=np.eye(2), b=[1.0, 1.0], name="goal"),
+    ]
+    sol = hqp.solve(levels, solver=RefusesTightHolds(), fallbacks=[])
+    np.testing.assert_allclose(sol.u, [0.5, 1.5], atol=2e-6)
+    (rec,) = sol.recovered
+    assert rec.level == 2
+    assert rec.answered == "tight with held rows relaxed by 1e-06"
+    assert sol.hold_tolerance == pytest.approx(1e-6)
+
+
+def test_infeasible_hard_constraints_name_the_rows_and_bounds_in_conflict():
+    # u1 + u2 <= -1 with u in [0, 1]^2, and a harmless row u1 - u2 <= 5
+    G, h = [[1.0, 1.0], [1.0, -1.0]], [-1.0, 5.0]
+    for solver in ("daqp", "quadprog", "clarabel", "daqp_hierarchical"):
+        with pytest.raises(hqp.InfeasibleError) as info:
+            hqp.solve(two_levels(), solver=solver, lb=[0, 0], ub=[1, 1], G=G, h=h)
+        err = info.value
+        assert err.rows == (0,)
+        assert set(err.bounds) == {"lb[0]", "lb[1]"}
+        assert err.violation == pytest.approx(1.0)
+        assert "row 0 of G u <= h and the bounds" in str(err)
+
+
+def test_weighted_recovers_too_and_says_so():
+    sol = hqp.solve(two_levels(), method="weighted", solver=Refusing(), lb=[-5, -5], ub=[5, 5], fallbacks=["daqp"])
+    ref = hqp.solve(two_levels(), method="weighted", solver="daqp", lb=[-5, -5], ub=[5, 5])
+    np.testing.assert_allclose(sol.u, ref.u, atol=1e-9)
+    (rec,) = sol.recovered
+    assert rec.level is None
+    assert rec.answered == "daqp"
+
+
+def test_daqp_hierarchical_falls_back_to_the_cascade_when_it_misses():
+    # a setting DAQP refuses makes its hierarchical call fail; the cascade answers (its levels
+    # by quadprog, DAQP being refused the same setting there)
+    sol = hqp.solve(two_levels(), solver="daqp_hierarchical", lb=[-5, -5], ub=[5, 5], iter_limit="many")
+    ref = hqp.solve(two_levels(), solver="quadprog", lb=[-5, -5], ub=[5, 5])
+    np.testing.assert_allclose(sol.u, ref.u, atol=1e-9)
+    assert sol.solver == "daqp_hierarchical"
+    first = sol.recovered[0]
+    assert first.level is None
+    assert first.failed[0].startswith("daqp_hierarchical: its settings were refused")
+    assert first.answered == "the cascade (daqp)"
+    assert sol.level_solvers == ("quadprog", "quadprog")
