@@ -38,28 +38,40 @@ def main() -> None:
     """
 
 
-def _simulate(mission, path: str, seed, coordination, solver, quiet: bool):
-    from .sim import Simulation
+def _simulate(sim, path: str, quiet: bool, on_row=None):
+    """Run ``sim`` (progress bar on a terminal); returns ``(trace, stopped, exit code)``.
 
-    sim = Simulation(mission, seed=seed, coordination=coordination, solver=solver)
-    if quiet or not sys.stderr.isatty():
-        return sim, sim.run()
-    with click.progressbar(length=1000, label=f"{Path(path).name} [{sim.method}]", file=sys.stderr) as bar:
-        done = [0]
+    Ctrl-C and a step no back-end could solve (policy ``stop``) end the run, not the
+    program: the trace up to the last complete step comes back with why it stopped.
+    """
+    from .sim.runner import RunFailed
 
-        def tick(fraction: float) -> None:
-            n = int(1000 * fraction)
-            bar.update(n - done[0])
-            done[0] = n
+    stopped, code = None, 0
+    try:
+        if quiet or not sys.stderr.isatty():
+            sim.run(on_row=on_row)
+        else:
+            with click.progressbar(length=1000, label=f"{Path(path).name} [{sim.method}]", file=sys.stderr) as bar:
+                done = [0]
 
-        trace = sim.run(progress=tick)
-        bar.update(1000 - done[0])
-    return sim, trace
+                def tick(fraction: float) -> None:
+                    n = int(1000 * fraction)
+                    bar.update(n - done[0])
+                    done[0] = n
+
+                sim.run(progress=tick, on_row=on_row)
+    except KeyboardInterrupt:
+        stopped, code = "interrupted", 130
+    except RunFailed as exc:
+        stopped, code = str(exc), 1
+    return sim.trace, stopped, code
 
 
 def _report(summary: dict) -> str:
     r = summary["result"]
-    parts = [f"{summary['method']:<12}", f"final state {r['final_state']}"]
+    parts = [f"{summary['method']:<12}"]
+    if r:
+        parts.append(f"final state {r['final_state']}")
     if "final_error" in r:
         parts.append(f"error {1000 * r['final_error']:.1f} mm ({'reached' if r['goal_reached'] else 'not reached'})")
     for name, c in r.get("min_clearance", {}).items():
@@ -67,8 +79,22 @@ def _report(summary: dict) -> str:
     if "kicks" in r:
         parts.append(f"kicks {r['kicks']}, {'scored' if r['scored'] else 'not scored'}")
     t = summary["timing"]
-    parts.append(f"{1e6 * t['mean_step_time']:.0f} us/step, {t['realtime_factor']:.0f}x real time")
-    return "  ".join(parts)
+    if t["mean_step_time"] is not None:
+        parts.append(f"{1e6 * t['mean_step_time']:.0f} us/step")
+    if t["realtime_factor"] is not None:
+        parts.append(f"{t['realtime_factor']:.0f}x real time")
+    lines = ["  ".join(parts)]
+    solver = summary["solver_report"]
+    if solver["recovered_qps"]:
+        lines.append(
+            f"  solver: {solver['recovered_qps']} QPs missed by the first back-end and recovered, in "
+            f"{solver['steps_with_recovery']} steps; first: {solver['recovery_examples'][0]}"
+        )
+    if solver["failed_steps"]:
+        lines.append(f"  solver: {solver['failed_steps']} steps not solved; first: {solver['failure_examples'][0]}")
+    if summary["stopped"]:
+        lines.append(f"  stopped after {summary['steps']} steps: {summary['stopped']}")
+    return "\n".join(lines)
 
 
 @main.command()
@@ -80,27 +106,37 @@ def _report(summary: dict) -> str:
 @click.option("--animation/--no-animation", default=None, help="Write animation.gif (default: the file's outputs).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def run(mission, out, seed, coordination, solver, animation, quiet) -> None:
-    """Run MISSION; write trajectory.csv, summary.json and figures to --out."""
+    """Run MISSION; write trajectory.csv (as it goes), summary.json and figures to --out.
+
+    Ctrl-C or a step no back-end can solve stops the run: what was simulated is
+    written, summary.json says why it stopped, and the exit status is 130 or 1.
+    """
     from .mission import load_mission
-    from .sim import outputs
+    from .sim import Simulation, outputs
 
     with _bad_input_exits_2():
         spec = load_mission(mission)
-        sim, trace = _simulate(spec, mission, seed, coordination, solver, quiet)
+        sim = Simulation(spec, seed=seed, coordination=coordination, solver=solver)
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    outputs.write_trajectory(trace, folder / "trajectory.csv")
-    summary = outputs.summarize(spec, trace, sim.method, sim.solver_name, sim.seed)
+    writer = outputs.TrajectoryWriter(folder / "trajectory.csv", ball=spec.world.ball is not None)
+    try:
+        trace, stopped, code = _simulate(sim, mission, quiet, on_row=writer)
+    finally:
+        writer.close()
+    summary = outputs.summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
     outputs.write_summary(summary, folder / "summary.json")
     written = ["trajectory.csv", "summary.json"]
-    if spec.outputs.figures:
+    if trace.t and spec.outputs.figures:
         outputs.figure(spec, {sim.method: trace}, folder / "figure.png")
         written.append("figure.png")
-    if animation or (animation is None and spec.outputs.animation):
+    if trace.t and (animation or (animation is None and spec.outputs.animation)):
         outputs.animation(spec, trace, folder / "animation.gif")
         written.append("animation.gif")
     click.echo(_report(summary))
     click.echo(f"wrote {', '.join(written)} to {folder}")
+    if code:
+        sys.exit(code)
 
 
 @main.command()
@@ -120,7 +156,7 @@ def compare(mission, coordination, out, seed, solver, quiet) -> None:
     import json
 
     from .mission import load_mission
-    from .sim import outputs
+    from .sim import Simulation, outputs
 
     methods = [m.strip() for m in coordination.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
@@ -130,15 +166,31 @@ def compare(mission, coordination, out, seed, solver, quiet) -> None:
         )
     with _bad_input_exits_2():
         spec = load_mission(mission)
-        runs = {m: _simulate(spec, mission, seed, m, solver, quiet) for m in methods}
+        sims = {m: Simulation(spec, seed=seed, coordination=m, solver=solver) for m in methods}
+    runs, code = {}, 0
+    for m, sim in sims.items():
+        trace, stopped, c = _simulate(sim, mission, quiet)
+        runs[m] = (sim, trace, stopped)
+        code = code or c
+        if c == 130:
+            break  # Ctrl-C stops the whole comparison
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    summaries = {m: outputs.summarize(spec, tr, sim.method, sim.solver_name, sim.seed) for m, (sim, tr) in runs.items()}
+    summaries = {
+        m: outputs.summarize(spec, tr, sim.method, sim.solver_name, sim.seed, stopped=stopped)
+        for m, (sim, tr, stopped) in runs.items()
+    }
     for s in summaries.values():
         click.echo(_report(s))
-    outputs.figure(spec, {m: tr for m, (_, tr) in runs.items()}, folder / "compare.png")
+    traces = {m: tr for m, (_, tr, _) in runs.items() if tr.t}
+    written = ["compare.json"]
+    if traces:
+        outputs.figure(spec, traces, folder / "compare.png")
+        written.insert(0, "compare.png")
     (folder / "compare.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    click.echo(f"wrote compare.png, compare.json to {folder}")
+    click.echo(f"wrote {', '.join(written)} to {folder}")
+    if code:
+        sys.exit(code)
 
 
 @main.command()

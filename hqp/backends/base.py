@@ -84,6 +84,9 @@ class Backend:
     """
 
     name: str = ""
+    #: settings to ask again with when the back-end misses a QP, in order (each over its
+    #: own settings): the recovery of :mod:`hqp.methods.attempts` tries them first
+    retry_settings: tuple[dict[str, Any], ...] = ()
 
     def __init__(self, settings: dict[str, Any] | None = None) -> None:
         self.settings = dict(settings or {})

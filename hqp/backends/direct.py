@@ -111,9 +111,19 @@ class DaqpBackend(Backend):
     Exit flag 4 (optimal after cycling, possibly violating a row by more than
     ``primal_tol``) counts as found: the cascade checks every back-end's point
     against its own tolerance anyway, and recovers when it is violated.
+
+    DAQP works on the dual, through a Cholesky factor of ``P``. The cascade's
+    Hessians are ``M'M + 1e-10 I``, singular but for the regularisation, and on them
+    DAQP may declare a feasible QP infeasible (7 % of the random feasible
+    hierarchies here). It is then asked again with proximal iterations
+    (``eps_prox = 1e-4``, DAQP's remedy for singular Hessians), which solve all but
+    one in 200 of those; the first call stays without them, because their point is
+    accurate in the level's cost but not in its flat directions (the commands of a
+    mission moved by up to 2e-4 rad/s).
     """
 
     name = "daqp"
+    retry_settings = ({"eps_prox": 1e-4},)
     _STATUS: ClassVar[dict[int, str]] = {
         1: "optimal",
         2: "optimal (soft)",

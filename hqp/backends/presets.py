@@ -31,16 +31,11 @@ def _gap(tol: float) -> dict:
 
 
 PRESETS: dict[str, dict[str, Preset]] = {
-    # DAQP works on the dual, through a Cholesky factor of P: the cascade's Hessians are
-    # M'M + 1e-10 I, singular but for the regularisation, and DAQP then declares feasible QPs
-    # infeasible (half of the random hierarchies with n >= 12). Proximal iterations
-    # (eps_prox > 0) are DAQP's own remedy for singular Hessians; on a well-conditioned
-    # Hessian they end after one pass and cost nothing (measured on the paper's QPs).
     "daqp": {
-        "default": Preset({"eps_prox": 1e-4}, 1e-6),
-        "low": Preset({"primal_tol": 1e-3, "eps_prox": 1e-4}, 1e-3),
-        "mid": Preset({"primal_tol": 1e-6, "eps_prox": 1e-4}, 1e-6),
-        "high": Preset({"primal_tol": 1e-10, "eps_prox": 1e-4}, 1e-8),
+        "default": Preset({}, 1e-6),
+        "low": Preset({"primal_tol": 1e-3}, 1e-3),
+        "mid": Preset({"primal_tol": 1e-6}, 1e-6),
+        "high": Preset({"primal_tol": 1e-10}, 1e-8),
     },
     # DAQP's hierarchical mode takes no proximal iterations (exit flag -8 with eps_prox > 0)
     "daqp_hierarchical": {

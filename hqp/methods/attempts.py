@@ -9,11 +9,12 @@ an answer. :class:`Attempts` then tries, in order, and stops at the first point 
 can accept:
 
 1. the back-end the solver was made with, on the QP as built;
-2. the same back-end with the held rows relaxed by its preset's tolerance instead
-   of the cascade's tiny margin (a degenerate vertex of many nearly active rows is
-   what makes active-set methods fail; a wider margin opens it);
-3. each other installed exact back-end (:data:`FALLBACKS`), the QP as built, then
-   relaxed.
+2. the same back-end with each of its retry settings (``Backend.retry_settings``:
+   DAQP's proximal iterations, its remedy for nearly singular Hessians);
+3. the same again with the held rows relaxed by the preset's tolerance instead of
+   the cascade's tiny margin (a degenerate vertex of many nearly active rows is what
+   makes active-set methods fail; a wider margin opens it);
+4. each other installed exact back-end (:data:`FALLBACKS`), in the same way.
 
 A point is accepted when it is finite and meets the QP's rows within the
 back-end's tolerance. Every attempt after the first is recorded in the solution
@@ -125,27 +126,38 @@ class Attempts:
         iterations = 0
         built: dict[float | None, QP] = {}
         candidates = [(self.backend, self.preset)]
-        for backend, preset in candidates:
+        for backend, preset in candidates:  # grows by the fallbacks after the first miss
             for margin in (None, preset.tolerance) if relaxable else (None,):
                 qp = built.get(margin)
                 if qp is None:
                     qp = built[margin] = build(margin)
-                res = backend.solve_or_fail(qp, slot=slot)
-                solve_time += res.solve_time
-                iterations += res.iterations
-                label = backend.name if margin is None else f"{backend.name} with held rows relaxed by {margin:g}"
-                x, why = _accept(qp, res, preset)
-                if x is not None:
-                    answer = Answer(x, backend.name, label, preset.tolerance, failed, margin)
-                    return Outcome(answer, failed, solve_time, iterations)
-                failed.append(f"{label}: {why}")
-                if not self.recover:
-                    return Outcome(None, failed, solve_time, iterations)
-                if len(failed) == 1:
-                    if check_feasible is not None:
-                        check_feasible()
-                    candidates.extend(self.fallbacks())
+                for label, variant in _variants(backend, margin):
+                    res = variant.solve_or_fail(qp, slot=slot)
+                    solve_time += res.solve_time
+                    iterations += res.iterations
+                    x, why = _accept(qp, res, preset)
+                    if x is not None:
+                        answer = Answer(x, backend.name, label, preset.tolerance, failed, margin)
+                        return Outcome(answer, failed, solve_time, iterations)
+                    failed.append(f"{label}: {why}")
+                    if not self.recover:
+                        return Outcome(None, failed, solve_time, iterations)
+                    if len(failed) == 1:
+                        if check_feasible is not None:
+                            check_feasible()
+                        candidates.extend(self.fallbacks())
         return Outcome(None, failed, solve_time, iterations)
+
+
+def _variants(backend: Backend, margin: float | None):
+    """``(label, back-end)``: the back-end as made, then (made only when asked for) with each retry setting."""
+    where = "" if margin is None else f" with held rows relaxed by {margin:g}"
+    yield backend.name + where, backend
+    for retry in backend.retry_settings:
+        if all(backend.settings.get(key) == value for key, value in retry.items()):
+            continue  # already asked that way
+        said = ", ".join(f"{key}={value:g}" for key, value in retry.items())
+        yield f"{backend.name} with {said}{where}", type(backend)({**backend.settings, **retry})
 
 
 def _accept(qp: QP, res, preset: Preset) -> tuple[Array | None, str]:

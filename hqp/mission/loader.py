@@ -5,11 +5,19 @@ Python object, let alone run code) and validated by :mod:`hqp.mission.schema`.
 Every problem is reported with the file, the key path, the line where it can be
 found, what was expected and what was found; unknown keys and dangling names come
 with the nearest known name.
+
+Hostile or sloppy files are refused before they can cost time or memory: a file
+larger than :data:`MAX_BYTES`, more than :data:`MAX_NODES` YAML nodes (counted on
+the parser's event stream, before anything is built), aliases that expand to more
+than :data:`MAX_NODES` nodes (a "billion laughs": the expansion is counted on the
+shared node graph, never performed), and a key given twice in one mapping (YAML
+would silently keep the last). Messages show values through a bounded ``repr``.
 """
 
 from __future__ import annotations
 
 import difflib
+import reprlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -55,6 +63,21 @@ def _vocabulary() -> list[str]:
 
 VOCABULARY = _vocabulary()
 
+#: largest mission file read [bytes]: the shipped ones are a few KB, a 1000-robot team listed
+#: robot by robot is about 100 KB
+MAX_BYTES = 1_000_000
+#: most YAML nodes a mission may have, as written and with its aliases expanded (the
+#: shipped ones have a few hundred); parsing and validating this many takes about a second
+MAX_NODES = 100_000
+#: most problems listed in one error
+MAX_PROBLEMS = 20
+#: the parser: libyaml's when PyYAML was built with it (ten times faster, and it bounds
+#: nesting depth itself), else the pure-Python one
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+_REPR = reprlib.Repr()  # keyword arguments need Python 3.12
+_REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple, _REPR.maxstring, _REPR.maxother = 2, 4, 4, 4, 50, 50
+
 
 def _near(word: str, choices: list[str]) -> str:
     close = difflib.get_close_matches(str(word), choices, n=1, cutoff=0.6)
@@ -90,7 +113,8 @@ def _line(node: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
 
 
 def _found(value: Any) -> str:
-    text = repr(value)
+    """A short view of a value: bounded in depth and length, whatever its size (aliases share subtrees)."""
+    text = _REPR.repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 
@@ -249,11 +273,21 @@ def _check_condition(c: schema.Condition, loc: tuple[Any, ...], m: MissionSpec, 
         _check_condition(c.not_, (*loc, "not"), m, need)
 
 
-def parse_mission(text: str, file: str = "<mission>") -> MissionSpec:
-    """Validate mission text; raises :class:`MissionError` listing every problem found."""
+def _yaml(text: str, file: str) -> tuple[yaml.Node | None, Any]:
+    """The node graph and the data of ``text``, once the limits of the module docstring hold."""
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.load(text, Loader=yaml.SafeLoader)
+        for events, _ in enumerate(yaml.parse(text, Loader=_LOADER), start=1):
+            if events > MAX_NODES:
+                raise MissionError(
+                    file, [Problem("", None, f"more than {MAX_NODES} YAML nodes; a mission file has hundreds")]
+                )
+        loader = _LOADER(text)
+        try:
+            root = loader.get_single_node()
+            _check_graph(root, file)
+            data = loader.construct_document(root) if root is not None else None
+        finally:
+            loader.dispose()
     except yaml.MarkedYAMLError as exc:
         line = exc.problem_mark.line + 1 if exc.problem_mark else None
         what = exc.problem or str(exc)
@@ -261,7 +295,74 @@ def parse_mission(text: str, file: str = "<mission>") -> MissionSpec:
             what = f"tags that build objects are not allowed in a mission file ({what})"
         raise MissionError(file, [Problem("", line, f"not valid YAML: {what}")]) from None
     except yaml.YAMLError as exc:
-        raise MissionError(file, [Problem("", None, f"not valid YAML: {exc}")]) from None
+        raise MissionError(file, [Problem("", None, f"not valid YAML: {_found(str(exc))}")]) from None
+    except RecursionError:
+        raise MissionError(file, [Problem("", None, "not valid YAML: nested too deeply")]) from None
+    return root, data
+
+
+def _check_graph(root: yaml.Node | None, file: str) -> None:
+    """Refuse duplicate keys and alias expansions beyond :data:`MAX_NODES` (the graph is walked once)."""
+    if root is None:
+        return
+    sizes: dict[int, int] = {}
+    problems: list[Problem] = []
+
+    def size(node: yaml.Node, path: str) -> int:
+        """Nodes in ``node`` with its aliases expanded; records duplicate keys on the way."""
+        known = sizes.get(id(node))
+        if known is not None:
+            return known
+        sizes[id(node)] = 1  # a cycle (impossible in YAML, cheap to guard) counts once
+        total = 1
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[str, int] = {}
+            for key, value in node.value:
+                name = key.value if isinstance(key, yaml.ScalarNode) else None
+                where = f"{path}.{name}" if path else str(name)
+                if name is not None and name != "<<":
+                    if name in seen:
+                        problems.append(
+                            Problem(where, key.start_mark.line + 1, f"duplicate key, first at line {seen[name]}")
+                        )
+                    else:
+                        seen[name] = key.start_mark.line + 1
+                total += size(key, where) + size(value, where)
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                total += size(item, f"{path}[{i}]")
+        sizes[id(node)] = total
+        return total
+
+    expanded = size(root, "")
+    if problems:
+        raise MissionError(file, problems[:MAX_PROBLEMS])
+    if expanded > MAX_NODES:
+        # name the top-level section that expands the most
+        where, line, most = "", None, 0
+        if isinstance(root, yaml.MappingNode):
+            for key, value in root.value:
+                if sizes[id(value)] > most:
+                    where, line, most = str(key.value), value.start_mark.line + 1, sizes[id(value)]
+        raise MissionError(
+            file,
+            [
+                Problem(
+                    where,
+                    line,
+                    f"its aliases expand to {most:.3g} YAML nodes, more than the {MAX_NODES} a mission file may have",
+                )
+            ],
+        )
+
+
+def parse_mission(text: str, file: str = "<mission>") -> MissionSpec:
+    """Validate mission text; raises :class:`MissionError` listing every problem found."""
+    if len(text) > MAX_BYTES:
+        raise MissionError(
+            file, [Problem("", None, f"the file has {len(text)} characters; mission files are limited to {MAX_BYTES}")]
+        )
+    root, data = _yaml(text, file)
     if data is None:
         raise MissionError(file, [Problem("", None, "the file is empty: expected a mapping of sections")])
     if not isinstance(data, dict):
@@ -269,20 +370,34 @@ def parse_mission(text: str, file: str = "<mission>") -> MissionSpec:
     try:
         mission = MissionSpec.model_validate(data)
     except ValidationError as err:
-        raise MissionError(file, _from_pydantic(err, root)) from None
+        problems = _from_pydantic(err, root)
+        if len(problems) > MAX_PROBLEMS:
+            more = len(problems) - MAX_PROBLEMS
+            problems = [*problems[:MAX_PROBLEMS], Problem("", None, f"... and {more} more problems")]
+        raise MissionError(file, problems) from None
     refs = _cross_references(mission)
     if refs:
-        raise MissionError(file, [Problem(_path(loc), _line(root, loc), msg) for loc, msg in refs])
+        raise MissionError(file, [Problem(_path(loc), _line(root, loc), msg) for loc, msg in refs][:MAX_PROBLEMS])
     return mission
 
 
 def load_mission(path: str | Path) -> MissionSpec:
-    """Read and validate a mission file."""
+    """Read and validate a mission file (at most :data:`MAX_BYTES`)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        size = p.stat().st_size
+        if size > MAX_BYTES:
+            limit = f"mission files are limited to {MAX_BYTES / 1e6:g} MB"
+            raise MissionError(str(p), [Problem("", None, f"the file is {size / 1e6:.1f} MB; {limit}")])
+        with p.open("rb") as f:
+            raw = f.read(MAX_BYTES + 1)
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise MissionError(str(p), [Problem("", None, "no such file")]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionError(str(p), [Problem("", None, f"cannot read: {exc}")]) from None
+    except IsADirectoryError:
+        raise MissionError(str(p), [Problem("", None, "a directory, not a mission file")]) from None
+    except UnicodeDecodeError as exc:
+        raise MissionError(str(p), [Problem("", None, f"not UTF-8 text (byte {exc.start})")]) from None
+    except OSError as exc:
+        raise MissionError(str(p), [Problem("", None, f"cannot read: {exc.strerror or exc}")]) from None
     return parse_mission(text, str(p))

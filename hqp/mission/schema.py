@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 
 def _finite(x: float) -> float:
@@ -22,6 +22,8 @@ Real = Annotated[float, AfterValidator(_finite)]
 Positive = Annotated[float, AfterValidator(_finite), Field(gt=0)]
 NonNegative = Annotated[float, AfterValidator(_finite), Field(ge=0)]
 Vec2 = tuple[Real, Real]
+#: the longest run a mission file may ask for, in control steps
+MAX_STEPS = 1e6
 
 
 class Spec(BaseModel):
@@ -182,6 +184,17 @@ class CoordinationSpec(Spec):
     fulfilled_tolerance: NonNegative = Field(
         0.002, description="layered: an obstacle task within this of its safe distance counts as fulfilled [m]"
     )
+    recover: bool = Field(
+        True,
+        description="a QP the back-end misses is solved again (wider margins, other back-ends) and counted in "
+        "summary.json; false: the miss is a failed step (to see a back-end as it is)",
+    )
+    on_solver_failure: Literal["stop", "hold", "zero"] = Field(
+        "stop",
+        description="a step whose stack no back-end could solve (after recovery): stop the run (everything "
+        "so far is written, exit 1), hold the previous command, or command zero; hold and zero are counted "
+        "in summary.json",
+    )
 
 
 # -- supervisor ---------------------------------------------------------------------------------
@@ -267,16 +280,34 @@ class SimulationSpec(Spec):
     """Fixed control step, duration, seed."""
 
     dt: Positive = Field(description="control step [s]")
-    duration: Positive = Field(description="[s]")
+    duration: Positive = Field(description="a whole number of control steps [s]")
     seed: Annotated[int, Field(ge=0)] = 0
     sensors: SensorSpec = Field(default_factory=SensorSpec)
     link: LinkSpec = Field(default_factory=LinkSpec)
 
-    @model_validator(mode="after")
-    def _steps(self) -> SimulationSpec:
-        if self.duration / self.dt > 1e6:
-            raise ValueError(f"expected at most 1e6 steps, found {self.duration / self.dt:.3g}")
-        return self
+    @field_validator("duration")
+    @classmethod
+    def _whole_steps(cls, duration: float, info: ValidationInfo) -> float:
+        dt = info.data.get("dt")
+        if dt is None:  # dt itself is invalid: reported on its own
+            return duration
+        if dt > duration:
+            raise ValueError(f"expected duration >= dt = {dt} s, found {duration} s")
+        steps = duration / dt
+        if steps > MAX_STEPS:
+            raise ValueError(f"expected at most {MAX_STEPS:.0e} steps of dt = {dt} s, found {steps:.3g}")
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            lower, upper = math.floor(steps) * dt, math.ceil(steps) * dt
+            raise ValueError(
+                f"expected a whole number of steps of dt = {dt} s, found {duration} s ({steps:.6g} steps); "
+                f"use {lower:.6g} or {upper:.6g}"
+            )
+        return duration
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps after the first (the run has ``steps + 1`` rows, t = 0 to duration)."""
+        return round(self.duration / self.dt)
 
 
 class OutputSpec(Spec):

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from ..level import Level
 from ..linalg import pinv
 from ..methods.closed_form import saturate
+from ..solution import Recovery
 from ..solver import HierarchySolver
 from ..tasks import ObstacleAvoidance, PointState, SetTask, Task, stack
 
@@ -37,10 +38,11 @@ Array = NDArray[np.float64]
 
 @dataclass
 class Decision:
-    """The input and which tasks made it, highest priority first."""
+    """The input, which tasks made it (highest priority first), and what recovery the solver needed."""
 
     u: Array
     active: list[str]
+    recovered: tuple[Recovery, ...] = ()
 
 
 def level_velocity(tasks: list[Task | SetTask], point: PointState) -> Array:
@@ -70,7 +72,14 @@ class Coordinator:
     """One coordination method, kept across steps (the QP workspaces live here)."""
 
     def __init__(
-        self, method: str, solver: str | None, weights: dict[str, float], scheme: str, fulfilled_tolerance: float = 0.0
+        self,
+        method: str,
+        solver: str | None,
+        weights: dict[str, float],
+        scheme: str,
+        fulfilled_tolerance: float = 0.0,
+        *,
+        recover: bool = True,
     ) -> None:
         self.method = method
         self.fulfilled_tolerance = fulfilled_tolerance
@@ -78,10 +87,8 @@ class Coordinator:
         self.scheme = scheme
         if method in ("nsb", "strict"):
             self.solver = HierarchySolver(method)
-        elif method == "hqp":
-            self.solver = HierarchySolver("hqp", solver)
-        elif method == "weighted":
-            self.solver = HierarchySolver("weighted", solver) if solver else HierarchySolver("weighted")
+        elif method in ("hqp", "weighted"):
+            self.solver = HierarchySolver(method, solver, recover=recover)
         else:
             self.solver = None
 
@@ -118,7 +125,9 @@ class Coordinator:
             return Decision(np.zeros(point.n), [])
         m = self.method
         if m in ("nsb", "strict", "hqp"):
-            return Decision(self.solver.solve(stack(point, active), lb=lb, ub=ub).u, names)
+            sol = self.solver.solve(stack(point, active), lb=lb, ub=ub)
+            return Decision(sol.u, names, sol.recovered)
+        recovered: tuple[Recovery, ...] = ()
         velocities = [level_velocity(level, point) for level in active]
         alphas = np.array([self.weights.get(level[0].label, 1.0) for level in active])
         if m == "layered" or (m == "weighted" and self.scheme == "layered"):
@@ -133,11 +142,12 @@ class Coordinator:
                 Level(A=np.eye(point.n), b=v, weight=a, name=lv[0].label)
                 for v, a, lv in zip(velocities, alphas, active)
             ]
-            u = self.solver.solve(rows).u
+            sol = self.solver.solve(rows)
+            u, recovered = sol.u, sol.recovered
         elif m == "layered":
             u = velocities[int(np.argmax(alphas))]
         else:  # motor schema
             total = alphas.sum()
             u = sum(a * v for a, v in zip(alphas, velocities)) / total if total > 0 else np.zeros(point.n)
         # the paper's saturation for the literal schemes: shrink u along itself into the bounds
-        return Decision(u * saturate(u, lb, ub), names)
+        return Decision(u * saturate(u, lb, ub), names, recovered)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,23 +17,101 @@ def _num(x: float) -> str:
     return f"{x:.12g}"
 
 
+TRAJECTORY_COLUMNS = "t,x,y,theta,v,omega,state,active"
+
+
+class TrajectoryWriter:
+    """``trajectory.csv`` written as the run goes: a row per control step, SI units.
+
+    Columns ``t,x,y,theta,v,omega,state,active`` (+ ``ball_x,ball_y``). Called with the
+    trace after each step (``Simulation.run(on_row=...)``), it writes the new rows and
+    flushes the file at least every ``flush_every`` seconds of wall time, so a run
+    that is stopped or killed leaves every row written until then.
+    """
+
+    def __init__(self, path: Path, *, ball: bool, flush_every: float = 1.0) -> None:
+        self._file = path.open("w", encoding="utf-8", newline="\n")
+        self._ball = ball
+        self._written = 0
+        self._flush_every = flush_every
+        self._last_flush = time.monotonic()
+        self._file.write(TRAJECTORY_COLUMNS + (",ball_x,ball_y" if ball else "") + "\n")
+
+    def __call__(self, trace: Trace) -> None:
+        for i in range(self._written, len(trace.t)):
+            x, y, th = trace.pose[i]
+            v, w = trace.command[i]
+            row = [_num(trace.t[i]), _num(x), _num(y), _num(th), _num(v), _num(w), trace.state[i], trace.active[i]]
+            if self._ball:
+                row += [_num(trace.ball[i][0]), _num(trace.ball[i][1])]
+            self._file.write(",".join(row) + "\n")
+        self._written = len(trace.t)
+        now = time.monotonic()
+        if now - self._last_flush >= self._flush_every:
+            self._file.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        self._file.close()
+
+
 def write_trajectory(trace: Trace, path: Path) -> None:
-    """``t,x,y,theta,v,omega,state,active`` (+ ``ball_x,ball_y``): SI units, one row per control step."""
-    has_ball = bool(trace.ball)
-    head = "t,x,y,theta,v,omega,state,active" + (",ball_x,ball_y" if has_ball else "")
-    lines = [head]
-    for i, t in enumerate(trace.t):
-        x, y, th = trace.pose[i]
-        v, w = trace.command[i]
-        row = [_num(t), _num(x), _num(y), _num(th), _num(v), _num(w), trace.state[i], trace.active[i]]
-        if has_ball:
-            row += [_num(trace.ball[i][0]), _num(trace.ball[i][1])]
-        lines.append(",".join(row))
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    """The whole trace as ``trajectory.csv`` (see :class:`TrajectoryWriter`)."""
+    writer = TrajectoryWriter(path, ball=bool(trace.ball))
+    try:
+        writer(trace)
+    finally:
+        writer.close()
 
 
-def summarize(mission: MissionSpec, trace: Trace, method: str, solver: str | None, seed: int) -> dict:
-    """What happened; everything but ``timing`` is the same on every replay."""
+def summarize(
+    mission: MissionSpec, trace: Trace, method: str, solver: str | None, seed: int, stopped: str | None = None
+) -> dict:
+    """What happened; everything but ``timing`` is the same on every replay.
+
+    ``stopped`` is ``None`` for a run that reached its duration, else why it stopped
+    (``"interrupted"``, ``"failed at t=...: ..."``); the results then describe the
+    steps that were run.
+    """
+    steps = len(trace.t)
+    duration = mission.simulation.duration
+    summary = {
+        "mission": mission.name,
+        "method": method,
+        "solver": solver,
+        "seed": seed,
+        "dt": mission.simulation.dt,
+        "duration": duration,
+        "steps": steps,
+        "stopped": stopped,
+        "result": _results(mission, trace) if steps else {},
+        "solver_report": _solver_report(trace),
+        "timing": {
+            "mean_step_time": float(np.mean(trace.step_times)) if steps else None,
+            "max_step_time": float(np.max(trace.step_times)) if steps else None,
+            "wall_time": trace.wall_time,
+            "realtime_factor": trace.t[-1] / trace.wall_time if steps and trace.wall_time > 0 else None,
+        },
+    }
+    return summary
+
+
+def _solver_report(trace: Trace) -> dict:
+    """How often the first back-end missed (and recovery answered), and steps no back-end could solve."""
+
+    def first(items: list[tuple[float, str]]) -> list[str]:
+        return [f"t={t:.3f} s: {what}" for t, what in items[:3]]
+
+    return {
+        "recovered_qps": len(trace.recoveries),
+        "steps_with_recovery": len({t for t, _ in trace.recoveries}),
+        "recovery_examples": first(trace.recoveries),
+        "failed_steps": len(trace.failures),
+        "failure_examples": first(trace.failures),
+    }
+
+
+def _results(mission: MissionSpec, trace: Trace) -> dict:
     points = np.array(trace.point)
     final_state = trace.state[-1]
     result: dict = {"final_state": final_state}
@@ -60,24 +139,7 @@ def summarize(mission: MissionSpec, trace: Trace, method: str, solver: str | Non
     cmd = np.array(trace.command)
     result["max_v"] = float(np.max(np.abs(cmd[:, 0])))
     result["max_omega"] = float(np.max(np.abs(cmd[:, 1])))
-    steps = len(trace.t)
-    duration = mission.simulation.duration
-    return {
-        "mission": mission.name,
-        "method": method,
-        "solver": solver,
-        "seed": seed,
-        "dt": mission.simulation.dt,
-        "duration": duration,
-        "steps": steps,
-        "result": result,
-        "timing": {
-            "mean_step_time": float(np.mean(trace.step_times)),
-            "max_step_time": float(np.max(trace.step_times)),
-            "wall_time": trace.wall_time,
-            "realtime_factor": duration / trace.wall_time if trace.wall_time > 0 else None,
-        },
-    }
+    return result
 
 
 def _ball_in_goal(mission: MissionSpec, ball: np.ndarray) -> bool:

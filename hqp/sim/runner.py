@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 import robots
 
+from ..errors import HQPError
 from ..mission.schema import Condition, MissionSpec
 from ..tasks import PointState
 from .ball import Ball
@@ -35,7 +36,11 @@ KICK_SPEED = 0.02
 
 @dataclass
 class Trace:
-    """What happened, one row per control step (true robot pose, applied v and omega)."""
+    """What happened, one row per control step (true robot pose, applied v and omega).
+
+    A row is appended whole, at the end of its step, so a run stopped at any moment
+    (Ctrl-C, a failure) leaves a trace whose lists have the same length.
+    """
 
     t: list[float] = field(default_factory=list)
     pose: list[Array] = field(default_factory=list)
@@ -47,6 +52,27 @@ class Trace:
     kicks: list[float] = field(default_factory=list)
     step_times: list[float] = field(default_factory=list)  # controller wall time per step [s]
     wall_time: float = 0.0
+    #: (t, what) for each QP the first back-end missed and recovery answered
+    recoveries: list[tuple[float, str]] = field(default_factory=list)
+    #: (t, why) for each step whose stack could not be solved (policy hold or zero)
+    failures: list[tuple[float, str]] = field(default_factory=list)
+
+
+class RunFailed(HQPError):
+    """A step's stack could not be solved and the mission's policy is ``stop``.
+
+    Attributes:
+        t: simulated time of the step [s].
+        reason: the solver's message.
+        trace: everything up to the last complete step.
+
+    """
+
+    def __init__(self, t: float, reason: str, trace: Trace) -> None:
+        self.t = t
+        self.reason = reason
+        self.trace = trace
+        super().__init__(f"failed at t={t:.3f} s: {reason}")
 
 
 class Simulation:
@@ -84,7 +110,10 @@ class Simulation:
         self.unicycle = robots.Unicycle(v_max=r.v_max, omega_max=r.omega_max)
         self.lb, self.ub = self.cp.bounds()
         qp_solver = self.solver_name if self.method in ("hqp", "weighted") else None
-        self.coordinator = Coordinator(self.method, qp_solver, dict(c.weights), c.scheme, c.fulfilled_tolerance)
+        self.coordinator = Coordinator(
+            self.method, qp_solver, dict(c.weights), c.scheme, c.fulfilled_tolerance, recover=c.recover
+        )
+        self.trace = Trace()  # filled by run(), step by step
 
     # -- the robot ------------------------------------------------------------------------------
     def _to_unicycle(self, command: Array) -> Array:
@@ -132,19 +161,31 @@ class Simulation:
         return not self._holds(c.not_, ctx)
 
     # -- the loop -------------------------------------------------------------------------------
-    def run(self, progress: Callable[[float], None] | None = None) -> Trace:
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        on_row: Callable[[Trace], None] | None = None,
+    ) -> Trace:
+        """Simulate the mission; ``self.trace`` holds every complete step, also after an exception.
+
+        ``on_row(trace)`` is called after each step's row is appended (to stream it).
+        A step whose stack cannot be solved follows ``coordination.on_solver_failure``:
+        ``stop`` raises :class:`RunFailed`, ``hold`` repeats the previous command,
+        ``zero`` commands a stop; both record the failure in ``trace.failures``.
+        """
         m, sim = self.m, self.m.simulation
         dt = sim.dt
-        steps = round(sim.duration / dt)
+        steps = sim.steps
         pose = np.array(m.robot.pose, dtype=np.float64)
         wb = m.world.ball
         ball = Ball(np.array(wb.position, float), wb.radius, wb.rolling_deceleration, wb.restitution) if wb else None
         goal = m.world.goal
         mouth = (goal.center[1] - goal.width / 2, goal.center[1] + goal.width / 2) if goal else None
         state, entered = m.supervisor.initial, 0.0
-        trace = Trace()
+        trace = self.trace = Trace()
         noise = sim.sensors
         period = noise.period  # None: a measurement at every control step
+        policy = m.coordination.on_solver_failure
 
         def measure() -> tuple[Array, Array | None]:
             """A vision frame: the true poses with bounded uniform errors."""
@@ -158,75 +199,95 @@ class Simulation:
         next_frame = 0.0
         queue: list[tuple[float, Array]] = []  # (arrival time, robot command)
         applied = np.zeros(2)
+        command = np.zeros(2)  # the last command sent (what "hold" repeats)
         last_kick = -np.inf
         start = time.perf_counter()
-        for k in range(steps + 1):
-            t = k * dt
-            # sensors: the controller sees the latest vision frame, taken at its own period
-            if period is None:
-                measured_pose, measured_ball = measure()
-            while period is not None and next_frame <= t + 1e-12:
-                measured_pose, measured_ball = measure()
-                next_frame += period
-            tick = time.perf_counter()
-            scene = Scene(ball=measured_ball)
-            point = PointState.of(self.cp, measured_pose)
-            ctx = {"t": t, "entered": entered, "scene": scene, "point": point.position, "ball": ball}
-            for tr in m.supervisor.transitions:
-                if tr.from_ == state and self._holds(tr.when, ctx):
-                    state, entered = tr.to, t
-                    break
-            spec = m.supervisor.states[state]
-            levels = [[build_task(m, name, scene, spec.gains) for name in level] for level in spec.stack]
-            decision = self.coordinator.decide(levels, point, self.lb, self.ub)
-            command = self.cp.command(measured_pose, decision.u)
-            trace.step_times.append(time.perf_counter() - tick)
-            # the link: most packets after `delay`, a share later
-            delay = sim.link.delay
-            if sim.link.late_fraction and self.rng.random() < sim.link.late_fraction:
-                delay += sim.link.late_delay * (1.0 - self.rng.random())  # uniform in (0, late_delay]
-            queue.append((t + delay, command))
-            trace.t.append(t)
-            trace.pose.append(pose.copy())
-            trace.point.append(self.cp.position(pose))
-            trace.state.append(state)
-            trace.active.append(">".join(decision.active))
-            if ball is not None:
-                trace.ball.append(ball.position.copy())
-            if k == steps:
-                trace.command.append(self._to_unicycle(applied))
-                break
-            # integrate to t + dt, switching commands at their arrival times
-            applied = self._arrived(queue, t, applied)
-            trace.command.append(self._to_unicycle(applied))
-            tau = t
-            while tau < t + dt - 1e-12:
-                applied = self._arrived(queue, tau, applied)
-                # break the step at command arrivals and at vision frames
-                frame = [next_frame] if period is not None and tau + 1e-12 < next_frame < t + dt - 1e-12 else []
-                nxt = min([a for a, _ in queue if a > tau + 1e-12] + frame + [t + dt])
-                h = nxt - tau
-                vw = self._to_unicycle(applied)
-                before = pose
-                pose = robots.arc_step(pose, vw[0], vw[1], h)
-                if ball is not None:
-                    ball.roll(h)
-                    velocity = (pose[:2] - before[:2]) / h
-                    w = ball.hit_by(pose[:2], velocity, m.robot.radius)
-                    if w > KICK_SPEED and tau - last_kick > 0.3:
-                        trace.kicks.append(tau)
-                    if w > 0:
-                        last_kick = tau
-                    f = m.world.field
-                    if f is not None:
-                        ball.walls(f.x_min, f.x_max, f.y_min, f.y_max, mouth, bounce=wb.walls)
-                tau = nxt
-                if frame and abs(tau - next_frame) <= 1e-12:
+        try:
+            for k in range(steps + 1):
+                t = k * dt
+                # sensors: the controller sees the latest vision frame, taken at its own period
+                if period is None:
+                    measured_pose, measured_ball = measure()
+                while period is not None and next_frame <= t + 1e-12:
                     measured_pose, measured_ball = measure()
                     next_frame += period
-            if progress is not None:
-                progress(t / sim.duration)
-        trace.wall_time = time.perf_counter() - start
+                tick = time.perf_counter()
+                scene = Scene(ball=measured_ball)
+                point = PointState.of(self.cp, measured_pose)
+                ctx = {"t": t, "entered": entered, "scene": scene, "point": point.position, "ball": ball}
+                for tr in m.supervisor.transitions:
+                    if tr.from_ == state and self._holds(tr.when, ctx):
+                        state, entered = tr.to, t
+                        break
+                spec = m.supervisor.states[state]
+                levels = [[build_task(m, name, scene, spec.gains) for name in level] for level in spec.stack]
+                try:
+                    decision = self.coordinator.decide(levels, point, self.lb, self.ub)
+                except HQPError as exc:
+                    if policy == "stop":
+                        raise RunFailed(t, str(exc), trace) from exc
+                    trace.failures.append((t, str(exc)))
+                    active = f"({policy}: solver failed)"
+                    if policy == "zero":
+                        command = np.zeros(2)
+                else:
+                    trace.recoveries += [(t, str(r)) for r in decision.recovered]
+                    active = ">".join(decision.active)
+                    command = self.cp.command(measured_pose, decision.u)
+                step_time = time.perf_counter() - tick
+                # the link: most packets after `delay`, a share later
+                delay = sim.link.delay
+                if sim.link.late_fraction and self.rng.random() < sim.link.late_fraction:
+                    delay += sim.link.late_delay * (1.0 - self.rng.random())  # uniform in (0, late_delay]
+                queue.append((t + delay, command))
+                row_pose, row_point = pose.copy(), self.cp.position(pose)
+                row_ball = None if ball is None else ball.position.copy()
+                if k < steps:
+                    applied = self._arrived(queue, t, applied)
+                row_command = self._to_unicycle(applied)
+                if k < steps:
+                    # integrate to t + dt, switching commands at their arrival times
+                    tau = t
+                    while tau < t + dt - 1e-12:
+                        applied = self._arrived(queue, tau, applied)
+                        # break the step at command arrivals and at vision frames
+                        frame = [next_frame] if period is not None and tau + 1e-12 < next_frame < t + dt - 1e-12 else []
+                        nxt = min([a for a, _ in queue if a > tau + 1e-12] + frame + [t + dt])
+                        h = nxt - tau
+                        vw = self._to_unicycle(applied)
+                        before = pose
+                        pose = robots.arc_step(pose, vw[0], vw[1], h)
+                        if ball is not None:
+                            ball.roll(h)
+                            velocity = (pose[:2] - before[:2]) / h
+                            w = ball.hit_by(pose[:2], velocity, m.robot.radius)
+                            if w > KICK_SPEED and tau - last_kick > 0.3:
+                                trace.kicks.append(tau)
+                            if w > 0:
+                                last_kick = tau
+                            f = m.world.field
+                            if f is not None:
+                                ball.walls(f.x_min, f.x_max, f.y_min, f.y_max, mouth, bounce=wb.walls)
+                        tau = nxt
+                        if frame and abs(tau - next_frame) <= 1e-12:
+                            measured_pose, measured_ball = measure()
+                            next_frame += period
+                # the step's row, whole
+                trace.t.append(t)
+                trace.pose.append(row_pose)
+                trace.point.append(row_point)
+                trace.state.append(state)
+                trace.active.append(active)
+                trace.command.append(row_command)
+                trace.step_times.append(step_time)
+                if row_ball is not None:
+                    trace.ball.append(row_ball)
+                if on_row is not None:
+                    on_row(trace)
+                if progress is not None:
+                    progress(t / sim.duration)
+        finally:
+            trace.wall_time = time.perf_counter() - start
         return trace
 
     @staticmethod
