@@ -11,20 +11,22 @@ array([1., 2.])
 """
 
 from .backends import DEFAULT_SOLVER, installed_solvers
-from .errors import HQPError, InfeasibleError, InputError, SolverError, SolverNotFound
+from .errors import AccuracyWarning, HQPError, InfeasibleError, InputError, SolverError, SolverNotFound
 from .level import Level
-from .solution import LevelReport, Solution
+from .solution import LevelReport, Recovery, Solution
 from .solver import METHODS, HierarchySolver, solve
 
 __all__ = [
     "DEFAULT_SOLVER",
     "METHODS",
+    "AccuracyWarning",
     "HQPError",
     "HierarchySolver",
     "InfeasibleError",
     "InputError",
     "Level",
     "LevelReport",
+    "Recovery",
     "Solution",
     "SolverError",
     "SolverNotFound",

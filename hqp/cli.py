@@ -233,7 +233,7 @@ def schema() -> None:
     "--set",
     "sets",
     multiple=True,
-    type=click.Choice(["missions", "random", "teams"]),
+    type=click.Choice(["missions", "random", "teams", "feasible"]),
     help="Problem sets (repeatable; default all).",
 )
 @click.option("--solver", "solvers", multiple=True, help="Back-ends for method hqp (repeatable).")
@@ -279,7 +279,7 @@ def bench(out, quick, sets, solvers, presets, workers, dask_address, compare_wit
         report = run_benchmark(
             out,
             quick=quick,
-            sets=tuple(sets) or ("missions", "random", "teams"),
+            sets=tuple(sets) or ("missions", "random", "teams", "feasible"),
             solvers=list(solvers) or None,
             presets=list(presets) or None,
             workers=workers,

@@ -77,3 +77,12 @@ class SolverError(HQPError):
         self.status = status
         self.attempts = attempts
         super().__init__(message)
+
+
+class AccuracyWarning(UserWarning):
+    """A back-end whose answers are not held to the cascade's accuracy guarantee was chosen.
+
+    Raised (as a warning) when a solver is made with ``"daqp_hierarchical"``: DAQP's own
+    soft-constraint hierarchy is not the lexicographic least squares wherever a level's
+    inequality rows conflict (docs/engine.md measures how often and by how much).
+    """

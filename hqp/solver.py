@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -10,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .backends import DEFAULT_SOLVER, HIERARCHICAL, Backend, make_backend, resolve
-from .errors import InputError, SolverError
+from .errors import AccuracyWarning, InputError, SolverError
 from .level import Level
 from .linalg import RCOND
 from .methods.attempts import Attempts
@@ -108,6 +109,14 @@ class HierarchySolver:
         self._attempts: Attempts | None = None
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
+            if self._path == "hierarchical":
+                warnings.warn(
+                    "daqp_hierarchical solves DAQP's own soft-constraint hierarchy: where a level's inequality "
+                    "rows conflict it is not the lexicographic least squares (off by more than 1e-6 on 44 of "
+                    "300 random hierarchies, docs/engine.md); method='hqp' with solver='daqp' is",
+                    AccuracyWarning,
+                    stacklevel=2,
+                )
             backend, preset = make_backend(self.solver, accuracy, solver_settings)
             self._attempts = Attempts(backend, preset, accuracy, recover=recover, fallbacks=fallbacks)
         elif solver_settings:

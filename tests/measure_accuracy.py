@@ -1,6 +1,9 @@
 """Measure every back-end of the cascade against the lexicographic certificate (docs/engine.md's table).
 
-Run from the repository root: ``python tests/measure_accuracy.py``.
+Run from the repository root: ``python tests/measure_accuracy.py [count]``. The hierarchies are
+the benchmark's ``feasible`` set (``hqp.bench.problems.feasible_problem``): n from 2 to 30, 2 to 5
+levels, conflicts, dependent rows, inequality rows at every level, bounds and hard rows that
+u = 0 meets. Each solution is checked by ``tests/reference.py``'s certificate.
 """
 
 import os
@@ -11,31 +14,36 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from reference import conditional_optima
-from strategies import make_case
 
 import hqp
+from hqp.bench.problems import feasible_problem
 
 warnings.simplefilter("ignore")
-SOLVERS = ["daqp", "quadprog", "proxqp", "osqp", "clarabel", "piqp", "highs", "daqp_hierarchical"]
+SOLVERS = ["daqp", "quadprog", "clarabel", "piqp", "proxqp", "osqp", "highs", "daqp_hierarchical"]
 
 
-def main(count: int = 200) -> None:
-    cases = [make_case(np.random.default_rng(seed)) for seed in range(count)]
-    print("| back-end | failed (clear error) | median error | worst error | errors > 1e-4 |")
-    print("| --- | --- | --- | --- | --- |")
+def main(count: int = 300) -> None:
+    problems = [feasible_problem(seed).hierarchies[0] for seed in range(count)]
+    print("| back-end | refused | recovery needed | median error | worst error | errors > 1e-6 |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for solver in SOLVERS:
-        fails, errs = 0, []
-        for c in cases:
+        refused, recovered, errs = 0, 0, []
+        for hr in problems:
             try:
-                sol = hqp.solve(c.levels(), solver=solver, lb=c.lb, ub=c.ub, G=c.G0, h=c.h0)
+                sol = hqp.solve(hr.as_levels(), solver=solver, **hr.bounds())
             except hqp.HQPError:
-                fails += 1
+                refused += 1
                 continue
-            best = conditional_optima(c.rows, c.n, sol.u, c.lb, c.ub, c.G0, c.h0)
+            recovered += bool(sol.recovered)
+            best = conditional_optima(hr.levels, hr.n, sol.u, hr.lb, hr.ub, hr.G, hr.h)
             errs.append(max(0.0, float(np.max((sol.costs - best) / (1 + np.abs(best))))))
         e = np.array(errs)
-        print(f"| {solver} | {fails}/{count} | {np.median(e):.1e} | {e.max():.1e} | {(e > 1e-4).sum()} |", flush=True)
+        print(
+            f"| {solver} | {refused}/{count} | {recovered}/{count} | {np.median(e):.1e} | {e.max():.1e} | "
+            f"{(e > 1e-6).sum()} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":
-    main()
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 300)

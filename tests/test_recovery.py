@@ -276,3 +276,8 @@ def test_daqp_hierarchical_falls_back_to_the_cascade_when_it_misses():
     assert first.failed[0].startswith("daqp_hierarchical: its settings were refused")
     assert first.answered == "the cascade (daqp)"
     assert sol.level_solvers == ("quadprog", "quadprog")
+
+
+def test_daqp_hierarchical_warns_that_it_is_not_held_to_the_guarantee():
+    with pytest.warns(hqp.AccuracyWarning, match="not the lexicographic least squares"):
+        hqp.HierarchySolver("hqp", "daqp_hierarchical")

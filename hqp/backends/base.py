@@ -12,7 +12,7 @@ safe. This layer knows nothing of levels, robots or files.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,9 +20,11 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True, eq=False)
-class QP:
-    """Dense QP data. ``G``/``h`` and ``lb``/``ub`` may be ``None`` (absent)."""
+class QP(NamedTuple):
+    """Dense QP data. ``G``/``h`` and ``lb``/``ub`` may be ``None`` (absent).
+
+    A named tuple: made several times per control step, it costs a third of a frozen dataclass.
+    """
 
     P: Array
     q: Array

@@ -67,8 +67,23 @@ def daqp_arguments(qp: QP) -> tuple[np.ndarray, ...]:
     else:
         bu = qp.h if mg else np.zeros(0)
         bl = np.full(mg, -np.inf)
-    A = qp.G if mg else np.zeros((0, n))
-    return qp.P, qp.q, A, bu, bl, np.zeros(bu.shape[0], dtype=np.intc)
+    A = qp.G if mg else _no_rows(n)
+    return qp.P, qp.q, A, bu, bl, _sense(bu.shape[0])
+
+
+@cache
+def _no_rows(n: int) -> np.ndarray:
+    return np.zeros((0, n))  # empty: nothing for DAQP to write into
+
+
+@cache
+def _sense(m: int) -> np.ndarray:
+    """DAQP's constraint flags, all 0 (inequality, inactive).
+
+    Each call gets a copy: DAQP's C solver writes its active set into ``sense``, and
+    whether the Python wrapper copies it first is not documented.
+    """
+    return np.zeros(m, dtype=np.intc)
 
 
 def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
@@ -145,9 +160,9 @@ class DaqpBackend(Backend):
         self._solve = daqp.solve
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
-        args = daqp_arguments(qp)
+        H, f, A, bu, bl, sense = daqp_arguments(qp)
         t0 = time.perf_counter()
-        x, _, flag, info = self._solve(*args, **self.settings)
+        x, _, flag, info = self._solve(H, f, A, bu, bl, sense.copy(), **self.settings)
         dt = time.perf_counter() - t0
         if flag == 1 or flag == INEXACT:  # inexact: the cascade's violation check judges x
             return QPResult(x, True, self._STATUS[flag], dt, info["iterations"])

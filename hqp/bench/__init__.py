@@ -40,6 +40,11 @@ def cells_for(problems, solvers: list[str], presets: list[str]) -> list[Cell]:
     have = set(installed_solvers())
     out = []
     for pb in problems:
+        if pb.set == "feasible":  # a robustness set: the engine's default preset, the cascade only
+            out += [Cell(pb.id, "hqp", s, "high") for s in solvers if s in have]
+            if "daqp_hierarchical" in have:
+                out.append(Cell(pb.id, "hqp", "daqp_hierarchical", "high"))
+            continue
         if all(h.equality_only for h in pb.hierarchies):
             out += [Cell(pb.id, "nsb", "numpy", "n/a"), Cell(pb.id, "strict", "numpy", "n/a")]
         for preset in presets:
@@ -54,7 +59,7 @@ def run_benchmark(
     out: str | Path,
     *,
     quick: bool = False,
-    sets: tuple[str, ...] = ("missions", "random", "teams"),
+    sets: tuple[str, ...] = ("missions", "random", "teams", "feasible"),
     solvers: list[str] | None = None,
     presets: list[str] | None = None,
     workers: int = 2,

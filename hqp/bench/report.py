@@ -175,6 +175,39 @@ def answers(rows: list[dict]) -> list[str]:
     return out
 
 
+def _recovery_share(rows: list[dict]) -> dict[str, dict[str, float]]:
+    """Per hqp back-end and set, the share of hierarchies where the back-end missed and recovery answered."""
+    share: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        if r["method"] == "hqp" and r["preset"] == "high" and r.get("recovered") not in (None, ""):
+            steps = max(int(r["steps"]), 1)
+            share[r["solver"]][r["set"]].append(min(_f(r, "recovered"), steps) / steps)
+    return {solver: {s: float(np.mean(v)) for s, v in sets.items()} for solver, sets in share.items()}
+
+
+def recovery_table(rows: list[dict]) -> list[str]:
+    """The share of hierarchies each back-end needed recovery on, per set (preset high)."""
+    share = _recovery_share(rows)
+    if not share:
+        return []
+    sets = [s for s in ("feasible", "missions", "random", "teams") if any(s in v for v in share.values())]
+    out = [
+        "## Recovery: how often the back-end missed",
+        "",
+        "Share of hierarchies (per problem, averaged over the problems of a set) on which the back-end "
+        "missed at least one QP of the cascade — reported infeasible, not found, an iteration limit, or a point "
+        "off its constraints — and the cascade's recovery answered instead (preset high; "
+        "`Solution.recovered` says what was tried). Every hierarchy of these sets has a solution.",
+        "",
+        "| back-end | " + " | ".join(f"`{s}`" for s in sets) + " |",
+        "| --- | " + " | ".join("---" for _ in sets) + " |",
+    ]
+    for solver in sorted(share, key=lambda s: share[s].get("feasible", 0.0)):
+        cells = [f"{100 * share[solver][s]:.1f} %" if s in share[solver] else "" for s in sets]
+        out.append(f"| {solver} | " + " | ".join(cells) + " |")
+    return out
+
+
 def plots(rows: list[dict], folder: Path) -> list[str]:
     """Time against n per back-end and success per back-end, as PNG files in ``folder``."""
     import matplotlib
@@ -216,6 +249,22 @@ def plots(rows: list[dict], folder: Path) -> list[str]:
         fig.savefig(folder / "success.png", dpi=100)
         plt.close(fig)
         made.append("success.png")
+    share = _recovery_share(rows)
+    if share:
+        sets = [s for s in ("feasible", "missions", "random", "teams") if any(s in v for v in share.values())]
+        solvers = sorted(share, key=lambda s: share[s].get("feasible", 0.0))
+        fig, ax = plt.subplots(figsize=(7, 0.35 * len(solvers) * len(sets) / 2 + 1.8))
+        height = 0.8 / len(sets)
+        for i, s in enumerate(sets):
+            ys = np.arange(len(solvers)) + i * height
+            ax.barh(ys, [100 * share[b].get(s, 0.0) for b in solvers], height=height, label=s)
+        ax.set_yticks(np.arange(len(solvers)) + 0.4 - height / 2, solvers, fontsize=7)
+        ax.set(xlabel="hierarchies on which the back-end missed and recovery answered [%]", title="preset high")
+        ax.legend(fontsize=7, title="set", title_fontsize=7)
+        fig.tight_layout()
+        fig.savefig(folder / "recovery.png", dpi=100)
+        plt.close(fig)
+        made.append("recovery.png")
     return made
 
 
@@ -272,10 +321,11 @@ def write_report(results: Path, folder: Path, *, command: str, compare_with: Pat
         "paper's saturation, a scaling, so under binding bounds they are not the constrained optimum either).",
         "",
     ]
-    for s in ("missions", "random", "teams"):
+    for s in ("missions", "random", "teams", "feasible"):
         set_rows = [r for r in rows if r["set"] == s]
         if set_rows:
             lines += [f"## Set `{s}` (preset high)", "", *_table(set_rows, "high"), ""]
+    lines += [*recovery_table(rows), ""]
     lines += [*answers(rows), ""]
     made = plots(rows, folder)
     for png in made:

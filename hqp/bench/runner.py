@@ -1,8 +1,10 @@
 """The benchmark runner: cells (problem, method, back-end, preset), resumable results, local or Dask workers.
 
 Each cell solves every hierarchy of its problem, checks it against the reference
-(the cascade on quadprog at high accuracy, computed once per problem), and times
-it: the median over repeats after a warm-up, build and solve apart, and for a
+(the cascade on quadprog at high accuracy, computed once per problem), counts the
+hierarchies where the back-end missed a QP and the cascade's recovery answered
+(``recovered``), and times it, recovery included as a user pays it: the median over
+repeats after a warm-up, build and solve apart, and for a
 sequence (or a repeated solve) the total time with one persistent solver (warm)
 against a new solver each time (cold).
 """
@@ -39,6 +41,7 @@ COLUMNS = [
     "solver",
     "preset",
     "solved",
+    "recovered",
     "success_rate",
     "max_level_error",
     "hard_violation",
@@ -103,7 +106,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
     """Solve, check and time one cell; never raises for a failing back-end (it is counted)."""
     tol = TOLERANCE.get(cell.preset, TOLERANCE["high"])  # closed forms: judged at the high tolerance
     hiers = problem.hierarchies
-    solved = successes = 0
+    solved = successes = recovered = 0
     worst = hard = 0.0
     warm_solver = _make(cell)
     _times, builds, solves = [], [], []
@@ -122,6 +125,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
             continue
         t_warm += time.perf_counter() - t0
         solved += 1
+        recovered += bool(sol.recovered)
         hard = max(hard, _hard_violation(hr, sol.u))
         if ref is not None:
             ok, err = lexicographic_success(sol.costs, ref, tol)
@@ -166,6 +170,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
     return {
         **_identity(cell, problem),
         "solved": solved,
+        "recovered": recovered,
         "success_rate": successes / len(hiers),
         "max_level_error": worst,
         "hard_violation": hard,
@@ -198,6 +203,7 @@ def crashed_row(cell: Cell, problem: Problem) -> dict:
     return {
         **_identity(cell, problem),
         "solved": 0,
+        "recovered": 0,
         "success_rate": 0.0,
         "max_level_error": nan,
         "hard_violation": nan,

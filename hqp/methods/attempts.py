@@ -121,32 +121,46 @@ class Attempts:
         hard constraints themselves are infeasible (level 0), so no fallback is tried
         on a problem that has no answer.
         """
-        failed: list[str] = []
-        solve_time = 0.0
-        iterations = 0
-        built: dict[float | None, QP] = {}
-        candidates = [(self.backend, self.preset)]
-        for backend, preset in candidates:  # grows by the fallbacks after the first miss
-            for margin in (None, preset.tolerance) if relaxable else (None,):
-                qp = built.get(margin)
-                if qp is None:
-                    qp = built[margin] = build(margin)
-                for label, variant in _variants(backend, margin):
-                    res = variant.solve_or_fail(qp, slot=slot)
-                    solve_time += res.solve_time
-                    iterations += res.iterations
-                    x, why = _accept(qp, res, preset)
-                    if x is not None:
-                        answer = Answer(x, backend.name, label, preset.tolerance, failed, margin)
-                        return Outcome(answer, failed, solve_time, iterations)
-                    failed.append(f"{label}: {why}")
-                    if not self.recover:
-                        return Outcome(None, failed, solve_time, iterations)
-                    if len(failed) == 1:
-                        if check_feasible is not None:
-                            check_feasible()
-                        candidates.extend(self.fallbacks())
+        # the common case in a few calls: the first back-end on the QP as built
+        qp = build(None)
+        res = self.backend.solve_or_fail(qp, slot=slot)
+        x, why = _accept(qp, res, self.preset)
+        if x is not None:
+            name = self.backend.name
+            return Outcome(Answer(x, name, name, self.preset.tolerance), [], res.solve_time, res.iterations)
+        return self._recover(build, qp, res, why, slot=slot, relaxable=relaxable, check_feasible=check_feasible)
+
+    def _recover(self, build, qp, res, why, *, slot, relaxable, check_feasible) -> Outcome:
+        """The rest of the module docstring's order, after the first back-end missed ``qp``."""
+        failed = [f"{self.backend.name}: {why}"]
+        solve_time, iterations = res.solve_time, res.iterations
+        if not self.recover:
+            return Outcome(None, failed, solve_time, iterations)
+        if check_feasible is not None:
+            check_feasible()
+        built: dict[float | None, QP] = {None: qp}
+        plan = self._plan(relaxable)
+        next(plan)  # the first back-end on the QP as built: the miss that brought us here
+        for backend, preset, margin, label, variant in plan:
+            qp = built.get(margin)
+            if qp is None:
+                qp = built[margin] = build(margin)
+            res = variant.solve_or_fail(qp, slot=slot)
+            solve_time += res.solve_time
+            iterations += res.iterations
+            x, why = _accept(qp, res, preset)
+            if x is not None:
+                answer = Answer(x, backend.name, label, preset.tolerance, failed, margin)
+                return Outcome(answer, failed, solve_time, iterations)
+            failed.append(f"{label}: {why}")
         return Outcome(None, failed, solve_time, iterations)
+
+    def _plan(self, relaxable: bool):
+        """Every attempt in the module docstring's order: ``(back-end, preset, margin, label, variant)``."""
+        for backend, preset in [(self.backend, self.preset), *self.fallbacks()]:
+            for margin in (None, preset.tolerance) if relaxable else (None,):
+                for label, variant in _variants(backend, margin):
+                    yield backend, preset, margin, label, variant
 
 
 def _variants(backend: Backend, margin: float | None):
