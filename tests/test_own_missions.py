@@ -40,3 +40,21 @@ def test_patrol_cycles_through_its_waypoints_around_the_pillar():
     # each pause lasts the timer's 1 s (20 steps of 50 ms, entered and left on step boundaries)
     pauses = [len(list(g)) for k, g in groupby(trace.state) if k.startswith("at_")]
     assert all(n == 20 for n in pauses[:-1])
+
+
+# every back-end the docs list; HiGHS misses most of corridor's QPs (its active-set QP loops on
+# their nearly singular Hessians) and recovery answers them, which is why its run is the slow one
+CORRIDOR_BACKENDS = ["proxqp", "osqp", "quadprog", "clarabel", "piqp", "highs", "daqp_hierarchical"]
+
+
+def test_corridor_finishes_under_every_backend_and_ends_where_daqp_ends():
+    mission = load_mission(MISSIONS / "corridor.yaml")
+    ref = Simulation(mission, solver="daqp").run()
+    end = np.array(ref.point[-1])
+    for solver in CORRIDOR_BACKENDS:
+        trace = Simulation(mission, solver=solver).run()
+        assert len(trace.t) == len(ref.t), solver  # the whole run: no step refused
+        assert not trace.failures, solver
+        assert np.hypot(*(np.array(trace.point[-1]) - end)) < 2e-3, solver  # within millimetres
+        clearance = [np.hypot(*(np.array(trace.point) - np.asarray(o.center)).T).min() for o in mission.world.obstacles]
+        assert min(clearance) > 0.08 - 1e-3, solver

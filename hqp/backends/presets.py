@@ -25,6 +25,10 @@ def _ipm(gap: str, feas: str, extra: dict | None = None) -> dict[str, Preset]:
     }
 
 
+#: HiGHS's limits per QP (its banner off)
+_HIGHS_LIMITS = {"output_flag": False, "qp_iteration_limit": 10_000, "time_limit": 1.0}
+
+
 def _gap(tol: float) -> dict:
     """ProxQP's settings that make it stop only when its duality gap is below ``tol`` too."""
     return {"check_duality_gap": True, "eps_duality_gap_abs": tol, "eps_duality_gap_rel": 0.0}
@@ -75,25 +79,16 @@ PRESETS: dict[str, dict[str, Preset]] = {
     },
     "piqp": _ipm("eps_abs", "eps_rel", {"verbose": False}),
     "clarabel": _ipm("tol_gap_abs", "tol_feas", {"verbose": False}),
-    # HiGHS can loop on nearly singular Hessians: bound its iterations so it fails instead of
-    # hanging. Its QP solver is an active-set method, exact at any tolerance; at feasibility
-    # tolerances of 1e-9 it reports "not found" on 3 of 4 random hierarchies (1e-8: 1 in 3,
-    # 1e-7: 1 in 7, measured here), so its "high" preset asks for 1e-7.
+    # HiGHS's active-set QP solver loops on nearly singular Hessians (the corridor mission's
+    # levels: it solves them in 2 ms once regularised by 1e-6, and gives up after 20-40 ms at
+    # 1e-10): its iterations and time are bounded so that it misses instead of hanging, and
+    # recovery answers. It is exact when it answers; at feasibility tolerances of 1e-9 it
+    # reports "not found" on 3 of 4 random hierarchies (1e-8: 1 in 3, 1e-7: 1 in 7, measured
+    # here), so "high" asks for 1e-7.
     "highs": {
-        **_ipm(
-            "primal_feasibility_tolerance",
-            "dual_feasibility_tolerance",
-            {"output_flag": False, "qp_iteration_limit": 10_000, "time_limit": 1.0},
-        ),
+        **_ipm("primal_feasibility_tolerance", "dual_feasibility_tolerance", _HIGHS_LIMITS),
         "high": Preset(
-            {
-                "primal_feasibility_tolerance": 1e-7,
-                "dual_feasibility_tolerance": 1e-7,
-                "output_flag": False,
-                "qp_iteration_limit": 10_000,
-                "time_limit": 1.0,
-            },
-            1e-7,
+            {"primal_feasibility_tolerance": 1e-7, "dual_feasibility_tolerance": 1e-7, **_HIGHS_LIMITS}, 1e-7
         ),
     },
 }
