@@ -60,22 +60,32 @@ PRESETS: dict[str, dict[str, Preset]] = {
     # ProxQP stops on its primal and dual residuals alone unless told to check the duality
     # gap; on the cascade's nearly singular Hessians it then reports "solved" with a gap of
     # up to 3e-4 (a level's cost that far above its optimum). Its default infeasibility
-    # thresholds (1e-4) misfire at eps_abs = 1e-9.
+    # thresholds (1e-4) misfire at eps_abs = 1e-9. Its iterations are bounded at 1000 (it
+    # needs under 200 when it converges here; its sparse solver stalled for minutes at its
+    # default 10000 on a 50-robot team level): a stall is a miss, and recovery answers.
     "proxqp": {
-        "default": Preset(_gap(1e-6), 1e-6),
-        "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
-        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0, **_gap(1e-7)}, 1e-6),
+        "default": Preset({"max_iter": 1000, **_gap(1e-6)}, 1e-6),
+        "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0, "max_iter": 1000}, 1e-3),
+        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0, "max_iter": 1000, **_gap(1e-7)}, 1e-6),
         "high": Preset(
-            {"eps_abs": 1e-9, "eps_rel": 0.0, "eps_primal_inf": 1e-14, "eps_dual_inf": 1e-14, **_gap(1e-8)}, 1e-7
+            {
+                "eps_abs": 1e-9,
+                "eps_rel": 0.0,
+                "eps_primal_inf": 1e-14,
+                "eps_dual_inf": 1e-14,
+                "max_iter": 1000,
+                **_gap(1e-8),
+            },
+            1e-7,
         ),
     },
     # qpsolvers calls proxsuite's one-shot solve(), which takes no infeasibility thresholds;
     # its sparse back-end, as the direct path, for reproducible answers (ProxqpBackend)
     "qpsolvers:proxqp": {
-        "default": Preset({"backend": "sparse", **_gap(1e-6)}, 1e-6),
-        "low": Preset({"backend": "sparse", "eps_abs": 1e-3, "eps_rel": 0.0}, 1e-3),
-        "mid": Preset({"backend": "sparse", "eps_abs": 1e-6, "eps_rel": 0.0, **_gap(1e-7)}, 1e-6),
-        "high": Preset({"backend": "sparse", "eps_abs": 1e-9, "eps_rel": 0.0, **_gap(1e-8)}, 1e-7),
+        "default": Preset({"backend": "sparse", "max_iter": 1000, **_gap(1e-6)}, 1e-6),
+        "low": Preset({"backend": "sparse", "eps_abs": 1e-3, "eps_rel": 0.0, "max_iter": 1000}, 1e-3),
+        "mid": Preset({"backend": "sparse", "eps_abs": 1e-6, "eps_rel": 0.0, "max_iter": 1000, **_gap(1e-7)}, 1e-6),
+        "high": Preset({"backend": "sparse", "eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 1000, **_gap(1e-8)}, 1e-7),
     },
     "piqp": _ipm("eps_abs", "eps_rel", {"verbose": False}),
     "clarabel": _ipm("tol_gap_abs", "tol_feas", {"verbose": False}),

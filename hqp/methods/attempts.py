@@ -68,7 +68,7 @@ class Attempts:
         preset: its settings and tolerance.
         accuracy: the preset the fallbacks are made at.
         recover: ``False`` tries the first back-end once and reports its miss
-            (for measuring back-ends as they are, as the benchmark does).
+            (to see a back-end as it is).
         fallbacks: the back-ends tried after the first one (names or instances);
             ``None``: the installed ones of :data:`FALLBACKS`.
 
