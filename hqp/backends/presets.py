@@ -79,13 +79,16 @@ PRESETS: dict[str, dict[str, Preset]] = {
             1e-7,
         ),
     },
-    # qpsolvers calls proxsuite's one-shot solve(), which takes no infeasibility thresholds;
-    # its sparse back-end, as the direct path, for reproducible answers (ProxqpBackend)
+    # qpsolvers calls proxsuite's one-shot solve(), which takes no infeasibility thresholds.
+    # It is left on proxsuite's dense solver, as qpsolvers picks it for dense data: asked
+    # for the sparse one (backend="sparse") with dense matrices, it ran for minutes on a
+    # 100-variable team level that the direct path's sparse solver takes 0.06 s for. So this
+    # path is accurate but not reproducible bit for bit (docs/engine.md).
     "qpsolvers:proxqp": {
-        "default": Preset({"backend": "sparse", "max_iter": 1000, **_gap(1e-6)}, 1e-6),
-        "low": Preset({"backend": "sparse", "eps_abs": 1e-3, "eps_rel": 0.0, "max_iter": 1000}, 1e-3),
-        "mid": Preset({"backend": "sparse", "eps_abs": 1e-6, "eps_rel": 0.0, "max_iter": 1000, **_gap(1e-7)}, 1e-6),
-        "high": Preset({"backend": "sparse", "eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 1000, **_gap(1e-8)}, 1e-7),
+        "default": Preset({"max_iter": 1000, **_gap(1e-6)}, 1e-6),
+        "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0, "max_iter": 1000}, 1e-3),
+        "mid": Preset({"eps_abs": 1e-6, "eps_rel": 0.0, "max_iter": 1000, **_gap(1e-7)}, 1e-6),
+        "high": Preset({"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 1000, **_gap(1e-8)}, 1e-7),
     },
     "piqp": _ipm("eps_abs", "eps_rel", {"verbose": False}),
     "clarabel": _ipm("tol_gap_abs", "tol_feas", {"verbose": False}),
