@@ -61,8 +61,8 @@ PRESETS: dict[str, dict[str, Preset]] = {
     # gap; on the cascade's nearly singular Hessians it then reports "solved" with a gap of
     # up to 3e-4 (a level's cost that far above its optimum). Its default infeasibility
     # thresholds (1e-4) misfire at eps_abs = 1e-9. Its iterations are bounded at 1000 (it
-    # needs under 200 when it converges here; its sparse solver stalled for minutes at its
-    # default 10000 on a 50-robot team level): a stall is a miss, and recovery answers.
+    # needs under 200 when it converges here; at its default 10000 one random hierarchy's
+    # level took 55 s to reach the limit): a stall is a miss, and recovery answers.
     "proxqp": {
         "default": Preset({"max_iter": 1000, **_gap(1e-6)}, 1e-6),
         "low": Preset({"eps_abs": 1e-3, "eps_rel": 0.0, "max_iter": 1000}, 1e-3),
