@@ -21,7 +21,6 @@ level matter; the ``"weighted"`` method also compares weights across levels.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -146,26 +145,6 @@ class Level:
             raise InputError(f"{label}: every weight must be finite and >= 0")
         object.__setattr__(self, "weight", 1.0)
         return w
-
-    @cached_property
-    def packed(self) -> Array:
-        r"""The rows in one C-contiguous array of shape ``(m + p, n + 2)``, as the cascade takes them.
-
-        Row ``i < m`` is :math:`\sqrt{w_i}\,[a_i \mid b_i \mid 0]` (weight-scaled equality
-        row), row ``m + j`` is :math:`[g_j \mid h_j \mid w_j]` (inequality row and the
-        weight of its slack). Computed once per level.
-        """
-        m, n = self.m, self.n
-        out = np.zeros((m + self.p, n + 2))
-        wa, wg = self.weights()
-        out[:m, :n] = self.A
-        out[:m, n] = self.b
-        if wa is not None:
-            out[:m, : n + 1] *= np.sqrt(wa)[:, None]
-        out[m:, :n] = self.G
-        out[m:, n] = self.h
-        out[m:, n + 1] = 1.0 if wg is None else wg
-        return out
 
     def weights(self) -> tuple[Array | None, Array | None]:
         """Per-row weights ``(w_A, w_G)``, or ``None`` where every row weighs 1."""

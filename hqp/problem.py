@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache, cached_property
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -140,47 +140,6 @@ def check_levels(levels: Sequence[Level] | Level) -> tuple[tuple[Level, ...], in
     return levels, n
 
 
-def cascade_inputs(
-    levels: Sequence[Level] | Level,
-    lb: ArrayLike | None,
-    ub: ArrayLike | None,
-    G: ArrayLike | None,
-    h: ArrayLike | None,
-) -> tuple[tuple[Level, ...], Array, Array, Array, Array]:
-    """``(levels, lb, ub, G, h)`` in the form the cascade's kernels take, on its hot path.
-
-    Bounds become C-contiguous float vectors of length ``n`` (infinite where absent)
-    and hard rows zero rows when absent. The bounds' values (NaN, infinities,
-    ``lb <= ub``) are checked by the first kernel, not here; anything that is not
-    a plain vector of the right length takes the fully checked path.
-    """
-    if (levels.__class__ is list or levels.__class__ is tuple) and levels and levels[0].__class__ is Level:
-        n = levels[0].n
-        for level in levels:  # the common case in a few attribute reads
-            if level.__class__ is not Level or level.n != n:
-                levels, n = check_levels(levels)  # raises the message (or accepts a subclass)
-                break
-        else:
-            levels = tuple(levels)
-    else:
-        levels, n = check_levels(levels)
-    try:
-        lo = _no_lower(n) if lb is None else np.ascontiguousarray(lb, dtype=np.float64)
-        hi = _no_upper(n) if ub is None else np.ascontiguousarray(ub, dtype=np.float64)
-        plain = lo.ndim == 1 and hi.ndim == 1 and lo.shape[0] == n and hi.shape[0] == n
-    except (TypeError, ValueError):
-        plain = False
-    if not plain:  # scalars, nested lists, wrong lengths: converted or refused with a message
-        checked = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
-        lo, hi = checked.lb_or_inf, checked.ub_or_inf
-    if G is None and h is None:  # the common case, without a call
-        return levels, lo, hi, *_no_rows(n)
-    G_, h_ = _hard_rows(G, h, n)
-    if G_ is None:
-        return levels, lo, hi, *_no_rows(n)
-    return levels, lo, hi, np.ascontiguousarray(G_), h_
-
-
 def _hard_rows(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array | None, Array | None]:
     G_ = _matrix(G, "G", "hard constraints")
     h_ = _vector(h, "h", "hard constraints")
@@ -192,21 +151,6 @@ def _hard_rows(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array 
         if G_.shape[0] != h_.shape[0]:
             raise InputError(f"hard constraints: G has {G_.shape[0]} rows but h has {h_.shape[0]} entries")
     return G_, h_
-
-
-@cache
-def _no_lower(n: int) -> Array:
-    return np.full(n, -np.inf)
-
-
-@cache
-def _no_upper(n: int) -> Array:
-    return np.full(n, np.inf)
-
-
-@cache
-def _no_rows(n: int) -> tuple[Array, Array]:
-    return np.zeros((0, n)), np.zeros(0)
 
 
 def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> Array | None:
