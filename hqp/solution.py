@@ -104,7 +104,7 @@ class Solution:
 
     @classmethod
     def _of(cls, **fields: object) -> Solution:
-        """Build without the frozen dataclass's per-field ``object.__setattr__`` (3 us of a 25 us solve)."""
+        """Build without the frozen dataclass's per-field ``object.__setattr__`` (about 3 us per solve)."""
         sol = object.__new__(cls)
         sol.__dict__.update(fields)
         return sol
