@@ -15,7 +15,7 @@ import numpy as np
 
 import hqp
 import robots
-from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState, stack
+from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState
 
 OUT = Path(__file__).parent / "figures"
 SAT = robots.SATURATION["move_to_goal"]
@@ -23,17 +23,16 @@ GOAL, OBSTACLE, DT = np.array([0.40, -0.03]), np.array([0.20, -0.05]), 0.05
 
 
 def closed_loop(cp, method, start, with_obstacle, steps=500):
-    loop = hqp.HierarchySolver(method) if method != "hqp" else hqp.HierarchySolver("hqp", "daqp")
     uni = robots.Unicycle(v_max=SAT.v_max, omega_max=SAT.omega_max)
     lb, ub = cp.bounds()
     state = np.array(start, float)
     path = [state.copy()]
     goal = MoveToGoal(goal=GOAL)
-    obstacle = ObstacleAvoidance(center=OBSTACLE, gain=10.0)
+    obstacle = ObstacleAvoidance(center=OBSTACLE, gain=10.0)  # the paper's activation, applied by the controller
+    options = {"solver": "daqp"} if method == "hqp" else {}
+    ctrl = hqp.Controller([obstacle, goal] if with_obstacle else [goal], method=method, lb=lb, ub=ub, **options)
     for _ in range(steps):
-        point = PointState.of(cp, state)
-        tasks = [obstacle, goal] if with_obstacle and obstacle.is_active(point, goal.velocity(point)) else [goal]
-        u = loop.solve(stack(point, tasks), lb=lb, ub=ub).u
+        u = ctrl.solve(PointState.of(cp, state)).u
         state = (
             cp.drive.step(state, u, DT)
             if isinstance(cp, robots.WheelSpeeds)

@@ -11,6 +11,7 @@ array([1., 2.])
 """
 
 from .backends import DEFAULT_SOLVER, installed_solvers
+from .controller import Controller, solve_tasks
 from .errors import AccuracyWarning, HQPError, InfeasibleError, InputError, SolverError, SolverNotFound
 from .level import Level
 from .solution import LevelReport, Recovery, Solution
@@ -20,6 +21,7 @@ __all__ = [
     "DEFAULT_SOLVER",
     "METHODS",
     "AccuracyWarning",
+    "Controller",
     "HQPError",
     "HierarchySolver",
     "InfeasibleError",
@@ -32,5 +34,6 @@ __all__ = [
     "SolverNotFound",
     "installed_solvers",
     "solve",
+    "solve_tasks",
 ]
 __version__ = "0.1.0"

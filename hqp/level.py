@@ -13,9 +13,12 @@ and its cost is
     f(u) = \tfrac12 \| W_A^{1/2} (A u - b) \|^2
          + \tfrac12 \| W_G^{1/2} \max(0,\, G u - h) \|^2 ,
 
-with :math:`W = \operatorname{diag}(w)` the per-row weights (equality rows first,
-then inequality rows). Inside a hierarchy only the ratios of weights inside one
-level matter; the ``"weighted"`` method also compares weights across levels.
+with :math:`W = \operatorname{diag}(w)` the per-row weights (``row_weights``,
+equality rows first, then inequality rows): how the level's rows — its tasks — are
+traded against each other. A level also has a scalar weight :math:`\alpha`
+(``alpha``), which only the ``"weighted"`` method reads: it compares levels with
+each other (the paper's Eq. 9). Inside a hierarchy solved by priority, only the
+ratios of row weights inside one level matter.
 """
 
 from __future__ import annotations
@@ -71,8 +74,11 @@ class Level:
         b: right-hand side, shape ``(m,)``.
         G: inequality-row matrix, shape ``(p, n)``.
         h: inequality bound, shape ``(p,)``.
-        weight: a scalar, or one non-negative weight per row (``m + p`` values,
-            equality rows first). A row of weight 0 is switched off.
+        alpha: :math:`\alpha \ge 0`, the level's weight against the other levels in
+            the ``"weighted"`` method (Eq. 9); the priority methods ignore it.
+        row_weights: one weight :math:`\ge 0` per row (``m + p`` values, equality rows
+            first), how the rows of this level are traded against each other; ``None``
+            weighs every row 1. A row of weight 0 is switched off.
         name: label used in reports and error messages.
 
     Arrays are copied to ``float64`` and checked once here (shapes, NaN/inf), so
@@ -84,14 +90,14 @@ class Level:
     b: ArrayLike | None = None
     G: ArrayLike | None = None
     h: ArrayLike | None = None
-    weight: float | ArrayLike = 1.0
+    alpha: float = 1.0
+    row_weights: ArrayLike | None = None
     name: str | None = None
     n: int = field(init=False)
     #: number of equality rows
     m: int = field(init=False)
     #: number of inequality rows
     p: int = field(init=False)
-    row_weights: Array | None = field(init=False)
 
     def __post_init__(self) -> None:
         label = _label(self.name)
@@ -116,8 +122,9 @@ class Level:
             raise InputError(f"{label}: matrices have zero columns")
         m = 0 if A is None else A.shape[0]
         p = 0 if G is None else G.shape[0]
-        row_weights = self._check_weight(label, m + p)
         set_ = object.__setattr__
+        set_(self, "alpha", _alpha(self.alpha, label))
+        set_(self, "row_weights", _row_weights(self.row_weights, m + p, label))
         set_(self, "A", A if A is not None else np.zeros((0, n)))
         set_(self, "b", b if b is not None else np.zeros(0))
         set_(self, "G", G if G is not None else np.zeros((0, n)))
@@ -125,26 +132,43 @@ class Level:
         set_(self, "n", n)
         set_(self, "m", m)
         set_(self, "p", p)
-        set_(self, "row_weights", row_weights)
 
-    def _check_weight(self, label: str, rows: int) -> Array | None:
-        w = np.array(self.weight, dtype=np.float64) if not isinstance(self.weight, float) else None
-        if w is None or w.ndim == 0:
-            scalar = float(self.weight)
-            if not np.isfinite(scalar) or scalar < 0:
-                raise InputError(f"{label}: weight must be a finite number >= 0, got {scalar}")
-            object.__setattr__(self, "weight", scalar)
-            return None
-        w = w.reshape(-1)
-        if w.shape[0] != rows:
-            raise InputError(
-                f"{label}: weight has {w.shape[0]} entries, expected one per row "
-                f"({rows}: equality rows then inequality rows)"
-            )
-        if not np.isfinite(w).all() or (w < 0).any():
-            raise InputError(f"{label}: every weight must be finite and >= 0")
-        object.__setattr__(self, "weight", 1.0)
-        return w
+    @classmethod
+    def from_arrays(
+        cls,
+        A: Array,
+        b: Array,
+        G: Array,
+        h: Array,
+        *,
+        alpha: float = 1.0,
+        row_weights: Array | None = None,
+        name: str | None = None,
+    ) -> Level:
+        """A level from arrays its caller built and owns: no copy, no shape check.
+
+        For a control loop's hot path (:class:`hqp.Controller` uses it): ``A`` ``(m, n)``,
+        ``b`` ``(m,)``, ``G`` ``(p, n)``, ``h`` ``(p,)``, float64, zero rows where absent,
+        ``row_weights`` of ``m + p`` values >= 0 or ``None``. Only NaN and infinities are
+        looked for (a task can produce them); anything else is the caller's promise.
+        """
+        for what, arr in (("A", A), ("b", b), ("G", G), ("h", h)):
+            if arr.size and not np.isfinite(arr).all():
+                raise InputError(f"{_label(name)}: {what} contains NaN or inf")
+        level = object.__new__(cls)
+        level.__dict__.update(
+            A=A,
+            b=b,
+            G=G,
+            h=h,
+            alpha=alpha,
+            row_weights=row_weights,
+            name=name,
+            n=A.shape[1],
+            m=A.shape[0],
+            p=G.shape[0],
+        )
+        return level
 
     def weights(self) -> tuple[Array | None, Array | None]:
         """Per-row weights ``(w_A, w_G)``, or ``None`` where every row weighs 1."""
@@ -165,3 +189,30 @@ class Level:
         res = self.A @ u - self.b  # type: ignore[operator]
         viol = np.maximum(self.G @ u - self.h, 0.0)  # type: ignore[operator]
         return res, viol
+
+
+def _alpha(value: object, label: str) -> float:
+    try:
+        alpha = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{label}: alpha must be a number >= 0, got {type(value).__name__}") from None
+    if not np.isfinite(alpha) or alpha < 0:
+        raise InputError(f"{label}: alpha must be a finite number >= 0, got {alpha}")
+    return alpha
+
+
+def _row_weights(value: ArrayLike | None, rows: int, label: str) -> Array | None:
+    if value is None:
+        return None
+    try:
+        w = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"{label}: row_weights must be numbers, got {type(value).__name__}") from None
+    if w.shape[0] != rows:
+        raise InputError(
+            f"{label}: row_weights has {w.shape[0]} entries, expected one per row "
+            f"({rows}: equality rows then inequality rows)"
+        )
+    if not np.isfinite(w).all() or (w < 0).any():
+        raise InputError(f"{label}: every row weight must be finite and >= 0")
+    return w

@@ -5,7 +5,7 @@ import pytest
 
 import hqp
 import robots
-from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState, stack
+from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState
 
 KHEPERA = robots.SATURATION["move_to_goal"]
 DT = 0.05
@@ -21,24 +21,24 @@ def advance(cp, state, u):
     return uni.step(state, cp.command(state, u), DT)
 
 
-def run(cp, method, start, tasks_at, steps=600, solver=None):
-    loop = hqp.HierarchySolver(method, solver) if method in ("hqp", "weighted") else hqp.HierarchySolver(method)
-    state = np.array(start, dtype=float)
+def run(cp, method, start, tasks, steps=600, solver=None):
+    """``tasks()`` gives the stack; a Controller applies its activations every step."""
     lb, ub = cp.bounds()
     # input limits: constraints of the QP for hqp; for nsb the paper's saturation, a scaling of
     # u that keeps the direction of the point's velocity (J u is linear in u)
-    bounds = {"lb": lb, "ub": ub}
+    options = {"solver": solver} if method in ("hqp", "weighted") else {}
+    ctrl = hqp.Controller(tasks(), method=method, lb=lb, ub=ub, **options)
+    state = np.array(start, dtype=float)
     points = [cp.position(state)]
     for _ in range(steps):
-        point = PointState.of(cp, state)
-        u = loop.solve(tasks_at(point), **bounds).u
+        u = ctrl.solve(PointState.of(cp, state)).u
         state = advance(cp, state, u)
         points.append(cp.position(state))
     return np.array(points)
 
 
-def goal_only(point):
-    return stack(point, [MoveToGoal(goal=GOAL)])
+def goal_only():
+    return [MoveToGoal(goal=GOAL)]
 
 
 CASES = [
@@ -61,20 +61,18 @@ CASES = [
 
 @pytest.mark.parametrize(("label", "cp", "method"), CASES, ids=[c[0] for c in CASES])
 def test_move_to_goal_converges_monotonically_below_a_millimetre(label, cp, method):
-    path = run(cp, method, start=[0.0, 0.0, 2.5], tasks_at=goal_only, steps=800)
+    path = run(cp, method, start=[0.0, 0.0, 2.5], tasks=goal_only, steps=800)
     err = np.linalg.norm(path - GOAL, axis=1)
     assert err[-1] < 1e-3, f"{label}: final error {err[-1]:.2e} m"
     # non-increasing up to round-off: the error never grows (it may stay while the robot turns)
     assert np.all(np.diff(err) <= 1e-9), f"{label}: error grew by {np.diff(err).max():.2e} m"
 
 
-def nsb_stack(point):
-    """The paper's stack: obstacle avoidance over move-to-goal, with its activation rule."""
+def nsb_stack():
+    """The paper's stack: obstacle avoidance over move-to-goal; the obstacle task carries its activation."""
     goal = MoveToGoal(goal=GOAL, gain=1.0)
     obstacle = ObstacleAvoidance(center=OBSTACLE, safe_distance=0.08, detection_distance=0.10, gain=10.0)
-    if obstacle.is_active(point, goal.velocity(point)):
-        return stack(point, [obstacle, goal])
-    return stack(point, [goal])
+    return [obstacle, goal]
 
 
 def run_point_velocity(method, steps=600, offset=0.02):
@@ -83,13 +81,13 @@ def run_point_velocity(method, steps=600, offset=0.02):
     The limits are the paper's saturation: (v, w) scaled together so both fit.
     """
     cp = robots.OffsetPoint(offset=offset)
-    loop = hqp.HierarchySolver(method)
+    ctrl = hqp.Controller(nsb_stack(), method=method)
     state = np.zeros(3)
     limit = np.array([KHEPERA.v_max, KHEPERA.omega_max])
     points = [cp.position(state)]
     for _ in range(steps):
         p = cp.position(state)
-        u = loop.solve(nsb_stack(PointState(position=p, jacobian=np.eye(2)))).u
+        u = ctrl.solve(PointState(position=p, jacobian=np.eye(2))).u
         vw = np.linalg.solve(cp.jacobian(state), u)
         vw *= min(1.0, float(np.min(limit / np.maximum(np.abs(vw), 1e-300))))
         state = robots.Unicycle().step(state, vw, DT)
@@ -118,11 +116,11 @@ def test_nsb_in_input_coordinates_stalls_where_strict_slides():
     the plane is not the tangent projection of the goal velocity, and the robot stops on the circle;
     the strict recursion solves the lower level in the plane's least squares and slides on."""
     cp = robots.OffsetPoint(offset=0.02, v_max=KHEPERA.v_max, omega_max=KHEPERA.omega_max)
-    stalled = run(cp, "nsb", start=[0.0, 0.0, 0.0], tasks_at=nsb_stack, steps=600)
+    stalled = run(cp, "nsb", start=[0.0, 0.0, 0.0], tasks=nsb_stack, steps=600)
     assert np.linalg.norm(stalled[-1] - GOAL) > 0.1
     assert np.linalg.norm(stalled[-1] - stalled[-100]) < 1e-4  # at rest, on the circle
     assert abs(np.linalg.norm(stalled[-1] - OBSTACLE) - 0.08) < 1e-3
-    sliding = run(cp, "strict", start=[0.0, 0.0, 0.0], tasks_at=nsb_stack, steps=600)
+    sliding = run(cp, "strict", start=[0.0, 0.0, 0.0], tasks=nsb_stack, steps=600)
     assert_slides_on_the_circle(sliding, tol=1e-3)
 
 
@@ -130,7 +128,7 @@ def test_nsb_on_the_holonomic_point_with_a_heading_controller_stays_near_the_cir
     cp = robots.HolonomicPoint(
         controller=robots.HeadingController(gain=5.0, v_max=KHEPERA.v_max, omega_max=KHEPERA.omega_max)
     )
-    path = run(cp, "nsb", start=[0.0, 0.0, 0.0], tasks_at=nsb_stack, steps=600)
+    path = run(cp, "nsb", start=[0.0, 0.0, 0.0], tasks=nsb_stack, steps=600)
     dist = np.linalg.norm(path - OBSTACLE, axis=1)
     # the unicycle follows v_d only along its heading: the circle is kept to within 5 mm
     assert dist.min() > 0.08 - 5e-3

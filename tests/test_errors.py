@@ -19,8 +19,8 @@ def two_levels():
         (dict(A=[[1.0, 0.0]]), "A and b must be given together"),
         (dict(), "has no rows"),
         (dict(A=[[1.0, 0.0]], b=[1.0], G=[[1.0, 0.0, 0.0]], h=[0.0]), "A has 2 columns but G has 3"),
-        (dict(A=[[1.0, 0.0]], b=[1.0], weight=-1.0), "weight must be a finite number >= 0"),
-        (dict(A=[[1.0, 0.0]], b=[1.0], weight=[1.0, 2.0]), "weight has 2 entries, expected one per row (1"),
+        (dict(A=[[1.0, 0.0]], b=[1.0], alpha=-1.0), "alpha must be a finite number >= 0"),
+        (dict(A=[[1.0, 0.0]], b=[1.0], row_weights=[1.0, 2.0]), "row_weights has 2 entries, expected one per row (1"),
         (dict(A=[["a", 0.0]], b=[1.0]), "A must be a numeric matrix"),
     ],
 )

@@ -11,7 +11,9 @@ from hqp.tasks import (
     ObstacleAvoidance,
     ObstacleClearance,
     PointState,
+    SetTask,
     StayInField,
+    Task,
 )
 
 RNG = np.random.default_rng(2026)
@@ -92,7 +94,7 @@ def test_task_jacobians_match_central_differences(task):
 def test_obstacle_task_on_the_obstacle_is_finite_and_pushes_out():
     task = ObstacleAvoidance(center=(0.2, -0.05), gain=10.0)
     point = PointState(position=np.array([0.2, -0.05]), jacobian=np.eye(2))
-    A, b = task.rows(point)
+    A, b, _, _ = task.rows(point)
     assert np.all(np.isfinite(A)) and np.all(np.isfinite(b))  # noqa: PT018
     np.testing.assert_allclose(task.velocity(point), [0.8, 0.0])  # along +x at lambda * d
 
@@ -109,3 +111,31 @@ def test_kick_velocity_formula_by_hand():
     )
     np.testing.assert_allclose(task.velocity(left), expected, atol=1e-12)
     assert task.velocity(left)[1] < 0  # left of the line: pushed back toward it
+
+
+@pytest.mark.parametrize(
+    "task",
+    [
+        ObstacleAvoidance(center=(0.2, -0.05), safe_distance=0.08, gain=7.0),
+        ObstacleClearance(center=(0.1, 0.3), safe_distance=0.05, gain=3.0),
+        MoveToGoal(goal=(0.4, -0.03), gain=[1.0, 2.0]),
+        MoveToGoal(goal=(0.4, -0.03), goal_velocity=(0.01, -0.02), gain=0.5),
+    ],
+    ids=lambda t: type(t).__name__,
+)
+def test_a_tasks_own_rows_are_the_rows_of_its_task_value(task):
+    """The built-in tasks write their rows directly; they must be Eq. (5) of their evaluate()."""
+    generic = SetTask.rows if task.kind == "set" else Task.rows
+    for _ in range(20):
+        J = RNG.standard_normal((2, 2))
+        point = PointState(position=RNG.uniform(-1, 1, 2), jacobian=J, heading=0.3, heading_jacobian=np.zeros(2))
+        fast, ref = task.rows(point), generic(task, point)
+        for a, r in zip(fast, ref):
+            np.testing.assert_allclose(a, r, atol=1e-14)
+
+
+def test_the_kick_tasks_gain_scales_its_velocity():
+    point = PointState(position=np.array([-0.1, 0.05]), jacobian=np.eye(2))
+    one = ExecuteKick(ball=(0.0, 0.0), target=(1.0, 0.0)).velocity(point)
+    half = ExecuteKick(ball=(0.0, 0.0), target=(1.0, 0.0), gain=0.5).velocity(point)
+    np.testing.assert_allclose(half, 0.5 * one, atol=1e-14)

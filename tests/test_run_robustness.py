@@ -175,7 +175,7 @@ def corridor(policy: str | None = None, duration: float = 3.0):
 @pytest.mark.parametrize("policy", ["hold", "zero"])
 def test_hold_and_zero_go_on_and_count_the_failed_steps(policy):
     sim = Simulation(corridor(policy))
-    sim.coordinator.solver = hqp.HierarchySolver("hqp", Flaky(), recover=False)
+    sim.coordinator.use_solver(hqp.HierarchySolver("hqp", Flaky(), recover=False))
     trace = sim.run()
     assert len(trace.t) == 61  # every step was run
     failed = [t for t, _ in trace.failures]
@@ -190,7 +190,7 @@ def test_hold_and_zero_go_on_and_count_the_failed_steps(policy):
 
 def test_recoveries_are_counted_in_the_summary_and_printed(tmp_path):
     sim = Simulation(corridor())
-    sim.coordinator.solver = hqp.HierarchySolver("hqp", Flaky())  # recovery on: every step solved
+    sim.coordinator.use_solver(hqp.HierarchySolver("hqp", Flaky()))  # recovery on: every step solved
     trace = sim.run()
     assert not trace.failures
     summary = summarize(sim.m, trace, "hqp", "flaky", 0)

@@ -9,7 +9,7 @@ import hqp
 
 
 def velocity_tasks(vs, alphas):
-    return [hqp.Level(A=np.eye(len(v)), b=v, weight=a) for v, a in zip(vs, alphas)]
+    return [hqp.Level(A=np.eye(len(v)), b=v, alpha=a) for v, a in zip(vs, alphas)]
 
 
 @given(st.integers(0, 2**32 - 1), st.integers(2, 4))
@@ -52,7 +52,7 @@ def test_weighted_with_bounds_and_inequalities_matches_a_hand_solution():
 
 
 def test_per_row_weights_inside_a_level_shape_the_compromise():
-    level = hqp.Level(A=[[1.0], [1.0]], b=[0.0, 3.0], weight=[1.0, 2.0])
+    level = hqp.Level(A=[[1.0], [1.0]], b=[0.0, 3.0], row_weights=[1.0, 2.0])
     for method in ("strict", "nsb", "weighted"):
         assert hqp.solve([level], method=method).u[0] == pytest.approx(2.0)
     assert hqp.solve([level], method="hqp").u[0] == pytest.approx(2.0, abs=1e-8)

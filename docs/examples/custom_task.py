@@ -9,7 +9,7 @@ import numpy as np
 
 import hqp
 import robots
-from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState, Task, TaskValue, stack
+from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState, Task, TaskValue
 
 
 class FollowLine(Task):
@@ -27,20 +27,18 @@ class FollowLine(Task):
 robot = robots.Unicycle(v_max=0.05, omega_max=np.radians(130))
 point_of = robots.OffsetPoint(offset=0.02, v_max=0.05, omega_max=np.radians(130))
 
+# the obstacle task carries the paper's activation: closer than 10 cm and the level below
+# driving toward it; line and goal share the level below, the line weighted twice the goal
 obstacle = ObstacleAvoidance(center=(0.30, 0.01), safe_distance=0.08, detection_distance=0.10, gain=10.0)
-line = FollowLine(0.0, gain=2.0, name="follow_line")
+line = FollowLine(0.0, gain=2.0, weight=2.0, name="follow_line")
 goal = MoveToGoal(goal=(0.60, 0.0), gain=1.0, name="move_to_goal")
 
-solver = hqp.HierarchySolver("strict")
-state = np.array([0.0, 0.03, 0.0])
 lb, ub = point_of.bounds()
+controller = hqp.Controller([obstacle, [line, goal]], method="strict", lb=lb, ub=ub)
+state = np.array([0.0, 0.03, 0.0])
 closest = np.inf
 for _ in range(400):  # 20 s at 50 ms
-    point = PointState.of(point_of, state)
-    # line and goal share one level (a weighted compromise); the obstacle, when active, is above both
-    lower = [line, goal]
-    levels = [lower] if not obstacle.is_active(point, goal.velocity(point)) else [obstacle, lower]
-    u = solver.solve(stack(point, levels), lb=lb, ub=ub).u  # u = (v, omega), scaled into the limits
+    u = controller.solve(PointState.of(point_of, state)).u  # u = (v, omega), scaled into the limits
     state = robot.step(state, u, 0.05)
     closest = min(closest, float(np.linalg.norm(point_of.position(state) - obstacle.center)))
 

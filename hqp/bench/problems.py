@@ -189,6 +189,8 @@ def mission_problem(path: Path, steps: int | None = None) -> Problem:
     recorded: list[Hier] = []
     inner = sim.coordinator.solver
     method = inner.method if inner is not None else "nsb"
+    if method not in ("nsb", "strict", "hqp", "weighted"):  # the literal schemes solve no hierarchy
+        method = "nsb"
 
     class Recorder(HierarchySolver):
         def solve(self, levels, **kw):
@@ -200,7 +202,7 @@ def mission_problem(path: Path, steps: int | None = None) -> Problem:
             )
             return super().solve(levels, **kw)
 
-    sim.coordinator.solver = Recorder(method) if method in ("nsb", "strict") else Recorder(method, inner.solver)
+    sim.coordinator.use_solver(Recorder(method) if method in ("nsb", "strict") else Recorder(method, inner.solver))
     sim.run()
     # keep bounds only where finite (the holonomic point has none)
     for hr in recorded:

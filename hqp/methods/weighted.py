@@ -1,7 +1,7 @@
 r"""One QP with the levels flattened under weights (``method="weighted"``): the paper's Eq. (9).
 
 Stacking every task (Eqs. 7-8) and weighting level :math:`i` by :math:`\alpha_i`
-(``Level.weight``) gives
+(``Level.alpha``) gives
 
 .. math::
 
@@ -31,7 +31,7 @@ def stacked_rows(hierarchy: Hierarchy) -> tuple[Array, Array]:
     blocks, rhs = [], []
     for level in hierarchy.levels:
         A, b = weighted_equality_rows(level)
-        s = np.sqrt(level.weight)
+        s = np.sqrt(level.alpha)
         blocks.append(A * s)
         rhs.append(b * s)
     return np.vstack(blocks), np.concatenate(rhs)
@@ -62,7 +62,7 @@ def weighted_qp(hierarchy: Hierarchy, epsilon: float) -> QP:
             continue
         _, wg = level.weights()
         idx = np.arange(col, col + level.p)
-        P[idx, idx] += level.weight * (1.0 if wg is None else wg)
+        P[idx, idx] += level.alpha * (1.0 if wg is None else wg)
         block = np.zeros((level.p, nx))
         block[:, :n] = level.G
         block[:, idx] = -np.eye(level.p)

@@ -16,7 +16,6 @@ from ..tasks import (
     StayInField,
     Task,
 )
-from ..tasks.base import SetTask
 
 Array = NDArray[np.float64]
 
@@ -45,15 +44,20 @@ def target_of(mission: MissionSpec, name: str, scene: Scene) -> Array:
     return np.asarray(spec.target, dtype=np.float64)
 
 
-def build_task(mission: MissionSpec, name: str, scene: Scene, gains: dict[str, float]) -> Task | SetTask:
-    """The task object of ``name`` at this step, with the state's gain override."""
+def build_task(mission: MissionSpec, name: str, gains: dict[str, float]) -> Task:
+    """The task object of ``name``, once per supervisor state (``gains``: that state's overrides).
+
+    What moves during a run (the ball as an obstacle, the kick point) is set every step
+    by :func:`update_task`.
+    """
     spec = mission.tasks[name]
     gain = gains.get(name)
     if spec.type in ("obstacle_avoidance", "obstacle_clearance"):
-        if spec.obstacle == "ball":
-            center = scene.ball
-        else:
-            center = next(o.center for o in mission.world.obstacles if o.name == spec.obstacle)
+        center = (
+            (0.0, 0.0)
+            if spec.obstacle == "ball"
+            else next(o.center for o in mission.world.obstacles if o.name == spec.obstacle)
+        )
         if spec.type == "obstacle_avoidance":
             return ObstacleAvoidance(
                 center=center,
@@ -63,15 +67,15 @@ def build_task(mission: MissionSpec, name: str, scene: Scene, gains: dict[str, f
                 name=name,
             )
         return ObstacleClearance(center=center, safe_distance=spec.safe_distance, gain=gain or spec.gain, name=name)
-    if spec.type == "move_to_goal":
-        return MoveToGoal(goal=target_of(mission, name, scene), gain=gain or spec.gain, name=name)
+    if spec.type == "move_to_goal":  # the kick point moves with the ball: set every step
+        goal = (0.0, 0.0) if spec.target == "kick_point" else target_of(mission, name, Scene(ball=None))
+        return MoveToGoal(goal=goal, gain=gain or spec.gain, name=name)
     if spec.type == "execute_kick":
-        scale = gain or 1.0  # a state's gain scales both kick gains
         return ExecuteKick(
-            ball=scene.ball,
             target=mission.world.goal.center,
-            gain_line=scale * spec.gain_line,
-            gain_along=scale * spec.gain_along,
+            gain=gain or 1.0,  # a state's gain scales the kick velocity
+            gain_line=spec.gain_line,
+            gain_along=spec.gain_along,
             alpha=spec.alpha,
             name=name,
         )
@@ -85,3 +89,16 @@ def build_task(mission: MissionSpec, name: str, scene: Scene, gains: dict[str, f
         gain=gain or spec.gain,
         name=name,
     )
+
+
+def update_task(mission: MissionSpec, name: str, task: Task, scene: Scene) -> None:
+    """Move what moves with the world at this step: the ball as an obstacle or a kick, the kick point."""
+    spec = mission.tasks[name]
+    if spec.type in ("obstacle_avoidance", "obstacle_clearance"):
+        if spec.obstacle == "ball":
+            task.center = scene.ball
+    elif spec.type == "move_to_goal":
+        if spec.target == "kick_point":
+            task.goal = target_of(mission, name, scene)
+    elif spec.type == "execute_kick":
+        task.ball = scene.ball

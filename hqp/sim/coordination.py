@@ -26,12 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..controller import Controller
 from ..level import Level
 from ..linalg import pinv
 from ..methods.closed_form import saturate
 from ..solution import Recovery
 from ..solver import HierarchySolver
-from ..tasks import ObstacleAvoidance, PointState, SetTask, Task, stack
+from ..tasks import ObstacleAvoidance, PointState, Task
 
 Array = NDArray[np.float64]
 
@@ -45,17 +46,14 @@ class Decision:
     recovered: tuple[Recovery, ...] = ()
 
 
-def level_velocity(tasks: list[Task | SetTask], point: PointState) -> Array:
-    """Eq. (5) for the stacked equality rows of one level."""
-    rows = [t.rows(point) for t in tasks if isinstance(t, Task)]
-    if not rows:
-        return np.zeros(point.n)
-    A = np.vstack([r[0] for r in rows])
-    b = np.concatenate([r[1] for r in rows])
-    return pinv(A) @ b
+def level_velocity(level: Level) -> Array:
+    r"""Eq. (5) for the equality rows of one level: :math:`v = A^\dagger b`."""
+    if not level.m:
+        return np.zeros(level.n)
+    return pinv(level.A) @ level.b
 
 
-def _fulfilled(task: Task | SetTask, point: PointState, tolerance: float) -> bool:
+def _fulfilled(task: Task, point: PointState, tolerance: float) -> bool:
     """Layered's rule: obstacle avoidance is fulfilled within ``tolerance`` [m] of its safe distance.
 
     Exactly at the safe distance its output tends to zero continuously, and a robot
@@ -69,66 +67,70 @@ def _fulfilled(task: Task | SetTask, point: PointState, tolerance: float) -> boo
 
 
 class Coordinator:
-    """One coordination method, kept across steps (the QP workspaces live here)."""
+    """One coordination method over the supervisor's stacks, kept across steps.
+
+    A :class:`~hqp.Controller` per supervisor state holds that state's stack (its
+    tasks' activations and hysteresis, the back-end's workspaces).
+    """
 
     def __init__(
         self,
+        stacks: dict[str, list[list[Task]]],
         method: str,
         solver: str | None,
         weights: dict[str, float],
         scheme: str,
         fulfilled_tolerance: float = 0.0,
         *,
+        lb: Array | None = None,
+        ub: Array | None = None,
         recover: bool = True,
     ) -> None:
         self.method = method
         self.fulfilled_tolerance = fulfilled_tolerance
         self.weights = weights
         self.scheme = scheme
+        self.lb, self.ub = lb, ub
         if method in ("nsb", "strict"):
-            self.solver = HierarchySolver(method)
-        elif method in ("hqp", "weighted"):
-            self.solver = HierarchySolver(method, solver, recover=recover)
-        else:
-            self.solver = None
+            make = {"method": method}
+        elif method == "hqp":
+            make = {"method": "hqp", "solver": solver, "recover": recover}
+        else:  # the literal schemes and weighted: the controllers only pick the active levels
+            make = {"method": "nsb"}
+        self.controllers = {s: Controller(stack, lb=lb, ub=ub, **make) for s, stack in stacks.items()}
+        self.solver = None
+        if method == "weighted":
+            self.solver = HierarchySolver("weighted", solver, recover=recover)
+        elif method in ("nsb", "strict", "hqp"):
+            self.solver = next(iter(self.controllers.values())).solver if self.controllers else None
 
-    def active_levels(self, levels: list[list[Task | SetTask]], point: PointState) -> list[list[Task | SetTask]]:
-        """The stack with inactive obstacle tasks removed (empty levels dropped)."""
-        out = []
-        for k, level in enumerate(levels):
-            below = levels[k + 1] if k + 1 < len(levels) else None
-            keep = []
-            lower_dir = None  # the point's velocity under the level below, computed once if needed
-            for task in level:
-                if isinstance(task, ObstacleAvoidance):
-                    if lower_dir is None:
-                        v_lower = level_velocity(below, point) if below else np.zeros(point.n)
-                        lower_dir = point.jacobian @ v_lower
-                    if not task.is_active(point, lower_dir):
-                        continue
-                keep.append(task)
-            if keep:
-                out.append(keep)
-        return out
+    def use_solver(self, solver: HierarchySolver) -> None:
+        """Solve every state's hierarchy with ``solver`` (e.g. one with a back-end of your own)."""
+        for ctrl in self.controllers.values():
+            ctrl.solver = solver
+        self.solver = solver
 
-    def _layered_choice(self, levels: list[list[Task | SetTask]], point: PointState) -> int | None:
+    def _layered_choice(self, levels: list[list[Task]], point: PointState) -> int | None:
         for k, level in enumerate(levels):
             if not all(_fulfilled(t, point, self.fulfilled_tolerance) for t in level):
                 return k
         return None
 
-    def decide(self, levels: list[list[Task | SetTask]], point: PointState, lb: Array, ub: Array) -> Decision:
-        """The input ``u`` for this step."""
-        active = self.active_levels(levels, point)
-        names = [t.label for level in active for t in level]
-        if not active:
-            return Decision(np.zeros(point.n), [])
+    def decide(self, state: str, point: PointState) -> Decision:
+        """The input ``u`` for this step, in supervisor state ``state``."""
+        ctrl = self.controllers[state]
         m = self.method
         if m in ("nsb", "strict", "hqp"):
-            sol = self.solver.solve(stack(point, active), lb=lb, ub=ub)
-            return Decision(sol.u, names, sol.recovered)
+            sol = ctrl.solve(point)
+            return Decision(sol.u, [name for level in ctrl.active for name in level], sol.recovered)
+        levels = ctrl.levels(point)
+        if not levels:
+            return Decision(np.zeros(point.n), [])
+        by_name = {t.label: t for tasks in ctrl.stack for t in tasks}
+        active = [[by_name[name] for name in names] for names in ctrl.active]
+        names = [name for level in ctrl.active for name in level]
         recovered: tuple[Recovery, ...] = ()
-        velocities = [level_velocity(level, point) for level in active]
+        velocities = [level_velocity(level) for level in levels]
         alphas = np.array([self.weights.get(level[0].label, 1.0) for level in active])
         if m == "layered" or (m == "weighted" and self.scheme == "layered"):
             k = self._layered_choice(active, point)
@@ -139,8 +141,7 @@ class Coordinator:
             names = [t.label for t in active[k]]
         if m == "weighted":
             rows = [
-                Level(A=np.eye(point.n), b=v, weight=a, name=lv[0].label)
-                for v, a, lv in zip(velocities, alphas, active)
+                Level(A=np.eye(point.n), b=v, alpha=a, name=lv[0].label) for v, a, lv in zip(velocities, alphas, active)
             ]
             sol = self.solver.solve(rows)
             u, recovered = sol.u, sol.recovered
@@ -150,4 +151,4 @@ class Coordinator:
             total = alphas.sum()
             u = sum(a * v for a, v in zip(alphas, velocities)) / total if total > 0 else np.zeros(point.n)
         # the paper's saturation for the literal schemes: shrink u along itself into the bounds
-        return Decision(u * saturate(u, lb, ub), names, recovered)
+        return Decision(u * saturate(u, self.lb, self.ub), names, recovered)

@@ -25,7 +25,7 @@ from ..errors import HQPError
 from ..mission.schema import Condition, MissionSpec
 from ..tasks import PointState
 from .ball import Ball
-from .behaviours import Scene, build_task, target_of
+from .behaviours import Scene, build_task, target_of, update_task
 from .coordination import Coordinator
 
 Array = NDArray[np.float64]
@@ -110,8 +110,21 @@ class Simulation:
         self.unicycle = robots.Unicycle(v_max=r.v_max, omega_max=r.omega_max)
         self.lb, self.ub = self.cp.bounds()
         qp_solver = self.solver_name if self.method in ("hqp", "weighted") else None
+        # every state's tasks, built once (what moves with the world is updated each step)
+        self.tasks = {
+            state: [[build_task(mission, name, spec.gains) for name in level] for level in spec.stack]
+            for state, spec in mission.supervisor.states.items()
+        }
         self.coordinator = Coordinator(
-            self.method, qp_solver, dict(c.weights), c.scheme, c.fulfilled_tolerance, recover=c.recover
+            self.tasks,
+            self.method,
+            qp_solver,
+            dict(c.weights),
+            c.scheme,
+            c.fulfilled_tolerance,
+            lb=self.lb,
+            ub=self.ub,
+            recover=c.recover,
         )
         self.trace = Trace()  # filled by run(), step by step
 
@@ -219,10 +232,11 @@ class Simulation:
                     if tr.from_ == state and self._holds(tr.when, ctx):
                         state, entered = tr.to, t
                         break
-                spec = m.supervisor.states[state]
-                levels = [[build_task(m, name, scene, spec.gains) for name in level] for level in spec.stack]
+                for names, tasks in zip(m.supervisor.states[state].stack, self.tasks[state]):
+                    for name, task in zip(names, tasks):
+                        update_task(m, name, task, scene)
                 try:
-                    decision = self.coordinator.decide(levels, point, self.lb, self.ub)
+                    decision = self.coordinator.decide(state, point)
                 except HQPError as exc:
                     if policy == "stop":
                         raise RunFailed(t, str(exc), trace) from exc

@@ -1,30 +1,36 @@
 """The task library: robot-agnostic geometry on a control point, turned into rows of a level.
 
 Write a new task by subclassing :class:`Task` (or :class:`SetTask`) and giving
-:meth:`Task.evaluate`: σ and its Jacobian. See the tutorial in ``docs/``.
+:meth:`Task.evaluate`: σ and its Jacobian. Tasks carry their gain, their weight in
+their level and when they are active (:class:`Activation`); limits (:class:`Limit`)
+give the hard rows. See the tutorial in ``docs/``.
 """
 
-from .base import PointState, SetTask, Task, TaskValue, stack
+from .activation import Activation
+from .base import PointState, Rows, SetTask, Task, TaskValue, stack
 from .field import StayInField
 from .goal import MoveToGoal
 from .heading import HeadingAlignment
 from .kick import ExecuteKick, kick_velocity
-from .limits import speed_polygon_rows, wheel_speed_rows
+from .limits import Limit, SpeedPolygon, WheelSpeedLimit
 from .obstacle import ObstacleAvoidance, ObstacleClearance
 
 __all__ = [
+    "Activation",
     "ExecuteKick",
     "HeadingAlignment",
+    "Limit",
     "MoveToGoal",
     "ObstacleAvoidance",
     "ObstacleClearance",
     "PointState",
+    "Rows",
     "SetTask",
+    "SpeedPolygon",
     "StayInField",
     "Task",
     "TaskValue",
+    "WheelSpeedLimit",
     "kick_velocity",
-    "speed_polygon_rows",
     "stack",
-    "wheel_speed_rows",
 ]

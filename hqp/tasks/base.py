@@ -19,6 +19,12 @@ drive :math:`\sigma` back at rate :math:`\Lambda` and bind only near a bound:
 
     -J_\sigma J_s u \le \Lambda(\sigma - \sigma_{\min}), \qquad J_\sigma J_s u \le \Lambda(\sigma_{\max} - \sigma).
 
+Every task carries what the rows need: its gain :math:`\Lambda`, its ``weight``
+against the other tasks of its level, and an optional :class:`~hqp.tasks.activation.Activation`
+that says when it is in its stack (the obstacle task's detection distance). Both
+kinds give their rows through the same :meth:`Task.rows`, so a stack is a plain
+list of tasks per level.
+
 Tasks know nothing of robots: a :class:`PointState` carries what a control point
 provides (position, heading and their Jacobians with respect to ``u``).
 """
@@ -28,7 +34,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputError
 from ..level import Level
 from ..linalg import pinv
+from .activation import Activation
 
 Array = NDArray[np.float64]
 
@@ -114,21 +121,53 @@ class TaskValue:
         return sigma, J, err, dot
 
 
-def _gain_matrix(gain: float | ArrayLike, m: int, name: str) -> Array:
-    g = np.asarray(gain, dtype=np.float64)
+class Rows(NamedTuple):
+    """A task's rows in ``u``: equality rows ``A u = b`` and inequality rows ``G u <= h``.
+
+    A task fills one pair (an equality task ``A, b``, a set-based one ``G, h``); the
+    other has zero rows.
+    """
+
+    A: Array
+    b: Array
+    G: Array
+    h: Array
+
+    @property
+    def count(self) -> int:
+        return self.A.shape[0] + self.G.shape[0]
+
+
+def _per_row(value: float | ArrayLike, m: int, what: str, name: str) -> Array:
+    g = np.asarray(value, dtype=np.float64)
     if g.ndim == 0:
         return np.full(m, float(g))
     if g.shape == (m,):
         return g
-    raise InputError(f"task {name!r}: gain must be a number or {m} numbers, got shape {g.shape}")
+    raise InputError(f"task {name!r}: {what} must be a number or {m} numbers, got shape {g.shape}")
 
 
 @dataclass
-class _Named(ABC):
-    """What every task has: a gain and a name (keyword-only, so subclasses add fields freely)."""
+class Task(ABC):
+    r"""An equality task. Subclasses implement :meth:`evaluate` (σ and its Jacobian), nothing else.
+
+    Args:
+        gain: :math:`\Lambda` [1/s], a number or one per component of σ.
+        weight: the task's weight against the other tasks of its level (a number or
+            one per row); ``1``: the level's tasks weigh alike.
+        name: label of the task's rows.
+        activation: when the task is in its stack (``None``: always). See
+            :class:`~hqp.tasks.activation.Activation`.
+
+    """
+
+    #: ``"equality"`` (rows ``A u = b``) or ``"set"`` (rows ``G u <= h``)
+    kind: ClassVar[str] = "equality"
 
     gain: float | ArrayLike = field(default=1.0, kw_only=True)
+    weight: float | ArrayLike = field(default=1.0, kw_only=True)
     name: str | None = field(default=None, kw_only=True)
+    activation: Activation | None = field(default=None, kw_only=True)
 
     @abstractmethod
     def evaluate(self, point: PointState) -> TaskValue:
@@ -138,41 +177,56 @@ class _Named(ABC):
     def label(self) -> str:
         return self.name or type(self).__name__
 
-
-@dataclass
-class Task(_Named):
-    r"""An equality task. Subclasses implement :meth:`evaluate` (σ and its Jacobian), nothing else.
-
-    Args:
-        gain: :math:`\Lambda` [1/s], a number or one per component of σ.
-        name: label of the task's rows.
-
-    """
-
-    def rows(self, point: PointState) -> tuple[Array, Array]:
-        """``(A, b)`` with ``A = J_σ J_s`` and ``b = σ̇_d + Λ (σ_d - σ)`` (Eq. 5)."""
+    def rows(self, point: PointState) -> Rows:
+        """``A = J_σ J_s``, ``b = σ̇_d + Λ (σ_d - σ)`` (Eq. 5), as :class:`Rows`."""
         sigma, J, err, dot = self.evaluate(point).arrays()
         A = J @ point.pose_jacobian(J.shape[1])
-        return A, dot + _gain_matrix(self.gain, sigma.shape[0], self.label) * err
+        b = dot + _per_row(self.gain, sigma.shape[0], "gain", self.label) * err
+        return Rows(A, b, _no_rows(point.n), _NO_RHS)
 
-    def level(self, point: PointState, *, weight: float = 1.0) -> Level:
+    def signal(self, point: PointState) -> tuple[float, Array]:
+        r"""What an :class:`~hqp.tasks.activation.Activation` reads: σ (a scalar) and :math:`J_\sigma J_s`.
+
+        The rate of σ under an input ``v`` is ``row @ v``.
+        """
+        sigma, J, _, _ = self.evaluate(point).arrays()
+        if sigma.shape[0] != 1:
+            raise InputError(
+                f"task {self.label!r}: an activation needs a scalar task variable, it has {sigma.shape[0]}"
+            )
+        return float(sigma[0]), J[0] @ point.pose_jacobian(J.shape[1])
+
+    def row_weights(self, rows: Rows) -> Array | None:
+        """The task's weight for each of its rows, ``None`` when it is 1."""
+        w = self.weight
+        if isinstance(w, (int, float)) and w == 1:
+            return None
+        return _per_row(w, rows.count, "weight", self.label)
+
+    def level(self, point: PointState, *, alpha: float = 1.0) -> Level:
         """The task alone, as one level of a hierarchy."""
-        A, b = self.rows(point)
-        return Level(A=A, b=b, weight=weight, name=self.label)
+        return _level([self], point, alpha=alpha)
 
     def velocity(self, point: PointState, *, damping: float = 0.0) -> Array:
-        r"""The task's own input, Eq. (5): :math:`v_i = (J_\sigma J_s)^\dagger(\dot\sigma_d + \Lambda\tilde\sigma)`."""
-        A, b = self.rows(point)
-        return pinv(A, damping=damping) @ b
+        r"""The task's own input, Eq. (5): :math:`v_i = (J_\sigma J_s)^\dagger(\dot\sigma_d + \Lambda\tilde\sigma)`.
+
+        Zero for a set-based task (it asks nothing while inside its set).
+        """
+        rows = self.rows(point)
+        if not rows.A.shape[0]:
+            return np.zeros(point.n)
+        return pinv(rows.A, damping=damping) @ rows.b
 
 
 @dataclass
-class SetTask(_Named):
+class SetTask(Task):
     r"""A set-based task :math:`\sigma_{\min} \le \sigma \le \sigma_{\max}`, as inequality rows.
 
     Subclasses implement :meth:`evaluate` (σ and its Jacobian; ``sigma_d`` unused)
     and set ``lower`` / ``upper`` (either may be ``None``).
     """
+
+    kind: ClassVar[str] = "set"
 
     @property
     @abstractmethod
@@ -182,11 +236,11 @@ class SetTask(_Named):
     @abstractmethod
     def upper(self) -> ArrayLike | None: ...
 
-    def rows(self, point: PointState) -> tuple[Array, Array]:
-        """``(G, h)`` of the module docstring."""
+    def rows(self, point: PointState) -> Rows:
+        """``G, h`` of the module docstring, as :class:`Rows`."""
         sigma, J, _, _ = self.evaluate(point).arrays()
         Ju = J @ point.pose_jacobian(J.shape[1])
-        lam = _gain_matrix(self.gain, sigma.shape[0], self.label)
+        lam = _per_row(self.gain, sigma.shape[0], "gain", self.label)
         G, h = [], []
         if self.lower is not None:
             G.append(-Ju)
@@ -194,43 +248,63 @@ class SetTask(_Named):
         if self.upper is not None:
             G.append(Ju)
             h.append(lam * (np.asarray(self.upper, dtype=np.float64) - sigma))
+        no = _no_rows(point.n)
         if not G:
-            return np.zeros((0, point.n)), np.zeros(0)
-        return np.vstack(G), np.concatenate(h)
-
-    def level(self, point: PointState, *, weight: float = 1.0) -> Level:
-        """The task alone, as one level of a hierarchy."""
-        G, h = self.rows(point)
-        return Level(G=G, h=h, weight=weight, name=self.label)
+            return Rows(no, _NO_RHS, no, _NO_RHS)
+        return Rows(no, _NO_RHS, np.vstack(G) if len(G) > 1 else G[0], np.concatenate(h) if len(h) > 1 else h[0])
 
 
-def stack(point: PointState, levels: Sequence[Sequence[Task | SetTask] | Task | SetTask]) -> list[Level]:
-    """A hierarchy from tasks: one entry per priority level, tasks of one level side by side."""
+_NO_RHS = np.zeros(0)
+_NO_RHS.setflags(write=False)
+_EMPTY: dict[int, Array] = {}
+
+
+def _no_rows(n: int) -> Array:
+    """A shared, read-only ``(0, n)`` array: what a task has of the other kind of row."""
+    out = _EMPTY.get(n)
+    if out is None:
+        out = _EMPTY[n] = np.zeros((0, n))
+        out.setflags(write=False)
+    return out
+
+
+def _level(tasks: Sequence[Task], point: PointState, *, alpha: float = 1.0, rows: list[Rows] | None = None) -> Level:
+    """One level from its tasks' rows, side by side (equality rows first, as ``Level`` orders them)."""
+    rows = rows if rows is not None else [t.rows(point) for t in tasks]
+    n = point.n
+    if len(rows) == 1:
+        A, b, G, h = rows[0]
+    else:
+        A = np.concatenate([r.A for r in rows]) if any(r.A.shape[0] for r in rows) else _no_rows(n)
+        b = np.concatenate([r.b for r in rows]) if A.shape[0] else _NO_RHS
+        G = np.concatenate([r.G for r in rows]) if any(r.G.shape[0] for r in rows) else _no_rows(n)
+        h = np.concatenate([r.h for r in rows]) if G.shape[0] else _NO_RHS
+    weights = [t.row_weights(r) for t, r in zip(tasks, rows)]
+    row_weights = None
+    if any(w is not None for w in weights):
+        ones = [np.ones(r.count) if w is None else w for w, r in zip(weights, rows)]
+        # Level orders its weights equality rows first: each task's rows are of one kind
+        row_weights = np.concatenate(
+            [w for w, r in zip(ones, rows) if r.A.shape[0]] + [w for w, r in zip(ones, rows) if r.G.shape[0]]
+        )
+        if (row_weights < 0).any() or not np.isfinite(row_weights).all():
+            raise InputError(f"stack: the weights of {' + '.join(t.label for t in tasks)} must be finite and >= 0")
+    name = " + ".join(t.label for t in tasks)
+    return Level.from_arrays(A, b, G, h, alpha=alpha, row_weights=row_weights, name=name)
+
+
+def stack(point: PointState, levels: Sequence[Sequence[Task] | Task]) -> list[Level]:
+    """A hierarchy from tasks: one entry per priority level, tasks of one level side by side.
+
+    Every task is in (activations are the :class:`~hqp.Controller`'s business).
+    """
     out = []
     for k, entry in enumerate(levels):
-        tasks = [entry] if isinstance(entry, (Task, SetTask)) else list(entry)
+        tasks = [entry] if isinstance(entry, Task) else list(entry)
         if not tasks:
             raise InputError(f"stack: level {k} has no task")
-        A, b, G, h = [], [], [], []
         for task in tasks:
-            if isinstance(task, SetTask):
-                g, hh = task.rows(point)
-                G.append(g)
-                h.append(hh)
-            elif isinstance(task, Task):
-                a, bb = task.rows(point)
-                A.append(a)
-                b.append(bb)
-            else:
+            if not isinstance(task, Task):
                 raise InputError(f"stack: level {k} holds {type(task).__name__}, not a task")
-        name = " + ".join(t.label for t in tasks)
-        out.append(
-            Level(
-                A=np.vstack(A) if A else None,
-                b=np.concatenate(b) if b else None,
-                G=np.vstack(G) if G else None,
-                h=np.concatenate(h) if h else None,
-                name=name,
-            )
-        )
+        out.append(_level(tasks, point))
     return out

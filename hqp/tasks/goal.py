@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .base import PointState, Task, TaskValue
+from .base import _NO_RHS, PointState, Rows, Task, TaskValue, _no_rows, _per_row
 
 
 @dataclass
@@ -21,5 +21,16 @@ class MoveToGoal(Task):
     goal: ArrayLike = (0.0, 0.0)
     goal_velocity: ArrayLike | None = None
 
+    def __post_init__(self) -> None:
+        self.goal = np.asarray(self.goal, dtype=np.float64)
+
     def evaluate(self, point: PointState) -> TaskValue:
         return TaskValue(sigma=point.position, jacobian=np.eye(2), sigma_d=self.goal, sigma_d_dot=self.goal_velocity)
+
+    def rows(self, point: PointState) -> Rows:
+        r""":math:`J_p u = \dot p_g + \Lambda (p_g - p)` (directly: the task is in every step of a mission)."""
+        gain = self.gain if isinstance(self.gain, (int, float)) else _per_row(self.gain, 2, "gain", self.label)
+        b = gain * (self.goal - point.position)
+        if self.goal_velocity is not None:
+            b = b + np.asarray(self.goal_velocity, dtype=np.float64)
+        return Rows(point.jacobian, b, _no_rows(point.n), _NO_RHS)

@@ -42,7 +42,11 @@ def kick_velocity(p: Array, ball: Array, target: Array, *, gain_line: float, gai
 
 @dataclass
 class ExecuteKick(Task):
-    """The paper's execute-kick task; gains as in Sect. 5.2 (λ_c1 = 3, λ_c2 = 30, α = 0.8)."""
+    """The paper's execute-kick task; gains as in Sect. 5.2 (λ_c1 = 3, λ_c2 = 30, α = 0.8).
+
+    ``gain`` scales :math:`v_c` as a whole (1: the paper's task; a supervisor state can
+    kick softer or harder without changing λ_c1, λ_c2).
+    """
 
     ball: ArrayLike = (0.0, 0.0)
     target: ArrayLike = (1.0, 0.0)
@@ -59,4 +63,5 @@ class ExecuteKick(Task):
             gain_along=self.gain_along,
             alpha=self.alpha,
         )
-        return TaskValue(sigma=point.position, jacobian=np.eye(2), sigma_d_dot=v)
+        gain = self.gain if isinstance(self.gain, (int, float)) else np.asarray(self.gain, dtype=np.float64)
+        return TaskValue(sigma=point.position, jacobian=np.eye(2), sigma_d_dot=gain * v)

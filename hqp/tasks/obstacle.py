@@ -11,6 +11,10 @@ lower-priority velocity projected on it slides the robot around the obstacle.
 **On the obstacle** (:math:`p = p_o`) the direction is undefined; the task then
 takes :math:`\hat r = (1, 0)` so that it pushes the point out along :math:`x` —
 a documented choice that never yields NaN.
+
+Both tasks give their rows directly (:meth:`rows`): they are in every step of the
+missions, and going through :class:`~hqp.tasks.base.TaskValue` costs more than the
+rows themselves.
 """
 
 from __future__ import annotations
@@ -20,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import PointState, SetTask, Task, TaskValue
+from .activation import Activation
+from .base import _NO_RHS, PointState, Rows, SetTask, Task, TaskValue, _no_rows, _per_row
 
 Array = NDArray[np.float64]
 
@@ -44,7 +49,9 @@ class ObstacleAvoidance(Task):
     Args:
         center: obstacle position [m].
         safe_distance: d [m].
-        detection_distance: the task is active only closer than this [m].
+        detection_distance: the task is active only closer than this [m], and only
+            while the level below drives toward the obstacle (the paper's rule, the
+            default ``activation``; pass ``activation=Activation()`` to keep it always on).
         gain: λ [1/s] (the paper: 10 in case 5.1, 1 in case 5.2).
 
     """
@@ -55,19 +62,23 @@ class ObstacleAvoidance(Task):
 
     def __post_init__(self) -> None:
         self.center = np.asarray(self.center, dtype=np.float64)
+        if self.activation is None:
+            self.activation = Activation(within=self.detection_distance, approaching=True)
 
     def evaluate(self, point: PointState) -> TaskValue:
         dist, rhat = distance_and_direction(point.position, self.center)
         return TaskValue(sigma=[dist], jacobian=rhat[None, :], sigma_d=[self.safe_distance])
 
-    def is_active(self, point: PointState, lower_velocity: ArrayLike) -> bool:
-        """The paper's activation rule.
-
-        Active when closer than the detection distance **and** the velocity of the
-        lower-priority tasks (of the controlled point, [m/s]) points toward the obstacle.
-        """
+    def rows(self, point: PointState) -> Rows:
+        r"""One row: :math:`\hat r^T J_p u = \lambda (d - \|p - p_o\|)`."""
         dist, rhat = distance_and_direction(point.position, self.center)
-        return dist < self.detection_distance and float(np.asarray(lower_velocity) @ rhat) < 0.0
+        A = (rhat @ point.jacobian)[None, :]
+        b = np.array([_scalar_gain(self) * (self.safe_distance - dist)])
+        return Rows(A, b, _no_rows(point.n), _NO_RHS)
+
+    def signal(self, point: PointState) -> tuple[float, Array]:
+        dist, rhat = distance_and_direction(point.position, self.center)
+        return dist, rhat @ point.jacobian
 
 
 @dataclass
@@ -94,3 +105,15 @@ class ObstacleClearance(SetTask):
     def evaluate(self, point: PointState) -> TaskValue:
         dist, rhat = distance_and_direction(point.position, self.center)
         return TaskValue(sigma=[dist], jacobian=rhat[None, :])
+
+    def rows(self, point: PointState) -> Rows:
+        dist, rhat = distance_and_direction(point.position, self.center)
+        G = (-(rhat @ point.jacobian))[None, :]
+        no = _no_rows(point.n)
+        return Rows(no, _NO_RHS, G, np.array([_scalar_gain(self) * (dist - self.safe_distance)]))
+
+
+def _scalar_gain(task: Task) -> float:
+    """The gain of a one-row task as a number (a one-element sequence is accepted)."""
+    g = task.gain
+    return g if isinstance(g, (int, float)) else float(_per_row(g, 1, "gain", task.label)[0])
