@@ -16,7 +16,14 @@ import click
 from . import __version__
 from .errors import HQPError
 
-METHODS = ["nsb", "strict", "hqp", "weighted", "layered", "motor_schema"]
+
+def _methods() -> list[str]:
+    from .mission.schema import COORDINATION_METHODS
+
+    return list(COORDINATION_METHODS)
+
+
+METHODS = _methods()
 
 
 @contextmanager

@@ -28,6 +28,7 @@ from pydantic import BaseModel, ValidationError
 from ..errors import InputError
 from . import schema
 from .schema import MissionSpec
+from .task_types import TASK_TYPES, TaskType
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ class MissionError(InputError):
 
 def _vocabulary() -> list[str]:
     names: set[str] = set()
-    for obj in vars(schema).values():
+    for obj in [*vars(schema).values(), *TASK_TYPES.values()]:
         if isinstance(obj, type) and issubclass(obj, BaseModel):
             for name, field in obj.model_fields.items():
                 names.add(field.alias or name)
@@ -79,7 +80,8 @@ _REPR = reprlib.Repr()  # keyword arguments need Python 3.12
 _REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple, _REPR.maxstring, _REPR.maxother = 2, 4, 4, 4, 50, 50
 
 
-def _near(word: str, choices: list[str]) -> str:
+def near(word: str, choices: list[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``choices`` to ``word``, or ``""``."""
     close = difflib.get_close_matches(str(word), choices, n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
 
@@ -124,13 +126,10 @@ def _clean(loc: tuple[Any, ...]) -> tuple[Any, ...]:
     for i, part in enumerate(loc):
         if isinstance(part, str) and ("[" in part or part.startswith("function-")):
             continue  # a union branch such as 'tuple[float, float]'
-        if i == 2 and loc[0] == "tasks" and part in _TASK_TYPES:
+        if i == 2 and loc[0] == "tasks" and part in TASK_TYPES:
             continue  # the discriminator tag of tasks.NAME
         out.append(part)
     return tuple(out)
-
-
-_TASK_TYPES = {"obstacle_avoidance", "obstacle_clearance", "move_to_goal", "execute_kick", "stay_in_field"}
 
 
 def _from_pydantic(err: ValidationError, root: yaml.Node | None) -> list[Problem]:
@@ -140,7 +139,7 @@ def _from_pydantic(err: ValidationError, root: yaml.Node | None) -> list[Problem
         kind = e["type"]
         if kind == "extra_forbidden":
             key = clean[-1] if clean else "?"
-            msg = f"unknown key {key!r}{_near(key, VOCABULARY)}"
+            msg = f"unknown key {key!r}{near(key, VOCABULARY)}"
         elif kind == "missing":
             msg = "missing key"
         else:
@@ -155,8 +154,6 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
     """Names that must exist elsewhere in the file, and combinations that cannot work."""
     out: list[tuple[tuple[Any, ...], str]] = []
     tasks, states = list(m.tasks), list(m.supervisor.states)
-    obstacles = [o.name for o in m.world.obstacles]
-    w = m.world
 
     def need(cond: bool, loc: tuple[Any, ...], msg: str) -> None:
         if not cond:
@@ -165,9 +162,8 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
     need(
         m.supervisor.initial in states,
         ("supervisor", "initial"),
-        f"no state named {m.supervisor.initial!r}{_near(m.supervisor.initial, states)}",
+        f"no state named {m.supervisor.initial!r}{near(m.supervisor.initial, states)}",
     )
-    set_based = {"obstacle_clearance", "stay_in_field"}
     for sname, state in m.supervisor.states.items():
         for k, level in enumerate(state.stack):
             need(bool(level), ("supervisor", "states", sname, "stack", k), "expected at least one task name")
@@ -175,9 +171,9 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
                 need(
                     tname in tasks,
                     ("supervisor", "states", sname, "stack", k, j),
-                    f"no task named {tname!r}{_near(tname, tasks)}",
+                    f"no task named {tname!r}{near(tname, tasks)}",
                 )
-                if tname in tasks and m.tasks[tname].type in set_based:
+                if tname in tasks and m.tasks[tname].set_based:
                     need(
                         m.coordination.method in ("hqp", "weighted"),
                         ("supervisor", "states", sname, "stack", k, j),
@@ -188,53 +184,31 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
             need(
                 tname in tasks,
                 ("supervisor", "states", sname, "gains", tname),
-                f"no task named {tname!r}{_near(tname, tasks)}",
+                f"no task named {tname!r}{near(tname, tasks)}",
             )
     for i, tr in enumerate(m.supervisor.transitions):
         need(
             tr.from_ in states,
             ("supervisor", "transitions", i, "from"),
-            f"no state named {tr.from_!r}{_near(tr.from_, states)}",
+            f"no state named {tr.from_!r}{near(tr.from_, states)}",
         )
-        need(tr.to in states, ("supervisor", "transitions", i, "to"), f"no state named {tr.to!r}{_near(tr.to, states)}")
+        need(tr.to in states, ("supervisor", "transitions", i, "to"), f"no state named {tr.to!r}{near(tr.to, states)}")
         _check_condition(tr.when, ("supervisor", "transitions", i, "when"), m, need)
     for tname, t in m.tasks.items():
-        loc = ("tasks", tname)
-        if t.type in ("obstacle_avoidance", "obstacle_clearance"):
-            if t.obstacle == "ball":
-                need(w.ball is not None, (*loc, "obstacle"), "obstacle 'ball' needs world.ball")
-            else:
-                need(
-                    t.obstacle in obstacles,
-                    (*loc, "obstacle"),
-                    f"no obstacle named {t.obstacle!r} in world.obstacles{_near(t.obstacle, obstacles)}",
-                )
-        if t.type == "obstacle_avoidance":
-            need(
-                t.detection_distance >= t.safe_distance,
-                (*loc, "detection_distance"),
-                f"expected detection_distance >= safe_distance ({t.safe_distance}), found {t.detection_distance}",
-            )
-        if t.type == "move_to_goal" and t.target == "kick_point":
-            need(
-                w.ball is not None and w.goal is not None,
-                (*loc, "target"),
-                "target 'kick_point' needs world.ball and world.goal",
-            )
-        if t.type == "move_to_goal" and t.target == "rest":
-            need(w.rest is not None, (*loc, "target"), "target 'rest' needs world.rest")
-        if t.type == "execute_kick":
-            need(w.ball is not None and w.goal is not None, loc, "execute_kick needs world.ball and world.goal")
-        if t.type == "stay_in_field":
-            need(w.field is not None, loc, "stay_in_field needs world.field")
+        out += [(("tasks", tname, *loc), msg) for loc, msg in t.check(m)]
     for tname in m.coordination.weights:
-        need(tname in tasks, ("coordination", "weights", tname), f"no task named {tname!r}{_near(tname, tasks)}")
+        need(tname in tasks, ("coordination", "weights", tname), f"no task named {tname!r}{near(tname, tasks)}")
     if m.coordination.solver is not None:
         need(
             m.coordination.method in ("hqp", "weighted"),
             ("coordination", "solver"),
             f"a solver applies to methods hqp and weighted, found method {m.coordination.method}",
         )
+    need(
+        m.robot.motor_time_constant is None or m.robot.model == "differential_drive",
+        ("robot", "motor_time_constant"),
+        f"a motor lag needs robot.model differential_drive, found {m.robot.model}",
+    )
     if m.robot.model == "differential_drive" or m.robot.control_point.type == "wheels" or m.robot.quantized:
         need(
             m.robot.preset is not None,
@@ -244,13 +218,20 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
     return out
 
 
+def has_target(spec: TaskType) -> bool:
+    """Whether a task type drives to a point (``reached:`` conditions and the summary's goal error)."""
+    return type(spec).goal_point is not TaskType.goal_point
+
+
 def _check_condition(c: schema.Condition, loc: tuple[Any, ...], m: MissionSpec, need: Any) -> None:
     if c.reached is not None:
         t = m.tasks.get(c.reached.task)
+        targeted = [name for name, spec in m.tasks.items() if has_target(spec)]
         need(
-            t is not None and t.type == "move_to_goal",
+            t is not None and has_target(t),
             (*loc, "reached", "task"),
-            f"expected the name of a move_to_goal task, found {c.reached.task!r}{_near(c.reached.task, list(m.tasks))}",
+            f"expected the name of a task with a target (move_to_goal), found {c.reached.task!r}"
+            f"{near(c.reached.task, targeted)}",
         )
     if c.ball_in_goal is not None:
         need(

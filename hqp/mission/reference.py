@@ -10,6 +10,7 @@ from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
 from . import schema
+from .task_types import TASK_TYPES
 
 #: the sections, in the order of a mission file, then the nested blocks
 ORDER = [
@@ -21,11 +22,7 @@ ORDER = [
     schema.FieldSpec,
     schema.GoalSpec,
     schema.BallSpec,
-    schema.ObstacleAvoidanceSpec,
-    schema.ObstacleClearanceSpec,
-    schema.MoveToGoalSpec,
-    schema.ExecuteKickSpec,
-    schema.StayInFieldSpec,
+    *TASK_TYPES.values(),
     schema.CoordinationSpec,
     schema.SupervisorSpec,
     schema.StateSpec,
@@ -46,11 +43,7 @@ TITLES = {
     schema.FieldSpec: "world.field",
     schema.GoalSpec: "world.goal",
     schema.BallSpec: "world.ball",
-    schema.ObstacleAvoidanceSpec: "tasks.NAME (type: obstacle_avoidance)",
-    schema.ObstacleClearanceSpec: "tasks.NAME (type: obstacle_clearance)",
-    schema.MoveToGoalSpec: "tasks.NAME (type: move_to_goal)",
-    schema.ExecuteKickSpec: "tasks.NAME (type: execute_kick)",
-    schema.StayInFieldSpec: "tasks.NAME (type: stay_in_field)",
+    **{cls: f"tasks.NAME (type: {name})" for name, cls in TASK_TYPES.items()},
     schema.CoordinationSpec: "coordination",
     schema.SupervisorSpec: "supervisor",
     schema.StateSpec: "supervisor.states.NAME",
@@ -108,7 +101,8 @@ def markdown() -> str:
     out = [
         "# Mission file reference",
         "",
-        "Generated from the schema (`hqp/mission/schema.py`) by `hqp schema > docs/mission_reference.md`;",
+        "Generated from the schema (`hqp/mission/schema.py`, and one module per task type in",
+        "`hqp/mission/task_types/`) by `hqp schema > docs/mission_reference.md`;",
         "a test fails when this page and the schema disagree. Units are SI: m, s, rad, m/s, rad/s.",
         "Unknown keys are errors. A mission file is data: it is read with YAML's safe loader.",
         "",

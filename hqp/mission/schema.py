@@ -7,29 +7,20 @@ The reference page ``docs/mission_reference.md`` is generated from these models
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Union
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
+from ..sim.robot_models import ROBOT_MODELS
+from ..solver import METHODS
+from .fields import NonNegative, Positive, Real, Spec, Vec2
+from .task_types import TASK_TYPES
 
-def _finite(x: float) -> float:
-    if not math.isfinite(x):
-        raise ValueError(f"expected a finite number, found {x}")
-    return x
+#: coordination methods: the engine's (hqp.solver.METHODS) and the paper's literal schemes
+COORDINATION_METHODS = (*METHODS, "layered", "motor_schema")
 
-
-Real = Annotated[float, AfterValidator(_finite)]
-Positive = Annotated[float, AfterValidator(_finite), Field(gt=0)]
-NonNegative = Annotated[float, AfterValidator(_finite), Field(ge=0)]
-Vec2 = tuple[Real, Real]
 #: the longest run a mission file may ask for, in control steps
 MAX_STEPS = 1e6
-
-
-class Spec(BaseModel):
-    """Base of every section: unknown keys are errors."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 # -- robot --------------------------------------------------------------------------------------
@@ -53,7 +44,9 @@ class ControlPointSpec(Spec):
 class RobotSpec(Spec):
     """The robot, its control point and its limits."""
 
-    model: Literal["unicycle", "differential_drive"] = Field("unicycle", description="kinematic model")
+    model: Literal[tuple(ROBOT_MODELS)] = Field(  # type: ignore[valid-type]
+        "unicycle", description="the robot model the simulator integrates (hqp/sim/robot_models.py)"
+    )
     preset: Literal["khepera_ii"] | None = Field(None, description="wheel geometry and quantisation of a known robot")
     control_point: ControlPointSpec = Field(default_factory=ControlPointSpec)
     pose: tuple[Real, Real, Real] = Field(description="initial pose (x [m], y [m], theta [rad])")
@@ -63,6 +56,9 @@ class RobotSpec(Spec):
     radius: Positive = Field(0.04, description="radius of the robot's body, for contacts with the ball [m]")
     wheel_speed_max: Positive | None = Field(
         None, description="wheel-speed limit overriding the preset's [rad/s]; the bounds of wheels control"
+    )
+    motor_time_constant: Positive | None = Field(
+        None, description="differential_drive: the wheels follow their command through a first-order lag [s]"
     )
 
 
@@ -117,63 +113,16 @@ class WorldSpec(Spec):
     rest: Vec2 | None = Field(None, description="rest position [m]")
 
 
-# -- tasks --------------------------------------------------------------------------------------
-class ObstacleAvoidanceSpec(Spec):
-    """The paper's obstacle avoidance: keep safe_distance, active closer than detection_distance."""
-
-    type: Literal["obstacle_avoidance"]
-    obstacle: str = Field(description="an obstacle's name, or 'ball'")
-    safe_distance: Positive = Field(description="d [m]")
-    detection_distance: Positive = Field(description="activation distance [m]")
-    gain: Positive = Field(description="lambda [1/s]")
-
-
-class ObstacleClearanceSpec(Spec):
-    """Set-based obstacle task (distance >= safe_distance), for method hqp."""
-
-    type: Literal["obstacle_clearance"]
-    obstacle: str
-    safe_distance: Positive
-    gain: Positive
-
-
-class MoveToGoalSpec(Spec):
-    """Move the controlled point to a target: a point [m], 'kick_point' or 'rest'."""
-
-    type: Literal["move_to_goal"]
-    target: Vec2 | Literal["kick_point", "rest"] = Field(description="a point [m], 'kick_point' or 'rest'")
-    gain: Positive = Field(description="Lambda [1/s]")
-    kick_distance: Positive = Field(0.06, description="distance of the kick point behind the ball [m]")
-
-
-class ExecuteKickSpec(Spec):
-    """The paper's execute-kick task (gains lambda_c1, lambda_c2, alpha)."""
-
-    type: Literal["execute_kick"]
-    gain_line: Positive = 3.0
-    gain_along: Positive = 30.0
-    alpha: Positive = 0.8
-
-
-class StayInFieldSpec(Spec):
-    """Set-based: stay inside the field, shrunk by margin [m]."""
-
-    type: Literal["stay_in_field"]
-    margin: NonNegative = 0.0
-    gain: Positive = 1.0
-
-
-TaskSpec = Annotated[
-    ObstacleAvoidanceSpec | ObstacleClearanceSpec | MoveToGoalSpec | ExecuteKickSpec | StayInFieldSpec,
-    Field(discriminator="type"),
-]
+# -- tasks ------------------------------------------------------------------------------------
+# one module per task type in hqp/mission/task_types/, registered there
+TaskSpec = Annotated[Union[tuple(TASK_TYPES.values())], Field(discriminator="type")]  # noqa: UP007
 
 
 # -- coordination -------------------------------------------------------------------------------
 class CoordinationSpec(Spec):
     """How the active tasks are composed."""
 
-    method: Literal["nsb", "strict", "hqp", "weighted", "layered", "motor_schema"] = "nsb"
+    method: Literal[COORDINATION_METHODS] = "nsb"  # type: ignore[valid-type]
     solver: str | None = Field(None, description="QP back-end (qpsolvers name) for hqp and weighted")
     weights: dict[str, NonNegative] = Field(
         default_factory=dict, description="alpha per task for motor_schema and weighted (default 1)"

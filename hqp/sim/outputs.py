@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..mission.loader import has_target
 from ..mission.schema import MissionSpec
 from .behaviours import Scene, target_of
 from .runner import Trace
@@ -116,10 +117,7 @@ def _results(mission: MissionSpec, trace: Trace) -> dict:
     final_state = trace.state[-1]
     result: dict = {"final_state": final_state}
     goal_tasks = [
-        n
-        for level in mission.supervisor.states[final_state].stack
-        for n in level
-        if mission.tasks[n].type == "move_to_goal"
+        n for level in mission.supervisor.states[final_state].stack for n in level if has_target(mission.tasks[n])
     ]
     if goal_tasks:
         scene = Scene(ball=np.array(trace.ball[-1]) if trace.ball else None)
@@ -160,12 +158,9 @@ def _circle(ax, center, radius, style, scale=100.0):
 
 def _obstacles(ax, mission: MissionSpec) -> None:
     for spec in mission.tasks.values():
-        if spec.type in ("obstacle_avoidance", "obstacle_clearance") and spec.obstacle != "ball":
-            center = next(o.center for o in mission.world.obstacles if o.name == spec.obstacle)
+        for center, radius, style in spec.circles(mission):
             ax.plot(100 * center[0], 100 * center[1], "kx")
-            _circle(ax, center, spec.safe_distance, "k-")
-            if spec.type == "obstacle_avoidance":
-                _circle(ax, center, spec.detection_distance, "k:")
+            _circle(ax, center, radius, style)
 
 
 def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
@@ -193,8 +188,9 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
             ax.plot(100 * b[0, 0], 100 * b[0, 1], "ro", ms=4)
             ax.plot(100 * b[-1, 0], 100 * b[-1, 1], "ro", ms=6, mfc="none")
         for spec in mission.tasks.values():
-            if spec.type == "move_to_goal" and not isinstance(spec.target, str):
-                ax.plot(100 * spec.target[0], 100 * spec.target[1], "g*", ms=10)
+            if has_target(spec) and not isinstance(getattr(spec, "target", None), str):  # a fixed point
+                goal = spec.goal_point(mission, None)
+                ax.plot(100 * goal[0], 100 * goal[1], "g*", ms=10)
         w = mission.world
         if w.field is not None:
             f = w.field

@@ -27,6 +27,7 @@ from ..tasks import PointState
 from .ball import Ball
 from .behaviours import Scene, build_task, target_of, update_task
 from .coordination import Coordinator
+from .robot_models import ROBOT_MODELS
 
 Array = NDArray[np.float64]
 
@@ -107,7 +108,7 @@ class Simulation:
             self.cp = robots.OffsetPoint(offset=cp.offset, v_max=r.v_max, omega_max=r.omega_max)
         else:
             self.cp = robots.WheelSpeeds(drive=self.drive, offset=cp.offset)
-        self.unicycle = robots.Unicycle(v_max=r.v_max, omega_max=r.omega_max)
+        self.robot = ROBOT_MODELS[r.model](r, self.cp, self.drive)
         self.lb, self.ub = self.cp.bounds()
         qp_solver = self.solver_name if self.method in ("hqp", "weighted") else None
         # every state's tasks, built once (what moves with the world is updated each step)
@@ -127,28 +128,6 @@ class Simulation:
             recover=c.recover,
         )
         self.trace = Trace()  # filled by run(), step by step
-
-    # -- the robot ------------------------------------------------------------------------------
-    def _to_unicycle(self, command: Array) -> Array:
-        """The (v, omega) the robot actually executes for a command (limits, quantisation)."""
-        if isinstance(self.cp, robots.WheelSpeeds):
-            return self.drive.to_unicycle(self.drive.applied(command))
-        vw = self.unicycle.saturate(command)
-        if self.drive is not None and (self.m.robot.quantized or self.m.robot.model == "differential_drive"):
-            wheels = self.drive.applied(self.drive.to_wheels(vw))
-            vw = self.drive.to_unicycle(wheels)
-            q = self.drive.quantization
-            # rounding to the speed unit can step past a saturation: step the faster wheel back
-            # one unit toward zero until (v, omega) is within the limits again
-            while q and not self._within_limits(vw):
-                i = int(np.argmax(np.abs(wheels)))
-                wheels[i] -= np.sign(wheels[i]) * q
-                vw = self.drive.to_unicycle(wheels)
-        return vw
-
-    def _within_limits(self, vw: Array) -> bool:
-        r = self.m.robot
-        return abs(vw[0]) <= r.v_max * (1 + 1e-12) and abs(vw[1]) <= r.omega_max * (1 + 1e-12)
 
     # -- the supervisor -------------------------------------------------------------------------
     def _holds(self, c: Condition, ctx: dict) -> bool:
@@ -189,7 +168,9 @@ class Simulation:
         m, sim = self.m, self.m.simulation
         dt = sim.dt
         steps = sim.steps
-        pose = np.array(m.robot.pose, dtype=np.float64)
+        robot = self.robot
+        state_r = robot.initial(np.array(m.robot.pose, dtype=np.float64))
+        pose = robot.pose(state_r)
         wb = m.world.ball
         ball = Ball(np.array(wb.position, float), wb.radius, wb.rolling_deceleration, wb.restitution) if wb else None
         goal = m.world.goal
@@ -258,7 +239,7 @@ class Simulation:
                 row_ball = None if ball is None else ball.position.copy()
                 if k < steps:
                     applied = self._arrived(queue, t, applied)
-                row_command = self._to_unicycle(applied)
+                row_command = robot.executed(state_r, applied)
                 if k < steps:
                     # integrate to t + dt, switching commands at their arrival times
                     tau = t
@@ -268,9 +249,9 @@ class Simulation:
                         frame = [next_frame] if period is not None and tau + 1e-12 < next_frame < t + dt - 1e-12 else []
                         nxt = min([a for a, _ in queue if a > tau + 1e-12] + frame + [t + dt])
                         h = nxt - tau
-                        vw = self._to_unicycle(applied)
                         before = pose
-                        pose = robots.arc_step(pose, vw[0], vw[1], h)
+                        state_r = robot.step(state_r, applied, h)
+                        pose = robot.pose(state_r)
                         if ball is not None:
                             ball.roll(h)
                             velocity = (pose[:2] - before[:2]) / h

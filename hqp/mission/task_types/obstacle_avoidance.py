@@ -1,0 +1,65 @@
+"""``obstacle_avoidance``: the paper's obstacle task (Sect. 5.1 a), active near the obstacle only."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from ...tasks import ObstacleAvoidance
+from ..fields import Positive
+from . import TaskType, obstacle_center, register
+
+
+@register
+class ObstacleAvoidanceSpec(TaskType):
+    """The paper's obstacle avoidance: keep safe_distance, active closer than detection_distance."""
+
+    type: Literal["obstacle_avoidance"]
+    obstacle: str = Field(description="an obstacle's name, or 'ball'")
+    safe_distance: Positive = Field(description="d [m]")
+    detection_distance: Positive = Field(description="activation distance [m]")
+    gain: Positive = Field(description="lambda [1/s]")
+
+    def check(self, mission):
+        out = _obstacle_exists(self.obstacle, mission)
+        if self.detection_distance < self.safe_distance:
+            out.append(
+                (
+                    ("detection_distance",),
+                    f"expected detection_distance >= safe_distance ({self.safe_distance}), "
+                    f"found {self.detection_distance}",
+                )
+            )
+        return out
+
+    def build(self, mission, *, name, gain):
+        return ObstacleAvoidance(
+            center=obstacle_center(mission, self.obstacle, None),
+            safe_distance=self.safe_distance,
+            detection_distance=self.detection_distance,
+            gain=gain or self.gain,
+            name=name,
+        )
+
+    def update(self, task, mission, ball):
+        if self.obstacle == "ball":
+            task.center = obstacle_center(mission, "ball", ball)
+
+    def circles(self, mission):
+        if self.obstacle == "ball":
+            return []
+        center = obstacle_center(mission, self.obstacle, None)
+        return [(center, self.safe_distance, "k-"), (center, self.detection_distance, "k:")]
+
+
+def _obstacle_exists(obstacle: str, mission) -> list:
+    """The cross-reference every obstacle task makes (shared with obstacle_clearance)."""
+    from ..loader import near
+
+    if obstacle == "ball":
+        return [] if mission.world.ball is not None else [(("obstacle",), "obstacle 'ball' needs world.ball")]
+    names = [o.name for o in mission.world.obstacles]
+    if obstacle in names:
+        return []
+    return [(("obstacle",), f"no obstacle named {obstacle!r} in world.obstacles{near(obstacle, names)}")]

@@ -1,0 +1,41 @@
+"""``obstacle_clearance``: the obstacle as a set-based task (distance >= safe_distance), for hqp."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from ...tasks import ObstacleClearance
+from ..fields import Positive
+from . import TaskType, obstacle_center, register
+from .obstacle_avoidance import _obstacle_exists
+
+
+@register
+class ObstacleClearanceSpec(TaskType):
+    """Set-based obstacle task (distance >= safe_distance), for method hqp."""
+
+    set_based = True
+    type: Literal["obstacle_clearance"]
+    obstacle: str
+    safe_distance: Positive
+    gain: Positive
+
+    def check(self, mission):
+        return _obstacle_exists(self.obstacle, mission)
+
+    def build(self, mission, *, name, gain):
+        return ObstacleClearance(
+            center=obstacle_center(mission, self.obstacle, None),
+            safe_distance=self.safe_distance,
+            gain=gain or self.gain,
+            name=name,
+        )
+
+    def update(self, task, mission, ball):
+        if self.obstacle == "ball":
+            task.center = obstacle_center(mission, "ball", ball)
+
+    def circles(self, mission):
+        if self.obstacle == "ball":
+            return []
+        return [(obstacle_center(mission, self.obstacle, None), self.safe_distance, "k-")]
