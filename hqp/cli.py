@@ -311,7 +311,12 @@ def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # qpsolvers' sparse-conversion notices
         with _bad_input_exits_2():
-            rows = run(repeat=repeat, number=number, solvers=list(solvers) or None)
+            rows = run(
+                repeat=repeat,
+                number=number,
+                solvers=list(solvers) or None,
+                progress=lambda what: click.echo(f"timing {what} ...", err=True),
+            )
     click.echo(format_report(rows))
 
 

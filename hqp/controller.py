@@ -16,6 +16,8 @@ one step to the next. Each :meth:`Controller.solve`:
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,8 +27,9 @@ from numpy.typing import ArrayLike, NDArray
 from .backends import Backend
 from .errors import InputError
 from .level import Level
-from .linalg import pinv
-from .solution import Solution
+from .linalg import RCOND, pinv_solve, weighted_equality_rows
+from .problem import Hierarchy, _hard_rows, build_hierarchy
+from .solution import LazyLevels, Solution
 from .solver import HierarchySolver
 from .tasks.base import PointState, Rows, Task, _level
 from .tasks.limits import Limit
@@ -82,6 +85,9 @@ class Controller:
         self.lb = None if lb is None else np.asarray(lb, dtype=np.float64)
         self.ub = None if ub is None else np.asarray(ub, dtype=np.float64)
         self.solver = HierarchySolver(method, solver, **options)
+        self._bounds: dict[int, tuple[Array | None, Array | None]] = {}  # checked once per input size
+        self._nsb = method == "nsb"  # Eq. (6) straight on the rows (Controller._solve_nsb)
+        self._below: tuple[int, Array] | None = None  # the last velocity of a level below, by level
         #: the tasks that were in at the last solve, per level, highest first
         self.active: list[list[str]] = []
         self._was_active: dict[int, bool] = {}
@@ -93,48 +99,69 @@ class Controller:
 
     def levels(self, point: PointState) -> list[Level]:
         """The hierarchy of this step: the tasks that are in, by level (step 1-2 of the module docstring)."""
-        rows: dict[int, Rows] = {}
+        return [_level(tasks, point, rows=rows) for _, tasks, rows in self._active(point)]
 
-        def rows_of(task: Task) -> Rows:
-            r = rows.get(id(task))
-            if r is None:
-                r = rows[id(task)] = task.rows(point)
-            return r
+    def _active(self, point: PointState) -> list[tuple[int, list[Task], list[Rows]]]:
+        """Per level kept, its index, its tasks that are in and their rows; sets :attr:`active`.
 
-        out: list[Level] = []
-        self.active = []
-        for k, tasks in enumerate(self.stack):
-            kept = []
+        Each task's rows are asked for once: an activation that looks at the level
+        below asks for that level's rows, which its own level then reuses.
+        """
+        stack = self.stack
+        rows: list[list[Rows | None]] = [[None] * len(tasks) for tasks in stack]
+        out: list[tuple[int, list[Task], list[Rows]]] = []
+        active: list[list[str]] = []
+        was = self._was_active
+        self._below = None
+        for k, tasks in enumerate(stack):
+            kept: list[Task] = []
+            kept_rows: list[Rows] = []
+            level_rows = rows[k]
             below: Array | None = None
-            for task in tasks:
+            for j, task in enumerate(tasks):
                 act = task.activation
+                r = level_rows[j]
                 if act is not None:
+                    key = id(task)
                     sigma, row = task.signal(point)
-                    rate = 0.0
-                    if act.approaching:
+                    on = act.within_reach(sigma, was.get(key, False))
+                    if on and act.approaching:  # the rate only when the distance lets it matter
                         if below is None:
-                            below = self._velocity_below(k, point, rows_of)
-                        rate = float(row @ below)
-                    on = act.active(sigma, rate, self._was_active.get(id(task), False))
-                    self._was_active[id(task)] = on
+                            below = self._velocity_below(k, point, rows)
+                        on = float(row @ below) < 0.0
+                    was[key] = on
                     if not on:
                         continue
+                    if r is None:
+                        r = level_rows[j] = task.rows_given(point, sigma, row)
+                elif r is None:
+                    r = level_rows[j] = task.rows(point)
                 kept.append(task)
+                kept_rows.append(r)
             if kept:
-                out.append(_level(kept, point, rows=[rows_of(t) for t in kept]))
-                self.active.append([t.label for t in kept])
+                out.append((k, kept, kept_rows))
+                active.append([t.label for t in kept])
+        self.active = active
         return out
 
-    def _velocity_below(self, k: int, point: PointState, rows_of) -> Array:
+    def _velocity_below(self, k: int, point: PointState, rows: list[list[Rows | None]]) -> Array:
         """The input the level below asks on its own (Eq. 5 for its equality rows); zero under the last."""
         if k + 1 >= len(self.stack):
             return np.zeros(point.n)
-        blocks = [rows_of(t) for t in self.stack[k + 1]]
-        A = np.concatenate([r.A for r in blocks]) if len(blocks) > 1 else blocks[0].A
+        tasks, cache = self.stack[k + 1], rows[k + 1]
+        for j, task in enumerate(tasks):
+            if cache[j] is None:
+                cache[j] = task.rows(point)
+        if len(cache) == 1:
+            A, b = cache[0].A, cache[0].b
+        else:
+            A = np.concatenate([r.A for r in cache])
+            b = np.concatenate([r.b for r in cache])
         if not A.shape[0]:
             return np.zeros(point.n)
-        b = np.concatenate([r.b for r in blocks]) if len(blocks) > 1 else blocks[0].b
-        return pinv(A) @ b
+        v = pinv_solve(A, b)
+        self._below = (k + 1, v)  # the level's own input: Eq. (6)'s first term when it is the lowest
+        return v
 
     def hard_rows(self, point: PointState) -> tuple[Array | None, Array | None]:
         """The limits' rows stacked, ``(None, None)`` without limits."""
@@ -145,16 +172,91 @@ class Controller:
             return parts[0]
         return np.vstack([G for G, _ in parts]), np.concatenate([h for _, h in parts])
 
+    def _bounds_for(self, n: int, levels: Sequence[Level]) -> tuple[Array | None, Array | None]:
+        """``(lb, ub)`` checked once per input size (``build_hierarchy`` raises the message)."""
+        bounds = self._bounds.get(n)
+        if bounds is None:
+            checked = build_hierarchy(levels, lb=self.lb, ub=self.ub)
+            bounds = self._bounds[n] = (checked.lb, checked.ub)
+        return bounds
+
     def solve(self, point: PointState) -> Solution:
         """The input ``u`` of this step (``solution.u``) and what every level achieved.
 
         With no task in (every one inactive), ``u = 0`` by a solution of no level.
         """
-        levels = self.levels(point)
-        if not levels:
+        t0 = time.perf_counter()
+        active = self._active(point)
+        if not active:
             return _idle(point.n, self.solver)
+        if self._nsb and not self.limits:
+            return self._solve_nsb(active, point, t0)
+        levels = [_level(tasks, point, rows=rows) for _, tasks, rows in active]
+        n = point.n
         G, h = self.hard_rows(point)
-        return self.solver.solve(levels, lb=self.lb, ub=self.ub, G=G, h=h)
+        if G is not None:
+            G, h = _hard_rows(G, h, n)
+        names = tuple(level.name for level in levels)
+        hierarchy = Hierarchy(tuple(levels), names, n, *self._bounds_for(n, levels), G, h)
+        return self.solver.solve_hierarchy(hierarchy, t0=t0)
+
+    def _solve_nsb(self, active, point: PointState, t0: float) -> Solution:
+        r"""Eq. (6) straight on the tasks' rows: :math:`u \leftarrow u + A_k^\#(b_k - A_k u)` from the lowest level up.
+
+        The same arithmetic as ``method="nsb"`` on levels (:func:`hqp.methods.closed_form.solve_nsb`),
+        without making and checking the levels first: the rows are checked by one test of
+        the result (a NaN or an infinity in any row reaches ``u``); only then are the levels
+        made, with their checks, to name the culprit.
+        """
+        solver = self.solver
+        damping, rcond = solver.damping, solver.rcond
+        u: Array | None = None  # None: zero, nothing composed yet
+        below = self._below if damping == 0.0 and rcond == RCOND else None
+        for k, tasks, rows in reversed(active):
+            w = tasks[0].weight
+            if len(rows) == 1 and not rows[0].G.shape[0] and (w == 1 if isinstance(w, (int, float)) else False):
+                if u is None and below is not None and below[0] == k and len(self.stack[k]) == 1:
+                    u = below[1]  # computed for the activation above: the same A^# b
+                    continue
+                A, b = rows[0].A, rows[0].b
+            else:  # several tasks, weights or inequality rows: as a level (the checks, the messages)
+                level = _level(tasks, point, rows=rows)
+                if level.p:
+                    raise InputError(
+                        f"level {level.name!r} has {level.p} inequality rows; method 'nsb' takes equality rows "
+                        "only: use method='hqp'"
+                    )
+                A, b = weighted_equality_rows(level)
+            if A.shape[0]:
+                if u is None:  # the lowest level: its own velocity, Eq. (5)
+                    u = pinv_solve(A, b, damping=damping, rcond=rcond)
+                else:
+                    u = u + pinv_solve(A, b - A @ u, damping=damping, rcond=rcond)
+        if u is None:
+            u = np.zeros(point.n)
+        if not math.isfinite(float(u.sum())):  # a NaN or an infinity in any row reaches u
+            self.levels(point)  # raises the message naming the level with NaN or inf
+        levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
+        scale = 1.0
+        lb, ub = self._bounds.get(point.n) or self._bounds_for(point.n, list(levels))
+        if lb is not None or ub is not None:
+            scale = solver.saturation_scale(u, lb, ub)
+            u = u * scale
+        return Solution._of(
+            u=u,
+            method="nsb",
+            solver="numpy",
+            status="optimal" if scale == 1.0 else "optimal (saturated)",
+            inputs=levels,
+            optimised=[True] * len(active),
+            build_time=time.perf_counter() - t0,
+            solve_time=0.0,
+            hold_tolerance=0.0,
+            saturation_scale=scale,
+            iterations=0,
+            recovered=(),
+            level_solvers=(),
+        )
 
 
 def _idle(n: int, solver: HierarchySolver) -> Solution:

@@ -23,6 +23,7 @@ ratios of row weights inside one level matter.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -144,17 +145,22 @@ class Level:
         alpha: float = 1.0,
         row_weights: Array | None = None,
         name: str | None = None,
+        check: bool = True,
     ) -> Level:
         """A level from arrays its caller built and owns: no copy, no shape check.
 
         For a control loop's hot path (:class:`hqp.Controller` uses it): ``A`` ``(m, n)``,
         ``b`` ``(m,)``, ``G`` ``(p, n)``, ``h`` ``(p,)``, float64, zero rows where absent,
         ``row_weights`` of ``m + p`` values >= 0 or ``None``. Only NaN and infinities are
-        looked for (a task can produce them); anything else is the caller's promise.
+        looked for (a task can produce them; ``check=False`` when the caller has), anything
+        else is the caller's promise.
         """
-        for what, arr in (("A", A), ("b", b), ("G", G), ("h", h)):
-            if arr.size and not np.isfinite(arr).all():
-                raise InputError(f"{_label(name)}: {what} contains NaN or inf")
+        if check:
+            for what, arr in (("A", A), ("b", b), ("G", G), ("h", h)):
+                # a finite sum means finite entries (one NaN or inf makes it NaN or inf): one cheap
+                # test first, the exact one only when it fails (or a sum overflowed)
+                if arr.size and not math.isfinite(float(arr.sum())) and not np.isfinite(arr).all():
+                    raise InputError(f"{_label(name)}: {what} contains NaN or inf")
         level = object.__new__(cls)
         level.__dict__.update(
             A=A,

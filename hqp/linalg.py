@@ -61,9 +61,18 @@ def solve_and_null_space(
     Returns ``(z, Z)`` with ``z = M^# r`` and ``Z`` of shape ``(n, n - rank)``,
     orthonormal columns. ``scale`` is the reference of the rank test (see :func:`rank_of`).
     """
-    n = M.shape[1]
-    if M.shape[0] == 0:
+    m, n = M.shape
+    if m == 0:
         return np.zeros(n), np.eye(n)
+    if m == 1 or n == 1:  # one row or one column: a single singular value, closed forms
+        v = M[0] if m == 1 else M[:, 0]
+        sigma = math.sqrt(float(v @ v))
+        if not sigma > rcond * max(sigma, 0.0 if scale is None else scale):  # rank_of's test, rank 0
+            return np.zeros(n), np.eye(n)
+        gain = 1.0 / (sigma * sigma + damping * damping)
+        if m == 1:  # z = a r / (|a|^2 + lambda^2), null space of the row
+            return v * (float(r[0]) * gain), null_space(M, rcond=0.0)
+        return np.array([float(v @ r) * gain]), np.zeros((1, 0))  # z = m^T r / (...), no null space
     U, s, Vt = np.linalg.svd(M, full_matrices=True)
     k = rank_of(s, rcond, scale)
     sk = s[:k]
@@ -85,8 +94,11 @@ def null_space(M: Array, *, rcond: float = RCOND, scale: float | None = None) ->
         return np.eye(n)
     if m == 1:
         norm = math.sqrt(float(M[0] @ M[0]))
-        if norm <= rcond * max(norm, 0.0 if scale is None else scale) or norm == 0.0:
+        if not norm > rcond * max(norm, 0.0 if scale is None else scale):  # rank_of's test, rank 0
             return np.eye(n)
+        if n == 2:  # the plane: the perpendicular
+            a0, a1 = M[0].tolist()
+            return np.array([[-a1 / norm], [a0 / norm]])
         w = M[0] / norm
         w[0] += 1.0 if w[0] >= 0 else -1.0
         H = np.outer(w, w * (-2.0 / float(w @ w)))
@@ -94,6 +106,36 @@ def null_space(M: Array, *, rcond: float = RCOND, scale: float | None = None) ->
         return H[:, 1:]
     _, s, Vt = np.linalg.svd(M, full_matrices=True)
     return Vt[rank_of(s, rcond, scale) :].T
+
+
+def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
+    r""":math:`M^{\#} r`, the minimum-norm (damped) least-squares solution, without forming :math:`M^{\#}`.
+
+    The shapes of a control step take closed forms (a sixth of an SVD's time at this
+    size, the same rank test): one row :math:`a^T` gives :math:`a\,r/(\|a\|^2 + \lambda^2)`;
+    a well-conditioned undamped 2 x 2 block its inverse, its singular values from the
+    determinant and the Frobenius norm. Everything else takes the SVD of :func:`pinv`.
+    """
+    m, n = M.shape
+    if m == 0:
+        return np.zeros(n)
+    if m == 1:
+        a = M[0]
+        ss = float(a @ a)
+        if ss == 0.0:
+            return np.zeros(n)
+        return a * (float(r[0]) / (ss + damping * damping))
+    if m == 2 and n == 2 and damping == 0.0:
+        (a, b), (c, d) = M.tolist()  # Python floats: cheaper than numpy scalars for this arithmetic
+        det = a * d - b * c
+        fro = a * a + b * b + c * c + d * d
+        disc = math.sqrt(max(fro * fro - 4.0 * det * det, 0.0))
+        s_max2 = 0.5 * (fro + disc)
+        s_min2 = 2.0 * det * det / (fro + disc) if fro > 0.0 else 0.0  # = det^2 / s_max^2, no cancellation
+        if s_max2 > 0.0 and s_min2 > (rcond * rcond) * s_max2:  # full rank by rank_of's test
+            r0, r1 = r.tolist()
+            return np.array([(d * r0 - b * r1) / det, (a * r1 - c * r0) / det])
+    return pinv(M, damping=damping, rcond=rcond) @ r
 
 
 def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
@@ -109,4 +151,4 @@ def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
 
 def frobenius(A: Array) -> float:
     """Frobenius norm, an upper bound of the largest singular value (cheaper than ``norm(A, 2)``)."""
-    return float(np.sqrt(np.einsum("ij,ij->", A, A)))
+    return math.sqrt(float(np.vdot(A, A)))

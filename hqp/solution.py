@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -58,6 +59,27 @@ class Recovery:
         return f"{where}: {'; '.join(self.failed)}; answered by {self.answered}"
 
 
+class LazyLevels(Sequence):
+    """The levels a solution was solved from, made on first access (a control loop rarely asks)."""
+
+    __slots__ = ("_levels", "_make")
+
+    def __init__(self, make: Callable[[], Sequence[Level]]) -> None:
+        self._make = make
+        self._levels: tuple[Level, ...] | None = None
+
+    def _get(self) -> tuple[Level, ...]:
+        if self._levels is None:
+            self._levels = tuple(self._make())
+        return self._levels
+
+    def __getitem__(self, k):  # type: ignore[override]
+        return self._get()[k]
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+
 @dataclass(frozen=True)
 class Solution:
     """Outcome of one hierarchical solve.
@@ -72,7 +94,8 @@ class Solution:
             method scaled ``u`` into the bounds.
         levels: one :class:`LevelReport` per level, highest priority first (computed
             on first access, so a control loop that only needs ``u`` does not pay for it).
-        inputs: the levels that were solved, as given.
+        inputs: the levels that were solved, as given (a :class:`hqp.Controller`
+            makes them only when asked for).
         optimised: per level, whether it was optimised (``False`` past an empty null space).
         build_time: seconds spent building the problems (this library's work).
         solve_time: seconds spent inside the back-end calls (0 for closed forms).
@@ -92,7 +115,7 @@ class Solution:
     method: str
     solver: str
     status: str
-    inputs: tuple[Level, ...] = field(repr=False)
+    inputs: Sequence[Level] = field(repr=False)
     optimised: list[bool] = field(repr=False)
     build_time: float = 0.0
     solve_time: float = 0.0

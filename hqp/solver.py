@@ -140,7 +140,15 @@ class HierarchySolver:
     ) -> Solution:
         """Solve one hierarchy; ``lb <= u <= ub`` and ``G u <= h`` hold under every level."""
         t0 = time.perf_counter()
-        hierarchy = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
+        return self.solve_hierarchy(build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h), t0=t0)
+
+    def solve_hierarchy(self, hierarchy: Hierarchy, *, t0: float | None = None) -> Solution:
+        """:meth:`solve` for a hierarchy already checked (:func:`hqp.problem.build_hierarchy`).
+
+        For callers that check their bounds once and solve every step (``hqp.Controller``).
+        """
+        if t0 is None:
+            t0 = time.perf_counter()
         method = self.method
         fields: dict[str, Any] = {}
         if method in ("nsb", "strict"):
@@ -184,6 +192,17 @@ class HierarchySolver:
             **base,
         )
 
+    def saturation_scale(self, u: Array, lb: Array | None, ub: Array | None) -> float:
+        """The factor that brings the closed forms' ``u`` into the bounds (``saturation="scale"``)."""
+        if self.saturation == "error":
+            raise InputError(f"method {self.method!r} with saturation='error' takes no bounds")
+        if (lb is not None and (lb > 0).any()) or (ub is not None and (ub < 0).any()):
+            raise InputError(
+                "saturation by scaling needs lb <= 0 <= ub (u = 0 must be admissible); "
+                "use method='hqp' for other bounds"
+            )
+        return saturate(u, lb, ub)
+
     def _closed_form(self, hierarchy: Hierarchy) -> tuple[Array, list[bool], float]:
         for k, level in enumerate(hierarchy.levels):
             if level.p:
@@ -197,15 +216,7 @@ class HierarchySolver:
         u, optimised = fn(hierarchy, damping=self.damping, rcond=self.rcond)
         scale = 1.0
         if hierarchy.has_bounds:
-            if self.saturation == "error":
-                raise InputError(f"method {self.method!r} with saturation='error' takes no bounds")
-            lo, hi = hierarchy.lb, hierarchy.ub
-            if (lo is not None and (lo > 0).any()) or (hi is not None and (hi < 0).any()):
-                raise InputError(
-                    "saturation by scaling needs lb <= 0 <= ub (u = 0 must be admissible); "
-                    "use method='hqp' for other bounds"
-                )
-            scale = saturate(u, lo, hi)
+            scale = self.saturation_scale(u, hierarchy.lb, hierarchy.ub)
             u = u * scale
         return u, optimised, scale
 

@@ -26,6 +26,7 @@ limits as bounds and rows, and the robot input that realises ``u``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,17 @@ from .differential_drive import DifferentialDrive
 from .heading import HeadingController
 
 Array = NDArray[np.float64]
+
+
+def _constant(values: list) -> Array:
+    out = np.array(values, dtype=np.float64)
+    out.setflags(write=False)  # shared between steps: nobody may change it
+    return out
+
+
+_IDENTITY = _constant([[1.0, 0.0], [0.0, 1.0]])
+_ZERO = _constant([0.0, 0.0])
+_TURN = _constant([0.0, 1.0])
 
 
 def _limit(value: float | None) -> float:
@@ -57,14 +69,14 @@ class HolonomicPoint:
     n: int = 2
 
     def position(self, state: ArrayLike) -> Array:
-        return np.asarray(state, dtype=np.float64)[:2].copy()
+        return np.array(state[:2], dtype=np.float64)
 
     def jacobian(self, state: ArrayLike) -> Array:
-        return np.eye(2)
+        return _IDENTITY  # read-only, shared: the same every step
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         """The heading does not depend on ``v_d`` at this level: zero."""
-        return np.zeros(2)
+        return _ZERO
 
     def bounds(self) -> tuple[Array, Array]:
         s = _limit(self.speed_max)
@@ -92,16 +104,16 @@ class OffsetPoint:
     n: int = 2
 
     def position(self, state: ArrayLike) -> Array:
-        x, y, theta = np.asarray(state, dtype=np.float64)[:3]
-        return np.array([x + self.offset * np.cos(theta), y + self.offset * np.sin(theta)])
+        x, y, theta = float(state[0]), float(state[1]), float(state[2])
+        return np.array([x + self.offset * math.cos(theta), y + self.offset * math.sin(theta)])
 
     def jacobian(self, state: ArrayLike) -> Array:
-        theta = float(np.asarray(state)[2])
-        c, s, ell = np.cos(theta), np.sin(theta), self.offset
+        theta = float(state[2])
+        c, s, ell = math.cos(theta), math.sin(theta), self.offset
         return np.array([[c, -ell * s], [s, ell * c]])
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
-        return np.array([0.0, 1.0])
+        return _TURN
 
     def bounds(self) -> tuple[Array, Array]:
         hi = np.array([_limit(self.v_max), _limit(self.omega_max)])

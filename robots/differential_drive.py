@@ -76,25 +76,41 @@ class DifferentialDrive:
         r, b = self.wheel_radius, self.wheelbase
         return np.array([[r / 2, r / 2], [r / b, -r / b]])
 
+    # Each takes a pair (the simulator's case, several times a step: scalar math) or a
+    # (2, k) array of k pairs (numpy).
     def to_unicycle(self, wheels: ArrayLike) -> Array:
         """``(v, omega)`` [m/s, rad/s] of wheel speeds ``(omega_R, omega_L)`` [rad/s]."""
-        return self.wheel_matrix @ np.asarray(wheels, dtype=np.float64)
+        r, b = self.wheel_radius, self.wheelbase
+        if np.ndim(wheels) != 1:
+            right, left = np.asarray(wheels, dtype=np.float64)
+            return np.array([0.5 * r * (right + left), r * (right - left) / b])
+        right, left = float(wheels[0]), float(wheels[1])
+        return np.array([0.5 * r * (right + left), r * (right - left) / b])
 
     def to_wheels(self, u: ArrayLike) -> Array:
         """``(omega_R, omega_L)`` [rad/s] that give ``(v, omega)``."""
-        v, omega = np.asarray(u, dtype=np.float64)
         r, half = self.wheel_radius, self.wheelbase / 2
+        if np.ndim(u) != 1:
+            v, omega = np.asarray(u, dtype=np.float64)
+            return np.array([(v + half * omega) / r, (v - half * omega) / r])
+        v, omega = float(u[0]), float(u[1])
         return np.array([(v + half * omega) / r, (v - half * omega) / r])
 
     # -- what reaches the wheels --------------------------------------------------
     def applied(self, wheels: ArrayLike) -> Array:
-        """Commanded wheel speeds after quantisation then saturation [rad/s]."""
-        w = np.asarray(wheels, dtype=np.float64)
-        if self.quantization is not None:
-            w = self.quantization * np.round(w / self.quantization)
-        if self.wheel_speed_max is not None:
-            w = np.clip(w, -self.wheel_speed_max, self.wheel_speed_max)
-        return w
+        """Commanded wheel speeds after quantisation then saturation [rad/s] (ties round to even)."""
+        q, top = self.quantization, self.wheel_speed_max
+        if np.ndim(wheels) != 1:
+            w = np.asarray(wheels, dtype=np.float64)
+            if q is not None:
+                w = q * np.round(w / q)
+            return w if top is None else np.clip(w, -top, top)
+        right, left = float(wheels[0]), float(wheels[1])
+        if q is not None:  # round() rounds half to even, as numpy does
+            right, left = q * round(right / q), q * round(left / q)
+        if top is not None:
+            right, left = max(-top, min(top, right)), max(-top, min(top, left))
+        return np.array([right, left])
 
     def step(self, state: ArrayLike, u: ArrayLike, dt: float) -> Array:
         """Next state after ``dt`` [s] with commanded wheel speeds ``u = (omega_R, omega_L)`` [rad/s]."""

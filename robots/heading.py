@@ -17,12 +17,11 @@ on the goal chasing a vanishing :math:`v_d`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from .unicycle import wrap_angle
 
 Array = NDArray[np.float64]
 
@@ -45,15 +44,16 @@ class HeadingController:
     v_dead: float = 1e-6
 
     def command(self, theta: float, v_d: ArrayLike) -> Array:
-        vd = np.asarray(v_d, dtype=np.float64)
-        speed = float(np.hypot(vd[0], vd[1]))
+        # scalar math: two numbers in, two out, every control step
+        x, y = float(v_d[0]), float(v_d[1])
+        speed = math.hypot(x, y)
         if speed < self.v_dead:
             return np.zeros(2)
-        e = wrap_angle(float(np.arctan2(vd[1], vd[0])) - float(theta))
-        v = speed * max(np.cos(e), 0.0)
+        e = (math.atan2(y, x) - float(theta) + math.pi) % (2.0 * math.pi) - math.pi
+        v = speed * max(math.cos(e), 0.0)
         omega = self.gain * e
         if self.v_max is not None:
             v = min(v, self.v_max)
         if self.omega_max is not None:
-            omega = float(np.clip(omega, -self.omega_max, self.omega_max))
+            omega = max(-self.omega_max, min(self.omega_max, omega))
         return np.array([v, omega])

@@ -20,6 +20,7 @@ has no :math:`v/\omega` and tends smoothly to the straight line as
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,11 +31,13 @@ Array = NDArray[np.float64]
 
 def arc_step(state: ArrayLike, v: float, omega: float, dt: float) -> Array:
     """Exact pose after ``dt`` [s] at constant ``v`` [m/s] and ``omega`` [rad/s]."""
-    x, y, theta = np.asarray(state, dtype=np.float64)[:3]
-    half = 0.5 * omega * dt
-    chord = v * dt * np.sinc(half / np.pi)  # numpy's sinc is sin(pi a)/(pi a)
+    # scalar math: three numbers, every step of every robot
+    x, y, theta = float(state[0]), float(state[1]), float(state[2])
+    half = 0.5 * float(omega) * dt
+    sinc = math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0  # sin(h)/h, no 0/0
+    chord = float(v) * dt * sinc
     mid = theta + half
-    return np.array([x + chord * np.cos(mid), y + chord * np.sin(mid), theta + 2.0 * half])
+    return np.array([x + chord * math.cos(mid), y + chord * math.sin(mid), theta + 2.0 * half])
 
 
 def wrap_angle(angle: float) -> float:
@@ -63,14 +66,18 @@ class Unicycle:
 
     def saturate(self, u: ArrayLike) -> Array:
         """``(v, omega)`` clipped to the limits, each on its own."""
-        v, omega = np.asarray(u, dtype=np.float64)
+        v, omega = float(u[0]), float(u[1])
         if self.v_max is not None:
-            v = float(np.clip(v, -self.v_max, self.v_max))
+            v = max(-self.v_max, min(self.v_max, v))
         if self.omega_max is not None:
-            omega = float(np.clip(omega, -self.omega_max, self.omega_max))
+            omega = max(-self.omega_max, min(self.omega_max, omega))
         return np.array([v, omega])
 
     def step(self, state: ArrayLike, u: ArrayLike, dt: float) -> Array:
         """Next state ``(x, y, theta)`` after ``dt`` [s] with ``u = (v, omega)`` held (saturated first)."""
-        v, omega = self.saturate(u)
+        v, omega = float(u[0]), float(u[1])
+        if self.v_max is not None:
+            v = max(-self.v_max, min(self.v_max, v))
+        if self.omega_max is not None:
+            omega = max(-self.omega_max, min(self.omega_max, omega))
         return arc_step(state, v, omega, dt)

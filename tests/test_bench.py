@@ -170,6 +170,8 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     rows = overhead.run(repeat=3, number=10, solvers=["daqp", "quadprog"])
     names = [(r.method, r.solver) for r in rows]
     assert names == [
+        ("step/nsb", "numpy"),
+        ("step/hqp", "daqp"),
         ("nsb", "numpy"),
         ("strict", "numpy"),
         ("hqp", "daqp"),
@@ -178,4 +180,16 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     assert all(r.library > 0 and r.bare > 0 for r in rows)
     report = overhead.format_report(rows)
     assert "2 bare daqp calls" in report
+    assert "by hand" in report
     assert "ratio" in report
+
+
+def test_the_whole_step_through_the_library_is_the_hand_written_one():
+    """The overhead benchmark's two loops must run the same controller, or their ratio means nothing."""
+    from hqp.bench import overhead
+
+    hand = overhead.episode(overhead.hand_written_step())()
+    for method in ("nsb", "hqp"):
+        lib = overhead.episode(overhead.library_step(method))()
+        np.testing.assert_allclose(lib, hand, atol=1e-5)  # round-off over 400 steps, nothing more
+    np.testing.assert_allclose(hand[:2], overhead.P_GOAL, atol=1e-3)  # and it reaches the goal

@@ -143,3 +143,37 @@ def test_the_cascades_null_space_matches_scipy():
     for m in (1, 2):
         Z = null_space(np.full((m, 3), 1e-14), rcond=1e-10, scale=1.0)
         np.testing.assert_allclose(Z @ Z.T, np.eye(3), atol=1e-12)  # the whole space is left free
+
+
+def test_the_closed_forms_of_pinv_solve_are_the_svds_answer():
+    from hqp.linalg import pinv, pinv_solve
+
+    rng = np.random.default_rng(5)
+    cases = [rng.standard_normal((1, n)) for n in (2, 3, 5)]
+    cases += [rng.standard_normal((2, 2)) for _ in range(20)]
+    cases += [np.array([[1.0, 2.0], [2.0, 4.0]]), np.array([[1.0, 2.0], [2.0, 4.0 + 1e-12]]), np.zeros((1, 2))]
+    cases += [np.zeros((2, 2)), np.eye(2) * 1e-30, np.array([[3.0, 0.0], [0.0, 1e-11]])]
+    for M in cases:
+        r = rng.standard_normal(M.shape[0])
+        for damping in (0.0, 0.3):
+            ref = pinv(M, damping=damping) @ r
+            np.testing.assert_allclose(pinv_solve(M, r, damping=damping), ref, rtol=1e-9, atol=1e-12)
+
+
+def test_the_closed_forms_of_solve_and_null_space_are_the_svds_answer():
+    from hqp.linalg import solve_and_null_space
+
+    rng = np.random.default_rng(6)
+    cases = [rng.standard_normal((1, n)) for n in (2, 3, 5)] + [rng.standard_normal((m, 1)) for m in (1, 2, 4)]
+    cases += [np.zeros((1, 3)), np.zeros((2, 1)), np.full((1, 3), 1e-14)]
+    for M in cases:
+        r = rng.standard_normal(M.shape[0])
+        for damping, scale in ((0.0, None), (0.3, None), (0.0, 1.0)):
+            z, Z = solve_and_null_space(M, r, damping=damping, scale=scale)
+            U, s, Vt = np.linalg.svd(M, full_matrices=True)  # the general path, by hand
+            k = int(np.count_nonzero(s > 1e-10 * max(s[0] if s.size else 0.0, scale or 0.0))) if s.size else 0
+            inv = s[:k] / (s[:k] ** 2 + damping**2)
+            np.testing.assert_allclose(z, Vt[:k].T @ ((U[:, :k].T @ r) * inv), atol=1e-12)
+            ref = Vt[k:].T
+            assert Z.shape == ref.shape
+            np.testing.assert_allclose(Z @ Z.T, ref @ ref.T, atol=1e-12)  # the same subspace

@@ -13,10 +13,18 @@ avoidance (one row) over move-to-goal (``J = I``), two variables, bounds of
 
 and prints medians and the ratio library / bare. Absolute times on a shared
 machine mean little; the ratios are measured in the same run.
+
+The **whole step** row is what a control loop pays: from the robot's state to its
+next state — the point and its Jacobian, the tasks (with the obstacle's activation),
+the hierarchy, the composition, the heading controller, the saturation and the exact
+arc — through the library's API (a :class:`hqp.Controller` over the paper's two
+tasks, NSB) against the same controller written by hand in numpy
+(:func:`hand_written_step`), both over the same 400-step run of case study 5.1.
 """
 
 from __future__ import annotations
 
+import math
 import statistics
 import time
 from collections.abc import Callable
@@ -42,6 +50,68 @@ def paper_levels() -> list[Level]:
         Level(A=rhat, b=[LAMBDA1 * (SAFE - dist)], name="obstacle_avoidance"),
         Level(A=np.eye(2), b=pg - p, name="move_to_goal"),
     ]
+
+
+#: the paper's saturation and our heading gain, as in missions/move_to_goal.yaml [m/s, rad/s, 1/s, s]
+V_MAX, OMEGA_MAX, HEADING_GAIN, DT = 0.05, math.radians(130.0), 10.0, 0.05
+
+
+def hand_written_step() -> Callable[[np.ndarray], np.ndarray]:
+    """Case study 5.1's controller and robot step, by hand: Eq. (6) in closed form, numpy for vectors."""
+    po, pg = np.array(P_OBSTACLE), np.array(P_GOAL)
+    d, det, lam = SAFE, 0.10, LAMBDA1
+
+    def step(pose: np.ndarray) -> np.ndarray:
+        p = pose[:2]
+        v2 = pg - p  # move-to-goal: J = I, Lambda = I
+        r = p - po
+        dist = math.hypot(r[0], r[1])
+        rhat = r / dist
+        if dist < det and rhat @ v2 < 0:  # the paper's activation
+            v1 = rhat * (lam * (d - dist))  # J1^+ lambda1 (d - |p - po|)
+            u = v1 + v2 - rhat * (rhat @ v2)  # Eq. (6): v1 + N1 v2, N1 = I - rhat rhat^T
+        else:
+            u = v2
+        e = (math.atan2(u[1], u[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi  # heading controller
+        v = min(math.hypot(u[0], u[1]) * max(math.cos(e), 0.0), V_MAX)
+        w = max(-OMEGA_MAX, min(OMEGA_MAX, HEADING_GAIN * e))
+        half = 0.5 * w * DT  # exact arc over the step
+        chord = v * DT * (math.sin(half) / half if half else 1.0)
+        mid = pose[2] + half
+        return np.array([pose[0] + chord * math.cos(mid), pose[1] + chord * math.sin(mid), pose[2] + 2 * half])
+
+    return step
+
+
+def library_step(method: str = "nsb") -> Callable[[np.ndarray], np.ndarray]:
+    """The same through the library: a Controller over the paper's tasks, the holonomic point, the unicycle."""
+    import robots
+
+    from ..controller import Controller
+    from ..tasks import MoveToGoal, ObstacleAvoidance, PointState
+
+    cp = robots.HolonomicPoint(controller=robots.HeadingController(gain=HEADING_GAIN, v_max=V_MAX, omega_max=OMEGA_MAX))
+    unicycle = robots.Unicycle(v_max=V_MAX, omega_max=OMEGA_MAX)
+    obstacle = ObstacleAvoidance(center=P_OBSTACLE, safe_distance=SAFE, detection_distance=0.10, gain=LAMBDA1)
+    controller = Controller([obstacle, MoveToGoal(goal=P_GOAL, gain=1.0)], method=method)
+
+    def step(pose: np.ndarray) -> np.ndarray:
+        u = controller.solve(PointState.of(cp, pose)).u
+        return unicycle.step(pose, cp.command(pose, u), DT)
+
+    return step
+
+
+def episode(step: Callable[[np.ndarray], np.ndarray], steps: int = 400) -> Callable[[], np.ndarray]:
+    """``steps`` steps from the paper's start, the obstacle active on part of them."""
+
+    def run() -> np.ndarray:
+        pose = np.zeros(3)
+        for _ in range(steps):
+            pose = step(pose)
+        return pose
+
+    return run
 
 
 def median_time(fn: Callable[[], object], *, repeat: int, number: int) -> float:
@@ -164,31 +234,48 @@ class Row:
 
 
 def bare_nsb(levels: list[Level]) -> Callable[[], np.ndarray]:
-    """Eq. (6) in plain numpy on the same rows."""
+    """Eq. (6) in plain numpy on the same rows, the pseudo-inverses as :math:`J^T(JJ^T)^{-1}` (full row rank)."""
     J1, r1 = levels[0].A, levels[0].b
     J2, r2 = levels[1].A, levels[1].b
     eye = np.eye(J1.shape[1])
 
     def eq6() -> np.ndarray:
-        P1 = np.linalg.pinv(J1)
-        return P1 @ r1 + (eye - P1 @ J1) @ (np.linalg.pinv(J2) @ r2)
+        P1 = J1.T @ np.linalg.inv(J1 @ J1.T)
+        P2 = J2.T @ np.linalg.inv(J2 @ J2.T)
+        return P1 @ r1 + (eye - P1 @ J1) @ (P2 @ r2)
 
     return eq6
 
 
-def run(*, repeat: int = 15, number: int = 200, solvers: list[str] | None = None) -> list[Row]:
-    """Measure every method and back-end; returns the rows of the report."""
+def run(
+    *,
+    repeat: int = 15,
+    number: int = 200,
+    solvers: list[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[Row]:
+    """Measure every method and back-end; returns the rows of the report (``progress`` is told each row)."""
+    say = progress or (lambda what: None)
     levels = paper_levels()
     lb, ub = np.full(2, -BOUND), np.full(2, BOUND)
     rows = []
+    # the whole step, per step of a 400-step episode (each episode timed as one call)
+    episodes = max(2, number // 50)
+    hand = median_time(episode(hand_written_step()), repeat=repeat, number=episodes) / 400
+    for method in ("nsb", "hqp"):
+        say(f"whole step, {method}")
+        lib = median_time(episode(library_step(method)), repeat=repeat, number=episodes) / 400
+        rows.append(Row(f"step/{method}", "daqp" if method == "hqp" else "numpy", lib, float("nan"), hand, "by hand"))
     t_numpy = median_time(bare_nsb(levels), repeat=repeat, number=number)
     for method in ("nsb", "strict"):
+        say(method)
         loop = HierarchySolver(method)
         lib = median_time(lambda loop=loop: loop.solve(levels), repeat=repeat, number=number)
         one = median_time(lambda m=method: solve(levels, method=m), repeat=repeat, number=number)
         rows.append(Row(method, "numpy", lib, one, t_numpy, "numpy Eq. (6)"))
     installed = installed_solvers()
     for solver in solvers or [s for s in installed if not s.startswith("qpsolvers:")]:
+        say(f"hqp on {solver}")
         loop = HierarchySolver("hqp", solver)
         lib = median_time(lambda loop=loop: loop.solve(levels, lb=lb, ub=ub), repeat=repeat, number=number)
         one = median_time(lambda s=solver: solve(levels, solver=s, lb=lb, ub=ub), repeat=repeat, number=number)
@@ -226,4 +313,8 @@ def format_report(rows: list[Row]) -> str:
         )
     lines.append("")
     lines.append("loop: HierarchySolver built once, solve() per step; one-shot: hqp.solve(); ratio = loop / bare")
+    lines.append(
+        "step/*: the whole control step (point, tasks, activation, hierarchy, solve, heading controller, "
+        "saturation, exact arc) through hqp.Controller, against the same step written by hand in numpy"
+    )
     return "\n".join(lines)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..linalg import frobenius, pinv, solve_and_null_space, weighted_equality_rows
+from ..linalg import frobenius, pinv_solve, solve_and_null_space, weighted_equality_rows
 from ..problem import Hierarchy
 
 Array = NDArray[np.float64]
@@ -40,9 +40,8 @@ def solve_nsb(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple[Ar
         A, b = weighted_equality_rows(level)
         if A.shape[0] == 0:
             continue  # a level without equality rows projects nothing away
-        Ainv = pinv(A, damping=damping, rcond=rcond)
-        # v_i + N_i acc, with N_i acc = acc - A^# (A acc): no n x n projector formed
-        acc = Ainv @ b + acc - Ainv @ (A @ acc)
+        # v_i + N_i acc, with N_i acc = acc - A^# (A acc): no n x n projector, no A^# formed
+        acc = acc + pinv_solve(A, b - A @ acc, damping=damping, rcond=rcond)
     return acc, [True] * len(hierarchy.levels)
 
 
@@ -52,13 +51,14 @@ def solve_strict(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple
     u = np.zeros(n)
     Z: Array | None = None  # None stands for the identity (nothing fixed yet)
     optimised = []
-    for level in hierarchy.levels:
+    for k, level in enumerate(hierarchy.levels):
         if Z is not None and Z.shape[1] == 0:
             optimised.append(False)  # empty null space: this level cannot move u
             continue
         A, b = weighted_equality_rows(level)
         M = A if Z is None else A @ Z
-        z, null = solve_and_null_space(M, b - A @ u, damping=damping, rcond=rcond, scale=frobenius(A))
+        r = b if k == 0 else b - A @ u
+        z, null = solve_and_null_space(M, r, damping=damping, rcond=rcond, scale=frobenius(A))
         if Z is None:
             u = u + z
             Z = null

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from ..controller import Controller
 from ..level import Level
-from ..linalg import pinv
+from ..linalg import pinv_solve
 from ..methods.closed_form import saturate
 from ..solution import Recovery
 from ..solver import HierarchySolver
@@ -50,7 +50,7 @@ def level_velocity(level: Level) -> Array:
     r"""Eq. (5) for the equality rows of one level: :math:`v = A^\dagger b`."""
     if not level.m:
         return np.zeros(level.n)
-    return pinv(level.A) @ level.b
+    return pinv_solve(level.A, level.b)
 
 
 def _fulfilled(task: Task, point: PointState, tolerance: float) -> bool:

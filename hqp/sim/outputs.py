@@ -39,13 +39,16 @@ class TrajectoryWriter:
         self._file.write(TRAJECTORY_COLUMNS + (",ball_x,ball_y" if ball else "") + "\n")
 
     def __call__(self, trace: Trace) -> None:
+        write = self._file.write
         for i in range(self._written, len(trace.t)):
-            x, y, th = trace.pose[i]
-            v, w = trace.command[i]
-            row = [_num(trace.t[i]), _num(x), _num(y), _num(th), _num(v), _num(w), trace.state[i], trace.active[i]]
+            x, y, th = trace.pose[i].tolist()  # Python floats format faster than numpy's
+            v, w = trace.command[i].tolist()
+            # one formatting per row, the numbers as _num writes them (12 significant digits)
+            line = f"{trace.t[i]:.12g},{x:.12g},{y:.12g},{th:.12g},{v:.12g},{w:.12g},{trace.state[i]},{trace.active[i]}"
             if self._ball:
-                row += [_num(trace.ball[i][0]), _num(trace.ball[i][1])]
-            self._file.write(",".join(row) + "\n")
+                bx, by = trace.ball[i].tolist()
+                line += f",{bx:.12g},{by:.12g}"
+            write(line + "\n")
         self._written = len(trace.t)
         now = time.monotonic()
         if now - self._last_flush >= self._flush_every:

@@ -22,6 +22,7 @@ Adding a model is a class here with ``register`` (its name is then valid in
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -41,6 +42,7 @@ ROBOT_MODELS: dict[str, type[RobotModel]] = {}
 
 def register(name: str) -> Callable[[type[RobotModel]], type[RobotModel]]:
     """A class decorator adding a robot model under ``name`` (valid then in ``robot.model``)."""
+
     def add(cls: type[RobotModel]) -> type[RobotModel]:
         ROBOT_MODELS[name] = cls
         return cls
@@ -80,26 +82,40 @@ class UnicycleModel(RobotModel):
         super().__init__(spec, control_point, drive)
         self.unicycle = robots.Unicycle(v_max=spec.v_max, omega_max=spec.omega_max)
         self.quantized = drive is not None and spec.quantized
+        self._last: tuple[Array | None, Array | None] = (None, None)  # the last command and what it gave
 
     def executed(self, state: Array, command: Array) -> Array:
-        if self.wheels_command:
-            return self.drive.to_unicycle(self.drive.applied(command))
-        vw = self.unicycle.saturate(command)
-        if self.quantized:
-            drive = self.drive
-            wheels = drive.applied(drive.to_wheels(vw))
-            vw = drive.to_unicycle(wheels)
-            q = drive.quantization
-            # rounding to the speed unit can step past a saturation: step the faster wheel back
-            # one unit toward zero until (v, omega) is within the limits again
-            while q and not self._within_limits(vw):
-                i = int(np.argmax(np.abs(wheels)))
-                wheels[i] -= np.sign(wheels[i]) * q
-                vw = drive.to_unicycle(wheels)
+        # what a command gives does not depend on the state: the simulator asks twice for each
+        # command (the trace's row, then the step), and the command arrays are never changed
+        last, vw = self._last
+        if command is last:
+            return vw
+        vw = self._executed(command)
+        self._last = (command, vw)
         return vw
 
-    def _within_limits(self, vw: Array) -> bool:
-        return abs(vw[0]) <= self.spec.v_max * (1 + 1e-12) and abs(vw[1]) <= self.spec.omega_max * (1 + 1e-12)
+    def _executed(self, command: Array) -> Array:
+        drive = self.drive
+        if self.wheels_command:
+            return drive.to_unicycle(drive.applied(command))
+        v_max, w_max = self.spec.v_max, self.spec.omega_max
+        v = max(-v_max, min(v_max, float(command[0])))
+        w = max(-w_max, min(w_max, float(command[1])))
+        if not self.quantized:
+            return np.array([v, w])
+        # the wheels' speed unit, in scalar math (every step): to wheels, round, saturate, back
+        r, b, q = drive.wheel_radius, drive.wheelbase, drive.quantization
+        top = drive.wheel_speed_max if drive.wheel_speed_max is not None else math.inf
+        wheels = [q * round((v + 0.5 * b * w) / r / q), q * round((v - 0.5 * b * w) / r / q)]
+        wheels = [max(-top, min(top, x)) for x in wheels]
+        v, w = 0.5 * r * (wheels[0] + wheels[1]), r * (wheels[0] - wheels[1]) / b
+        # rounding to the speed unit can step past a saturation: step the faster wheel back
+        # one unit toward zero until (v, omega) is within the limits again
+        while abs(v) > v_max * (1 + 1e-12) or abs(w) > w_max * (1 + 1e-12):
+            i = 0 if abs(wheels[0]) >= abs(wheels[1]) else 1
+            wheels[i] -= math.copysign(q, wheels[i])
+            v, w = 0.5 * r * (wheels[0] + wheels[1]), r * (wheels[0] - wheels[1]) / b
+        return np.array([v, w])
 
     def step(self, state: Array, command: Array, dt: float) -> Array:
         v, w = self.executed(state, command)

@@ -195,6 +195,19 @@ class Simulation:
         applied = np.zeros(2)
         command = np.zeros(2)  # the last command sent (what "hold" repeats)
         last_kick = -np.inf
+        transitions: dict[str, list] = {}
+        for tr in m.supervisor.transitions:
+            transitions.setdefault(tr.from_, []).append(tr)
+        # per state, the tasks that move with the world (the ball, the kick point): the others never change
+        moving = {
+            s: [
+                (name, task)
+                for names, tasks in zip(m.supervisor.states[s].stack, self.tasks[s])
+                for name, task in zip(names, tasks)
+                if m.tasks[name].moves
+            ]
+            for s in m.supervisor.states
+        }
         start = time.perf_counter()
         try:
             for k in range(steps + 1):
@@ -208,14 +221,15 @@ class Simulation:
                 tick = time.perf_counter()
                 scene = Scene(ball=measured_ball)
                 point = PointState.of(self.cp, measured_pose)
-                ctx = {"t": t, "entered": entered, "scene": scene, "point": point.position, "ball": ball}
-                for tr in m.supervisor.transitions:
-                    if tr.from_ == state and self._holds(tr.when, ctx):
-                        state, entered = tr.to, t
-                        break
-                for names, tasks in zip(m.supervisor.states[state].stack, self.tasks[state]):
-                    for name, task in zip(names, tasks):
-                        update_task(m, name, task, scene)
+                leaving = transitions.get(state)
+                if leaving:
+                    ctx = {"t": t, "entered": entered, "scene": scene, "point": point.position, "ball": ball}
+                    for tr in leaving:
+                        if self._holds(tr.when, ctx):
+                            state, entered = tr.to, t
+                            break
+                for name, task in moving[state]:
+                    update_task(m, name, task, scene)
                 try:
                     decision = self.coordinator.decide(state, point)
                 except HQPError as exc:
@@ -226,7 +240,8 @@ class Simulation:
                     if policy == "zero":
                         command = np.zeros(2)
                 else:
-                    trace.recoveries += [(t, str(r)) for r in decision.recovered]
+                    if decision.recovered:
+                        trace.recoveries += [(t, str(r)) for r in decision.recovered]
                     active = ">".join(decision.active)
                     command = self.cp.command(measured_pose, decision.u)
                 step_time = time.perf_counter() - tick

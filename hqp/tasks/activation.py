@@ -51,10 +51,13 @@ class Activation:
             if self.release < self.within:
                 raise InputError(f"activation: release ({self.release}) must be >= within ({self.within})")
 
+    def within_reach(self, sigma: float, was_active: bool) -> bool:
+        """The distance half of the rule (hysteresis included), which needs no rate."""
+        if self.within is None:
+            return True
+        threshold = self.release if (was_active and self.release is not None) else self.within
+        return sigma < threshold
+
     def active(self, sigma: float, rate: float, was_active: bool) -> bool:
         """Whether the task is in, given σ, its rate under the level below, and the last step's answer."""
-        if self.within is not None:
-            threshold = self.release if (was_active and self.release is not None) else self.within
-            if not sigma < threshold:
-                return False
-        return not self.approaching or rate < 0.0
+        return self.within_reach(sigma, was_active) and (not self.approaching or rate < 0.0)

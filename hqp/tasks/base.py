@@ -41,15 +41,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from ..level import Level
-from ..linalg import pinv
+from ..linalg import pinv_solve
 from .activation import Activation
 
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class PointState:
-    r"""The controlled point at one instant.
+class PointState(NamedTuple):
+    r"""The controlled point at one instant (a named tuple: one is made every control step).
 
     Attributes:
         position: :math:`p` [m], shape ``(2,)``.
@@ -67,12 +66,12 @@ class PointState:
     @classmethod
     def of(cls, control_point: Any, state: ArrayLike) -> PointState:
         """From any control point with ``position``, ``jacobian``, ``heading_jacobian`` methods."""
-        s = np.asarray(state, dtype=np.float64)
+        s = state if isinstance(state, np.ndarray) and state.dtype == np.float64 else np.asarray(state, np.float64)
         return cls(
-            position=control_point.position(s),
-            jacobian=control_point.jacobian(s),
-            heading=float(s[2]) if s.shape[0] > 2 else 0.0,
-            heading_jacobian=control_point.heading_jacobian(s),
+            control_point.position(s),
+            control_point.jacobian(s),
+            float(s[2]) if s.shape[0] > 2 else 0.0,
+            control_point.heading_jacobian(s),
         )
 
     @property
@@ -196,6 +195,10 @@ class Task(ABC):
             )
         return float(sigma[0]), J[0] @ point.pose_jacobian(J.shape[1])
 
+    def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
+        """:meth:`rows`, when :meth:`signal` was just asked at ``point`` (a task may reuse its answer)."""
+        return self.rows(point)
+
     def row_weights(self, rows: Rows) -> Array | None:
         """The task's weight for each of its rows, ``None`` when it is 1."""
         w = self.weight
@@ -215,7 +218,7 @@ class Task(ABC):
         rows = self.rows(point)
         if not rows.A.shape[0]:
             return np.zeros(point.n)
-        return pinv(rows.A, damping=damping) @ rows.b
+        return pinv_solve(rows.A, rows.b, damping=damping)
 
 
 @dataclass
@@ -268,7 +271,9 @@ def _no_rows(n: int) -> Array:
     return out
 
 
-def _level(tasks: Sequence[Task], point: PointState, *, alpha: float = 1.0, rows: list[Rows] | None = None) -> Level:
+def _level(
+    tasks: Sequence[Task], point: PointState, *, alpha: float = 1.0, rows: list[Rows] | None = None, check: bool = True
+) -> Level:
     """One level from its tasks' rows, side by side (equality rows first, as ``Level`` orders them)."""
     rows = rows if rows is not None else [t.rows(point) for t in tasks]
     n = point.n
@@ -281,7 +286,7 @@ def _level(tasks: Sequence[Task], point: PointState, *, alpha: float = 1.0, rows
         h = np.concatenate([r.h for r in rows]) if G.shape[0] else _NO_RHS
     weights = [t.row_weights(r) for t, r in zip(tasks, rows)]
     row_weights = None
-    if any(w is not None for w in weights):
+    if weights != [None] * len(weights):
         ones = [np.ones(r.count) if w is None else w for w, r in zip(weights, rows)]
         # Level orders its weights equality rows first: each task's rows are of one kind
         row_weights = np.concatenate(
@@ -289,8 +294,8 @@ def _level(tasks: Sequence[Task], point: PointState, *, alpha: float = 1.0, rows
         )
         if (row_weights < 0).any() or not np.isfinite(row_weights).all():
             raise InputError(f"stack: the weights of {' + '.join(t.label for t in tasks)} must be finite and >= 0")
-    name = " + ".join(t.label for t in tasks)
-    return Level.from_arrays(A, b, G, h, alpha=alpha, row_weights=row_weights, name=name)
+    name = tasks[0].label if len(tasks) == 1 else " + ".join(t.label for t in tasks)
+    return Level.from_arrays(A, b, G, h, alpha=alpha, row_weights=row_weights, name=name, check=check)
 
 
 def stack(point: PointState, levels: Sequence[Sequence[Task] | Task]) -> list[Level]:

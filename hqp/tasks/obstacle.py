@@ -19,6 +19,7 @@ rows themselves.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,11 +36,11 @@ COINCIDENT = 1e-12
 
 def distance_and_direction(p: Array, center: Array) -> tuple[float, Array]:
     """``(|p - center|, unit vector from center to p)``, with the fallback of the module docstring."""
-    offset = p - center
-    dist = float(np.hypot(offset[0], offset[1]))
+    dx, dy = float(p[0]) - float(center[0]), float(p[1]) - float(center[1])
+    dist = math.hypot(dx, dy)
     if dist < COINCIDENT:
         return dist, np.array([1.0, 0.0])
-    return dist, offset / dist
+    return dist, np.array([dx / dist, dy / dist])
 
 
 @dataclass
@@ -72,13 +73,18 @@ class ObstacleAvoidance(Task):
     def rows(self, point: PointState) -> Rows:
         r"""One row: :math:`\hat r^T J_p u = \lambda (d - \|p - p_o\|)`."""
         dist, rhat = distance_and_direction(point.position, self.center)
-        A = (rhat @ point.jacobian)[None, :]
+        A = (rhat @ point.jacobian).reshape(1, -1)
         b = np.array([_scalar_gain(self) * (self.safe_distance - dist)])
         return Rows(A, b, _no_rows(point.n), _NO_RHS)
 
     def signal(self, point: PointState) -> tuple[float, Array]:
         dist, rhat = distance_and_direction(point.position, self.center)
         return dist, rhat @ point.jacobian
+
+    def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
+        r"""The row is the signal's: :math:`\hat r^T J_p`, at :math:`\sigma = \|p - p_o\|`."""
+        b = np.array([_scalar_gain(self) * (self.safe_distance - sigma)])
+        return Rows(row.reshape(1, -1), b, _no_rows(point.n), _NO_RHS)
 
 
 @dataclass
@@ -108,7 +114,7 @@ class ObstacleClearance(SetTask):
 
     def rows(self, point: PointState) -> Rows:
         dist, rhat = distance_and_direction(point.position, self.center)
-        G = (-(rhat @ point.jacobian))[None, :]
+        G = (-(rhat @ point.jacobian)).reshape(1, -1)
         no = _no_rows(point.n)
         return Rows(no, _NO_RHS, G, np.array([_scalar_gain(self) * (dist - self.safe_distance)]))
 

@@ -47,6 +47,11 @@ class TaskType(Spec):
     def update(self, task: Task, mission: MissionSpec, ball: Array | None) -> None:
         """Move what moves with the world, every step (``ball``: its measured position, if any)."""
 
+    @property
+    def moves(self) -> bool:
+        """Whether :meth:`update` changes anything for this entry (the simulator skips it otherwise)."""
+        return type(self).update is not TaskType.update
+
     def goal_point(self, mission: MissionSpec, ball: Array | None) -> Array | None:
         """The point the task drives to [m], for ``reached:`` conditions and the summary; ``None``: none."""
         return None

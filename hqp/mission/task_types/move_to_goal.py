@@ -33,6 +33,10 @@ class MoveToGoalSpec(TaskType):
         goal = (0.0, 0.0) if self.target == "kick_point" else self.goal_point(mission, None)
         return MoveToGoal(goal=goal, gain=gain or self.gain, name=name)
 
+    @property
+    def moves(self):
+        return self.target == "kick_point"
+
     def update(self, task, mission, ball):
         if self.target == "kick_point":  # moves with the ball
             task.goal = self.goal_point(mission, ball)

@@ -42,6 +42,10 @@ class ObstacleAvoidanceSpec(TaskType):
             name=name,
         )
 
+    @property
+    def moves(self):
+        return self.obstacle == "ball"
+
     def update(self, task, mission, ball):
         if self.obstacle == "ball":
             task.center = obstacle_center(mission, "ball", ball)
