@@ -107,35 +107,32 @@ class Controller:
         Each task's rows are asked for once: an activation that looks at the level
         below asks for that level's rows, which its own level then reuses.
         """
-        stack = self.stack
-        rows: list[list[Rows | None]] = [[None] * len(tasks) for tasks in stack]
         out: list[tuple[int, list[Task], list[Rows]]] = []
         active: list[list[str]] = []
         was = self._was_active
         self._below = None
-        for k, tasks in enumerate(stack):
+        ahead: list[Rows] | None = None  # this level's rows, if the level above asked for them
+        for k, tasks in enumerate(self.stack):
+            known, ahead = ahead, None
             kept: list[Task] = []
             kept_rows: list[Rows] = []
-            level_rows = rows[k]
             below: Array | None = None
             for j, task in enumerate(tasks):
                 act = task.activation
-                r = level_rows[j]
                 if act is not None:
                     key = id(task)
                     sigma, row = task.signal(point)
                     on = act.within_reach(sigma, was.get(key, False))
                     if on and act.approaching:  # the rate only when the distance lets it matter
                         if below is None:
-                            below = self._velocity_below(k, point, rows)
-                        on = float(row @ below) < 0.0
+                            below, ahead = self._velocity_below(k, point)
+                        on = float(row.dot(below)) < 0.0  # .dot: cheaper than @ on 2-vectors
                     was[key] = on
                     if not on:
                         continue
-                    if r is None:
-                        r = level_rows[j] = task.rows_given(point, sigma, row)
-                elif r is None:
-                    r = level_rows[j] = task.rows(point)
+                    r = known[j] if known is not None else task.rows_given(point, sigma, row)
+                else:
+                    r = known[j] if known is not None else task.rows(point)
                 kept.append(task)
                 kept_rows.append(r)
             if kept:
@@ -144,24 +141,21 @@ class Controller:
         self.active = active
         return out
 
-    def _velocity_below(self, k: int, point: PointState, rows: list[list[Rows | None]]) -> Array:
-        """The input the level below asks on its own (Eq. 5 for its equality rows); zero under the last."""
+    def _velocity_below(self, k: int, point: PointState) -> tuple[Array, list[Rows] | None]:
+        """The input level ``k + 1`` asks on its own (Eq. 5 on its equality rows; zero under the last), its rows."""
         if k + 1 >= len(self.stack):
-            return np.zeros(point.n)
-        tasks, cache = self.stack[k + 1], rows[k + 1]
-        for j, task in enumerate(tasks):
-            if cache[j] is None:
-                cache[j] = task.rows(point)
-        if len(cache) == 1:
-            A, b = cache[0].A, cache[0].b
+            return np.zeros(point.n), None
+        rows = [task.rows(point) for task in self.stack[k + 1]]
+        if len(rows) == 1:
+            A, b = rows[0].A, rows[0].b
         else:
-            A = np.concatenate([r.A for r in cache])
-            b = np.concatenate([r.b for r in cache])
+            A = np.concatenate([r.A for r in rows])
+            b = np.concatenate([r.b for r in rows])
         if not A.shape[0]:
-            return np.zeros(point.n)
+            return np.zeros(point.n), rows
         v = pinv_solve(A, b)
         self._below = (k + 1, v)  # the level's own input: Eq. (6)'s first term when it is the lowest
-        return v
+        return v, rows
 
     def hard_rows(self, point: PointState) -> tuple[Array | None, Array | None]:
         """The limits' rows stacked, ``(None, None)`` without limits."""
@@ -231,10 +225,10 @@ class Controller:
                 if u is None:  # the lowest level: its own velocity, Eq. (5)
                     u = pinv_solve(A, b, damping=damping, rcond=rcond)
                 else:
-                    u = u + pinv_solve(A, b - A @ u, damping=damping, rcond=rcond)
+                    u = u + pinv_solve(A, b - A.dot(u), damping=damping, rcond=rcond)
         if u is None:
             u = np.zeros(point.n)
-        if not math.isfinite(float(u.sum())):  # a NaN or an infinity in any row reaches u
+        if not math.isfinite(sum(u.tolist())):  # a NaN or an infinity in any row reaches u (or an overflow: re-checked)
             self.levels(point)  # raises the message naming the level with NaN or inf
         levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
         scale = 1.0

@@ -120,6 +120,13 @@ def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
     if m == 0:
         return np.zeros(n)
     if m == 1:
+        if n == 2:  # the plane, in Python floats
+            a0, a1 = M[0].tolist()
+            ss = a0 * a0 + a1 * a1
+            if ss == 0.0:
+                return np.zeros(2)
+            k = float(r[0]) / (ss + damping * damping)
+            return np.array([a0 * k, a1 * k])
         a = M[0]
         ss = float(a @ a)
         if ss == 0.0:

@@ -45,7 +45,7 @@ class HeadingController:
 
     def command(self, theta: float, v_d: ArrayLike) -> Array:
         # scalar math: two numbers in, two out, every control step
-        x, y = float(v_d[0]), float(v_d[1])
+        x, y = v_d.tolist() if isinstance(v_d, np.ndarray) else (float(v_d[0]), float(v_d[1]))
         speed = math.hypot(x, y)
         if speed < self.v_dead:
             return np.zeros(2)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,15 +116,26 @@ def episode(step: Callable[[np.ndarray], np.ndarray], steps: int = 400) -> Calla
 
 def median_time(fn: Callable[[], object], *, repeat: int, number: int) -> float:
     """Median over ``repeat`` batches of the mean time of ``number`` calls, after a warm-up [s]."""
-    for _ in range(max(number // 4, 5)):
-        fn()
-    samples = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
+    return interleaved_medians([fn], repeat=repeat, number=number)[0]
+
+
+def interleaved_medians(fns: Sequence[Callable[[], object]], *, repeat: int, number: int) -> list[float]:
+    """:func:`median_time` of each of ``fns``, their batches taken in turn [s].
+
+    On a shared machine the load changes within a run; taking one batch of each in
+    turn gives the functions the same conditions, so that their ratio means something.
+    """
+    for fn in fns:
+        for _ in range(max(number // 4, 5)):
             fn()
-        samples.append((time.perf_counter() - t0) / number)
-    return statistics.median(samples)
+    samples: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeat):
+        for fn, out in zip(fns, samples):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            out.append((time.perf_counter() - t0) / number)
+    return [statistics.median(out) for out in samples]
 
 
 class _Recorder(Backend):
@@ -261,11 +272,13 @@ def run(
     rows = []
     # the whole step, per step of a 400-step episode (each episode timed as one call)
     episodes = max(2, number // 50)
-    hand = median_time(episode(hand_written_step()), repeat=repeat, number=episodes) / 400
     for method in ("nsb", "hqp"):
         say(f"whole step, {method}")
-        lib = median_time(episode(library_step(method)), repeat=repeat, number=episodes) / 400
-        rows.append(Row(f"step/{method}", "daqp" if method == "hqp" else "numpy", lib, float("nan"), hand, "by hand"))
+        hand, lib = interleaved_medians(
+            [episode(hand_written_step()), episode(library_step(method))], repeat=repeat, number=episodes
+        )
+        solver = "daqp" if method == "hqp" else "numpy"
+        rows.append(Row(f"step/{method}", solver, lib / 400, float("nan"), hand / 400, "by hand"))
     t_numpy = median_time(bare_nsb(levels), repeat=repeat, number=number)
     for method in ("nsb", "strict"):
         say(method)

@@ -181,13 +181,19 @@ class Simulation:
         period = noise.period  # None: a measurement at every control step
         policy = m.coordination.on_solver_failure
 
+        # the error bounds of one frame: x, y, heading, and the ball's x, y
+        a = noise.position_noise
+        bound = np.array([a, a, noise.heading_noise] + ([a, a] if ball is not None else []))
+        exact = not bound.any()
+
         def measure() -> tuple[Array, Array | None]:
-            """A vision frame: the true poses with bounded uniform errors."""
-            e = self.rng.uniform(-noise.position_noise, noise.position_noise, 2)
-            frame = pose + np.array([*e, self.rng.uniform(-noise.heading_noise, noise.heading_noise)])
+            """A vision frame: the true poses with bounded uniform errors (one draw, in that order)."""
+            if exact:  # no noise: no draw (the link's late packets then see the seed's first numbers)
+                return pose.copy(), None if ball is None else ball.position.copy()
+            e = self.rng.uniform(-bound, bound)
             if ball is None:
-                return frame, None
-            return frame, ball.position + self.rng.uniform(-noise.position_noise, noise.position_noise, 2)
+                return pose + e, None
+            return pose + e[:3], ball.position + e[3:]
 
         measured_pose, measured_ball = pose.copy(), None if ball is None else ball.position.copy()
         next_frame = 0.0

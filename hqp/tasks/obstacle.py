@@ -36,7 +36,10 @@ COINCIDENT = 1e-12
 
 def distance_and_direction(p: Array, center: Array) -> tuple[float, Array]:
     """``(|p - center|, unit vector from center to p)``, with the fallback of the module docstring."""
-    dx, dy = float(p[0]) - float(center[0]), float(p[1]) - float(center[1])
+    # Python floats: cheaper than numpy scalars for this arithmetic
+    px, py = p.tolist() if isinstance(p, np.ndarray) else (float(p[0]), float(p[1]))
+    cx, cy = center.tolist() if isinstance(center, np.ndarray) else (float(center[0]), float(center[1]))
+    dx, dy = px - cx, py - cy
     dist = math.hypot(dx, dy)
     if dist < COINCIDENT:
         return dist, np.array([1.0, 0.0])
@@ -73,13 +76,13 @@ class ObstacleAvoidance(Task):
     def rows(self, point: PointState) -> Rows:
         r"""One row: :math:`\hat r^T J_p u = \lambda (d - \|p - p_o\|)`."""
         dist, rhat = distance_and_direction(point.position, self.center)
-        A = (rhat @ point.jacobian).reshape(1, -1)
+        A = rhat.dot(point.jacobian).reshape(1, -1)
         b = np.array([_scalar_gain(self) * (self.safe_distance - dist)])
         return Rows(A, b, _no_rows(point.n), _NO_RHS)
 
     def signal(self, point: PointState) -> tuple[float, Array]:
         dist, rhat = distance_and_direction(point.position, self.center)
-        return dist, rhat @ point.jacobian
+        return dist, rhat.dot(point.jacobian)  # .dot: cheaper than @ at this size
 
     def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
         r"""The row is the signal's: :math:`\hat r^T J_p`, at :math:`\sigma = \|p - p_o\|`."""
@@ -114,7 +117,7 @@ class ObstacleClearance(SetTask):
 
     def rows(self, point: PointState) -> Rows:
         dist, rhat = distance_and_direction(point.position, self.center)
-        G = (-(rhat @ point.jacobian)).reshape(1, -1)
+        G = (-rhat.dot(point.jacobian)).reshape(1, -1)
         no = _no_rows(point.n)
         return Rows(no, _NO_RHS, G, np.array([_scalar_gain(self) * (dist - self.safe_distance)]))
 
