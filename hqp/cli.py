@@ -320,5 +320,22 @@ def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
     click.echo(format_report(rows))
 
 
+@main.command("first-use")
+@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1), help="Fresh processes per row.")
+@click.option("--solver", "solvers", multiple=True, help="Only these back-ends (repeatable; default: installed).")
+def first_use(repeat: int, solvers: tuple[str, ...]) -> None:
+    """Time a fresh process's import and first solve, per back-end, against a numpy-only process."""
+    from .backends import installed_solvers
+    from .bench.first_use import format_report, run
+
+    names = list(solvers) or [s for s in installed_solvers() if not s.startswith("qpsolvers:")]
+    unknown = [s for s in names if s not in installed_solvers()]
+    if unknown:
+        click.echo(f"error: --solver: {unknown[0]!r} is not installed; installed: {installed_solvers()}", err=True)
+        sys.exit(2)
+    rows = run(names, repeat, progress=lambda what: click.echo(f"first use of {what} ...", err=True))
+    click.echo(format_report(rows))
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -193,3 +193,28 @@ def test_the_whole_step_through_the_library_is_the_hand_written_one():
         lib = overhead.episode(overhead.library_step(method))()
         np.testing.assert_allclose(lib, hand, atol=1e-5)  # round-off over 400 steps, nothing more
     np.testing.assert_allclose(hand[:2], overhead.P_GOAL, atol=1e-3)  # and it reaches the goal
+
+
+def test_first_use_runs_each_back_end_in_a_fresh_process_and_gets_the_answer():
+    from hqp.bench import first_use, overhead
+
+    rows = first_use.run(["daqp", "quadprog"], repeat=1)
+    assert [r.what for r in rows] == ["numpy", "nsb", "daqp", "quadprog"]
+    levels = overhead.paper_levels()
+    lb, ub = np.full(2, -overhead.BOUND), np.full(2, overhead.BOUND)
+    for r in rows[2:]:  # the first solve of a fresh process: the in-process answer of another back-end
+        np.testing.assert_allclose(r.u, hqp.solve(levels, solver="clarabel", lb=lb, ub=ub).u, atol=1e-6)
+    np.testing.assert_allclose(rows[1].u, hqp.solve(levels, method="nsb", lb=lb, ub=ub).u, atol=1e-12)
+    # a whole process is at least its imports and its first solve
+    assert all(r.process >= r.imports + r.first > 0 for r in rows)
+    report = first_use.format_report(rows)
+    assert report.splitlines()[2].split()[0] == "numpy"
+    assert "ratio" in report
+
+
+def test_first_use_rejects_a_back_end_that_is_not_installed():
+    from hqp.cli import main
+
+    result = CliRunner().invoke(main, ["first-use", "--solver", "no_such_solver"])
+    assert result.exit_code == 2
+    assert "'no_such_solver' is not installed" in result.output
