@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from .backends import Backend
 from .errors import InputError
 from .level import Level
-from .linalg import RCOND, pinv_solve, weighted_equality_rows
+from .linalg import RCOND, pinv_solve, pinv_step, weighted_equality_rows
 from .problem import Hierarchy, _hard_rows, build_hierarchy
 from .solution import LazyLevels, Solution
 from .solver import HierarchySolver
@@ -101,19 +101,23 @@ class Controller:
         """The hierarchy of this step: the tasks that are in, by level (step 1-2 of the module docstring)."""
         return [_level(tasks, point, rows=rows) for _, tasks, rows in self._active(point)]
 
-    def _active(self, point: PointState) -> list[tuple[int, list[Task], list[Rows]]]:
+    def _active(self, point: PointState) -> list[tuple[int, Sequence[Task], list[Rows]]]:
         """Per level kept, its index, its tasks that are in and their rows; sets :attr:`active`.
 
         Each task's rows are asked for once: an activation that looks at the level
         below asks for that level's rows, which its own level then reuses.
         """
-        out: list[tuple[int, list[Task], list[Rows]]] = []
+        out: list[tuple[int, Sequence[Task], list[Rows]]] = []
         active: list[list[str]] = []
         was = self._was_active
         self._below = None
         ahead: list[Rows] | None = None  # this level's rows, if the level above asked for them
         for k, tasks in enumerate(self.stack):
             known, ahead = ahead, None
+            if len(tasks) == 1 and tasks[0].activation is None:  # the usual level: one task, always in
+                out.append((k, tasks, known if known is not None else [tasks[0].rows(point)]))
+                active.append([tasks[0].label])
+                continue
             kept: list[Task] = []
             kept_rows: list[Rows] = []
             below: Array | None = None
@@ -225,51 +229,24 @@ class Controller:
                 if u is None:  # the lowest level: its own velocity, Eq. (5)
                     u = pinv_solve(A, b, damping=damping, rcond=rcond)
                 else:
-                    u = u + pinv_solve(A, b - A.dot(u), damping=damping, rcond=rcond)
+                    u = pinv_step(A, b, u, damping=damping, rcond=rcond)
+        n = point.n
         if u is None:
-            u = np.zeros(point.n)
+            u = np.zeros(n)
         if not math.isfinite(sum(u.tolist())):  # a NaN or an infinity in any row reaches u (or an overflow: re-checked)
             self.levels(point)  # raises the message naming the level with NaN or inf
         levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
         scale = 1.0
-        lb, ub = self._bounds.get(point.n) or self._bounds_for(point.n, list(levels))
+        lb, ub = self._bounds.get(n) or self._bounds_for(n, list(levels))
         if lb is not None or ub is not None:
             scale = solver.saturation_scale(u, lb, ub)
             u = u * scale
-        return Solution._of(
-            u=u,
-            method="nsb",
-            solver="numpy",
-            status="optimal" if scale == 1.0 else "optimal (saturated)",
-            inputs=levels,
-            optimised=[True] * len(active),
-            build_time=time.perf_counter() - t0,
-            solve_time=0.0,
-            hold_tolerance=0.0,
-            saturation_scale=scale,
-            iterations=0,
-            recovered=(),
-            level_solvers=(),
-        )
+        return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
 
 
 def _idle(n: int, solver: HierarchySolver) -> Solution:
     """The solution when no task is in: stand still."""
-    return Solution._of(
-        u=np.zeros(n),
-        method=solver.method,
-        solver="none",
-        status="no task active",
-        inputs=(),
-        optimised=[],
-        build_time=0.0,
-        solve_time=0.0,
-        hold_tolerance=0.0,
-        saturation_scale=1.0,
-        iterations=0,
-        recovered=(),
-        level_solvers=(),
-    )
+    return Solution._closed_form(np.zeros(n), solver.method, (), [], 0.0, solver="none", status="no task active")
 
 
 def solve_tasks(

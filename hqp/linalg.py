@@ -64,6 +64,13 @@ def solve_and_null_space(
     m, n = M.shape
     if m == 0:
         return np.zeros(n), np.eye(n)
+    if m == 1 and n == 2:  # one row in the plane (every obstacle row of a mission), in Python floats
+        a0, a1 = M[0].tolist()
+        sigma = math.sqrt(a0 * a0 + a1 * a1)
+        if not sigma > rcond * max(sigma, 0.0 if scale is None else scale):  # rank_of's test, rank 0
+            return np.zeros(2), np.eye(2)
+        k = float(r[0]) / (sigma * sigma + damping * damping)
+        return np.array([a0 * k, a1 * k]), np.array([[-a1 / sigma], [a0 / sigma]])  # null space: the perpendicular
     if m == 1 or n == 1:  # one row or one column: a single singular value, closed forms
         v = M[0] if m == 1 else M[:, 0]
         sigma = math.sqrt(float(v @ v))
@@ -143,6 +150,22 @@ def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
             r0, r1 = r.tolist()
             return np.array([(d * r0 - b * r1) / det, (a * r1 - c * r0) / det])
     return pinv(M, damping=damping, rcond=rcond) @ r
+
+
+def pinv_step(M: Array, r: Array, u: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
+    r""":math:`u + M^{\#}(r - M u)`: one step of Eq. (6)'s recursion, a level's correction of the input below it.
+
+    One row in the plane (an obstacle's row over the goal) takes Python floats;
+    everything else :func:`pinv_solve`.
+    """
+    if M.shape == (1, 2):
+        (a0, a1), (u0, u1) = M[0].tolist(), u.tolist()
+        ss = a0 * a0 + a1 * a1
+        if ss == 0.0:
+            return u
+        k = (float(r[0]) - (a0 * u0 + a1 * u1)) / (ss + damping * damping)  # numpy's order of operations
+        return np.array([u0 + a0 * k, u1 + a1 * k])
+    return u + pinv_solve(M, r - M.dot(u), damping=damping, rcond=rcond)
 
 
 def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:

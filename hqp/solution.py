@@ -132,6 +132,34 @@ class Solution:
         sol.__dict__.update(fields)
         return sol
 
+    @classmethod
+    def _closed_form(
+        cls,
+        u: Array,
+        method: str,
+        inputs: Sequence[Level],
+        optimised: list[bool],
+        build_time: float,
+        scale: float = 1.0,
+        *,
+        solver: str = "numpy",
+        status: str | None = None,
+    ) -> Solution:
+        """A solution no back-end took part in (``nsb``, ``strict``, no task in), saturated by ``scale``."""
+        sol = object.__new__(cls)
+        # the other fields keep their defaults, which the dataclass holds on the class
+        sol.__dict__.update(
+            u=u,
+            method=method,
+            solver=solver,
+            status=status or ("optimal" if scale == 1.0 else "optimal (saturated)"),
+            inputs=inputs,
+            optimised=optimised,
+            build_time=build_time,
+            saturation_scale=scale,
+        )
+        return sol
+
     @cached_property
     def levels(self) -> list[LevelReport]:
         reports = []

@@ -150,13 +150,11 @@ class HierarchySolver:
         if t0 is None:
             t0 = time.perf_counter()
         method = self.method
-        fields: dict[str, Any] = {}
         if method in ("nsb", "strict"):
             u, optimised, scale = self._closed_form(hierarchy)
-            fields.update(solver="numpy", saturation_scale=scale)
-            if scale != 1.0:
-                fields["status"] = "optimal (saturated)"
-        elif method == "weighted":
+            return Solution._closed_form(u, method, hierarchy.levels, optimised, time.perf_counter() - t0, scale)
+        fields: dict[str, Any] = {}
+        if method == "weighted":
             u, fields = self._weighted(hierarchy)
             optimised = [True] * len(hierarchy.levels)
         elif self._path == "hierarchical":
@@ -196,12 +194,7 @@ class HierarchySolver:
         """The factor that brings the closed forms' ``u`` into the bounds (``saturation="scale"``)."""
         if self.saturation == "error":
             raise InputError(f"method {self.method!r} with saturation='error' takes no bounds")
-        if (lb is not None and (lb > 0).any()) or (ub is not None and (ub < 0).any()):
-            raise InputError(
-                "saturation by scaling needs lb <= 0 <= ub (u = 0 must be admissible); "
-                "use method='hqp' for other bounds"
-            )
-        return saturate(u, lb, ub)
+        return saturate(u, lb, ub)  # raises InputError unless lb <= 0 <= ub
 
     def _closed_form(self, hierarchy: Hierarchy) -> tuple[Array, list[bool], float]:
         for k, level in enumerate(hierarchy.levels):

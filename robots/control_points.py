@@ -69,6 +69,8 @@ class HolonomicPoint:
     n: int = 2
 
     def position(self, state: ArrayLike) -> Array:
+        if isinstance(state, np.ndarray) and state.dtype == np.float64:
+            return state[:2].copy()  # a third cheaper than np.array of the slice
         return np.array(state[:2], dtype=np.float64)
 
     def jacobian(self, state: ArrayLike) -> Array:
@@ -84,7 +86,7 @@ class HolonomicPoint:
 
     def command(self, state: ArrayLike, u: ArrayLike) -> Array:
         """``(v, omega)`` for the unicycle, from the heading controller."""
-        return self.controller.command(np.asarray(state)[2], u)
+        return self.controller.command(float(state[2]), u)
 
 
 @dataclass(frozen=True, kw_only=True)

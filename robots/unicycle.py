@@ -32,7 +32,7 @@ Array = NDArray[np.float64]
 def arc_step(state: ArrayLike, v: float, omega: float, dt: float) -> Array:
     """Exact pose after ``dt`` [s] at constant ``v`` [m/s] and ``omega`` [rad/s]."""
     # scalar math: three numbers, every step of every robot
-    x, y, theta = float(state[0]), float(state[1]), float(state[2])
+    x, y, theta = (state.tolist() if isinstance(state, np.ndarray) else [float(c) for c in state])[:3]
     half = 0.5 * float(omega) * dt
     sinc = math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0  # sin(h)/h, no 0/0
     chord = float(v) * dt * sinc
@@ -75,7 +75,7 @@ class Unicycle:
 
     def step(self, state: ArrayLike, u: ArrayLike, dt: float) -> Array:
         """Next state ``(x, y, theta)`` after ``dt`` [s] with ``u = (v, omega)`` held (saturated first)."""
-        v, omega = float(u[0]), float(u[1])
+        v, omega = (u.tolist() if isinstance(u, np.ndarray) else [float(c) for c in u])[:2]
         if self.v_max is not None:
             v = max(-self.v_max, min(self.v_max, v))
         if self.omega_max is not None:

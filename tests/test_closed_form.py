@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 from hypothesis import given
+from hypothesis import strategies as st
 from strategies import hierarchies
 
 import hqp
@@ -177,3 +178,35 @@ def test_the_closed_forms_of_solve_and_null_space_are_the_svds_answer():
             ref = Vt[k:].T
             assert Z.shape == ref.shape
             np.testing.assert_allclose(Z @ Z.T, ref @ ref.T, atol=1e-12)  # the same subspace
+
+
+@given(
+    st.integers(1, 40).flatmap(
+        lambda n: st.tuples(
+            *(st.lists(st.floats(-10, 10, allow_subnormal=False), min_size=n, max_size=n) for _ in range(3))
+        )
+    )
+)
+def test_saturation_scale_is_the_largest_admissible_factor(data):
+    """Both paths of saturate (Python floats up to 16 inputs, masks above) against its definition."""
+    from hqp.methods.closed_form import saturate
+
+    u, a, b = (np.array(x) for x in data)
+    lb, ub = -np.abs(a), np.abs(b)
+    s = saturate(u, lb, ub)
+    assert 0.0 <= s <= 1.0
+    assert np.all(s * u <= ub + 1e-12)
+    assert np.all(s * u >= lb - 1e-12)
+    # the largest: by hand, the tightest ratio of a bound to its component
+    ratios = [hi / x for x, hi in zip(u, ub) if x > hi] + [lo / x for x, lo in zip(u, lb) if x < lo]
+    assert s == pytest.approx(min([1.0, *ratios]), rel=1e-15)
+
+
+@pytest.mark.parametrize("n", [2, 30])
+def test_saturation_refuses_bounds_that_exclude_zero_on_both_paths(n):
+    from hqp.methods.closed_form import saturate
+
+    with pytest.raises(hqp.InputError, match="needs lb <= 0 <= ub"):
+        saturate(np.zeros(n), np.full(n, 0.1), np.full(n, 1.0))
+    with pytest.raises(hqp.InputError, match="needs lb <= 0 <= ub"):
+        saturate(np.zeros(n), None, np.full(n, -0.1))

@@ -27,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..linalg import frobenius, pinv_solve, solve_and_null_space, weighted_equality_rows
+from ..errors import InputError
+from ..linalg import frobenius, pinv_step, solve_and_null_space, weighted_equality_rows
 from ..problem import Hierarchy
 
 Array = NDArray[np.float64]
@@ -41,7 +42,7 @@ def solve_nsb(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple[Ar
         if A.shape[0] == 0:
             continue  # a level without equality rows projects nothing away
         # v_i + N_i acc, with N_i acc = acc - A^# (A acc): no n x n projector, no A^# formed
-        acc = acc + pinv_solve(A, b - A @ acc, damping=damping, rcond=rcond)
+        acc = pinv_step(A, b, acc, damping=damping, rcond=rcond)
     return acc, [True] * len(hierarchy.levels)
 
 
@@ -56,15 +57,15 @@ def solve_strict(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple
             optimised.append(False)  # empty null space: this level cannot move u
             continue
         A, b = weighted_equality_rows(level)
-        M = A if Z is None else A @ Z
-        r = b if k == 0 else b - A @ u
+        M = A if Z is None else A.dot(Z)  # .dot: cheaper than @ on a control step's small arrays
+        r = b if k == 0 else b - A.dot(u)
         z, null = solve_and_null_space(M, r, damping=damping, rcond=rcond, scale=frobenius(A))
         if Z is None:
-            u = u + z
+            u = z  # u was zero
             Z = null
         else:
-            u = u + Z @ z
-            Z = Z @ null
+            u = u + Z.dot(z)
+            Z = Z.dot(null)
         optimised.append(True)
     return u, optimised
 
@@ -73,8 +74,36 @@ def saturate(u: Array, lb: Array | None, ub: Array | None) -> float:
     r"""Largest :math:`s \in (0, 1]` with :math:`lb \le s\,u \le ub` (the paper's "saturation").
 
     Scaling keeps the direction of ``u`` and so the priorities' geometry; it needs
-    ``lb <= 0 <= ub``, which the caller checks.
+    ``lb <= 0 <= ub`` (``u = 0`` admissible), else :class:`~hqp.InputError`.
     """
+    if u.shape[0] > _SCALAR_SIZE:
+        return _saturate_arrays(u, lb, ub)
+    s = 1.0  # a control point's few inputs: Python floats, a fifth of the masks' time
+    x = u.tolist()
+    if ub is not None:
+        for xi, hi in zip(x, ub.tolist()):
+            if hi < 0.0:
+                raise InputError(_NEEDS_ZERO)
+            if xi > hi:
+                s = min(s, hi / xi)
+    if lb is not None:
+        for xi, lo in zip(x, lb.tolist()):
+            if lo > 0.0:
+                raise InputError(_NEEDS_ZERO)
+            if xi < lo:
+                s = min(s, lo / xi)
+    return s
+
+
+#: up to this many inputs, :func:`saturate` loops over Python floats
+_SCALAR_SIZE = 16
+_NEEDS_ZERO = "saturation by scaling needs lb <= 0 <= ub (u = 0 must be admissible); use method='hqp' for other bounds"
+
+
+def _saturate_arrays(u: Array, lb: Array | None, ub: Array | None) -> float:
+    """:func:`saturate` with boolean masks (a team's hundreds of inputs)."""
+    if (lb is not None and (lb > 0).any()) or (ub is not None and (ub < 0).any()):
+        raise InputError(_NEEDS_ZERO)
     s = 1.0
     if ub is not None:
         over = u > ub

@@ -50,11 +50,12 @@ Array = NDArray[np.float64]
 class PointState(NamedTuple):
     r"""The controlled point at one instant (a named tuple: one is made every control step).
 
-    Attributes:
-        position: :math:`p` [m], shape ``(2,)``.
-        jacobian: :math:`J_p` with :math:`\dot p = J_p u`, shape ``(2, n)``.
-        heading: :math:`\theta` [rad].
-        heading_jacobian: :math:`J_\theta` with :math:`\dot\theta = J_\theta u`, shape ``(n,)``.
+    Its fields:
+
+    - ``position``: :math:`p` [m], shape ``(2,)``;
+    - ``jacobian``: :math:`J_p` with :math:`\dot p = J_p u`, shape ``(2, n)``;
+    - ``heading``: :math:`\theta` [rad];
+    - ``heading_jacobian``: :math:`J_\theta` with :math:`\dot\theta = J_\theta u`, shape ``(n,)``.
 
     """
 

@@ -29,8 +29,12 @@ class MoveToGoal(Task):
 
     def rows(self, point: PointState) -> Rows:
         r""":math:`J_p u = \dot p_g + \Lambda (p_g - p)` (directly: the task is in every step of a mission)."""
-        gain = self.gain if isinstance(self.gain, (int, float)) else _per_row(self.gain, 2, "gain", self.label)
-        b = gain * (self.goal - point.position)
+        gain = self.gain
+        if isinstance(gain, (int, float)):  # Python floats: cheaper than two numpy operations on 2-vectors
+            (gx, gy), (px, py) = self.goal.tolist(), np.asarray(point.position).tolist()
+            b = np.array([gain * (gx - px), gain * (gy - py)])
+        else:
+            b = _per_row(gain, 2, "gain", self.label) * (self.goal - point.position)
         if self.goal_velocity is not None:
             b = b + np.asarray(self.goal_velocity, dtype=np.float64)
         return Rows(point.jacobian, b, _no_rows(point.n), _NO_RHS)

@@ -36,14 +36,27 @@ COINCIDENT = 1e-12
 
 def distance_and_direction(p: Array, center: Array) -> tuple[float, Array]:
     """``(|p - center|, unit vector from center to p)``, with the fallback of the module docstring."""
-    # Python floats: cheaper than numpy scalars for this arithmetic
+    dist, ux, uy = _distance_and_unit(p, center)
+    return dist, np.array([ux, uy])
+
+
+def _distance_and_unit(p: Array, center: Array) -> tuple[float, float, float]:
+    """:func:`distance_and_direction` in Python floats (cheaper than numpy scalars here)."""
     px, py = p.tolist() if isinstance(p, np.ndarray) else (float(p[0]), float(p[1]))
     cx, cy = center.tolist() if isinstance(center, np.ndarray) else (float(center[0]), float(center[1]))
     dx, dy = px - cx, py - cy
     dist = math.hypot(dx, dy)
     if dist < COINCIDENT:
-        return dist, np.array([1.0, 0.0])
-    return dist, np.array([dx / dist, dy / dist])
+        return dist, 1.0, 0.0
+    return dist, dx / dist, dy / dist
+
+
+def _row(ux: float, uy: float, J: Array) -> Array:
+    r""":math:`\hat r^T J_p`: in Python floats for a point's usual 2 x 2 Jacobian."""
+    if J.shape == (2, 2):
+        (j00, j01), (j10, j11) = J.tolist()
+        return np.array([ux * j00 + uy * j10, ux * j01 + uy * j11])
+    return np.array([ux, uy]).dot(J)
 
 
 @dataclass
@@ -75,14 +88,12 @@ class ObstacleAvoidance(Task):
 
     def rows(self, point: PointState) -> Rows:
         r"""One row: :math:`\hat r^T J_p u = \lambda (d - \|p - p_o\|)`."""
-        dist, rhat = distance_and_direction(point.position, self.center)
-        A = rhat.dot(point.jacobian).reshape(1, -1)
-        b = np.array([_scalar_gain(self) * (self.safe_distance - dist)])
-        return Rows(A, b, _no_rows(point.n), _NO_RHS)
+        dist, row = self.signal(point)
+        return self.rows_given(point, dist, row)
 
     def signal(self, point: PointState) -> tuple[float, Array]:
-        dist, rhat = distance_and_direction(point.position, self.center)
-        return dist, rhat.dot(point.jacobian)  # .dot: cheaper than @ at this size
+        dist, ux, uy = _distance_and_unit(point.position, self.center)
+        return dist, _row(ux, uy, point.jacobian)
 
     def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
         r"""The row is the signal's: :math:`\hat r^T J_p`, at :math:`\sigma = \|p - p_o\|`."""
@@ -116,8 +127,8 @@ class ObstacleClearance(SetTask):
         return TaskValue(sigma=[dist], jacobian=rhat[None, :])
 
     def rows(self, point: PointState) -> Rows:
-        dist, rhat = distance_and_direction(point.position, self.center)
-        G = (-rhat.dot(point.jacobian)).reshape(1, -1)
+        dist, ux, uy = _distance_and_unit(point.position, self.center)
+        G = _row(-ux, -uy, point.jacobian).reshape(1, -1)
         no = _no_rows(point.n)
         return Rows(no, _NO_RHS, G, np.array([_scalar_gain(self) * (dist - self.safe_distance)]))
 
