@@ -88,8 +88,7 @@ class Controller:
         self._bounds: dict[int, tuple[Array | None, Array | None]] = {}  # checked once per input size
         self._nsb = method == "nsb"  # Eq. (6) straight on the rows (Controller._solve_nsb)
         self._below: tuple[int, Array] | None = None  # the last velocity of a level below, by level
-        #: the tasks that were in at the last solve, per level, highest first
-        self.active: list[list[str]] = []
+        self._kept: list[Sequence[Task]] = []  # the tasks that were in at the last solve, per level
         self._was_active: dict[int, bool] = {}
 
     def reset(self) -> None:
@@ -108,7 +107,7 @@ class Controller:
         below asks for that level's rows, which its own level then reuses.
         """
         out: list[tuple[int, Sequence[Task], list[Rows]]] = []
-        active: list[list[str]] = []
+        kept_tasks: list[Sequence[Task]] = []
         was = self._was_active
         self._below = None
         ahead: list[Rows] | None = None  # this level's rows, if the level above asked for them
@@ -116,7 +115,7 @@ class Controller:
             known, ahead = ahead, None
             if len(tasks) == 1 and tasks[0].activation is None:  # the usual level: one task, always in
                 out.append((k, tasks, known if known is not None else [tasks[0].rows(point)]))
-                active.append([tasks[0].label])
+                kept_tasks.append(tasks)
                 continue
             kept: list[Task] = []
             kept_rows: list[Rows] = []
@@ -141,9 +140,19 @@ class Controller:
                 kept_rows.append(r)
             if kept:
                 out.append((k, kept, kept_rows))
-                active.append([t.label for t in kept])
-        self.active = active
+                kept_tasks.append(kept)
+        self._kept = kept_tasks
         return out
+
+    @property
+    def active(self) -> list[list[str]]:
+        """The labels of the tasks that were in at the last solve, per level, highest priority first."""
+        return [[task.label for task in tasks] for tasks in self._kept]
+
+    @property
+    def active_tasks(self) -> list[list[Task]]:
+        """The tasks that were in at the last solve, per level, highest priority first."""
+        return [list(tasks) for tasks in self._kept]
 
     def _velocity_below(self, k: int, point: PointState) -> tuple[Array, list[Rows] | None]:
         """The input level ``k + 1`` asks on its own (Eq. 5 on its equality rows; zero under the last), its rows."""

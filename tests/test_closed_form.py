@@ -154,6 +154,7 @@ def test_the_closed_forms_of_pinv_solve_are_the_svds_answer():
     cases += [rng.standard_normal((2, 2)) for _ in range(20)]
     cases += [np.array([[1.0, 2.0], [2.0, 4.0]]), np.array([[1.0, 2.0], [2.0, 4.0 + 1e-12]]), np.zeros((1, 2))]
     cases += [np.zeros((2, 2)), np.eye(2) * 1e-30, np.array([[3.0, 0.0], [0.0, 1e-11]])]
+    cases += [np.eye(2), np.diag([2.0, -0.5]), np.diag([0.0, 1.0]), np.diag([-1e-3, 5.0]), np.diag([1.0, -0.0])]
     for M in cases:
         r = rng.standard_normal(M.shape[0])
         for damping in (0.0, 0.3):

@@ -126,9 +126,8 @@ class Coordinator:
         levels = ctrl.levels(point)
         if not levels:
             return Decision(np.zeros(point.n), [])
-        by_name = {t.label: t for tasks in ctrl.stack for t in tasks}
-        active = [[by_name[name] for name in names] for names in ctrl.active]
-        names = [name for level in ctrl.active for name in level]
+        active = ctrl.active_tasks
+        names = [task.label for level in active for task in level]
         recovered: tuple[Recovery, ...] = ()
         velocities = [level_velocity(level) for level in levels]
         alphas = np.array([self.weights.get(level[0].label, 1.0) for level in active])
