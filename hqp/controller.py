@@ -87,6 +87,8 @@ class Controller:
         self.solver = HierarchySolver(method, solver, **options)
         self._bounds: dict[int, tuple[Array | None, Array | None]] = {}  # checked once per input size
         self._nsb = method == "nsb"  # Eq. (6) straight on the rows (Controller._solve_nsb)
+        # the level below's A^# b, made for an activation, is Eq. (6)'s first term only with pinv_solve's defaults
+        self._reuse_below = self.solver.damping == 0.0 and self.solver.rcond == RCOND
         self._below: tuple[int, Array] | None = None  # the last velocity of a level below, by level
         self._kept: list[Sequence[Task]] = []  # the tasks that were in at the last solve, per level
         self._was_active: dict[int, bool] = {}
@@ -184,7 +186,8 @@ class Controller:
         bounds = self._bounds.get(n)
         if bounds is None:
             checked = build_hierarchy(levels, lb=self.lb, ub=self.ub)
-            bounds = self._bounds[n] = (checked.lb, checked.ub)
+            no_bounds = checked.lb is None and checked.ub is None
+            bounds = self._bounds[n] = _NO_BOUNDS if no_bounds else (checked.lb, checked.ub)
         return bounds
 
     def solve(self, point: PointState) -> Solution:
@@ -218,14 +221,15 @@ class Controller:
         solver = self.solver
         damping, rcond = solver.damping, solver.rcond
         u: Array | None = None  # None: zero, nothing composed yet
-        below = self._below if damping == 0.0 and rcond == RCOND else None
+        below = self._below if self._reuse_below else None
         for k, tasks, rows in reversed(active):
+            first = rows[0]
             w = tasks[0].weight
-            if len(rows) == 1 and not rows[0].G.shape[0] and (w == 1 if isinstance(w, (int, float)) else False):
+            if len(rows) == 1 and not first.G.shape[0] and type(w) in _SCALARS and w == 1:
                 if u is None and below is not None and below[0] == k and len(self.stack[k]) == 1:
                     u = below[1]  # computed for the activation above: the same A^# b
                     continue
-                A, b = rows[0].A, rows[0].b
+                A, b = first.A, first.b
             else:  # several tasks, weights or inequality rows: as a level (the checks, the messages)
                 level = _level(tasks, point, rows=rows)
                 if level.p:
@@ -239,18 +243,21 @@ class Controller:
                     u = pinv_solve(A, b, damping=damping, rcond=rcond)
                 else:
                     u = pinv_step(A, b, u, damping=damping, rcond=rcond)
-        n = point.n
+        n = point.jacobian.shape[1]
         if u is None:
             u = np.zeros(n)
-        if not math.isfinite(sum(u.tolist())):  # a NaN or an infinity in any row reaches u (or an overflow: re-checked)
+        elif not math.isfinite(sum(u.tolist())):  # a NaN or an infinity in a row reaches u (an overflow: re-checked)
             self.levels(point)  # raises the message naming the level with NaN or inf
         levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
-        scale = 1.0
-        lb, ub = self._bounds.get(n) or self._bounds_for(n, list(levels))
-        if lb is not None or ub is not None:
-            scale = solver.saturation_scale(u, lb, ub)
+        bounds = self._bounds.get(n) or self._bounds_for(n, list(levels))
+        scale = 1.0 if bounds is _NO_BOUNDS else solver.saturation_scale(u, *bounds)
+        if scale != 1.0:
             u = u * scale
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
+
+
+_SCALARS = (int, float)
+_NO_BOUNDS: tuple[None, None] = (None, None)
 
 
 def _idle(n: int, solver: HierarchySolver) -> Solution:

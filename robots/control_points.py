@@ -44,6 +44,7 @@ def _constant(values: list) -> Array:
     return out
 
 
+_FLOAT64 = np.dtype(np.float64)
 _IDENTITY = _constant([[1.0, 0.0], [0.0, 1.0]])
 _ZERO = _constant([0.0, 0.0])
 _TURN = _constant([0.0, 1.0])
@@ -69,7 +70,7 @@ class HolonomicPoint:
     n: int = 2
 
     def position(self, state: ArrayLike) -> Array:
-        if isinstance(state, np.ndarray) and state.dtype == np.float64:
+        if type(state) is np.ndarray and state.dtype is _FLOAT64:
             return state[:2].copy()  # a third cheaper than np.array of the slice
         return np.array(state[:2], dtype=np.float64)
 

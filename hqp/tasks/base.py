@@ -45,6 +45,7 @@ from ..linalg import pinv_solve
 from .activation import Activation
 
 Array = NDArray[np.float64]
+_FLOAT64 = np.dtype(np.float64)
 
 
 class PointState(NamedTuple):
@@ -67,11 +68,12 @@ class PointState(NamedTuple):
     @classmethod
     def of(cls, control_point: Any, state: ArrayLike) -> PointState:
         """From any control point with ``position``, ``jacobian``, ``heading_jacobian`` methods."""
-        s = state if isinstance(state, np.ndarray) and state.dtype == np.float64 else np.asarray(state, np.float64)
+        # `is`: a tenth of a microsecond cheaper than ==; another float64 descriptor takes asarray (no copy)
+        s = state if type(state) is np.ndarray and state.dtype is _FLOAT64 else np.asarray(state, np.float64)
         return cls(
             control_point.position(s),
             control_point.jacobian(s),
-            float(s[2]) if s.shape[0] > 2 else 0.0,
+            float(s[2]) if len(s) > 2 else 0.0,
             control_point.heading_jacobian(s),
         )
 
@@ -287,7 +289,7 @@ def _level(
         h = np.concatenate([r.h for r in rows]) if G.shape[0] else _NO_RHS
     weights = [t.row_weights(r) for t, r in zip(tasks, rows)]
     row_weights = None
-    if weights != [None] * len(weights):
+    if any(w is not None for w in weights):
         ones = [np.ones(r.count) if w is None else w for w, r in zip(weights, rows)]
         # Level orders its weights equality rows first: each task's rows are of one kind
         row_weights = np.concatenate(

@@ -1,0 +1,174 @@
+"""hqp.Controller and solve_tasks: activations, weights, limits, saturation, against closed forms by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hqp
+from hqp.tasks import Activation, MoveToGoal, ObstacleAvoidance, PointState, SpeedPolygon, WheelSpeedLimit
+
+CENTER, GOAL, SAFE, DETECT, LAMBDA = np.array([0.20, -0.05]), np.array([0.40, -0.03]), 0.08, 0.10, 10.0
+
+
+def holonomic(p) -> PointState:
+    """A point whose input is its velocity: J = I."""
+    return PointState(position=np.asarray(p, dtype=float), jacobian=np.eye(2))
+
+
+def paper_stack(**activation):
+    obstacle = ObstacleAvoidance(
+        center=CENTER,
+        safe_distance=SAFE,
+        gain=LAMBDA,
+        activation=Activation(within=DETECT, approaching=True, **activation),
+    )
+    return [obstacle, MoveToGoal(goal=GOAL)]
+
+
+def by_hand(p: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Case study 5.1 written out: the paper's activation and Eq. (6), ``v1 + (I - r r^T) v2``."""
+    v2 = GOAL - p
+    r = p - CENTER
+    dist = math.hypot(*r)
+    rhat = r / dist
+    if dist < DETECT and rhat @ v2 < 0:
+        return rhat * LAMBDA * (SAFE - dist) + v2 - rhat * (rhat @ v2), True
+    return v2, False
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.floats(0.0, 2 * math.pi),
+    st.floats(0.03, 0.14),
+)
+@pytest.mark.parametrize("method", ["nsb", "strict", "hqp"])
+def test_the_controller_is_case_study_5_1_written_by_hand(method, angle, radius):
+    # a rank-1 level over J = I: strict and the cascade agree with Eq. (6) (theory.md)
+    p = CENTER + radius * np.array([math.cos(angle), math.sin(angle)])
+    expected, active = by_hand(p)
+    ctrl = hqp.Controller(paper_stack(), method=method)
+    sol = ctrl.solve(holonomic(p))
+    np.testing.assert_allclose(sol.u, expected, atol=1e-7)
+    assert ctrl.active == ([["ObstacleAvoidance"], ["MoveToGoal"]] if active else [["MoveToGoal"]])
+    assert [[t.label for t in level] for level in ctrl.active_tasks] == ctrl.active
+
+
+def test_hysteresis_keeps_a_task_in_until_its_release_distance():
+    obstacle = ObstacleAvoidance(
+        center=CENTER, safe_distance=SAFE, gain=LAMBDA, activation=Activation(within=0.10, release=0.12)
+    )
+    ctrl = hqp.Controller([obstacle, MoveToGoal(goal=GOAL)], method="nsb")
+    distances = [0.11, 0.09, 0.11, 0.119, 0.121, 0.11, 0.09]
+    expected = [False, True, True, True, False, False, True]
+    seen = []
+    for d in distances:
+        ctrl.solve(holonomic(CENTER + np.array([0.0, d])))
+        seen.append(ctrl.active[0] == ["ObstacleAvoidance"])
+    assert seen == expected
+    ctrl.reset()  # forgets the hysteresis: 0.11 is out again
+    ctrl.solve(holonomic(CENTER + np.array([0.0, 0.11])))
+    assert ctrl.active == [["MoveToGoal"]]
+
+
+def test_without_any_task_in_the_controller_stands_still():
+    far = holonomic(CENTER + np.array([0.5, 0.0]))
+    obstacle = ObstacleAvoidance(center=CENTER, safe_distance=SAFE, activation=Activation(within=DETECT))
+    for method in ("nsb", "hqp"):
+        sol = hqp.Controller([obstacle], method=method).solve(far)
+        assert sol.status == "no task active"
+        np.testing.assert_array_equal(sol.u, [0.0, 0.0])
+
+
+@pytest.mark.parametrize("method", ["nsb", "strict", "hqp"])
+def test_tasks_on_one_level_are_traded_by_their_weights(method):
+    # one level, two goals: min 1/2 sum_i w_i |u - v_i|^2 is the weighted mean of the v_i
+    p = np.array([0.1, 0.2])
+    g1, g2, w1, w2 = np.array([1.0, 0.0]), np.array([0.0, -1.0]), 1.0, 3.0
+    tasks = [MoveToGoal(goal=g1, weight=w1, name="a"), MoveToGoal(goal=g2, weight=w2, name="b")]
+    sol = hqp.Controller([tasks], method=method).solve(holonomic(p))
+    np.testing.assert_allclose(sol.u, (w1 * (g1 - p) + w2 * (g2 - p)) / (w1 + w2), atol=1e-7)
+    # per-row weights: x follows the first goal, y the second
+    tasks = [MoveToGoal(goal=g1, weight=[1.0, 0.0]), MoveToGoal(goal=g2, weight=[0.0, 1.0])]
+    sol = hqp.Controller([tasks], method=method).solve(holonomic(p))
+    np.testing.assert_allclose(sol.u, [(g1 - p)[0], (g2 - p)[1]], atol=1e-7)
+
+
+def test_a_speed_polygon_limits_the_cascade_to_its_face():
+    # the goal straight along a face normal: the closest admissible velocity is the face's foot
+    v_max, sides = 0.05, 16
+    sol = hqp.Controller([MoveToGoal(goal=[1.0, 0.0])], method="hqp", limits=[SpeedPolygon(v_max, sides)]).solve(
+        holonomic([0.0, 0.0])
+    )
+    np.testing.assert_allclose(sol.u, [v_max * math.cos(math.pi / sides), 0.0], atol=1e-7)
+
+
+def test_wheel_speed_limits_bound_v_and_omega_together():
+    # u = (v, omega); asking v = 1 m/s straight: both wheels at the limit, v = r * w_max
+    r, base, w_max = 0.008, 0.053, 6.25
+    limit = WheelSpeedLimit(wheel_radius=r, wheelbase=base, wheel_speed_max=w_max)
+    point = holonomic([0.0, 0.0])  # the task reads u as the point's velocity; only the rows matter here
+    sol = hqp.solve_tasks(point, [MoveToGoal(goal=[1.0, 0.0])], method="hqp", limits=[limit])
+    np.testing.assert_allclose(sol.u, [r * w_max, 0.0], atol=1e-7)
+    wheels = np.array([[1.0, base / 2], [1.0, -base / 2]]) @ sol.u / r
+    assert np.all(np.abs(wheels) <= w_max + 1e-7)
+
+
+def test_solve_tasks_is_one_step_of_a_controller():
+    p = CENTER + np.array([-0.05, 0.03])
+    one = hqp.solve_tasks(holonomic(p), paper_stack(), method="nsb")
+    loop = hqp.Controller(paper_stack(), method="nsb").solve(holonomic(p))
+    np.testing.assert_array_equal(one.u, loop.u)
+    np.testing.assert_allclose(one.u, by_hand(p)[0], atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(0.01, 0.5))
+def test_nsb_saturation_scales_u_into_the_bounds_and_says_so(gx, gy, bound):
+    p = np.zeros(2)
+    free = hqp.Controller([MoveToGoal(goal=[gx, gy])], method="nsb").solve(holonomic(p))
+    sol = hqp.Controller([MoveToGoal(goal=[gx, gy])], method="nsb", lb=[-bound] * 2, ub=[bound] * 2).solve(holonomic(p))
+    largest = float(np.max(np.abs(free.u)))
+    if largest <= bound:
+        np.testing.assert_array_equal(sol.u, free.u)
+        assert sol.status == "optimal"
+        assert sol.saturation_scale == 1.0
+    else:  # the largest s with |s u| <= bound, by hand
+        assert sol.saturation_scale == pytest.approx(bound / largest, rel=1e-12)
+        np.testing.assert_allclose(sol.u, free.u * bound / largest, rtol=1e-12)
+        assert sol.status == "optimal (saturated)"
+
+
+def test_the_controllers_nsb_is_the_solvers_nsb_on_the_same_levels():
+    # Controller._solve_nsb works on the rows; HierarchySolver('nsb') on checked levels
+    point = holonomic(CENTER + np.array([-0.04, 0.05]))
+    ctrl = hqp.Controller(paper_stack(), method="nsb")
+    sol = ctrl.solve(point)
+    assert len(ctrl.levels(point)) == 2  # the obstacle is in at this point
+    ref = hqp.HierarchySolver("nsb").solve(ctrl.levels(point))
+    np.testing.assert_array_equal(sol.u, ref.u)
+    assert [level.name for level in sol.inputs] == ["ObstacleAvoidance", "MoveToGoal"]
+
+
+def test_a_nan_in_a_tasks_rows_is_named():
+    ctrl = hqp.Controller([MoveToGoal(goal=[np.nan, 0.0], name="goal")], method="nsb")
+    with pytest.raises(hqp.InputError, match="goal"):
+        ctrl.solve(holonomic([0.0, 0.0]))
+
+
+def test_a_levels_alpha_survives_its_row_weights():
+    level = hqp.Level(A=np.eye(2), b=[1.0, 2.0], alpha=0.25, row_weights=[1.0, 4.0])
+    assert level.alpha == 0.25
+    np.testing.assert_array_equal(level.row_weights, [1.0, 4.0])
+
+
+def test_within_reach_the_obstacle_is_in_only_while_the_goal_leads_toward_it():
+    ctrl = hqp.Controller(paper_stack(), method="nsb")
+    ctrl.solve(holonomic(CENTER + np.array([-0.05, 0.0])))  # in front: the goal leads into it
+    assert ctrl.active == [["ObstacleAvoidance"], ["MoveToGoal"]]
+    ctrl.solve(holonomic(CENTER + np.array([0.05, 0.0])))  # behind it, 5 cm < 10 cm: the goal leads away
+    assert ctrl.active == [["MoveToGoal"]]
