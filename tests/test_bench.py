@@ -188,11 +188,13 @@ def test_the_whole_step_through_the_library_is_the_hand_written_one():
     """The overhead benchmark's two loops must run the same controller, or their ratio means nothing."""
     from hqp.bench import overhead
 
-    hand = overhead.episode(overhead.hand_written_step())()
-    for method in ("nsb", "hqp"):
-        lib = overhead.episode(overhead.library_step(method))()
-        np.testing.assert_allclose(lib, hand, atol=1e-5)  # round-off over 400 steps, nothing more
-    np.testing.assert_allclose(hand[:2], overhead.P_GOAL, atol=1e-3)  # and it reaches the goal
+    for method, tolerance in (("nsb", 1e-12), ("hqp", 1e-7)):  # round-off; the QP's accuracy
+        hand, lib = overhead.hand_written_step(), overhead.library_step(method)
+        by_hand = through_library = np.zeros(3)
+        for _ in range(400):  # every pose of the benchmark's episode
+            by_hand, through_library = hand(by_hand), lib(through_library)
+            np.testing.assert_allclose(through_library, by_hand, rtol=0, atol=tolerance)
+    np.testing.assert_allclose(by_hand[:2], overhead.P_GOAL, atol=1e-3)  # and it reaches the goal
 
 
 def test_first_use_runs_each_back_end_in_a_fresh_process_and_gets_the_answer():

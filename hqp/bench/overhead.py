@@ -90,7 +90,9 @@ def library_step(method: str = "nsb") -> Callable[[np.ndarray], np.ndarray]:
     from ..controller import Controller
     from ..tasks import MoveToGoal, ObstacleAvoidance, PointState
 
-    cp = robots.HolonomicPoint(controller=robots.HeadingController(gain=HEADING_GAIN, v_max=V_MAX, omega_max=OMEGA_MAX))
+    # no dead band (v_dead=0): the hand-written loop has none, and then both give the same poses
+    heading = robots.HeadingController(gain=HEADING_GAIN, v_max=V_MAX, omega_max=OMEGA_MAX, v_dead=0.0)
+    cp = robots.HolonomicPoint(controller=heading)
     unicycle = robots.Unicycle(v_max=V_MAX, omega_max=OMEGA_MAX)
     obstacle = ObstacleAvoidance(center=P_OBSTACLE, safe_distance=SAFE, detection_distance=0.10, gain=LAMBDA1)
     controller = Controller([obstacle, MoveToGoal(goal=P_GOAL, gain=1.0)], method=method)
