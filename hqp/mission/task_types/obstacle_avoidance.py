@@ -11,8 +11,30 @@ from ..fields import Positive
 from . import TaskType, obstacle_center, register
 
 
+class ObstacleReference:
+    """What the obstacle task types share: the obstacle they name (or the ball, which moves)."""
+
+    def drawn_radii(self) -> list[tuple[float, str]]:
+        """The circles a figure draws round the obstacle: ``(radius [m], line style)``."""
+        return [(self.safe_distance, "k-")]  # type: ignore[attr-defined]
+
+    @property
+    def moves(self):
+        return self.obstacle == "ball"  # type: ignore[attr-defined]
+
+    def update(self, task, mission, ball):
+        if self.obstacle == "ball":  # type: ignore[attr-defined]
+            task.center = obstacle_center(mission, "ball", ball)
+
+    def circles(self, mission):
+        if self.obstacle == "ball":  # type: ignore[attr-defined]
+            return []
+        center = obstacle_center(mission, self.obstacle, None)  # type: ignore[attr-defined]
+        return [(center, radius, style) for radius, style in self.drawn_radii()]
+
+
 @register
-class ObstacleAvoidanceSpec(TaskType):
+class ObstacleAvoidanceSpec(ObstacleReference, TaskType):
     """The paper's obstacle avoidance: keep safe_distance, active closer than detection_distance."""
 
     type: Literal["obstacle_avoidance"]
@@ -42,19 +64,8 @@ class ObstacleAvoidanceSpec(TaskType):
             name=name,
         )
 
-    @property
-    def moves(self):
-        return self.obstacle == "ball"
-
-    def update(self, task, mission, ball):
-        if self.obstacle == "ball":
-            task.center = obstacle_center(mission, "ball", ball)
-
-    def circles(self, mission):
-        if self.obstacle == "ball":
-            return []
-        center = obstacle_center(mission, self.obstacle, None)
-        return [(center, self.safe_distance, "k-"), (center, self.detection_distance, "k:")]
+    def drawn_radii(self) -> list[tuple[float, str]]:
+        return [(self.safe_distance, "k-"), (self.detection_distance, "k:")]
 
 
 def _obstacle_exists(obstacle: str, mission) -> list:

@@ -7,11 +7,11 @@ from typing import Literal
 from ...tasks import ObstacleClearance
 from ..fields import Positive
 from . import TaskType, obstacle_center, register
-from .obstacle_avoidance import _obstacle_exists
+from .obstacle_avoidance import ObstacleReference, _obstacle_exists
 
 
 @register
-class ObstacleClearanceSpec(TaskType):
+class ObstacleClearanceSpec(ObstacleReference, TaskType):
     """Set-based obstacle task (distance >= safe_distance), for method hqp."""
 
     set_based = True
@@ -30,16 +30,3 @@ class ObstacleClearanceSpec(TaskType):
             gain=gain or self.gain,
             name=name,
         )
-
-    @property
-    def moves(self):
-        return self.obstacle == "ball"
-
-    def update(self, task, mission, ball):
-        if self.obstacle == "ball":
-            task.center = obstacle_center(mission, "ball", ball)
-
-    def circles(self, mission):
-        if self.obstacle == "ball":
-            return []
-        return [(obstacle_center(mission, self.obstacle, None), self.safe_distance, "k-")]
