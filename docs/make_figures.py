@@ -1,6 +1,6 @@
 """Make the figures of the docs: ``python docs/make_figures.py`` (writes docs/figures/, prints timings).
 
-robots.md: control_points.png. reproduction.md: the paper's Figs. 10-12 (fig10_12.png) and
+robots.md: control_points.png. teams.md: team_square.png. reproduction.md: the paper's Figs. 10-12 (fig10_12.png) and
 14-17 (fig14_paths.png, fig15_timeline.png, fig17_velocities.png), our missions
 (corridor.png, patrol.png), and the wall time of every shipped mission.
 """
@@ -15,7 +15,18 @@ import numpy as np
 
 import hqp
 import robots
-from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState
+from hqp.tasks import (
+    Barycenter,
+    EachRobot,
+    Formation,
+    MoveToGoal,
+    ObstacleAvoidance,
+    ObstacleClearance,
+    PointState,
+    RobotAvoidance,
+    RobotClearance,
+    TeamState,
+)
 
 OUT = Path(__file__).parent / "figures"
 SAT = robots.SATURATION["move_to_goal"]
@@ -85,6 +96,68 @@ def robots_figure():
 
 
 MISSIONS = Path(__file__).parent.parent / "missions"
+
+
+def team_stacks(obstacle, square):
+    """The two team stacks of teams.md: NSB with per-robot and per-pair rules; the cascade, set-based."""
+    nsb = [
+        EachRobot(task=ObstacleAvoidance(center=obstacle, safe_distance=0.08, detection_distance=0.10, gain=10.0)),
+        RobotAvoidance(safe_distance=0.06, detection_distance=0.10, gain=10.0),
+        Formation(offsets=square, gain=0.5),
+        Barycenter(goal=(1.2, 0.0), gain=0.1),
+    ]
+    cascade = [
+        [
+            EachRobot(task=ObstacleClearance(center=obstacle, safe_distance=0.08, gain=2.0), within=0.15),
+            RobotClearance(safe_distance=0.06, detection_distance=0.15, gain=2.0),
+        ],
+        Formation(offsets=square),
+        Barycenter(goal=(1.2, 0.0)),
+    ]
+    return {"nsb": nsb, "hqp": cascade}
+
+
+def team_figure():
+    """Four holonomic points in a square round an obstacle: NSB and the set-based cascade."""
+    obstacle, v_max = np.array([0.60, 0.03]), 0.05
+    square = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), gridspec_kw={"height_ratios": [1, 1, 1.1]})
+    styles = {"nsb": "-", "hqp": "--"}
+    for row, (method, stack) in enumerate(team_stacks(obstacle, square).items()):
+        ctrl = hqp.Controller(stack, method=method, lb=[-v_max] * 8, ub=[v_max] * 8)
+        p, path, to_obstacle, to_robot = square.copy(), [square.copy()], [], []
+        for _ in range(1400):
+            p = p + DT * ctrl.solve(TeamState.holonomic(p)).u.reshape(4, 2)
+            path.append(p.copy())
+            to_obstacle.append(np.min(np.linalg.norm(p - obstacle, axis=1)))
+            to_robot.append(np.min(np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(4)))
+        path = np.array(path)
+        ax = axes[row]
+        ax.add_patch(plt.Circle(100 * obstacle, 8, fill=False, ls="--", color="tab:red", label="safety circle, 8 cm"))
+        ax.plot(*(100 * obstacle), "x", color="tab:red")
+        for k in (0, 180, 240, 300, len(path) - 1):  # the square at 0, 9, 12, 15 s (passing) and at the end
+            ring = np.vstack((path[k], path[k][:1]))
+            label = "the team at 0, 9, 12, 15, 70 s" if k == 0 else None
+            ax.plot(100 * ring[:, 0], 100 * ring[:, 1], color="0.75", lw=0.6, label=label)
+        for i in range(4):
+            ax.plot(100 * path[:, i, 0], 100 * path[:, i, 1], lw=1.4, label=f"robot {i}")
+        ax.plot(120, 0, "*", color="k", ms=10, label="barycenter goal")
+        names = [" + ".join(t.label for t in (level if isinstance(level, list) else [level])) for level in stack]
+        ax.set(aspect="equal", xlim=(-15, 135), ylim=(-16, 16), ylabel="y [cm]")
+        ax.set_title(f"method={method!r}:  " + "  >  ".join(names), fontsize=9)
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+        t = DT * np.arange(1, len(to_obstacle) + 1)
+        low = axes[2]
+        low.plot(t, 100 * np.array(to_obstacle), styles[method], color="tab:red", label=f"{method}: robot to obstacle")
+        low.plot(t, 100 * np.array(to_robot), styles[method], color="tab:blue", label=f"{method}: robot to robot")
+    axes[1].set_xlabel("x [cm]")
+    axes[2].axhline(8, color="tab:red", ls=":", lw=0.8)
+    axes[2].axhline(6, color="tab:blue", ls=":", lw=0.8)
+    axes[2].set(xlabel="t [s]", ylabel="smallest distance [cm]", ylim=(0, 25), xlim=(0, 40))
+    axes[2].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    fig.savefig(OUT / "team_square.png", dpi=100)
+    plt.close(fig)
 
 
 def mission_figures():
@@ -158,5 +231,6 @@ def mission_figures():
 if __name__ == "__main__":
     OUT.mkdir(exist_ok=True)
     robots_figure()
+    team_figure()
     mission_figures()
     print(f"figures written to {OUT}")

@@ -6,7 +6,9 @@ one step to the next. Each :meth:`Controller.solve`:
 
 1. decides which tasks are in (each task's :class:`~hqp.tasks.Activation`, read
    against the input the level just below would ask on its own, Eq. 5; the
-   hysteresis state is kept here), and drops the levels left empty;
+   hysteresis state is kept here; a task that ``reads_below``, e.g. a team's pair
+   rows, is given that input and keeps its rows one by one), and drops the levels
+   left empty;
 2. asks every task in for its rows (:meth:`~hqp.tasks.Task.rows`) and sets them side
    by side, weighted by the tasks' ``weight``;
 3. solves the hierarchy with the limits and bounds under every level.
@@ -112,17 +114,25 @@ class Controller:
         kept_tasks: list[Sequence[Task]] = []
         was = self._was_active
         self._below = None
-        ahead: list[Rows] | None = None  # this level's rows, if the level above asked for them
+        ahead: list[Rows | None] | None = None  # this level's rows, if the level above asked for them
         for k, tasks in enumerate(self.stack):
             known, ahead = ahead, None
-            if len(tasks) == 1 and tasks[0].activation is None:  # the usual level: one task, always in
-                out.append((k, tasks, known if known is not None else [tasks[0].rows(point)]))
+            if len(tasks) == 1 and tasks[0].activation is None and not tasks[0].reads_below:  # one task, always in
+                out.append((k, tasks, known if known is not None else [tasks[0].rows(point)]))  # type: ignore[arg-type]
                 kept_tasks.append(tasks)
                 continue
             kept: list[Task] = []
             kept_rows: list[Rows] = []
             below: Array | None = None
             for j, task in enumerate(tasks):
+                if task.reads_below:  # rows kept one by one against the motion without them (a team's pairs)
+                    if below is None:
+                        below, ahead = self._motion_without(k, point, out)
+                    r = task.rows_below(point, below)
+                    if r.count:
+                        kept.append(task)
+                        kept_rows.append(r)
+                    continue
                 act = task.activation
                 if act is not None:
                     key = id(task)
@@ -130,14 +140,14 @@ class Controller:
                     on = act.within_reach(sigma, was.get(key, False))
                     if on and act.approaching:  # the rate only when the distance lets it matter
                         if below is None:
-                            below, ahead = self._velocity_below(k, point)
+                            below, ahead = self._motion_without(k, point, out)
                         on = float(row.dot(below)) < 0.0  # .dot: cheaper than @ on 2-vectors
                     was[key] = on
                     if not on:
                         continue
-                    r = known[j] if known is not None else task.rows_given(point, sigma, row)
+                    r = task.rows_given(point, sigma, row)
                 else:
-                    r = known[j] if known is not None else task.rows(point)
+                    r = known[j] if known is not None and known[j] is not None else task.rows(point)
                 kept.append(task)
                 kept_rows.append(r)
             if kept:
@@ -156,21 +166,65 @@ class Controller:
         """The tasks that were in at the last solve, per level, highest priority first."""
         return [list(tasks) for tasks in self._kept]
 
-    def _velocity_below(self, k: int, point: PointState) -> tuple[Array, list[Rows] | None]:
-        """The input level ``k + 1`` asks on its own (Eq. 5 on its equality rows; zero under the last), its rows."""
-        if k + 1 >= len(self.stack):
+    def _motion_without(self, k: int, point: PointState, above: list) -> tuple[Array, list[Rows] | None]:
+        r"""The input the stack gives without level ``k``, and level ``k + 1``'s rows.
+
+        Eq. (6) over every other level: those below with every task in
+        (:meth:`_velocity_below`), then those above ``k`` as they were decided this step.
+        For an activation on the top level it is the velocity of the levels below; an
+        obstacle row under another level's row sees the motion that row lets through.
+        """
+        v, ahead = self._velocity_below(k, point)
+        for _, _, rows in reversed(above):  # from level k - 1 up to the top, as Eq. (6) composes
+            A = rows[0].A if len(rows) == 1 else np.concatenate([r.A for r in rows])
+            if A.shape[0]:
+                b = rows[0].b if len(rows) == 1 else np.concatenate([r.b for r in rows])
+                v = pinv_step(A, b, v)
+        return v, ahead
+
+    def _velocity_below(self, k: int, point: PointState) -> tuple[Array, list[Rows | None] | None]:
+        r"""The input the levels below ``k`` give together, and level ``k + 1``'s rows of always-on tasks.
+
+        Eq. (6) from the lowest level up, :math:`v_{k+1} + N_{k+1}(v_{k+2} + \dots)`, each
+        level's tasks judged against the motion of the levels under it (a task's
+        activation, a team task's per-row rule; the hysteresis as it stands). For the
+        usual two levels it is the lower level's own input, Eq. (5); zero under the last.
+        """
+        last = len(self.stack) - 1
+        if k >= last:
             return np.zeros(point.n), None
-        rows = [task.rows(point) for task in self.stack[k + 1]]
-        if len(rows) == 1:
-            A, b = rows[0].A, rows[0].b
-        else:
-            A = np.concatenate([r.A for r in rows])
-            b = np.concatenate([r.b for r in rows])
-        if not A.shape[0]:
-            return np.zeros(point.n), rows
-        v = pinv_solve(A, b)
-        self._below = (k + 1, v)  # the level's own input: Eq. (6)'s first term when it is the lowest
-        return v, rows
+        v: Array | None = None
+        ahead: list[Rows | None] | None = None
+        for j in range(last, k, -1):  # from the lowest level up, as Eq. (6) composes
+            rows = [self._rows_under(task, point, v) for task in self.stack[j]]
+            if j == k + 1:  # reused by its own level only where no rule decides them
+                ahead = [r if t.activation is None and not t.reads_below else None for t, r in zip(self.stack[j], rows)]
+            parts = [r for r in rows if r is not None]
+            if not parts:
+                continue
+            A = parts[0].A if len(parts) == 1 else np.concatenate([r.A for r in parts])
+            if A.shape[0]:
+                b = parts[0].b if len(parts) == 1 else np.concatenate([r.b for r in parts])
+                v = pinv_solve(A, b) if v is None else pinv_step(A, b, v)
+        if v is None:
+            return np.zeros(point.n), ahead
+        if k + 1 == last and all(t.activation is None and not t.reads_below for t in self.stack[last]):
+            self._below = (last, v)  # the last level's own input: Eq. (6)'s first term when it is the lowest in
+        return v, ahead
+
+    def _rows_under(self, task: Task, point: PointState, motion: Array | None) -> Rows | None:
+        """``task``'s rows in the motion of the levels under it (``None``: zero), ``None`` when it is out."""
+        if task.reads_below:
+            return task.rows_below(point, np.zeros(point.n) if motion is None else motion)
+        act = task.activation
+        if act is None:
+            return task.rows(point)
+        sigma, row = task.signal(point)
+        if not act.within_reach(sigma, self._was_active.get(id(task), False)):
+            return None
+        if act.approaching and (motion is None or float(row.dot(motion)) >= 0.0):
+            return None
+        return task.rows_given(point, sigma, row)
 
     def hard_rows(self, point: PointState) -> tuple[Array | None, Array | None]:
         """The limits' rows stacked, ``(None, None)`` without limits."""

@@ -1,4 +1,4 @@
-"""The task library: robot-agnostic geometry on a control point, turned into rows of a level.
+"""The task library: robot-agnostic geometry on a control point (or a team's), turned into rows of a level.
 
 Write a new task by subclassing :class:`Task` (or :class:`SetTask`) and giving
 :meth:`Task.evaluate`: σ and its Jacobian. Tasks carry their gain, their weight in
@@ -14,22 +14,42 @@ from .heading import HeadingAlignment
 from .kick import ExecuteKick, kick_velocity
 from .limits import Limit, SpeedPolygon, WheelSpeedLimit
 from .obstacle import ObstacleAvoidance, ObstacleClearance
+from .team import (
+    Barycenter,
+    EachRobot,
+    EdgeFormation,
+    Formation,
+    RobotAvoidance,
+    RobotClearance,
+    Spread,
+    TeamState,
+    TeamTask,
+)
 
 __all__ = [
     "Activation",
+    "Barycenter",
+    "EachRobot",
+    "EdgeFormation",
     "ExecuteKick",
+    "Formation",
     "HeadingAlignment",
     "Limit",
     "MoveToGoal",
     "ObstacleAvoidance",
     "ObstacleClearance",
     "PointState",
+    "RobotAvoidance",
+    "RobotClearance",
     "Rows",
     "SetTask",
     "SpeedPolygon",
+    "Spread",
     "StayInField",
     "Task",
     "TaskValue",
+    "TeamState",
+    "TeamTask",
     "WheelSpeedLimit",
     "kick_velocity",
     "stack",

@@ -104,13 +104,17 @@ class TaskValue:
     sigma_d_dot: ArrayLike | None = None
     error: ArrayLike | None = None
 
-    def arrays(self) -> tuple[Array, Array, Array, Array]:
-        """``(sigma, J, error, sigma_d_dot)`` as float arrays of matching shapes."""
+    def arrays(self, columns: int | None = None) -> tuple[Array, Array, Array, Array]:
+        """``(sigma, J, error, sigma_d_dot)`` as float arrays of matching shapes.
+
+        ``J`` has 2 or 3 columns, or ``columns`` when given (a team's ``2N``).
+        """
         sigma = np.atleast_1d(np.asarray(self.sigma, dtype=np.float64))
         J = np.atleast_2d(np.asarray(self.jacobian, dtype=np.float64))
         m = sigma.shape[0]
-        if J.shape[0] != m or J.shape[1] not in (2, 3):
-            raise InputError(f"task value: jacobian has shape {J.shape}, expected ({m}, 2) or ({m}, 3)")
+        if J.shape[0] != m or (J.shape[1] not in (2, 3) if columns is None else J.shape[1] != columns):
+            expected = "(m, 2) or (m, 3)" if columns is None else f"(m, {columns})"
+            raise InputError(f"task value: jacobian has shape {J.shape}, expected {expected} with m = {m}")
         if self.error is not None:
             err = np.atleast_1d(np.asarray(self.error, dtype=np.float64))
         elif self.sigma_d is not None:
@@ -165,6 +169,9 @@ class Task(ABC):
 
     #: ``"equality"`` (rows ``A u = b``) or ``"set"`` (rows ``G u <= h``)
     kind: ClassVar[str] = "equality"
+    #: its rows depend on the input the level below asks (``rows_below(point, v_below)``,
+    #: a per-row activation, e.g. a team's pairs); a :class:`~hqp.Controller` hands it over
+    reads_below: ClassVar[bool] = False
 
     gain: float | ArrayLike = field(default=1.0, kw_only=True)
     weight: float | ArrayLike = field(default=1.0, kw_only=True)

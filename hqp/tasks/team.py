@@ -1,0 +1,384 @@
+r"""Tasks of a team: NSB "with reference to a generic platoon" (the paper, Sect. 3).
+
+A team of :math:`N` robots is controlled through the stack of their control points,
+:math:`p = (p_1, \dots, p_N) \in \mathbb{R}^{2N}`, with :math:`\dot p = J_p u` for the
+team's input :math:`u \in \mathbb{R}^n` (each robot's own inputs, side by side:
+:math:`J_p` is block-diagonal). A :class:`TeamState` carries :math:`p` and
+:math:`J_p`. Every team task is :math:`\sigma = f(p)` with
+:math:`J_\sigma = \partial f / \partial p` (``m x 2N``); its rows are those of Eq. (5),
+:math:`A = J_\sigma J_p`, :math:`b = \dot\sigma_d + \Lambda(\sigma_d - \sigma)`. With
+:math:`E_i` the ``2 x 2N`` selector of robot :math:`i` and :math:`S` the robots a
+task acts on (``robots``; ``None``: the whole team, :math:`|S| = N_S`):
+
+* :class:`Barycenter` — :math:`\sigma_b = \frac1{N_S}\sum_{i\in S} p_i`,
+  :math:`J_b = \frac1{N_S}\sum_{i \in S} E_i`; the team to a goal;
+* :class:`Formation` — :math:`\sigma_i = p_i - \sigma_b` for :math:`i \in S`,
+  :math:`J_i = E_i - J_b`, to the desired offsets (centred on their mean: a shape
+  about the barycenter). Its :math:`2N_S` rows have rank :math:`2N_S - 2`: they
+  sum to zero, leaving the barycenter to the levels below;
+* :class:`EdgeFormation` — :math:`\sigma_{ij} = p_i - p_j \to d_{ij}` on a graph's
+  edges, :math:`J_{ij} = E_i - E_j`: a formation for large teams, each row touching
+  two robots;
+* :class:`Spread` — :math:`\sigma_v = \frac1{N_S}\sum_{i\in S}\|p_i - \sigma_b\|^2`
+  [m²], :math:`J_v = \frac2{N_S}\sum_{i \in S}(p_i - \sigma_b)^T E_i` (the barycenter's
+  own variation cancels: :math:`\sum_i (p_i - \sigma_b) = 0`);
+* :class:`RobotAvoidance` (NSB) and :class:`RobotClearance` (set-based) — per pair
+  closer than ``detection_distance``, :math:`\sigma_{ij} = \|p_i - p_j\|`,
+  :math:`J_{ij} = \hat r_{ij}^T (E_i - E_j)`, :math:`\hat r_{ij} = (p_i - p_j)/\sigma_{ij}`,
+  kept at ``safe_distance``;
+* :class:`EachRobot` — any single-point task (obstacle avoidance, move-to-goal, ...)
+  applied to every robot of :math:`S`, its rows stacked.
+
+Per-row activation. The paper's obstacle rule — in only when closer than the
+detection distance **and** the level below drives toward it — is a rule per
+*row* in a team: each pair, each robot's obstacle. A task whose ``approaching`` is
+true reads the input the level just below would ask on its own, :math:`v_{\text{below}}`
+(a :class:`hqp.Controller` hands it over), and keeps a row :math:`a` only while
+:math:`a\,v_{\text{below}} < 0`. Without a controller (:func:`hqp.tasks.stack`) all
+rows within the detection distance are in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import InputError
+from .base import _NO_RHS, PointState, Rows, Task, TaskValue, _no_rows, _per_row
+
+Array = NDArray[np.float64]
+
+
+class TeamState(NamedTuple):
+    r"""A team at one instant: its control points and how the team's input moves them.
+
+    Its fields:
+
+    - ``positions``: :math:`p_i` [m], shape ``(N, 2)``;
+    - ``jacobian``: :math:`J_p` with :math:`\dot p = J_p u` for the stacked
+      :math:`p = (p_1, \dots, p_N)`, shape ``(2N, n)``;
+    - ``headings``: :math:`\theta_i` [rad], shape ``(N,)`` (zeros when not given);
+    - ``heading_jacobian``: :math:`\dot\theta = J_\theta u`, shape ``(N, n)`` or ``None``.
+    """
+
+    positions: Array
+    jacobian: Array
+    headings: Array | None = None
+    heading_jacobian: Array | None = None
+
+    @classmethod
+    def of(cls, control_points: Sequence[Any], states: Sequence[ArrayLike]) -> TeamState:
+        """From each robot's control point and state: the robots' inputs side by side in ``u``."""
+        if len(control_points) != len(states):
+            raise InputError(f"team: {len(control_points)} control points for {len(states)} states")
+        points = [PointState.of(cp, s) for cp, s in zip(control_points, states)]
+        return cls.from_points(points)
+
+    @classmethod
+    def from_points(cls, points: Sequence[PointState]) -> TeamState:
+        """Robots' :class:`PointState` s, each with its own inputs: a block-diagonal :math:`J_p`."""
+        sizes = [p.n for p in points]
+        n, N = sum(sizes), len(points)
+        J = np.zeros((2 * N, n))
+        Jt = np.zeros((N, n))
+        col = 0
+        for i, (p, size) in enumerate(zip(points, sizes)):
+            J[2 * i : 2 * i + 2, col : col + size] = p.jacobian
+            if p.heading_jacobian is not None:
+                Jt[i, col : col + size] = p.heading_jacobian
+            col += size
+        positions = np.array([p.position for p in points], dtype=np.float64).reshape(N, 2)
+        return cls(positions, J, np.array([p.heading for p in points], dtype=np.float64), Jt)
+
+    @classmethod
+    def holonomic(cls, positions: ArrayLike) -> TeamState:
+        """Points whose inputs are their velocities: :math:`J_p = I_{2N}`."""
+        p = np.asarray(positions, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise InputError(f"team: positions must have shape (N, 2), got {p.shape}")
+        return cls(p, np.eye(2 * p.shape[0]))
+
+    @property
+    def n(self) -> int:
+        return self.jacobian.shape[1]
+
+    @property
+    def size(self) -> int:
+        """:math:`N`, the number of robots."""
+        return self.positions.shape[0]
+
+    def robot(self, i: int) -> PointState:
+        """Robot ``i`` as a point of its own: its rows of :math:`J_p` act on the whole team's ``u``."""
+        heading = 0.0 if self.headings is None else float(self.headings[i])
+        hj = None if self.heading_jacobian is None else self.heading_jacobian[i]
+        return PointState(self.positions[i], self.jacobian[2 * i : 2 * i + 2], heading, hj)
+
+
+@dataclass
+class TeamTask(Task):
+    """A task on the team's stacked control points (module docstring); ``robots``: the subset, ``None`` all."""
+
+    robots: Sequence[int] | None = field(default=None, kw_only=True)
+
+    def members(self, team: TeamState) -> Array:
+        """The indices of the robots this task acts on (checked against the team)."""
+        if self.robots is None:
+            return np.arange(team.size)
+        idx = np.asarray(self.robots, dtype=np.int64).reshape(-1)
+        if idx.size == 0 or idx.min() < 0 or idx.max() >= team.size or np.unique(idx).size != idx.size:
+            raise InputError(
+                f"task {self.label!r}: robots must be distinct indices in 0..{team.size - 1}, got {list(self.robots)}"
+            )
+        return idx
+
+    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+        r""":math:`A = J_\sigma J_p`, :math:`b = \dot\sigma_d + \Lambda(\sigma_d - \sigma)` (Eq. 5)."""
+        sigma, J, err, dot = self.evaluate(team).arrays(columns=2 * team.size)
+        A = J @ team.jacobian
+        b = dot + _per_row(self.gain, sigma.shape[0], "gain", self.label) * err
+        return Rows(A, b, _no_rows(team.n), _NO_RHS)
+
+    def signal(self, team: TeamState) -> tuple[float, Array]:  # type: ignore[override]
+        sigma, J, _, _ = self.evaluate(team).arrays(columns=2 * team.size)
+        if sigma.shape[0] != 1:
+            raise InputError(
+                f"task {self.label!r}: an activation needs a scalar task variable, it has {sigma.shape[0]}"
+            )
+        return float(sigma[0]), J[0] @ team.jacobian
+
+
+def _selector_rows(members: Array, N: int, weight: float = 1.0) -> Array:
+    r""":math:`w \sum_{i \in S} E_i`, shape ``(2, 2N)``."""
+    J = np.zeros((2, 2 * N))
+    for i in members:
+        J[0, 2 * i] = J[1, 2 * i + 1] = weight
+    return J
+
+
+@dataclass
+class Barycenter(TeamTask):
+    """The barycenter of the robots to ``goal`` [m] (moving at ``goal_velocity`` [m/s])."""
+
+    goal: ArrayLike = (0.0, 0.0)
+    goal_velocity: ArrayLike | None = None
+
+    def __post_init__(self) -> None:
+        self.goal = np.asarray(self.goal, dtype=np.float64)
+
+    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+        S = self.members(team)
+        return TaskValue(
+            sigma=team.positions[S].mean(axis=0),
+            jacobian=_selector_rows(S, team.size, 1.0 / S.size),
+            sigma_d=self.goal,
+            sigma_d_dot=self.goal_velocity,
+        )
+
+
+@dataclass
+class Formation(TeamTask):
+    """Each robot at its ``offsets`` row [m] from the barycenter (offsets centred on their mean)."""
+
+    offsets: ArrayLike = ()
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.offsets, dtype=np.float64)
+        if d.ndim != 2 or d.shape[1] != 2 or d.shape[0] < 2:
+            raise InputError(f"task {self.label!r}: offsets must have shape (N, 2) with N >= 2, got {d.shape}")
+        self.offsets = d - d.mean(axis=0)  # a shape about the barycenter: its own mean is zero
+
+    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+        S = self.members(team)
+        d = np.asarray(self.offsets)
+        if d.shape[0] != S.size:
+            raise InputError(f"task {self.label!r}: {d.shape[0]} offsets for {S.size} robots")
+        N = team.size
+        Jb = _selector_rows(S, N, 1.0 / S.size)
+        J = np.zeros((2 * S.size, 2 * N))
+        for k, i in enumerate(S):
+            J[2 * k : 2 * k + 2] = -Jb
+            J[2 * k, 2 * i] += 1.0
+            J[2 * k + 1, 2 * i + 1] += 1.0
+        sigma = (team.positions[S] - team.positions[S].mean(axis=0)).reshape(-1)
+        return TaskValue(sigma=sigma, jacobian=J, sigma_d=d.reshape(-1))
+
+
+@dataclass
+class EdgeFormation(TeamTask):
+    r"""On each edge ``(i, j, (dx, dy))``: :math:`p_i - p_j \to (dx, dy)` [m]."""
+
+    edges: Sequence[tuple[int, int, ArrayLike]] = ()
+
+    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+        N = team.size
+        if not self.edges:
+            raise InputError(f"task {self.label!r}: no edges")
+        J = np.zeros((2 * len(self.edges), 2 * N))
+        sigma = np.empty(2 * len(self.edges))
+        target = np.empty(2 * len(self.edges))
+        for k, (i, j, d) in enumerate(self.edges):
+            if not (0 <= i < N and 0 <= j < N) or i == j:
+                raise InputError(f"task {self.label!r}: edge {k} ({i}, {j}) needs two robots in 0..{N - 1}")
+            J[2 * k, 2 * i] = J[2 * k + 1, 2 * i + 1] = 1.0
+            J[2 * k, 2 * j] = J[2 * k + 1, 2 * j + 1] = -1.0
+            sigma[2 * k : 2 * k + 2] = team.positions[i] - team.positions[j]
+            target[2 * k : 2 * k + 2] = np.asarray(d, dtype=np.float64)
+        return TaskValue(sigma=sigma, jacobian=J, sigma_d=target)
+
+
+@dataclass
+class Spread(TeamTask):
+    """The robots' mean squared distance from their barycenter to ``variance`` [m²] (a compact team)."""
+
+    variance: float = 0.0
+
+    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+        S = self.members(team)
+        r = team.positions[S] - team.positions[S].mean(axis=0)
+        J = np.zeros((1, 2 * team.size))
+        for k, i in enumerate(S):
+            J[0, 2 * i : 2 * i + 2] = 2.0 * r[k] / S.size
+        return TaskValue(sigma=[float(np.sum(r * r)) / S.size], jacobian=J, sigma_d=[self.variance])
+
+
+@dataclass
+class _PairTask(TeamTask):
+    """The pairs of :math:`S` closer than ``detection_distance``, with the per-row rule of the module docstring."""
+
+    #: rows read the level below (a Controller passes v_below to rows_below)
+    reads_below: ClassVar[bool] = True
+
+    safe_distance: float = 0.06
+    detection_distance: float = 0.10
+    approaching: bool = True
+
+    def __post_init__(self) -> None:
+        if not 0 < self.safe_distance <= self.detection_distance:
+            raise InputError(
+                f"task {self.label!r}: needs 0 < safe_distance <= detection_distance, got "
+                f"{self.safe_distance} and {self.detection_distance}"
+            )
+
+    def pairs(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
+        r"""``(pairs, distances, rows)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}^T (E_i-E_j) J_p`."""
+        S = self.members(team)
+        p = team.positions[S]
+        diff = p[:, None, :] - p[None, :, :]
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+        a, b = np.nonzero(np.triu(dist < self.detection_distance, k=1))
+        pairs = [(int(S[i]), int(S[j])) for i, j in zip(a, b)]
+        sig = dist[a, b]
+        rows = np.empty((len(pairs), team.n))
+        for k, (i, j) in enumerate(pairs):
+            r = team.positions[i] - team.positions[j]
+            rhat = r / sig[k] if sig[k] > 1e-12 else np.array([1.0, 0.0])  # coincident: push along x
+            rows[k] = rhat @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
+        return pairs, sig, rows
+
+    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+        pairs, sig, _ = self.pairs(team)
+        J = np.zeros((len(pairs), 2 * team.size))
+        for k, (i, j) in enumerate(pairs):
+            r = team.positions[i] - team.positions[j]
+            rhat = r / sig[k] if sig[k] > 1e-12 else np.array([1.0, 0.0])
+            J[k, 2 * i : 2 * i + 2], J[k, 2 * j : 2 * j + 2] = rhat, -rhat
+        return TaskValue(sigma=sig, jacobian=J, sigma_d=np.full(len(pairs), self.safe_distance))
+
+    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+        return self.rows_below(team, None)
+
+    def rows_below(self, team: TeamState, below: Array | None) -> Rows:
+        """The rows in: every close pair, or (``approaching`` and ``below`` given) those it brings closer."""
+        _, sig, rows = self.pairs(team)
+        if self.approaching and below is not None and rows.shape[0]:
+            keep = rows @ below < 0.0
+            sig, rows = sig[keep], rows[keep]
+        return self._rows_of(team, sig, rows)
+
+    def _rows_of(self, team: TeamState, sig: Array, rows: Array) -> Rows:
+        raise NotImplementedError
+
+
+@dataclass
+class RobotAvoidance(_PairTask):
+    r"""NSB inter-robot avoidance, per close pair: :math:`\hat r_{ij}^T(\dot p_i - \dot p_j) = \lambda(d-\sigma_{ij})`.
+
+    (:math:`d` = ``safe_distance`` [m], :math:`\lambda` = ``gain`` [1/s].)
+    """
+
+    def _rows_of(self, team: TeamState, sig: Array, rows: Array) -> Rows:
+        lam = _per_row(self.gain, sig.shape[0], "gain", self.label)
+        return Rows(rows, lam * (self.safe_distance - sig), _no_rows(team.n), _NO_RHS)
+
+
+@dataclass
+class RobotClearance(_PairTask):
+    r"""Set-based inter-robot avoidance, per close pair: :math:`\sigma_{ij} \ge d`.
+
+    Its rows: :math:`-a_{ij} u \le \lambda(\sigma_{ij} - d)`, with :math:`a_{ij}` the pair's row.
+    """
+
+    approaching: bool = False  # an inequality row does nothing until it binds: keep every close pair
+
+    def _rows_of(self, team: TeamState, sig: Array, rows: Array) -> Rows:
+        lam = _per_row(self.gain, sig.shape[0], "gain", self.label)
+        return Rows(_no_rows(team.n), _NO_RHS, -rows, lam * (sig - self.safe_distance))
+
+
+@dataclass
+class EachRobot(TeamTask):
+    """``task`` (a single-point task) on every robot of ``robots``: its rows, one robot after the other.
+
+    Each robot's rows are in only while that robot's σ (the task's
+    :meth:`~hqp.tasks.Task.signal`) is below ``within`` and, with ``approaching``, the
+    level below drives it lower: the paper's obstacle rule, per robot. Both default
+    to the task's own :class:`~hqp.tasks.Activation` (``ObstacleAvoidance``: its
+    detection distance, approaching); the hysteresis (``release``) is not applied.
+    """
+
+    reads_below: ClassVar[bool] = True
+
+    task: Task | None = None
+    within: float | None = None
+    approaching: bool | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.task, Task) or isinstance(self.task, TeamTask):
+            raise InputError(f"EachRobot: task must be a single-point hqp.tasks.Task, got {type(self.task).__name__}")
+        act = self.task.activation  # by default the task's own rule, applied per robot
+        if self.within is None and act is not None:
+            self.within = act.within
+        if self.approaching is None:
+            self.approaching = act.approaching if act is not None else False
+        if self.approaching and self.within is None:
+            raise InputError("EachRobot: approaching needs within (the distance the rule starts at)")
+
+    @property
+    def label(self) -> str:
+        return self.name or f"{self.task.label} (each robot)"
+
+    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+        raise InputError(f"task {self.label!r}: its rows are its robots' (use rows())")
+
+    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+        return self.rows_below(team, None)
+
+    def rows_below(self, team: TeamState, below: Array | None) -> Rows:
+        """Each robot's rows of ``task`` (those the rule keeps), stacked."""
+        parts = []
+        for i in self.members(team):
+            point = team.robot(int(i))
+            if self.within is not None:
+                sigma, row = self.task.signal(point)
+                if sigma >= self.within or (self.approaching and below is not None and float(row @ below) >= 0.0):
+                    continue
+            parts.append(self.task.rows(point))
+        if not parts:
+            no = _no_rows(team.n)
+            return Rows(no, _NO_RHS, no, _NO_RHS)
+        A, b, G, h = (np.concatenate(column) for column in zip(*parts))
+        return Rows(A, b, G, h)

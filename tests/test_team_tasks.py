@@ -1,0 +1,196 @@
+"""Team tasks: Jacobians against finite differences, two-level stacks against Eq. (6), a team round an obstacle."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import hqp
+import robots
+from hqp.tasks import (
+    Barycenter,
+    EachRobot,
+    EdgeFormation,
+    Formation,
+    MoveToGoal,
+    ObstacleAvoidance,
+    ObstacleClearance,
+    RobotAvoidance,
+    RobotClearance,
+    Spread,
+    TeamState,
+)
+
+SQUARE = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+
+positions = arrays(np.float64, (4, 2), elements=st.floats(-1.0, 1.0))
+
+
+def team_tasks():
+    """Every team task with σ a smooth function of p (the pair tasks with every pair close)."""
+    return [
+        Barycenter(goal=(1.0, 0.5)),
+        Barycenter(goal=(0.0, 0.0), robots=[0, 2]),
+        Formation(offsets=SQUARE),
+        Formation(offsets=SQUARE[:3] * 2.0, robots=[3, 1, 0]),
+        EdgeFormation(edges=[(0, 1, (-0.2, 0.0)), (2, 1, (0.0, 0.2)), (3, 0, (0.0, 0.2))]),
+        Spread(variance=0.02),
+        Spread(variance=0.01, robots=[1, 2, 3]),
+        RobotAvoidance(safe_distance=0.06, detection_distance=10.0),
+    ]
+
+
+def sigma_of(task, p):
+    return np.atleast_1d(np.asarray(task.evaluate(TeamState.holonomic(p)).sigma, dtype=float))
+
+
+@settings(max_examples=40, deadline=None)
+@given(positions)
+@pytest.mark.parametrize("index", range(len(team_tasks())))
+def test_team_task_jacobians_are_the_central_differences(index, p):
+    task = team_tasks()[index]
+    distances = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(4)
+    if distances.min() < 1e-2:  # a pair's distance is not smooth where two robots meet
+        return
+    J = np.asarray(task.evaluate(TeamState.holonomic(p)).jacobian)
+    h = 1e-6
+    fd = np.zeros_like(J)
+    for c in range(8):
+        dp = np.zeros(8)
+        dp[c] = h
+        fd[:, c] = (sigma_of(task, p + dp.reshape(4, 2)) - sigma_of(task, p - dp.reshape(4, 2))) / (2 * h)
+    np.testing.assert_allclose(J, fd, atol=1e-6)
+
+
+def test_rows_act_through_each_robots_own_control_point():
+    # unicycles with offset points: A u must be the rate of σ along the robots' motion
+    cps = [robots.OffsetPoint(offset=0.02 + 0.01 * i) for i in range(4)]
+    rng = np.random.default_rng(3)
+    states = [np.array([*SQUARE[i], rng.uniform(-3, 3)]) for i in range(4)]
+    u = rng.uniform(-0.05, 0.05, 8)  # (v, omega) per robot
+
+    def team_sigma(task, ss):
+        team = TeamState.of(cps, ss)
+        return np.atleast_1d(np.asarray(task.evaluate(team).sigma, dtype=float))
+
+    def moved(h):
+        out = []
+        for i, s in enumerate(states):
+            v, w = u[2 * i : 2 * i + 2]
+            out.append(s + h * np.array([v * math.cos(s[2]), v * math.sin(s[2]), w]))
+        return out
+
+    team = TeamState.of(cps, states)
+    assert team.n == 8
+    for task in team_tasks():
+        A = task.rows(team).A
+        rate = (team_sigma(task, moved(1e-6)) - team_sigma(task, moved(-1e-6))) / 2e-6
+        np.testing.assert_allclose(A @ u, rate, atol=1e-7)
+
+
+@settings(max_examples=40, deadline=None)
+@given(positions, st.floats(0.01, 0.06))
+def test_formation_over_barycenter_is_eq_6_by_hand(p, variance):
+    # Eq. (6) in numpy: v1 + (I - J1^+ J1) v2, with J_p = I
+    for top, bottom in (
+        (Formation(offsets=SQUARE, gain=2.0), Barycenter(goal=(1.2, 0.0), gain=0.5)),
+        (Spread(variance=variance), Barycenter(goal=(-0.3, 0.4))),
+        (EdgeFormation(edges=[(0, 1, (-0.2, 0.0)), (1, 2, (0.0, -0.2))]), Formation(offsets=SQUARE)),
+    ):
+        team = TeamState.holonomic(p)
+        levels = []
+        for task in (top, bottom):
+            _, J, err, _ = task.evaluate(team).arrays(columns=8)
+            levels.append((J, task.gain * err))
+        (J1, x1), (J2, x2) = levels
+        J1p = np.linalg.pinv(J1, rcond=1e-10)
+        expected = J1p @ x1 + (np.eye(8) - J1p @ J1) @ (np.linalg.pinv(J2, rcond=1e-10) @ x2)
+        u = hqp.Controller([top, bottom], method="nsb").solve(team).u
+        np.testing.assert_allclose(u, expected, atol=1e-9)
+
+
+def test_a_pair_is_in_only_while_the_motion_below_brings_it_closer():
+    # robots 0 and 1 closer than the detection distance; the goal below moves robot 0 only
+    p = np.array([[0.0, 0.0], [0.08, 0.0], [1.0, 1.0], [2.0, 2.0]])
+    avoid = RobotAvoidance(safe_distance=0.06, detection_distance=0.10)
+    for goal, in_ in (((0.5, 0.0), True), ((-0.5, 0.0), False)):
+        ctrl = hqp.Controller([avoid, EachRobot(task=MoveToGoal(goal=goal), robots=[0])], method="nsb")
+        sol = ctrl.solve(TeamState.holonomic(p))
+        assert (["RobotAvoidance"] in ctrl.active) is in_
+        if in_:  # the pair's row holds: d/dt |p0 - p1| = lambda (d - |p0 - p1|)
+            rhat = np.array([-1.0, 0.0])
+            rate = rhat @ (sol.u[0:2] - sol.u[2:4])
+            assert rate == pytest.approx(1.0 * (0.06 - 0.08), abs=1e-12)
+    # without the rule every close pair is in
+    rows = RobotAvoidance(safe_distance=0.06, detection_distance=0.10, approaching=False).rows(TeamState.holonomic(p))
+    assert rows.A.shape == (1, 8)
+
+
+def test_each_robot_applies_the_tasks_own_rule_per_robot():
+    # robot 0 drives into the obstacle, robot 1 is within reach but drives away, robot 2 is far
+    obstacle = ObstacleAvoidance(center=(0.0, 0.0), safe_distance=0.08, detection_distance=0.10, gain=10.0)
+    each = EachRobot(task=obstacle)
+    p = np.array([[-0.09, 0.0], [0.09, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    ctrl = hqp.Controller([each, Barycenter(goal=(10.0, 0.0))], method="nsb")
+    sol = ctrl.solve(TeamState.holonomic(p))
+    rows = each.rows_below(TeamState.holonomic(p), np.tile([1.0, 0.0], 4))
+    assert rows.A.shape == (1, 8)  # robot 0's row only
+    np.testing.assert_allclose(rows.A[0], [-1.0, 0, 0, 0, 0, 0, 0, 0])
+    # robot 0's row is met: its distance grows at lambda (d - sigma)
+    assert -sol.u[0] == pytest.approx(10.0 * (0.08 - 0.09), abs=1e-12)
+
+
+@pytest.mark.parametrize("obstacle", [(0.60, 0.03), (0.60, 0.0), (0.60, -0.05), (0.55, 0.08)])
+@pytest.mark.parametrize("scheme", ["hqp, set-based", "nsb"])
+def test_a_square_team_gets_round_the_obstacle_wherever_it_is(obstacle, scheme):
+    # formation.yaml's set-up with holonomic points: 0.05 m/s per component, 50 ms steps
+    dt, v_max = 0.05, 0.05
+    if scheme == "nsb":
+        stack = [
+            EachRobot(task=ObstacleAvoidance(center=obstacle, safe_distance=0.08, detection_distance=0.10, gain=10.0)),
+            RobotAvoidance(safe_distance=0.06, detection_distance=0.10, gain=10.0),
+            Formation(offsets=SQUARE, gain=0.5),
+            Barycenter(goal=(1.2, 0.0), gain=0.1),  # the saturation scales every robot: small gains
+        ]
+    else:
+        stack = [
+            [
+                EachRobot(task=ObstacleClearance(center=obstacle, safe_distance=0.08, gain=2.0), within=0.15),
+                RobotClearance(safe_distance=0.06, detection_distance=0.15, gain=2.0),
+            ],
+            Formation(offsets=SQUARE),
+            Barycenter(goal=(1.2, 0.0)),
+        ]
+    ctrl = hqp.Controller(stack, method=scheme.split(",")[0], lb=[-v_max] * 8, ub=[v_max] * 8)
+    p = SQUARE.copy()
+    to_obstacle, to_robot = np.inf, np.inf
+    for _ in range(1400):
+        p = p + dt * ctrl.solve(TeamState.holonomic(p)).u.reshape(4, 2)
+        to_obstacle = min(to_obstacle, float(np.min(np.linalg.norm(p - obstacle, axis=1))))
+        to_robot = min(to_robot, float(np.min(np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(4))))
+    barycenter = p.mean(axis=0)
+    assert to_obstacle >= 0.08 - 1e-3
+    assert to_robot >= 0.06 - 1e-3
+    assert np.linalg.norm(barycenter - (1.2, 0.0)) < 0.02
+    assert np.sqrt(np.mean(np.sum((p - barycenter - SQUARE) ** 2, axis=1))) < 0.01
+
+
+def test_bad_team_input_is_named():
+    team = TeamState.holonomic(SQUARE)
+    with pytest.raises(hqp.InputError, match="3 offsets for 4 robots"):
+        Formation(offsets=SQUARE[:3], name="square").rows(team)
+    with pytest.raises(hqp.InputError, match=r"robots must be distinct indices in 0\.\.3"):
+        Barycenter(robots=[0, 4]).rows(team)
+    with pytest.raises(hqp.InputError, match="single-point"):
+        EachRobot(task=Barycenter())
+    with pytest.raises(hqp.InputError, match="edge 0"):
+        EdgeFormation(edges=[(1, 1, (0.0, 0.0))]).rows(team)
+    with pytest.raises(hqp.InputError, match="safe_distance <= detection_distance"):
+        RobotAvoidance(safe_distance=0.2, detection_distance=0.1)
+    with pytest.raises(hqp.InputError, match="shape"):
+        TeamState.holonomic([1.0, 2.0])
