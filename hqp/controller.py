@@ -175,6 +175,8 @@ class Controller:
         obstacle row under another level's row sees the motion that row lets through.
         """
         v, ahead = self._velocity_below(k, point)
+        if not above:  # the top level: the levels below are all there is
+            return v, ahead
         for _, _, rows in reversed(above):  # from level k - 1 up to the top, as Eq. (6) composes
             A = rows[0].A if len(rows) == 1 else np.concatenate([r.A for r in rows])
             if A.shape[0]:
@@ -193,6 +195,15 @@ class Controller:
         last = len(self.stack) - 1
         if k >= last:
             return np.zeros(point.n), None
+        lowest = self.stack[last]
+        if k + 1 == last and len(lowest) == 1 and lowest[0].activation is None and not lowest[0].reads_below:
+            rows = [lowest[0].rows(point)]  # the usual case: one task below, always in (its own velocity, Eq. 5)
+            A, b = rows[0].A, rows[0].b
+            if not A.shape[0]:
+                return np.zeros(point.n), rows  # type: ignore[return-value]
+            v = pinv_solve(A, b)
+            self._below = (last, v)  # the last level's own input: Eq. (6)'s first term when it is the lowest in
+            return v, rows  # type: ignore[return-value]
         v: Array | None = None
         ahead: list[Rows | None] | None = None
         for j in range(last, k, -1):  # from the lowest level up, as Eq. (6) composes
@@ -206,11 +217,7 @@ class Controller:
             if A.shape[0]:
                 b = parts[0].b if len(parts) == 1 else np.concatenate([r.b for r in parts])
                 v = pinv_solve(A, b) if v is None else pinv_step(A, b, v)
-        if v is None:
-            return np.zeros(point.n), ahead
-        if k + 1 == last and all(t.activation is None and not t.reads_below for t in self.stack[last]):
-            self._below = (last, v)  # the last level's own input: Eq. (6)'s first term when it is the lowest in
-        return v, ahead
+        return (np.zeros(point.n) if v is None else v), ahead
 
     def _rows_under(self, task: Task, point: PointState, motion: Array | None) -> Rows | None:
         """``task``'s rows in the motion of the levels under it (``None``: zero), ``None`` when it is out."""

@@ -147,17 +147,17 @@ class Solution:
     ) -> Solution:
         """A solution no back-end took part in (``nsb``, ``strict``, no task in), saturated by ``scale``."""
         sol = object.__new__(cls)
-        # the other fields keep their defaults, which the dataclass holds on the class
-        sol.__dict__.update(
-            u=u,
-            method=method,
-            solver=solver,
-            status=status or ("optimal" if scale == 1.0 else "optimal (saturated)"),
-            inputs=inputs,
-            optimised=optimised,
-            build_time=build_time,
-            saturation_scale=scale,
-        )
+        # the other fields keep their defaults, which the dataclass holds on the class;
+        # item by item: a third cheaper than update() with keywords, once per control step
+        d = sol.__dict__
+        d["u"] = u
+        d["method"] = method
+        d["solver"] = solver
+        d["status"] = status or ("optimal" if scale == 1.0 else "optimal (saturated)")
+        d["inputs"] = inputs
+        d["optimised"] = optimised
+        d["build_time"] = build_time
+        d["saturation_scale"] = scale
         return sol
 
     @cached_property
