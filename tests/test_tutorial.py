@@ -28,3 +28,12 @@ def test_mission_tutorial_file_runs_to_its_goal():
     assert np.hypot(*(points[-1] - np.array([0.40, -0.03]))) < 5e-3
     rock = np.array(mission.world.obstacles[1].center)
     assert np.hypot(*(points - rock).T).min() > 0.06 - 2e-3
+
+
+def test_the_team_example_keeps_its_square_and_its_distances(capsys):
+    scope = runpy.run_path(str(EXAMPLE.parent / "team_square.py"), run_name="__main__")
+    np.testing.assert_allclose(scope["barycenter"], scope["GOAL"], atol=0.02)
+    assert scope["formation_rms"] < 0.01
+    assert scope["to_obstacle"] > 0.08 - 1e-3
+    assert scope["to_robot"] > 0.06 - 1e-3
+    assert "formation RMS error" in capsys.readouterr().out
