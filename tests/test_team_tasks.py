@@ -194,3 +194,26 @@ def test_bad_team_input_is_named():
         RobotAvoidance(safe_distance=0.2, detection_distance=0.1)
     with pytest.raises(hqp.InputError, match="shape"):
         TeamState.holonomic([1.0, 2.0])
+
+
+def test_head_on_nsb_projects_the_pair_row_away_where_strict_holds_it():
+    # docs/teams.md: an obstacle straight ahead of two robots stops the first on its circle;
+    # Eq. (6) projects the pair row on the obstacle row's null space and lets the second
+    # close in, the strict recursion solves the pair row inside it
+    obstacle, dt, v_max = (0.50, 0.10), 0.05, 0.05
+    closest = {}
+    for method in ("nsb", "strict"):
+        stack = [
+            EachRobot(task=ObstacleAvoidance(center=obstacle, safe_distance=0.08, detection_distance=0.10, gain=10.0)),
+            RobotAvoidance(safe_distance=0.06, detection_distance=0.10, gain=10.0),
+            Formation(offsets=SQUARE, gain=0.5),
+            Barycenter(goal=(1.2, 0.0), gain=0.1),
+        ]
+        ctrl = hqp.Controller(stack, method=method, lb=[-v_max] * 8, ub=[v_max] * 8)
+        p, closest[method] = SQUARE.copy(), np.inf
+        for _ in range(1000):
+            p = p + dt * ctrl.solve(TeamState.holonomic(p)).u.reshape(4, 2)
+            gaps = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(4)
+            closest[method] = min(closest[method], float(gaps.min()))
+    assert closest["nsb"] < 0.05
+    assert closest["strict"] >= 0.06 - 1e-3
