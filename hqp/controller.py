@@ -5,10 +5,11 @@ side by side — the limits under it, and the :class:`HierarchySolver` it keeps 
 one step to the next. Each :meth:`Controller.solve`:
 
 1. decides which tasks are in (each task's :class:`~hqp.tasks.Activation`, read
-   against the input the level just below would ask on its own, Eq. 5; the
-   hysteresis state is kept here; a task that ``reads_below``, e.g. a team's pair
-   rows, is given that input and keeps its rows one by one), and drops the levels
-   left empty;
+   against the motion the rest of the stack would give without the task's level:
+   Eq. (6) over the levels below, then over those above as decided; on two levels,
+   the lower level's own input, Eq. 5. The hysteresis state is kept here. A task
+   that ``reads_below``, e.g. a team's pair rows, is given that motion and keeps
+   its rows one by one), and drops the levels left empty;
 2. asks every task in for its rows (:meth:`~hqp.tasks.Task.rows`) and sets them side
    by side, weighted by the tasks' ``weight``;
 3. solves the hierarchy with the limits and bounds under every level.
@@ -105,7 +106,7 @@ class Controller:
         return [_level(tasks, point, rows=rows) for _, tasks, rows in self._active(point)]
 
     def _active(self, point: PointState) -> list[tuple[int, Sequence[Task], list[Rows]]]:
-        """Per level kept, its index, its tasks that are in and their rows; sets :attr:`active`.
+        """Per level kept, its index, its tasks that are in and their rows; records them for :attr:`active`.
 
         Each task's rows are asked for once: an activation that looks at the level
         below asks for that level's rows, which its own level then reuses.

@@ -2,7 +2,8 @@ r"""Composing the active behaviours into one input: the hierarchy's methods and 
 
 Activation (all schemes, paper Sect. 5.1 a): an ``obstacle_avoidance`` task is in
 the stack only while the point is closer than its detection distance **and** the
-velocity of the level just below it points toward the obstacle. Then:
+velocity of the levels below it points toward the obstacle (missions' stacks have
+two levels: the lower level's own velocity; :mod:`hqp.tasks.activation`). Then:
 
 * ``nsb``, ``strict``, ``hqp`` — the active levels go to :class:`hqp.HierarchySolver`;
 * ``layered`` (literal subsumption) — the highest active behaviour that is not

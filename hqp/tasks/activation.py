@@ -10,8 +10,10 @@ while the goal leads away. For a task with a scalar :math:`\sigma` (a distance):
     \text{active} \iff \sigma < \sigma_{\text{within}}
     \;\wedge\; \big(\neg\text{approaching} \vee J_\sigma J_s v_{\text{below}} < 0\big),
 
-with :math:`v_{\text{below}}` the input the level just below would ask on its own
-(Eq. 5). ``release`` adds hysteresis: once active, the task stays active until
+with :math:`v_{\text{below}}` the motion the rest of the stack would give without the
+task's level: Eq. (6) over the levels below (each judged by its own rules), then over
+the levels above as they were decided. On the paper's two levels it is the input the
+level below asks on its own (Eq. 5). ``release`` adds hysteresis: once active, the task stays active until
 :math:`\sigma \ge \sigma_{\text{release}}` (and, if ``approaching``, as long as the
 motion below does not lead away), so that noise around the threshold does not make
 it blink.

@@ -32,8 +32,9 @@ task acts on (``robots``; ``None``: the whole team, :math:`|S| = N_S`):
 Per-row activation. The paper's obstacle rule — in only when closer than the
 detection distance **and** the level below drives toward it — is a rule per
 *row* in a team: each pair, each robot's obstacle. A task whose ``approaching`` is
-true reads the input the level just below would ask on its own, :math:`v_{\text{below}}`
-(a :class:`hqp.Controller` hands it over), and keeps a row :math:`a` only while
+true reads :math:`v_{\text{below}}`, the motion the rest of the stack would give
+without its level (a :class:`hqp.Controller` hands it over, see
+:mod:`hqp.tasks.activation`), and keeps a row :math:`a` only while
 :math:`a\,v_{\text{below}} < 0`. Without a controller (:func:`hqp.tasks.stack`) all
 rows within the detection distance are in.
 """
