@@ -137,9 +137,12 @@ class Controller:
                 act = task.activation
                 if act is not None:
                     key = id(task)
+                    if act.within is not None and not act.within_reach(task.signal_value(point), was.get(key, False)):
+                        was[key] = False  # out of reach: σ alone decides, and no row is made
+                        continue
                     sigma, row = task.signal(point)
-                    on = act.within_reach(sigma, was.get(key, False))
-                    if on and act.approaching:  # the rate only when the distance lets it matter
+                    on = True
+                    if act.approaching:  # the rate only when the distance lets it matter
                         if below is None:
                             below, ahead = self._motion_without(k, point, out)
                         on = float(row.dot(below)) < 0.0  # .dot: cheaper than @ on 2-vectors

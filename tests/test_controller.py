@@ -172,3 +172,19 @@ def test_within_reach_the_obstacle_is_in_only_while_the_goal_leads_toward_it():
     assert ctrl.active == [["ObstacleAvoidance"], ["MoveToGoal"]]
     ctrl.solve(holonomic(CENTER + np.array([0.05, 0.0])))  # behind it, 5 cm < 10 cm: the goal leads away
     assert ctrl.active == [["MoveToGoal"]]
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+def test_the_cheap_distance_is_the_signals(x, y):
+    # the controller tests reach with signal_value() and takes the row from signal() only when in reach
+    obstacle = ObstacleAvoidance(center=CENTER, safe_distance=SAFE)
+    point = holonomic([x, y])
+    assert obstacle.signal_value(point) == obstacle.signal(point)[0]
+    assert obstacle.signal_value(point) == pytest.approx(math.hypot(x - CENTER[0], y - CENTER[1]), abs=1e-15)
+
+    class Height(hqp.tasks.Task):  # a task with no signal_value of its own: the default reads signal()
+        def evaluate(self, point):
+            return hqp.tasks.TaskValue(sigma=[point.position[1]], jacobian=[[0.0, 1.0]])
+
+    assert Height().signal_value(point) == y

@@ -205,6 +205,10 @@ class Task(ABC):
             )
         return float(sigma[0]), J[0] @ point.pose_jacobian(J.shape[1])
 
+    def signal_value(self, point: PointState) -> float:
+        """σ of :meth:`signal` alone, what the distance half of an activation reads (a task may make it cheaper)."""
+        return self.signal(point)[0]
+
     def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
         """:meth:`rows`, when :meth:`signal` was just asked at ``point`` (a task may reuse its answer)."""
         return self.rows(point)

@@ -95,6 +95,10 @@ class ObstacleAvoidance(Task):
         dist, ux, uy = _distance_and_unit(point.position, self.center)
         return dist, _row(ux, uy, point.jacobian)
 
+    def signal_value(self, point: PointState) -> float:
+        r""":math:`\|p - p_o\|` alone: most steps of a mission are out of the detection distance."""
+        return _distance_and_unit(point.position, self.center)[0]
+
     def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
         r"""The row is the signal's: :math:`\hat r^T J_p`, at :math:`\sigma = \|p - p_o\|`."""
         b = np.array([_scalar_gain(self) * (self.safe_distance - sigma)])
