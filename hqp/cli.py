@@ -35,6 +35,21 @@ def _bad_input_exits_2():
         sys.exit(2)
 
 
+def _out_folder(out: str | None, mission: str) -> Path:
+    """``--out``, or ``out/<mission file stem>``: one folder per mission, so runs do not overwrite each other."""
+    return Path(out) if out is not None else Path("out") / Path(mission).stem
+
+
+def _no_qp(solver: str, method: str, where: str) -> None:
+    """``--solver`` given to closed-form methods only: it would be ignored, so refuse (exit 2)."""
+    click.echo(
+        f"error: --solver {solver}: {where} is {method}, which solves in closed form and uses no QP back-end; "
+        "use it with --coordination hqp or weighted",
+        err=True,
+    )
+    sys.exit(2)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="hqp")
 def main() -> None:
@@ -106,7 +121,9 @@ def _report(summary: dict) -> str:
 
 @main.command()
 @click.argument("mission", type=click.Path(dir_okay=False))
-@click.option("--out", default="out", show_default=True, type=click.Path(file_okay=False), help="Output directory.")
+@click.option(
+    "--out", type=click.Path(file_okay=False), help="Output directory.  [default: out/<the mission file's name>]"
+)
 @click.option("--seed", type=click.IntRange(min=0), help="Override simulation.seed.")
 @click.option("--coordination", type=click.Choice(METHODS), help="Override coordination.method.")
 @click.option("--solver", help="Override coordination.solver (a qpsolvers name).")
@@ -124,7 +141,9 @@ def run(mission, out, seed, coordination, solver, animation, quiet) -> None:
     with _bad_input_exits_2():
         spec = load_mission(mission)
         sim = Simulation(spec, seed=seed, coordination=coordination, solver=solver)
-    folder = Path(out)
+    if solver is not None and sim.solver_name is None:
+        _no_qp(solver, sim.method, "--coordination" if coordination else f"{mission}: coordination.method")
+    folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
     writer = outputs.TrajectoryWriter(folder / "trajectory.csv", ball=spec.world.ball is not None)
     try:
@@ -154,7 +173,9 @@ def run(mission, out, seed, coordination, solver, animation, quiet) -> None:
     show_default=True,
     help="Comma-separated methods to run side by side.",
 )
-@click.option("--out", default="out", show_default=True, type=click.Path(file_okay=False), help="Output directory.")
+@click.option(
+    "--out", type=click.Path(file_okay=False), help="Output directory.  [default: out/<the mission file's name>]"
+)
 @click.option("--seed", type=click.IntRange(min=0), help="Override simulation.seed.")
 @click.option("--solver", help="QP back-end for hqp and weighted.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
@@ -174,6 +195,12 @@ def compare(mission, coordination, out, seed, solver, quiet) -> None:
     with _bad_input_exits_2():
         spec = load_mission(mission)
         sims = {m: Simulation(spec, seed=seed, coordination=m, solver=solver) for m in methods}
+    if solver is not None:
+        using = [m for m, sim in sims.items() if sim.solver_name is not None]
+        if not using:
+            _no_qp(solver, ", ".join(methods), "--coordination")
+        if len(using) < len(methods):
+            click.echo(f"note: --solver {solver} applies to {', '.join(using)}; the others are closed forms", err=True)
     runs, code = {}, 0
     for m, sim in sims.items():
         trace, stopped, c = _simulate(sim, mission, quiet)
@@ -181,7 +208,7 @@ def compare(mission, coordination, out, seed, solver, quiet) -> None:
         code = code or c
         if c == 130:
             break  # Ctrl-C stops the whole comparison
-    folder = Path(out)
+    folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
     summaries = {
         m: outputs.summarize(spec, tr, sim.method, sim.solver_name, sim.seed, stopped=stopped)

@@ -130,6 +130,35 @@ def test_overrides_from_the_command_line(tmp_path):
     assert (summary["method"], summary["solver"]) == ("hqp", "quadprog")
 
 
+def test_a_solver_for_a_closed_form_method_is_refused_not_ignored(tmp_path):
+    # move_to_goal.yaml is nsb: a back-end would be ignored, so the command says so and exits 2
+    res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path), "--quiet", "--solver", "quadprog"])
+    assert res.exit_code == 2
+    assert "coordination.method is nsb, which solves in closed form" in res.output
+    assert not (tmp_path / "summary.json").exists()
+    # and a closed-form run records no back-end
+    res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "summary.json").read_text())["solver"] is None
+    # compare applies it where it means something, and says where
+    res = CliRunner().invoke(
+        main,
+        ["compare", str(MOVE), "--out", str(tmp_path), "--quiet", "--coordination", "nsb,hqp", "--solver", "osqp"],
+    )
+    assert res.exit_code == 0, res.output
+    assert "--solver osqp applies to hqp; the others are closed forms" in res.output
+    summaries = json.loads((tmp_path / "compare.json").read_text())
+    assert (summaries["nsb"]["solver"], summaries["hqp"]["solver"]) == (None, "osqp")
+
+
+def test_without_out_each_mission_writes_its_own_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(main, ["run", str(MOVE), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "out" / MOVE.stem / "summary.json").exists()
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [MOVE.stem]
+
+
 def test_reference_page_is_generated_from_the_schema():
     from hqp.mission.reference import markdown
 

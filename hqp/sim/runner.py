@@ -34,6 +34,9 @@ Array = NDArray[np.float64]
 #: an impact faster than this [m/s] counts as a kick
 KICK_SPEED = 0.02
 
+#: the coordination methods that solve QPs (the others are closed forms: no back-end)
+QP_METHODS = ("hqp", "weighted")
+
 
 @dataclass
 class Trace:
@@ -90,7 +93,8 @@ class Simulation:
         self.m = mission
         c = mission.coordination
         self.method = coordination or c.method
-        self.solver_name = solver if solver is not None else c.solver
+        #: the QP back-end the run uses; None for the closed-form methods, which use none
+        self.solver_name = (solver if solver is not None else c.solver) if self.method in QP_METHODS else None
         self.seed = mission.simulation.seed if seed is None else seed
         self.rng = np.random.default_rng(self.seed)
         r = mission.robot
@@ -110,7 +114,7 @@ class Simulation:
             self.cp = robots.WheelSpeeds(drive=self.drive, offset=cp.offset)
         self.robot = ROBOT_MODELS[r.model](r, self.cp, self.drive)
         self.lb, self.ub = self.cp.bounds()
-        qp_solver = self.solver_name if self.method in ("hqp", "weighted") else None
+        qp_solver = self.solver_name
         # every state's tasks, built once (what moves with the world is updated each step)
         self.tasks = {
             state: [[build_task(mission, name, spec.gains) for name in level] for level in spec.stack]
