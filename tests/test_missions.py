@@ -159,6 +159,19 @@ def test_without_out_each_mission_writes_its_own_folder(tmp_path, monkeypatch):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [MOVE.stem]
 
 
+def test_the_path_panel_says_what_its_circles_are(mission, runs):
+    import matplotlib.pyplot as plt
+
+    from hqp.sim import outputs
+
+    fig = outputs.make_figure(mission, {"nsb": runs["nsb"]})
+    try:
+        labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    finally:
+        plt.close(fig)
+    assert labels == ["obstacle", "safety distance", "detection distance", "robot", "goal"]
+
+
 def test_reference_page_is_generated_from_the_schema():
     from hqp.mission.reference import markdown
 

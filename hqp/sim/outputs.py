@@ -154,16 +154,29 @@ def write_summary(summary: dict, path: Path) -> None:
     path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
 
 
-def _circle(ax, center, radius, style, scale=100.0):
+def _circle(ax, center, radius, style, scale=100.0, label=None):
     a = np.linspace(0, 2 * np.pi, 200)
-    ax.plot(scale * (center[0] + radius * np.cos(a)), scale * (center[1] + radius * np.sin(a)), style, lw=0.8)
+    x, y = scale * (center[0] + radius * np.cos(a)), scale * (center[1] + radius * np.sin(a))
+    ax.plot(x, y, style, lw=0.8, label=label)
+
+
+#: what a task's circle means, by its line style (the task types' ``circles``)
+_CIRCLE_LABELS = {"k-": "safety distance", "k:": "detection distance"}
 
 
 def _obstacles(ax, mission: MissionSpec) -> None:
+    labelled: set[str] = set()  # each kind once in the legend
+
+    def once(label: str) -> str | None:
+        if label in labelled:
+            return None
+        labelled.add(label)
+        return label
+
     for spec in mission.tasks.values():
         for center, radius, style in spec.circles(mission):
-            ax.plot(100 * center[0], 100 * center[1], "kx")
-            _circle(ax, center, radius, style)
+            ax.plot(100 * center[0], 100 * center[1], "kx", label=once("obstacle"))
+            _circle(ax, center, radius, style, label=once(_CIRCLE_LABELS.get(style, "obstacle circle")))
 
 
 def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
@@ -171,6 +184,15 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
 
     For missions with a ball, also the ball's path and the supervisor's timeline (Fig. 15).
     """
+    import matplotlib.pyplot as plt
+
+    fig = make_figure(mission, traces)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def make_figure(mission: MissionSpec, traces: dict[str, Trace]):
+    """:func:`figure`'s matplotlib ``Figure``, not saved (the caller closes it)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -190,10 +212,12 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
             ax.plot(100 * b[:, 0], 100 * b[:, 1], "r--", lw=1, label="ball")
             ax.plot(100 * b[0, 0], 100 * b[0, 1], "ro", ms=4)
             ax.plot(100 * b[-1, 0], 100 * b[-1, 1], "ro", ms=6, mfc="none")
+        goal_label = "goal"
         for spec in mission.tasks.values():
             if has_target(spec) and not isinstance(getattr(spec, "target", None), str):  # a fixed point
                 goal = spec.goal_point(mission, None)
-                ax.plot(100 * goal[0], 100 * goal[1], "g*", ms=10)
+                ax.plot(100 * goal[0], 100 * goal[1], "g*", ms=10, label=goal_label)
+                goal_label = None
         w = mission.world
         if w.field is not None:
             f = w.field
@@ -202,6 +226,7 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
                 100 * np.array([f.y_min, f.y_min, f.y_max, f.y_max, f.y_min]),
                 "k-",
                 lw=0.6,
+                label="field",
             )
         if w.goal is not None:
             g = w.goal
@@ -210,10 +235,12 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
                 [100 * (g.center[1] - g.width / 2), 100 * (g.center[1] + g.width / 2)],
                 "g-",
                 lw=4,
+                label="goal mouth",
             )
         if w.rest is not None:
-            ax.plot(100 * w.rest[0], 100 * w.rest[1], "ks", ms=5, mfc="none")
+            ax.plot(100 * w.rest[0], 100 * w.rest[1], "ks", ms=5, mfc="none", label="rest position")
         ax.set(title=f"{mission.name}: {label}", xlabel="x [cm]", ylabel="y [cm]", aspect="equal")
+        ax.legend(fontsize=6, loc="best", framealpha=0.8)
         t = np.array(tr.t)
         cmd = np.array(tr.command)
         ax = fig.add_subplot(grid[1, j])
@@ -230,8 +257,7 @@ def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
             ax.set_yticks(range(len(names)), names, fontsize=7)
             ax.set(xlabel="t [s]", title="supervisor state")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return fig
 
 
 def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 5) -> None:
