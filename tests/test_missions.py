@@ -187,3 +187,19 @@ def test_animation_on_request(tmp_path):
     gif = (tmp_path / "animation.gif").read_bytes()
     assert gif[:6] in (b"GIF87a", b"GIF89a")
     assert len(gif) > 5_000
+
+
+def test_the_kick_animation_shows_the_field_and_the_goal_mouth(tmp_path):
+    from PIL import Image
+
+    kick = ROOT / "missions" / "kick_to_goal.yaml"
+    short = tmp_path / "short_kick.yaml"
+    text = kick.read_text()
+    assert "  duration: 40.0" in text
+    short.write_text(text.replace("  duration: 40.0", "  duration: 1.0"))
+    res = CliRunner().invoke(main, ["run", str(short), "--out", str(tmp_path), "--quiet", "--animation"])
+    assert res.exit_code == 0, res.output
+    frame = np.asarray(Image.open(tmp_path / "animation.gif").convert("RGB")).astype(int)
+    r, g, b = frame[..., 0], frame[..., 1], frame[..., 2]
+    green = (g > 100) & (r < 60) & (b < 60)  # the goal mouth, matplotlib's "g"
+    assert green.sum() > 50

@@ -179,6 +179,37 @@ def _obstacles(ax, mission: MissionSpec) -> None:
             _circle(ax, center, radius, style, label=once(_CIRCLE_LABELS.get(style, "obstacle circle")))
 
 
+def _world(ax, mission: MissionSpec) -> None:
+    """The fixed goals, the field, the goal mouth and the rest position, labelled (cm)."""
+    goal_label = "goal"
+    for spec in mission.tasks.values():
+        if has_target(spec) and not isinstance(getattr(spec, "target", None), str):  # a fixed point
+            goal = spec.goal_point(mission, None)
+            ax.plot(100 * goal[0], 100 * goal[1], "g*", ms=10, label=goal_label)
+            goal_label = None
+    w = mission.world
+    if w.field is not None:
+        f = w.field
+        ax.plot(
+            100 * np.array([f.x_min, f.x_max, f.x_max, f.x_min, f.x_min]),
+            100 * np.array([f.y_min, f.y_min, f.y_max, f.y_max, f.y_min]),
+            "k-",
+            lw=0.6,
+            label="field",
+        )
+    if w.goal is not None:
+        g = w.goal
+        ax.plot(
+            [100 * g.center[0]] * 2,
+            [100 * (g.center[1] - g.width / 2), 100 * (g.center[1] + g.width / 2)],
+            "g-",
+            lw=4,
+            label="goal mouth",
+        )
+    if w.rest is not None:
+        ax.plot(100 * w.rest[0], 100 * w.rest[1], "ks", ms=5, mfc="none", label="rest position")
+
+
 def figure(mission: MissionSpec, traces: dict[str, Trace], path: Path) -> None:
     """The paper's layout: paths (cm), linear and angular velocity over time.
 
@@ -212,33 +243,7 @@ def make_figure(mission: MissionSpec, traces: dict[str, Trace]):
             ax.plot(100 * b[:, 0], 100 * b[:, 1], "r--", lw=1, label="ball")
             ax.plot(100 * b[0, 0], 100 * b[0, 1], "ro", ms=4)
             ax.plot(100 * b[-1, 0], 100 * b[-1, 1], "ro", ms=6, mfc="none")
-        goal_label = "goal"
-        for spec in mission.tasks.values():
-            if has_target(spec) and not isinstance(getattr(spec, "target", None), str):  # a fixed point
-                goal = spec.goal_point(mission, None)
-                ax.plot(100 * goal[0], 100 * goal[1], "g*", ms=10, label=goal_label)
-                goal_label = None
-        w = mission.world
-        if w.field is not None:
-            f = w.field
-            ax.plot(
-                100 * np.array([f.x_min, f.x_max, f.x_max, f.x_min, f.x_min]),
-                100 * np.array([f.y_min, f.y_min, f.y_max, f.y_max, f.y_min]),
-                "k-",
-                lw=0.6,
-                label="field",
-            )
-        if w.goal is not None:
-            g = w.goal
-            ax.plot(
-                [100 * g.center[0]] * 2,
-                [100 * (g.center[1] - g.width / 2), 100 * (g.center[1] + g.width / 2)],
-                "g-",
-                lw=4,
-                label="goal mouth",
-            )
-        if w.rest is not None:
-            ax.plot(100 * w.rest[0], 100 * w.rest[1], "ks", ms=5, mfc="none", label="rest position")
+        _world(ax, mission)
         ax.set(title=f"{mission.name}: {label}", xlabel="x [cm]", ylabel="y [cm]", aspect="equal")
         ax.legend(fontsize=6, loc="best", framealpha=0.8)
         t = np.array(tr.t)
@@ -273,7 +278,11 @@ def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 5) -> N
     frames = range(0, len(trace.t), stride)
     fig, ax = plt.subplots(figsize=(5, 4))
     _obstacles(ax, mission)
+    _world(ax, mission)
     lo, hi = pts[:, :2].min(axis=0) - 0.1, pts[:, :2].max(axis=0) + 0.1
+    f = mission.world.field
+    if f is not None:  # the whole field in view
+        lo, hi = np.minimum(lo, [f.x_min - 0.05, f.y_min - 0.05]), np.maximum(hi, [f.x_max + 0.05, f.y_max + 0.05])
     ax.set(
         xlim=(100 * lo[0], 100 * hi[0]),
         ylim=(100 * lo[1], 100 * hi[1]),
