@@ -98,6 +98,8 @@ def _report(summary: dict) -> str:
         parts.append(f"error {1000 * r['final_error']:.1f} mm ({'reached' if r['goal_reached'] else 'not reached'})")
     for name, c in r.get("min_clearance", {}).items():
         parts.append(f"min clearance to {name} {100 * c:.2f} cm")
+        if name in r.get("inside_safe_distance", {}):
+            parts.append(f"(warning: {1000 * r['inside_safe_distance'][name]:.1f} mm inside its safe distance)")
     if "kicks" in r:
         parts.append(f"kicks {r['kicks']}, {'scored' if r['scored'] else 'not scored'}")
     t = summary["timing"]

@@ -203,3 +203,22 @@ def test_the_kick_animation_shows_the_field_and_the_goal_mouth(tmp_path):
     r, g, b = frame[..., 0], frame[..., 1], frame[..., 2]
     green = (g > 100) & (r < 60) & (b < 60)  # the goal mouth, matplotlib's "g"
     assert green.sum() > 50
+
+
+def test_a_path_inside_a_safe_distance_is_reported(tmp_path):
+    # the tutorial's rock is kept at 6 cm by a task; the quantised robot passes 0.8 mm inside
+    tutorial = ROOT / "docs" / "examples" / "my_mission.yaml"
+    spec = load_mission(tutorial)
+    trace = Simulation(spec).run()
+    rock = np.array(next(o.center for o in spec.world.obstacles if o.name == "rock"))
+    closest = np.min(np.hypot(*(np.array(trace.point) - rock).T))
+    res = CliRunner().invoke(main, ["run", str(tutorial), "--out", str(tmp_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    inside = json.loads((tmp_path / "summary.json").read_text())["result"]["inside_safe_distance"]
+    assert set(inside) == {"rock"}
+    assert inside["rock"] == pytest.approx(0.06 - closest, abs=1e-12)
+    assert f"warning: {1000 * (0.06 - closest):.1f} mm inside its safe distance" in res.output
+    # the paper's mission keeps its 8 cm: nothing to report
+    res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path / "m"), "--quiet"])
+    assert json.loads((tmp_path / "m" / "summary.json").read_text())["result"]["inside_safe_distance"] == {}
+    assert "warning" not in res.output
