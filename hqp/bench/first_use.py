@@ -112,3 +112,10 @@ def format_report(rows: list[FirstUse]) -> str:
         "ratio = process / that of a process importing numpy only"
     )
     return "\n".join(lines)
+
+
+if __name__ == "__main__":  # the core install has no CLI: python -m hqp.bench.first_use
+    from ..backends import installed_solvers
+
+    names = [s for s in installed_solvers() if not s.startswith("qpsolvers:")]
+    print(format_report(run(names, progress=lambda what: print(f"first use of {what} ...", file=sys.stderr))))

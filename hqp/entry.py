@@ -1,0 +1,38 @@
+"""The ``hqp`` command's entry point: the CLI, or a clear message when its extra is not installed.
+
+The engine (``import hqp``) needs numpy, scipy and a QP back-end only; the command
+reads mission files and draws figures, which take the ``missions`` extra.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+
+#: what the command imports beyond the engine (the ``missions`` extra)
+MISSIONS_EXTRA = ("click", "yaml", "pydantic", "matplotlib")
+
+
+def missing_extra() -> str | None:
+    """The first package of the ``missions`` extra that cannot be imported (found without importing it)."""
+    for name in MISSIONS_EXTRA:
+        if name in sys.modules:
+            if sys.modules[name] is None:  # blocked
+                return name
+        elif importlib.util.find_spec(name) is None:
+            return name
+    return None
+
+
+def main() -> None:
+    """Run the CLI; without the ``missions`` extra, say what to install and exit with 2."""
+    name = missing_extra()
+    if name is not None:
+        sys.stderr.write(
+            f"error: the hqp command needs the 'missions' extra ({name} is not installed): "
+            "pip install 'hqp-control[missions]'\n"
+        )
+        sys.exit(2)
+    from .cli import main as cli
+
+    cli()

@@ -1,0 +1,30 @@
+"""The lean core: the engine imports no CLI, YAML, schema or plotting library; the command says what it needs."""
+
+import subprocess
+import sys
+
+from hqp.entry import MISSIONS_EXTRA
+
+
+def run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
+def test_the_engine_and_its_tasks_import_none_of_the_missions_extra():
+    # a controller in a robot's stack: solve, tasks, robots; nothing of the command's
+    res = run(
+        "import sys, hqp, hqp.tasks, robots\n"
+        "hqp.solve([hqp.Level(A=[[1.0, 0.0]], b=[1.0])], method='hqp')\n"
+        f"print(sorted(m for m in {MISSIONS_EXTRA!r} if m in sys.modules))"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
+
+
+def test_without_the_missions_extra_the_command_says_what_to_install():
+    for missing in MISSIONS_EXTRA:
+        # None in sys.modules makes the import fail as if the package were not installed
+        res = run(f"import sys; sys.modules[{missing!r}] = None\nfrom hqp.entry import main; main()")
+        assert res.returncode == 2, (missing, res.stderr)
+        assert f"({missing} is not installed): pip install 'hqp-control[missions]'" in res.stderr
+        assert "Traceback" not in res.stderr
