@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
 
 from .errors import InputError
 
@@ -39,10 +40,17 @@ def _label(name: str | None) -> str:
 
 
 def _matrix(value: ArrayLike | None, what: str, label: str) -> Array | None:
+    """A checked float matrix; a ``scipy.sparse`` matrix (any format) is made dense, once, here.
+
+    The cascade works on dense arrays: sparse input is accepted so that a caller who
+    builds rows sparse (a team's) need not convert them, not (yet) exploited.
+    """
     if value is None:
         return None
+    if sparse.issparse(value):
+        value = value.toarray()
     try:
-        arr = np.array(value, dtype=np.float64)
+        arr = np.array(value, dtype=np.float64, order="C")  # one memory layout: the same bits for any input
     except (TypeError, ValueError) as exc:
         raise InputError(f"{label}: {what} must be a numeric matrix, got {type(value).__name__}") from exc
     if arr.ndim == 1:  # one row, as qpsolvers accepts it

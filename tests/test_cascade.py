@@ -152,3 +152,15 @@ def test_warm_started_solver_matches_cold_solves_over_a_sequence():
             warm = loop.solve(levels, lb=[-1, -1], ub=[1, 1])
             cold = hqp.solve(levels, solver="daqp", lb=[-1, -1], ub=[1, 1])
             assert_lexicographically_equal(warm.costs, cold.costs, TOL[solver])
+
+
+def test_sparse_rows_in_any_format_solve_as_their_dense_copies():
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(11)
+    A1, A2, G = rng.standard_normal((2, 6)), rng.standard_normal((3, 6)), rng.standard_normal((2, 6))
+    b1, b2, h = rng.standard_normal(2), rng.standard_normal(3), np.ones(2)
+    dense = hqp.solve([hqp.Level(A=A1, b=b1), hqp.Level(A=A2, b=b2, G=G, h=h)], G=G, h=h + 1.0)
+    for fmt in (sp.csr_matrix, sp.csc_matrix, sp.coo_matrix, sp.lil_matrix, sp.csr_array):
+        levels = [hqp.Level(A=fmt(A1), b=b1), hqp.Level(A=fmt(A2), b=b2, G=fmt(G), h=h)]
+        np.testing.assert_array_equal(hqp.solve(levels, G=fmt(G), h=h + 1.0).u, dense.u)
