@@ -230,6 +230,53 @@ def compare(mission, coordination, out, seed, solver, quiet) -> None:
 
 
 @main.command()
+@click.argument("mission", type=click.Path(dir_okay=False))
+@click.option("--seeds", default="0-9", show_default=True, help="Seeds to run: ranges and lists, e.g. 0-29 or 3,5,8.")
+@click.option(
+    "--out", type=click.Path(file_okay=False), help="Output directory.  [default: out/<the mission file's name>]"
+)
+@click.option("--coordination", type=click.Choice(METHODS), help="Override coordination.method.")
+@click.option("--solver", help="Override coordination.solver (a qpsolvers name).")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def sweep(mission, seeds, out, coordination, solver, quiet) -> None:
+    """Run MISSION once per seed; write sweep.csv (a row per seed) and print the counts.
+
+    Ctrl-C stops the sweep: the seeds that ran are written, the exit status is 130.
+    """
+    from .mission import load_mission
+    from .sim import Simulation
+    from .sim import sweep as sweeps
+
+    with _bad_input_exits_2():
+        seed_list = sweeps.parse_seeds(seeds)
+        spec = load_mission(mission)
+        probe = Simulation(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
+    if solver is not None and probe.solver_name is None:
+        _no_qp(solver, probe.method, "--coordination" if coordination else f"{mission}: coordination.method")
+    rows: list[dict] = []
+    code = 0
+    runs = sweeps.sweep(spec, seed_list, coordination=coordination, solver=solver)
+    label = f"{Path(mission).name} seeds"
+    try:
+        if quiet or not sys.stderr.isatty():
+            for row in runs:
+                rows.append(row)
+        else:
+            with click.progressbar(runs, length=len(seed_list), label=label, file=sys.stderr) as bar:
+                for row in bar:
+                    rows.append(row)
+    except KeyboardInterrupt:
+        code = 130  # the seeds that ran are written below
+    folder = _out_folder(out, mission)
+    folder.mkdir(parents=True, exist_ok=True)
+    sweeps.write_csv(rows, folder / "sweep.csv")
+    click.echo(f"{probe.method}: {sweeps.counts(rows)}" if rows else "no seed ran")
+    click.echo(f"wrote sweep.csv ({len(rows)} of {len(seed_list)} seeds) to {folder}")
+    if code:
+        sys.exit(code)
+
+
+@main.command()
 @click.argument("missions", nargs=-1, required=True, type=click.Path(dir_okay=False))
 def validate(missions) -> None:
     """Check mission files; report every problem with file, line and key path."""
