@@ -40,6 +40,19 @@ def _out_folder(out: str | None, mission: str) -> Path:
     return Path(out) if out is not None else Path("out") / Path(mission).stem
 
 
+def _write_mcap(spec, trace, path: Path) -> None:
+    """``run.mcap``; without the ``logs`` extra, say what to install (exit 2) — the run's other files are written."""
+    try:
+        from .sim.logs import write_mcap
+
+        write_mcap(spec, trace, path)
+    except ModuleNotFoundError as exc:
+        if exc.name != "mcap" and not (exc.name or "").startswith("mcap."):
+            raise
+        click.echo("error: --log mcap needs the 'logs' extra: pip install 'hqp-control[logs]'", err=True)
+        sys.exit(2)
+
+
 def _no_qp(solver: str, method: str, where: str) -> None:
     """``--solver`` given to closed-form methods only: it would be ignored, so refuse (exit 2)."""
     click.echo(
@@ -130,8 +143,11 @@ def _report(summary: dict) -> str:
 @click.option("--coordination", type=click.Choice(METHODS), help="Override coordination.method.")
 @click.option("--solver", help="Override coordination.solver (a qpsolvers name).")
 @click.option("--animation/--no-animation", default=None, help="Write animation.gif (default: the file's outputs).")
+@click.option(
+    "--log", "logs", multiple=True, type=click.Choice(["mcap"]), help="Also write the run as run.mcap (Foxglove)."
+)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def run(mission, out, seed, coordination, solver, animation, quiet) -> None:
+def run(mission, out, seed, coordination, solver, animation, logs, quiet) -> None:
     """Run MISSION; write trajectory.csv (as it goes), summary.json and figures to --out.
 
     Ctrl-C or a step no back-end can solve stops the run: what was simulated is
@@ -161,6 +177,9 @@ def run(mission, out, seed, coordination, solver, animation, quiet) -> None:
     if trace.t and (animation or (animation is None and spec.outputs.animation)):
         outputs.animation(spec, trace, folder / "animation.gif")
         written.append("animation.gif")
+    if "mcap" in logs:
+        _write_mcap(spec, trace, folder / "run.mcap")
+        written.append("run.mcap")
     click.echo(_report(summary))
     click.echo(f"wrote {', '.join(written)} to {folder}")
     if code:

@@ -28,3 +28,19 @@ def test_without_the_missions_extra_the_command_says_what_to_install():
         assert res.returncode == 2, (missing, res.stderr)
         assert f"({missing} is not installed): pip install 'hqp-control[missions]'" in res.stderr
         assert "Traceback" not in res.stderr
+
+
+def test_without_the_logs_extra_log_mcap_says_what_to_install(tmp_path):
+    from pathlib import Path
+
+    mission = Path(__file__).parent.parent / "missions" / "move_to_goal.yaml"
+    res = run(
+        "import sys; sys.modules['mcap'] = None\n"
+        "from hqp.cli import main\n"
+        f"main(['run', {str(mission)!r}, '--out', {str(tmp_path)!r}, '--quiet', '--log', 'mcap'])"
+    )
+    assert res.returncode == 2, res.stderr
+    assert "--log mcap needs the 'logs' extra: pip install 'hqp-control[logs]'" in res.stderr
+    assert "Traceback" not in res.stderr
+    assert (tmp_path / "trajectory.csv").exists()  # the run itself is kept
+    assert not (tmp_path / "run.mcap").exists()
