@@ -7,6 +7,7 @@ naming the file, the key path and the line; never a traceback.
 from __future__ import annotations
 
 import sys
+import time
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
@@ -83,8 +84,12 @@ def _simulate(sim, path: str, quiet: bool, on_row=None):
 
     stopped, code = None, 0
     try:
-        if quiet or not sys.stderr.isatty():
+        if quiet:
             sim.run(on_row=on_row)
+        elif not sys.stderr.isatty():  # a log, not a terminal: a line every LOG_EVERY seconds of wall time
+            sim.run(
+                progress=_log_progress(f"{Path(path).name} [{sim.method}]", sim.m.simulation.duration), on_row=on_row
+            )
         else:
             with click.progressbar(length=1000, label=f"{Path(path).name} [{sim.method}]", file=sys.stderr) as bar:
                 done = [0]
@@ -100,6 +105,27 @@ def _simulate(sim, path: str, quiet: bool, on_row=None):
     except RunFailed as exc:
         stopped, code = str(exc), 1
     return sim.trace, stopped, code
+
+
+#: seconds of wall time between two progress lines written to a log
+LOG_EVERY = 10.0
+
+
+def _log_progress(label: str, duration: float):
+    """A progress callback for a non-terminal stderr: a line at most every :data:`LOG_EVERY` s."""
+    start = last = time.monotonic()
+
+    def tick(fraction: float) -> None:
+        nonlocal last
+        now = time.monotonic()
+        if now - last >= LOG_EVERY:
+            last = now
+            rate = fraction * duration / (now - start)
+            click.echo(
+                f"{label} {100 * fraction:.0f} %, t = {fraction * duration:.1f} s, {rate:.0f}x real time", err=True
+            )
+
+    return tick
 
 
 def _report(summary: dict) -> str:

@@ -222,3 +222,17 @@ def test_a_path_inside_a_safe_distance_is_reported(tmp_path):
     res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path / "m"), "--quiet"])
     assert json.loads((tmp_path / "m" / "summary.json").read_text())["result"]["inside_safe_distance"] == {}
     assert "warning" not in res.output
+
+
+def test_a_run_into_a_log_writes_progress_lines(tmp_path, monkeypatch):
+    import hqp.cli
+
+    monkeypatch.setattr(hqp.cli, "LOG_EVERY", 0.0)  # a line at every step (10 s of wall time by default)
+    res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path)])  # not --quiet, not a terminal
+    assert res.exit_code == 0, res.output
+    lines = [line for line in res.output.splitlines() if line.startswith("move_to_goal.yaml [nsb] ")]
+    steps = len((tmp_path / "trajectory.csv").read_text().splitlines()) - 1
+    assert len(lines) == steps
+    assert lines[-1].startswith("move_to_goal.yaml [nsb] 100 %, t = 20.0 s")
+    res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path), "--quiet"])
+    assert not [line for line in res.output.splitlines() if line.startswith("move_to_goal.yaml [nsb] ")]  # --quiet
