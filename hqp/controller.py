@@ -115,6 +115,7 @@ class Controller:
         kept_tasks: list[Sequence[Task]] = []
         was = self._was_active
         self._below = None
+        self._composed: dict[int, tuple[Array | None, list[Rows | None]]] = {}  # this step's compositions below
         ahead: list[Rows | None] | None = None  # this level's rows, if the level above asked for them
         for k, tasks in enumerate(self.stack):
             known, ahead = ahead, None
@@ -208,20 +209,35 @@ class Controller:
             v = pinv_solve(A, b)
             self._below = (last, v)  # the last level's own input: Eq. (6)'s first term when it is the lowest in
             return v, rows  # type: ignore[return-value]
-        v: Array | None = None
-        ahead: list[Rows | None] | None = None
-        for j in range(last, k, -1):  # from the lowest level up, as Eq. (6) composes
-            rows = [self._rows_under(task, point, v) for task in self.stack[j]]
-            if j == k + 1:  # reused by its own level only where no rule decides them
-                ahead = [r if t.activation is None and not t.reads_below else None for t, r in zip(self.stack[j], rows)]
-            parts = [r for r in rows if r is not None]
-            if not parts:
-                continue
-            A = parts[0].A if len(parts) == 1 else np.concatenate([r.A for r in parts])
-            if A.shape[0]:
-                b = parts[0].b if len(parts) == 1 else np.concatenate([r.b for r in parts])
-                v = pinv_solve(A, b) if v is None else pinv_step(A, b, v)
+        v, rows = self._composed_below(k, point)
+        # level k + 1's rows are reused by its own level only where no rule decides them
+        ahead = [r if t.activation is None and not t.reads_below else None for t, r in zip(self.stack[k + 1], rows)]
         return (np.zeros(point.n) if v is None else v), ahead
+
+    def _composed_below(self, k: int, point: PointState) -> tuple[Array | None, list[Rows | None]]:
+        """Eq. (6) over the levels below ``k`` (``None``: zero) and level ``k + 1``'s rows, once per step each.
+
+        Level ``k + 1`` is composed on the motion below it, so every level's composition
+        is made once in a step however many levels above ask (a team's stack has several
+        rules, and its levels' pseudo-inverses are SVDs of hundreds of rows).
+        """
+        done = self._composed.get(k)
+        if done is not None:
+            return done
+        if k >= len(self.stack) - 1:
+            done = (None, [])
+        else:
+            v, _ = self._composed_below(k + 1, point)
+            rows = [self._rows_under(task, point, v) for task in self.stack[k + 1]]
+            parts = [r for r in rows if r is not None]
+            if parts:
+                A = parts[0].A if len(parts) == 1 else np.concatenate([r.A for r in parts])
+                if A.shape[0]:
+                    b = parts[0].b if len(parts) == 1 else np.concatenate([r.b for r in parts])
+                    v = pinv_solve(A, b) if v is None else pinv_step(A, b, v)
+            done = (v, rows)
+        self._composed[k] = done
+        return done
 
     def _rows_under(self, task: Task, point: PointState, motion: Array | None) -> Rows | None:
         """``task``'s rows in the motion of the levels under it (``None``: zero), ``None`` when it is out."""

@@ -154,7 +154,12 @@ def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
         if s_max2 > 0.0 and s_min2 > (rcond * rcond) * s_max2:  # full rank by rank_of's test
             r0, r1 = r.tolist()
             return np.array([(d * r0 - b * r1) / det, (a * r1 - c * r0) / det])
-    return pinv(M, damping=damping, rcond=rcond) @ r
+    # the SVD applied to r, the pseudo-inverse never formed (a team's level: hundreds of rows)
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    k = rank_of(s, rcond)
+    sk = s[:k]
+    inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
+    return Vt[:k].T @ (inv * (U[:, :k].T @ r))
 
 
 def pinv_step(M: Array, r: Array, u: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
