@@ -36,6 +36,9 @@ def _bad_input_exits_2():
         sys.exit(2)
 
 
+_SET_HELP = "Override a key of the file (repeatable), e.g. simulation.duration=10; recorded in summary.json."
+
+
 def _out_folder(out: str | None, mission: str) -> Path:
     """``--out``, or ``out/<mission file stem>``: one folder per mission, so runs do not overwrite each other."""
     return Path(out) if out is not None else Path("out") / Path(mission).stem
@@ -172,8 +175,9 @@ def _report(summary: dict) -> str:
 @click.option(
     "--log", "logs", multiple=True, type=click.Choice(["mcap"]), help="Also write the run as run.mcap (Foxglove)."
 )
+@click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE", help=_SET_HELP)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def run(mission, out, seed, coordination, solver, animation, logs, quiet) -> None:
+def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) -> None:
     """Run MISSION; write trajectory.csv (as it goes), summary.json and figures to --out.
 
     Ctrl-C or a step no back-end can solve stops the run: what was simulated is
@@ -183,7 +187,7 @@ def run(mission, out, seed, coordination, solver, animation, logs, quiet) -> Non
     from .sim import Simulation, outputs
 
     with _bad_input_exits_2():
-        spec = load_mission(mission)
+        spec = load_mission(mission, sets)
         sim = Simulation(spec, seed=seed, coordination=coordination, solver=solver)
     if solver is not None and sim.solver_name is None:
         _no_qp(solver, sim.method, "--coordination" if coordination else f"{mission}: coordination.method")
@@ -195,6 +199,7 @@ def run(mission, out, seed, coordination, solver, animation, logs, quiet) -> Non
     finally:
         writer.close()
     summary = outputs.summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
+    summary["overrides"] = list(sets)  # what the run changed from the file
     outputs.write_summary(summary, folder / "summary.json")
     written = ["trajectory.csv", "summary.json"]
     if trace.t and spec.outputs.figures:
@@ -225,8 +230,9 @@ def run(mission, out, seed, coordination, solver, animation, logs, quiet) -> Non
 )
 @click.option("--seed", type=click.IntRange(min=0), help="Override simulation.seed.")
 @click.option("--solver", help="QP back-end for hqp and weighted.")
+@click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE", help=_SET_HELP)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def compare(mission, coordination, out, seed, solver, quiet) -> None:
+def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     """Run MISSION under several coordination schemes; one figure with them side by side."""
     import json
 
@@ -240,7 +246,7 @@ def compare(mission, coordination, out, seed, solver, quiet) -> None:
             f"expected names among {', '.join(METHODS)}, found {coordination!r}", param_hint="--coordination"
         )
     with _bad_input_exits_2():
-        spec = load_mission(mission)
+        spec = load_mission(mission, sets)
         sims = {m: Simulation(spec, seed=seed, coordination=m, solver=solver) for m in methods}
     if solver is not None:
         using = [m for m, sim in sims.items() if sim.solver_name is not None]
@@ -282,8 +288,9 @@ def compare(mission, coordination, out, seed, solver, quiet) -> None:
 )
 @click.option("--coordination", type=click.Choice(METHODS), help="Override coordination.method.")
 @click.option("--solver", help="Override coordination.solver (a qpsolvers name).")
+@click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE", help=_SET_HELP)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(mission, seeds, out, coordination, solver, quiet) -> None:
+def sweep(mission, seeds, out, coordination, solver, sets, quiet) -> None:
     """Run MISSION once per seed; write sweep.csv (a row per seed) and print the counts.
 
     Ctrl-C stops the sweep: the seeds that ran are written, the exit status is 130.
@@ -294,7 +301,7 @@ def sweep(mission, seeds, out, coordination, solver, quiet) -> None:
 
     with _bad_input_exits_2():
         seed_list = sweeps.parse_seeds(seeds)
-        spec = load_mission(mission)
+        spec = load_mission(mission, sets)
         probe = Simulation(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
     if solver is not None and probe.solver_name is None:
         _no_qp(solver, probe.method, "--coordination" if coordination else f"{mission}: coordination.method")

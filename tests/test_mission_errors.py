@@ -184,3 +184,37 @@ def test_mutated_missions_give_a_clear_error_or_run(mutations):
         return
     with contextlib.suppress(HQPError):  # a clear error from the engine (an unknown solver name) is acceptable
         Simulation(short).run()
+
+
+def test_set_overrides_a_key_and_the_summary_records_it(tmp_path):
+    import json
+
+    mission = Path(__file__).parent.parent / "missions" / "move_to_goal.yaml"
+    args = ["run", str(mission), "--out", str(tmp_path), "--quiet"]
+    res = CliRunner().invoke(main, [*args, "--set", "simulation.duration=2.5", "--set", "robot.pose.1=0.01"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["duration"], summary["steps"]) == (2.5, 51)
+    assert summary["overrides"] == ["simulation.duration=2.5", "robot.pose.1=0.01"]
+    first = (tmp_path / "trajectory.csv").read_text().splitlines()[1].split(",")
+    assert float(first[2]) == 0.01  # y of the start pose
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("simulation.duration=-1", "simulation.duration: expected greater than 0, found -1 (the value given by --set)"),
+        ("robot.pose.x=1", "robot.pose is a list, which has no item 'x'"),
+        ("robot.v_max.a=1", "robot.v_max is not a mapping or a list in the file"),
+        ("no_equals_sign", "expected key.path=value"),
+        ("tasks.obstacle_avoidance.gain=!!python/object:os.system [ls]", "tags that build objects are not allowed"),
+        ("robot.colour=red", "robot.colour"),
+    ],
+)
+def test_a_bad_override_is_named_and_exits_2(tmp_path, override, message):
+    mission = Path(__file__).parent.parent / "missions" / "move_to_goal.yaml"
+    res = CliRunner().invoke(main, ["run", str(mission), "--out", str(tmp_path), "--quiet", "--set", override])
+    assert res.exit_code == 2
+    assert message in res.output
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "summary.json").exists()

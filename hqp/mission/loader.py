@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import difflib
 import reprlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -337,8 +338,44 @@ def _check_graph(root: yaml.Node | None, file: str) -> None:
         )
 
 
-def parse_mission(text: str, file: str = "<mission>") -> MissionSpec:
-    """Validate mission text; raises :class:`MissionError` listing every problem found."""
+def parse_override(text: str) -> tuple[tuple[str | int, ...], Any]:
+    """``"key.path=value"`` (``--set``): the key path (list items by index) and the value, read as YAML data."""
+    key, sep, value = text.partition("=")
+    parts = tuple(int(p) if p.isdigit() else p for p in key.strip().split("."))
+    if not sep or not key.strip() or any(p == "" for p in parts):
+        raise MissionError("--set", [Problem("", None, f"expected key.path=value, found {_found(text)}")])
+    root, data = _yaml(value, "--set")
+    del root
+    return parts, data
+
+
+def _apply(data: dict, key: tuple[str | int, ...], value: Any) -> str | None:
+    """Set ``data[key] = value``, making missing mappings on the way; a message when the path cannot exist."""
+    node: Any = data
+    for i, part in enumerate(key[:-1]):
+        if isinstance(node, dict):
+            node = node.setdefault(part, {}) if not isinstance(part, int) else None
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        else:
+            node = None
+        if node is None or not isinstance(node, (dict, list)):
+            return f"{_path(key[: i + 1])} is not a mapping or a list in the file"
+    last = key[-1]
+    in_mapping = isinstance(node, dict) and not isinstance(last, int)
+    if not (in_mapping or (isinstance(node, list) and isinstance(last, int) and last < len(node))):
+        what = "a list" if isinstance(node, list) else "a mapping"
+        return f"{_path(key[:-1]) or 'the file'} is {what}, which has no item {last!r}"
+    node[last] = value
+    return None
+
+
+def parse_mission(text: str, file: str = "<mission>", overrides: Sequence[str] = ()) -> MissionSpec:
+    """Validate mission text; raises :class:`MissionError` listing every problem found.
+
+    ``overrides`` are ``--set key.path=value`` strings, applied to the file's data
+    before it is validated; a problem they cause is reported as ``--set``'s, not the file's.
+    """
     if len(text) > MAX_BYTES:
         raise MissionError(
             file, [Problem("", None, f"the file has {len(text)} characters; mission files are limited to {MAX_BYTES}")]
@@ -348,22 +385,38 @@ def parse_mission(text: str, file: str = "<mission>") -> MissionSpec:
         raise MissionError(file, [Problem("", None, "the file is empty: expected a mapping of sections")])
     if not isinstance(data, dict):
         raise MissionError(file, [Problem("", 1, f"expected a mapping of sections, found {type(data).__name__}")])
+    changed = []
+    for text_ in overrides:
+        key, value = parse_override(text_)
+        why = _apply(data, key, value)
+        if why is not None:
+            raise MissionError(file, [Problem(_path(key), None, f"--set {text_}: {why}")])
+        changed.append(_path(key))
     try:
         mission = MissionSpec.model_validate(data)
     except ValidationError as err:
-        problems = _from_pydantic(err, root)
+        problems = [_from_override(p, changed) for p in _from_pydantic(err, root)]
         if len(problems) > MAX_PROBLEMS:
             more = len(problems) - MAX_PROBLEMS
             problems = [*problems[:MAX_PROBLEMS], Problem("", None, f"... and {more} more problems")]
         raise MissionError(file, problems) from None
     refs = _cross_references(mission)
     if refs:
-        raise MissionError(file, [Problem(_path(loc), _line(root, loc), msg) for loc, msg in refs][:MAX_PROBLEMS])
+        problems = [_from_override(Problem(_path(loc), _line(root, loc), msg), changed) for loc, msg in refs]
+        raise MissionError(file, problems[:MAX_PROBLEMS])
     return mission
 
 
-def load_mission(path: str | Path) -> MissionSpec:
-    """Read and validate a mission file (at most :data:`MAX_BYTES`)."""
+def _from_override(problem: Problem, changed: list[str]) -> Problem:
+    """A problem at or under a key ``--set`` replaced: no file line (the value is not the file's)."""
+    for key in changed:
+        if problem.path == key or problem.path.startswith((key + ".", key + "[")):
+            return Problem(problem.path, None, f"{problem.message} (the value given by --set)")
+    return problem
+
+
+def load_mission(path: str | Path, overrides: Sequence[str] = ()) -> MissionSpec:
+    """Read and validate a mission file (at most :data:`MAX_BYTES`), with ``--set`` overrides."""
     p = Path(path)
     try:
         size = p.stat().st_size
@@ -381,4 +434,4 @@ def load_mission(path: str | Path) -> MissionSpec:
         raise MissionError(str(p), [Problem("", None, f"not UTF-8 text (byte {exc.start})")]) from None
     except OSError as exc:
         raise MissionError(str(p), [Problem("", None, f"cannot read: {exc.strerror or exc}")]) from None
-    return parse_mission(text, str(p))
+    return parse_mission(text, str(p), overrides)
