@@ -289,8 +289,10 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
 @click.option("--coordination", type=click.Choice(METHODS), help="Override coordination.method.")
 @click.option("--solver", help="Override coordination.solver (a qpsolvers name).")
 @click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE", help=_SET_HELP)
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1), help="Local worker processes.")
+@click.option("--dask", "dask_address", help="Run on a Dask cluster: its scheduler address (tcp://host:8786).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(mission, seeds, out, coordination, solver, sets, quiet) -> None:
+def sweep(mission, seeds, out, coordination, solver, sets, workers, dask_address, quiet) -> None:
     """Run MISSION once per seed; write sweep.csv (a row per seed) and print the counts.
 
     Ctrl-C stops the sweep: the seeds that ran are written, the exit status is 130.
@@ -307,7 +309,15 @@ def sweep(mission, seeds, out, coordination, solver, sets, quiet) -> None:
         _no_qp(solver, probe.method, "--coordination" if coordination else f"{mission}: coordination.method")
     rows: list[dict] = []
     code = 0
-    runs = sweeps.sweep(spec, seed_list, coordination=coordination, solver=solver)
+    runs = sweeps.sweep(
+        mission,
+        seed_list,
+        overrides=sets,
+        coordination=coordination,
+        solver=solver,
+        workers=workers,
+        dask=dask_address,
+    )
     label = f"{Path(mission).name} seeds"
     try:
         if quiet or not sys.stderr.isatty():
@@ -319,6 +329,7 @@ def sweep(mission, seeds, out, coordination, solver, sets, quiet) -> None:
                     rows.append(row)
     except KeyboardInterrupt:
         code = 130  # the seeds that ran are written below
+    rows.sort(key=lambda row: seed_list.index(row["seed"]))  # the seeds' order, however they finished
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
     sweeps.write_csv(rows, folder / "sweep.csv")

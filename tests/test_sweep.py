@@ -56,3 +56,43 @@ def test_bad_seeds_exit_2(tmp_path):
     res = CliRunner().invoke(main, ["sweep", str(KICK), "--seeds", "9-1", "--out", str(tmp_path)])
     assert res.exit_code == 2
     assert "runs backwards" in res.output
+
+
+def test_a_seeds_row_is_the_same_in_this_process_in_a_pool_and_on_dask(tmp_path):
+    import distributed
+
+    from hqp.sim.sweep import sweep
+
+    def rows(**where):
+        out = sorted(sweep(KICK, [2, 0, 5], overrides=["simulation.duration=10"], **where), key=lambda r: r["seed"])
+        for row in out:
+            row.pop("mean_step_time")  # the only column that depends on where and when it ran
+        return out
+
+    here = rows()
+    assert [r["seed"] for r in here] == [0, 2, 5]
+    assert rows(workers=2) == here
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
+        assert rows(dask=client) == here
+
+
+def test_the_csv_is_in_the_order_of_the_seeds_asked(tmp_path):
+    res = CliRunner().invoke(
+        main,
+        [
+            "sweep",
+            str(KICK),
+            "--seeds",
+            "4,1,3",
+            "--workers",
+            "2",
+            "--set",
+            "simulation.duration=5",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert [int(r["seed"]) for r in csv.DictReader((tmp_path / "sweep.csv").open())] == [4, 1, 3]

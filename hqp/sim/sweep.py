@@ -13,10 +13,11 @@ from __future__ import annotations
 import csv
 import re
 from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import Any
 
 from ..errors import InputError
-from ..mission.schema import MissionSpec
 from . import outputs
 from .runner import RunFailed, Simulation
 
@@ -61,27 +62,62 @@ def row_of(seed: int, summary: dict) -> dict[str, object]:
     return row
 
 
+Job = tuple[str, tuple[str, ...], int, "str | None", "str | None"]
+
+
+def run_seed(job: Job) -> dict[str, object]:
+    """One seed's row: ``job`` is ``(mission file, overrides, seed, coordination, solver)`` (picklable)."""
+    from ..mission import load_mission
+
+    path, overrides, seed, coordination, solver = job
+    mission = load_mission(path, overrides)
+    sim = Simulation(mission, seed=seed, coordination=coordination, solver=solver)
+    stopped = None
+    try:
+        sim.run()
+    except RunFailed as exc:
+        stopped = str(exc)
+    return row_of(seed, outputs.summarize(mission, sim.trace, sim.method, sim.solver_name, seed, stopped=stopped))
+
+
 def sweep(
-    mission: MissionSpec,
+    path: str | Path,
     seeds: Sequence[int],
     *,
+    overrides: Sequence[str] = (),
     coordination: str | None = None,
     solver: str | None = None,
+    workers: int = 1,
+    dask: Any = None,
 ) -> Iterator[dict[str, object]]:
-    """One row per seed (:func:`row_of`), yielded as each run ends, in seed order.
+    """One row per seed (:func:`row_of`), yielded as each run ends.
 
-    A run that stops on a failed step (``on_solver_failure: stop``) is a row with
-    its ``stopped``; the sweep goes on. The caller keeps what it was given if it
-    stops the sweep (Ctrl-C).
+    In this process (``workers=1``), in a pool of ``workers`` processes, or on a Dask
+    cluster (``dask``: a scheduler address or a ``distributed.Client``); rows come in
+    the order runs finish, and a seed's row is the same wherever it ran (one
+    generator per seed). A run that stops on a failed step (``on_solver_failure:
+    stop``) is a row with its ``stopped``; the sweep goes on. The caller keeps what
+    it was given if it stops the sweep (Ctrl-C).
     """
-    for seed in seeds:
-        sim = Simulation(mission, seed=seed, coordination=coordination, solver=solver)
-        stopped = None
-        try:
-            sim.run()
-        except RunFailed as exc:
-            stopped = str(exc)
-        yield row_of(seed, outputs.summarize(mission, sim.trace, sim.method, sim.solver_name, seed, stopped=stopped))
+    jobs: list[Job] = [(str(path), tuple(overrides), seed, coordination, solver) for seed in seeds]
+    if dask is not None:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+
+        client = Client(dask) if isinstance(dask, str) else dask
+        for fut in dask_completed(client.map(run_seed, jobs, pure=False)):
+            yield fut.result()
+    elif workers <= 1:
+        yield from map(run_seed, jobs)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(run_seed, job) for job in jobs]
+            try:
+                for fut in as_completed(futures):
+                    yield fut.result()
+            finally:
+                for fut in futures:  # Ctrl-C or an error: no new runs
+                    fut.cancel()
 
 
 def write_csv(rows: Iterable[dict[str, object]], path: Path) -> None:
