@@ -282,7 +282,10 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
 
 @main.command()
 @click.argument("mission", type=click.Path(dir_okay=False))
-@click.option("--seeds", default="0-9", show_default=True, help="Seeds to run: ranges and lists, e.g. 0-29 or 3,5,8.")
+@click.option("--seeds", default="0:10", show_default=True, help="Seeds: 0:30 (0 to 29), 0-29, 3,5,8, or a mix.")
+@click.option(
+    "--grid", "grids", multiple=True, metavar="KEY.PATH=V1,V2,...", help="Sweep a key over values (repeatable)."
+)
 @click.option(
     "--out", type=click.Path(file_okay=False), help="Output directory.  [default: out/<the mission file's name>]"
 )
@@ -292,10 +295,11 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1), help="Local worker processes.")
 @click.option("--dask", "dask_address", help="Run on a Dask cluster: its scheduler address (tcp://host:8786).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(mission, seeds, out, coordination, solver, sets, workers, dask_address, quiet) -> None:
-    """Run MISSION once per seed; write sweep.csv (a row per seed) and print the counts.
+def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_address, quiet) -> None:
+    """Run MISSION for every seed and grid value; sweep.csv (a row per run), report.md, sweep.png.
 
-    Ctrl-C stops the sweep: the seeds that ran are written, the exit status is 130.
+    A second call with the same --out skips the runs already in sweep.csv. Ctrl-C
+    stops the sweep: the runs that ended are written, the exit status is 130.
     """
     from .mission import load_mission
     from .sim import Simulation
@@ -303,38 +307,42 @@ def sweep(mission, seeds, out, coordination, solver, sets, workers, dask_address
 
     with _bad_input_exits_2():
         seed_list = sweeps.parse_seeds(seeds)
+        grid = [sweeps.parse_grid(g) for g in grids]
+        for key, values in grid:  # every value checked against the schema before anything runs
+            for value in values:
+                load_mission(mission, [*sets, f"{key}={value}"])
         spec = load_mission(mission, sets)
         probe = Simulation(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
+        jobs = sweeps.jobs_of(mission, seed_list, grid, overrides=sets, coordination=coordination, solver=solver)
     if solver is not None and probe.solver_name is None:
         _no_qp(solver, probe.method, "--coordination" if coordination else f"{mission}: coordination.method")
-    rows: list[dict] = []
-    code = 0
-    runs = sweeps.sweep(
-        mission,
-        seed_list,
-        overrides=sets,
-        coordination=coordination,
-        solver=solver,
-        workers=workers,
-        dask=dask_address,
-    )
-    label = f"{Path(mission).name} seeds"
-    try:
-        if quiet or not sys.stderr.isatty():
-            for row in runs:
-                rows.append(row)
-        else:
-            with click.progressbar(runs, length=len(seed_list), label=label, file=sys.stderr) as bar:
-                for row in bar:
-                    rows.append(row)
-    except KeyboardInterrupt:
-        code = 130  # the seeds that ran are written below
-    rows.sort(key=lambda row: seed_list.index(row["seed"]))  # the seeds' order, however they finished
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
-    sweeps.write_csv(rows, folder / "sweep.csv")
-    click.echo(f"{probe.method}: {sweeps.counts(rows)}" if rows else "no seed ran")
-    click.echo(f"wrote sweep.csv ({len(rows)} of {len(seed_list)} seeds) to {folder}")
+    table, grid_keys = folder / "sweep.csv", [k for k, _ in grid]
+    with _bad_input_exits_2():
+        todo, writer = sweeps.resume(table, jobs, grid_keys)
+    if len(todo) < len(jobs):
+        click.echo(f"resuming: {len(jobs) - len(todo)} of {len(jobs)} runs already in {table}", err=True)
+    code, last = 0, time.monotonic()
+    try:
+        with _bad_input_exits_2():  # a row that does not fit the file's columns (the mission changed)
+            for k, row in enumerate(sweeps.run(todo, workers=workers, dask=dask_address)):
+                writer.write(row)
+                if not quiet and time.monotonic() - last >= LOG_EVERY:  # on a terminal and into a log alike
+                    last = time.monotonic()
+                    click.echo(f"{Path(mission).name} sweep: {k + 1} of {len(todo)} runs", err=True)
+    except KeyboardInterrupt:
+        code = 130  # the runs that ended are in sweep.csv
+    finally:
+        writer.close()
+    rows = sweeps.finished_rows(table, jobs, grid_keys)
+    (folder / "report.md").write_text(sweeps.report(rows, grid_keys, Path(mission).name), encoding="utf-8")
+    written = ["sweep.csv", "report.md"]
+    if len(grid_keys) == 1 and rows:
+        sweeps.plot(rows, grid_keys[0], folder / "sweep.png")
+        written.append("sweep.png")
+    click.echo(f"{probe.method}: {sweeps.counts(rows)}" if rows else "no run ended")
+    click.echo(f"wrote {', '.join(written)} ({len(rows)} of {len(jobs)} runs) to {folder}")
     if code:
         sys.exit(code)
 
