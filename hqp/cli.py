@@ -57,6 +57,14 @@ def _write_mcap(spec, trace, path: Path) -> None:
         sys.exit(2)
 
 
+def _warn(spec, path: str) -> None:
+    """The mission's warnings (valid, likely not meant) on stderr: ``warning: file: key.path: message``."""
+    from .mission.loader import warnings_of
+
+    for message in warnings_of(spec):
+        click.echo(f"warning: {path}: {message}", err=True)
+
+
 def _no_qp(solver: str, method: str, where: str) -> None:
     """``--solver`` given to closed-form methods only: it would be ignored, so refuse (exit 2)."""
     click.echo(
@@ -189,6 +197,7 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     with _bad_input_exits_2():
         spec = load_mission(mission, sets)
         sim = Simulation(spec, seed=seed, coordination=coordination, solver=solver)
+    _warn(spec, mission)
     if solver is not None and sim.solver_name is None:
         _no_qp(solver, sim.method, "--coordination" if coordination else f"{mission}: coordination.method")
     folder = _out_folder(out, mission)
@@ -356,7 +365,8 @@ def validate(missions) -> None:
     bad = 0
     for path in missions:
         try:
-            load_mission(path)
+            spec = load_mission(path)
+            _warn(spec, path)
             click.echo(f"ok: {path}")
         except MissionError as exc:
             bad += 1

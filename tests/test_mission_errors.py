@@ -218,3 +218,20 @@ def test_a_bad_override_is_named_and_exits_2(tmp_path, override, message):
     assert message in res.output
     assert "Traceback" not in res.output
     assert not (tmp_path / "summary.json").exists()
+
+
+def test_overlapping_safety_circles_and_a_start_inside_one_are_warned_not_refused(tmp_path):
+    tutorial = Path(__file__).parent.parent / "docs" / "examples" / "my_mission.yaml"
+    res = CliRunner().invoke(main, ["validate", str(tutorial)])
+    assert res.exit_code == 0
+    # the centres (0.20, -0.05) and (0.32, 0) are 13.0 cm apart, under 8 + 6 cm
+    assert "the safety circles of 'obstacle' (8 cm) and 'rock' (6 cm) overlap: their centres are 13.0 cm apart" in (
+        res.output
+    )
+    inside = tmp_path / "inside.yaml"
+    inside.write_text(tutorial.read_text().replace("pose: [0.0, 0.0, 0.0]", "pose: [0.15, -0.05, 0.0]"))
+    res = CliRunner().invoke(main, ["run", str(inside), "--out", str(tmp_path / "o"), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert "robot.pose: the robot starts 5.0 cm from 'obstacle' (world.obstacles[0]), inside its 8 cm" in res.output
+    for shipped in sorted((Path(__file__).parent.parent / "missions").glob("*.yaml")):
+        assert "warning" not in CliRunner().invoke(main, ["validate", str(shipped)]).output, shipped

@@ -17,6 +17,7 @@ would silently keep the last). Messages show values through a bounded ``repr``.
 from __future__ import annotations
 
 import difflib
+import math
 import reprlib
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -217,6 +218,46 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
             ("robot", "preset"),
             "a differential drive, wheel-speed control or quantisation needs a preset (khepera_ii)",
         )
+    return out
+
+
+def safe_distances(mission: MissionSpec) -> dict[str, float]:
+    """Per named obstacle, the largest safe distance a task of the mission keeps from it [m]."""
+    safe: dict[str, float] = {}
+    for spec in mission.tasks.values():
+        name, d = getattr(spec, "obstacle", None), getattr(spec, "safe_distance", None)
+        if isinstance(name, str) and d is not None:
+            safe[name] = max(safe.get(name, 0.0), float(d))
+    return safe
+
+
+def warnings_of(mission: MissionSpec) -> list[str]:
+    """What is valid but likely not meant, as ``key.path: message``.
+
+    Two obstacles whose safety circles overlap leave no passage between them (a
+    robot sent between them is pushed both ways); a robot that starts inside a
+    safety circle is pushed out at the task's rate from the first step.
+    """
+    safe = safe_distances(mission)
+    obstacles = [(k, o) for k, o in enumerate(mission.world.obstacles) if o.name in safe]
+    out = []
+    for a, (i, p) in enumerate(obstacles):
+        for j, q in obstacles[a + 1 :]:
+            gap = math.dist(p.center, q.center)
+            if gap < safe[p.name] + safe[q.name]:
+                out.append(
+                    f"world.obstacles[{i}], world.obstacles[{j}]: the safety circles of {p.name!r} "
+                    f"({100 * safe[p.name]:g} cm) and {q.name!r} ({100 * safe[q.name]:g} cm) overlap: their centres "
+                    f"are {100 * gap:.1f} cm apart, so no path keeps both distances between them"
+                )
+    x, y = mission.robot.pose[:2]
+    for k, o in obstacles:
+        d = math.dist((x, y), o.center)
+        if d < safe[o.name]:
+            out.append(
+                f"robot.pose: the robot starts {100 * d:.1f} cm from {o.name!r} (world.obstacles[{k}]), inside "
+                f"its {100 * safe[o.name]:g} cm safe distance"
+            )
     return out
 
 

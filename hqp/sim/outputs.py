@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mission.loader import has_target
+from ..mission.loader import has_target, safe_distances
 from ..mission.schema import MissionSpec
 from .behaviours import Scene, target_of
 from .runner import Trace
@@ -115,16 +115,6 @@ def _solver_report(trace: Trace) -> dict:
     }
 
 
-def _safe_distances(mission: MissionSpec) -> dict[str, float]:
-    """Per named obstacle, the largest safe distance a task of the mission keeps from it [m]."""
-    safe: dict[str, float] = {}
-    for spec in mission.tasks.values():
-        name, d = getattr(spec, "obstacle", None), getattr(spec, "safe_distance", None)
-        if isinstance(name, str) and d is not None:
-            safe[name] = max(safe.get(name, 0.0), float(d))
-    return safe
-
-
 def _results(mission: MissionSpec, trace: Trace) -> dict:
     points = np.array(trace.point)
     final_state = trace.state[-1]
@@ -140,7 +130,7 @@ def _results(mission: MissionSpec, trace: Trace) -> dict:
     clearance = {o.name: float(np.min(np.hypot(*(points - np.asarray(o.center)).T))) for o in mission.world.obstacles}
     if clearance:
         result["min_clearance"] = clearance
-        safe = _safe_distances(mission)
+        safe = safe_distances(mission)
         # by how much the path went inside a safe distance a task keeps [m] (beyond 0.1 mm of round-off)
         result["inside_safe_distance"] = {
             name: safe[name] - c for name, c in clearance.items() if name in safe and c < safe[name] - 1e-4
