@@ -236,3 +236,21 @@ def test_a_run_into_a_log_writes_progress_lines(tmp_path, monkeypatch):
     assert lines[-1].startswith("move_to_goal.yaml [nsb] 100 %, t = 20.0 s")
     res = CliRunner().invoke(main, ["run", str(MOVE), "--out", str(tmp_path), "--quiet"])
     assert not [line for line in res.output.splitlines() if line.startswith("move_to_goal.yaml [nsb] ")]  # --quiet
+
+
+def test_the_kick_animation_draws_the_balls_trail(tmp_path):
+    from PIL import Image
+
+    kick = ROOT / "missions" / "kick_to_goal.yaml"
+    short = tmp_path / "kick6.yaml"
+    short.write_text(kick.read_text().replace("  duration: 40.0", "  duration: 6.0"))  # the first kick at ~3 s
+    res = CliRunner().invoke(main, ["run", str(short), "--out", str(tmp_path), "--quiet", "--animation"])
+    assert res.exit_code == 0, res.output
+    gif = Image.open(tmp_path / "animation.gif")
+
+    def red(frame: int) -> int:
+        gif.seek(frame)
+        rgb = np.asarray(gif.convert("RGB")).astype(int)
+        return int(((rgb[..., 0] > 180) & (rgb[..., 1] < 90) & (rgb[..., 2] < 90)).sum())
+
+    assert red(gif.n_frames - 1) > red(0) + 20  # the ball's disc, plus the trail it left once kicked

@@ -295,7 +295,9 @@ def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 5) -> N
         xlabel="x [cm]",
         ylabel="y [cm]",
     )
-    (path_line,) = ax.plot([], [], "b-", lw=1)
+    (path_line,) = ax.plot([], [], "b-", lw=1, label="robot")
+    (ball_line,) = ax.plot([], [], "r--", lw=0.8, label="ball")  # the ball's trail
+    balls = np.array(trace.ball) if trace.ball else None
     body = plt.Circle((0, 0), 100 * mission.robot.radius, fc="none", ec="b")
     ax.add_patch(body)
     ball = plt.Circle((0, 0), 100 * (mission.world.ball.radius if mission.world.ball else 0.01), fc="r", ec="r")
@@ -306,10 +308,11 @@ def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 5) -> N
     def draw(i):
         path_line.set_data(100 * pts[: i + 1, 0], 100 * pts[: i + 1, 1])
         body.center = (100 * pts[i, 0], 100 * pts[i, 1])
-        if trace.ball:
-            ball.center = (100 * trace.ball[i][0], 100 * trace.ball[i][1])
+        if balls is not None:
+            ball.center = (100 * balls[i, 0], 100 * balls[i, 1])
+            ball_line.set_data(100 * balls[: i + 1, 0], 100 * balls[: i + 1, 1])
         title.set_text(f"t = {trace.t[i]:.1f} s   {trace.state[i]}")
-        return path_line, body, ball, title
+        return path_line, ball_line, body, ball, title
 
     FuncAnimation(fig, draw, frames=frames, blit=False).save(path, writer=PillowWriter(fps=fps), dpi=70)
     plt.close(fig)
