@@ -307,7 +307,8 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
 def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_address, quiet) -> None:
     """Run MISSION for every seed and grid value; sweep.csv (a row per run), report.md, sweep.png.
 
-    A second call with the same --out skips the runs already in sweep.csv. Ctrl-C
+    A second call with the same --out skips the runs already in sweep.csv (made with
+    the same file, overrides, method and back-end: sweep.json records them). Ctrl-C
     stops the sweep: the runs that ended are written, the exit status is 130.
     """
     from .mission import load_mission
@@ -329,7 +330,8 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
     folder.mkdir(parents=True, exist_ok=True)
     table, grid_keys = folder / "sweep.csv", [k for k, _ in grid]
     with _bad_input_exits_2():
-        todo, writer = sweeps.resume(table, jobs, grid_keys)
+        settings = sweeps.settings_of(mission, sets, coordination, solver)
+        todo, writer = sweeps.resume(table, jobs, grid_keys, settings)
     if len(todo) < len(jobs):
         click.echo(f"resuming: {len(jobs) - len(todo)} of {len(jobs)} runs already in {table}", err=True)
     code, last = 0, time.monotonic()

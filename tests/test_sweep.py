@@ -158,3 +158,17 @@ def test_bad_sweeps_exit_2(tmp_path):
         assert res.exit_code == 2, args
         assert message in res.output
         assert "Traceback" not in res.output
+
+
+def test_a_sweep_made_with_other_settings_is_not_resumed(tmp_path):
+    base = ["sweep", str(KICK), "--seeds", "0:2", "--out", str(tmp_path), "--quiet"]
+    assert CliRunner().invoke(main, [*base, "--set", SHORT]).exit_code == 0
+    assert json.loads((tmp_path / "sweep.json").read_text())["overrides"] == [SHORT]
+    res = CliRunner().invoke(main, [*base, "--set", "simulation.duration=6"])  # other runs: not the same rows
+    assert res.exit_code == 2
+    assert "made with other settings (overrides differ)" in res.output
+    edited = tmp_path / "kick.yaml"  # the same name, other bytes
+    edited.write_text(KICK.read_text().replace("seed: 0", "seed: 0  # edited"))
+    res = CliRunner().invoke(main, ["sweep", str(edited), "--seeds", "0:2", "--set", SHORT, "--out", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "mission_sha256" in res.output

@@ -19,7 +19,9 @@ late packets change with it) and a value of each ``--grid`` key, and writes
 from __future__ import annotations
 
 import csv
+import hashlib
 import itertools
+import json
 import math
 import re
 from collections.abc import Iterator, Sequence
@@ -213,15 +215,39 @@ class CsvAppender:
             self._file.close()
 
 
-def resume(path: Path, jobs: Sequence[Job], grid_keys: Sequence[str]) -> tuple[list[Job], CsvAppender]:
+def settings_of(mission: str | Path, overrides: Sequence[str], coordination: str | None, solver: str | None) -> dict:
+    """What, besides the seeds and the grid values, makes a run: recorded beside ``sweep.csv``."""
+    text = Path(mission).read_text(encoding="utf-8")
+    return {
+        "mission": Path(mission).name,
+        "mission_sha256": hashlib.sha256(text.encode()).hexdigest(),
+        "overrides": list(overrides),
+        "coordination": coordination,
+        "solver": solver,
+    }
+
+
+def resume(
+    path: Path, jobs: Sequence[Job], grid_keys: Sequence[str], settings: dict | None = None
+) -> tuple[list[Job], CsvAppender]:
     """The jobs not yet in ``path`` and a writer appending to it.
 
     An existing file is rewritten without its torn last line (a run stopped while
-    writing); one with other columns than this sweep's is refused.
+    writing). One with other columns than this sweep's, or made with other
+    ``settings`` (the mission file's bytes, the overrides, the method and the
+    back-end, kept in ``sweep.json``), is refused: its rows are not this sweep's runs.
     """
     columns, old = read_rows(path)
     if columns and not {"seed", *grid_keys} <= set(columns):
         raise InputError(f"{path}: another sweep's rows (columns {', '.join(columns)}); use another --out")
+    recorded = path.with_suffix(".json")
+    if settings is not None:
+        if columns and recorded.exists():
+            before = json.loads(recorded.read_text(encoding="utf-8"))
+            changed = sorted(k for k in settings.keys() | before.keys() if settings.get(k) != before.get(k))
+            if changed:
+                raise InputError(f"{path}: made with other settings ({', '.join(changed)} differ); use another --out")
+        recorded.write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
     if columns:
         with path.open("w", newline="", encoding="utf-8") as f:
             writer = csv.DictWriter(f, fieldnames=columns, lineterminator="\n")
