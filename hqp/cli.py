@@ -65,6 +65,12 @@ def _warn(spec, path: str) -> None:
         click.echo(f"warning: {path}: {message}", err=True)
 
 
+def _refuse_unused_solver(solver: str | None, sim, coordination: str | None, mission: str) -> None:
+    """``--solver`` for a run whose method uses no QP back-end: refused (:func:`_no_qp`)."""
+    if solver is not None and sim.solver_name is None:
+        _no_qp(solver, sim.method, "--coordination" if coordination else f"{mission}: coordination.method")
+
+
 def _no_qp(solver: str, method: str, where: str) -> None:
     """``--solver`` given to closed-form methods only: it would be ignored, so refuse (exit 2)."""
     click.echo(
@@ -198,8 +204,7 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
         spec = load_mission(mission, sets)
         sim = Simulation(spec, seed=seed, coordination=coordination, solver=solver)
     _warn(spec, mission)
-    if solver is not None and sim.solver_name is None:
-        _no_qp(solver, sim.method, "--coordination" if coordination else f"{mission}: coordination.method")
+    _refuse_unused_solver(solver, sim, coordination, mission)
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
     writer = outputs.TrajectoryWriter(folder / "trajectory.csv", ball=spec.world.ball is not None)
@@ -324,8 +329,7 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
         spec = load_mission(mission, sets)
         probe = Simulation(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
         jobs = sweeps.jobs_of(mission, seed_list, grid, overrides=sets, coordination=coordination, solver=solver)
-    if solver is not None and probe.solver_name is None:
-        _no_qp(solver, probe.method, "--coordination" if coordination else f"{mission}: coordination.method")
+    _refuse_unused_solver(solver, probe, coordination, mission)
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
     table, grid_keys = folder / "sweep.csv", [k for k, _ in grid]

@@ -93,6 +93,7 @@ class Controller:
         # the level below's A^# b, made for an activation, is Eq. (6)'s first term only with pinv_solve's defaults
         self._reuse_below = self.solver.damping == 0.0 and self.solver.rcond == RCOND
         self._below: tuple[int, Array] | None = None  # the last velocity of a level below, by level
+        self._composed: dict[int, tuple[Array | None, list[Rows | None]]] = {}  # per step: Eq. (6) below a level
         self._kept: list[Sequence[Task]] = []  # the tasks that were in at the last solve, per level
         self._was_active: dict[int, bool] = {}
 
@@ -115,7 +116,8 @@ class Controller:
         kept_tasks: list[Sequence[Task]] = []
         was = self._was_active
         self._below = None
-        self._composed: dict[int, tuple[Array | None, list[Rows | None]]] = {}  # this step's compositions below
+        if self._composed:  # this step's compositions below, made on demand
+            self._composed.clear()
         ahead: list[Rows | None] | None = None  # this level's rows, if the level above asked for them
         for k, tasks in enumerate(self.stack):
             known, ahead = ahead, None

@@ -194,6 +194,9 @@ def test_bad_team_input_is_named():
         RobotAvoidance(safe_distance=0.2, detection_distance=0.1)
     with pytest.raises(hqp.InputError, match="shape"):
         TeamState.holonomic([1.0, 2.0])
+    for per_row in (RobotAvoidance, lambda **kw: EachRobot(task=MoveToGoal(), **kw)):
+        with pytest.raises(hqp.InputError, match="it takes no activation"):  # it would be ignored
+            per_row(activation=hqp.tasks.Activation(within=0.1))
 
 
 def test_head_on_nsb_projects_the_pair_row_away_where_strict_holds_it():

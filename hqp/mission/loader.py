@@ -261,6 +261,13 @@ def warnings_of(mission: MissionSpec) -> list[str]:
     return out
 
 
+def fixed_goal(spec: TaskType, mission: MissionSpec) -> Any:
+    """The point a task drives to when it is fixed in the file (not the ball's), else ``None`` [m]."""
+    if has_target(spec) and not isinstance(getattr(spec, "target", None), str):
+        return spec.goal_point(mission, None)  # type: ignore[attr-defined]
+    return None
+
+
 def has_target(spec: TaskType) -> bool:
     """Whether a task type drives to a point (``reached:`` conditions and the summary's goal error)."""
     return type(spec).goal_point is not TaskType.goal_point

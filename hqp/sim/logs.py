@@ -21,7 +21,7 @@ import json
 import math
 from pathlib import Path
 
-from ..mission.loader import has_target
+from ..mission.loader import fixed_goal
 from ..mission.schema import MissionSpec
 from .runner import Trace
 
@@ -91,20 +91,14 @@ def _scene(mission: MissionSpec) -> dict:
             {
                 "pose": _pose(*center),
                 "size": {"x": 2 * r, "y": 2 * r, "z": 0.001},
-                "color": colors.get(style, colors["k-"]),
+                "color": colors.get(style, RED),
             }
             for center, r, style in spec.circles(mission)
         ]
-        spheres = []
-        if has_target(spec) and not isinstance(getattr(spec, "target", None), str):
-            goal = spec.goal_point(mission, None)
-            spheres.append(
-                {
-                    "pose": _pose(*goal),
-                    "size": {"x": 0.02, "y": 0.02, "z": 0.02},
-                    "color": {"r": 0.1, "g": 0.7, "b": 0.1, "a": 1.0},
-                }
-            )
+        goal = fixed_goal(spec, mission)
+        spheres = (
+            [] if goal is None else [{"pose": _pose(*goal), "size": {"x": 0.02, "y": 0.02, "z": 0.02}, "color": GREEN}]
+        )
         if cylinders or spheres:
             entities.append(
                 {

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mission.loader import has_target, safe_distances
+from ..mission.loader import fixed_goal, has_target, safe_distances
 from ..mission.schema import MissionSpec
 from .behaviours import Scene, target_of
 from .runner import Trace
@@ -188,8 +188,8 @@ def _world(ax, mission: MissionSpec) -> None:
     """The fixed goals, the field, the goal mouth and the rest position, labelled (cm)."""
     goal_label = "goal"
     for spec in mission.tasks.values():
-        if has_target(spec) and not isinstance(getattr(spec, "target", None), str):  # a fixed point
-            goal = spec.goal_point(mission, None)
+        goal = fixed_goal(spec, mission)
+        if goal is not None:
             ax.plot(100 * goal[0], 100 * goal[1], "g*", ms=10, label=goal_label)
             goal_label = None
     w = mission.world

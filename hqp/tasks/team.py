@@ -152,6 +152,14 @@ class TeamTask(Task):
         return float(sigma[0]), J[0] @ team.jacobian
 
 
+def _no_activation(task: Task) -> None:
+    """A task with per-row rules decides its rows itself: an ``activation`` on it would be ignored."""
+    if task.activation is not None:
+        raise InputError(
+            f"task {task.label!r}: its rows are kept one by one (within, approaching); it takes no activation"
+        )
+
+
 def _selector_rows(members: Array, N: int, weight: float = 1.0) -> Array:
     r""":math:`w \sum_{i \in S} E_i`, shape ``(2, 2N)``."""
     J = np.zeros((2, 2 * N))
@@ -258,35 +266,38 @@ class _PairTask(TeamTask):
     approaching: bool = True
 
     def __post_init__(self) -> None:
+        _no_activation(self)
         if not 0 < self.safe_distance <= self.detection_distance:
             raise InputError(
                 f"task {self.label!r}: needs 0 < safe_distance <= detection_distance, got "
                 f"{self.safe_distance} and {self.detection_distance}"
             )
 
-    def pairs(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
-        r"""``(pairs, distances, rows)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}^T (E_i-E_j) J_p`."""
+    def _close(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
+        r"""``(pairs, distances, directions)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}` (k x 2)."""
         S = self.members(team)
         p = team.positions[S]
         diff = p[:, None, :] - p[None, :, :]
         dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
         a, b = np.nonzero(np.triu(dist < self.detection_distance, k=1))
-        pairs = [(int(S[i]), int(S[j])) for i, j in zip(a, b)]
         sig = dist[a, b]
+        rhat = diff[a, b] / np.maximum(sig, 1e-300)[:, None]
+        rhat[sig <= 1e-12] = (1.0, 0.0)  # coincident: push along x
+        return [(int(S[i]), int(S[j])) for i, j in zip(a, b)], sig, rhat
+
+    def pairs(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
+        r"""``(pairs, distances, rows)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}^T (E_i-E_j) J_p`."""
+        pairs, sig, rhat = self._close(team)
         rows = np.empty((len(pairs), team.n))
         for k, (i, j) in enumerate(pairs):
-            r = team.positions[i] - team.positions[j]
-            rhat = r / sig[k] if sig[k] > 1e-12 else np.array([1.0, 0.0])  # coincident: push along x
-            rows[k] = rhat @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
+            rows[k] = rhat[k] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
         return pairs, sig, rows
 
     def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
-        pairs, sig, _ = self.pairs(team)
+        pairs, sig, rhat = self._close(team)
         J = np.zeros((len(pairs), 2 * team.size))
         for k, (i, j) in enumerate(pairs):
-            r = team.positions[i] - team.positions[j]
-            rhat = r / sig[k] if sig[k] > 1e-12 else np.array([1.0, 0.0])
-            J[k, 2 * i : 2 * i + 2], J[k, 2 * j : 2 * j + 2] = rhat, -rhat
+            J[k, 2 * i : 2 * i + 2], J[k, 2 * j : 2 * j + 2] = rhat[k], -rhat[k]
         return TaskValue(sigma=sig, jacobian=J, sigma_d=np.full(len(pairs), self.safe_distance))
 
     def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
@@ -348,6 +359,7 @@ class EachRobot(TeamTask):
     approaching: bool | None = None
 
     def __post_init__(self) -> None:
+        _no_activation(self)
         if not isinstance(self.task, Task) or isinstance(self.task, TeamTask):
             raise InputError(f"EachRobot: task must be a single-point hqp.tasks.Task, got {type(self.task).__name__}")
         act = self.task.activation  # by default the task's own rule, applied per robot
