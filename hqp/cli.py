@@ -15,6 +15,7 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .bench.sets import SETS
 from .errors import HQPError
 
 
@@ -156,6 +157,12 @@ def _report(summary: dict) -> str:
         parts.append(f"min clearance to {name} {100 * c:.2f} cm")
         if name in r.get("inside_safe_distance", {}):
             parts.append(f"(warning: {1000 * r['inside_safe_distance'][name]:.1f} mm inside its safe distance)")
+    if "formation_error" in r:
+        parts.append(f"formation RMS error {1000 * r['formation_error']:.1f} mm")
+    if "min_robot_distance" in r:
+        parts.append(f"closest robots {100 * r['min_robot_distance']:.2f} cm")
+        if r.get("inside_robot_distance"):
+            parts.append(f"(warning: {1000 * r['inside_robot_distance']:.1f} mm inside their safe distance)")
     if "kicks" in r:
         parts.append(f"kicks {r['kicks']}, {'scored' if r['scored'] else 'not scored'}")
     t = summary["timing"]
@@ -198,16 +205,23 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     written, summary.json says why it stopped, and the exit status is 130 or 1.
     """
     from .mission import load_mission
-    from .sim import Simulation, outputs
+    from .sim import outputs, outputs_for, simulation_for
 
     with _bad_input_exits_2():
         spec = load_mission(mission, sets)
-        sim = Simulation(spec, seed=seed, coordination=coordination, solver=solver)
+        sim = simulation_for(spec, seed=seed, coordination=coordination, solver=solver)
     _warn(spec, mission)
     _refuse_unused_solver(solver, sim, coordination, mission)
+    if logs and spec.team is not None:
+        click.echo(f"error: --log {logs[0]}: {mission} is a team mission; logs cover one robot only", err=True)
+        sys.exit(2)
+    drawn = outputs_for(spec)
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
-    writer = outputs.TrajectoryWriter(folder / "trajectory.csv", ball=spec.world.ball is not None)
+    if spec.team is not None:
+        writer = drawn.TrajectoryWriter(folder / "trajectory.csv")
+    else:
+        writer = outputs.TrajectoryWriter(folder / "trajectory.csv", ball=spec.world.ball is not None)
     try:
         trace, stopped, code = _simulate(sim, mission, quiet, on_row=writer)
     finally:
@@ -217,10 +231,10 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     outputs.write_summary(summary, folder / "summary.json")
     written = ["trajectory.csv", "summary.json"]
     if trace.t and spec.outputs.figures:
-        outputs.figure(spec, {sim.method: trace}, folder / "figure.png")
+        drawn.figure(spec, {sim.method: trace}, folder / "figure.png")
         written.append("figure.png")
     if trace.t and (animation or (animation is None and spec.outputs.animation)):
-        outputs.animation(spec, trace, folder / "animation.gif")
+        drawn.animation(spec, trace, folder / "animation.gif")
         written.append("animation.gif")
     if "mcap" in logs:
         _write_mcap(spec, trace, folder / "run.mcap")
@@ -251,7 +265,7 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     import json
 
     from .mission import load_mission
-    from .sim import Simulation, outputs
+    from .sim import outputs, outputs_for, simulation_for
 
     methods = [m.strip() for m in coordination.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
@@ -261,7 +275,7 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
         )
     with _bad_input_exits_2():
         spec = load_mission(mission, sets)
-        sims = {m: Simulation(spec, seed=seed, coordination=m, solver=solver) for m in methods}
+        sims = {m: simulation_for(spec, seed=seed, coordination=m, solver=solver) for m in methods}
     if solver is not None:
         using = [m for m, sim in sims.items() if sim.solver_name is not None]
         if not using:
@@ -286,7 +300,7 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     traces = {m: tr for m, (_, tr, _) in runs.items() if tr.t}
     written = ["compare.json"]
     if traces:
-        outputs.figure(spec, traces, folder / "compare.png")
+        outputs_for(spec).figure(spec, traces, folder / "compare.png")
         written.insert(0, "compare.png")
     (folder / "compare.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     click.echo(f"wrote {', '.join(written)} to {folder}")
@@ -317,7 +331,7 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
     stops the sweep: the runs that ended are written, the exit status is 130.
     """
     from .mission import load_mission
-    from .sim import Simulation
+    from .sim import simulation_for
     from .sim import sweep as sweeps
 
     with _bad_input_exits_2():
@@ -327,7 +341,7 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
             for value in values:
                 load_mission(mission, [*sets, f"{key}={value}"])
         spec = load_mission(mission, sets)
-        probe = Simulation(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
+        probe = simulation_for(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
         jobs = sweeps.jobs_of(mission, seed_list, grid, overrides=sets, coordination=coordination, solver=solver)
     _refuse_unused_solver(solver, probe, coordination, mission)
     folder = _out_folder(out, mission)
@@ -403,7 +417,7 @@ def schema() -> None:
     "--set",
     "sets",
     multiple=True,
-    type=click.Choice(["missions", "random", "teams", "feasible"]),
+    type=click.Choice(SETS),
     help="Problem sets (repeatable; default all).",
 )
 @click.option("--solver", "solvers", multiple=True, help="Back-ends for method hqp (repeatable).")
@@ -449,7 +463,7 @@ def bench(out, quick, sets, solvers, presets, workers, dask_address, compare_wit
         report = run_benchmark(
             out,
             quick=quick,
-            sets=tuple(sets) or ("missions", "random", "teams", "feasible"),
+            sets=tuple(sets) or SETS,
             solvers=list(solvers) or None,
             presets=list(presets) or None,
             workers=workers,

@@ -89,7 +89,9 @@ class Controller:
         self.ub = None if ub is None else np.asarray(ub, dtype=np.float64)
         self.solver = HierarchySolver(method, solver, **options)
         self._bounds: dict[int, tuple[Array | None, Array | None]] = {}  # checked once per input size
-        self._nsb = method == "nsb"  # Eq. (6) straight on the rows (Controller._solve_nsb)
+        # Eq. (6) straight on the rows (Controller._solve_nsb), while the solver is this nsb one: a solver
+        # assigned later (Coordinator.use_solver, a recorder) is called as it is
+        self._nsb_solver = self.solver if method == "nsb" else None
         # the level below's A^# b, made for an activation, is Eq. (6)'s first term only with pinv_solve's defaults
         self._reuse_below = self.solver.damping == 0.0 and self.solver.rcond == RCOND
         self._below: tuple[int, Array] | None = None  # the last velocity of a level below, by level
@@ -282,7 +284,7 @@ class Controller:
         active = self._active(point)
         if not active:
             return _idle(point.n, self.solver)
-        if self._nsb and not self.limits:
+        if self.solver is self._nsb_solver and not self.limits:
             return self._solve_nsb(active, point, t0)
         levels = [_level(tasks, point, rows=rows) for _, tasks, rows in active]
         n = point.n

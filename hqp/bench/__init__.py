@@ -14,6 +14,7 @@ from pathlib import Path
 from .metrics import lexicographic_success, shifted_geometric_mean
 from .problems import problem_set
 from .runner import Cell, ResultsFile, reference_costs, run_cells
+from .sets import SETS
 
 __all__ = ["Cell", "lexicographic_success", "run_benchmark", "shifted_geometric_mean"]
 
@@ -59,7 +60,7 @@ def run_benchmark(
     out: str | Path,
     *,
     quick: bool = False,
-    sets: tuple[str, ...] = ("missions", "random", "teams", "feasible"),
+    sets: tuple[str, ...] = SETS,
     solvers: list[str] | None = None,
     presets: list[str] | None = None,
     workers: int = 2,

@@ -174,10 +174,10 @@ def team_problem(robots: int, seed: int = 0) -> Problem:
     )
 
 
-def mission_problem(path: Path, steps: int | None = None) -> Problem:
+def mission_problem(path: Path, steps: int | None = None, kind: str = "missions") -> Problem:
     """Every hierarchy a mission solves, in order (recorded from a run of its file)."""
     from ..mission import load_mission
-    from ..sim import Simulation
+    from ..sim import simulation_for
     from ..solver import HierarchySolver
 
     mission = load_mission(path)
@@ -185,7 +185,7 @@ def mission_problem(path: Path, steps: int | None = None) -> Problem:
         mission = mission.model_copy(
             update={"simulation": mission.simulation.model_copy(update={"duration": steps * mission.simulation.dt})}
         )
-    sim = Simulation(mission)
+    sim = simulation_for(mission)
     recorded: list[Hier] = []
     inner = sim.coordinator.solver
     method = inner.method if inner is not None else "nsb"
@@ -193,14 +193,17 @@ def mission_problem(path: Path, steps: int | None = None) -> Problem:
         method = "nsb"
 
     class Recorder(HierarchySolver):
-        def solve(self, levels, **kw):
+        """Records every hierarchy the run's controllers solve, then solves it."""
+
+        def solve_hierarchy(self, hierarchy, *, t0=None):
             recorded.append(
                 Hier(
-                    [(lv.A, lv.b, lv.G, lv.h) for lv in levels],
-                    *(None if kw.get(k) is None else np.asarray(kw[k], float) for k in ("lb", "ub", "G", "h")),
+                    [(lv.A, lv.b, lv.G, lv.h) for lv in hierarchy.levels],
+                    *(None if a is None else np.asarray(a, float) for a in (hierarchy.lb, hierarchy.ub)),
+                    *(None if a is None else np.asarray(a, float) for a in (hierarchy.G, hierarchy.h)),
                 )
             )
-            return super().solve(levels, **kw)
+            return super().solve_hierarchy(hierarchy, t0=t0)
 
     sim.coordinator.use_solver(Recorder(method) if method in ("nsb", "strict") else Recorder(method, inner.solver))
     sim.run()
@@ -208,14 +211,14 @@ def mission_problem(path: Path, steps: int | None = None) -> Problem:
     for hr in recorded:
         if hr.lb is not None and not np.isfinite(hr.lb).any():
             hr.lb = hr.ub = None
-    return Problem(f"missions/{mission.name}", "missions", recorded, {"steps": len(recorded)})
+    return Problem(f"{kind}/{mission.name}", kind, recorded, {"steps": len(recorded)})
 
 
 MISSIONS_DIR = Path(__file__).resolve().parent.parent.parent / "missions"
 
 
 def problem_set(name: str, *, quick: bool = False) -> list[Problem]:
-    """The problems of set ``name`` (``missions``, ``random``, ``teams`` or ``feasible``)."""
+    """The problems of set ``name`` (``missions``, ``team-missions``, ``random``, ``teams`` or ``feasible``)."""
     if name == "missions":
         files = (
             ["move_to_goal.yaml"]
@@ -223,6 +226,9 @@ def problem_set(name: str, *, quick: bool = False) -> list[Problem]:
             else ["move_to_goal.yaml", "kick_to_goal.yaml", "corridor.yaml", "patrol.yaml"]
         )
         return [mission_problem(MISSIONS_DIR / f, steps=100 if quick else None) for f in files]
+    if name == "team-missions":
+        files = ["formation.yaml"] if quick else ["formation.yaml", "escort.yaml", "flock.yaml"]
+        return [mission_problem(MISSIONS_DIR / f, steps=100 if quick else None, kind=name) for f in files]
     if name == "random":
         sizes = [2, 10, 50] if quick else [2, 5, 10, 20, 50, 100, 200]
         depths = [2, 4] if quick else [2, 3, 4, 6]
@@ -232,7 +238,7 @@ def problem_set(name: str, *, quick: bool = False) -> list[Problem]:
         return [team_problem(N) for N in ([2, 10] if quick else [2, 5, 10, 20, 50, 100])]
     if name == "feasible":
         return [feasible_problem(seed) for seed in range(20 if quick else 300)]
-    raise ValueError(f"unknown problem set {name!r}; expected missions, random, teams or feasible")
+    raise ValueError(f"unknown problem set {name!r}; expected missions, team-missions, random, teams or feasible")
 
 
 def save(problems: list[Problem], folder: Path) -> None:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import TIME_SHIFT, TOLERANCE, shifted_geometric_mean
+from .sets import SETS
 
 PACKAGES = [
     "hqp-control",
@@ -190,7 +191,7 @@ def recovery_table(rows: list[dict]) -> list[str]:
     share = _recovery_share(rows)
     if not share:
         return []
-    sets = [s for s in ("feasible", "missions", "random", "teams") if any(s in v for v in share.values())]
+    sets = [s for s in SETS if any(s in v for v in share.values())]
     out = [
         "## Recovery: how often the back-end missed",
         "",
@@ -251,7 +252,7 @@ def plots(rows: list[dict], folder: Path) -> list[str]:
         made.append("success.png")
     share = _recovery_share(rows)
     if share:
-        sets = [s for s in ("feasible", "missions", "random", "teams") if any(s in v for v in share.values())]
+        sets = [s for s in SETS if any(s in v for v in share.values())]
         solvers = sorted(share, key=lambda s: share[s].get("feasible", 0.0))
         fig, ax = plt.subplots(figsize=(7, 0.35 * len(solvers) * len(sets) / 2 + 1.8))
         height = 0.8 / len(sets)
@@ -321,7 +322,7 @@ def write_report(results: Path, folder: Path, *, command: str, compare_with: Pat
         "paper's saturation, a scaling, so under binding bounds they are not the constrained optimum either).",
         "",
     ]
-    for s in ("missions", "random", "teams", "feasible"):
+    for s in SETS:
         set_rows = [r for r in rows if r["set"] == s]
         if set_rows:
             lines += [f"## Set `{s}` (preset high)", "", *_table(set_rows, "high"), ""]

@@ -48,6 +48,8 @@ class Answer:
     tolerance: float  #: the accuracy of ``x`` [row units]
     failed: list[str] = field(default_factory=list)  #: the attempts before, ``"what: why"``
     relaxed: float | None = None  #: the held rows' margin, when the answer needed a wider one
+    #: the violation of the QP's rows ``x`` was accepted within [row units] (the tolerance, scaled by the rows' sizes)
+    accepted: float = 0.0
 
 
 @dataclass
@@ -127,7 +129,8 @@ class Attempts:
         x, why = _accept(qp, res, self.preset)
         if x is not None:
             name = self.backend.name
-            return Outcome(Answer(x, name, name, self.preset.tolerance), [], res.solve_time, res.iterations)
+            answer = Answer(x, name, name, self.preset.tolerance, accepted=_bound(qp, self.preset))
+            return Outcome(answer, [], res.solve_time, res.iterations)
         return self._recover(build, qp, res, why, slot=slot, relaxable=relaxable, check_feasible=check_feasible)
 
     def _recover(self, build, qp, res, why, *, slot, relaxable, check_feasible) -> Outcome:
@@ -150,7 +153,7 @@ class Attempts:
             iterations += res.iterations
             x, why = _accept(qp, res, preset)
             if x is not None:
-                answer = Answer(x, backend.name, label, preset.tolerance, failed, margin)
+                answer = Answer(x, backend.name, label, preset.tolerance, failed, margin, _bound(qp, preset))
                 return Outcome(answer, failed, solve_time, iterations)
             failed.append(f"{label}: {why}")
         return Outcome(None, failed, solve_time, iterations)
@@ -182,7 +185,11 @@ def _accept(qp: QP, res, preset: Preset) -> tuple[Array | None, str]:
     viol = qp.violation(x)
     if viol == np.inf:
         return None, "a point with NaN or inf"
-    tol = preset.tolerance
-    if viol > tol and viol > tol * (1.0 + (abs(qp.h).max() if qp.h is not None and qp.h.shape[0] else 0.0)):
-        return None, f"a point violating its constraints by {viol:.3g} (tolerance {tol:g})"
+    if viol > _bound(qp, preset):
+        return None, f"a point violating its constraints by {viol:.3g} (tolerance {preset.tolerance:g})"
     return x, ""
+
+
+def _bound(qp: QP, preset: Preset) -> float:
+    """The violation a point of ``qp`` is accepted within: the tolerance, relative to the rows' sizes."""
+    return preset.tolerance * (1.0 + (abs(qp.h).max() if qp.h is not None and qp.h.shape[0] else 0.0))

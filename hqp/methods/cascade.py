@@ -99,7 +99,7 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
     optimised = [False] * len(levels)
     solvers: list[str | None] = [None] * len(levels)
     recovered: list[Recovery] = []
-    solve_time, iterations, hold_margin = 0.0, 0, 0.0
+    solve_time, iterations, hold_margin, accepted = 0.0, 0, 0.0, 0.0
     tolerance = attempts.preset.tolerance
     for k, level in enumerate(levels):
         if Z is not None and Z.shape[1] == 0:
@@ -129,12 +129,13 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
         if build.n_held:
             hold_margin = max(hold_margin, MARGIN if answer.relaxed is None else answer.relaxed)
         tolerance = max(tolerance, answer.tolerance)
+        accepted = max(accepted, answer.accepted)
         optimised[k], solvers[k] = True, answer.path
         z = answer.x[: build.nz]
         u = u + (z if Z is None else Z @ z)
         if k + 1 < len(levels):
             Z, held = _hold(level, u, Z, held, answer.tolerance, rcond)
-    _check_hard(hierarchy, u, tolerance, attempts.backend.name, optimised)
+    _check_hard(hierarchy, u, tolerance, attempts.backend.name, optimised, accepted)
     return CascadeResult(u, optimised, tuple(solvers), tuple(recovered), solve_time, iterations, hold_margin)
 
 
@@ -305,8 +306,15 @@ def hard_violation(hierarchy: Hierarchy, u: Array) -> float:
     return v
 
 
-def _check_hard(hierarchy: Hierarchy, u: Array, tolerance: float, solver: str, optimised: list[bool]) -> None:
-    """The safety net: every level's QP held the hard rows, so the final ``u`` must too."""
+def _check_hard(
+    hierarchy: Hierarchy, u: Array, tolerance: float, solver: str, optimised: list[bool], accepted: float = 0.0
+) -> None:
+    """The safety net: every level's QP held the hard rows, so the final ``u`` must too.
+
+    Within what the levels' QP points were accepted at (``accepted``: the tolerance
+    relative to the sizes of each QP's rows, which the hard rows are among), or the
+    tolerance relative to the hard rows' own sizes, whichever is larger.
+    """
     viol = hard_violation(hierarchy, u)
     if viol <= tolerance:
         return
@@ -315,7 +323,7 @@ def _check_hard(hierarchy: Hierarchy, u: Array, tolerance: float, solver: str, o
         if arr is not None and arr.size:
             fin = arr[np.isfinite(arr)]
             scale = max(scale, 1.0 + float(np.max(np.abs(fin), initial=0.0)))
-    if viol > tolerance * scale + MARGIN * sum(optimised):
+    if viol > max(tolerance * scale, accepted) + MARGIN * sum(optimised):
         k = max(i for i, done in enumerate(optimised) if done)
         raise SolverError(
             f"level {k}: the cascade left the hard constraints violated by {viol:.3g} "

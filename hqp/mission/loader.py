@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ValidationError
 
@@ -207,17 +208,51 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
             ("coordination", "solver"),
             f"a solver applies to methods hqp and weighted, found method {m.coordination.method}",
         )
+    robot, where = (m.robot, ("robot",)) if m.robot is not None else (m.team.robot, ("team", "robot"))
     need(
-        m.robot.motor_time_constant is None or m.robot.model == "differential_drive",
-        ("robot", "motor_time_constant"),
-        f"a motor lag needs robot.model differential_drive, found {m.robot.model}",
+        robot.motor_time_constant is None or robot.model == "differential_drive",
+        (*where, "motor_time_constant"),
+        f"a motor lag needs robot.model differential_drive, found {robot.model}",
     )
-    if m.robot.model == "differential_drive" or m.robot.control_point.type == "wheels" or m.robot.quantized:
+    if robot.model == "differential_drive" or robot.control_point.type == "wheels" or robot.quantized:
         need(
-            m.robot.preset is not None,
-            ("robot", "preset"),
+            robot.preset is not None,
+            (*where, "preset"),
             "a differential drive, wheel-speed control or quantisation needs a preset (khepera_ii)",
         )
+    out += _team_references(m)
+    return out
+
+
+def _team_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
+    """A team's names, and which tasks may be used with or without one."""
+    out: list[tuple[tuple[Any, ...], str]] = []
+    if m.team is None:
+        for tname, t in m.tasks.items():
+            if t.team_only:
+                out.append((("tasks", tname, "type"), f"a {t.type} task is a team task: it needs team, not robot"))
+            if t.robots is not None:
+                out.append((("tasks", tname, "robots"), "robots applies to team missions (this one has robot)"))
+        return out
+    names = m.team.names()
+    if m.team.robots is not None:
+        first: dict[str, int] = {}
+        for i, name in enumerate(names):
+            if name in first:
+                out.append(
+                    (("team", "robots", i, "name"), f"duplicate robot name {name!r}, first at robots[{first[name]}]")
+                )
+            first.setdefault(name, i)
+    if m.world.ball is not None:
+        out.append((("world", "ball"), "a team mission has no ball (the kick missions are single-robot)"))
+    for tname, t in m.tasks.items():
+        for i, r in enumerate(t.robots or []):
+            if r not in names:
+                out.append((("tasks", tname, "robots", i), f"no robot named {r!r} in the team{near(r, names)}"))
+            elif t.robots.index(r) != i:
+                out.append((("tasks", tname, "robots", i), f"robot {r!r} is listed twice"))
+        if t.robots is not None and not t.robots:
+            out.append((("tasks", tname, "robots"), "expected at least one robot name"))
     return out
 
 
@@ -250,20 +285,40 @@ def warnings_of(mission: MissionSpec) -> list[str]:
                     f"({100 * safe[p.name]:g} cm) and {q.name!r} ({100 * safe[q.name]:g} cm) overlap: their centres "
                     f"are {100 * gap:.1f} cm apart, so no path keeps both distances between them"
                 )
-    x, y = mission.robot.pose[:2]
-    for k, o in obstacles:
-        d = math.dist((x, y), o.center)
-        if d < safe[o.name]:
+    if mission.robot is not None:
+        starts = [("robot.pose", "the robot", mission.robot.pose[:2])]
+    else:
+        key = "team.robots[{}].pose" if mission.team.robots is not None else "team.pattern ({})"
+        starts = [(key.format(i), f"robot {name!r}", pose[:2]) for i, (name, pose) in enumerate(mission.team.members())]
+    for where, who, xy in starts:
+        for k, o in obstacles:
+            d = math.dist(xy, o.center)
+            if d < safe[o.name]:
+                out.append(
+                    f"{where}: {who} starts {100 * d:.1f} cm from {o.name!r} (world.obstacles[{k}]), inside "
+                    f"its {100 * safe[o.name]:g} cm safe distance"
+                )
+    apart = [t.safe_distance for t in mission.tasks.values() if t.type in ("robot_avoidance", "robot_clearance")]
+    if mission.team is not None and apart:
+        d_min = max(apart)
+        xy = np.array([pose[:2] for _, pose in mission.team.members()])
+        names = mission.team.names()
+        gaps = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+        for i, j in zip(*np.nonzero(np.triu(gaps < d_min, k=1))):
+            if len(out) >= MAX_PROBLEMS:
+                out.append("... and more robots start too close (the run pushes them apart)")
+                break
             out.append(
-                f"robot.pose: the robot starts {100 * d:.1f} cm from {o.name!r} (world.obstacles[{k}]), inside "
-                f"its {100 * safe[o.name]:g} cm safe distance"
+                f"team: robots {names[i]!r} and {names[j]!r} start {100 * gaps[i, j]:.1f} cm apart, inside the "
+                f"{100 * d_min:g} cm they keep from each other (the run pushes them apart)"
             )
     return out
 
 
 def fixed_goal(spec: TaskType, mission: MissionSpec) -> Any:
     """The point a task drives to when it is fixed in the file (not the ball's), else ``None`` [m]."""
-    if has_target(spec) and not isinstance(getattr(spec, "target", None), str):
+    moving = isinstance(getattr(spec, "target", None), str) or getattr(spec, "velocity", None) is not None
+    if has_target(spec) and not moving:
         return spec.goal_point(mission, None)  # type: ignore[attr-defined]
     return None
 

@@ -11,18 +11,24 @@ from pydantic_core import PydanticUndefined
 
 from . import schema
 from .task_types import TASK_TYPES
+from .task_types.team import ShapeSpec
 
 #: the sections, in the order of a mission file, then the nested blocks
 ORDER = [
     schema.MissionSpec,
     schema.RobotSpec,
     schema.ControlPointSpec,
+    schema.TeamSpec,
+    schema.RobotBase,
+    schema.MemberSpec,
+    schema.PatternSpec,
     schema.WorldSpec,
     schema.ObstacleSpec,
     schema.FieldSpec,
     schema.GoalSpec,
     schema.BallSpec,
     *TASK_TYPES.values(),
+    ShapeSpec,
     schema.CoordinationSpec,
     schema.SupervisorSpec,
     schema.StateSpec,
@@ -38,12 +44,17 @@ TITLES = {
     schema.MissionSpec: "top level",
     schema.RobotSpec: "robot",
     schema.ControlPointSpec: "robot.control_point",
+    schema.TeamSpec: "team (instead of robot)",
+    schema.RobotBase: "team.robot (robot's keys without pose)",
+    schema.MemberSpec: "team.robots[]",
+    schema.PatternSpec: "team.pattern",
     schema.WorldSpec: "world",
     schema.ObstacleSpec: "world.obstacles[]",
     schema.FieldSpec: "world.field",
     schema.GoalSpec: "world.goal",
     schema.BallSpec: "world.ball",
     **{cls: f"tasks.NAME (type: {name})" for name, cls in TASK_TYPES.items()},
+    ShapeSpec: "tasks.NAME.pattern (formation)",
     schema.CoordinationSpec: "coordination",
     schema.SupervisorSpec: "supervisor",
     schema.StateSpec: "supervisor.states.NAME",

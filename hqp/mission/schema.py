@@ -13,6 +13,7 @@ from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_v
 
 from ..sim.robot_models import ROBOT_MODELS
 from ..solver import METHODS
+from ..tasks.team import pattern
 from .fields import NonNegative, Positive, Real, Spec, Vec2
 from .task_types import TASK_TYPES
 
@@ -41,15 +42,14 @@ class ControlPointSpec(Spec):
     )
 
 
-class RobotSpec(Spec):
-    """The robot, its control point and its limits."""
+class RobotBase(Spec):
+    """A robot's model, control point and limits (a team's ``robot``: every member's)."""
 
     model: Literal[tuple(ROBOT_MODELS)] = Field(  # type: ignore[valid-type]
         "unicycle", description="the robot model the simulator integrates (hqp/sim/robot_models.py)"
     )
     preset: Literal["khepera_ii"] | None = Field(None, description="wheel geometry and quantisation of a known robot")
     control_point: ControlPointSpec = Field(default_factory=ControlPointSpec)
-    pose: tuple[Real, Real, Real] = Field(description="initial pose (x [m], y [m], theta [rad])")
     v_max: Positive = Field(description="linear speed saturation [m/s]")
     omega_max: Positive = Field(description="angular speed saturation [rad/s]")
     quantized: bool = Field(False, description="apply the preset's wheel-speed quantisation to the commands")
@@ -60,6 +60,67 @@ class RobotSpec(Spec):
     motor_time_constant: Positive | None = Field(
         None, description="differential_drive: the wheels follow their command through a first-order lag [s]"
     )
+
+
+class RobotSpec(RobotBase):
+    """The robot, its control point and its limits."""
+
+    pose: tuple[Real, Real, Real] = Field(description="initial pose (x [m], y [m], theta [rad])")
+
+
+# -- team ---------------------------------------------------------------------------------------
+#: the most robots a team may have
+MAX_ROBOTS = 1000
+
+
+class MemberSpec(Spec):
+    """One robot of a team, by name."""
+
+    name: str = Field(description="the name tasks and outputs use")
+    pose: tuple[Real, Real, Real] = Field(description="initial pose (x [m], y [m], theta [rad])")
+
+
+class PatternSpec(Spec):
+    """Robots placed in a pattern, named r1 ... rN (see docs/teams.md)."""
+
+    shape: Literal["polygon", "line", "grid"] = Field(
+        description="polygon: a regular polygon, a side at the bottom; line: abreast, along y; "
+        "grid: rows of ceil(sqrt(N)) robots"
+    )
+    size: Annotated[int, Field(ge=2, le=MAX_ROBOTS)] = Field(description="number of robots N")
+    spacing: Positive = Field(description="polygon: side length; line, grid: distance between neighbours [m]")
+    center: Vec2 = Field((0.0, 0.0), description="centre of the pattern [m]")
+    heading: Real = Field(0.0, description="every robot's initial heading [rad]")
+
+    def positions(self) -> list[tuple[float, float]]:
+        """The robots' positions [m], r1 first."""
+        return [(float(x), float(y)) for x, y in pattern(self.shape, self.size, self.spacing, self.center)]
+
+
+class TeamSpec(Spec):
+    """A team instead of one robot: the robot they all are, and where each starts."""
+
+    robot: RobotBase = Field(description="every member's model, control point and limits")
+    robots: list[MemberSpec] | None = Field(None, description="the members by name and pose")
+    pattern: PatternSpec | None = Field(None, description="or: members generated in a pattern")
+
+    @model_validator(mode="after")
+    def _one_way(self) -> TeamSpec:
+        if (self.robots is None) == (self.pattern is None):
+            raise ValueError("expected exactly one of robots (a list) and pattern")
+        if self.robots is not None and not 2 <= len(self.robots) <= MAX_ROBOTS:
+            raise ValueError(f"expected 2 to {MAX_ROBOTS} robots, found {len(self.robots)}")
+        return self
+
+    def members(self) -> list[tuple[str, tuple[float, float, float]]]:
+        """``(name, pose)`` of every robot, in order."""
+        if self.robots is not None:
+            return [(r.name, tuple(r.pose)) for r in self.robots]
+        p = self.pattern
+        return [(f"r{k + 1}", (x, y, p.heading)) for k, (x, y) in enumerate(p.positions())]
+
+    def names(self) -> list[str]:
+        return [name for name, _ in self.members()]
 
 
 # -- world --------------------------------------------------------------------------------------
@@ -272,10 +333,22 @@ class MissionSpec(Spec):
 
     name: str = Field(description="the mission's name, used in outputs")
     description: str = Field("", description="free text")
-    robot: RobotSpec = Field(description="the robot")
+    robot: RobotSpec | None = Field(None, description="the robot (or: team)")
+    team: TeamSpec | None = Field(None, description="a team of robots instead of one (see docs/teams.md)")
     world: WorldSpec = Field(default_factory=WorldSpec, description="obstacles, field, goal, ball")
     tasks: dict[str, TaskSpec] = Field(description="the tasks by name; the supervisor's stacks refer to them")
     coordination: CoordinationSpec = Field(default_factory=CoordinationSpec, description="how tasks are composed")
     supervisor: SupervisorSpec = Field(description="the finite-state machine over stacks")
     simulation: SimulationSpec = Field(description="step, duration, seed, sensors, link")
     outputs: OutputSpec = Field(default_factory=OutputSpec, description="what hqp run writes")
+
+    @model_validator(mode="after")
+    def _robot_or_team(self) -> MissionSpec:
+        if (self.robot is None) == (self.team is None):
+            raise ValueError("expected exactly one of robot (one robot) and team (several)")
+        return self
+
+    @property
+    def vehicle(self) -> RobotBase:
+        """The robot spec: the mission's robot, or the one every member of its team is."""
+        return self.robot if self.robot is not None else self.team.robot

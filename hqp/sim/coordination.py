@@ -33,7 +33,7 @@ from ..linalg import pinv_solve
 from ..methods.closed_form import saturate
 from ..solution import Recovery
 from ..solver import HierarchySolver
-from ..tasks import ObstacleAvoidance, PointState, Task
+from ..tasks import EachRobot, Formation, ObstacleAvoidance, PointState, RobotAvoidance, Task, TeamState
 
 Array = NDArray[np.float64]
 
@@ -54,16 +54,30 @@ def level_velocity(level: Level) -> Array:
     return pinv_solve(level.A, level.b)
 
 
-def _fulfilled(task: Task, point: PointState, tolerance: float) -> bool:
-    """Layered's rule: obstacle avoidance is fulfilled within ``tolerance`` [m] of its safe distance.
+def _fulfilled(task: Task, point: PointState | TeamState, tolerance: float) -> bool:
+    """Layered's rule: a behaviour is fulfilled within ``tolerance`` [m] of its goal, and then does not subsume.
 
+    Obstacle avoidance is fulfilled outside its safe distance less the tolerance.
     Exactly at the safe distance its output tends to zero continuously, and a robot
     held there by a vanishing push would stop dead; the tolerance hands over to the
     lower behaviour a little before, which is what makes layered chatter around the
-    circle toward the goal (the paper's Fig. 10) instead of stopping.
+    circle toward the goal (the paper's Fig. 10) instead of stopping. In a team: the
+    obstacle task of each robot, every pair of inter-robot avoidance, and a formation
+    whose every robot is within the tolerance of its place (else formation, never
+    fulfilled, would subsume the barycenter for good); the other tasks never are.
     """
     if isinstance(task, ObstacleAvoidance):
         return float(np.hypot(*(point.position - task.center))) >= task.safe_distance - tolerance
+    if isinstance(task, EachRobot) and isinstance(task.task, ObstacleAvoidance):
+        p = point.positions[task.members(point)]
+        return bool(np.all(np.linalg.norm(p - task.task.center, axis=1) >= task.task.safe_distance - tolerance))
+    if isinstance(task, RobotAvoidance):
+        _, distances, _ = task.pairs(point)
+        return bool(np.all(distances >= task.safe_distance - tolerance))
+    if isinstance(task, Formation):
+        value = task.evaluate(point)
+        error = (np.asarray(value.sigma) - np.asarray(value.sigma_d)).reshape(-1, 2)
+        return bool(np.all(np.linalg.norm(error, axis=1) <= tolerance))
     return False
 
 
@@ -111,13 +125,13 @@ class Coordinator:
             ctrl.solver = solver
         self.solver = solver
 
-    def _layered_choice(self, levels: list[list[Task]], point: PointState) -> int | None:
+    def _layered_choice(self, levels: list[list[Task]], point: PointState | TeamState) -> int | None:
         for k, level in enumerate(levels):
             if not all(_fulfilled(t, point, self.fulfilled_tolerance) for t in level):
                 return k
         return None
 
-    def decide(self, state: str, point: PointState) -> Decision:
+    def decide(self, state: str, point: PointState | TeamState) -> Decision:
         """The input ``u`` for this step, in supervisor state ``state``."""
         ctrl = self.controllers[state]
         m = self.method

@@ -88,7 +88,7 @@ def summarize(
         "duration": duration,
         "steps": steps,
         "stopped": stopped,
-        "result": _results(mission, trace) if steps else {},
+        "result": _result_of(mission, trace) if steps else {},
         "solver_report": _solver_report(trace),
         "timing": {
             "mean_step_time": float(np.mean(trace.step_times)) if steps else None,
@@ -113,6 +113,15 @@ def _solver_report(trace: Trace) -> dict:
         "failed_steps": len(trace.failures),
         "failure_examples": first(trace.failures),
     }
+
+
+def _result_of(mission: MissionSpec, trace) -> dict:
+    """The run's results: the robot's (:func:`_results`) or the team's (``team_outputs.team_results``)."""
+    if mission.team is not None:
+        from .team_outputs import team_results  # imports this module's drawing helpers
+
+        return team_results(mission, trace)
+    return _results(mission, trace)
 
 
 def _results(mission: MissionSpec, trace: Trace) -> dict:

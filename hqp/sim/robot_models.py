@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 import robots
 
 if TYPE_CHECKING:  # the schema reads this module's registry: no import of it at run time
-    from ..mission.schema import RobotSpec
+    from ..mission.schema import RobotBase, RobotSpec
 
 Array = NDArray[np.float64]
 
@@ -148,3 +148,22 @@ class DriveModel(RobotModel):
 
     def step(self, state: Array, command: Array, dt: float) -> Array:
         return self.drive.step(state, self.wheels(command), dt)
+
+
+def assemble(spec: RobotBase) -> tuple[object, RobotModel]:
+    """A robot of ``spec``: its control point (what ``u`` is) and the model the simulator integrates."""
+    drive = robots.khepera_ii(quantized=spec.quantized) if spec.preset else None
+    if drive is not None and spec.wheel_speed_max is not None:
+        drive = dataclasses.replace(drive, wheel_speed_max=spec.wheel_speed_max)
+    cp = spec.control_point
+    if cp.type == "holonomic":
+        point: object = robots.HolonomicPoint(
+            controller=robots.HeadingController(
+                gain=cp.heading_gain, v_max=spec.v_max, omega_max=spec.omega_max, v_dead=cp.dead_speed
+            )
+        )
+    elif cp.type == "offset":
+        point = robots.OffsetPoint(offset=cp.offset, v_max=spec.v_max, omega_max=spec.omega_max)
+    else:
+        point = robots.WheelSpeeds(drive=drive, offset=cp.offset)
+    return point, ROBOT_MODELS[spec.model](spec, point, drive)

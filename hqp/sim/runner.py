@@ -11,7 +11,6 @@ mission, so a file and a seed give the same run, byte for byte.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,15 +18,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-import robots
-
 from ..errors import HQPError
 from ..mission.schema import Condition, MissionSpec
 from ..tasks import PointState
 from .ball import Ball
 from .behaviours import Scene, build_task, target_of, update_task
 from .coordination import Coordinator
-from .robot_models import ROBOT_MODELS
+from .robot_models import assemble
 
 Array = NDArray[np.float64]
 
@@ -97,22 +94,8 @@ class Simulation:
         self.solver_name = (solver if solver is not None else c.solver) if self.method in QP_METHODS else None
         self.seed = mission.simulation.seed if seed is None else seed
         self.rng = np.random.default_rng(self.seed)
-        r = mission.robot
-        self.drive = robots.khepera_ii(quantized=r.quantized) if r.preset else None
-        if self.drive is not None and r.wheel_speed_max is not None:
-            self.drive = dataclasses.replace(self.drive, wheel_speed_max=r.wheel_speed_max)
-        cp = r.control_point
-        if cp.type == "holonomic":
-            self.cp = robots.HolonomicPoint(
-                controller=robots.HeadingController(
-                    gain=cp.heading_gain, v_max=r.v_max, omega_max=r.omega_max, v_dead=cp.dead_speed
-                )
-            )
-        elif cp.type == "offset":
-            self.cp = robots.OffsetPoint(offset=cp.offset, v_max=r.v_max, omega_max=r.omega_max)
-        else:
-            self.cp = robots.WheelSpeeds(drive=self.drive, offset=cp.offset)
-        self.robot = ROBOT_MODELS[r.model](r, self.cp, self.drive)
+        self.cp, self.robot = assemble(mission.robot)
+        self.drive = self.robot.drive  # the preset's wheels (None without one)
         self.lb, self.ub = self.cp.bounds()
         qp_solver = self.solver_name
         # every state's tasks, built once (what moves with the world is updated each step)

@@ -30,8 +30,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from . import outputs
-from .runner import RunFailed, Simulation
+from . import outputs, simulation_for
+from .runner import RunFailed
 
 #: at most this many runs in one sweep (a typo like 0:1000000 is refused, not run for a day)
 MAX_RUNS = 10_000
@@ -90,6 +90,9 @@ def row_of(seed: int, summary: dict, grid: dict[str, str] | None = None) -> dict
         row[f"min_clearance_{name}"] = c
     inside = r.get("inside_safe_distance", {})
     row["inside_safe_distance"] = max(inside.values()) if inside else 0.0
+    for key in ("formation_error", "min_robot_distance"):  # a team's
+        if key in r:
+            row[key] = r[key]
     row["mean_step_time"] = summary["timing"]["mean_step_time"]
     return row
 
@@ -131,7 +134,7 @@ def run_one(job: Job) -> dict[str, object]:
 
     path, overrides, seed, coordination, solver, values = job
     mission = load_mission(path, overrides)
-    sim = Simulation(mission, seed=seed, coordination=coordination, solver=solver)
+    sim = simulation_for(mission, seed=seed, coordination=coordination, solver=solver)
     stopped = None
     try:
         sim.run()

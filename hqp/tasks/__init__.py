@@ -24,6 +24,7 @@ from .team import (
     Spread,
     TeamState,
     TeamTask,
+    pattern,
 )
 
 __all__ = [
@@ -52,5 +53,6 @@ __all__ = [
     "TeamTask",
     "WheelSpeedLimit",
     "kick_velocity",
+    "pattern",
     "stack",
 ]

@@ -152,6 +152,36 @@ class TeamTask(Task):
         return float(sigma[0]), J[0] @ team.jacobian
 
 
+def pattern(shape: str, size: int, spacing: float, center: ArrayLike = (0.0, 0.0)) -> Array:
+    r"""``size`` points [m] in a ``shape``, centred on ``center``, shape ``(size, 2)``.
+
+    * ``polygon`` — a regular polygon of side ``spacing``, a side at the bottom:
+      vertex :math:`k` at angle :math:`-\pi/2 - \pi/N + 2\pi k/N` on the circle of radius
+      :math:`s / (2\sin(\pi/N))` (4 points: a square, counter-clockwise from bottom left);
+    * ``line`` — abreast along :math:`y`, ``spacing`` apart, bottom first;
+    * ``grid`` — rows of :math:`\lceil\sqrt N\rceil` points ``spacing`` apart, filled
+      from the bottom left, the whole grid centred (a last row that is not full too).
+    """
+    N = int(size)
+    if N < 1 or not spacing > 0:
+        raise InputError(f"pattern: needs size >= 1 and spacing > 0, got {size} and {spacing}")
+    if shape == "polygon":
+        if N < 3:
+            raise InputError(f"pattern: a polygon needs at least 3 points, got {N}")
+        angle = -np.pi / 2 - np.pi / N + 2 * np.pi * np.arange(N) / N
+        p = spacing / (2 * np.sin(np.pi / N)) * np.column_stack((np.cos(angle), np.sin(angle)))
+    elif shape == "line":
+        p = np.column_stack((np.zeros(N), spacing * (np.arange(N) - (N - 1) / 2)))
+    elif shape == "grid":
+        cols = int(np.ceil(np.sqrt(N)))
+        k = np.arange(N)
+        p = spacing * np.column_stack((k % cols, k // cols)).astype(np.float64)
+        p -= p.mean(axis=0)
+    else:
+        raise InputError(f"pattern: shape must be polygon, line or grid, got {shape!r}")
+    return p + np.asarray(center, dtype=np.float64)
+
+
 def _no_activation(task: Task) -> None:
     """A task with per-row rules decides its rows itself: an ``activation`` on it would be ignored."""
     if task.activation is not None:

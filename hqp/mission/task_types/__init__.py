@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from ..fields import Spec
 
@@ -35,6 +36,13 @@ class TaskType(Spec):
 
     #: its rows are inequalities: the mission needs coordination.method hqp or weighted
     set_based: ClassVar[bool] = False
+    #: a task on a team's stacked points (team missions only); the others are one robot's, and in a
+    #: team each robot of ``robots`` gets its own rows (:class:`hqp.tasks.EachRobot`)
+    team_only: ClassVar[bool] = False
+
+    robots: list[str] | None = Field(
+        None, description="team missions: the robots it applies to, by name (default: the whole team)"
+    )
 
     def check(self, mission: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
         """Problems with the rest of the file, as ``(key path below tasks.NAME, message)``."""
@@ -59,6 +67,14 @@ class TaskType(Spec):
     def circles(self, mission: MissionSpec) -> list[tuple[Array, float, str]]:
         """``(center, radius, line style)`` the figures draw for this task (safety circles)."""
         return []
+
+
+def member_indices(mission: MissionSpec, robots: list[str] | None) -> list[int] | None:
+    """The team indices of ``robots`` (names, checked by the loader); ``None``: the whole team."""
+    if robots is None:
+        return None
+    names = mission.team.names()
+    return [names.index(r) for r in robots]
 
 
 def register(cls: type[TaskType]) -> type[TaskType]:

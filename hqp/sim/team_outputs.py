@@ -1,0 +1,274 @@
+"""What ``hqp run`` writes for a team: trajectory.csv (a row per robot per step), the team's results, figures.
+
+Distances are between control points (what the tasks keep apart), in metres; the
+figures show centimetres as the paper does.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.distance import pdist
+
+from ..mission.loader import safe_distances
+from ..mission.schema import MissionSpec
+from ..mission.task_types import member_indices
+from .outputs import _obstacles, _world
+from .team import TeamTrace, goal_error
+
+Array = NDArray[np.float64]
+
+TRAJECTORY_COLUMNS = "t,robot,x,y,theta,v,omega,state,active"
+
+
+class TrajectoryWriter:
+    """``trajectory.csv`` as the run goes: columns ``t,robot,x,y,theta,v,omega,state,active``, SI units.
+
+    One row per robot per control step (the robot by name; ``state`` and ``active``,
+    the tasks with rows in the step's hierarchy, are the team's). Flushed at least
+    every ``flush_every`` seconds of wall time, as the single-robot writer.
+    """
+
+    def __init__(self, path: Path, *, flush_every: float = 1.0) -> None:
+        self._file = path.open("w", encoding="utf-8", newline="\n")
+        self._written = 0
+        self._flush_every = flush_every
+        self._last_flush = time.monotonic()
+        self._file.write(TRAJECTORY_COLUMNS + "\n")
+
+    def __call__(self, trace: TeamTrace) -> None:
+        write = self._file.write
+        for k in range(self._written, len(trace.t)):
+            tail = f",{trace.state[k]},{trace.active[k]}\n"
+            t = f"{trace.t[k]:.12g}"
+            for name, (x, y, th), (v, w) in zip(trace.names, trace.pose[k].tolist(), trace.command[k].tolist()):
+                write(f"{t},{name},{x:.12g},{y:.12g},{th:.12g},{v:.12g},{w:.12g}{tail}")
+        self._written = len(trace.t)
+        now = time.monotonic()
+        if now - self._last_flush >= self._flush_every:
+            self._file.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        self._file.close()
+
+
+# -- the team's numbers -------------------------------------------------------------------------
+def _first_of(mission: MissionSpec, state: str, types: tuple[str, ...]) -> str | None:
+    """The highest-priority task of ``state`` of one of ``types``, by name."""
+    for level in mission.supervisor.states[state].stack:
+        for name in level:
+            if mission.tasks[name].type in types:
+                return name
+    return None
+
+
+def formation_error(mission: MissionSpec, name: str, points: Array) -> float:
+    r"""RMS over the formation's robots of :math:`\|(p_i - p_b) - d_i\|` (offsets centred) [m]."""
+    spec = mission.tasks[name]
+    idx = member_indices(mission, spec.robots)
+    p = points if idx is None else points[idx]
+    d = spec.shape(mission)
+    e = (p - p.mean(axis=0)) - (d - d.mean(axis=0))
+    return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
+
+
+def robot_distance(mission: MissionSpec) -> float | None:
+    """The distance the inter-robot tasks keep [m] (the largest), or ``None`` without one."""
+    d = [t.safe_distance for t in mission.tasks.values() if t.type in ("robot_avoidance", "robot_clearance")]
+    return max(d) if d else None
+
+
+def series(mission: MissionSpec, trace: TeamTrace) -> dict[str, Array]:
+    """The team's numbers per step [m].
+
+    ``formation``: the state's formation RMS error (NaN without one); ``goal``: its
+    barycenter or goal error; ``robots``: the closest two robots; ``obstacle_margin``:
+    the least distance to an obstacle less its safe distance, over robots and obstacles.
+    """
+    points = np.array(trace.point)
+    T = points.shape[0]
+    form, goal = np.full(T, np.nan), np.full(T, np.nan)
+    for k, (state, t) in enumerate(zip(trace.state, trace.t)):
+        f = _first_of(mission, state, ("formation",))
+        if f is not None:
+            form[k] = formation_error(mission, f, points[k])
+        g = _first_of(mission, state, ("barycenter", "move_to_goal"))
+        if g is not None:
+            goal[k] = goal_error(mission, g, points[k], t)
+    closest = np.array([pdist(p).min() for p in points]) if points.shape[1] > 1 else np.full(T, np.nan)
+    safe = safe_distances(mission)
+    margin = np.full(T, np.nan)
+    for o in mission.world.obstacles:
+        if o.name in safe:
+            dist = np.linalg.norm(points - np.asarray(o.center), axis=2).min(axis=1)
+            margin = np.fmin(margin, dist - safe[o.name])
+    return {"formation": form, "goal": goal, "robots": closest, "obstacle_margin": margin}
+
+
+def team_results(mission: MissionSpec, trace: TeamTrace) -> dict:
+    """``summary.json``'s ``result`` for a team (module docstring)."""
+    points = np.array(trace.point)
+    final_state, t_end = trace.state[-1], trace.t[-1]
+    result: dict = {"final_state": final_state, "robots": len(trace.names)}
+    g = _first_of(mission, final_state, ("barycenter", "move_to_goal"))
+    if g is not None:
+        err = goal_error(mission, g, points[-1], t_end)
+        result.update(goal_task=g, final_error=err, goal_reached=err <= mission.outputs.goal_tolerance)
+    f = _first_of(mission, final_state, ("formation",))
+    if f is not None:
+        result.update(formation_task=f, formation_error=formation_error(mission, f, points[-1]))
+    if mission.world.obstacles:
+        clearance = {
+            o.name: float(np.linalg.norm(points - np.asarray(o.center), axis=2).min()) for o in mission.world.obstacles
+        }
+        safe = safe_distances(mission)
+        result["min_clearance"] = clearance
+        result["inside_safe_distance"] = {
+            name: safe[name] - c for name, c in clearance.items() if name in safe and c < safe[name] - 1e-4
+        }
+    closest = min(float(pdist(p).min()) for p in points)
+    result["min_robot_distance"] = closest
+    d = robot_distance(mission)
+    if d is not None:
+        result["robot_safe_distance"] = d
+        result["inside_robot_distance"] = d - closest if closest < d - 1e-4 else 0.0
+    # the team's saturation (holonomic points): how often u was scaled to keep the fastest robot at v_max
+    result["saturated_steps"] = len(trace.saturated)
+    result["min_saturation_scale"] = min((s for _, s in trace.saturated), default=1.0)
+    cmd = np.abs(np.array(trace.command))
+    result["max_v"] = float(cmd[:, :, 0].max())
+    result["max_omega"] = float(cmd[:, :, 1].max())
+    return result
+
+
+# -- figures ------------------------------------------------------------------------------------
+def _snapshots(trace: TeamTrace, count: int = 6) -> list[int]:
+    """Step indices of ``count`` evenly spaced moments, the first and the last included."""
+    return sorted({round(i) for i in np.linspace(0, len(trace.t) - 1, count)})
+
+
+def _draw_team(ax, mission: MissionSpec, points: Array, formation: bool, label: str | None) -> None:
+    """One moment of the team (cm): its robots, joined in order (closed) when it keeps a formation."""
+    if formation:
+        ring = np.vstack((points, points[:1]))
+        ax.plot(100 * ring[:, 0], 100 * ring[:, 1], "-", color="0.45", lw=0.7)
+    ax.plot(100 * points[:, 0], 100 * points[:, 1], "o", color="0.25", ms=2.5, label=label)
+
+
+def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
+    import matplotlib.pyplot as plt
+
+    points = np.array(trace.point)
+    _obstacles(ax, mission)
+    colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, points.shape[1]))
+    many = points.shape[1] > 12
+    for i in range(points.shape[1]):  # a colour per robot, from the first (dark) to the last
+        ax.plot(100 * points[:, i, 0], 100 * points[:, i, 1], "-", color=colours[i], lw=0.5 if many else 1.0)
+    label = f"team every {trace.t[_snapshots(trace)[1]]:.0f} s"
+    for k in _snapshots(trace):
+        keeps = _first_of(mission, trace.state[k], ("formation",)) is not None
+        _draw_team(ax, mission, points[k], keeps, label)
+        label = None
+    bary = points.mean(axis=1)
+    ax.plot(100 * bary[:, 0], 100 * bary[:, 1], "k--", lw=0.8, label="barycenter")
+    for name in trace.goals[0] if trace.goals else {}:
+        path = np.array([g[name] for g in trace.goals])
+        ax.plot(100 * path[:, 0], 100 * path[:, 1], "g:", lw=1.2, label=f"{name} goal (moving)")
+    _world(ax, mission)
+    ax.set(title=title, xlabel="x [cm]", ylabel="y [cm]", aspect="equal")
+    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=4, frameon=False)
+
+
+def make_figure(mission: MissionSpec, traces: dict[str, TeamTrace]):
+    """Paths with the team every few seconds; formation and goal error; the distances kept (cm)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = len(traces)
+    every = np.concatenate([np.array(tr.point).reshape(-1, 2) for tr in traces.values()])
+    span = np.ptp(every, axis=0) + 0.15
+    width = 5.4 * cols if cols > 1 else 7.5
+    paths = width / cols * 0.85 * float(np.clip(span[1] / span[0], 0.3, 1.2))  # the paths' panel height [in]
+    fig = plt.figure(figsize=(width, paths + 5.0))
+    grid = fig.add_gridspec(3, cols, height_ratios=[paths + 0.8, 2.0, 2.0])
+    d_robot = robot_distance(mission)
+    for j, (label, tr) in enumerate(traces.items()):
+        _paths(fig.add_subplot(grid[0, j]), mission, tr, f"{mission.name}: {label}")
+        s = series(mission, tr)
+        t = np.array(tr.t)
+        ax = fig.add_subplot(grid[1, j])
+        if not np.all(np.isnan(s["formation"])):
+            ax.plot(t, 100 * s["formation"], "C0", label="formation RMS error")
+            ax.set_ylabel("formation [cm]", color="C0")
+        if not np.all(np.isnan(s["goal"])):
+            twin = ax.twinx() if not np.all(np.isnan(s["formation"])) else ax
+            twin.plot(t, 100 * s["goal"], "C1", label="goal error")
+            twin.set_ylabel("goal error [cm]", color="C1")
+        ax = fig.add_subplot(grid[2, j])
+        if d_robot is not None:
+            ax.plot(t, 100 * (s["robots"] - d_robot), label=f"closest robots − {100 * d_robot:g} cm")
+        else:
+            ax.plot(t, 100 * s["robots"], label="closest robots")
+        if not np.all(np.isnan(s["obstacle_margin"])):
+            ax.plot(t, 100 * s["obstacle_margin"], label="closest obstacle − its safe distance")
+        ax.axhline(0.0, color="k", lw=0.6, ls="--")
+        ax.set(ylabel="margin [cm]", xlabel="t [s]")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def figure(mission: MissionSpec, traces: dict[str, TeamTrace], path: Path) -> None:
+    """:func:`make_figure`, saved."""
+    import matplotlib.pyplot as plt
+
+    fig = make_figure(mission, traces)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def animation(mission: MissionSpec, trace: TeamTrace, path: Path, fps: int = 5) -> None:
+    """A GIF of the team: every robot with its last seconds of path, the formation's ring, the obstacles."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    points = np.array(trace.point)
+    stride = max(1, round(1.0 / (fps * mission.simulation.dt)))
+    tail = max(1, round(3.0 / mission.simulation.dt))  # 3 s of trail
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    _obstacles(ax, mission)
+    _world(ax, mission)
+    lo, hi = points.reshape(-1, 2).min(axis=0) - 0.1, points.reshape(-1, 2).max(axis=0) + 0.1
+    ax.set(xlim=(100 * lo[0], 100 * hi[0]), ylim=(100 * lo[1], 100 * hi[1]), aspect="equal")
+    ax.set(xlabel="x [cm]", ylabel="y [cm]")
+    trails = [ax.plot([], [], "b-", lw=0.6)[0] for _ in trace.names]
+    (ring,) = ax.plot([], [], "-", color="0.45", lw=0.7)
+    (dots,) = ax.plot([], [], "bo", ms=3)
+    title = ax.set_title("")
+
+    def draw(k):
+        for i, line in enumerate(trails):
+            seg = points[max(0, k - tail) : k + 1, i]
+            line.set_data(100 * seg[:, 0], 100 * seg[:, 1])
+        dots.set_data(100 * points[k, :, 0], 100 * points[k, :, 1])
+        if _first_of(mission, trace.state[k], ("formation",)) is not None:
+            loop = np.vstack((points[k], points[k, :1]))
+            ring.set_data(100 * loop[:, 0], 100 * loop[:, 1])
+        else:
+            ring.set_data([], [])
+        title.set_text(f"t = {trace.t[k]:.1f} s   {trace.state[k]}")
+        return [*trails, ring, dots, title]
+
+    FuncAnimation(fig, draw, frames=range(0, len(trace.t), stride), blit=False).save(
+        path, writer=PillowWriter(fps=fps), dpi=70
+    )
+    plt.close(fig)
