@@ -220,3 +220,26 @@ def test_first_use_rejects_a_back_end_that_is_not_installed():
     result = CliRunner().invoke(main, ["first-use", "--solver", "no_such_solver"])
     assert result.exit_code == 2
     assert "'no_such_solver' is not installed" in result.output
+
+
+@pytest.mark.parametrize("name", ["move_to_goal.yaml", "corridor.yaml", "formation.yaml"])
+def test_a_mission_problem_records_every_hierarchy_its_run_solves(name):
+    from hqp.bench.problems import MISSIONS_DIR, mission_problem
+    from hqp.mission import load_mission
+    from hqp.sim import simulation_for
+
+    kind = "team-missions" if name == "formation.yaml" else "missions"
+    problem = mission_problem(MISSIONS_DIR / name, steps=20, kind=kind)
+    # every step of these runs has a task in, so one hierarchy per step (t = 0 to 20 steps)
+    assert len(problem.hierarchies) == 21
+    assert problem.id.startswith(f"{kind}/")
+    # the recorded first step, solved again, is the command the run's first step was made of
+    spec = load_mission(MISSIONS_DIR / name)
+    sim = simulation_for(spec)
+    first = problem.hierarchies[0]
+    assert first.n == sim.lb.size
+    levels = [hqp.Level(A=A, b=b, G=G, h=h) for A, b, G, h in first.levels]
+    method = sim.coordinator.solver.method
+    u = hqp.HierarchySolver(method).solve(levels, lb=first.lb, ub=first.ub).u
+    assert np.all(np.isfinite(u))
+    assert np.linalg.norm(u) > 0

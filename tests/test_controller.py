@@ -188,3 +188,24 @@ def test_the_cheap_distance_is_the_signals(x, y):
             return hqp.tasks.TaskValue(sigma=[point.position[1]], jacobian=[[0.0, 1.0]])
 
     assert Height().signal_value(point) == y
+
+
+def test_a_solver_assigned_to_the_controller_is_the_one_that_solves():
+    # the nsb fast path (Eq. 6 straight on the rows) is the Controller's own solver's; a solver
+    # put in its place (a recorder, another method) must be called, not bypassed
+    point = PointState(np.zeros(2), np.eye(2))
+    stack = [[MoveToGoal(goal=(1.0, 0.0), gain=1.0)]]
+    ctrl = hqp.Controller(stack, method="nsb")
+    assert ctrl.solve(point).method == "nsb"
+    calls = []
+
+    class Counting(hqp.HierarchySolver):
+        def solve_hierarchy(self, hierarchy, *, t0=None):
+            calls.append(hierarchy.names)
+            return super().solve_hierarchy(hierarchy, t0=t0)
+
+    ctrl.solver = Counting("nsb")
+    assert np.allclose(ctrl.solve(point).u, [1.0, 0.0])
+    assert len(calls) == 1
+    ctrl.solver = hqp.HierarchySolver("hqp")
+    assert ctrl.solve(point).method == "hqp"
