@@ -228,9 +228,31 @@ def mission_figures():
         print(f"| {name} | {dur:.0f} | {wall:.2f} | {dur / wall:.0f}x | {1000 * step:.2f} |")
 
 
+def team_mission_figures():
+    """The team missions' figures (formation under three schemes, escort, flock) and their step times."""
+    from hqp.mission import load_mission
+    from hqp.sim import simulation_for, team_outputs
+
+    form = load_mission(MISSIONS / "formation.yaml")
+    runs = {m: simulation_for(form, coordination=m).run() for m in ("nsb", "motor_schema", "layered")}
+    team_outputs.figure(form, runs, OUT / "formation_compare.png")
+    timings = [("formation (nsb)", 4, runs["nsb"])]
+    for name in ("escort", "flock"):
+        m = load_mission(MISSIONS / f"{name}.yaml")
+        trace = simulation_for(m).run()
+        team_outputs.figure(m, {m.coordination.method: trace}, OUT / f"{name}.png")
+        timings.append((f"{name} ({m.coordination.method})", len(trace.names), trace))
+    print("| mission | robots | simulated [s] | wall [s] | faster than real time | controller per step [ms] |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for name, n, tr in timings:
+        dur, wall, step = tr.t[-1], tr.wall_time, 1000 * np.mean(tr.step_times)
+        print(f"| {name} | {n} | {dur:.0f} | {wall:.2f} | {dur / wall:.0f}x | {step:.2f} |")
+
+
 if __name__ == "__main__":
     OUT.mkdir(exist_ok=True)
     robots_figure()
     team_figure()
     mission_figures()
+    team_mission_figures()
     print(f"figures written to {OUT}")

@@ -180,7 +180,10 @@ def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
         ax.plot(100 * path[:, 0], 100 * path[:, 1], "g:", lw=1.2, label=f"{name} goal (moving)")
     _world(ax, mission)
     ax.set(title=title, xlabel="x [cm]", ylabel="y [cm]", aspect="equal")
-    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=4, frameon=False)
+    from matplotlib.transforms import ScaledTranslation
+
+    below = ax.transAxes + ScaledTranslation(0, -0.42, ax.figure.dpi_scale_trans)  # under the x label [in]
+    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=below, ncol=4, frameon=False)
 
 
 def make_figure(mission: MissionSpec, traces: dict[str, TeamTrace]):
@@ -195,8 +198,8 @@ def make_figure(mission: MissionSpec, traces: dict[str, TeamTrace]):
     span = np.ptp(every, axis=0) + 0.15
     width = 5.4 * cols if cols > 1 else 7.5
     paths = width / cols * 0.85 * float(np.clip(span[1] / span[0], 0.3, 1.2))  # the paths' panel height [in]
-    fig = plt.figure(figsize=(width, paths + 5.0))
-    grid = fig.add_gridspec(3, cols, height_ratios=[paths + 0.8, 2.0, 2.0])
+    fig = plt.figure(figsize=(width, paths + 5.5))
+    grid = fig.add_gridspec(3, cols, height_ratios=[paths + 1.3, 2.0, 2.0])
     d_robot = robot_distance(mission)
     for j, (label, tr) in enumerate(traces.items()):
         _paths(fig.add_subplot(grid[0, j]), mission, tr, f"{mission.name}: {label}")
