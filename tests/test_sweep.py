@@ -172,3 +172,18 @@ def test_a_sweep_made_with_other_settings_is_not_resumed(tmp_path):
     res = CliRunner().invoke(main, ["sweep", str(edited), "--seeds", "0:2", "--set", SHORT, "--out", str(tmp_path)])
     assert res.exit_code == 2
     assert "mission_sha256" in res.output
+    (tmp_path / "sweep.json").unlink()  # rows whose settings nobody recorded are not resumed either
+    res = CliRunner().invoke(main, [*base, "--set", SHORT])
+    assert res.exit_code == 2
+    assert "no sweep.json" in res.output
+
+
+def test_a_team_mission_sweeps_with_its_team_columns(tmp_path):
+    formation = KICK.parent / "formation.yaml"
+    args = ["sweep", str(formation), "--seeds", "0:2", "--out", str(tmp_path), "--quiet"]
+    res = CliRunner().invoke(main, [*args, "--set", "simulation.duration=2", "--set", "team.robot.quantized=false"])
+    assert res.exit_code == 0, res.output
+    with (tmp_path / "sweep.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["seed"] for r in rows] == ["0", "1"]
+    assert all(float(r["min_robot_distance"]) > 0.15 and float(r["formation_error"]) < 0.01 for r in rows)

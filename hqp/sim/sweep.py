@@ -238,14 +238,19 @@ def resume(
     An existing file is rewritten without its torn last line (a run stopped while
     writing). One with other columns than this sweep's, or made with other
     ``settings`` (the mission file's bytes, the overrides, the method and the
-    back-end, kept in ``sweep.json``), is refused: its rows are not this sweep's runs.
+    back-end, kept in ``sweep.json``), or with no ``sweep.json`` beside it, is refused:
+    its rows are not (known to be) this sweep's runs.
     """
     columns, old = read_rows(path)
     if columns and not {"seed", *grid_keys} <= set(columns):
         raise InputError(f"{path}: another sweep's rows (columns {', '.join(columns)}); use another --out")
     recorded = path.with_suffix(".json")
     if settings is not None:
-        if columns and recorded.exists():
+        if columns and not recorded.exists():
+            raise InputError(
+                f"{path}: rows of a sweep with no {recorded.name} (its settings are unknown); use another --out"
+            )
+        if columns:
             before = json.loads(recorded.read_text(encoding="utf-8"))
             changed = sorted(k for k in settings.keys() | before.keys() if settings.get(k) != before.get(k))
             if changed:
