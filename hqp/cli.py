@@ -45,16 +45,22 @@ def _out_folder(out: str | None, mission: str) -> Path:
     return Path(out) if out is not None else Path("out") / Path(mission).stem
 
 
-def _write_mcap(spec, trace, path: Path) -> None:
-    """``run.mcap``; without the ``logs`` extra, say what to install (exit 2) — the run's other files are written."""
-    try:
-        from .sim.logs import write_mcap
+def _write_log(kind: str, spec, trace, path: Path) -> None:
+    """``run.mcap`` or ``run.rrd``; without the ``logs`` extra, say what to install (exit 2).
 
-        write_mcap(spec, trace, path)
+    The run's other files are written before.
+    """
+    module = kind  # the library each log needs: mcap, rerun
+    try:
+        if kind == "mcap":
+            from .sim.logs import write_mcap as write
+        else:
+            from .sim.rerun_log import write_rerun as write
+        write(spec, trace, path)
     except ModuleNotFoundError as exc:
-        if exc.name != "mcap" and not (exc.name or "").startswith("mcap."):
+        if exc.name != module and not (exc.name or "").startswith(module + "."):
             raise
-        click.echo("error: --log mcap needs the 'logs' extra: pip install 'hqp-control[logs]'", err=True)
+        click.echo(f"error: --log {kind} needs the 'logs' extra: pip install 'hqp-control[logs]'", err=True)
         sys.exit(2)
 
 
@@ -194,7 +200,11 @@ def _report(summary: dict) -> str:
 @click.option("--solver", help="Override coordination.solver (a qpsolvers name).")
 @click.option("--animation/--no-animation", default=None, help="Write animation.gif (default: the file's outputs).")
 @click.option(
-    "--log", "logs", multiple=True, type=click.Choice(["mcap"]), help="Also write the run as run.mcap (Foxglove)."
+    "--log",
+    "logs",
+    multiple=True,
+    type=click.Choice(["mcap", "rerun"]),
+    help="Also write the run as run.mcap (Foxglove) or run.rrd (Rerun); repeatable.",
 )
 @click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE", help=_SET_HELP)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
@@ -212,9 +222,6 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
         sim = simulation_for(spec, seed=seed, coordination=coordination, solver=solver)
     _warn(spec, mission)
     _refuse_unused_solver(solver, sim, coordination, mission)
-    if logs and spec.team is not None:
-        click.echo(f"error: --log {logs[0]}: {mission} is a team mission; logs cover one robot only", err=True)
-        sys.exit(2)
     drawn = outputs_for(spec)
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
@@ -236,9 +243,10 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     if trace.t and (animation or (animation is None and spec.outputs.animation)):
         drawn.animation(spec, trace, folder / "animation.gif")
         written.append("animation.gif")
-    if "mcap" in logs:
-        _write_mcap(spec, trace, folder / "run.mcap")
-        written.append("run.mcap")
+    for kind, name in (("mcap", "run.mcap"), ("rerun", "run.rrd")):
+        if kind in logs:
+            _write_log(kind, spec, trace, folder / name)
+            written.append(name)
     click.echo(_report(summary))
     click.echo(f"wrote {', '.join(written)} to {folder}")
     if code:

@@ -64,3 +64,58 @@ def test_the_scene_has_a_circle_per_obstacle_radius():
     sizes = sorted(c["size"]["x"] for e in scene["entities"] for c in e["cylinders"])
     assert sizes == pytest.approx([0.16, 0.20])  # the 8 cm safety and 10 cm detection circles, as diameters
     assert any(e["spheres"] for e in scene["entities"])  # the goal
+
+
+def _rrd_rows(path: Path) -> dict[str, int]:
+    """Rows per entity of an .rrd, read back by Rerun's own ``rerun rrd print`` (the rerun-sdk's CLI)."""
+    import os
+    import re
+    import subprocess
+    import sys
+
+    env = {**os.environ, "RERUN_ANALYTICS": "0"}
+    out = subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "print", str(path)], capture_output=True, text=True, env=env, check=True
+    ).stdout
+    rows: dict[str, int] = defaultdict(int)
+    for n, entity in re.findall(r"^Chunk\(\S+\) with (\d+) rows .* - (/\S+) - data columns", out, re.M):
+        rows[entity] += int(n)
+    return rows
+
+
+def test_both_logs_of_one_run_hold_every_step(tmp_path):
+    move = Path(__file__).parent.parent / "missions" / "move_to_goal.yaml"
+    res = CliRunner().invoke(
+        main, ["run", str(move), "--out", str(tmp_path), "--quiet", "--log", "mcap", "--log", "rerun"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "run.mcap, run.rrd" in res.output
+    steps = len(list(csv.DictReader((tmp_path / "trajectory.csv").open())))
+    rows = _rrd_rows(tmp_path / "run.rrd")
+    for entity in ("/world/robot", "/world/robot/heading", "/command/v", "/command/omega"):
+        assert rows[entity] == steps, entity
+    assert rows["/world/path"] == rows["/world/obstacles"] == rows["/world/goals"] == 1  # static
+    assert rows["/supervisor"] >= 1
+
+
+def test_a_team_run_logs_every_robot(tmp_path):
+    formation = Path(__file__).parent.parent / "missions" / "formation.yaml"
+    args = ["run", str(formation), "--out", str(tmp_path), "--quiet", "--set", "simulation.duration=2.0"]
+    res = CliRunner().invoke(main, [*args, "--log", "mcap", "--log", "rerun"])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
+    steps = len({r["t"] for r in rows})
+    counts: dict[str, int] = defaultdict(int)
+    last = {}
+    with (tmp_path / "run.mcap").open("rb") as f:
+        for _, channel, message in make_reader(f).iter_messages():
+            counts[channel.topic] += 1
+            last[channel.topic] = json.loads(message.data)
+    for name in ("r1", "r2", "r3", "r4"):
+        assert counts[f"/robots/{name}/pose"] == counts[f"/robots/{name}/command"] == steps
+    assert counts["/tf"] == 4 * steps
+    final = {r["robot"]: r for r in rows[-4:]}
+    assert last["/robots/r3/pose"]["pose"]["position"]["x"] == pytest.approx(float(final["r3"]["x"]), abs=1e-11)
+    rrd = _rrd_rows(tmp_path / "run.rrd")
+    assert rrd["/world/robots"] == steps + 1  # a row of 4 points per step, and the static labels
+    assert rrd["/world/barycenter"] == steps

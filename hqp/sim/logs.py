@@ -6,6 +6,8 @@ JSON-encoded channels, one message per control step at its simulated time
 * ``/robot/pose`` — ``foxglove.PoseInFrame``: the true pose, yaw as a quaternion;
 * ``/tf`` — ``foxglove.FrameTransform`` ``world`` → ``robot``, for the 3D panel;
 * ``/robot/command`` — ``hqp.Command``: the applied ``v`` [m/s] and ``omega`` [rad/s];
+* for a team, ``/robots/NAME/pose`` and ``/robots/NAME/command`` per robot, and a
+  ``world`` → ``NAME`` transform per robot on ``/tf``;
 * ``/supervisor`` — ``hqp.Supervisor``: the state and the active tasks, highest first;
 * ``/ball/pose`` — ``foxglove.PoseInFrame``, when the mission has a ball;
 * ``/scene`` — ``foxglove.SceneUpdate`` once at :math:`t = 0`: every obstacle's
@@ -21,9 +23,12 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from ..mission.loader import fixed_goal
 from ..mission.schema import MissionSpec
 from .runner import Trace
+from .team import TeamTrace
 
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
 _VECTOR3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
@@ -114,7 +119,7 @@ def _scene(mission: MissionSpec) -> dict:
     return {"deletions": [], "entities": entities}
 
 
-def write_mcap(mission: MissionSpec, trace: Trace, path: Path) -> None:
+def write_mcap(mission: MissionSpec, trace: Trace | TeamTrace, path: Path) -> None:
     """``run.mcap`` of the module docstring, from a run's trace (a stopped run's steps included)."""
     from mcap.writer import Writer
 
@@ -125,48 +130,46 @@ def write_mcap(mission: MissionSpec, trace: Trace, path: Path) -> None:
             name: writer.register_schema(name=name, encoding="jsonschema", data=json.dumps(s).encode())
             for name, s in SCHEMAS.items()
         }
-        topics = {
-            "/robot/pose": "foxglove.PoseInFrame",
-            "/tf": "foxglove.FrameTransform",
-            "/robot/command": "hqp.Command",
-            "/supervisor": "hqp.Supervisor",
-            "/scene": "foxglove.SceneUpdate",
-        }
-        if trace.ball:
+        names = getattr(trace, "names", None)  # a team's robots, else one robot
+        robots = [(f"/robots/{n}", n) for n in names] if names else [("/robot", "robot")]
+        topics = {"/tf": "foxglove.FrameTransform", "/supervisor": "hqp.Supervisor", "/scene": "foxglove.SceneUpdate"}
+        for prefix, _ in robots:
+            topics[f"{prefix}/pose"] = "foxglove.PoseInFrame"
+            topics[f"{prefix}/command"] = "hqp.Command"
+        if getattr(trace, "ball", None):
             topics["/ball/pose"] = "foxglove.PoseInFrame"
         channel = {
             topic: writer.register_channel(topic=topic, message_encoding="json", schema_id=schema[name])
             for topic, name in topics.items()
         }
+        sequence = dict.fromkeys(topics, 0)
 
-        def put(topic: str, t: float, message: dict, sequence: int) -> None:
+        def put(topic: str, t: float, message: dict) -> None:
             ns = round(t * 1e9)
-            writer.add_message(
-                channel[topic], log_time=ns, data=json.dumps(message).encode(), publish_time=ns, sequence=sequence
-            )
+            data = json.dumps(message).encode()
+            writer.add_message(channel[topic], log_time=ns, data=data, publish_time=ns, sequence=sequence[topic])
+            sequence[topic] += 1
 
-        put("/scene", 0.0, _scene(mission), 0)
+        put("/scene", 0.0, _scene(mission))
         for k, t in enumerate(trace.t):
-            x, y, theta = (float(c) for c in trace.pose[k][:3])
             stamp = _time(t)
-            put("/robot/pose", t, {"timestamp": stamp, "frame_id": "world", "pose": _pose(x, y, theta)}, k)
-            put(
-                "/tf",
-                t,
-                {
+            poses = np.asarray(trace.pose[k], dtype=np.float64).reshape(len(robots), -1)
+            commands = np.asarray(trace.command[k], dtype=np.float64).reshape(len(robots), -1)
+            for (prefix, frame), pose, command in zip(robots, poses.tolist(), commands.tolist()):
+                x, y, theta = pose[:3]
+                put(f"{prefix}/pose", t, {"timestamp": stamp, "frame_id": "world", "pose": _pose(x, y, theta)})
+                transform = {
                     "timestamp": stamp,
                     "parent_frame_id": "world",
-                    "child_frame_id": "robot",
+                    "child_frame_id": frame,
                     "translation": {"x": x, "y": y, "z": 0.0},
                     "rotation": _yaw(theta),
-                },
-                k,
-            )
-            v, omega = (float(c) for c in trace.command[k][:2])
-            put("/robot/command", t, {"timestamp": stamp, "v": v, "omega": omega}, k)
+                }
+                put("/tf", t, transform)
+                put(f"{prefix}/command", t, {"timestamp": stamp, "v": command[0], "omega": command[1]})
             active = [a for a in trace.active[k].split(">") if a]
-            put("/supervisor", t, {"timestamp": stamp, "state": trace.state[k], "active": active}, k)
-            if trace.ball:
+            put("/supervisor", t, {"timestamp": stamp, "state": trace.state[k], "active": active})
+            if getattr(trace, "ball", None):
                 bx, by = (float(c) for c in trace.ball[k][:2])
-                put("/ball/pose", t, {"timestamp": stamp, "frame_id": "world", "pose": _pose(bx, by)}, k)
+                put("/ball/pose", t, {"timestamp": stamp, "frame_id": "world", "pose": _pose(bx, by)})
         writer.finish()

@@ -1,0 +1,91 @@
+r"""A run as a Rerun recording: ``hqp run MISSION --log rerun`` writes ``run.rrd`` (open it with ``rerun run.rrd``).
+
+Everything on the timeline ``sim_time`` (the simulated time, :math:`t = 0` at the
+start), in metres and the world's frame, one row per control step:
+
+* ``world/robot`` — the controlled point (``Points2D``) and ``world/robot/heading``
+  (``Arrows2D``, 5 cm along the heading); for a team ``world/robots``, every robot's
+  point labelled by name, and ``world/barycenter``;
+* ``world/ball`` — when the mission has one;
+* ``command/v`` [m/s] and ``command/omega`` [rad/s] — ``Scalars`` (for a team, the
+  fastest robot's ``|v|`` and ``|omega|``);
+* ``supervisor`` — a ``TextLog`` line whenever the state or the active tasks change;
+* static: ``world/path`` (the whole path, ``LineStrips2D``; a team's a strip per
+  robot), ``world/obstacles`` (each task's safety and detection circles) and
+  ``world/goals`` (the fixed goals).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..mission.loader import fixed_goal
+from ..mission.schema import MissionSpec
+
+TIMELINE = "sim_time"
+
+
+def _circle(center, radius: float, points: int = 72) -> np.ndarray:
+    a = np.linspace(0.0, 2.0 * np.pi, points + 1)
+    return np.column_stack((center[0] + radius * np.cos(a), center[1] + radius * np.sin(a)))
+
+
+def write_rerun(mission: MissionSpec, trace, path: Path) -> None:
+    """``run.rrd`` of the module docstring, from a run's trace (one robot's or a team's)."""
+    import rerun as rr
+
+    app = "hqp-" + re.sub(r"[^A-Za-z0-9_-]", "_", mission.name)  # Rerun's entry names: no slashes or spaces
+    rec = rr.RecordingStream(app, send_properties=False)
+    rec.save(str(path))
+    times = [rr.TimeColumn(TIMELINE, duration=np.asarray(trace.t, dtype=np.float64))]
+    points = np.array(trace.point, dtype=np.float64)  # (T, 2) one robot, (T, N, 2) a team
+    team = points.ndim == 3
+    circles, styles = [], []
+    for spec in mission.tasks.values():
+        for center, radius, style in spec.circles(mission):
+            circles.append(_circle(center, radius))
+            styles.append((220, 50, 50) if style == "k-" else (230, 150, 50))
+    if circles:
+        rec.log("world/obstacles", rr.LineStrips2D(circles, colors=styles), static=True)
+    goals = [g for g in (fixed_goal(spec, mission) for spec in mission.tasks.values()) if g is not None]
+    if goals:
+        rec.log("world/goals", rr.Points2D(goals, radii=0.01, colors=(30, 170, 30)), static=True)
+    commands = np.abs(np.array(trace.command, dtype=np.float64))
+    if team:
+        T, N, _ = points.shape
+        rec.log("world/path", rr.LineStrips2D([points[:, i] for i in range(N)], radii=0.001), static=True)
+        rec.send_columns(
+            "world/robots",
+            indexes=times,
+            columns=rr.Points2D.columns(positions=points.reshape(-1, 2), radii=np.full(T * N, 0.01)).partition([N] * T),
+        )
+        rec.log("world/robots", rr.Points2D.from_fields(labels=trace.names), static=True)
+        rec.send_columns("world/barycenter", indexes=times, columns=rr.Points2D.columns(positions=points.mean(axis=1)))
+        v, omega = commands[:, :, 0].max(axis=1), commands[:, :, 1].max(axis=1)
+    else:
+        rec.log("world/path", rr.LineStrips2D([points], radii=0.001), static=True)
+        rec.send_columns("world/robot", indexes=times, columns=rr.Points2D.columns(positions=points))
+        theta = np.array(trace.pose, dtype=np.float64)[:, 2]
+        arrows = 0.05 * np.column_stack((np.cos(theta), np.sin(theta)))
+        rec.send_columns(
+            "world/robot/heading", indexes=times, columns=rr.Arrows2D.columns(origins=points, vectors=arrows)
+        )
+        command = np.array(trace.command, dtype=np.float64)
+        v, omega = command[:, 0], command[:, 1]
+        if getattr(trace, "ball", None):
+            rec.send_columns(
+                "world/ball", indexes=times, columns=rr.Points2D.columns(positions=np.array(trace.ball, np.float64))
+            )
+    rec.send_columns("command/v", indexes=times, columns=rr.Scalars.columns(scalars=v))
+    rec.send_columns("command/omega", indexes=times, columns=rr.Scalars.columns(scalars=omega))
+    last = None
+    for t, state, active in zip(trace.t, trace.state, trace.active):
+        if (state, active) != last:
+            rec.set_time(TIMELINE, duration=t)
+            rec.log("supervisor", rr.TextLog(f"{state}: {active or '(no task)'}"))
+            last = (state, active)
+    rec.flush()
+    rec.disconnect()
