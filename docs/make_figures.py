@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import hqp
-import robots
+from hqp import robots
 from hqp.tasks import (
     Barycenter,
     EachRobot,

@@ -4,7 +4,7 @@ This package knows nothing of QPs or files: a model integrates its state, a
 control point gives the position and Jacobian the tasks need and the robot input
 that realises the hierarchy's ``u``.
 
->>> import robots
+>>> from hqp import robots
 >>> robots.Unicycle().step([0.0, 0.0, 0.0], [1.0, 0.0], 0.5)
 array([0.5, 0. , 0. ])
 """

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hqp
-import robots
+from hqp import robots
 from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState
 
 KHEPERA = robots.SATURATION["move_to_goal"]

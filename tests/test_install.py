@@ -44,3 +44,34 @@ def test_without_the_logs_extra_log_mcap_says_what_to_install(tmp_path):
     assert "Traceback" not in res.stderr
     assert (tmp_path / "trajectory.csv").exists()  # the run itself is kept
     assert not (tmp_path / "run.mcap").exists()
+
+
+def test_the_robot_models_install_as_hqp_robots_and_no_top_level_robots(tmp_path):
+    # another distribution ("robots" on PyPI) owns the top-level name: ours is hqp.robots,
+    # from the repository's robots/ folder; outside the checkout there is no `robots` of ours
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import importlib.util, pathlib\nfrom hqp import robots\n"
+            "print(pathlib.Path(robots.__file__).parent.name, importlib.util.find_spec('robots') is None)",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["robots", "True"]
+
+
+def test_the_package_list_names_every_package_folder():
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    config = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    folders = {".".join(p.parent.relative_to(root).parts) for p in (root / "hqp").rglob("__init__.py")}
+    folders.add("hqp.robots")  # robots/, mapped
+    assert set(config["packages"]) == folders
+    assert config["package-dir"] == {"hqp.robots": "robots"}

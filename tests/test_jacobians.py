@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-import robots
+from hqp import robots
 from hqp.tasks import (
     ExecuteKick,
     HeadingAlignment,

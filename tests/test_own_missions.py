@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-import robots
+from hqp import robots
 from hqp.mission import load_mission
 from hqp.sim import Simulation
 

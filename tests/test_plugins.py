@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import hqp
-import robots
+from hqp import robots
 from hqp.mission import parse_mission
 from hqp.mission.reference import markdown
 from hqp.mission.task_types import TASK_TYPES

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from hqp.robots.presets import SPEED_UNIT, WHEEL_RADIUS, WHEELBASE
 from hypothesis import given
 from hypothesis import strategies as st
 
-import robots
-from robots.presets import SPEED_UNIT, WHEEL_RADIUS, WHEELBASE
+from hqp import robots
 
 finite = st.floats(-3.0, 3.0, allow_nan=False)
 

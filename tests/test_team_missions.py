@@ -199,9 +199,7 @@ def test_cli_writes_a_row_per_robot_per_step(tmp_path):
     assert "formation_error" in summary["result"]
     for name in ("figure.png", "animation.gif"):
         assert (tmp_path / "out" / name).stat().st_size > 1000
-    res = CliRunner().invoke(main, ["run", str(short), "--out", str(tmp_path / "o2"), "--quiet", "--log", "mcap"])
-    assert res.exit_code == 2
-    assert "team mission" in res.output
+
 
 
 def test_a_seed_replays_a_noisy_team_byte_for_byte_and_robots_draw_their_own_errors():

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import hqp
-import robots
+from hqp import robots
 from hqp.tasks import (
     Barycenter,
     EachRobot,

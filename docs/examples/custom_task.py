@@ -8,7 +8,7 @@ to the point's position (x, y) is [0, 1]. That is all a task has to say.
 import numpy as np
 
 import hqp
-import robots
+from hqp import robots
 from hqp.tasks import MoveToGoal, ObstacleAvoidance, PointState, Task, TaskValue
 
 

@@ -12,7 +12,7 @@ The stack, highest priority first (the cascade, inequalities for the safety dist
 import numpy as np
 
 import hqp
-import robots
+from hqp import robots
 from hqp.tasks import Barycenter, EachRobot, Formation, ObstacleClearance, RobotClearance, TeamState
 
 V_MAX, OMEGA_MAX, DT = 0.05, np.radians(130), 0.05

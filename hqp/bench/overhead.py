@@ -85,8 +85,7 @@ def hand_written_step() -> Callable[[np.ndarray], np.ndarray]:
 
 def library_step(method: str = "nsb") -> Callable[[np.ndarray], np.ndarray]:
     """The same through the library: a Controller over the paper's tasks, the holonomic point, the unicycle."""
-    import robots
-
+    from .. import robots
     from ..controller import Controller
     from ..tasks import MoveToGoal, ObstacleAvoidance, PointState
 

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-import robots
+from .. import robots
 
 if TYPE_CHECKING:  # the schema reads this module's registry: no import of it at run time
     from ..mission.schema import RobotBase, RobotSpec
