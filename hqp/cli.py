@@ -505,6 +505,43 @@ def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
     click.echo(format_report(rows))
 
 
+@main.command()
+@click.option(
+    "--sizes", default="10,30,100,300,1000", show_default=True, help="Team sizes N (robots), comma-separated."
+)
+@click.option("--repeat", default=5, show_default=True, type=click.IntRange(min=1), help="Timed solves per size.")
+@click.option(
+    "--dense-up-to", default=300, show_default=True, type=click.IntRange(min=0), help="Largest N for the dense path."
+)
+@click.option("--out", type=click.Path(file_okay=False), help="Also write scaling.csv and scaling.png here.")
+def scaling(sizes: str, repeat: int, dense_up_to: int, out: str | None) -> None:
+    """Time the dense and the sparse cascade on team hierarchies of N robots; growth exponents, crossover."""
+    from .bench import scaling as sc
+
+    try:
+        team = sorted({int(x) for x in sizes.split(",") if x.strip()})
+    except ValueError:
+        raise click.BadParameter(f"expected whole numbers, found {sizes!r}", param_hint="--sizes") from None
+    if not team or team[0] < 2:
+        raise click.BadParameter(f"expected team sizes >= 2, found {sizes!r}", param_hint="--sizes")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows = sc.measure(team, repeat=repeat, dense_up_to=dense_up_to, progress=lambda m: click.echo(m, err=True))
+    click.echo(sc.format_report(rows))
+    if out is not None:
+        import csv
+        import dataclasses
+
+        folder = Path(out)
+        folder.mkdir(parents=True, exist_ok=True)
+        with (folder / "scaling.csv").open("w", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=[fl.name for fl in dataclasses.fields(sc.Size)])
+            writer.writeheader()
+            writer.writerows(dataclasses.asdict(r) for r in rows)
+        sc.plot(rows, folder / "scaling.png")
+        click.echo(f"wrote scaling.csv, scaling.png to {folder}")
+
+
 @main.command("first-use")
 @click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1), help="Fresh processes per row.")
 @click.option("--solver", "solvers", multiple=True, help="Only these back-ends (repeatable; default: installed).")

@@ -42,13 +42,21 @@ def _label(name: str | None) -> str:
 def _matrix(value: ArrayLike | None, what: str, label: str) -> Array | None:
     """A checked float matrix; a ``scipy.sparse`` matrix (any format) is made dense, once, here.
 
-    The cascade works on dense arrays: sparse input is accepted so that a caller who
-    builds rows sparse (a team's) need not convert them, not (yet) exploited.
+    The dense methods work on dense arrays; the sparse cascade reads :meth:`Level.sparse`,
+    which keeps a sparse input as it came (in CSR).
     """
     if value is None:
         return None
-    if sparse.issparse(value):
-        value = value.toarray()
+    if sparse.issparse(value):  # its stored entries checked, then one dense copy (no second copy, no rescan)
+        stored = value if value.format in ("csr", "csc", "coo", "bsr", "dia") else value.tocsr()  # lil, dok: lists
+        data = np.asarray(stored.data)
+        if data.dtype.kind not in "biuf":
+            raise InputError(f"{label}: {what} must be a numeric matrix, got {value.dtype} entries")
+        if not np.isfinite(data).all():
+            raise InputError(f"{label}: {what} contains NaN or inf")
+        if value.ndim != 2:
+            raise InputError(f"{label}: {what} must be 2-D (rows x n), got shape {value.shape}")
+        return np.ascontiguousarray(value.toarray(), dtype=np.float64)
     try:
         arr = np.array(value, dtype=np.float64, order="C")  # one memory layout: the same bits for any input
     except (TypeError, ValueError) as exc:
@@ -110,6 +118,7 @@ class Level:
 
     def __post_init__(self) -> None:
         label = _label(self.name)
+        given = tuple(sparse.csr_matrix(x, dtype=np.float64) if sparse.issparse(x) else None for x in (self.A, self.G))
         A = _matrix(self.A, "A", label)
         b = _vector(self.b, "b", label)
         G = _matrix(self.G, "G", label)
@@ -141,6 +150,8 @@ class Level:
         set_(self, "n", n)
         set_(self, "m", m)
         set_(self, "p", p)
+        if any(x is not None for x in given):
+            self.__dict__["_sparse"] = given
 
     @classmethod
     def from_arrays(
@@ -183,6 +194,18 @@ class Level:
             p=G.shape[0],
         )
         return level
+
+    def sparse(self) -> tuple[sparse.csr_matrix, sparse.csr_matrix]:
+        """``(A, G)`` in CSR: a sparse input as it came, else the dense rows converted once (cached)."""
+        given = self.__dict__.get("_sparse", (None, None))
+        if given[0] is not None and given[1] is not None:
+            return given
+        out = (
+            given[0] if given[0] is not None else sparse.csr_matrix(self.A),
+            given[1] if given[1] is not None else sparse.csr_matrix(self.G),
+        )
+        self.__dict__["_sparse"] = out
+        return out
 
     def weights(self) -> tuple[Array | None, Array | None]:
         """Per-row weights ``(w_A, w_G)``, or ``None`` where every row weighs 1."""

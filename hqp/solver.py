@@ -29,6 +29,10 @@ METHODS = ("nsb", "strict", "hqp", "weighted")
 #: cost is at most ``epsilon * |u|^2 / 2``, far below every back-end's tolerance
 EPSILON = 1e-10
 
+#: from this many variables on, method 'hqp' takes the sparse cascade by default (structure='auto'):
+#: where it is faster on team hierarchies here (docs/benchmark.md, "Teams at scale")
+SPARSE_FROM = 100
+
 
 class HierarchySolver:
     r"""Solves hierarchies again and again with the same method and back-end.
@@ -68,6 +72,14 @@ class HierarchySolver:
         fallbacks: the back-ends recovery tries after ``solver`` (names or
             instances), in order; ``None``: the installed ones of
             ``hqp.methods.attempts.FALLBACKS`` (daqp, quadprog, clarabel, proxqp, piqp).
+        structure: method ``"hqp"`` only. ``"dense"``: the null-space cascade
+            (:mod:`hqp.methods.cascade`); ``"sparse"``: the levels above held as
+            sparse rows, each level a sparse QP for PIQP or Clarabel
+            (:mod:`hqp.methods.sparse_cascade`); ``"auto"``: sparse from
+            :data:`SPARSE_FROM` variables on, when no dense back-end was asked for by
+            name and a sparse one is installed. ``Solution.level_solvers`` says which
+            ran; a sparse level no back-end answers falls back to the dense cascade,
+            recorded in ``Solution.recovered``.
         **solver_settings: passed to the back-end untouched, over the preset.
 
     """
@@ -83,6 +95,7 @@ class HierarchySolver:
         saturation: str = "scale",
         recover: bool = True,
         fallbacks: Sequence[str | Backend] | None = None,
+        structure: str = "auto",
         **solver_settings: Any,
     ) -> None:
         if method not in METHODS:
@@ -93,6 +106,10 @@ class HierarchySolver:
             raise InputError(f"rcond must be in [0, 1), got {rcond!r}")
         if saturation not in ("scale", "error"):
             raise InputError(f"saturation must be 'scale' or 'error', got {saturation!r}")
+        if structure not in ("auto", "dense", "sparse"):
+            raise InputError(f"structure must be 'auto', 'dense' or 'sparse', got {structure!r}")
+        if structure == "sparse" and method != "hqp":
+            raise InputError(f"structure='sparse' is a path of method 'hqp', got method {method!r}")
         self.method = method
         self.damping = float(damping)
         self.rcond = float(rcond)
@@ -104,6 +121,9 @@ class HierarchySolver:
         if solver == HIERARCHICAL and method != "hqp":
             raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
         self._explicit_solver = solver is not None
+        self.structure = structure
+        #: the sparse back-ends the sparse cascade tries, in order (empty: it is never taken)
+        self.sparse_solvers = self._sparse_solvers(solver, structure) if method == "hqp" else []
         self.solver = None if closed else (DEFAULT_SOLVER if solver is None else solver)
         self.accuracy = accuracy
         self._attempts: Attempts | None = None
@@ -123,6 +143,27 @@ class HierarchySolver:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
             raise InputError(f"fallbacks given to closed-form method {method!r}: it calls no back-end")
+
+    @staticmethod
+    def _sparse_solvers(solver: object, structure: str) -> list[str]:
+        from .methods.sparse_cascade import SPARSE_SOLVERS, available
+
+        have = available()
+        if isinstance(solver, str) and solver in SPARSE_SOLVERS:
+            return [solver, *(s for s in have if s != solver)] if solver in have else []
+        if solver is not None and structure == "auto":
+            return []  # a dense back-end asked for by name: the dense path, unless structure='sparse'
+        if structure == "sparse" and not have:
+            raise InputError(
+                f"structure='sparse' needs a sparse back-end ({', '.join(SPARSE_SOLVERS)}); none is installed"
+            )
+        return have
+
+    def uses_sparse(self, hierarchy: Hierarchy) -> bool:
+        """Whether ``hierarchy`` goes to the sparse cascade: forced, or (auto) from :data:`SPARSE_FROM` variables."""
+        if not self.sparse_solvers or self._path == "hierarchical":
+            return False
+        return self.structure == "sparse" or (self.structure == "auto" and hierarchy.n >= SPARSE_FROM)
 
     def reset(self) -> None:
         """Drop the back-ends' workspaces: the next solve starts cold."""
@@ -160,7 +201,7 @@ class HierarchySolver:
         elif self._path == "hierarchical":
             u, optimised, fields = self._daqp_hierarchy(hierarchy)
         else:
-            res = solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+            res = self._sparse_or_dense(hierarchy)
             u, optimised = res.u, res.optimised
             fields.update(
                 solve_time=res.solve_time,
@@ -189,6 +230,22 @@ class HierarchySolver:
             build_time=time.perf_counter() - t0 - solve_time,
             **base,
         )
+
+    def _sparse_or_dense(self, hierarchy: Hierarchy):
+        """The sparse cascade when :meth:`uses_sparse`; the dense one otherwise, or when it misses (recorded)."""
+        if self.uses_sparse(hierarchy):
+            from .methods.sparse_cascade import solve_sparse_cascade
+
+            try:
+                return solve_sparse_cascade(hierarchy, self.sparse_solvers, epsilon=self.epsilon)
+            except SolverError as exc:
+                if not self._attempts.recover:
+                    raise
+                dense = solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+                k = exc.level or 0
+                miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
+                return dense._replace(recovered=(miss, *dense.recovered))
+        return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
 
     def saturation_scale(self, u: Array, lb: Array | None, ub: Array | None) -> float:
         """The factor that brings the closed forms' ``u`` into the bounds (``saturation="scale"``)."""

@@ -23,12 +23,12 @@ world:
     - {name: o5, center: [1.90, -0.25]}
 
 tasks:
-  avoid_o1: {type: obstacle_clearance, obstacle: o1, safe_distance: 0.10, gain: 2.0}
-  avoid_o2: {type: obstacle_clearance, obstacle: o2, safe_distance: 0.10, gain: 2.0}
-  avoid_o3: {type: obstacle_clearance, obstacle: o3, safe_distance: 0.10, gain: 2.0}
-  avoid_o4: {type: obstacle_clearance, obstacle: o4, safe_distance: 0.10, gain: 2.0}
-  avoid_o5: {type: obstacle_clearance, obstacle: o5, safe_distance: 0.10, gain: 2.0}
-  neighbours: {type: robot_clearance, safe_distance: 0.07, detection_distance: 0.12, gain: 2.0}
+  avoid_o1: {type: obstacle_clearance, obstacle: o1, safe_distance: 0.10, detection_distance: 0.17, gain: 2.0}
+  avoid_o2: {type: obstacle_clearance, obstacle: o2, safe_distance: 0.10, detection_distance: 0.17, gain: 2.0}
+  avoid_o3: {type: obstacle_clearance, obstacle: o3, safe_distance: 0.10, detection_distance: 0.17, gain: 2.0}
+  avoid_o4: {type: obstacle_clearance, obstacle: o4, safe_distance: 0.10, detection_distance: 0.17, gain: 2.0}
+  avoid_o5: {type: obstacle_clearance, obstacle: o5, safe_distance: 0.10, detection_distance: 0.17, gain: 2.0}
+  neighbours: {type: robot_clearance, safe_distance: 0.07, detection_distance: 0.19, gain: 2.0}
   compact: {type: spread, variance: 0.071, gain: 0.5}      # [m^2] the 6 x 5 grid's own
   barycenter: {type: barycenter, goal: [3.0, 0.0], gain: 0.3}
 

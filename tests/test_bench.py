@@ -243,3 +243,19 @@ def test_a_mission_problem_records_every_hierarchy_its_run_solves(name):
     u = hqp.HierarchySolver(method).solve(levels, lb=first.lb, ub=first.ub).u
     assert np.all(np.isfinite(u))
     assert np.linalg.norm(u) > 0
+
+
+def test_scaling_times_both_paths_and_reports_growth_and_crossover(tmp_path):
+    res = CliRunner().invoke(main, ["scaling", "--sizes", "30,60,120", "--repeat", "1", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "sparse: time grows as N^" in res.output
+    assert "dense: time grows as N^" in res.output
+    with (tmp_path / "scaling.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["robots"]) for r in rows] == [30, 60, 120]
+    for r in rows:  # the two paths agree level by level
+        assert float(r["cost_gap"]) < 1e-6
+    assert (tmp_path / "scaling.png").stat().st_size > 1000
+    bad = CliRunner().invoke(main, ["scaling", "--sizes", "ten"])
+    assert bad.exit_code == 2
+    assert "--sizes" in bad.output

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
 from ..level import Level
 
@@ -267,3 +268,55 @@ def load(path: Path, set_name: str, problem_id: str) -> Problem:
         extra = [data.get(f"{s}/{c}", None) for c in ("lb", "ub", "G", "h")]
         hiers.append(Hier(levels, *extra))
     return Problem(problem_id, set_name, hiers)
+
+
+def team_hierarchy_levels(robots: int, seed: int = 0) -> tuple[list[Level], Array, Array]:
+    r"""A team's three levels, built sparse (issue "Teams at scale"): ``(levels, lb, ub)``.
+
+    ``robots`` planar points on a jittered grid (15 cm apart), :math:`u_i = \dot p_i`:
+    every pair closer than 25 cm keeps 10 cm (set-based, top); a formation on the
+    grid's neighbour graph, :math:`p_i - p_j \to s_i - s_j` (below); the barycenter to
+    a goal (last); :math:`|u| \le 0.05` m/s per component.
+    """
+    rng = np.random.default_rng([robots, seed, 12])
+    n = 2 * robots
+    side = int(np.ceil(np.sqrt(robots)))
+    slots = 0.15 * np.array([(i % side, i // side) for i in range(robots)], dtype=float)
+    p = slots + rng.uniform(-0.04, 0.04, slots.shape)
+    d, lam, reach = 0.1, 1.0, 0.25
+    # pairs within reach, through a sort on x (no N^2 table for a thousand robots)
+    order = np.argsort(p[:, 0])
+    rows, cols, vals, rhs = [], [], [], []
+    for a, i in enumerate(order):
+        for j in order[a + 1 :]:
+            if p[j, 0] - p[i, 0] > reach:
+                break
+            diff = p[i] - p[j]
+            dist = float(np.hypot(*diff))
+            if dist < reach:
+                r = diff / max(dist, 1e-9)
+                k = len(rhs)
+                rows += [k] * 4
+                cols += [2 * i, 2 * i + 1, 2 * j, 2 * j + 1]
+                vals += [-r[0], -r[1], r[0], r[1]]
+                rhs.append(lam * (dist - d))
+    G = sparse.csr_matrix((vals, (rows, cols)), shape=(len(rhs), n))
+    edges = [(i, i + 1) for i in range(robots) if (i + 1) % side and i + 1 < robots]
+    edges += [(i, i + side) for i in range(robots - side)]
+    er, ec, ev, eb = [], [], [], []
+    for k, (i, j) in enumerate(edges):
+        for axis in (0, 1):
+            row = 2 * k + axis
+            er += [row, row]
+            ec += [2 * i + axis, 2 * j + axis]
+            ev += [1.0, -1.0]
+            eb.append(lam * ((slots[i, axis] - slots[j, axis]) - (p[i, axis] - p[j, axis])))
+    A = sparse.csr_matrix((ev, (er, ec)), shape=(2 * len(edges), n))
+    goal = p.mean(axis=0) + np.array([1.0, 0.5])
+    B = sparse.csr_matrix(np.kron(np.ones((1, robots)) / robots, np.eye(2)))
+    levels = [
+        Level(G=G, h=np.array(rhs), name="clearance"),
+        Level(A=A, b=np.array(eb), name="formation"),
+        Level(A=B, b=lam * (goal - p.mean(axis=0)), name="barycenter"),
+    ]
+    return levels, np.full(n, -0.05), np.full(n, 0.05)

@@ -298,6 +298,20 @@ def warnings_of(mission: MissionSpec) -> list[str]:
                     f"{where}: {who} starts {100 * d:.1f} cm from {o.name!r} (world.obstacles[{k}]), inside "
                     f"its {100 * safe[o.name]:g} cm safe distance"
                 )
+    robot = mission.vehicle
+    offset = robot.control_point.offset if robot.control_point.type != "holonomic" else 0.0
+    top = math.hypot(robot.v_max, offset * robot.omega_max)  # the controlled point's top speed [m/s]
+    for name, t in mission.tasks.items():
+        det = getattr(t, "detection_distance", None)
+        if t.set_based and det is not None:
+            closing = 2 * top if t.type == "robot_clearance" else top  # two robots close on each other
+            if t.gain * (det - t.safe_distance) < closing * (1 - 1e-9):
+                out.append(
+                    f"tasks.{name}.detection_distance: a row appears at {100 * det:g} cm where it allows "
+                    f"{t.gain * (det - t.safe_distance):.3g} m/s toward the bound, less than the "
+                    f"{closing:.3g} m/s the robots can close at: it may bind the moment it appears (a jolt); "
+                    f"detection_distance >= {t.safe_distance + closing / t.gain:.3g} m makes it slack then"
+                )
     apart = [t.safe_distance for t in mission.tasks.values() if t.type in ("robot_avoidance", "robot_clearance")]
     if mission.team is not None and apart:
         d_min = max(apart)

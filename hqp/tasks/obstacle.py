@@ -130,6 +130,10 @@ class ObstacleClearance(SetTask):
         dist, rhat = distance_and_direction(point.position, self.center)
         return TaskValue(sigma=[dist], jacobian=rhat[None, :])
 
+    def signal_value(self, point: PointState) -> float:
+        r""":math:`\|p - p_o\|` alone, for an activation's distance (most robots of a team are far from it)."""
+        return _distance_and_unit(point.position, self.center)[0]
+
     def rows(self, point: PointState) -> Rows:
         dist, ux, uy = _distance_and_unit(point.position, self.center)
         G = _row(-ux, -uy, point.jacobian).reshape(1, -1)

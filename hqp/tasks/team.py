@@ -416,8 +416,9 @@ class EachRobot(TeamTask):
         for i in self.members(team):
             point = team.robot(int(i))
             if self.within is not None:
-                sigma, row = self.task.signal(point)
-                if sigma >= self.within or (self.approaching and below is not None and float(row @ below) >= 0.0):
+                if self.task.signal_value(point) >= self.within:  # out of reach: no rate needed
+                    continue
+                if self.approaching and below is not None and float(self.task.signal(point)[1] @ below) >= 0.0:
                     continue
             parts.append(self.task.rows(point))
         if not parts:

@@ -1,0 +1,134 @@
+r"""Teams at scale: the dense and the sparse cascade on the same team hierarchies, N robots (``hqp scaling``).
+
+Each size gets the three levels of :func:`hqp.bench.problems.team_hierarchy_levels`
+(pair clearance, a neighbour-graph formation, the barycenter; bounds), built sparse
+once. A persistent :class:`hqp.HierarchySolver` per path (``structure="dense"`` and
+``"sparse"``) solves it once to warm up, then ``repeat`` times; the figure is the
+median. Both answers are compared level by level (the lexicographic costs). The
+growth exponent is the least-squares slope of :math:`\log t` against :math:`\log N`
+over the sizes from 30 to 300; the crossover is the smallest size where the sparse
+path is faster. The dense path is the baseline, measured in the same run; it is left
+out above ``dense_up_to`` robots (at 1000 robots one dense step takes over a minute).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..problem import build_hierarchy
+from ..solver import HierarchySolver
+from .problems import team_hierarchy_levels
+
+
+@dataclass
+class Size:
+    """One team size's figures [s]; ``None`` where a path was not run."""
+
+    robots: int
+    n: int
+    rows: int
+    build: float
+    dense: float | None
+    sparse: float
+    cost_gap: float | None  #: the largest relative difference of the level costs, dense vs sparse
+
+
+def _median_time(solver: HierarchySolver, hierarchy, repeat: int) -> tuple[float, object]:
+    solution = solver.solve_hierarchy(hierarchy)  # warm-up: workspaces, first factorisations
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        solution = solver.solve_hierarchy(hierarchy)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), solution
+
+
+def measure(sizes: Sequence[int], *, repeat: int = 5, dense_up_to: int = 300, progress=None) -> list[Size]:
+    """The figures of the module docstring for each team size."""
+    out = []
+    for robots in sizes:
+        if progress is not None:
+            progress(f"N = {robots} ...")
+        t = time.perf_counter()
+        levels, lb, ub = team_hierarchy_levels(robots)
+        hierarchy = build_hierarchy(levels, lb=lb, ub=ub)
+        build = time.perf_counter() - t
+        sparse_t, sparse_sol = _median_time(HierarchySolver("hqp", structure="sparse"), hierarchy, repeat)
+        dense_t = gap = None
+        if robots <= dense_up_to:
+            dense_t, dense_sol = _median_time(HierarchySolver("hqp", structure="dense"), hierarchy, repeat)
+            a, b = np.array(dense_sol.costs), np.array(sparse_sol.costs)
+            gap = float(np.max(np.abs(a - b) / (1.0 + np.abs(a))))
+        rows = sum(level.m + level.p for level in levels)
+        out.append(Size(robots, 2 * robots, rows, build, dense_t, sparse_t, gap))
+    return out
+
+
+def exponent(sizes: list[Size], path: str, low: int = 30, high: int = 300) -> float | None:
+    """The slope of log(time) against log(N) over ``low <= N <= high`` (``None`` with fewer than 2 sizes)."""
+    pts = [(s.robots, getattr(s, path)) for s in sizes if low <= s.robots <= high and getattr(s, path)]
+    if len(pts) < 2:
+        return None
+    x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def crossover(sizes: list[Size]) -> int | None:
+    """The smallest team size at which the sparse path is faster than the dense one."""
+    return next((s.robots for s in sizes if s.dense is not None and s.sparse < s.dense), None)
+
+
+def format_report(sizes: list[Size]) -> str:
+    """The table, the growth exponents and the crossover, as text."""
+    lines = [
+        f"{'robots':>6} {'n':>5} {'rows':>6} {'build [ms]':>10} {'dense [ms]':>11} {'sparse [ms]':>11} "
+        f"{'dense/sparse':>12} {'cost gap':>9}",
+        "-" * 80,
+    ]
+    for s in sizes:
+        dense = f"{1e3 * s.dense:11.1f}" if s.dense is not None else f"{'-':>11}"
+        ratio = f"{s.dense / s.sparse:12.1f}" if s.dense is not None else f"{'-':>12}"
+        gap = f"{s.cost_gap:9.1e}" if s.cost_gap is not None else f"{'-':>9}"
+        lines.append(
+            f"{s.robots:6d} {s.n:5d} {s.rows:6d} {1e3 * s.build:10.1f} {dense} {1e3 * s.sparse:11.1f} {ratio} {gap}"
+        )
+    lines.append("")
+    for path in ("dense", "sparse"):
+        e = exponent(sizes, path)
+        lines.append(f"{path}: time grows as N^{e:.2f} from N = 30 to 300" if e is not None else f"{path}: -")
+    c = crossover(sizes)
+    lines.append(f"crossover: the sparse path is faster from N = {c} robots" if c else "crossover: not reached")
+    lines.append(
+        "times: median of the solves of a persistent HierarchySolver after one warm-up; build: the levels made "
+        "sparse (hqp.bench.problems.team_hierarchy_levels); cost gap: the largest relative difference of the "
+        "level costs between the two paths"
+    )
+    return "\n".join(lines)
+
+
+def plot(sizes: list[Size], path: Path) -> None:
+    """Time per solve against N, both paths, log-log."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    N = [s.robots for s in sizes]
+    ax.loglog(N, [1e3 * s.sparse for s in sizes], "o-", label=f"sparse (N^{exponent(sizes, 'sparse') or 0:.2f})")
+    dense = [(s.robots, 1e3 * s.dense) for s in sizes if s.dense is not None]
+    if dense:
+        ax.loglog(*zip(*dense), "s--", label=f"dense (N^{exponent(sizes, 'dense') or 0:.2f})")
+    ax.axhline(50.0, color="0.6", lw=0.8, ls=":", label="50 ms: the paper's sampling time")
+    ax.set(xlabel="robots N", ylabel="time per solve [ms]", title="the team hierarchy: dense vs sparse cascade")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,202 @@
+r"""The hierarchical QP for large sparse problems: the levels above held as constraints, not as a null space.
+
+The dense cascade (:mod:`hqp.methods.cascade`) projects each level into the null
+space of those above, an orthonormal basis :math:`Z` of size :math:`n \times (n - r)`:
+every later QP is dense, and its cost grows as :math:`n^3`. A team's rows are sparse
+(an obstacle row touches one robot, a pair or a formation edge two, only the
+barycenter all), and so is the whole problem once the higher levels' optima are kept
+as rows instead. Level :math:`k` solves, over :math:`x = (u, w, r)`,
+
+.. math::
+
+    \min\; \tfrac12 r^T W_A r + \tfrac12 w^T W_G w + \tfrac12\epsilon\|u\|^2
+    \quad\text{s.t.}\quad A_k u - r = b_k,\quad G_k u - w \le h_k,
+
+    A_j u = A_j u^\star_j,\quad G_j u \le h_j + w^\star_j + \tau \;\;(j < k),
+    \qquad lb \le u \le ub,\quad G u \le h,
+
+with :math:`u^\star_j, w^\star_j` the optimum of level :math:`j`. The residuals
+:math:`r` as variables keep the Hessian diagonal (the barycenter's two dense rows do
+not fill :math:`A^T A`); the held rows are the levels' own, as sparse as they came.
+What a level fixes is what the dense cascade fixes (its residual vector is unique,
+see there), so both give the same lexicographic optimum; :math:`\tau` is a margin of
+the back-end's tolerance that keeps :math:`u^\star_{k-1}` feasible. The QPs go to a
+sparse interior-point back-end through qpsolvers (PIQP, else Clarabel), in CSC.
+
+Each level's answer is checked (bounds, hard rows, held rows within the tolerance);
+a level the back-end misses is solved by the next sparse back-end, and when none
+answers the caller falls back to the dense cascade, recording it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import qpsolvers
+from numpy.typing import NDArray
+from scipy import sparse
+
+from ..errors import SolverError
+from ..problem import Hierarchy
+from .cascade import CascadeResult
+
+Array = NDArray[np.float64]
+
+#: back-ends that take sparse matrices and solve to high accuracy, in the order tried
+SPARSE_SOLVERS = ("piqp", "clarabel")
+#: the accuracy asked of them (their primal and dual feasibility, absolute)
+TOLERANCE = 1e-9
+
+
+def available() -> list[str]:
+    """The installed back-ends of :data:`SPARSE_SOLVERS`."""
+    have = set(qpsolvers.available_solvers)
+    return [s for s in SPARSE_SOLVERS if s in have]
+
+
+def _settings(solver: str) -> dict:
+    if solver == "piqp":
+        return {"eps_abs": TOLERANCE, "eps_rel": 0.0}
+    if solver == "clarabel":
+        return {"tol_feas": TOLERANCE, "tol_gap_abs": TOLERANCE, "tol_gap_rel": 0.0}
+    return {}
+
+
+def _solve_qp(problem: qpsolvers.Problem, solvers: Sequence[str]) -> tuple[Array | None, str, list[str]]:
+    """The first back-end's answer that ``problem`` accepts: ``(x, solver, misses)``."""
+    misses = []
+    for name in solvers:
+        try:
+            sol = qpsolvers.solve_problem(problem, solver=name, **_settings(name))
+        except Exception as exc:  # a back-end's own failure is a miss, reported with its message
+            misses.append(f"{name} (sparse): {type(exc).__name__}: {exc}")
+            continue
+        if sol.found and sol.x is not None and np.all(np.isfinite(sol.x)):
+            return sol.x, name, misses
+        misses.append(f"{name} (sparse): no solution found")
+    return None, "", misses
+
+
+def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilon: float) -> CascadeResult:
+    """Every level of ``hierarchy`` in turn (module docstring); raises :class:`SolverError` when one is missed.
+
+    ``solvers``: sparse back-ends tried in order at each level (names of qpsolvers).
+    """
+    n = hierarchy.n
+    lb = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
+    ub = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
+    hard_G = sparse.csr_matrix(hierarchy.G) if hierarchy.G is not None else None
+    held_A: list[sparse.csr_matrix] = []
+    held_b: list[Array] = []
+    held_G: list[sparse.csr_matrix] = []
+    held_h: list[Array] = []
+    used: list[str | None] = [None] * len(hierarchy.levels)
+    optimised = [False] * len(hierarchy.levels)
+    u = np.zeros(n)
+    start = time.perf_counter()
+    for k, level in enumerate(hierarchy.levels):
+        A, G = level.sparse()
+        m, p = level.m, level.p
+        wa, wg = level.weights()
+        diag = np.concatenate(
+            (np.full(n, epsilon), np.ones(p) if wg is None else wg + epsilon, np.ones(m) if wa is None else wa)
+        )
+        P = sparse.diags(diag, format="csc")
+        N = n + p + m
+        eq, ineq = _Rows(N), _Rows(N)
+        if m:
+            eq.add(A, level.b, identity=(n + p, -1.0))  # A u - r = b
+        for Aj, bj in zip(held_A, held_b):
+            eq.add(Aj, bj)
+        if p:
+            ineq.add(G, level.h, identity=(n, -1.0))  # G u - w <= h
+        for Gj, hj in zip(held_G, held_h):
+            ineq.add(Gj, hj)
+        if hard_G is not None:
+            ineq.add(hard_G, hierarchy.h)
+        problem = qpsolvers.Problem(
+            P,
+            np.zeros(N),
+            *ineq.matrix(),
+            *eq.matrix(),
+            np.concatenate((lb, np.full(p + m, -np.inf))),
+            np.concatenate((ub, np.full(p + m, np.inf))),
+        )
+        x, name, misses = _solve_qp(problem, solvers)
+        if x is None:
+            raise SolverError(
+                f"level {k} ({hierarchy.names[k]!r}): no sparse back-end solved it (tried: {'; '.join(misses)})",
+                level=k,
+                level_name=hierarchy.names[k],
+                solver=",".join(solvers),
+                status="not solved",
+                attempts=tuple(misses),
+            )
+        u = x[:n]
+        viol = _violation(u, lb, ub, hard_G, hierarchy.h, held_A, held_b, held_G, held_h)
+        if viol > 100 * TOLERANCE * (1.0 + float(np.abs(u).max(initial=0.0))):
+            raise SolverError(
+                f"level {k} ({hierarchy.names[k]!r}): {name} (sparse) left the constraints violated by {viol:.3g}",
+                level=k,
+                level_name=hierarchy.names[k],
+                solver=name,
+                status="constraints violated",
+            )
+        used[k], optimised[k] = f"{name} (sparse)", True
+        if k + 1 < len(hierarchy.levels):
+            if m:
+                held_A.append(A)
+                held_b.append(A @ u)
+            if p:
+                g = G @ u
+                held_G.append(G)
+                # met rows stay met; a violated row may not get worse; tau keeps u* feasible
+                held_h.append(np.maximum(level.h, g) + 10 * TOLERANCE * (1.0 + np.abs(level.h)))
+    return CascadeResult(u, optimised, tuple(used), (), time.perf_counter() - start, 0, 10 * TOLERANCE)
+
+
+class _Rows:
+    """Row blocks ``[M | 0 | s I]`` of a level's QP, gathered as triplets and made one CSC matrix."""
+
+    def __init__(self, columns: int) -> None:
+        self.columns = columns
+        self.rows: list[Array] = []
+        self.cols: list[Array] = []
+        self.vals: list[Array] = []
+        self.rhs: list[Array] = []
+        self.count = 0
+
+    def add(self, M: sparse.csr_matrix, rhs: Array, identity: tuple[int, float] | None = None) -> None:
+        """``M`` on the first columns (u), and ``sign * I`` from column ``start`` when ``identity = (start, sign)``."""
+        coo = M.tocoo()
+        self.rows.append(coo.row + self.count)
+        self.cols.append(coo.col)
+        self.vals.append(coo.data)
+        k = M.shape[0]
+        if identity is not None:
+            start, sign = identity
+            self.rows.append(np.arange(self.count, self.count + k))
+            self.cols.append(np.arange(start, start + k))
+            self.vals.append(np.full(k, sign))
+        self.rhs.append(np.asarray(rhs, dtype=np.float64))
+        self.count += k
+
+    def matrix(self) -> tuple[sparse.csc_matrix | None, Array | None]:
+        if not self.count:
+            return None, None
+        data = (np.concatenate(self.vals), (np.concatenate(self.rows), np.concatenate(self.cols)))
+        return sparse.csc_matrix(data, shape=(self.count, self.columns)), np.concatenate(self.rhs)
+
+
+def _violation(u, lb, ub, hard_G, hard_h, held_A, held_b, held_G, held_h) -> float:
+    """The largest violation at ``u`` of the bounds, the hard rows and the rows held from above."""
+    v = max(float(np.max(lb - u, initial=0.0)), float(np.max(u - ub, initial=0.0)))
+    if hard_G is not None:
+        v = max(v, float(np.max(hard_G @ u - hard_h, initial=0.0)))
+    for Aj, bj in zip(held_A, held_b):
+        v = max(v, float(np.max(np.abs(Aj @ u - bj), initial=0.0)))
+    for Gj, hj in zip(held_G, held_h):
+        v = max(v, float(np.max(Gj @ u - hj, initial=0.0)))
+    return v

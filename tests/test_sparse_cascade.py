@@ -1,0 +1,90 @@
+"""The sparse cascade (structure="sparse"): the same lexicographic optimum as the dense one, certified apart."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from reference import conditional_optima
+from scipy import sparse
+from strategies import hierarchies
+
+import hqp
+from hqp.bench.problems import team_hierarchy_levels
+from hqp.errors import InputError
+from hqp.solver import SPARSE_FROM
+
+TOL = 1e-6  # the guarantee of docs/engine.md for the exact back-ends
+
+
+def rows_of(levels):
+    return [(lv.A, lv.b, lv.G, lv.h) for lv in levels]
+
+
+def assert_optimal(rows, n, sol, lb=None, ub=None, G0=None, h0=None):
+    best = conditional_optima(rows, n, sol.u, lb, ub, G0, h0)
+    for k, (c, r) in enumerate(zip(sol.costs, best)):
+        assert c <= r + TOL * (1 + abs(r)), f"level {k}: cost {c:.10g}, best reachable {r:.10g}"
+
+
+@settings(max_examples=60, deadline=None)
+@given(case=hierarchies())
+def test_the_sparse_cascade_is_the_lexicographic_optimum(case):
+    sol = hqp.HierarchySolver("hqp", structure="sparse").solve(
+        case.levels(), lb=case.lb, ub=case.ub, G=case.G0, h=case.h0
+    )
+    assert_optimal(case.rows, case.n, sol, case.lb, case.ub, case.G0, case.h0)
+    # every level by a sparse back-end, or the fallback to the dense cascade is on record
+    sparse_levels = [s for s in sol.level_solvers if s is not None]
+    assert all(s.endswith("(sparse)") for s in sparse_levels) or sol.recovered
+
+
+@pytest.mark.parametrize("robots", [3, 10, 30])
+def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
+    levels, lb, ub = team_hierarchy_levels(robots)
+    n = 2 * robots
+    dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
+    sparse_ = hqp.HierarchySolver("hqp", structure="sparse").solve(levels, lb=lb, ub=ub)
+    assert all(s == "piqp (sparse)" for s in sparse_.level_solvers)
+    assert not sparse_.recovered
+    for c, r in zip(sparse_.costs, dense.costs):
+        assert abs(c - r) <= TOL * (1 + abs(r))
+    assert_optimal(rows_of(levels), n, sparse_, lb, ub)
+    assert np.all(sparse_.u >= lb - 1e-8)
+    assert np.all(sparse_.u <= ub + 1e-8)
+
+
+def test_auto_takes_the_sparse_path_from_sparse_from_variables_and_a_named_dense_backend_keeps_dense():
+    small, lb_s, ub_s = team_hierarchy_levels(SPARSE_FROM // 2 - 10)
+    large, lb_l, ub_l = team_hierarchy_levels(SPARSE_FROM // 2 + 10)
+    auto = hqp.HierarchySolver("hqp")
+    assert all("(sparse)" not in s for s in auto.solve(small, lb=lb_s, ub=ub_s).level_solvers)
+    assert all(s.endswith("(sparse)") for s in auto.solve(large, lb=lb_l, ub=ub_l).level_solvers)
+    named = hqp.HierarchySolver("hqp", solver="daqp")
+    assert all("(sparse)" not in s for s in named.solve(large, lb=lb_l, ub=ub_l).level_solvers)
+    with pytest.raises(InputError, match="structure='sparse' is a path of method 'hqp'"):
+        hqp.HierarchySolver("nsb", structure="sparse")
+    with pytest.raises(InputError, match="structure must be"):
+        hqp.HierarchySolver("hqp", structure="csr")
+
+
+def test_sparse_rows_are_kept_as_they_came():
+    A = sparse.random(30, 40, density=0.05, format="coo", random_state=1)
+    level = hqp.Level(A=A, b=np.ones(30))
+    kept, _ = level.sparse()
+    assert sparse.isspmatrix_csr(kept) or isinstance(kept, sparse.csr_array | sparse.csr_matrix)
+    assert kept.nnz == A.tocsr().nnz
+    assert np.array_equal(kept.toarray(), level.A)
+
+
+def test_a_level_the_sparse_backends_miss_falls_back_to_the_dense_cascade_on_record():
+    levels, lb, ub = team_hierarchy_levels(10)
+    solver = hqp.HierarchySolver("hqp", structure="sparse")
+    solver.sparse_solvers = ["no_such_backend"]  # every sparse attempt misses
+    sol = solver.solve(levels, lb=lb, ub=ub)
+    assert sol.recovered
+    assert sol.recovered[0].answered.startswith("dense cascade")
+    dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
+    assert np.allclose(sol.costs, dense.costs, atol=1e-9)
+    strict = hqp.HierarchySolver("hqp", structure="sparse", recover=False)
+    strict.sparse_solvers = ["no_such_backend"]
+    with pytest.raises(hqp.SolverError, match="no sparse back-end solved it"):
+        strict.solve(levels, lb=lb, ub=ub)
