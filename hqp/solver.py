@@ -75,9 +75,10 @@ class HierarchySolver:
         structure: method ``"hqp"`` only. ``"dense"``: the null-space cascade
             (:mod:`hqp.methods.cascade`); ``"sparse"``: the levels above held as
             sparse rows, each level a sparse QP for PIQP or Clarabel
-            (:mod:`hqp.methods.sparse_cascade`); ``"auto"``: sparse from
-            :data:`SPARSE_FROM` variables on, when no dense back-end was asked for by
-            name and a sparse one is installed. ``Solution.level_solvers`` says which
+            (:mod:`hqp.methods.sparse_cascade`, always at 1e-9); ``"auto"``: sparse
+            from :data:`SPARSE_FROM` variables on, when no dense back-end was asked
+            for by name, no accuracy preset or solver setting was given (they are the
+            dense path's), and a sparse one is installed. ``Solution.level_solvers`` says which
             ran; a sparse level no back-end answers falls back to the dense cascade,
             recorded in ``Solution.recovered``.
         **solver_settings: passed to the back-end untouched, over the preset.
@@ -124,6 +125,14 @@ class HierarchySolver:
         self.structure = structure
         #: the sparse back-ends the sparse cascade tries, in order (empty: it is never taken)
         self.sparse_solvers = self._sparse_solvers(solver, structure) if method == "hqp" else []
+        if (solver_settings or accuracy != "high") and self.sparse_solvers:
+            # the sparse path solves at its own fixed 1e-9: settings and presets are the dense back-end's
+            if structure == "sparse":
+                raise InputError(
+                    "structure='sparse' solves at 1e-9 with its own settings; accuracy presets and solver settings "
+                    "apply to the dense path (structure='dense' or 'auto')"
+                )
+            self.sparse_solvers = []
         self.solver = None if closed else (DEFAULT_SOLVER if solver is None else solver)
         self.accuracy = accuracy
         self._attempts: Attempts | None = None

@@ -88,3 +88,11 @@ def test_a_level_the_sparse_backends_miss_falls_back_to_the_dense_cascade_on_rec
     strict.sparse_solvers = ["no_such_backend"]
     with pytest.raises(hqp.SolverError, match="no sparse back-end solved it"):
         strict.solve(levels, lb=lb, ub=ub)
+
+
+def test_presets_and_settings_keep_the_dense_path_and_are_refused_by_the_sparse_one():
+    levels, lb, ub = team_hierarchy_levels(SPARSE_FROM // 2 + 10)
+    low = hqp.HierarchySolver("hqp", "piqp", accuracy="low")  # a preset is the dense back-end's
+    assert all("(sparse)" not in s for s in low.solve(levels, lb=lb, ub=ub).level_solvers)
+    with pytest.raises(InputError, match="apply to the dense path"):
+        hqp.HierarchySolver("hqp", "piqp", structure="sparse", accuracy="low")

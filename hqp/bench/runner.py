@@ -74,10 +74,14 @@ def reference_costs(problem: Problem) -> list[np.ndarray | None]:
     out = []
     for hr in problem.hierarchies:
         try:
-            out.append(HierarchySolver("hqp", REFERENCE_SOLVER).solve(hr.as_levels(), **hr.bounds()).costs)
+            out.append(
+                HierarchySolver("hqp", REFERENCE_SOLVER, structure="dense").solve(hr.as_levels(), **hr.bounds()).costs
+            )
         except HQPError:
             try:
-                out.append(HierarchySolver("hqp", "clarabel").solve(hr.as_levels(), **hr.bounds()).costs)
+                out.append(
+                    HierarchySolver("hqp", "clarabel", structure="dense").solve(hr.as_levels(), **hr.bounds()).costs
+                )
             except HQPError:
                 out.append(None)
     return out
@@ -86,7 +90,9 @@ def reference_costs(problem: Problem) -> list[np.ndarray | None]:
 def _make(cell: Cell) -> HierarchySolver:
     if cell.method in ("nsb", "strict"):
         return HierarchySolver(cell.method)
-    return HierarchySolver(cell.method, cell.solver, accuracy=cell.preset)
+    # the back-ends compared inside the dense cascade; the sparse path is `hqp scaling`'s
+    structure = {"structure": "dense"} if cell.method == "hqp" else {}
+    return HierarchySolver(cell.method, cell.solver, accuracy=cell.preset, **structure)
 
 
 def _hard_violation(hr: Hier, u: np.ndarray) -> float:
