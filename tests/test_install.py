@@ -75,3 +75,14 @@ def test_the_package_list_names_every_package_folder():
     folders.add("hqp.robots")  # robots/, mapped
     assert set(config["packages"]) == folders
     assert config["package-dir"] == {"hqp.robots": "robots"}
+
+
+def test_a_small_hqp_solve_imports_no_sparse_machinery():
+    # the sparse cascade is for large teams: a 2-variable solve (first use) must not pay its imports
+    res = run(
+        "import sys, hqp\n"
+        "hqp.solve([hqp.Level(A=[[1.0, 0.0]], b=[1.0])], method='hqp')\n"
+        "print(sorted(m for m in ('qpsolvers', 'piqp', 'clarabel') if m in sys.modules))"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"

@@ -126,10 +126,10 @@ class Attempts:
         # the common case in a few calls: the first back-end on the QP as built
         qp = build(None)
         res = self.backend.solve_or_fail(qp, slot=slot)
-        x, why = _accept(qp, res, self.preset)
+        x, why, bound = _accept(qp, res, self.preset)
         if x is not None:
             name = self.backend.name
-            answer = Answer(x, name, name, self.preset.tolerance, accepted=_bound(qp, self.preset))
+            answer = Answer(x, name, name, self.preset.tolerance, accepted=bound)
             return Outcome(answer, [], res.solve_time, res.iterations)
         return self._recover(build, qp, res, why, slot=slot, relaxable=relaxable, check_feasible=check_feasible)
 
@@ -151,9 +151,9 @@ class Attempts:
             res = variant.solve_or_fail(qp, slot=slot)
             solve_time += res.solve_time
             iterations += res.iterations
-            x, why = _accept(qp, res, preset)
+            x, why, bound = _accept(qp, res, preset)
             if x is not None:
-                answer = Answer(x, backend.name, label, preset.tolerance, failed, margin, _bound(qp, preset))
+                answer = Answer(x, backend.name, label, preset.tolerance, failed, margin, bound)
                 return Outcome(answer, failed, solve_time, iterations)
             failed.append(f"{label}: {why}")
         return Outcome(None, failed, solve_time, iterations)
@@ -177,17 +177,18 @@ def _variants(backend: Backend, margin: float | None):
         yield f"{backend.name} with {said}{where}", type(backend)({**backend.settings, **retry})
 
 
-def _accept(qp: QP, res, preset: Preset) -> tuple[Array | None, str]:
-    """The point to keep from a back-end's result, or ``None`` and why not."""
+def _accept(qp: QP, res, preset: Preset) -> tuple[Array | None, str, float]:
+    """The point to keep from a back-end's result, or ``None`` and why not; and the violation it was held to."""
     if not res.found:
-        return None, res.status
+        return None, res.status, 0.0
     x = res.x
     viol = qp.violation(x)
     if viol == np.inf:
-        return None, "a point with NaN or inf"
-    if viol > _bound(qp, preset):
-        return None, f"a point violating its constraints by {viol:.3g} (tolerance {preset.tolerance:g})"
-    return x, ""
+        return None, "a point with NaN or inf", 0.0
+    bound = _bound(qp, preset)
+    if viol > bound:
+        return None, f"a point violating its constraints by {viol:.3g} (tolerance {preset.tolerance:g})", bound
+    return x, "", bound
 
 
 def _bound(qp: QP, preset: Preset) -> float:

@@ -30,11 +30,12 @@ answers the caller falls back to the dense cascade, recording it.
 
 from __future__ import annotations
 
+import importlib.util
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-import qpsolvers
 from numpy.typing import NDArray
 from scipy import sparse
 
@@ -51,9 +52,8 @@ TOLERANCE = 1e-9
 
 
 def available() -> list[str]:
-    """The installed back-ends of :data:`SPARSE_SOLVERS`."""
-    have = set(qpsolvers.available_solvers)
-    return [s for s in SPARSE_SOLVERS if s in have]
+    """The installed back-ends of :data:`SPARSE_SOLVERS` (found, not imported: a solver's construction stays cheap)."""
+    return [s for s in SPARSE_SOLVERS if importlib.util.find_spec(s) is not None]
 
 
 def _settings(solver: str) -> dict:
@@ -64,8 +64,10 @@ def _settings(solver: str) -> dict:
     return {}
 
 
-def _solve_qp(problem: qpsolvers.Problem, solvers: Sequence[str]) -> tuple[Array | None, str, list[str]]:
-    """The first back-end's answer that ``problem`` accepts: ``(x, solver, misses)``."""
+def _solve_qp(problem: Any, solvers: Sequence[str]) -> tuple[Array | None, str, list[str]]:
+    """The first back-end's answer that ``problem`` (a ``qpsolvers.Problem``) accepts: ``(x, solver, misses)``."""
+    import qpsolvers
+
     misses = []
     for name in solvers:
         try:
@@ -84,6 +86,8 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
 
     ``solvers``: sparse back-ends tried in order at each level (names of qpsolvers).
     """
+    import qpsolvers
+
     n = hierarchy.n
     lb = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
     ub = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
