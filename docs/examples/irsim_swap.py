@@ -1,0 +1,98 @@
+"""hqp against IR-SIM's RVO on the circle swap: N robots to the antipodal points, 20 and 100 robots.
+
+Both run in the same IR-SIM world (missions/irsim/swap.yaml, scaled for 100 robots): hqp through
+hqp.integrations.irsim (inter-robot clearance on top, each robot's goal below), RVO as IR-SIM's own
+behaviour. IR-SIM's flags count arrivals and collisions. Prints a table and writes
+docs/figures/irsim_swap.png (python docs/examples/irsim_swap.py; about two minutes here).
+"""
+
+import copy
+import tempfile
+import time
+from pathlib import Path
+
+import irsim
+import numpy as np
+import yaml
+
+from hqp.integrations.irsim import IrsimController
+
+WORLD = Path(__file__).resolve().parents[2] / "missions" / "irsim" / "swap.yaml"
+FIGURE = Path(__file__).resolve().parents[1] / "figures" / "irsim_swap.png"
+RVO = {"name": "rvo", "vxmax": 1.0, "vymax": 1.0, "acce": 1.0, "factor": 1.0, "mode": "rvo", "wander": False}
+
+
+def world(robots: int, behaviour: dict | None) -> str:
+    w = yaml.safe_load(WORLD.read_text())
+    scale = 1 if robots <= 20 else 2  # 100 robots: a circle of 10 m in a 24 m world
+    w["world"]["width"] = w["world"]["height"] = 12 * scale
+    w["world"]["offset"] = [-6 * scale, -6 * scale]
+    w["robot"][0]["number"] = robots
+    w["robot"][0]["distribution"]["radius"] = 5.0 * scale
+    if behaviour is not None:
+        w["robot"][0]["behavior"] = copy.deepcopy(behaviour)
+    path = Path(tempfile.mkdtemp()) / "swap.yaml"
+    path.write_text(yaml.safe_dump(w))
+    return str(path)
+
+
+def run(robots: int, method: str, steps: int = 1500) -> dict:
+    env = irsim.make(world(robots, RVO if method == "rvo" else None), headless=True, display=False)
+    controller = IrsimController.from_env(env) if method == "hqp" else None
+    least, collided, arrived_at, times, paths = np.inf, set(), None, [], []
+    for k in range(steps):
+        t0 = time.perf_counter()
+        env.step(controller.step(env) if controller else None)
+        times.append(time.perf_counter() - t0)
+        c = np.array([r.state.ravel()[:2] for r in env.robot_list])
+        paths.append(c)
+        d = np.linalg.norm(c[:, None] - c[None], axis=2) + np.eye(robots) * 1e9
+        least = min(least, float(d.min()))
+        collided |= {r.name for r in env.robot_list if r.collision}
+        if all(r.arrive for r in env.robot_list):
+            arrived_at = (k + 1) * env.step_time
+            break
+    return {
+        "arrived": sum(r.arrive for r in env.robot_list),
+        "collided": len(collided),
+        "least": least,
+        "time": arrived_at,
+        "step": float(np.median(times)),
+        "paths": np.array(paths),
+    }
+
+
+def main() -> None:
+    results = {(n, m): run(n, m) for n in (20, 100) for m in ("hqp", "rvo")}
+    print(
+        "| robots | method | arrived | robots in a collision | closest centres [m] | all arrived at [s] | step [ms] |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for (n, m), r in results.items():
+        when = f"{r['time']:.1f}" if r["time"] else f"not in {len(r['paths']) * 0.1:.0f} s"
+        print(
+            f"| {n} | {m} | {r['arrived']}/{n} | {r['collided']} | {r['least']:.3f} | {when} | {1000 * r['step']:.1f} |"
+        )
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5))
+    for ax, m in zip(axes, ("hqp", "rvo")):
+        r = results[(20, m)]
+        for i in range(r["paths"].shape[1]):
+            ax.plot(r["paths"][:, i, 0], r["paths"][:, i, 1], lw=0.8)
+        ax.set(
+            title=f"{m}: {r['arrived']}/20 arrived, {r['collided']} in a collision, closest {r['least']:.2f} m",
+            xlabel="x [m]",
+            ylabel="y [m]",
+            aspect="equal",
+        )
+    fig.tight_layout()
+    fig.savefig(FIGURE, dpi=90)
+    print(f"wrote {FIGURE}")
+
+
+if __name__ == "__main__":
+    main()

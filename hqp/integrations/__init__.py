@@ -1,0 +1,1 @@
+"""Bridges to other simulators; each an optional extra (``hqp.integrations.irsim``: ``[irsim]``)."""

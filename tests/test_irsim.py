@@ -1,0 +1,60 @@
+"""hqp.integrations.irsim: hqp drives IR-SIM's robots; IR-SIM's own flags count arrivals and collisions."""
+
+import warnings
+from pathlib import Path
+
+import irsim  # the [irsim] extra (in dev)
+import numpy as np
+import pytest
+
+import hqp.integrations.irsim as bridge
+
+WORLDS = Path(__file__).resolve().parent.parent / "missions" / "irsim"
+
+
+def run(world: Path, steps: int, **options):
+    env = irsim.make(str(world), headless=True, display=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        controller = bridge.IrsimController.from_env(env, **options)
+    least = np.inf
+    collided = set()
+    for _ in range(steps):
+        commands = controller.step(env)
+        for r in env.robot_list:  # every command within the robot's own range
+            low, high = (np.asarray(v).ravel() for v in r.get_vel_range())
+            assert np.all(np.array(commands[r.name]) >= low - 1e-7)
+            assert np.all(np.array(commands[r.name]) <= high + 1e-7)
+        env.step(commands)
+        c = np.array([r.state.ravel()[:2] for r in env.robot_list])
+        if len(c) > 1:
+            d = np.linalg.norm(c[:, None] - c[None], axis=2) + np.eye(len(c)) * 1e9
+            least = min(least, float(d.min()))
+        collided |= {r.name for r in env.robot_list if r.collision}
+        if all(r.arrive for r in env.robot_list):
+            break
+    return env, controller, least, collided, caught
+
+
+def test_twenty_robots_swap_across_the_circle_without_a_collision():
+    env, _, least, collided, _ = run(WORLDS / "swap.yaml", 400)
+    assert all(r.arrive for r in env.robot_list)  # IR-SIM's own arrival flags
+    assert not collided  # IR-SIM's own collision flags
+    assert least >= 2 * 0.2  # the bodies never touched (centres, 0.2 m discs)
+
+
+def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal():
+    env, controller, _, collided, caught = run(WORLDS / "obstacles.yaml", 300)
+    robot = env.robot_list[0]
+    assert robot.arrive
+    assert not collided
+    assert controller.bounding_circles == ["obstacle_2"]  # the square, approximated: said so
+    assert any("bounding circle" in str(w.message) for w in caught)
+
+
+def test_bad_options_are_named():
+    env = irsim.make(str(WORLDS / "swap.yaml"), headless=True, display=False)
+    with pytest.raises(bridge.InputError, match="offset > 0"):
+        bridge.IrsimController.from_env(env, offset=0.0)
+    with pytest.raises(bridge.InputError, match="no robot"):
+        bridge.IrsimController([])
