@@ -21,22 +21,42 @@ def _num(x: float) -> str:
 TRAJECTORY_COLUMNS = "t,x,y,theta,v,omega,state,active"
 
 
-class TrajectoryWriter:
-    """``trajectory.csv`` written as the run goes: a row per control step, SI units.
+class StreamingCsv:
+    """A CSV file written row by row as a run goes, flushed at least every ``flush_every`` s of wall time.
 
-    Columns ``t,x,y,theta,v,omega,state,active`` (+ ``ball_x,ball_y``). Called with the
-    trace after each step (``Simulation.run(on_row=...)``), it writes the new rows and
-    flushes the file at least every ``flush_every`` seconds of wall time, so a run
-    that is stopped or killed leaves every row written until then.
+    A run that is stopped or killed leaves every row written until then; subclasses
+    write their rows in ``__call__(trace)``, then call :meth:`_written_up_to`.
     """
 
-    def __init__(self, path: Path, *, ball: bool, flush_every: float = 1.0) -> None:
+    def __init__(self, path: Path, header: str, *, flush_every: float = 1.0) -> None:
         self._file = path.open("w", encoding="utf-8", newline="\n")
-        self._ball = ball
         self._written = 0
         self._flush_every = flush_every
         self._last_flush = time.monotonic()
-        self._file.write(TRAJECTORY_COLUMNS + (",ball_x,ball_y" if ball else "") + "\n")
+        self._file.write(header + "\n")
+
+    def _written_up_to(self, rows: int) -> None:
+        self._written = rows
+        now = time.monotonic()
+        if now - self._last_flush >= self._flush_every:
+            self._file.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        self._file.close()
+
+
+class TrajectoryWriter(StreamingCsv):
+    """``trajectory.csv`` written as the run goes: a row per control step, SI units.
+
+    Columns ``t,x,y,theta,v,omega,state,active`` (+ ``ball_x,ball_y``). Called with the
+    trace after each step (``Simulation.run(on_row=...)``), it writes the new rows
+    (:class:`StreamingCsv`).
+    """
+
+    def __init__(self, path: Path, *, ball: bool, flush_every: float = 1.0) -> None:
+        super().__init__(path, TRAJECTORY_COLUMNS + (",ball_x,ball_y" if ball else ""), flush_every=flush_every)
+        self._ball = ball
 
     def __call__(self, trace: Trace) -> None:
         write = self._file.write
@@ -49,14 +69,7 @@ class TrajectoryWriter:
                 bx, by = trace.ball[i].tolist()
                 line += f",{bx:.12g},{by:.12g}"
             write(line + "\n")
-        self._written = len(trace.t)
-        now = time.monotonic()
-        if now - self._last_flush >= self._flush_every:
-            self._file.flush()
-            self._last_flush = now
-
-    def close(self) -> None:
-        self._file.close()
+        self._written_up_to(len(trace.t))
 
 
 def write_trajectory(trace: Trace, path: Path) -> None:

@@ -76,6 +76,24 @@ class RunFailed(HQPError):
         super().__init__(f"failed at t={t:.3f} s: {reason}")
 
 
+def run_settings(
+    mission: MissionSpec, seed: int | None, coordination: str | None, solver: str | None
+) -> tuple[str, str | None, int]:
+    """``(method, back-end, seed)`` of a run: the overrides, else the file's (no back-end for closed forms)."""
+    c = mission.coordination
+    method = coordination or c.method
+    backend = (solver if solver is not None else c.solver) if method in QP_METHODS else None
+    return method, backend, mission.simulation.seed if seed is None else seed
+
+
+def coordinator_for(mission: MissionSpec, tasks: dict, method: str, solver: str | None, lb, ub) -> Coordinator:
+    """The coordination of the mission's ``tasks`` (per state, per level) under ``method``, within ``lb``, ``ub``."""
+    c = mission.coordination
+    return Coordinator(
+        tasks, method, solver, dict(c.weights), c.scheme, c.fulfilled_tolerance, lb=lb, ub=ub, recover=c.recover
+    )
+
+
 class Simulation:
     """A mission ready to run; ``coordination`` and ``solver`` override the file's."""
 
@@ -88,32 +106,18 @@ class Simulation:
         solver: str | None = None,
     ) -> None:
         self.m = mission
-        c = mission.coordination
-        self.method = coordination or c.method
-        #: the QP back-end the run uses; None for the closed-form methods, which use none
-        self.solver_name = (solver if solver is not None else c.solver) if self.method in QP_METHODS else None
-        self.seed = mission.simulation.seed if seed is None else seed
+        #: the method, the QP back-end (None for the closed-form methods, which use none) and the seed
+        self.method, self.solver_name, self.seed = run_settings(mission, seed, coordination, solver)
         self.rng = np.random.default_rng(self.seed)
         self.cp, self.robot = assemble(mission.robot)
         self.drive = self.robot.drive  # the preset's wheels (None without one)
         self.lb, self.ub = self.cp.bounds()
-        qp_solver = self.solver_name
         # every state's tasks, built once (what moves with the world is updated each step)
         self.tasks = {
             state: [[build_task(mission, name, spec.gains) for name in level] for level in spec.stack]
             for state, spec in mission.supervisor.states.items()
         }
-        self.coordinator = Coordinator(
-            self.tasks,
-            self.method,
-            qp_solver,
-            dict(c.weights),
-            c.scheme,
-            c.fulfilled_tolerance,
-            lb=self.lb,
-            ub=self.ub,
-            recover=c.recover,
-        )
+        self.coordinator = coordinator_for(mission, self.tasks, self.method, self.solver_name, self.lb, self.ub)
         self.trace = Trace()  # filled by run(), step by step
 
     # -- the supervisor -------------------------------------------------------------------------

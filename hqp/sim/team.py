@@ -29,9 +29,8 @@ from ..errors import HQPError
 from ..mission.schema import Condition, MissionSpec
 from ..mission.task_types import member_indices
 from ..tasks import EachRobot, PointState, Task, TeamState
-from .coordination import Coordinator
 from .robot_models import assemble
-from .runner import QP_METHODS, RunFailed, Simulation
+from .runner import RunFailed, Simulation, coordinator_for, run_settings
 
 Array = NDArray[np.float64]
 
@@ -99,10 +98,7 @@ class TeamSimulation:
         if mission.team is None:
             raise HQPError("TeamSimulation needs a team mission (team:, not robot:)")
         self.m = mission
-        c = mission.coordination
-        self.method = coordination or c.method
-        self.solver_name = (solver if solver is not None else c.solver) if self.method in QP_METHODS else None
-        self.seed = mission.simulation.seed if seed is None else seed
+        self.method, self.solver_name, self.seed = run_settings(mission, seed, coordination, solver)
         self.rng = np.random.default_rng(self.seed)
         members = mission.team.members()
         self.names = [name for name, _ in members]
@@ -118,17 +114,7 @@ class TeamSimulation:
             state: [[build_team_task(mission, name, spec.gains.get(name)) for name in level] for level in spec.stack]
             for state, spec in mission.supervisor.states.items()
         }
-        self.coordinator = Coordinator(
-            self.tasks,
-            self.method,
-            self.solver_name,
-            dict(c.weights),
-            c.scheme,
-            c.fulfilled_tolerance,
-            lb=self.lb,
-            ub=self.ub,
-            recover=c.recover,
-        )
+        self.coordinator = coordinator_for(mission, self.tasks, self.method, self.solver_name, self.lb, self.ub)
         # the barycenter tasks whose goal moves, by name
         self.moving = {n: t for n, t in mission.tasks.items() if t.type == "barycenter" and t.velocity is not None}
         # holonomic points have no bounds on u (lb, ub are infinite): a robot's speed limit would clip

@@ -6,7 +6,6 @@ figures show centimetres as the paper does.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ from scipy.spatial.distance import pdist
 from ..mission.loader import safe_distances
 from ..mission.schema import MissionSpec
 from ..mission.task_types import member_indices
-from .outputs import _obstacles, _world
+from .outputs import StreamingCsv, _obstacles, _world
 from .team import TeamTrace, goal_error
 
 Array = NDArray[np.float64]
@@ -24,20 +23,16 @@ Array = NDArray[np.float64]
 TRAJECTORY_COLUMNS = "t,robot,x,y,theta,v,omega,state,active"
 
 
-class TrajectoryWriter:
+class TrajectoryWriter(StreamingCsv):
     """``trajectory.csv`` as the run goes: columns ``t,robot,x,y,theta,v,omega,state,active``, SI units.
 
     One row per robot per control step (the robot by name; ``state`` and ``active``,
-    the tasks with rows in the step's hierarchy, are the team's). Flushed at least
-    every ``flush_every`` seconds of wall time, as the single-robot writer.
+    the tasks with rows in the step's hierarchy, are the team's), flushed as the
+    single-robot writer (:class:`hqp.sim.outputs.StreamingCsv`).
     """
 
     def __init__(self, path: Path, *, flush_every: float = 1.0) -> None:
-        self._file = path.open("w", encoding="utf-8", newline="\n")
-        self._written = 0
-        self._flush_every = flush_every
-        self._last_flush = time.monotonic()
-        self._file.write(TRAJECTORY_COLUMNS + "\n")
+        super().__init__(path, TRAJECTORY_COLUMNS, flush_every=flush_every)
 
     def __call__(self, trace: TeamTrace) -> None:
         write = self._file.write
@@ -46,14 +41,7 @@ class TrajectoryWriter:
             t = f"{trace.t[k]:.12g}"
             for name, (x, y, th), (v, w) in zip(trace.names, trace.pose[k].tolist(), trace.command[k].tolist()):
                 write(f"{t},{name},{x:.12g},{y:.12g},{th:.12g},{v:.12g},{w:.12g}{tail}")
-        self._written = len(trace.t)
-        now = time.monotonic()
-        if now - self._last_flush >= self._flush_every:
-            self._file.flush()
-            self._last_flush = now
-
-    def close(self) -> None:
-        self._file.close()
+        self._written_up_to(len(trace.t))
 
 
 # -- the team's numbers -------------------------------------------------------------------------
