@@ -6,7 +6,9 @@ naming the file, the key path and the line; never a traceback.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 import warnings
 from contextlib import contextmanager
@@ -107,6 +109,19 @@ def _simulate(sim, path: str, quiet: bool, on_row=None):
     from .sim.runner import RunFailed
 
     stopped, code = None, 0
+    # Ctrl-C is taken between steps, after a step's row is in the trace and in the file: a signal
+    # landing inside a step would leave the trace's lists, or the file, a row apart
+    requested: list[bool] = []
+    written = on_row
+
+    def on_row(trace) -> None:
+        if written is not None:
+            written(trace)
+        if requested:
+            raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, lambda *_: requested.append(True)) if main_thread else None
     try:
         if quiet:
             sim.run(on_row=on_row)
@@ -128,6 +143,9 @@ def _simulate(sim, path: str, quiet: bool, on_row=None):
         stopped, code = "interrupted", 130
     except RunFailed as exc:
         stopped, code = str(exc), 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     return sim.trace, stopped, code
 
 

@@ -209,3 +209,28 @@ def test_the_policy_is_checked_and_listed_in_the_reference():
     with pytest.raises(hqp.InputError, match=r"coordination\.on_solver_failure: expected 'stop', 'hold' or 'zero'"):
         parse_mission(with_line(CORRIDOR, r"^  solver: daqp$", "  solver: daqp\n  on_solver_failure: retry"))
     assert load_mission(ROOT / "missions" / "corridor.yaml").coordination.on_solver_failure == "stop"
+
+
+def test_a_ctrl_c_inside_a_step_stops_after_that_steps_row_with_the_trace_and_file_whole(tmp_path):
+    import os
+
+    from hqp.cli import _simulate
+    from hqp.mission import parse_mission
+    from hqp.sim import outputs, simulation_for
+
+    spec = parse_mission(VALID, "valid.yaml")
+    sim = simulation_for(spec)
+    writer = outputs.TrajectoryWriter(tmp_path / "trajectory.csv", ball=False)
+
+    def on_row(trace):
+        if len(trace.t) == 10:  # the signal lands in the middle of a step's bookkeeping
+            os.kill(os.getpid(), signal.SIGINT)
+        writer(trace)
+
+    trace, stopped, code = _simulate(sim, "valid.yaml", True, on_row=on_row)
+    writer.close()
+    assert (stopped, code) == ("interrupted", 130)
+    lengths = {len(trace.t), len(trace.pose), len(trace.command), len(trace.state), len(trace.active)}
+    assert lengths == {10}  # the step that got the signal is whole, and the last one
+    assert len(read_rows(tmp_path / "trajectory.csv")) == 10
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is given back
