@@ -19,6 +19,7 @@ def run(world: Path, steps: int, **options):
         controller = bridge.IrsimController.from_env(env, **options)
     least = np.inf
     collided = set()
+    controller.path = []  # the robots' centres, step by step (for the tests)
     for _ in range(steps):
         commands = controller.step(env)
         for r in env.robot_list:  # every command within the robot's own range
@@ -27,6 +28,7 @@ def run(world: Path, steps: int, **options):
             assert np.all(np.array(commands[r.name]) <= high + 1e-7)
         env.step(commands)
         c = np.array([r.state.ravel()[:2] for r in env.robot_list])
+        controller.path.append(c)
         if len(c) > 1:
             d = np.linalg.norm(c[:, None] - c[None], axis=2) + np.eye(len(c)) * 1e9
             least = min(least, float(d.min()))
@@ -44,12 +46,19 @@ def test_twenty_robots_swap_across_the_circle_without_a_collision():
 
 
 def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal():
+    import shapely  # the distances, apart from hqp's
+
     env, controller, _, collided, caught = run(WORLDS / "obstacles.yaml", 300)
-    robot = env.robot_list[0]
-    assert robot.arrive
+    assert env.robot_list[0].arrive
     assert not collided
-    assert controller.bounding_circles == ["obstacle_2"]  # the square, approximated: said so
-    assert any("bounding circle" in str(w.message) for w in caught)
+    assert not caught  # no warning: both shapes are handled exactly
+    circle, square = env.obstacle_list
+    disc = shapely.Point(circle.state.ravel()[:2]).buffer(circle.radius, quad_segs=256)
+    box = shapely.Polygon(np.asarray(square.vertices).T)
+    body = env.robot_list[0].radius
+    for shape in (disc, box):  # the body keeps the 5 cm margin, to the step's few mm, all the way
+        least = min(shapely.distance(shapely.Point(c[0]), shape) for c in controller.path) - body
+        assert least >= 0.05 - 0.005
 
 
 def test_bad_options_are_named():

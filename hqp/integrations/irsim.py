@@ -14,15 +14,14 @@ Each robot is driven through a point ``offset`` [m] ahead of its centre
 velocity range). Distances are kept between those points: a pair's
 :math:`d = r_i + r_j + 2\ell + m` and an obstacle's :math:`d = r_o + r_i + \ell + m`
 (radii :math:`r`, offset :math:`\ell`, ``margin`` :math:`m`) keep the bodies
-:math:`m` apart wherever the points are. A pair or an obstacle has its row only when
+:math:`m` apart wherever the points are; a polygon's (or a line's) distance is to its
+boundary, :math:`d = r_i + \ell + m` (:class:`hqp.tasks.ShapeClearance`). A pair or an obstacle has its row only when
 closer than :math:`d + 2 v_{\max}/\lambda` (an obstacle's: :math:`d + v_{\max}/\lambda`):
 there the row is slack when it appears, so leaving it out further changes nothing.
-An obstacle that is not a circle is kept out of its bounding circle (conservative;
-:attr:`IrsimController.bounding_circles` lists them and a warning says so once).
 
 The controller reads only the robots' public attributes (``state``, ``goal``,
-``radius``, ``get_vel_range()``, ``name``) and the obstacles' (``state``, ``radius``,
-``vertices``); it never imports IR-SIM itself. Call it from your own loop::
+``radius``, ``get_vel_range()``, ``name``) and the obstacles' (``shape``, ``state``,
+``radius``, ``vertices``); it never imports IR-SIM itself. Call it from your own loop::
 
     env = irsim.make("world.yaml", headless=True)
     controller = IrsimController.from_env(env)
@@ -33,7 +32,6 @@ The controller reads only the robots' public attributes (``state``, ``goal``,
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -43,7 +41,7 @@ from numpy.typing import NDArray
 from .. import robots as models
 from ..controller import Controller
 from ..errors import InputError
-from ..tasks import EachRobot, MoveToGoal, ObstacleClearance, PointState, RobotClearance, TeamState
+from ..tasks import EachRobot, MoveToGoal, ObstacleClearance, PointState, RobotClearance, ShapeClearance, TeamState
 
 Array = NDArray[np.float64]
 
@@ -96,26 +94,17 @@ class IrsimController:
         top: list = [
             RobotClearance(safe_distance=pair, detection_distance=pair + 2.0 * v_top / gain, gain=gain, name="robots")
         ]
-        #: names of the obstacles kept out of their bounding circle (they are not circles)
-        self.bounding_circles: list[str] = []
         for k, obstacle in enumerate(obstacles):
-            center, radius = self._circle_of(obstacle, k)
+            name = getattr(obstacle, "name", str(k))
+            vertices = self._polygon_of(obstacle)
             for i, r in enumerate(self.robots):
-                d = radius + float(r.radius) + offset + margin
-                top.append(
-                    EachRobot(
-                        task=ObstacleClearance(center=center, safe_distance=d, gain=gain),
-                        robots=[i],
-                        within=d + v_top / gain,
-                        name=f"{getattr(obstacle, 'name', k)}:{r.name}",
-                    )
-                )
-        if self.bounding_circles:
-            warnings.warn(
-                f"IrsimController: {', '.join(self.bounding_circles)} kept out of their bounding circles "
-                "(polygon obstacles are approximated, conservatively)",
-                stacklevel=2,
-            )
+                if vertices is None:  # a circle: the distance to its centre
+                    d = float(obstacle.radius) + float(r.radius) + offset + margin
+                    task = ObstacleClearance(center=_xy(obstacle.state), safe_distance=d, gain=gain)
+                else:  # a polygon: the distance to its boundary (hqp.tasks.ShapeClearance)
+                    d = float(r.radius) + offset + margin
+                    task = ShapeClearance(vertices=vertices, safe_distance=d, gain=gain)
+                top.append(EachRobot(task=task, robots=[i], within=d + v_top / gain, name=f"{name}:{r.name}"))
         self.goals = [
             EachRobot(task=MoveToGoal(goal=_xy(r.goal), gain=goal_gain), robots=[i], name=f"goal:{r.name}")
             for i, r in enumerate(self.robots)
@@ -127,15 +116,13 @@ class IrsimController:
         """Every robot of ``env`` (an ``irsim`` environment), every obstacle of it."""
         return cls(env.robot_list, env.obstacle_list, **options)
 
-    def _circle_of(self, obstacle: Any, k: int) -> tuple[Array, float]:
-        """``(centre [m], radius [m])``: the obstacle's own circle, or the bounding circle of its vertices."""
+    @staticmethod
+    def _polygon_of(obstacle: Any) -> Array | None:
+        """The obstacle's vertices [m], ``(k, 2)``; ``None`` for a circle."""
         if getattr(obstacle, "shape", "circle") == "circle":
-            return _xy(obstacle.state), float(obstacle.radius)
+            return None
         v = np.asarray(obstacle.vertices, dtype=np.float64)  # IR-SIM: (2, k), in the world's frame
-        v = v.T if v.shape[0] == 2 else v
-        center = v.mean(axis=0)
-        self.bounding_circles.append(str(getattr(obstacle, "name", k)))
-        return center, float(np.max(np.linalg.norm(v - center, axis=1)))
+        return v.T if v.shape[0] == 2 else v
 
     def step(self, env: Any = None) -> dict[str, list[float]]:
         """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""

@@ -14,6 +14,7 @@ from .heading import HeadingAlignment
 from .kick import ExecuteKick, kick_velocity
 from .limits import Limit, SpeedPolygon, WheelSpeedLimit
 from .obstacle import ObstacleAvoidance, ObstacleClearance
+from .shapes import ShapeAvoidance, ShapeClearance, rectangle
 from .team import (
     Barycenter,
     EachRobot,
@@ -44,6 +45,8 @@ __all__ = [
     "RobotClearance",
     "Rows",
     "SetTask",
+    "ShapeAvoidance",
+    "ShapeClearance",
     "SpeedPolygon",
     "Spread",
     "StayInField",
@@ -54,5 +57,6 @@ __all__ = [
     "WheelSpeedLimit",
     "kick_velocity",
     "pattern",
+    "rectangle",
     "stack",
 ]

@@ -22,5 +22,5 @@ robot:
 obstacle:
   - shape: {name: 'circle', radius: 0.5}
     state: [4, 5.1, 0]
-  - shape: {name: 'polygon', vertices: [[6.5, 4.3], [7.3, 4.3], [7.3, 5.1], [6.5, 5.1]]}
+  - shape: {name: 'polygon', vertices: [[6.5, 4.1], [7.3, 4.1], [7.3, 4.9], [6.5, 4.9]]}   # its top corner in the way
     state: [0, 0, 0]
