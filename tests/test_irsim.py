@@ -45,10 +45,12 @@ def test_twenty_robots_swap_across_the_circle_without_a_collision():
     assert least >= 2 * 0.2  # the bodies never touched (centres, 0.2 m discs)
 
 
-def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal():
+@pytest.mark.parametrize("sensing", ["world", "lidar"])
+def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing):
+    # world: the obstacles as IR-SIM lists them; lidar: known only from the robot's scan
     import shapely  # the distances, apart from hqp's
 
-    env, controller, _, collided, caught = run(WORLDS / "obstacles.yaml", 300)
+    env, controller, _, collided, caught = run(WORLDS / "obstacles.yaml", 300, sensing=sensing)
     assert env.robot_list[0].arrive
     assert not collided
     assert not caught  # no warning: both shapes are handled exactly
@@ -67,3 +69,7 @@ def test_bad_options_are_named():
         bridge.IrsimController.from_env(env, offset=0.0)
     with pytest.raises(bridge.InputError, match="no robot"):
         bridge.IrsimController([])
+    with pytest.raises(bridge.InputError, match="needs a robot with a lidar2d"):
+        bridge.IrsimController.from_env(env, sensing="lidar")  # the swap's robots have no LiDAR
+    with pytest.raises(bridge.InputError, match="sensing must be"):
+        bridge.IrsimController.from_env(env, sensing="sonar")

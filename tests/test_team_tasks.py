@@ -20,6 +20,7 @@ from hqp.tasks import (
     MoveToGoal,
     ObstacleAvoidance,
     ObstacleClearance,
+    PointsClearance,
     RobotAvoidance,
     RobotClearance,
     Spread,
@@ -220,3 +221,16 @@ def test_head_on_nsb_projects_the_pair_row_away_where_strict_holds_it():
             closest[method] = min(closest[method], float(gaps.min()))
     assert closest["nsb"] < 0.05
     assert closest["strict"] >= 0.06 - 1e-3
+
+
+def test_points_clearance_rows_are_obstacle_clearance_rows_of_each_near_point():
+    team = TeamState.holonomic([[0.0, 0.0], [1.0, 0.0]])
+    q0 = np.array([[0.1, 0.05], [0.5, 0.5]])  # robot 0: one point near, one beyond `within`
+    task = PointsClearance(points=[q0, np.zeros((0, 2))], safe_distances=[0.08, 0.08], within=0.3, gain=2.0)
+    rows = task.rows(team)
+    one = ObstacleClearance(center=q0[0], safe_distance=0.08, gain=2.0).rows(team.robot(0))
+    np.testing.assert_allclose(rows.G, one.G)
+    np.testing.assert_allclose(rows.h, one.h)
+    scan = np.array([[1.0, 0.0], [1.02, 0.0], [1.04, 0.01], [2.0, 0.0], [2.05, 0.0]])
+    kept = PointsClearance.nearest_per_cluster(scan, origin=(0.0, 0.0), gap=0.1)
+    np.testing.assert_allclose(kept, [[1.0, 0.0], [2.0, 0.0]])  # the nearest of each run of beams

@@ -9,6 +9,10 @@ robot its ``(v, ω)`` from one hierarchy over the whole team, every step:
    :class:`hqp.tasks.ObstacleClearance` per robot), at the top level;
 2. each robot to its own goal (:class:`hqp.tasks.MoveToGoal`, one task per robot).
 
+With ``sensing="lidar"`` the world's obstacles are not read: each robot keeps clear
+of what its LiDAR returns, the nearest return of each cluster of neighbouring beams
+(:class:`hqp.tasks.PointsClearance`, a point obstacle per cluster, every step).
+
 Each robot is driven through a point ``offset`` [m] ahead of its centre
 (:class:`hqp.robots.OffsetPoint`; ``u_i = (v_i, ω_i)``, bounded by the robot's own
 velocity range). Distances are kept between those points: a pair's
@@ -41,7 +45,16 @@ from numpy.typing import NDArray
 from .. import robots as models
 from ..controller import Controller
 from ..errors import InputError
-from ..tasks import EachRobot, MoveToGoal, ObstacleClearance, PointState, RobotClearance, ShapeClearance, TeamState
+from ..tasks import (
+    EachRobot,
+    MoveToGoal,
+    ObstacleClearance,
+    PointsClearance,
+    PointState,
+    RobotClearance,
+    ShapeClearance,
+    TeamState,
+)
 
 Array = NDArray[np.float64]
 
@@ -64,9 +77,16 @@ class IrsimController:
         goal_gain: float = 1.0,
         method: str = "hqp",
         solver: str | None = None,
+        sensing: str = "world",
+        cluster_gap: float = 0.1,
     ) -> None:
         if not robots:
             raise InputError("IrsimController: the world has no robot to control")
+        if sensing not in ("world", "lidar"):
+            raise InputError(f"IrsimController: sensing must be 'world' or 'lidar', got {sensing!r}")
+        if sensing == "lidar" and not any(getattr(r, "lidar", None) is not None for r in robots):
+            raise InputError("IrsimController: sensing='lidar' needs a robot with a lidar2d sensor in the world")
+        self.sensing, self.cluster_gap, self.offset = sensing, cluster_gap, offset
         if not offset > 0 or margin < 0 or not gain > 0 or not goal_gain > 0:
             raise InputError(
                 f"IrsimController: needs offset > 0, margin >= 0, gain > 0, goal_gain > 0; got offset={offset}, "
@@ -94,6 +114,16 @@ class IrsimController:
         top: list = [
             RobotClearance(safe_distance=pair, detection_distance=pair + 2.0 * v_top / gain, gain=gain, name="robots")
         ]
+        #: the LiDAR's nearest returns per cluster, as rows (sensing='lidar'; world obstacles are then unknown)
+        self.scan = PointsClearance(
+            safe_distances=radii + offset + margin,
+            within=float(radii.max()) + offset + margin + v_top / gain,
+            gain=gain,
+            name="scan",
+        )
+        if sensing == "lidar":
+            top.append(self.scan)
+            obstacles = ()
         for k, obstacle in enumerate(obstacles):
             name = getattr(obstacle, "name", str(k))
             vertices = self._polygon_of(obstacle)
@@ -124,15 +154,30 @@ class IrsimController:
         v = np.asarray(obstacle.vertices, dtype=np.float64)  # IR-SIM: (2, k), in the world's frame
         return v.T if v.shape[0] == 2 else v
 
+    def _sensed(self, robot: Any, pose: Array) -> Array:
+        """The robot's LiDAR returns in the world frame [m], the nearest of each cluster; none without a LiDAR."""
+        if getattr(robot, "lidar", None) is None:
+            return np.zeros((0, 2))
+        local = robot.get_lidar_points()  # (2, k) in the sensor's frame, or None: nothing in range
+        if local is None:
+            return np.zeros((0, 2))
+        ox, oy, oth = (float(c) for c in np.asarray(robot.get_lidar_offset(), dtype=np.float64).reshape(-1)[:3])
+        x, y, th = pose
+        c, s = math.cos(th), math.sin(th)
+        sensor = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
+        a = th + oth
+        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+        world = (rot @ np.asarray(local, dtype=np.float64)).T + sensor
+        point = np.array([x + self.offset * c, y + self.offset * s])  # the controlled point
+        return PointsClearance.nearest_per_cluster(world, point, self.cluster_gap)
+
     def step(self, env: Any = None) -> dict[str, list[float]]:
         """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""
         for task, r in zip(self.goals, self.robots):  # a robot's goal may change (IR-SIM goal lists)
             task.task.goal = _xy(r.goal)
-        team = TeamState.from_points(
-            [
-                PointState.of(point, np.asarray(r.state, dtype=np.float64).reshape(-1)[:3])
-                for point, r in zip(self.points, self.robots)
-            ]
-        )
+        poses = [np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in self.robots]
+        if self.sensing == "lidar":
+            self.scan.points = [self._sensed(r, pose) for r, pose in zip(self.robots, poses)]
+        team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])
         u = self.controller.solve(team).u.reshape(-1, 2)
         return {name: [float(v), float(w)] for name, (v, w) in zip(self.names, u)}

@@ -426,3 +426,57 @@ class EachRobot(TeamTask):
             return Rows(no, _NO_RHS, no, _NO_RHS)
         A, b, G, h = (np.concatenate(column) for column in zip(*parts))
         return Rows(A, b, G, h)
+
+
+@dataclass
+class PointsClearance(TeamTask):
+    r"""Set-based clearance of each robot from points it senses (a LiDAR's returns): :math:`\|p_i - q\| \ge d_i`.
+
+    ``points[i]`` are robot ``i``'s points [m], ``(k, 2)``, in the world frame (replace
+    them every step); each point closer than ``within`` [m] gives robot ``i`` the row
+    :math:`-\hat r^T E_i J_p u \le \lambda(\|p_i - q\| - d_i)`, as
+    :class:`~hqp.tasks.ObstacleClearance` for a point obstacle at :math:`q`.
+    ``safe_distances[i]`` is :math:`d_i` [m]. :meth:`nearest_per_cluster` keeps one
+    point per cluster of a scan (the nearest): the rows of one surface, not of every beam.
+    """
+
+    points: list = field(default_factory=list)
+    safe_distances: ArrayLike = ()
+    within: float = 0.5
+
+    def __post_init__(self) -> None:
+        _no_activation(self)
+
+    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+        d_safe = np.broadcast_to(np.asarray(self.safe_distances, dtype=np.float64), (team.size,))
+        rows, rhs = [], []
+        lam = float(_per_row(self.gain, 1, "gain", self.label)[0])
+        for i in range(min(team.size, len(self.points))):
+            q = np.asarray(self.points[i], dtype=np.float64).reshape(-1, 2)
+            if not q.shape[0]:
+                continue
+            diff = team.positions[i] - q
+            dist = np.hypot(diff[:, 0], diff[:, 1])
+            near = dist < self.within
+            if not near.any():
+                continue
+            unit = diff[near] / np.maximum(dist[near], 1e-12)[:, None]
+            rows.append(-unit @ team.jacobian[2 * i : 2 * i + 2])
+            rhs.append(lam * (dist[near] - d_safe[i]))
+        if not rows:
+            no = _no_rows(team.n)
+            return Rows(no, _NO_RHS, no, _NO_RHS)
+        return Rows(_no_rows(team.n), _NO_RHS, np.vstack(rows), np.concatenate(rhs))
+
+    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+        raise InputError(f"task {self.label!r}: its rows are per sensed point (use rows())")
+
+    @staticmethod
+    def nearest_per_cluster(points: ArrayLike, origin: ArrayLike, gap: float = 0.1) -> Array:
+        """Of scan-ordered ``points`` (k, 2) [m], the nearest to ``origin`` in each run of neighbours ``gap`` apart."""
+        q = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if not q.shape[0]:
+            return q
+        breaks = np.flatnonzero(np.hypot(*np.diff(q, axis=0).T) > gap) + 1
+        dist = np.hypot(*(q - np.asarray(origin, dtype=np.float64)).T)
+        return np.array([q[part[np.argmin(dist[part])]] for part in np.split(np.arange(len(q)), breaks)])

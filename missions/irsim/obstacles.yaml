@@ -1,5 +1,6 @@
-# An IR-SIM world (not an hqp mission file): one differential-drive robot crosses to a goal past a
-# circular and a square obstacle. Used by hqp.integrations.irsim's tests.
+# An IR-SIM world (not an hqp mission file): one differential-drive robot with a 2D LiDAR crosses to
+# a goal past a circular and a square obstacle. Used by hqp.integrations.irsim's tests: with the
+# obstacles known from the world, and known only from the LiDAR.
 world:
   height: 10
   width: 10
@@ -18,6 +19,8 @@ robot:
     vel_max: [1.0, 1.0]
     goal_threshold: 0.1
     arrive_mode: position
+    sensors:
+      - {name: 'lidar2d', range_min: 0, range_max: 2.0, angle_range: 6.28, number: 360, noise: False, offset: [0, 0, 0]}
 
 obstacle:
   - shape: {name: 'circle', radius: 0.5}
