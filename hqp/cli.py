@@ -181,6 +181,10 @@ def _report(summary: dict) -> str:
         parts.append(f"min clearance to {name} {100 * c:.2f} cm")
         if name in r.get("inside_safe_distance", {}):
             parts.append(f"(warning: {1000 * r['inside_safe_distance'][name]:.1f} mm inside its safe distance)")
+    if "collisions" in r:  # an IR-SIM world's, by its flags
+        parts.append(f"arrived {r['arrived']}/{r['robots']}, collisions {r['collisions']}")
+        if "min_body_gap" in r:
+            parts.append(f"closest bodies {100 * r['min_body_gap']:.1f} cm apart")
     if "formation_error" in r:
         parts.append(f"formation RMS error {1000 * r['formation_error']:.1f} mm")
     if "min_robot_distance" in r:
@@ -243,7 +247,7 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     drawn = outputs_for(spec)
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
-    if spec.team is not None:
+    if spec.robot is None:  # a team's, or an IR-SIM world's robots
         writer = drawn.TrajectoryWriter(folder / "trajectory.csv")
     else:
         writer = outputs.TrajectoryWriter(folder / "trajectory.csv", ball=spec.world.ball is not None)

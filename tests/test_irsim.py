@@ -73,3 +73,56 @@ def test_bad_options_are_named():
         bridge.IrsimController.from_env(env, sensing="lidar")  # the swap's robots have no LiDAR
     with pytest.raises(bridge.InputError, match="sensing must be"):
         bridge.IrsimController.from_env(env, sensing="sonar")
+
+
+def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collision(tmp_path):
+    import csv
+    import json
+
+    from click.testing import CliRunner
+
+    from hqp.cli import main
+
+    mission = WORLDS.parent / "irsim_swap.yaml"
+    res = CliRunner().invoke(main, ["run", str(mission), "--out", str(tmp_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    result = json.loads((tmp_path / "summary.json").read_text())["result"]
+    assert result["collisions"] == 0
+    assert result["arrived"] == 20
+    assert result["min_body_gap"] >= 0.05 - 0.005
+    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
+    assert len(rows) == 20 * len({r["t"] for r in rows})
+
+
+@pytest.mark.parametrize("sensing", ["world", "lidar"])
+def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp_path, sensing):
+    import json
+
+    from click.testing import CliRunner
+
+    from hqp.cli import main
+
+    mission = WORLDS.parent / "irsim_obstacles.yaml"
+    args = ["run", str(mission), "--out", str(tmp_path), "--quiet", "--set", f"controller.sensing={sensing}"]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    result = json.loads((tmp_path / "summary.json").read_text())["result"]
+    assert result["arrived"] == 1
+    assert result["collisions"] == 0
+
+
+def test_bad_irsim_missions_exit_2_with_the_key_named(tmp_path):
+    from click.testing import CliRunner
+
+    from hqp.cli import main
+
+    text = (WORLDS.parent / "irsim_swap.yaml").read_text()
+    bad = tmp_path / "swap.yaml"
+    bad.write_text(text.replace("world: irsim/swap.yaml", "world: irsim/nowhere.yaml"))
+    res = CliRunner().invoke(main, ["run", str(bad), "--quiet"])
+    assert res.exit_code == 2
+    assert f"{bad}:" in res.output
+    assert "simulation.world: no IR-SIM world file at" in res.output
+    res = CliRunner().invoke(main, ["run", str(WORLDS.parent / "irsim_swap.yaml"), "--coordination", "nsb"])
+    assert res.exit_code == 2
+    assert "needs method hqp" in res.output

@@ -30,6 +30,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import InputError
 from . import schema
+from .irsim_schema import IrsimMissionSpec
 from .schema import MissionSpec
 from .task_types import TASK_TYPES, TaskType
 
@@ -273,6 +274,8 @@ def warnings_of(mission: MissionSpec) -> list[str]:
     robot sent between them is pushed both ways); a robot that starts inside a
     safety circle is pushed out at the task's rate from the first step.
     """
+    if isinstance(mission, IrsimMissionSpec):
+        return []  # the world's robots and obstacles are IR-SIM's to check
     safe = safe_distances(mission)
     obstacles = [(k, o) for k, o in enumerate(mission.world.obstacles) if o.name in safe]
     out = []
@@ -488,7 +491,7 @@ def _apply(data: dict, key: tuple[str | int, ...], value: Any) -> str | None:
     return None
 
 
-def parse_mission(text: str, file: str = "<mission>", overrides: Sequence[str] = ()) -> MissionSpec:
+def parse_mission(text: str, file: str = "<mission>", overrides: Sequence[str] = ()) -> MissionSpec | IrsimMissionSpec:
     """Validate mission text; raises :class:`MissionError` listing every problem found.
 
     ``overrides`` are ``--set key.path=value`` strings, applied to the file's data
@@ -510,19 +513,36 @@ def parse_mission(text: str, file: str = "<mission>", overrides: Sequence[str] =
         if why is not None:
             raise MissionError(file, [Problem(_path(key), None, f"--set {text_}: {why}")])
         changed.append(_path(key))
+    sim = data.get("simulation")
+    irsim = isinstance(sim, dict) and sim.get("engine") == "irsim"
+    model = IrsimMissionSpec if irsim else MissionSpec
     try:
-        mission = MissionSpec.model_validate(data)
+        mission = model.model_validate(data)
     except ValidationError as err:
         problems = [_from_override(p, changed) for p in _from_pydantic(err, root)]
         if len(problems) > MAX_PROBLEMS:
             more = len(problems) - MAX_PROBLEMS
             problems = [*problems[:MAX_PROBLEMS], Problem("", None, f"... and {more} more problems")]
         raise MissionError(file, problems) from None
+    if irsim:
+        return _irsim_world(mission, root, file, changed)
     refs = _cross_references(mission)
     if refs:
         problems = [_from_override(Problem(_path(loc), _line(root, loc), msg), changed) for loc, msg in refs]
         raise MissionError(file, problems[:MAX_PROBLEMS])
     return mission
+
+
+def _irsim_world(mission: IrsimMissionSpec, root: yaml.Node | None, file: str, changed: list[str]) -> IrsimMissionSpec:
+    """The mission with its world's path made absolute (relative to the mission file); the file must exist."""
+    world = Path(mission.simulation.world)
+    if not world.is_absolute():
+        world = (Path(file).parent if file not in ("<mission>", "--set") else Path.cwd()) / world
+    if not world.is_file():
+        loc = ("simulation", "world")
+        problem = Problem(_path(loc), _line(root, loc), f"no IR-SIM world file at {world}")
+        raise MissionError(file, [_from_override(problem, changed)])
+    return mission.model_copy(update={"simulation": mission.simulation.model_copy(update={"world": str(world)})})
 
 
 def _from_override(problem: Problem, changed: list[str]) -> Problem:
@@ -533,7 +553,7 @@ def _from_override(problem: Problem, changed: list[str]) -> Problem:
     return problem
 
 
-def load_mission(path: str | Path, overrides: Sequence[str] = ()) -> MissionSpec:
+def load_mission(path: str | Path, overrides: Sequence[str] = ()) -> MissionSpec | IrsimMissionSpec:
     """Read and validate a mission file (at most :data:`MAX_BYTES`), with ``--set`` overrides."""
     p = Path(path)
     try:

@@ -9,7 +9,7 @@ from typing import Any, Literal
 from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
-from . import schema
+from . import irsim_schema, schema
 from .task_types import TASK_TYPES
 from .task_types.team import ShapeSpec
 
@@ -39,6 +39,10 @@ ORDER = [
     schema.SensorSpec,
     schema.LinkSpec,
     schema.OutputSpec,
+    irsim_schema.IrsimMissionSpec,
+    irsim_schema.IrsimSimulationSpec,
+    irsim_schema.IrsimControllerSpec,
+    irsim_schema.IrsimCoordinationSpec,
 ]
 TITLES = {
     schema.MissionSpec: "top level",
@@ -65,6 +69,10 @@ TITLES = {
     schema.SensorSpec: "simulation.sensors",
     schema.LinkSpec: "simulation.link",
     schema.OutputSpec: "outputs",
+    irsim_schema.IrsimMissionSpec: "an IR-SIM mission (simulation.engine: irsim): top level",
+    irsim_schema.IrsimSimulationSpec: "IR-SIM mission: simulation",
+    irsim_schema.IrsimControllerSpec: "IR-SIM mission: controller",
+    irsim_schema.IrsimCoordinationSpec: "IR-SIM mission: coordination",
 }
 
 

@@ -289,6 +289,7 @@ class LinkSpec(Spec):
 class SimulationSpec(Spec):
     """Fixed control step, duration, seed."""
 
+    engine: Literal["hqp"] = Field("hqp", description="hqp: our simulator (irsim: an IR-SIM mission, docs/irsim.md)")
     dt: Positive = Field(description="control step [s]")
     duration: Positive = Field(description="a whole number of control steps [s]")
     seed: Annotated[int, Field(ge=0)] = 0

@@ -9,6 +9,10 @@ __all__ = ["Simulation", "TeamSimulation", "TeamTrace", "Trace", "outputs_for", 
 
 def simulation_for(mission: Any, **options: Any) -> Any:
     """The simulator for ``mission``: :class:`Simulation` for one robot, :class:`TeamSimulation` for a team."""
+    if getattr(mission.simulation, "engine", "hqp") == "irsim":
+        from .irsim_run import IrsimSimulation
+
+        return IrsimSimulation(mission, **options)
     if mission.team is not None:
         from .team import TeamSimulation
 
@@ -20,6 +24,10 @@ def simulation_for(mission: Any, **options: Any) -> Any:
 
 def outputs_for(mission: Any) -> Any:
     """The module writing ``mission``'s outputs (``TrajectoryWriter``, ``figure``, ``animation``)."""
+    if getattr(mission.simulation, "engine", "hqp") == "irsim":
+        from . import irsim_outputs
+
+        return irsim_outputs
     if mission.team is not None:
         from . import team_outputs
 

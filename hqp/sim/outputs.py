@@ -97,7 +97,7 @@ def summarize(
         "method": method,
         "solver": solver,
         "seed": seed,
-        "dt": mission.simulation.dt,
+        "dt": getattr(mission.simulation, "dt", trace.t[1] - trace.t[0] if len(trace.t) > 1 else None),
         "duration": duration,
         "steps": steps,
         "stopped": stopped,
@@ -130,6 +130,10 @@ def _solver_report(trace: Trace) -> dict:
 
 def _result_of(mission: MissionSpec, trace) -> dict:
     """The run's results: the robot's (:func:`_results`) or the team's (``team_outputs.team_results``)."""
+    if getattr(mission.simulation, "engine", "hqp") == "irsim":
+        from .irsim_run import irsim_results
+
+        return irsim_results(mission, trace)
     if mission.team is not None:
         from .team_outputs import team_results  # imports this module's drawing helpers
 

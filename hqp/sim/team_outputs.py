@@ -233,11 +233,13 @@ def animation(mission: MissionSpec, trace: TeamTrace, path: Path, fps: int = 5) 
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     points = np.array(trace.point)
-    stride = max(1, round(1.0 / (fps * mission.simulation.dt)))
-    tail = max(1, round(3.0 / mission.simulation.dt))  # 3 s of trail
+    dt = trace.t[1] - trace.t[0] if len(trace.t) > 1 else 1.0  # the step (an IR-SIM world's is its own)
+    stride = max(1, round(1.0 / (fps * dt)))
+    tail = max(1, round(3.0 / dt))  # 3 s of trail
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    _obstacles(ax, mission)
-    _world(ax, mission)
+    if hasattr(mission, "tasks"):  # an IR-SIM mission's obstacles are the world's, not in the file
+        _obstacles(ax, mission)
+        _world(ax, mission)
     lo, hi = points.reshape(-1, 2).min(axis=0) - 0.1, points.reshape(-1, 2).max(axis=0) + 0.1
     ax.set(xlim=(100 * lo[0], 100 * hi[0]), ylim=(100 * lo[1], 100 * hi[1]), aspect="equal")
     ax.set(xlabel="x [cm]", ylabel="y [cm]")
@@ -251,7 +253,7 @@ def animation(mission: MissionSpec, trace: TeamTrace, path: Path, fps: int = 5) 
             seg = points[max(0, k - tail) : k + 1, i]
             line.set_data(100 * seg[:, 0], 100 * seg[:, 1])
         dots.set_data(100 * points[k, :, 0], 100 * points[k, :, 1])
-        if _first_of(mission, trace.state[k], ("formation",)) is not None:
+        if hasattr(mission, "supervisor") and _first_of(mission, trace.state[k], ("formation",)) is not None:
             loop = np.vstack((points[k], points[k, :1]))
             ring.set_data(100 * loop[:, 0], 100 * loop[:, 1])
         else:
