@@ -94,8 +94,9 @@ def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collis
     assert len(rows) == 20 * len({r["t"] for r in rows})
 
 
+@pytest.mark.parametrize("method", ["hqp", "strict"])
 @pytest.mark.parametrize("sensing", ["world", "lidar"])
-def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp_path, sensing):
+def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp_path, sensing, method):
     import json
 
     from click.testing import CliRunner
@@ -104,6 +105,7 @@ def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp
 
     mission = WORLDS.parent / "irsim_obstacles.yaml"
     args = ["run", str(mission), "--out", str(tmp_path), "--quiet", "--set", f"controller.sensing={sensing}"]
+    args += ["--coordination", method]
     res = CliRunner().invoke(main, args)
     assert res.exit_code == 0, res.output
     result = json.loads((tmp_path / "summary.json").read_text())["result"]
@@ -123,6 +125,6 @@ def test_bad_irsim_missions_exit_2_with_the_key_named(tmp_path):
     assert res.exit_code == 2
     assert f"{bad}:" in res.output
     assert "simulation.world: no IR-SIM world file at" in res.output
-    res = CliRunner().invoke(main, ["run", str(WORLDS.parent / "irsim_swap.yaml"), "--coordination", "nsb"])
+    res = CliRunner().invoke(main, ["run", str(WORLDS.parent / "irsim_swap.yaml"), "--coordination", "weighted"])
     assert res.exit_code == 2
-    assert "needs method hqp" in res.output
+    assert "takes method hqp, nsb or strict" in res.output

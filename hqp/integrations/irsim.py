@@ -7,7 +7,9 @@ robot its ``(v, ω)`` from one hierarchy over the whole team, every step:
 1. every pair of robots keeps its bodies apart, and every robot each obstacle
    (set-based rows, :class:`hqp.tasks.RobotClearance` and
    :class:`hqp.tasks.ObstacleClearance` per robot), at the top level;
-2. each robot to its own goal (:class:`hqp.tasks.MoveToGoal`, one task per robot).
+2. each robot to its own goal (:class:`hqp.tasks.MoveToGoal`, one task per robot):
+   the controlled point to the goal plus the offset along the heading, so that the
+   centre, by which IR-SIM judges arrival, comes to the goal.
 
 With ``sensing="lidar"`` the world's obstacles are not read: each robot keeps clear
 of what its LiDAR returns, the nearest return of each cluster of neighbouring beams
@@ -48,10 +50,14 @@ from ..errors import InputError
 from ..tasks import (
     EachRobot,
     MoveToGoal,
+    ObstacleAvoidance,
     ObstacleClearance,
+    PointsAvoidance,
     PointsClearance,
     PointState,
+    RobotAvoidance,
     RobotClearance,
+    ShapeAvoidance,
     ShapeClearance,
     TeamState,
 )
@@ -111,11 +117,17 @@ class IrsimController:
         )
         radii = np.array([float(r.radius) for r in self.robots])
         pair = 2.0 * float(radii.max()) + 2.0 * offset + margin
-        top: list = [
-            RobotClearance(safe_distance=pair, detection_distance=pair + 2.0 * v_top / gain, gain=gain, name="robots")
-        ]
+        # set-based rows for the cascade; for nsb and strict, the equality forms with the paper's rule (in only
+        # closer than the detection distance while the motion below closes in), which Eq. (6) composes
+        equality = method in ("nsb", "strict")
+        reach = 2.0 * v_top / gain  # a pair closes at up to twice a point's speed
+        if equality:
+            between = RobotAvoidance(safe_distance=pair, detection_distance=pair + reach, gain=gain, name="robots")
+        else:
+            between = RobotClearance(safe_distance=pair, detection_distance=pair + reach, gain=gain, name="robots")
+        top: list = [between]
         #: the LiDAR's nearest returns per cluster, as rows (sensing='lidar'; world obstacles are then unknown)
-        self.scan = PointsClearance(
+        self.scan = (PointsAvoidance if equality else PointsClearance)(
             safe_distances=radii + offset + margin,
             within=float(radii.max()) + offset + margin + v_top / gain,
             gain=gain,
@@ -130,11 +142,27 @@ class IrsimController:
             for i, r in enumerate(self.robots):
                 if vertices is None:  # a circle: the distance to its centre
                     d = float(obstacle.radius) + float(r.radius) + offset + margin
-                    task = ObstacleClearance(center=_xy(obstacle.state), safe_distance=d, gain=gain)
+                    center = _xy(obstacle.state)
+                    task = (
+                        ObstacleAvoidance(
+                            center=center, safe_distance=d, detection_distance=d + v_top / gain, gain=gain
+                        )
+                        if equality
+                        else ObstacleClearance(center=center, safe_distance=d, gain=gain)
+                    )
                 else:  # a polygon: the distance to its boundary (hqp.tasks.ShapeClearance)
                     d = float(r.radius) + offset + margin
-                    task = ShapeClearance(vertices=vertices, safe_distance=d, gain=gain)
-                top.append(EachRobot(task=task, robots=[i], within=d + v_top / gain, name=f"{name}:{r.name}"))
+                    task = (
+                        ShapeAvoidance(
+                            vertices=vertices, safe_distance=d, detection_distance=d + v_top / gain, gain=gain
+                        )
+                        if equality
+                        else ShapeClearance(vertices=vertices, safe_distance=d, gain=gain)
+                    )
+                within = d + v_top / gain
+                top.append(
+                    EachRobot(task=task, robots=[i], within=within, approaching=equality, name=f"{name}:{r.name}")
+                )
         self.goals = [
             EachRobot(task=MoveToGoal(goal=_xy(r.goal), gain=goal_gain), robots=[i], name=f"goal:{r.name}")
             for i, r in enumerate(self.robots)
@@ -173,9 +201,12 @@ class IrsimController:
 
     def step(self, env: Any = None) -> dict[str, list[float]]:
         """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""
-        for task, r in zip(self.goals, self.robots):  # a robot's goal may change (IR-SIM goal lists)
-            task.task.goal = _xy(r.goal)
         poses = [np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in self.robots]
+        for task, r, pose in zip(self.goals, self.robots, poses):
+            # the point ahead goes where it is when the centre is at the goal (IR-SIM judges arrival by the
+            # centre); read every step: a robot's goal may change (IR-SIM goal lists)
+            heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
+            task.task.goal = _xy(r.goal) + self.offset * heading
         if self.sensing == "lidar":
             self.scan.points = [self._sensed(r, pose) for r, pose in zip(self.robots, poses)]
         team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])

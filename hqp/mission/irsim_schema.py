@@ -40,9 +40,9 @@ class IrsimControllerSpec(Spec):
 
 
 class IrsimCoordinationSpec(Spec):
-    """The method that solves the hierarchy: its rows are set-based, so the cascade, hqp."""
+    """The method: hqp (set-based clearance rows), or nsb and strict (the paper's avoidance rows, Eq. 6)."""
 
-    method: Literal["hqp"] = "hqp"
+    method: Literal["hqp", "nsb", "strict"] = "hqp"
     solver: str | None = Field(None, description="QP back-end (qpsolvers name)")
 
 

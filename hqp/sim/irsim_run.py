@@ -47,9 +47,9 @@ class IrsimSimulation:
             raise InputError("an IR-SIM mission needs the 'irsim' extra: pip install 'hqp-control[irsim]'") from None
         self.m = mission
         self.method = coordination or mission.coordination.method
-        if self.method != "hqp":
+        if self.method not in ("hqp", "nsb", "strict"):
             raise InputError(
-                f"an IR-SIM mission's rows are set-based: it needs method hqp, found {self.method!r} (--coordination)"
+                f"an IR-SIM mission takes method hqp, nsb or strict, found {self.method!r} (--coordination)"
             )
         self.solver_name = solver if solver is not None else mission.coordination.solver
         self.seed = mission.simulation.seed if seed is None else seed
@@ -75,7 +75,8 @@ class IrsimSimulation:
             gain=c.gain,
             goal_gain=c.goal_gain,
             cluster_gap=c.cluster_gap,
-            solver=self.solver_name,
+            method=self.method,
+            solver=self.solver_name if self.method == "hqp" else None,
         )
         robots = env.robot_list
         trace = self.trace = IrsimTrace(names=[r.name for r in robots], radii=[float(r.radius) for r in robots])

@@ -448,6 +448,12 @@ class PointsClearance(TeamTask):
         _no_activation(self)
 
     def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+        G, h = self._near_rows(team)
+        no = _no_rows(team.n)
+        return Rows(no, _NO_RHS, G, h) if G.shape[0] else Rows(no, _NO_RHS, no, _NO_RHS)
+
+    def _near_rows(self, team: TeamState) -> tuple[Array, Array]:
+        r"""Every near point's row :math:`-\hat r^T E_i J_p` and its bound :math:`\lambda(\sigma - d_i)`."""
         d_safe = np.broadcast_to(np.asarray(self.safe_distances, dtype=np.float64), (team.size,))
         rows, rhs = [], []
         lam = float(_per_row(self.gain, 1, "gain", self.label)[0])
@@ -464,9 +470,8 @@ class PointsClearance(TeamTask):
             rows.append(-unit @ team.jacobian[2 * i : 2 * i + 2])
             rhs.append(lam * (dist[near] - d_safe[i]))
         if not rows:
-            no = _no_rows(team.n)
-            return Rows(no, _NO_RHS, no, _NO_RHS)
-        return Rows(_no_rows(team.n), _NO_RHS, np.vstack(rows), np.concatenate(rhs))
+            return _no_rows(team.n), _NO_RHS
+        return np.vstack(rows), np.concatenate(rhs)
 
     def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
         raise InputError(f"task {self.label!r}: its rows are per sensed point (use rows())")
@@ -480,3 +485,25 @@ class PointsClearance(TeamTask):
         breaks = np.flatnonzero(np.hypot(*np.diff(q, axis=0).T) > gap) + 1
         dist = np.hypot(*(q - np.asarray(origin, dtype=np.float64)).T)
         return np.array([q[part[np.argmin(dist[part])]] for part in np.split(np.arange(len(q)), breaks)])
+
+
+@dataclass
+class PointsAvoidance(PointsClearance):
+    r"""The NSB form of :class:`PointsClearance`: per near point :math:`\hat r^T E_i J_p u = \lambda(d_i - \sigma)`.
+
+    A point's row is in only while the motion below brings the robot closer to it
+    (the paper's rule, per point, as :class:`RobotAvoidance` per pair).
+    """
+
+    reads_below: ClassVar[bool] = True
+
+    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+        return self.rows_below(team, None)
+
+    def rows_below(self, team: TeamState, below: Array | None) -> Rows:
+        G, h = self._near_rows(team)  # G = -(r^T E_i J_p), h = lambda (sigma - d)
+        if below is not None and G.shape[0]:
+            keep = G @ below > 0.0  # -rate > 0: the motion below closes on the point
+            G, h = G[keep], h[keep]
+        no = _no_rows(team.n)
+        return Rows(-G, -h, no, _NO_RHS) if G.shape[0] else Rows(no, _NO_RHS, no, _NO_RHS)
