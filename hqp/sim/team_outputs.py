@@ -156,8 +156,9 @@ def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
     many = points.shape[1] > 12
     for i in range(points.shape[1]):  # a colour per robot, from the first (dark) to the last
         ax.plot(100 * points[:, i, 0], 100 * points[:, i, 1], "-", color=colours[i], lw=0.5 if many else 1.0)
-    label = f"team every {trace.t[_snapshots(trace)[1]]:.0f} s"
-    for k in _snapshots(trace):
+    moments = _snapshots(trace)
+    label = f"team every {trace.t[moments[1]]:.0f} s" if len(moments) > 1 else "team"
+    for k in moments:
         keeps = _first_of(mission, trace.state[k], ("formation",)) is not None
         _draw_team(ax, mission, points[k], keeps, label)
         label = None
