@@ -219,6 +219,9 @@ class HierarchySolver:
                 level_solvers=res.level_solvers,
                 hold_tolerance=res.hold_margin,
             )
+            sparse_path = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), None)
+            if sparse_path is not None:  # the back-end that answered, not the dense one the solver was made with
+                fields["solver"] = sparse_path
         solve_time = fields.get("solve_time", 0.0)
         base = {
             "solver": self._attempts.backend.name if self._attempts is not None else "numpy",

@@ -44,6 +44,8 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
     sparse_ = hqp.HierarchySolver("hqp", structure="sparse").solve(levels, lb=lb, ub=ub)
     assert all(s == "piqp (sparse)" for s in sparse_.level_solvers)
+    assert sparse_.solver == "piqp (sparse)"  # the report names the back-end that answered
+    assert dense.solver == "daqp"
     assert not sparse_.recovered
     for c, r in zip(sparse_.costs, dense.costs):
         assert abs(c - r) <= TOL * (1 + abs(r))
