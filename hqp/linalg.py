@@ -142,8 +142,8 @@ def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
     if m == 2 and n == 2 and damping == 0.0:
         (a, b), (c, d) = M.tolist()  # Python floats: cheaper than numpy scalars for this arithmetic
         if b == 0.0 and c == 0.0:  # diagonal (a holonomic point's J = I): singular values |a|, |d|
-            small, big = sorted((abs(a), abs(d)))
-            if small > rcond * big:
+            aa, dd = abs(a), abs(d)
+            if (aa > rcond * dd) if aa < dd else (dd > rcond * aa):  # the smaller above rcond times the larger
                 r0, r1 = r.tolist()
                 return np.array([r0 / a, r1 / d])
         det = a * d - b * c

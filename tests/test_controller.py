@@ -209,3 +209,24 @@ def test_a_solver_assigned_to_the_controller_is_the_one_that_solves():
     assert len(calls) == 1
     ctrl.solver = hqp.HierarchySolver("hqp")
     assert ctrl.solve(point).method == "hqp"
+
+
+def test_a_goal_or_a_center_moved_as_a_tuple_gives_the_rows_of_one_given_at_construction():
+    """Missions and users move goals and obstacles by assignment; any two numbers must do."""
+    from hqp.errors import InputError
+    from hqp.tasks import ObstacleClearance
+
+    point = holonomic((0.1, 0.02))
+    goal, obstacle, clearance = MoveToGoal(goal=(0.0, 0.0), gain=2.0), ObstacleAvoidance(gain=3.0), ObstacleClearance()
+    goal.goal, obstacle.center, clearance.center = (0.5, -0.1), [0.3, 0.04], (0.3, 0.04)
+    np.testing.assert_allclose(goal.rows(point).b, 2.0 * (np.array([0.5, -0.1]) - point.position), atol=1e-15)
+    r = point.position - np.array([0.3, 0.04])
+    dist = math.hypot(*r)
+    rows = obstacle.rows(point)
+    np.testing.assert_allclose(rows.A[0], r / dist, atol=1e-15)
+    np.testing.assert_allclose(rows.b, [3.0 * (obstacle.safe_distance - dist)], atol=1e-15)
+    np.testing.assert_allclose(clearance.rows(point).h, [clearance.gain * (dist - clearance.safe_distance)])
+    with pytest.raises(InputError, match="MoveToGoal: goal must be 2 numbers"):
+        goal.goal = (1.0, 2.0, 3.0)
+    with pytest.raises(InputError, match="ObstacleAvoidance: center must be 2 numbers"):
+        ObstacleAvoidance(center=[0.1])

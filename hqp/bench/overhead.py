@@ -120,8 +120,8 @@ def median_time(fn: Callable[[], object], *, repeat: int, number: int) -> float:
     return interleaved_medians([fn], repeat=repeat, number=number)[0]
 
 
-def interleaved_medians(fns: Sequence[Callable[[], object]], *, repeat: int, number: int) -> list[float]:
-    """:func:`median_time` of each of ``fns``, their batches taken in turn [s].
+def interleaved_batches(fns: Sequence[Callable[[], object]], *, repeat: int, number: int) -> list[list[float]]:
+    """Per function of ``fns``, the mean time of a call in each of ``repeat`` batches, the batches taken in turn [s].
 
     On a shared machine the load changes within a run; taking one batch of each in
     turn gives the functions the same conditions, so that their ratio means something.
@@ -136,7 +136,22 @@ def interleaved_medians(fns: Sequence[Callable[[], object]], *, repeat: int, num
             for _ in range(number):
                 fn()
             out.append((time.perf_counter() - t0) / number)
-    return [statistics.median(out) for out in samples]
+    return samples
+
+
+def interleaved_medians(fns: Sequence[Callable[[], object]], *, repeat: int, number: int) -> list[float]:
+    """:func:`median_time` of each of ``fns``, their batches taken in turn (:func:`interleaved_batches`) [s]."""
+    return [statistics.median(out) for out in interleaved_batches(fns, repeat=repeat, number=number)]
+
+
+def paired_ratio(numerator: Sequence[float], denominator: Sequence[float]) -> float:
+    """The median of the batch-by-batch ratios of two :func:`interleaved_batches` series.
+
+    Each pair of batches ran back to back, under the same load; the median of their
+    ratios cancels the load's drift over the run, which the ratio of two medians
+    does not (two medians may come from different moments).
+    """
+    return statistics.median(a / b for a, b in zip(numerator, denominator))
 
 
 class _Recorder(Backend):
@@ -239,10 +254,12 @@ class Row:
     one_shot: float
     bare: float
     bare_what: str
+    paired: float | None = None  # the batch-by-batch ratio (paired_ratio), where the batches were interleaved
 
     @property
     def ratio(self) -> float:
-        return self.library / self.bare
+        """The library over the bare: the paired ratio where there is one, else the ratio of the medians."""
+        return self.library / self.bare if self.paired is None else self.paired
 
 
 def bare_nsb(levels: list[Level]) -> Callable[[], np.ndarray]:
@@ -275,11 +292,13 @@ def run(
     episodes = max(2, number // 50)
     for method in ("nsb", "hqp"):
         say(f"whole step, {method}")
-        hand, lib = interleaved_medians(
+        hand, lib = interleaved_batches(
             [episode(hand_written_step()), episode(library_step(method))], repeat=repeat, number=episodes
         )
         solver = "daqp" if method == "hqp" else "numpy"
-        rows.append(Row(f"step/{method}", solver, lib / 400, float("nan"), hand / 400, "by hand"))
+        lib_step, hand_step = statistics.median(lib) / 400, statistics.median(hand) / 400
+        paired = paired_ratio(lib, hand)
+        rows.append(Row(f"step/{method}", solver, lib_step, float("nan"), hand_step, "by hand", paired))
     t_numpy = median_time(bare_nsb(levels), repeat=repeat, number=number)
     for method in ("nsb", "strict"):
         say(method)
@@ -327,6 +346,7 @@ def format_report(rows: list[Row]) -> str:
         )
     lines.append("")
     lines.append("loop: HierarchySolver built once, solve() per step; one-shot: hqp.solve(); ratio = loop / bare")
+    lines.append("step/* ratio: the median of the ratios of batches run back to back (the load's drift cancels)")
     lines.append(
         "step/*: the whole control step (point, tasks, activation, hierarchy, solve, heading controller, "
         "saturation, exact arc) through hqp.Controller, against the same step written by hand in numpy"

@@ -144,6 +144,29 @@ class Rows(NamedTuple):
         return self.A.shape[0] + self.G.shape[0]
 
 
+class PlanePoints:
+    """Mixin for tasks whose fields named in ``plane_points`` are points of the plane [m].
+
+    Every assignment — at construction and later, e.g. a goal moved each step — is
+    checked (two numbers) and kept as a float array, and as Python floats in
+    ``_xy[name]`` for the rows' scalar arithmetic.
+    """
+
+    plane_points: ClassVar[tuple[str, ...]] = ()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in self.plane_points:
+            p = np.asarray(value, dtype=np.float64)
+            if p.shape != (2,):
+                raise InputError(f"task {type(self).__name__}: {name} must be 2 numbers [m], got shape {p.shape}")
+            xy = self.__dict__.get("_xy")
+            if xy is None:
+                xy = self.__dict__["_xy"] = {}
+            xy[name] = (float(p[0]), float(p[1]))
+            value = p
+        object.__setattr__(self, name, value)
+
+
 def _per_row(value: float | ArrayLike, m: int, what: str, name: str) -> Array:
     g = np.asarray(value, dtype=np.float64)
     if g.ndim == 0:

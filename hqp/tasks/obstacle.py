@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .activation import Activation
-from .base import _NO_RHS, PointState, Rows, SetTask, Task, TaskValue, _no_rows, _per_row
+from .base import _NO_RHS, PlanePoints, PointState, Rows, SetTask, Task, TaskValue, _no_rows, _per_row
 
 Array = NDArray[np.float64]
 
@@ -42,8 +42,8 @@ def distance_and_direction(p: Array, center: Array) -> tuple[float, Array]:
 
 def _distance_and_unit(p: Array, center: Array) -> tuple[float, float, float]:
     """:func:`distance_and_direction` in Python floats (cheaper than numpy scalars here)."""
-    px, py = p.tolist() if isinstance(p, np.ndarray) else (float(p[0]), float(p[1]))
-    cx, cy = center.tolist() if isinstance(center, np.ndarray) else (float(center[0]), float(center[1]))
+    px, py = p.tolist() if type(p) is np.ndarray else (float(p[0]), float(p[1]))
+    cx, cy = center.tolist() if type(center) is np.ndarray else center  # a task's center: Python floats
     dx, dy = px - cx, py - cy
     dist = math.hypot(dx, dy)
     if dist < COINCIDENT:
@@ -60,7 +60,7 @@ def _row(ux: float, uy: float, J: Array) -> Array:
 
 
 @dataclass
-class ObstacleAvoidance(Task):
+class ObstacleAvoidance(PlanePoints, Task):
     """Keep ``safe_distance`` [m] from ``center`` [m]; the paper's task, with its activation rule.
 
     Args:
@@ -77,8 +77,9 @@ class ObstacleAvoidance(Task):
     safe_distance: float = 0.08
     detection_distance: float = 0.10
 
+    plane_points = ("center",)  # checked and converted whenever it is set (a moving obstacle, the ball)
+
     def __post_init__(self) -> None:
-        self.center = np.asarray(self.center, dtype=np.float64)
         if self.activation is None:
             self.activation = Activation(within=self.detection_distance, approaching=True)
 
@@ -92,12 +93,12 @@ class ObstacleAvoidance(Task):
         return self.rows_given(point, dist, row)
 
     def signal(self, point: PointState) -> tuple[float, Array]:
-        dist, ux, uy = _distance_and_unit(point.position, self.center)
+        dist, ux, uy = _distance_and_unit(point.position, self._xy["center"])
         return dist, _row(ux, uy, point.jacobian)
 
     def signal_value(self, point: PointState) -> float:
         r""":math:`\|p - p_o\|` alone: most steps of a mission are out of the detection distance."""
-        return _distance_and_unit(point.position, self.center)[0]
+        return _distance_and_unit(point.position, self._xy["center"])[0]
 
     def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
         r"""The row is the signal's: :math:`\hat r^T J_p`, at :math:`\sigma = \|p - p_o\|`."""
@@ -106,7 +107,7 @@ class ObstacleAvoidance(Task):
 
 
 @dataclass
-class ObstacleClearance(SetTask):
+class ObstacleClearance(PlanePoints, SetTask):
     r"""The same obstacle as a set-based task, :math:`\sigma \ge d`: always present, binding near the circle.
 
     Row: :math:`-\hat r^T J_p u \le \lambda(\|p - p_o\| - d)`.
@@ -115,8 +116,7 @@ class ObstacleClearance(SetTask):
     center: ArrayLike = (0.0, 0.0)
     safe_distance: float = 0.08
 
-    def __post_init__(self) -> None:
-        self.center = np.asarray(self.center, dtype=np.float64)
+    plane_points = ("center",)
 
     @property
     def lower(self) -> float:
@@ -132,10 +132,10 @@ class ObstacleClearance(SetTask):
 
     def signal_value(self, point: PointState) -> float:
         r""":math:`\|p - p_o\|` alone, for an activation's distance (most robots of a team are far from it)."""
-        return _distance_and_unit(point.position, self.center)[0]
+        return _distance_and_unit(point.position, self._xy["center"])[0]
 
     def rows(self, point: PointState) -> Rows:
-        dist, ux, uy = _distance_and_unit(point.position, self.center)
+        dist, ux, uy = _distance_and_unit(point.position, self._xy["center"])
         G = _row(-ux, -uy, point.jacobian).reshape(1, -1)
         no = _no_rows(point.n)
         return Rows(no, _NO_RHS, G, np.array([_scalar_gain(self) * (dist - self.safe_distance)]))
