@@ -19,6 +19,7 @@ one step to the next. Each :meth:`Controller.solve`:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Sequence
@@ -65,6 +66,12 @@ class Controller:
         solver: the QP back-end for ``"hqp"`` and ``"weighted"``.
         limits: hard rows under every level (:class:`~hqp.tasks.Limit` objects).
         lb, ub: bounds on ``u`` under every level (e.g. a control point's ``bounds()``).
+        activation_passes: how often a step may decide the rows of the tasks that read the
+            motion below (a team's pairs, sensed points). ``1``, the paper's rule: a row is
+            in while the motion of the levels below closes it. More: the step is solved
+            again with every row that the motion just found also closes, until no row
+            comes in (a crowd, where one pair's avoidance pushes a robot onto a third);
+            a step still taking rows at the last pass says so in ``solution.status``.
         **options: passed to :class:`HierarchySolver` (``accuracy``, ``damping``, ...).
 
     """
@@ -78,9 +85,16 @@ class Controller:
         limits: Sequence[Limit] = (),
         lb: ArrayLike | None = None,
         ub: ArrayLike | None = None,
+        activation_passes: int = 1,
         **options: Any,
     ) -> None:
         self.stack = _levels_of(stack)
+        if isinstance(activation_passes, bool) or not isinstance(activation_passes, int) or activation_passes < 1:
+            raise InputError(f"controller: activation_passes must be an integer >= 1, got {activation_passes!r}")
+        self.activation_passes = activation_passes
+        self._also: Array | None = None  # this step's motions that also decide the rows read below (passes > 1)
+        self._read_rows = 0  # the rows of the tasks that read below, at the last decision
+        self._reads_below = any(task.reads_below for tasks in self.stack for task in tasks)
         for limit in limits:
             if not isinstance(limit, Limit):
                 raise InputError(f"controller: limits holds {type(limit).__name__}, not an hqp.tasks.Limit")
@@ -117,6 +131,7 @@ class Controller:
         out: list[tuple[int, Sequence[Task], list[Rows]]] = []
         kept_tasks: list[Sequence[Task]] = []
         was = self._was_active
+        also, read_rows = self._also, 0
         self._below = None
         if self._composed:  # this step's compositions below, made on demand
             self._composed.clear()
@@ -134,7 +149,8 @@ class Controller:
                 if task.reads_below:  # rows kept one by one against the motion without them (a team's pairs)
                     if below is None:
                         below, ahead = self._motion_without(k, point, out)
-                    r = task.rows_below(point, below)
+                    r = task.rows_below(point, below if also is None else np.vstack((below, also)))
+                    read_rows += r.count
                     if r.count:
                         kept.append(task)
                         kept_rows.append(r)
@@ -163,6 +179,7 @@ class Controller:
                 out.append((k, kept, kept_rows))
                 kept_tasks.append(kept)
         self._kept = kept_tasks
+        self._read_rows = read_rows
         return out
 
     @property
@@ -282,6 +299,29 @@ class Controller:
         """
         t0 = time.perf_counter()
         active = self._active(point)
+        solution = self._solve_active(active, point, t0)
+        if self.activation_passes == 1 or not self._reads_below:
+            return solution
+        motions, passes = [], 1
+        while True:  # the rows the solved motion also closes, until none comes in
+            before, kept = self._read_rows, self._kept
+            motions.append(solution.u)
+            self._also = np.vstack(motions)
+            try:
+                active = self._active(point)
+            finally:
+                self._also = None
+            if self._read_rows == before:  # the same rows (they only grow): the solution stands
+                return solution
+            if passes == self.activation_passes:
+                self._kept = kept  # the tasks of the solution returned
+                status = f"{solution.status} (activation unsettled after {passes} passes)"
+                return dataclasses.replace(solution, status=status)
+            solution = self._solve_active(active, point, t0)
+            passes += 1
+
+    def _solve_active(self, active: list[tuple[int, Sequence[Task], list[Rows]]], point: PointState, t0: float):
+        """The hierarchy of the tasks in, solved (step 3 of the module docstring)."""
         if not active:
             return _idle(point.n, self.solver)
         if self.solver is self._nsb_solver and not self.limits:

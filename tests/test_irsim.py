@@ -45,12 +45,13 @@ def test_twenty_robots_swap_across_the_circle_without_a_collision():
     assert least >= 2 * 0.2  # the bodies never touched (centres, 0.2 m discs)
 
 
+@pytest.mark.parametrize("method", ["hqp", "nsb"])
 @pytest.mark.parametrize("sensing", ["world", "lidar"])
-def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing):
+def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing, method):
     # world: the obstacles as IR-SIM lists them; lidar: known only from the robot's scan
     import shapely  # the distances, apart from hqp's
 
-    env, controller, _, collided, caught = run(WORLDS / "obstacles.yaml", 300, sensing=sensing)
+    env, controller, _, collided, caught = run(WORLDS / "obstacles.yaml", 300, sensing=sensing, method=method)
     assert env.robot_list[0].arrive
     assert not collided
     assert not caught  # no warning: both shapes are handled exactly
@@ -61,6 +62,34 @@ def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing):
     for shape in (disc, box):  # the body keeps the 5 cm margin, to the step's few mm, all the way
         least = min(shapely.distance(shapely.Point(c[0]), shape) for c in controller.path) - body
         assert least >= 0.05 - 0.005
+
+
+@pytest.mark.parametrize("method", ["hqp", "nsb"])
+def test_alone_the_point_ahead_goes_for_its_goal_within_the_robot_s_range(method):
+    """Out of every obstacle's reach: nsb moves the point ahead along gain (target - point), scaled into the
+    robot's range; hqp gives the (v, w) of that range whose point velocity is nearest to it (a grid search)."""
+    env = irsim.make(str(WORLDS / "obstacles.yaml"), headless=True, display=False)
+    robot = env.robot_list[0]
+    controller = bridge.IrsimController.from_env(env, method=method, offset=0.05, goal_gain=1.0)
+    x, y, th = 1.0, 5.0, 0.4  # the robot's pose, turned away from the goal, the circle 3 m off
+    robot.set_state(np.array([[x], [y], [th]]))
+    v, w = controller.step(env)[robot.name]
+    h, h_perp = np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])
+    point = np.array([x, y]) + 0.05 * h
+    wanted = np.asarray(robot.goal).ravel()[:2] + 0.05 * h - point  # the centre to the goal, heading kept
+    velocity = v * h + 0.05 * w * h_perp  # the point ahead's velocity under (v, w)
+    assert abs(v) <= 1.0 + 1e-9  # the world's vel_max
+    assert abs(w) <= 1.0 + 1e-9
+    if method == "nsb":
+        scale = np.linalg.norm(velocity) / np.linalg.norm(wanted)
+        assert 0.0 < scale <= 1.0
+        np.testing.assert_allclose(velocity, scale * wanted, atol=1e-9)
+        assert max(abs(v), abs(w)) == pytest.approx(1.0)  # scaled until one bound is reached
+    else:
+        grid = np.linspace(-1.0, 1.0, 2001)
+        V, W = np.meshgrid(grid, grid)
+        miss = np.hypot(V * h[0] + 0.05 * W * h_perp[0] - wanted[0], V * h[1] + 0.05 * W * h_perp[1] - wanted[1])
+        assert np.linalg.norm(velocity - wanted) <= miss.min() + 1e-6
 
 
 def test_bad_options_are_named():
@@ -75,7 +104,9 @@ def test_bad_options_are_named():
         bridge.IrsimController.from_env(env, sensing="sonar")
 
 
-def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collision(tmp_path):
+@pytest.mark.parametrize("method", ["hqp", "nsb"])
+def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collision(tmp_path, method):
+    # nsb: the pair rows are re-decided on the solved motion (activation_passes, 8 by default for it)
     import csv
     import json
 
@@ -84,7 +115,7 @@ def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collis
     from hqp.cli import main
 
     mission = WORLDS.parent / "irsim_swap.yaml"
-    res = CliRunner().invoke(main, ["run", str(mission), "--out", str(tmp_path), "--quiet"])
+    res = CliRunner().invoke(main, ["run", str(mission), "--out", str(tmp_path), "--quiet", "--coordination", method])
     assert res.exit_code == 0, res.output
     result = json.loads((tmp_path / "summary.json").read_text())["result"]
     assert result["collisions"] == 0
@@ -94,7 +125,7 @@ def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collis
     assert len(rows) == 20 * len({r["t"] for r in rows})
 
 
-@pytest.mark.parametrize("method", ["hqp", "strict"])
+@pytest.mark.parametrize("method", ["hqp", "strict", "nsb"])
 @pytest.mark.parametrize("sensing", ["world", "lidar"])
 def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp_path, sensing, method):
     import json

@@ -268,3 +268,15 @@ def test_a_hundred_robots_run_end_to_end_and_report_their_step_time(tmp_path):
     assert summary["timing"]["mean_step_time"] > 0
     assert "us/step" in res.output
     assert summary["result"]["min_robot_distance"] >= 0.07 - 1e-3
+
+
+def test_activation_passes_go_from_the_file_to_every_state_s_controller():
+    spec = load_mission(FORMATION, ["coordination.activation_passes=3"])
+    sim = simulation_for(spec, coordination="nsb")
+    assert {c.activation_passes for c in sim.coordinator.controllers.values()} == {3}
+    from hqp.sim.team_outputs import team_results
+
+    trace = sim.run()
+    assert team_results(spec, trace)["activation_unsettled_steps"] == len(trace.unsettled)
+    msg = _problems(_team_yaml(**{"coordination.activation_passes": 0}))
+    assert "coordination.activation_passes" in msg

@@ -234,3 +234,47 @@ def test_points_clearance_rows_are_obstacle_clearance_rows_of_each_near_point():
     scan = np.array([[1.0, 0.0], [1.02, 0.0], [1.04, 0.01], [2.0, 0.0], [2.05, 0.0]])
     kept = PointsClearance.nearest_per_cluster(scan, origin=(0.0, 0.0), gap=0.1)
     np.testing.assert_allclose(kept, [[1.0, 0.0], [2.0, 0.0]])  # the nearest of each run of beams
+
+
+def test_more_activation_passes_take_the_pairs_a_neighbour_s_avoidance_pushes_together():
+    """A, B, C, D on a line, B-C and C-D already inside the safe distance, only A's goal moving it (onto B).
+
+    One pass (the paper's rule): only A-B closes under the goals, and Eq. (6) pushes B on to C. Each
+    further pass takes the pair the solved motion closes next: B-C, then C-D; then nothing comes in.
+    Every pass against Eq. (6) by hand with numpy's pseudo-inverse.
+    """
+    d, lam = 0.06, 1.0
+    p = np.array([[0.0, 0.0], [0.07, 0.0], [0.12, 0.0], [0.17, 0.0]])  # AB 7 cm (in the band), BC, CD 5 cm
+    goal = np.array([0.5, 0.0])
+    v_goal = np.zeros(8)
+    v_goal[0:2] = goal - p[0]  # MoveToGoal's own velocity for A; the others have no goal
+
+    def pair_row(i: int) -> tuple[np.ndarray, float]:  # robots i and i + 1
+        r = p[i] - p[i + 1]
+        dist = float(np.linalg.norm(r))
+        row = np.zeros(8)
+        row[2 * i : 2 * i + 2], row[2 * i + 2 : 2 * i + 4] = r / dist, -r / dist
+        return row, lam * (d - dist)
+
+    def eq6(pairs: int) -> np.ndarray:  # the first `pairs` pair rows over the goal
+        rows = np.array([pair_row(i)[0] for i in range(pairs)])
+        b = np.array([pair_row(i)[1] for i in range(pairs)])
+        J_pinv = np.linalg.pinv(rows)
+        return J_pinv @ b + (np.eye(8) - J_pinv @ rows) @ v_goal
+
+    for passes, pairs, settled in ((1, 1, True), (2, 2, False), (3, 3, True), (8, 3, True)):
+        avoid = RobotAvoidance(safe_distance=d, detection_distance=0.10, gain=lam)
+        ctrl = hqp.Controller(
+            [avoid, EachRobot(task=MoveToGoal(goal=goal), robots=[0])], method="nsb", activation_passes=passes
+        )
+        sol = ctrl.solve(TeamState.holonomic(p))
+        np.testing.assert_allclose(sol.u, eq6(pairs), atol=1e-12)
+        # one pass is the paper's rule, nothing to say; a cap reached while rows still come in is said
+        assert ("activation unsettled after 2 passes" in sol.status) is not settled
+        rates = [float(pair_row(i)[0] @ sol.u) for i in range(3)]
+        if pairs < 3:
+            assert rates[pairs] < 0.0  # the next pair pushed together, already inside the safe distance
+        for i in range(pairs):
+            assert rates[i] == pytest.approx(pair_row(i)[1], abs=1e-12)  # each row in holds
+    with pytest.raises(hqp.InputError, match="activation_passes must be an integer >= 1"):
+        hqp.Controller([avoid], activation_passes=0)

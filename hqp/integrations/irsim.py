@@ -85,6 +85,8 @@ class IrsimController:
         solver: str | None = None,
         sensing: str = "world",
         cluster_gap: float = 0.1,
+        step_time: float = 0.1,
+        activation_passes: int | None = None,
     ) -> None:
         if not robots:
             raise InputError("IrsimController: the world has no robot to control")
@@ -93,10 +95,10 @@ class IrsimController:
         if sensing == "lidar" and not any(getattr(r, "lidar", None) is not None for r in robots):
             raise InputError("IrsimController: sensing='lidar' needs a robot with a lidar2d sensor in the world")
         self.sensing, self.cluster_gap, self.offset = sensing, cluster_gap, offset
-        if not offset > 0 or margin < 0 or not gain > 0 or not goal_gain > 0:
+        if not offset > 0 or margin < 0 or not gain > 0 or not goal_gain > 0 or not step_time > 0:
             raise InputError(
-                f"IrsimController: needs offset > 0, margin >= 0, gain > 0, goal_gain > 0; got offset={offset}, "
-                f"margin={margin}, gain={gain}, goal_gain={goal_gain}"
+                f"IrsimController: needs offset > 0, margin >= 0, gain > 0, goal_gain > 0, step_time > 0; got "
+                f"offset={offset}, margin={margin}, gain={gain}, goal_gain={goal_gain}, step_time={step_time}"
             )
         self.robots = list(robots)
         self.names = [r.name for r in self.robots]
@@ -111,7 +113,11 @@ class IrsimController:
                     offset=offset, v_max=float(max(-low[0], high[0])), omega_max=float(max(-low[1], high[1]))
                 )
             )
-        lb, ub = np.concatenate(lows), np.concatenate(highs)
+        # the input is u_i = (v_i, l w_i): J_p = [h, h_perp] is then a rotation, so that the input's norm is the
+        # point's speed and Eq. (6)'s projections in u are the plane's (with (v, w) an obstacle head-on left the
+        # goal's turn, cheap in that norm, and the robot rocked in place in front of it)
+        self._input_scale = np.tile([1.0, offset], len(self.robots))
+        lb, ub = np.concatenate(lows) * self._input_scale, np.concatenate(highs) * self._input_scale
         v_top = max(
             math.hypot(float(max(-lo[0], hi[0])), offset * float(max(-lo[1], hi[1]))) for lo, hi in zip(lows, highs)
         )
@@ -120,7 +126,11 @@ class IrsimController:
         # set-based rows for the cascade; for nsb and strict, the equality forms with the paper's rule (in only
         # closer than the detection distance while the motion below closes in), which Eq. (6) composes
         equality = method in ("nsb", "strict")
-        reach = 2.0 * v_top / gain  # a pair closes at up to twice a point's speed
+        # where a row comes in: a set-based row, once it can bind (slack before); an equality row asks
+        # sigma -> d, so it pulls in from d to its detection distance: that band is the distance of one step
+        # at full speed (a pair closes at twice a point's speed), no wider, so that no step jumps it
+        reach = 2.0 * v_top * step_time if equality else 2.0 * v_top / gain
+        ahead = v_top * step_time if equality else v_top / gain  # the same for an obstacle
         if equality:
             between = RobotAvoidance(safe_distance=pair, detection_distance=pair + reach, gain=gain, name="robots")
         else:
@@ -129,7 +139,7 @@ class IrsimController:
         #: the LiDAR's nearest returns per cluster, as rows (sensing='lidar'; world obstacles are then unknown)
         self.scan = (PointsAvoidance if equality else PointsClearance)(
             safe_distances=radii + offset + margin,
-            within=float(radii.max()) + offset + margin + v_top / gain,
+            within=float(radii.max()) + offset + margin + ahead,
             gain=gain,
             name="scan",
         )
@@ -144,22 +154,18 @@ class IrsimController:
                     d = float(obstacle.radius) + float(r.radius) + offset + margin
                     center = _xy(obstacle.state)
                     task = (
-                        ObstacleAvoidance(
-                            center=center, safe_distance=d, detection_distance=d + v_top / gain, gain=gain
-                        )
+                        ObstacleAvoidance(center=center, safe_distance=d, detection_distance=d + ahead, gain=gain)
                         if equality
                         else ObstacleClearance(center=center, safe_distance=d, gain=gain)
                     )
                 else:  # a polygon: the distance to its boundary (hqp.tasks.ShapeClearance)
                     d = float(r.radius) + offset + margin
                     task = (
-                        ShapeAvoidance(
-                            vertices=vertices, safe_distance=d, detection_distance=d + v_top / gain, gain=gain
-                        )
+                        ShapeAvoidance(vertices=vertices, safe_distance=d, detection_distance=d + ahead, gain=gain)
                         if equality
                         else ShapeClearance(vertices=vertices, safe_distance=d, gain=gain)
                     )
-                within = d + v_top / gain
+                within = d + ahead
                 top.append(
                     EachRobot(task=task, robots=[i], within=within, approaching=equality, name=f"{name}:{r.name}")
                 )
@@ -167,11 +173,17 @@ class IrsimController:
             EachRobot(task=MoveToGoal(goal=_xy(r.goal), gain=goal_gain), robots=[i], name=f"goal:{r.name}")
             for i, r in enumerate(self.robots)
         ]
-        self.controller = Controller([top, self.goals], method=method, solver=solver, lb=lb, ub=ub)
+        # equality rows in by the motion below only let one pair's avoidance push a robot onto a third in a
+        # crowd: the rows are decided again on the solved motion (Controller's activation_passes)
+        passes = activation_passes if activation_passes is not None else (8 if equality else 1)
+        self.controller = Controller(
+            [top, self.goals], method=method, solver=solver, lb=lb, ub=ub, activation_passes=passes
+        )
 
     @classmethod
     def from_env(cls, env: Any, **options: Any) -> IrsimController:
-        """Every robot of ``env`` (an ``irsim`` environment), every obstacle of it."""
+        """Every robot of ``env`` (an ``irsim`` environment), every obstacle of it, its step time."""
+        options.setdefault("step_time", float(env.step_time))
         return cls(env.robot_list, env.obstacle_list, **options)
 
     @staticmethod
@@ -199,6 +211,13 @@ class IrsimController:
         point = np.array([x + self.offset * c, y + self.offset * s])  # the controlled point
         return PointsClearance.nearest_per_cluster(world, point, self.cluster_gap)
 
+    def _point_state(self, point: models.OffsetPoint, pose: Array) -> PointState:
+        """The point in the input ``(v, l w)`` (module docstring): the Jacobians' second column over ``l``."""
+        state = PointState.of(point, pose)
+        J = state.jacobian.copy()
+        J[:, 1] /= self.offset
+        return PointState(state.position, J, state.heading, state.heading_jacobian / self.offset)
+
     def step(self, env: Any = None) -> dict[str, list[float]]:
         """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""
         poses = [np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in self.robots]
@@ -209,6 +228,8 @@ class IrsimController:
             task.task.goal = _xy(r.goal) + self.offset * heading
         if self.sensing == "lidar":
             self.scan.points = [self._sensed(r, pose) for r, pose in zip(self.robots, poses)]
-        team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])
-        u = self.controller.solve(team).u.reshape(-1, 2)
+        team = TeamState.from_points([self._point_state(point, pose) for point, pose in zip(self.points, poses)])
+        #: the last step's hierarchy solution (its status names an unsettled activation, a saturation)
+        self.solution = self.controller.solve(team)
+        u = (self.solution.u / self._input_scale).reshape(-1, 2)
         return {name: [float(v), float(w)] for name, (v, w) in zip(self.names, u)}

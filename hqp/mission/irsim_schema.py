@@ -9,7 +9,7 @@ controller's distances and gains, and the method; it has no ``robot``, ``team``,
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field
 
@@ -37,6 +37,11 @@ class IrsimControllerSpec(Spec):
     gain: Positive = Field(2.0, description="lambda of the clearance rows [1/s]")
     goal_gain: Positive = Field(1.0, description="Lambda of each robot's goal [1/s]")
     cluster_gap: Positive = Field(0.1, description="lidar: neighbouring returns closer than this are one cluster [m]")
+    activation_passes: Annotated[int, Field(ge=1, le=100)] | None = Field(
+        None,
+        description="how often a step may decide the pair and point rows (Controller's activation_passes); "
+        "default: 8 for nsb and strict, 1 for hqp (its rows are set-based, all kept)",
+    )
 
 
 class IrsimCoordinationSpec(Spec):

@@ -199,6 +199,12 @@ class CoordinationSpec(Spec):
         description="a QP the back-end misses is solved again (wider margins, other back-ends) and counted in "
         "summary.json; false: the miss is a failed step (to see a back-end as it is)",
     )
+    activation_passes: Annotated[int, Field(ge=1, le=100)] = Field(
+        1,
+        description="nsb, strict, hqp: how often a step may decide the rows kept against the motion below (a "
+        "team's pairs): 1 is the paper's rule, more re-decides them on the solved motion until none comes in; "
+        "steps still taking rows at the last pass are counted in summary.json",
+    )
     on_solver_failure: Literal["stop", "hold", "zero"] = Field(
         "stop",
         description="a step whose stack no back-end could solve (after recovery): stop the run (everything "

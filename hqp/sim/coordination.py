@@ -45,6 +45,8 @@ class Decision:
     u: Array
     active: list[str]
     recovered: tuple[Recovery, ...] = ()
+    #: the activation still took rows at the controller's last pass (Controller's activation_passes)
+    unsettled: bool = False
 
 
 def level_velocity(level: Level) -> Array:
@@ -100,6 +102,7 @@ class Coordinator:
         lb: Array | None = None,
         ub: Array | None = None,
         recover: bool = True,
+        activation_passes: int = 1,
     ) -> None:
         self.method = method
         self.fulfilled_tolerance = fulfilled_tolerance
@@ -112,6 +115,8 @@ class Coordinator:
             make = {"method": "hqp", "solver": solver, "recover": recover}
         else:  # the literal schemes and weighted: the controllers only pick the active levels
             make = {"method": "nsb"}
+        if method in ("nsb", "strict", "hqp"):
+            make["activation_passes"] = activation_passes
         self.controllers = {s: Controller(stack, lb=lb, ub=ub, **make) for s, stack in stacks.items()}
         self.solver = None
         if method == "weighted":
@@ -137,7 +142,8 @@ class Coordinator:
         m = self.method
         if m in ("nsb", "strict", "hqp"):
             sol = ctrl.solve(point)
-            return Decision(sol.u, [name for level in ctrl.active for name in level], sol.recovered)
+            unsettled = "activation unsettled" in sol.status
+            return Decision(sol.u, [name for level in ctrl.active for name in level], sol.recovered, unsettled)
         levels = ctrl.levels(point)
         if not levels:
             return Decision(np.zeros(point.n), [])

@@ -28,6 +28,8 @@ class IrsimTrace(TeamTrace):
     radii: list[float] = field(default_factory=list)  #: each robot's body radius [m]
     collided: dict[str, float] = field(default_factory=dict)  #: robot -> first time it was in a collision [s]
     arrived: dict[str, float] = field(default_factory=dict)  #: robot -> time it arrived [s]
+    #: steps whose pair and point rows still came in at the controller's last activation pass
+    unsettled: int = 0
 
 
 class IrsimSimulation:
@@ -75,6 +77,7 @@ class IrsimSimulation:
             gain=c.gain,
             goal_gain=c.goal_gain,
             cluster_gap=c.cluster_gap,
+            activation_passes=c.activation_passes,
             method=self.method,
             solver=self.solver_name if self.method == "hqp" else None,
         )
@@ -91,6 +94,7 @@ class IrsimSimulation:
                 tick = time.perf_counter()
                 commands = controller.step(env)
                 step_time = time.perf_counter() - tick
+                trace.unsettled += "unsettled" in controller.solution.status
                 for r in robots:
                     if r.arrive and r.name not in trace.arrived:
                         trace.arrived[r.name] = t
@@ -127,6 +131,7 @@ def irsim_results(mission: IrsimMissionSpec, trace: IrsimTrace) -> dict:
     result["goal_reached"] = len(trace.arrived) == N
     result["all_arrived_at"] = max(trace.arrived.values()) if len(trace.arrived) == N else None
     result["collided"] = dict(sorted(trace.collided.items()))
+    result["activation_unsettled_steps"] = trace.unsettled  # nsb, strict: see Controller(activation_passes=...)
     if N > 1:
         gap = np.inf
         for step in centres:

@@ -90,7 +90,16 @@ def coordinator_for(mission: MissionSpec, tasks: dict, method: str, solver: str 
     """The coordination of the mission's ``tasks`` (per state, per level) under ``method``, within ``lb``, ``ub``."""
     c = mission.coordination
     return Coordinator(
-        tasks, method, solver, dict(c.weights), c.scheme, c.fulfilled_tolerance, lb=lb, ub=ub, recover=c.recover
+        tasks,
+        method,
+        solver,
+        dict(c.weights),
+        c.scheme,
+        c.fulfilled_tolerance,
+        lb=lb,
+        ub=ub,
+        recover=c.recover,
+        activation_passes=c.activation_passes,
     )
 
 

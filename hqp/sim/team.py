@@ -57,6 +57,8 @@ class TeamTrace:
     failures: list[tuple[float, str]] = field(default_factory=list)
     #: (t, scale) for each step whose u was scaled so that the fastest robot keeps its speed limit
     saturated: list[tuple[float, float]] = field(default_factory=list)
+    #: times of the steps whose activation still took rows at the last pass (coordination.activation_passes)
+    unsettled: list[float] = field(default_factory=list)
 
 
 def build_team_task(mission: MissionSpec, name: str, gain: float | None) -> Task:
@@ -222,6 +224,8 @@ class TeamSimulation:
                 else:
                     if decision.recovered:
                         trace.recoveries += [(t, str(r)) for r in decision.recovered]
+                    if decision.unsettled:
+                        trace.unsettled.append(t)
                     active = ">".join(decision.active)
                     u = decision.u
                     if self.speed_limit is not None:  # the team's saturation, as the paper's for one robot

@@ -127,6 +127,7 @@ def team_results(mission: MissionSpec, trace: TeamTrace) -> dict:
     # the team's saturation (holonomic points): how often u was scaled to keep the fastest robot at v_max
     result["saturated_steps"] = len(trace.saturated)
     result["min_saturation_scale"] = min((s for _, s in trace.saturated), default=1.0)
+    result["activation_unsettled_steps"] = len(trace.unsettled)
     cmd = np.abs(np.array(trace.command))
     result["max_v"] = float(cmd[:, :, 0].max())
     result["max_omega"] = float(cmd[:, :, 1].max())

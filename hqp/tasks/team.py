@@ -284,6 +284,17 @@ class Spread(TeamTask):
         return TaskValue(sigma=[float(np.sum(r * r)) / S.size], jacobian=J, sigma_d=[self.variance])
 
 
+def closing(rows: Array, motions: Array) -> Array:
+    """Which of ``rows`` (rates ``row @ v``) a motion makes negative: one motion ``(n,)``, or any of ``(m, n)``.
+
+    For a single row ``(n,)``, a bool.
+    """
+    rate = rows @ np.asarray(motions).T
+    if np.ndim(motions) == 1:
+        return rate < 0.0
+    return (rate < 0.0).any(axis=-1)
+
+
 @dataclass
 class _PairTask(TeamTask):
     """The pairs of :math:`S` closer than ``detection_distance``, with the per-row rule of the module docstring."""
@@ -334,10 +345,13 @@ class _PairTask(TeamTask):
         return self.rows_below(team, None)
 
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:
-        """The rows in: every close pair, or (``approaching`` and ``below`` given) those it brings closer."""
+        """The rows in: every close pair, or (``approaching`` and ``below`` given) those it brings closer.
+
+        ``below``: the motion below, ``(n,)``, or several, ``(m, n)``: a pair is in when any closes it.
+        """
         _, sig, rows = self.pairs(team)
         if self.approaching and below is not None and rows.shape[0]:
-            keep = rows @ below < 0.0
+            keep = closing(rows, below)
             sig, rows = sig[keep], rows[keep]
         return self._rows_of(team, sig, rows)
 
@@ -418,7 +432,7 @@ class EachRobot(TeamTask):
             if self.within is not None:
                 if self.task.signal_value(point) >= self.within:  # out of reach: no rate needed
                     continue
-                if self.approaching and below is not None and float(self.task.signal(point)[1] @ below) >= 0.0:
+                if self.approaching and below is not None and not closing(self.task.signal(point)[1], below):
                     continue
             parts.append(self.task.rows(point))
         if not parts:
@@ -503,7 +517,7 @@ class PointsAvoidance(PointsClearance):
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:
         G, h = self._near_rows(team)  # G = -(r^T E_i J_p), h = lambda (sigma - d)
         if below is not None and G.shape[0]:
-            keep = G @ below > 0.0  # -rate > 0: the motion below closes on the point
+            keep = closing(-G, below)  # G = -rate
             G, h = G[keep], h[keep]
         no = _no_rows(team.n)
         return Rows(-G, -h, no, _NO_RHS) if G.shape[0] else Rows(no, _NO_RHS, no, _NO_RHS)
