@@ -196,6 +196,9 @@ def _report(summary: dict) -> str:
     t = summary["timing"]
     if t["mean_step_time"] is not None:
         parts.append(f"{1e6 * t['mean_step_time']:.0f} us/step")
+    if "mean_world_step_time" in t:
+        per_robot, world = 1e6 * t["controller_time_per_robot"], 1e6 * t["mean_world_step_time"]
+        parts.append(f"({per_robot:.0f} us per robot; IR-SIM's step {world:.0f} us)")
     if t["realtime_factor"] is not None:
         parts.append(f"{t['realtime_factor']:.0f}x real time")
     lines = ["  ".join(parts)]

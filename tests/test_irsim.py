@@ -121,6 +121,9 @@ def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collis
     assert result["collisions"] == 0
     assert result["arrived"] == 20
     assert result["min_body_gap"] >= 0.05 - 0.005
+    timing = json.loads((tmp_path / "summary.json").read_text())["timing"]  # the controller's, beside IR-SIM's
+    assert timing["controller_time_per_robot"] == pytest.approx(timing["mean_step_time"] / 20)
+    assert 0.0 < timing["mean_world_step_time"] < timing["wall_time"]
     rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
     assert len(rows) == 20 * len({r["t"] for r in rows})
 

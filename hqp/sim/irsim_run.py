@@ -30,6 +30,8 @@ class IrsimTrace(TeamTrace):
     arrived: dict[str, float] = field(default_factory=dict)  #: robot -> time it arrived [s]
     #: steps whose pair and point rows still came in at the controller's last activation pass
     unsettled: int = 0
+    #: per step, IR-SIM's own env.step (kinematics, collisions, arrival) [s], beside step_times (the controller's)
+    world_step_times: list[float] = field(default_factory=list)
 
 
 class IrsimSimulation:
@@ -115,7 +117,9 @@ class IrsimSimulation:
                     progress(t / m.simulation.duration)
                 if done or k == steps:
                     break
+                tick = time.perf_counter()
                 env.step(commands)
+                trace.world_step_times.append(time.perf_counter() - tick)
         finally:
             trace.wall_time = time.perf_counter() - start
         return trace

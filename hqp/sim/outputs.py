@@ -110,6 +110,10 @@ def summarize(
             "realtime_factor": trace.t[-1] / trace.wall_time if steps and trace.wall_time > 0 else None,
         },
     }
+    world = getattr(trace, "world_step_times", None)
+    if world:  # an IR-SIM run: the world's own step beside the controller's
+        summary["timing"]["mean_world_step_time"] = float(np.mean(world))
+        summary["timing"]["controller_time_per_robot"] = float(np.mean(trace.step_times)) / len(trace.names)
     return summary
 
 
