@@ -3,11 +3,12 @@
 import warnings
 from pathlib import Path
 
-import irsim  # the [irsim] extra (in dev)
 import numpy as np
 import pytest
 
-import hqp.integrations.irsim as bridge
+import hqp.integrations.irsim as bridge  # imports no IR-SIM itself
+
+irsim = pytest.importorskip("irsim", reason="needs the irsim extra: pip install 'hqp-control[irsim]'")
 
 WORLDS = Path(__file__).resolve().parent.parent / "missions" / "irsim"
 

@@ -2,13 +2,15 @@
 
 import numpy as np
 import pytest
-import shapely  # an IR-SIM dependency, in dev: the independent distance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hqp
 from hqp.tasks import MoveToGoal, PointState, ShapeAvoidance, ShapeClearance, rectangle
 from hqp.tasks.shapes import signed_distance
+
+# the independent distance: shapely, which the irsim extra brings (in dev)
+shapely = pytest.importorskip("shapely", reason="needs shapely, from the irsim extra: pip install 'hqp-control[irsim]'")
 
 L_SHAPE = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], dtype=float)  # not convex
 SQUARE = rectangle((0.5, 0.0), 0.2, 0.2)
