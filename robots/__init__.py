@@ -9,7 +9,7 @@ that realises the hierarchy's ``u``.
 array([0.5, 0. , 0. ])
 """
 
-from .control_points import HolonomicPoint, OffsetPoint, WheelSpeeds
+from .control_points import BodyVelocityPoint, HolonomicPoint, OffsetPoint, WheelSpeeds
 from .differential_drive import DifferentialDrive
 from .heading import HeadingController
 from .presets import SATURATION, khepera_ii
@@ -17,6 +17,7 @@ from .unicycle import Unicycle, arc_step, wrap_angle
 
 __all__ = [
     "SATURATION",
+    "BodyVelocityPoint",
     "DifferentialDrive",
     "HeadingController",
     "HolonomicPoint",

@@ -19,6 +19,12 @@ limits as bounds and rows, and the robot input that realises ``u``.
 
   invertible for :math:`\ell \ne 0`, so a task on :math:`p` is met exactly and the
   speed limits are bounds of the same QP (no clip after the priorities).
+* :class:`BodyVelocityPoint` — the same point, ``u = (v, ℓω)``: the point's velocity
+  in the robot's frame (along the heading, across it) [m/s]. Then
+  :math:`J_p = [h\;\, h_\perp]` is a rotation, so :math:`\|u\|` is the point's speed
+  and a minimum-norm or projected ``u`` (Eq. 6) is the plane's. In ``(v, ω)`` a turn
+  costs :math:`\ell` times less than its effect on the point: projected on an
+  obstacle row's null space, a goal head-on becomes almost a pure turn.
 * :class:`WheelSpeeds` — the same offset point, ``u = (ω_R, ω_L)`` [rad/s] of a
   :class:`~robots.differential_drive.DifferentialDrive`: :math:`J_p T` with
   :math:`T` the wheel matrix; the wheel-speed limits are the bounds.
@@ -124,6 +130,50 @@ class OffsetPoint:
 
     def command(self, state: ArrayLike, u: ArrayLike) -> Array:
         return np.asarray(u, dtype=np.float64)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BodyVelocityPoint:
+    r"""``u = (v, \ell\omega)`` [m/s]: the point ``offset`` [m] ahead, its velocity in the robot's frame.
+
+    :math:`J_p = egin{bmatrix}\cos	heta & -\sin	heta\ \sin	heta & \cos	heta\end{bmatrix}`
+    (module docstring); the command is :math:`(v, \omega) = (u_1, u_2/\ell)`.
+
+    Args:
+        offset: :math:`\ell > 0` [m].
+        v_max, omega_max: input limits [m/s], [rad/s]; the bounds are ``v_max`` and
+            :math:`\ell\,` ``omega_max``.
+
+    """
+
+    offset: float
+    v_max: float | None = None
+    omega_max: float | None = None
+    n: int = 2
+
+    def __post_init__(self) -> None:
+        if not self.offset > 0:
+            raise ValueError(f"BodyVelocityPoint: offset must be > 0 [m], got {self.offset!r}")
+
+    def position(self, state: ArrayLike) -> Array:
+        x, y, theta = float(state[0]), float(state[1]), float(state[2])
+        return np.array([x + self.offset * math.cos(theta), y + self.offset * math.sin(theta)])
+
+    def jacobian(self, state: ArrayLike) -> Array:
+        theta = float(state[2])
+        c, s = math.cos(theta), math.sin(theta)
+        return np.array([[c, -s], [s, c]])
+
+    def heading_jacobian(self, state: ArrayLike) -> Array:
+        return np.array([0.0, 1.0 / self.offset])
+
+    def bounds(self) -> tuple[Array, Array]:
+        hi = np.array([_limit(self.v_max), self.offset * _limit(self.omega_max)])
+        return -hi, hi
+
+    def command(self, state: ArrayLike, u: ArrayLike) -> Array:
+        """``(v, omega)`` [m/s, rad/s]."""
+        return np.array([float(u[0]), float(u[1]) / self.offset])
 
 
 @dataclass(frozen=True, kw_only=True)

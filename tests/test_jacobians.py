@@ -32,6 +32,8 @@ def flow(cp, state, u, dt):
         return cp.drive.step(state, u, dt)
     if isinstance(cp, robots.OffsetPoint):
         return robots.Unicycle().step(state, u, dt)
+    if isinstance(cp, robots.BodyVelocityPoint):  # the unicycle under the command (v, omega) it gives
+        return robots.Unicycle().step(state, cp.command(state, u), dt)
     return np.array([*(state[:2] + dt * np.asarray(u)), state[2]])  # holonomic: p' = u
 
 
@@ -39,6 +41,7 @@ CONTROL_POINTS = [
     robots.HolonomicPoint(controller=robots.HeadingController()),
     robots.OffsetPoint(offset=0.03),
     robots.OffsetPoint(offset=-0.05),
+    robots.BodyVelocityPoint(offset=0.05),
     robots.WheelSpeeds(drive=robots.DifferentialDrive(wheel_radius=0.01, wheelbase=0.05), offset=0.04),
 ]
 
@@ -52,6 +55,23 @@ def test_control_point_jacobians_match_the_flow(cp):
         np.testing.assert_allclose(fd, cp.jacobian(state) @ u, atol=TOL * (1 + np.abs(u).max()))
         fd_heading = (later[2] - state[2]) / EPS
         assert fd_heading == pytest.approx(cp.heading_jacobian(state) @ u, abs=TOL)
+
+
+def test_body_velocity_point_is_the_offset_point_with_its_turn_scaled_by_the_offset():
+    """u = (v, l w): the same point, a rotation for Jacobian, the bounds and the command in (v, w)."""
+    body, offset = robots.BodyVelocityPoint(offset=0.2, v_max=0.5, omega_max=2.0), robots.OffsetPoint(offset=0.2)
+    for _ in range(20):
+        state, (v, w) = random_state(), RNG.uniform(-1, 1, 2)
+        np.testing.assert_allclose(body.position(state), offset.position(state), atol=1e-15)
+        J = body.jacobian(state)
+        np.testing.assert_allclose(J.T @ J, np.eye(2), atol=1e-15)
+        np.testing.assert_allclose(J @ [v, 0.2 * w], offset.jacobian(state) @ [v, w], atol=1e-15)
+        np.testing.assert_allclose(body.command(state, [v, 0.2 * w]), [v, w], atol=1e-15)
+    lb, ub = body.bounds()
+    np.testing.assert_allclose(ub, [0.5, 0.2 * 2.0])
+    np.testing.assert_allclose(lb, -ub)
+    with pytest.raises(ValueError, match="offset must be > 0"):
+        robots.BodyVelocityPoint(offset=0.0)
 
 
 def test_offset_point_jacobian_has_determinant_offset_and_zero_offset_is_singular_not_nan():

@@ -16,8 +16,8 @@ of what its LiDAR returns, the nearest return of each cluster of neighbouring be
 (:class:`hqp.tasks.PointsClearance`, a point obstacle per cluster, every step).
 
 Each robot is driven through a point ``offset`` [m] ahead of its centre
-(:class:`hqp.robots.OffsetPoint`; ``u_i = (v_i, ω_i)``, bounded by the robot's own
-velocity range). Distances are kept between those points: a pair's
+(:class:`hqp.robots.BodyVelocityPoint`; ``u_i = (v_i, ℓω_i)``, bounded by the robot's
+own velocity range). Distances are kept between those points: a pair's
 :math:`d = r_i + r_j + 2\ell + m` and an obstacle's :math:`d = r_o + r_i + \ell + m`
 (radii :math:`r`, offset :math:`\ell`, ``margin`` :math:`m`) keep the bodies
 :math:`m` apart wherever the points are; a polygon's (or a line's) distance is to its
@@ -108,16 +108,15 @@ class IrsimController:
             low, high = (np.asarray(v, dtype=np.float64).reshape(-1)[:2] for v in r.get_vel_range())
             lows.append(low)
             highs.append(high)
+            # u_i = (v_i, l w_i): J_p is a rotation, so Eq. (6)'s projections in u are the plane's (with
+            # (v, w) an obstacle head-on left the goal's turn, cheap in that norm, and the robot rocked in place)
             self.points.append(
-                models.OffsetPoint(
+                models.BodyVelocityPoint(
                     offset=offset, v_max=float(max(-low[0], high[0])), omega_max=float(max(-low[1], high[1]))
                 )
             )
-        # the input is u_i = (v_i, l w_i): J_p = [h, h_perp] is then a rotation, so that the input's norm is the
-        # point's speed and Eq. (6)'s projections in u are the plane's (with (v, w) an obstacle head-on left the
-        # goal's turn, cheap in that norm, and the robot rocked in place in front of it)
-        self._input_scale = np.tile([1.0, offset], len(self.robots))
-        lb, ub = np.concatenate(lows) * self._input_scale, np.concatenate(highs) * self._input_scale
+        scale = np.array([1.0, offset])  # the world's (v, w) range in u
+        lb, ub = np.concatenate(lows) * np.tile(scale, len(lows)), np.concatenate(highs) * np.tile(scale, len(lows))
         v_top = max(
             math.hypot(float(max(-lo[0], hi[0])), offset * float(max(-lo[1], hi[1]))) for lo, hi in zip(lows, highs)
         )
@@ -211,13 +210,6 @@ class IrsimController:
         point = np.array([x + self.offset * c, y + self.offset * s])  # the controlled point
         return PointsClearance.nearest_per_cluster(world, point, self.cluster_gap)
 
-    def _point_state(self, point: models.OffsetPoint, pose: Array) -> PointState:
-        """The point in the input ``(v, l w)`` (module docstring): the Jacobians' second column over ``l``."""
-        state = PointState.of(point, pose)
-        J = state.jacobian.copy()
-        J[:, 1] /= self.offset
-        return PointState(state.position, J, state.heading, state.heading_jacobian / self.offset)
-
     def step(self, env: Any = None) -> dict[str, list[float]]:
         """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""
         poses = [np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in self.robots]
@@ -228,8 +220,11 @@ class IrsimController:
             task.task.goal = _xy(r.goal) + self.offset * heading
         if self.sensing == "lidar":
             self.scan.points = [self._sensed(r, pose) for r, pose in zip(self.robots, poses)]
-        team = TeamState.from_points([self._point_state(point, pose) for point, pose in zip(self.points, poses)])
+        team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])
         #: the last step's hierarchy solution (its status names an unsettled activation, a saturation)
         self.solution = self.controller.solve(team)
-        u = (self.solution.u / self._input_scale).reshape(-1, 2)
-        return {name: [float(v), float(w)] for name, (v, w) in zip(self.names, u)}
+        u = self.solution.u.reshape(-1, 2)
+        return {
+            name: [float(c) for c in point.command(pose, ui)]
+            for name, point, pose, ui in zip(self.names, self.points, poses, u)
+        }

@@ -34,6 +34,28 @@ class IrsimTrace(TeamTrace):
     world_step_times: list[float] = field(default_factory=list)
 
 
+def import_irsim():
+    """``import irsim`` (the [irsim] extra), without its notes on the interactive back-ends it could not load.
+
+    On import IR-SIM tries matplotlib's TkAgg and Qt5Agg and prints a line for each that
+    fails, which on a headless machine is every one (it then uses Agg, as the runs do).
+    Those lines are dropped; anything else it prints is passed on.
+    """
+    import contextlib
+    import io
+    import sys
+
+    if "irsim" in sys.modules:
+        return sys.modules["irsim"]
+    said = io.StringIO()
+    with contextlib.redirect_stdout(said):
+        import irsim
+    for line in said.getvalue().splitlines():
+        if not line.startswith("Failed to use '"):
+            print(line)
+    return irsim
+
+
 class IrsimSimulation:
     """An IR-SIM mission ready to run; ``coordination`` and ``solver`` override the file's."""
 
@@ -46,7 +68,7 @@ class IrsimSimulation:
         solver: str | None = None,
     ) -> None:
         try:
-            import irsim  # noqa: F401  (the [irsim] extra)
+            import_irsim()
         except ModuleNotFoundError:
             raise InputError("an IR-SIM mission needs the 'irsim' extra: pip install 'hqp-control[irsim]'") from None
         self.m = mission
@@ -65,9 +87,9 @@ class IrsimSimulation:
         on_row: Callable[[IrsimTrace], None] | None = None,
     ) -> IrsimTrace:
         """Run the world; ``self.trace`` holds every complete step, also after an exception."""
-        import irsim
-
         from ..integrations.irsim import IrsimController
+
+        irsim = import_irsim()
 
         m, c = self.m, self.m.controller
         env = irsim.make(m.simulation.world, headless=True, display=False, seed=self.seed, log_level="WARNING")
