@@ -254,3 +254,19 @@ def test_the_kick_animation_draws_the_balls_trail(tmp_path):
         return int(((rgb[..., 0] > 180) & (rgb[..., 1] < 90) & (rgb[..., 2] < 90)).sum())
 
     assert red(gif.n_frames - 1) > red(0) + 20  # the ball's disc, plus the trail it left once kicked
+
+
+def test_nsb_through_an_offset_point_stalls_on_the_circle_and_through_its_body_velocity_slides_on():
+    """docs/robots.md: Eq. (6) in u = (v, w) projects in the wrong metric; u = (v, l w) is the plane's."""
+    ends = {}
+    for kind in ("offset", "body_velocity"):
+        spec = load_mission(MOVE, [f"robot.control_point.type={kind}", "robot.control_point.offset=0.02"])
+        tr = Simulation(spec, coordination="nsb").run()
+        ends[kind] = float(np.hypot(*(tr.point[-1] - GOAL)))
+        assert clearance(tr).min() > 0.08 - 1e-3
+    assert ends["offset"] > 0.2  # stopped on the circle, short of the goal
+    assert ends["body_velocity"] < 5e-3
+    from hqp.mission.loader import MissionError
+
+    with pytest.raises(MissionError, match="robot.control_point.offset: a body_velocity control point needs an offset"):
+        load_mission(MOVE, ["robot.control_point.type=body_velocity", "robot.control_point.offset=0"])

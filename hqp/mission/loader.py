@@ -215,6 +215,11 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
         (*where, "motor_time_constant"),
         f"a motor lag needs robot.model differential_drive, found {robot.model}",
     )
+    need(
+        robot.control_point.type != "body_velocity" or robot.control_point.offset > 0,
+        (*where, "control_point", "offset"),
+        "a body_velocity control point needs an offset > 0 (u = (v, offset * omega)), found 0",
+    )
     if robot.model == "differential_drive" or robot.control_point.type == "wheels" or robot.quantized:
         need(
             robot.preset is not None,

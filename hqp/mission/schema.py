@@ -28,10 +28,11 @@ MAX_STEPS = 1e6
 class ControlPointSpec(Spec):
     """What the hierarchy's ``u`` is (see docs/robots.md)."""
 
-    type: Literal["holonomic", "offset", "wheels"] = Field(
+    type: Literal["holonomic", "offset", "body_velocity", "wheels"] = Field(
         "holonomic",
         description="holonomic: u = v_d of the axle midpoint, then a heading controller; "
-        "offset: u = (v, omega) of a point ahead of the axle; wheels: u = wheel speeds",
+        "offset: u = (v, omega) of a point ahead of the axle; body_velocity: the same point, u = (v, offset*omega), "
+        "its velocity in the robot's frame (Eq. 6 then projects in the plane's metric); wheels: u = wheel speeds",
     )
     offset: NonNegative = Field(0.02, description="distance of the controlled point ahead of the axle [m]")
     heading_gain: Positive = Field(5.0, description="gain of the heading controller (holonomic) [1/s]")

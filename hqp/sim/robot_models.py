@@ -164,6 +164,8 @@ def assemble(spec: RobotBase) -> tuple[object, RobotModel]:
         )
     elif cp.type == "offset":
         point = robots.OffsetPoint(offset=cp.offset, v_max=spec.v_max, omega_max=spec.omega_max)
+    elif cp.type == "body_velocity":
+        point = robots.BodyVelocityPoint(offset=cp.offset, v_max=spec.v_max, omega_max=spec.omega_max)
     else:
         point = robots.WheelSpeeds(drive=drive, offset=cp.offset)
     return point, ROBOT_MODELS[spec.model](spec, point, drive)
