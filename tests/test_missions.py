@@ -268,5 +268,5 @@ def test_nsb_through_an_offset_point_stalls_on_the_circle_and_through_its_body_v
     assert ends["body_velocity"] < 5e-3
     from hqp.mission.loader import MissionError
 
-    with pytest.raises(MissionError, match="robot.control_point.offset: a body_velocity control point needs an offset"):
+    with pytest.raises(MissionError, match=r"control_point\.offset: a body_velocity control point needs an offset"):
         load_mission(MOVE, ["robot.control_point.type=body_velocity", "robot.control_point.offset=0"])
