@@ -163,3 +163,61 @@ def test_bad_irsim_missions_exit_2_with_the_key_named(tmp_path):
     res = CliRunner().invoke(main, ["run", str(WORLDS.parent / "irsim_swap.yaml"), "--coordination", "weighted"])
     assert res.exit_code == 2
     assert "takes method hqp, nsb or strict" in res.output
+
+
+def test_a_mission_s_own_tasks_drive_the_world_s_robots(tmp_path):
+    """missions/irsim_platoon.yaml: a square past a rock, barycenter to its goal, on IR-SIM's four robots.
+
+    The distances are recomputed from the trajectory (the points 5 cm ahead of the centres) and
+    the arrivals and collisions are IR-SIM's flags.
+    """
+    import csv
+    import json
+
+    from click.testing import CliRunner
+
+    from hqp.cli import main
+
+    mission = WORLDS.parent / "irsim_platoon.yaml"
+    res = CliRunner().invoke(main, ["run", str(mission), "--out", str(tmp_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    result = json.loads((tmp_path / "summary.json").read_text())["result"]
+    assert result["collisions"] == 0
+    assert result["arrived"] == 4  # IR-SIM's goals are the square's places at the end
+    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
+    steps = len(rows) // 4
+    pose = np.array([[float(r["x"]), float(r["y"]), float(r["theta"])] for r in rows]).reshape(steps, 4, 3)
+    point = pose[..., :2] + 0.05 * np.stack((np.cos(pose[..., 2]), np.sin(pose[..., 2])), axis=-1)
+    env = irsim.make(str(WORLDS / "platoon.yaml"), headless=True, display=False)
+    rock = env.obstacle_list[0]
+    assert np.linalg.norm(point - rock.state.ravel()[:2], axis=2).min() >= 0.80 - 0.01  # the rock's safe distance
+    gaps = np.linalg.norm(point[:, :, None] - point[:, None], axis=3) + 9 * np.eye(4)
+    assert gaps.min() >= 0.55 - 0.01  # every pair's
+    np.testing.assert_allclose(point[-1].mean(axis=0), [8.0, 5.0], atol=0.05)  # the barycenter at its goal
+    square = point[-1] - point[-1].mean(axis=0)
+    np.testing.assert_allclose(square, [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]], atol=0.01)
+
+
+def test_bad_irsim_missions_with_tasks_are_named(tmp_path):
+    from hqp.mission.loader import MissionError, parse_mission
+
+    text = (WORLDS.parent / "irsim_platoon.yaml").read_text()
+    file = str(WORLDS.parent / "irsim_platoon.yaml")  # the world is found relative to it
+
+    def problems(changed: str) -> str:
+        with pytest.raises(MissionError) as err:
+            parse_mission(changed, file)
+        return str(err.value)
+
+    msg = problems(text.replace("obstacle: obstacle_4", "obstacle: rock"))
+    assert "tasks.rock.obstacle: no obstacle named 'rock' among the IR-SIM world's circles (obstacle_4)" in msg
+    msg = problems(text.replace("  barycenter: {type: barycenter,", "  barycenter: {robots: [r1], type: barycenter,"))
+    assert "no robot named 'r1' among the IR-SIM world's robots (robot_0, robot_1, robot_2, robot_3)" in msg
+    msg = problems(text.replace("  offset: 0.05", "  offset: 0.05\n  gain: 3.0"))
+    assert "controller.gain: applies to the built-in hierarchy; with tasks only controller.offset does" in msg
+    msg = problems(text.replace("world: irsim/platoon.yaml", "world: irsim/obstacles.yaml"))
+    assert "simulation.world: a mission with tasks drives a team: the world needs 2 robots or more, it has 1" in msg
+    cut = text.index("supervisor:")
+    assert "supervisor: missing key" in problems(text[:cut] + text[text.index("outputs:") :])
+    msg = problems(text.replace("method: hqp", "method: nsb"))
+    assert "it needs coordination.method hqp or weighted, found nsb" in msg

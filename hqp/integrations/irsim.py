@@ -69,6 +69,60 @@ def _xy(array: Any) -> Array:
     return np.asarray(array, dtype=np.float64).reshape(-1)[:2]
 
 
+def import_irsim():
+    """``import irsim`` (the [irsim] extra), without its notes on the interactive back-ends it could not load.
+
+    On import IR-SIM tries matplotlib's TkAgg and Qt5Agg and prints a line for each that
+    fails, which on a headless machine is every one (it then uses Agg, as the runs do).
+    Those lines are dropped; anything else it prints is passed on.
+    """
+    import contextlib
+    import io
+    import sys
+
+    if "irsim" in sys.modules:
+        return sys.modules["irsim"]
+    said = io.StringIO()
+    with contextlib.redirect_stdout(said):
+        import irsim
+    for line in said.getvalue().splitlines():
+        if not line.startswith("Failed to use '"):
+            print(line)
+    return irsim
+
+
+def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
+    """What a mission's tasks may use of an IR-SIM world: its robots and its obstacles, as plain data.
+
+    Robots: ``name``, ``pose`` (x, y, θ) [m, rad], ``radius`` [m], ``v_max`` [m/s] and
+    ``omega_max`` [rad/s] (the larger magnitude of each end of ``get_vel_range()``).
+    Obstacles: ``name``, ``shape`` (IR-SIM's), ``center`` [m] and ``radius`` [m] (a
+    polygon's: of its bounding circle).
+    """
+    robots = []
+    for r in env.robot_list:
+        low, high = (np.asarray(v, dtype=np.float64).reshape(-1)[:2] for v in r.get_vel_range())
+        robots.append(
+            {
+                "name": str(r.name),
+                "pose": [float(c) for c in np.asarray(r.state, dtype=np.float64).reshape(-1)[:3]],
+                "radius": float(r.radius),
+                "v_max": float(max(-low[0], high[0])),
+                "omega_max": float(max(-low[1], high[1])),
+            }
+        )
+    obstacles = [
+        {
+            "name": str(o.name),
+            "shape": str(getattr(o, "shape", "circle")),
+            "center": [float(c) for c in _xy(o.state)],
+            "radius": float(o.radius),
+        }
+        for o in env.obstacle_list
+    ]
+    return robots, obstacles
+
+
 class IrsimController:
     """One hierarchy over IR-SIM robots (module docstring); :meth:`step` gives ``{name: [v, omega]}``."""
 

@@ -3,8 +3,12 @@
 IR-SIM steps the world and keeps each robot's goal; hqp drives every robot with
 :class:`hqp.integrations.irsim.IrsimController` (pair and obstacle clearance on top,
 each robot's own goal below). The file names the world, the run's length, the
-controller's distances and gains, and the method; it has no ``robot``, ``team``,
-``tasks`` or ``supervisor`` of its own (docs/irsim.md).
+controller's distances and gains, and the method; it has no ``robot`` or ``team`` of
+its own (docs/irsim.md).
+
+Or the file gives ``tasks`` and a ``supervisor``, as a team mission does: they drive
+the world's robots instead of the built-in hierarchy (:class:`IrsimTeamMissionSpec`,
+which the loader makes from the file and the world).
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from .fields import NonNegative, Positive, Spec
-from .schema import OutputSpec
+from .schema import MissionSpec, OutputSpec
 
 
 class IrsimSimulationSpec(Spec):
@@ -57,8 +61,20 @@ class IrsimMissionSpec(Spec):
     name: str = Field(description="the mission's name, used in outputs")
     description: str = Field("", description="free text")
     simulation: IrsimSimulationSpec
-    controller: IrsimControllerSpec = Field(default_factory=IrsimControllerSpec)
-    coordination: IrsimCoordinationSpec = Field(default_factory=IrsimCoordinationSpec)
+    controller: IrsimControllerSpec = Field(
+        default_factory=IrsimControllerSpec,
+        description="the built-in hierarchy's; with tasks, only offset applies (the robots' control point)",
+    )
+    coordination: IrsimCoordinationSpec = Field(
+        default_factory=IrsimCoordinationSpec,
+        description="the method; with tasks, a team mission's coordination (every key of CoordinationSpec)",
+    )
+    tasks: dict | None = Field(
+        None,
+        description="a team mission's tasks (TaskSpec), on the world's robots by their IR-SIM names (robot_0, ...) "
+        "and its circles by theirs (obstacle_1, ...; a safe distance is from the centre); needs a supervisor",
+    )
+    supervisor: dict | None = Field(None, description="with tasks: a team mission's supervisor (SupervisorSpec)")
     outputs: OutputSpec = Field(default_factory=OutputSpec)
 
     @property
@@ -69,3 +85,14 @@ class IrsimMissionSpec(Spec):
     @property
     def robot(self) -> None:
         return None
+
+
+class IrsimTeamMissionSpec(MissionSpec):
+    """An IR-SIM mission with tasks: the team mission the loader makes of the file and the world.
+
+    ``team`` holds the world's robots (names, poses, one template: the body-velocity
+    point ``controller.offset`` ahead, the world's velocity range), ``world.obstacles``
+    its circles, ``simulation.dt`` its step; ``irsim`` is the file as written.
+    """
+
+    irsim: IrsimMissionSpec = Field(description="the IR-SIM mission file this was made from")

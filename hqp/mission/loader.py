@@ -30,7 +30,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import InputError
 from . import schema
-from .irsim_schema import IrsimMissionSpec
+from .irsim_schema import IrsimMissionSpec, IrsimTeamMissionSpec
 from .schema import MissionSpec
 from .task_types import TASK_TYPES, TaskType
 
@@ -520,6 +520,8 @@ def parse_mission(text: str, file: str = "<mission>", overrides: Sequence[str] =
         changed.append(_path(key))
     sim = data.get("simulation")
     irsim = isinstance(sim, dict) and sim.get("engine") == "irsim"
+    if irsim and ("tasks" in data or "supervisor" in data):
+        return _irsim_team(data, root, file, changed)
     model = IrsimMissionSpec if irsim else MissionSpec
     try:
         mission = model.model_validate(data)
@@ -548,6 +550,114 @@ def _irsim_world(mission: IrsimMissionSpec, root: yaml.Node | None, file: str, c
         problem = Problem(_path(loc), _line(root, loc), f"no IR-SIM world file at {world}")
         raise MissionError(file, [_from_override(problem, changed)])
     return mission.model_copy(update={"simulation": mission.simulation.model_copy(update={"world": str(world)})})
+
+
+def _validated(model: type, data: dict, root: yaml.Node | None, file: str, changed: list[str]) -> Any:
+    """``model.model_validate(data)``, its problems named by the file's key paths and lines."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        problems = [_from_override(p, changed) for p in _from_pydantic(err, root)]
+        if len(problems) > MAX_PROBLEMS:
+            more = len(problems) - MAX_PROBLEMS
+            problems = [*problems[:MAX_PROBLEMS], Problem("", None, f"... and {more} more problems")]
+        raise MissionError(file, problems) from None
+
+
+#: the team-mission sections an IR-SIM mission with tasks takes from the file as they are
+_TEAM_SECTIONS = ("tasks", "supervisor", "coordination")
+
+
+def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str]) -> IrsimTeamMissionSpec:
+    """An IR-SIM mission with tasks: the team mission of its tasks on the world's robots and circles.
+
+    The file's own keys are checked as an IR-SIM mission's; its ``tasks``, ``supervisor``
+    and ``coordination`` as a team mission's, with a team and obstacles read from the
+    world (IR-SIM's names; a robot template of the body-velocity point ``controller.offset``
+    ahead, the world's velocity range), so that a task naming a robot or an obstacle
+    the world lacks is named.
+    """
+    problems = []
+    for key in ("tasks", "supervisor"):
+        if key not in data:
+            problems.append(Problem(key, None, f"missing key: an IR-SIM mission with {_other(key)} needs {key} too"))
+    controller = data.get("controller") if isinstance(data.get("controller"), dict) else {}
+    for key in controller:
+        if key != "offset":
+            loc = ("controller", key)
+            why = "applies to the built-in hierarchy; with tasks only controller.offset does (the control point)"
+            problems.append(_from_override(Problem(_path(loc), _line(root, loc), why), changed))
+    if problems:
+        raise MissionError(file, problems)
+    own = _validated(IrsimMissionSpec, {k: v for k, v in data.items() if k not in _TEAM_SECTIONS}, root, file, changed)
+    own = _irsim_world(own, root, file, changed)
+    robots, obstacles, step_time = _irsim_contents(own, root, file)
+    where = ("simulation", "world")
+    if len(robots) < 2:
+        msg = f"a mission with tasks drives a team: the world needs 2 robots or more, it has {len(robots)}"
+        raise MissionError(file, [_from_override(Problem(_path(where), _line(root, where), msg), changed)])
+    limits = {(r["v_max"], r["omega_max"]) for r in robots}
+    if len(limits) > 1:
+        msg = f"a mission with tasks takes one velocity range for every robot, the world's have {sorted(limits)}"
+        raise MissionError(file, [_from_override(Problem(_path(where), _line(root, where), msg), changed)])
+    ((v_max, omega_max),) = limits
+    circles = [o for o in obstacles if o["shape"] == "circle"]  # point obstacles for the tasks; polygons are not
+    team_data = {
+        "name": own.name,
+        "description": own.description,
+        "team": {
+            "robot": {
+                "model": "unicycle",
+                "control_point": {"type": "body_velocity", "offset": own.controller.offset},
+                "v_max": v_max,
+                "omega_max": omega_max,
+                "radius": max(r["radius"] for r in robots),
+            },
+            "robots": [{"name": r["name"], "pose": r["pose"]} for r in robots],
+        },
+        "world": {"obstacles": [{"name": o["name"], "center": o["center"]} for o in circles]},
+        "simulation": {"dt": step_time, "duration": own.simulation.duration, "seed": own.simulation.seed},
+        **{key: data[key] for key in _TEAM_SECTIONS if key in data},
+        "outputs": data.get("outputs", {}),
+        "irsim": own,
+    }
+    mission = _validated(IrsimTeamMissionSpec, team_data, root, file, changed)
+    refs = _cross_references(mission)
+    if refs:
+        # the team and the obstacles are the world's: say so, with their names
+        circle_names = ", ".join(o["name"] for o in circles) or "none"
+        theirs = {
+            "in world.obstacles": f"among the IR-SIM world's circles ({circle_names})",
+            "in the team": f"among the IR-SIM world's robots ({', '.join(r['name'] for r in robots)})",
+        }
+        problems = []
+        for loc, msg in refs:
+            for ours, world in theirs.items():
+                msg = msg.replace(ours, world)
+            problems.append(_from_override(Problem(_path(loc), _line(root, loc), msg), changed))
+        raise MissionError(file, problems[:MAX_PROBLEMS])
+    return mission
+
+
+def _other(key: str) -> str:
+    return "a supervisor" if key == "tasks" else "tasks"
+
+
+def _irsim_contents(
+    mission: IrsimMissionSpec, root: yaml.Node | None, file: str
+) -> tuple[list[dict], list[dict], float]:
+    """The world's robots, obstacles (:func:`hqp.integrations.irsim.world_contents`) and step [s], read by IR-SIM."""
+    from ..integrations.irsim import import_irsim, world_contents
+
+    try:
+        irsim = import_irsim()
+    except ModuleNotFoundError:
+        loc = ("simulation", "engine")
+        why = "an IR-SIM mission needs the 'irsim' extra: pip install 'hqp-control[irsim]'"
+        raise MissionError(file, [Problem(_path(loc), _line(root, loc), why)]) from None
+    env = irsim.make(mission.simulation.world, headless=True, display=False, log_level="WARNING")
+    robots, obstacles = world_contents(env)
+    return robots, obstacles, float(env.step_time)
 
 
 def _from_override(problem: Problem, changed: list[str]) -> Problem:

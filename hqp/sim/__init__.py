@@ -9,6 +9,10 @@ __all__ = ["Simulation", "TeamSimulation", "TeamTrace", "Trace", "outputs_for", 
 
 def simulation_for(mission: Any, **options: Any) -> Any:
     """The simulator for ``mission``: :class:`Simulation` for one robot, :class:`TeamSimulation` for a team."""
+    if getattr(mission, "irsim", None) is not None:  # an IR-SIM mission with tasks (IrsimTeamMissionSpec)
+        from .irsim_team import IrsimTeamSimulation
+
+        return IrsimTeamSimulation(mission, **options)
     if getattr(mission.simulation, "engine", "hqp") == "irsim":
         from .irsim_run import IrsimSimulation
 

@@ -28,32 +28,8 @@ class IrsimTrace(TeamTrace):
     radii: list[float] = field(default_factory=list)  #: each robot's body radius [m]
     collided: dict[str, float] = field(default_factory=dict)  #: robot -> first time it was in a collision [s]
     arrived: dict[str, float] = field(default_factory=dict)  #: robot -> time it arrived [s]
-    #: steps whose pair and point rows still came in at the controller's last activation pass
-    unsettled: int = 0
     #: per step, IR-SIM's own env.step (kinematics, collisions, arrival) [s], beside step_times (the controller's)
     world_step_times: list[float] = field(default_factory=list)
-
-
-def import_irsim():
-    """``import irsim`` (the [irsim] extra), without its notes on the interactive back-ends it could not load.
-
-    On import IR-SIM tries matplotlib's TkAgg and Qt5Agg and prints a line for each that
-    fails, which on a headless machine is every one (it then uses Agg, as the runs do).
-    Those lines are dropped; anything else it prints is passed on.
-    """
-    import contextlib
-    import io
-    import sys
-
-    if "irsim" in sys.modules:
-        return sys.modules["irsim"]
-    said = io.StringIO()
-    with contextlib.redirect_stdout(said):
-        import irsim
-    for line in said.getvalue().splitlines():
-        if not line.startswith("Failed to use '"):
-            print(line)
-    return irsim
 
 
 class IrsimSimulation:
@@ -67,6 +43,8 @@ class IrsimSimulation:
         coordination: str | None = None,
         solver: str | None = None,
     ) -> None:
+        from ..integrations.irsim import import_irsim
+
         try:
             import_irsim()
         except ModuleNotFoundError:
@@ -87,7 +65,7 @@ class IrsimSimulation:
         on_row: Callable[[IrsimTrace], None] | None = None,
     ) -> IrsimTrace:
         """Run the world; ``self.trace`` holds every complete step, also after an exception."""
-        from ..integrations.irsim import IrsimController
+        from ..integrations.irsim import IrsimController, import_irsim
 
         irsim = import_irsim()
 
@@ -118,7 +96,8 @@ class IrsimSimulation:
                 tick = time.perf_counter()
                 commands = controller.step(env)
                 step_time = time.perf_counter() - tick
-                trace.unsettled += "unsettled" in controller.solution.status
+                if "activation unsettled" in controller.solution.status:
+                    trace.unsettled.append(t)
                 for r in robots:
                     if r.arrive and r.name not in trace.arrived:
                         trace.arrived[r.name] = t
@@ -157,7 +136,7 @@ def irsim_results(mission: IrsimMissionSpec, trace: IrsimTrace) -> dict:
     result["goal_reached"] = len(trace.arrived) == N
     result["all_arrived_at"] = max(trace.arrived.values()) if len(trace.arrived) == N else None
     result["collided"] = dict(sorted(trace.collided.items()))
-    result["activation_unsettled_steps"] = trace.unsettled  # nsb, strict: see Controller(activation_passes=...)
+    result["activation_unsettled_steps"] = len(trace.unsettled)  # nsb, strict: Controller(activation_passes=...)
     if N > 1:
         gap = np.inf
         for step in centres:

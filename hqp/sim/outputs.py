@@ -141,7 +141,11 @@ def _result_of(mission: MissionSpec, trace) -> dict:
     if mission.team is not None:
         from .team_outputs import team_results  # imports this module's drawing helpers
 
-        return team_results(mission, trace)
+        result = team_results(mission, trace)
+        if getattr(mission, "irsim", None) is not None:  # an IR-SIM world's: its own flags too
+            result.update(arrived=len(trace.arrived), collisions=len(trace.collided))
+            result["collided"] = dict(sorted(trace.collided.items()))
+        return result
     return _results(mission, trace)
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import HQPError
+from ..errors import HQPError, InputError
 from ..mission.schema import Condition, MissionSpec
 from ..tasks import PointState
 from .ball import Ball
@@ -82,6 +82,14 @@ def run_settings(
     """``(method, back-end, seed)`` of a run: the overrides, else the file's (no back-end for closed forms)."""
     c = mission.coordination
     method = coordination or c.method
+    if method not in ("hqp", "weighted"):  # the loader checked the file's method; this is an override's
+        for state in mission.supervisor.states.values():
+            for name in (n for level in state.stack for n in level):
+                if mission.tasks[name].set_based:
+                    raise InputError(
+                        f"--coordination {method}: task {name!r} is set-based (inequality rows): it needs method "
+                        "hqp or weighted"
+                    )
     backend = (solver if solver is not None else c.solver) if method in QP_METHODS else None
     return method, backend, mission.simulation.seed if seed is None else seed
 

@@ -145,6 +145,63 @@ class TeamSimulation:
             return not self._holds(c.not_, ctx)
         raise HQPError("a team mission has no ball: ball conditions do not apply")  # the loader refuses them
 
+    def _plan(self) -> tuple[dict[str, list], dict[str, list]]:
+        """The supervisor's transitions by the state they leave, and per state its tasks whose goal moves."""
+        transitions: dict[str, list] = {}
+        for tr in self.m.supervisor.transitions:
+            transitions.setdefault(tr.from_, []).append(tr)
+        moving = {
+            s: [
+                (task, self.moving[task.name])
+                for level in self.tasks[s]
+                for task in level
+                if getattr(task, "name", None) in self.moving
+            ]
+            for s in self.tasks
+        }
+        return transitions, moving
+
+    def _supervise(
+        self, t: float, state: str, entered: float, team: TeamState, transitions: dict, moving: dict
+    ) -> tuple[str, float]:
+        """The state after this step's first transition that holds (and when it was entered); its goals moved."""
+        leaving = transitions.get(state)
+        if leaving:
+            ctx = {"t": t, "entered": entered, "points": team.positions}
+            for tr in leaving:
+                if self._holds(tr.when, ctx):
+                    state, entered = tr.to, t
+                    break
+        for task, spec in moving[state]:
+            task.goal = spec.goal_at(t)
+        return state, entered
+
+    def _decide(self, t: float, state: str, team: TeamState, trace: TeamTrace, policy: str) -> tuple[Array | None, str]:
+        """The team's ``u`` this step and the tasks in; ``None`` when the solver failed and ``policy`` holds.
+
+        A failed step follows ``coordination.on_solver_failure`` (``policy``): stop (raise
+        :class:`RunFailed`), hold the last commands, or zero. Recoveries, unsettled
+        activations and the team's saturation are recorded in ``trace``.
+        """
+        try:
+            decision = self.coordinator.decide(state, team)
+        except HQPError as exc:
+            if policy == "stop":
+                raise RunFailed(t, str(exc), trace) from exc
+            trace.failures.append((t, str(exc)))
+            return (np.zeros(team.n) if policy == "zero" else None), f"({policy}: solver failed)"
+        if decision.recovered:
+            trace.recoveries += [(t, str(r)) for r in decision.recovered]
+        if decision.unsettled:
+            trace.unsettled.append(t)
+        u = decision.u
+        if self.speed_limit is not None:  # the team's saturation, as the paper's for one robot
+            scale = self._team_scale(u)
+            if scale < 1.0:
+                u = scale * u
+                trace.saturated.append((t, scale))
+        return u, ">".join(decision.active)
+
     # -- the loop -------------------------------------------------------------------------------
     def run(
         self,
@@ -179,18 +236,7 @@ class TeamSimulation:
         applied = [np.zeros(size) for size in self.sizes]
         commands = [np.zeros(size) for size in self.sizes]
         splits = np.cumsum(self.sizes)[:-1]
-        transitions: dict[str, list] = {}
-        for tr in m.supervisor.transitions:
-            transitions.setdefault(tr.from_, []).append(tr)
-        moving = {
-            s: [
-                (task, self.moving[task.name])
-                for level in self.tasks[s]
-                for task in level
-                if getattr(task, "name", None) in self.moving
-            ]
-            for s in self.tasks
-        }
+        transitions, moving = self._plan()
         link = sim.link
         start = time.perf_counter()
         try:
@@ -203,36 +249,9 @@ class TeamSimulation:
                     next_frame += period
                 tick = time.perf_counter()
                 team = TeamState.from_points([PointState.of(cp, pose) for cp, pose in zip(self.cps, measured)])
-                leaving = transitions.get(state)
-                if leaving:
-                    ctx = {"t": t, "entered": entered, "points": team.positions}
-                    for tr in leaving:
-                        if self._holds(tr.when, ctx):
-                            state, entered = tr.to, t
-                            break
-                for task, spec in moving[state]:
-                    task.goal = spec.goal_at(t)
-                try:
-                    decision = self.coordinator.decide(state, team)
-                except HQPError as exc:
-                    if policy == "stop":
-                        raise RunFailed(t, str(exc), trace) from exc
-                    trace.failures.append((t, str(exc)))
-                    active = f"({policy}: solver failed)"
-                    if policy == "zero":
-                        commands = [np.zeros(size) for size in self.sizes]
-                else:
-                    if decision.recovered:
-                        trace.recoveries += [(t, str(r)) for r in decision.recovered]
-                    if decision.unsettled:
-                        trace.unsettled.append(t)
-                    active = ">".join(decision.active)
-                    u = decision.u
-                    if self.speed_limit is not None:  # the team's saturation, as the paper's for one robot
-                        scale = self._team_scale(u)
-                        if scale < 1.0:
-                            u = scale * u
-                            trace.saturated.append((t, scale))
+                state, entered = self._supervise(t, state, entered, team, transitions, moving)
+                u, active = self._decide(t, state, team, trace, policy)
+                if u is not None:  # None: the solver failed and the policy holds the last commands
                     commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.cps, measured, np.split(u, splits))]
                 step_time = time.perf_counter() - tick
                 # each robot's link: the usual delay, a share of packets later (drawn per robot)
