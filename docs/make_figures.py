@@ -229,7 +229,7 @@ def mission_figures():
 
 
 def team_mission_figures():
-    """The team missions' figures (formation under three schemes, escort, flock) and their step times."""
+    """The team missions' figures (formation under three schemes, escort, flock, the IR-SIM platoon), step times."""
     from hqp.mission import load_mission
     from hqp.sim import simulation_for, team_outputs
 
@@ -237,8 +237,8 @@ def team_mission_figures():
     runs = {m: simulation_for(form, coordination=m).run() for m in ("nsb", "motor_schema", "layered")}
     team_outputs.figure(form, runs, OUT / "formation_compare.png")
     timings = [("formation (nsb)", 4, runs["nsb"])]
-    for name in ("escort", "flock"):
-        m = load_mission(MISSIONS / f"{name}.yaml")
+    for name in ("escort", "flock", "irsim_platoon"):
+        m = load_mission(MISSIONS / f"{name}.yaml")  # irsim_platoon: the irsim extra
         trace = simulation_for(m).run()
         team_outputs.figure(m, {m.coordination.method: trace}, OUT / f"{name}.png")
         timings.append((f"{name} ({m.coordination.method})", len(trace.names), trace))
