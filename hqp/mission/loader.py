@@ -522,15 +522,7 @@ def parse_mission(text: str, file: str = "<mission>", overrides: Sequence[str] =
     irsim = isinstance(sim, dict) and sim.get("engine") == "irsim"
     if irsim and ("tasks" in data or "supervisor" in data):
         return _irsim_team(data, root, file, changed)
-    model = IrsimMissionSpec if irsim else MissionSpec
-    try:
-        mission = model.model_validate(data)
-    except ValidationError as err:
-        problems = [_from_override(p, changed) for p in _from_pydantic(err, root)]
-        if len(problems) > MAX_PROBLEMS:
-            more = len(problems) - MAX_PROBLEMS
-            problems = [*problems[:MAX_PROBLEMS], Problem("", None, f"... and {more} more problems")]
-        raise MissionError(file, problems) from None
+    mission = _validated(IrsimMissionSpec if irsim else MissionSpec, data, root, file, changed)
     if irsim:
         return _irsim_world(mission, root, file, changed)
     refs = _cross_references(mission)

@@ -31,6 +31,14 @@ class IrsimTrace(TeamTrace):
     #: per step, IR-SIM's own env.step (kinematics, collisions, arrival) [s], beside step_times (the controller's)
     world_step_times: list[float] = field(default_factory=list)
 
+    def flags(self, robots: list, t: float) -> None:
+        """Record IR-SIM's arrival and collision flags of ``robots`` at ``t`` [s] (the first time of each)."""
+        for r in robots:
+            if r.arrive and r.name not in self.arrived:
+                self.arrived[r.name] = t
+            if r.collision and r.name not in self.collided:
+                self.collided[r.name] = t
+
 
 class IrsimSimulation:
     """An IR-SIM mission ready to run; ``coordination`` and ``solver`` override the file's."""
@@ -98,11 +106,7 @@ class IrsimSimulation:
                 step_time = time.perf_counter() - tick
                 if "activation unsettled" in controller.solution.status:
                     trace.unsettled.append(t)
-                for r in robots:
-                    if r.arrive and r.name not in trace.arrived:
-                        trace.arrived[r.name] = t
-                    if r.collision and r.name not in trace.collided:
-                        trace.collided[r.name] = t
+                trace.flags(robots, t)
                 done = len(trace.arrived) == len(robots)
                 trace.t.append(t)
                 trace.pose.append(poses)

@@ -64,11 +64,7 @@ class IrsimTeamSimulation(TeamSimulation):
                 if u is not None:  # None: the solver failed and the policy holds the last commands
                     commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.cps, poses, np.split(u, splits))]
                 trace.step_times.append(time.perf_counter() - tick)
-                for r in robots:
-                    if r.arrive and r.name not in trace.arrived:
-                        trace.arrived[r.name] = t
-                    if r.collision and r.name not in trace.collided:
-                        trace.collided[r.name] = t
+                trace.flags(robots, t)
                 trace.t.append(t)
                 trace.pose.append(poses)
                 trace.point.append(team.positions.copy())
