@@ -1,5 +1,6 @@
 """The solver benchmark: its success metric, its mean, resuming, the Dask path, the quick run."""
 
+import statistics
 import csv
 import math
 
@@ -259,3 +260,13 @@ def test_scaling_times_both_paths_and_reports_growth_and_crossover(tmp_path):
     bad = CliRunner().invoke(main, ["scaling", "--sizes", "ten"])
     assert bad.exit_code == 2
     assert "--sizes" in bad.output
+
+
+def test_the_whole_step_ratio_pairs_batches_run_back_to_back():
+    from hqp.bench.overhead import paired_ratio
+
+    # a load that changes between batches (x1, x1, x3): each pair's ratio is the library's cost, 2x,
+    # but one slow pair moves the ratio of the two medians off it
+    library, hand = [2.0, 2.2, 6.0], [1.0, 1.0, 3.0]
+    assert paired_ratio(library, hand) == 2.0
+    assert statistics.median(library) / statistics.median(hand) == pytest.approx(2.2)
