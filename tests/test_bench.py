@@ -1,8 +1,8 @@
 """The solver benchmark: its success metric, its mean, resuming, the Dask path, the quick run."""
 
-import statistics
 import csv
 import math
+import statistics
 
 import distributed
 import numpy as np
