@@ -93,7 +93,7 @@ class Controller:
             raise InputError(f"controller: activation_passes must be an integer >= 1, got {activation_passes!r}")
         self.activation_passes = activation_passes
         self._also: Array | None = None  # this step's motions that also decide the rows read below (passes > 1)
-        self._read_rows = 0  # the rows of the tasks that read below, at the last decision
+        self._read_rows: tuple[bytes, ...] = ()  # with passes: the rows of the tasks that read below, last decided
         self._reads_below = any(task.reads_below for tasks in self.stack for task in tasks)
         for limit in limits:
             if not isinstance(limit, Limit):
@@ -131,7 +131,7 @@ class Controller:
         out: list[tuple[int, Sequence[Task], list[Rows]]] = []
         kept_tasks: list[Sequence[Task]] = []
         was = self._was_active
-        also, read_rows = self._also, 0
+        also, read_rows = self._also, []
         self._below = None
         if self._composed:  # this step's compositions below, made on demand
             self._composed.clear()
@@ -150,7 +150,8 @@ class Controller:
                     if below is None:
                         below, ahead = self._motion_without(k, point, out)
                     r = task.rows_below(point, below if also is None else np.vstack((below, also)))
-                    read_rows += r.count
+                    if self.activation_passes > 1:  # the rows themselves (same rows, same bytes)
+                        read_rows.append(r.A.tobytes() + r.G.tobytes())
                     if r.count:
                         kept.append(task)
                         kept_rows.append(r)
@@ -179,7 +180,7 @@ class Controller:
                 out.append((k, kept, kept_rows))
                 kept_tasks.append(kept)
         self._kept = kept_tasks
-        self._read_rows = read_rows
+        self._read_rows = tuple(read_rows)
         return out
 
     @property
@@ -311,7 +312,7 @@ class Controller:
                 active = self._active(point)
             finally:
                 self._also = None
-            if self._read_rows == before:  # the same rows (they only grow): the solution stands
+            if self._read_rows == before:  # the same rows: the solution stands
                 return solution
             if passes == self.activation_passes:
                 self._kept = kept  # the tasks of the solution returned
@@ -320,7 +321,9 @@ class Controller:
             solution = self._solve_active(active, point, t0)
             passes += 1
 
-    def _solve_active(self, active: list[tuple[int, Sequence[Task], list[Rows]]], point: PointState, t0: float):
+    def _solve_active(
+        self, active: list[tuple[int, Sequence[Task], list[Rows]]], point: PointState, t0: float
+    ) -> Solution:
         """The hierarchy of the tasks in, solved (step 3 of the module docstring)."""
         if not active:
             return _idle(point.n, self.solver)
