@@ -27,7 +27,8 @@ there the row is slack when it appears, so leaving it out further changes nothin
 
 The controller reads only the robots' public attributes (``state``, ``goal``,
 ``radius``, ``get_vel_range()``, ``name``) and the obstacles' (``shape``, ``state``,
-``radius``, ``vertices``); it never imports IR-SIM itself. Call it from your own loop::
+``radius``, ``vertices``); it never imports IR-SIM itself (:func:`import_irsim` is for the
+mission runners). Call it from your own loop::
 
     env = irsim.make("world.yaml", headless=True)
     controller = IrsimController.from_env(env)
