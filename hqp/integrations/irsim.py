@@ -4,9 +4,11 @@ IR-SIM (PyPI ``ir-sim``) steps the world — kinematics, collisions, arrival —
 robots keep their own goals; :class:`IrsimController` gives each differential-drive
 robot its ``(v, ω)`` from one hierarchy over the whole team, every step:
 
-1. every pair of robots keeps its bodies apart, and every robot each obstacle
-   (set-based rows, :class:`hqp.tasks.RobotClearance` and
-   :class:`hqp.tasks.ObstacleClearance` per robot), at the top level;
+1. every pair of robots keeps its bodies apart, and every robot each obstacle, at the
+   top level: under ``method="hqp"`` set-based rows (:class:`hqp.tasks.RobotClearance`,
+   :class:`hqp.tasks.ObstacleClearance` per robot); under ``"nsb"`` and ``"strict"`` the
+   paper's avoidance rows (:class:`hqp.tasks.RobotAvoidance`, ...), in while closing,
+   decided again on the solved motion (``activation_passes``, 8 by default);
 2. each robot to its own goal (:class:`hqp.tasks.MoveToGoal`, one task per robot):
    the controlled point to the goal plus the offset along the heading, so that the
    centre, by which IR-SIM judges arrival, comes to the goal.
@@ -21,9 +23,12 @@ own velocity range). Distances are kept between those points: a pair's
 :math:`d = r_i + r_j + 2\ell + m` and an obstacle's :math:`d = r_o + r_i + \ell + m`
 (radii :math:`r`, offset :math:`\ell`, ``margin`` :math:`m`) keep the bodies
 :math:`m` apart wherever the points are; a polygon's (or a line's) distance is to its
-boundary, :math:`d = r_i + \ell + m` (:class:`hqp.tasks.ShapeClearance`). A pair or an obstacle has its row only when
-closer than :math:`d + 2 v_{\max}/\lambda` (an obstacle's: :math:`d + v_{\max}/\lambda`):
-there the row is slack when it appears, so leaving it out further changes nothing.
+boundary, :math:`d = r_i + \ell + m` (:class:`hqp.tasks.ShapeClearance`). A set-based
+row is in only closer than :math:`d + 2 v_{\max}/\lambda` for a pair (an obstacle's:
+:math:`d + v_{\max}/\lambda`): there it is slack when it appears, so leaving it out
+further changes nothing. An avoidance row asks :math:`\sigma \to d` and so pulls in
+between :math:`d` and its detection distance: that band is one step at full speed,
+:math:`2 v_{\max}\Delta t` for a pair (:math:`v_{\max}\Delta t` an obstacle's).
 
 The controller reads only the robots' public attributes (``state``, ``goal``,
 ``radius``, ``get_vel_range()``, ``name``) and the obstacles' (``shape``, ``state``,
