@@ -146,6 +146,20 @@ def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp
     result = json.loads((tmp_path / "summary.json").read_text())["result"]
     assert result["arrived"] == 1
     assert result["collisions"] == 0
+    # the body keeps the 5 cm margin from the circle and the square all the way (shapely, from trajectory.csv)
+    import csv
+
+    import shapely
+
+    env = irsim.make(str(WORLDS / "obstacles.yaml"), headless=True, display=False)
+    circle, square = env.obstacle_list
+    disc = shapely.Point(circle.state.ravel()[:2]).buffer(circle.radius, quad_segs=256)
+    box = shapely.Polygon(np.asarray(square.vertices).T)
+    centres = shapely.points(
+        [(float(r["x"]), float(r["y"])) for r in csv.DictReader((tmp_path / "trajectory.csv").open())]
+    )
+    for shape in (disc, box):
+        assert shapely.distance(centres, shape).min() - env.robot_list[0].radius >= 0.05 - 0.005
 
 
 def test_bad_irsim_missions_exit_2_with_the_key_named(tmp_path):
