@@ -30,7 +30,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import InputError
 from . import schema
-from .irsim_schema import IrsimMissionSpec, IrsimTeamMissionSpec
+from .irsim_schema import IrsimControllerSpec, IrsimMissionSpec, IrsimTeamMissionSpec
 from .schema import MissionSpec
 from .task_types import TASK_TYPES, TaskType
 
@@ -574,8 +574,8 @@ def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str
         if key not in data:
             problems.append(Problem(key, None, f"missing key: an IR-SIM mission with {_other(key)} needs {key} too"))
     controller = data.get("controller") if isinstance(data.get("controller"), dict) else {}
-    for key in controller:
-        if key != "offset":
+    for key in controller:  # the controller's own keys that do nothing here (an unknown key: the schema's message)
+        if key != "offset" and key in IrsimControllerSpec.model_fields:
             loc = ("controller", key)
             why = "applies to the built-in hierarchy; with tasks only controller.offset does (the control point)"
             problems.append(_from_override(Problem(_path(loc), _line(root, loc), why), changed))
@@ -647,7 +647,8 @@ def _irsim_contents(
         loc = ("simulation", "engine")
         why = "an IR-SIM mission needs the 'irsim' extra: pip install 'hqp-control[irsim]'"
         raise MissionError(file, [Problem(_path(loc), _line(root, loc), why)]) from None
-    env = irsim.make(mission.simulation.world, headless=True, display=False, log_level="WARNING")
+    sim = mission.simulation  # the run's seed: the same robots where the world draws them at random
+    env = irsim.make(sim.world, headless=True, display=False, seed=sim.seed, log_level="WARNING")
     robots, obstacles = world_contents(env)
     return robots, obstacles, float(env.step_time)
 
