@@ -53,6 +53,7 @@ from numpy.typing import NDArray
 from .. import robots as models
 from ..controller import Controller
 from ..errors import InputError
+from ..solution import Solution
 from ..tasks import (
     EachRobot,
     MoveToGoal,
@@ -75,7 +76,7 @@ def _xy(array: Any) -> Array:
     return np.asarray(array, dtype=np.float64).reshape(-1)[:2]
 
 
-def import_irsim():
+def import_irsim() -> Any:
     """``import irsim`` (the [irsim] extra), without its notes on the interactive back-ends it could not load.
 
     On import IR-SIM tries matplotlib's TkAgg and Qt5Agg and prints a line for each that
@@ -130,7 +131,20 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
 
 
 class IrsimController:
-    """One hierarchy over IR-SIM robots (module docstring); :meth:`step` gives ``{name: [v, omega]}``."""
+    """One hierarchy over IR-SIM robots (module docstring); :meth:`step` gives ``{name: [v, omega]}``.
+
+    Args:
+        robots, obstacles: IR-SIM's robot and obstacle objects (:meth:`from_env` takes the world's).
+        offset: :math:`\ell`, the controlled point ahead of each centre [m].
+        margin: :math:`m`, the gap kept between bodies [m].
+        gain: :math:`\lambda` of the pair and obstacle rows [1/s]; goal_gain: of each goal [1/s].
+        method: ``"hqp"`` (set-based rows), ``"nsb"`` or ``"strict"`` (avoidance rows); solver: hqp's back-end.
+        sensing: ``"world"`` (the obstacle list) or ``"lidar"`` (each robot's scan); cluster_gap: of the scan [m].
+        step_time: the world's step [s] (:meth:`from_env`: ``env.step_time``), the avoidance rows' band.
+        activation_passes: :class:`hqp.Controller`'s; default 8 for nsb and strict, 1 for hqp.
+
+    After each :meth:`step`, ``solution`` is its hierarchy's :class:`hqp.Solution`.
+    """
 
     def __init__(
         self,
@@ -238,6 +252,7 @@ class IrsimController:
         self.controller = Controller(
             [top, self.goals], method=method, solver=solver, lb=lb, ub=ub, activation_passes=passes
         )
+        self.solution: Solution | None = None  # the last step's
 
     @classmethod
     def from_env(cls, env: Any, **options: Any) -> IrsimController:
@@ -281,8 +296,7 @@ class IrsimController:
         if self.sensing == "lidar":
             self.scan.points = [self._sensed(r, pose) for r, pose in zip(self.robots, poses)]
         team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])
-        #: the last step's hierarchy solution (its status names an unsettled activation, a saturation)
-        self.solution = self.controller.solve(team)
+        self.solution = self.controller.solve(team)  # its status names an unsettled activation, a saturation
         u = self.solution.u.reshape(-1, 2)
         return {
             name: [float(c) for c in point.command(pose, ui)]
