@@ -131,7 +131,9 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
 
 
 class IrsimController:
-    """One hierarchy over IR-SIM robots (module docstring); :meth:`step` gives ``{name: [v, omega]}``.
+    r"""One hierarchy over IR-SIM robots (module docstring); :meth:`step` gives ``{name: [v, omega]}``.
+
+    After each :meth:`step`, ``solution`` is its hierarchy's :class:`hqp.Solution`.
 
     Args:
         robots, obstacles: IR-SIM's robot and obstacle objects (:meth:`from_env` takes the world's).
@@ -143,7 +145,6 @@ class IrsimController:
         step_time: the world's step [s] (:meth:`from_env`: ``env.step_time``), the avoidance rows' band.
         activation_passes: :class:`hqp.Controller`'s; default 8 for nsb and strict, 1 for hqp.
 
-    After each :meth:`step`, ``solution`` is its hierarchy's :class:`hqp.Solution`.
     """
 
     def __init__(
