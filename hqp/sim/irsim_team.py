@@ -61,8 +61,10 @@ class IrsimTeamSimulation(TeamSimulation):
                 team = TeamState.from_points([PointState.of(cp, pose) for cp, pose in zip(self.cps, poses)])
                 state, entered = self._supervise(t, state, entered, team, transitions, moving)
                 u, active = self._decide(t, state, team, trace, policy)
-                if u is not None:  # None: the solver failed and the policy holds the last commands
+                if u is not None:
                     commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.cps, poses, np.split(u, splits))]
+                elif policy == "zero":  # the solver failed: zero commands (hold: the last ones stay)
+                    commands = [np.zeros(size) for size in self.sizes]
                 trace.step_times.append(time.perf_counter() - tick)
                 trace.flags(robots, t)
                 trace.t.append(t)

@@ -177,11 +177,11 @@ class TeamSimulation:
         return state, entered
 
     def _decide(self, t: float, state: str, team: TeamState, trace: TeamTrace, policy: str) -> tuple[Array | None, str]:
-        """The team's ``u`` this step and the tasks in; ``None`` when the solver failed and ``policy`` holds.
+        """The team's ``u`` this step and the tasks in; ``None`` when the solver failed.
 
         A failed step follows ``coordination.on_solver_failure`` (``policy``): stop (raise
-        :class:`RunFailed`), hold the last commands, or zero. Recoveries, unsettled
-        activations and the team's saturation are recorded in ``trace``.
+        :class:`RunFailed`) here; hold the last commands or command zero, the caller's.
+        Recoveries, unsettled activations and the team's saturation are recorded in ``trace``.
         """
         try:
             decision = self.coordinator.decide(state, team)
@@ -189,7 +189,7 @@ class TeamSimulation:
             if policy == "stop":
                 raise RunFailed(t, str(exc), trace) from exc
             trace.failures.append((t, str(exc)))
-            return (np.zeros(team.n) if policy == "zero" else None), f"({policy}: solver failed)"
+            return None, f"({policy}: solver failed)"
         if decision.recovered:
             trace.recoveries += [(t, str(r)) for r in decision.recovered]
         if decision.unsettled:
@@ -251,8 +251,10 @@ class TeamSimulation:
                 team = TeamState.from_points([PointState.of(cp, pose) for cp, pose in zip(self.cps, measured)])
                 state, entered = self._supervise(t, state, entered, team, transitions, moving)
                 u, active = self._decide(t, state, team, trace, policy)
-                if u is not None:  # None: the solver failed and the policy holds the last commands
+                if u is not None:
                     commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.cps, measured, np.split(u, splits))]
+                elif policy == "zero":  # the solver failed: zero commands (hold: the last ones stay)
+                    commands = [np.zeros(size) for size in self.sizes]
                 step_time = time.perf_counter() - tick
                 # each robot's link: the usual delay, a share of packets later (drawn per robot)
                 delays = np.full(N, link.delay)
