@@ -224,7 +224,7 @@ def test_bad_irsim_missions_with_tasks_are_named(tmp_path):
         return str(err.value)
 
     msg = problems(text.replace("obstacle: obstacle_4", "obstacle: rock"))
-    assert "tasks.rock.obstacle: no obstacle named 'rock' among the IR-SIM world's circles (obstacle_4)" in msg
+    assert "tasks.rock.obstacle: no obstacle named 'rock' among the IR-SIM world's obstacles (obstacle_4)" in msg
     msg = problems(text.replace("  barycenter: {type: barycenter,", "  barycenter: {robots: [r1], type: barycenter,"))
     assert "no robot named 'r1' among the IR-SIM world's robots (robot_0, robot_1, robot_2, robot_3)" in msg
     msg = problems(text.replace("  offset: 0.05", "  offset: 0.05\n  gain: 3.0"))
@@ -235,3 +235,38 @@ def test_bad_irsim_missions_with_tasks_are_named(tmp_path):
     assert "supervisor: missing key" in problems(text[:cut] + text[text.index("outputs:") :])
     msg = problems(text.replace("method: hqp", "method: nsb"))
     assert "it needs coordination.method hqp or weighted, found nsb" in msg
+
+
+def test_a_mission_task_keeps_the_team_off_a_polygon_of_the_world(tmp_path):
+    """The platoon with a diamond rock: the task names the IR-SIM polygon; its distance is from the edges."""
+    import json
+
+    import shapely
+    import yaml
+    from click.testing import CliRunner
+
+    from hqp.cli import main
+
+    world = yaml.safe_load((WORLDS / "platoon.yaml").read_text())
+    square = [[3.9, 6.0], [4.5, 5.4], [5.1, 6.0], [4.5, 6.6]]  # a diamond: its lower left face in the way
+    world["obstacle"] = [{"shape": {"name": "polygon", "vertices": square}, "state": [0, 0, 0]}]
+    (tmp_path / "world.yaml").write_text(yaml.safe_dump(world))
+    mission = yaml.safe_load((WORLDS.parent / "irsim_platoon.yaml").read_text())
+    mission["simulation"]["world"] = str(tmp_path / "world.yaml")
+    mission["tasks"]["rock"].update(safe_distance=0.30, detection_distance=0.90)  # body + offset + margin
+    (tmp_path / "mission.yaml").write_text(yaml.safe_dump(mission))
+    res = CliRunner().invoke(main, ["run", str(tmp_path / "mission.yaml"), "--out", str(tmp_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "summary.json").read_text())["result"]
+    assert summary["collisions"] == 0
+    assert summary["arrived"] == 4
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
+    points = [
+        (float(r["x"]) + 0.05 * np.cos(float(r["theta"])), float(r["y"]) + 0.05 * np.sin(float(r["theta"])))
+        for r in rows
+    ]
+    least = shapely.distance(shapely.points(points), shapely.Polygon(square)).min()
+    assert least >= 0.30 - 0.01  # the task's safe distance from the square's edges, by shapely
+    assert summary["min_clearance"]["obstacle_4"] == pytest.approx(least, abs=1e-9)  # hqp's own measure agrees

@@ -64,6 +64,15 @@ def test_the_scene_has_a_circle_per_obstacle_radius():
     sizes = sorted(c["size"]["x"] for e in scene["entities"] for c in e["cylinders"])
     assert sizes == pytest.approx([0.16, 0.20])  # the 8 cm safety and 10 cm detection circles, as diameters
     assert any(e["spheres"] for e in scene["entities"])  # the goal
+    square = [[0.17, -0.08], [0.23, -0.08], [0.23, -0.02], [0.17, -0.02]]
+    polygon = load_mission(
+        Path(__file__).parent.parent / "missions" / "move_to_goal.yaml",
+        [f"world.obstacles=[{{name: obstacle, vertices: {square}}}]"],
+    )
+    lines = [line for e in _scene(polygon)["entities"] for line in e.get("lines", [])]
+    assert [line["type"] for line in lines] == [1]  # one LINE_LOOP: the polygon, closed
+    assert [[p["x"], p["y"]] for p in lines[0]["points"]] == square
+    assert not [c for e in _scene(polygon)["entities"] for c in e["cylinders"]]  # no circle for a polygon
 
 
 def _rrd_rows(path: Path) -> dict[str, int]:

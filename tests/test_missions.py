@@ -270,3 +270,31 @@ def test_nsb_through_an_offset_point_stalls_on_the_circle_and_through_its_body_v
 
     with pytest.raises(MissionError, match=r"control_point\.offset: a body_velocity control point needs an offset"):
         load_mission(MOVE, ["robot.control_point.type=body_velocity", "robot.control_point.offset=0"])
+
+
+@pytest.mark.parametrize("method", ["nsb", "strict"])
+def test_a_polygon_obstacle_is_kept_at_its_distance_from_the_edges(method):
+    """move_to_goal with a 6 cm square for its obstacle (world.obstacles vertices); the distance by hand."""
+    square = "[[0.17, -0.08], [0.23, -0.08], [0.23, -0.02], [0.17, -0.02]]"
+    sets = [
+        f"world.obstacles=[{{name: obstacle, vertices: {square}}}]",
+        "tasks.obstacle_avoidance.safe_distance=0.05",
+        "tasks.obstacle_avoidance.detection_distance=0.07",
+    ]
+    tr = Simulation(load_mission(MOVE, sets), coordination=method).run()
+    p = np.array(tr.point)
+    outside = np.maximum(np.abs(p - [0.20, -0.05]) - 0.03, 0.0)  # the axis-aligned square's distance, per axis
+    least = float(np.hypot(*outside.T).min())
+    # the Khepera's turn rate comes in 9 deg/s steps: round the corner it is 4 mm inside, as on the circle 1 mm
+    assert least >= 0.05 - 5e-3
+    assert least <= 0.05 + 2e-3  # it did slide along the face, not keep far off
+    assert np.hypot(*(p[-1] - GOAL)) < 5e-3
+
+
+def test_an_obstacle_is_a_point_or_a_shape_not_both():
+    from hqp.mission.loader import MissionError
+
+    with pytest.raises(MissionError, match="expected exactly one of center"):
+        load_mission(MOVE, ["world.obstacles=[{name: obstacle, center: [0.2, 0], vertices: [[0, 0], [1, 0]]}]"])
+    with pytest.raises(MissionError, match="a closed polygon needs 3 vertices or more, found 2"):
+        load_mission(MOVE, ["world.obstacles=[{name: obstacle, vertices: [[0, 0], [1, 0]], closed: true}]"])

@@ -104,7 +104,8 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
     Robots: ``name``, ``pose`` (x, y, θ) [m, rad], ``radius`` [m], ``v_max`` [m/s] and
     ``omega_max`` [rad/s] (the larger magnitude of each end of ``get_vel_range()``).
     Obstacles: ``name``, ``shape`` (IR-SIM's), ``center`` [m] and ``radius`` [m] (a
-    polygon's: of its bounding circle).
+    polygon's: of its bounding circle); other than a circle, also ``vertices`` [m] (the
+    world frame) and ``closed`` (``False`` for IR-SIM's ``linestring``).
     """
     robots = []
     for r in env.robot_list:
@@ -118,15 +119,18 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
                 "omega_max": float(max(-low[1], high[1])),
             }
         )
-    obstacles = [
-        {
+    obstacles = []
+    for o in env.obstacle_list:
+        entry = {
             "name": str(o.name),
             "shape": str(getattr(o, "shape", "circle")),
             "center": [float(c) for c in _xy(o.state)],
             "radius": float(o.radius),
         }
-        for o in env.obstacle_list
-    ]
+        vertices = IrsimController._polygon_of(o)
+        if vertices is not None:
+            entry.update(vertices=vertices.tolist(), closed=entry["shape"] != "linestring")
+        obstacles.append(entry)
     return robots, obstacles
 
 
@@ -232,12 +236,15 @@ class IrsimController:
                         if equality
                         else ObstacleClearance(center=center, safe_distance=d, gain=gain)
                     )
-                else:  # a polygon: the distance to its boundary (hqp.tasks.ShapeClearance)
+                else:  # a polygon or a line: the distance to its edges (hqp.tasks.ShapeClearance)
                     d = float(r.radius) + offset + margin
+                    closed = getattr(obstacle, "shape", "polygon") != "linestring"
                     task = (
-                        ShapeAvoidance(vertices=vertices, safe_distance=d, detection_distance=d + ahead, gain=gain)
+                        ShapeAvoidance(
+                            vertices=vertices, closed=closed, safe_distance=d, detection_distance=d + ahead, gain=gain
+                        )
                         if equality
-                        else ShapeClearance(vertices=vertices, safe_distance=d, gain=gain)
+                        else ShapeClearance(vertices=vertices, closed=closed, safe_distance=d, gain=gain)
                     )
                 within = d + ahead
                 top.append(

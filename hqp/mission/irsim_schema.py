@@ -72,7 +72,8 @@ class IrsimMissionSpec(Spec):
     tasks: dict | None = Field(
         None,
         description="a team mission's tasks (TaskSpec), on the world's robots by their IR-SIM names (robot_0, ...) "
-        "and its circles by theirs (obstacle_1, ...; a safe distance is from the centre); needs a supervisor",
+        "and its obstacles by theirs (obstacle_1, ...; a circle's safe distance is from its centre, a polygon's or a "
+        "line's from its edges); needs a supervisor",
     )
     supervisor: dict | None = Field(None, description="with tasks: a team mission's supervisor (SupervisorSpec)")
     outputs: OutputSpec = Field(default_factory=OutputSpec)
@@ -92,7 +93,8 @@ class IrsimTeamMissionSpec(MissionSpec):
 
     ``team`` holds the world's robots (names, poses, one template: the body-velocity
     point ``controller.offset`` ahead, the world's velocity range), ``world.obstacles``
-    its circles, ``simulation.dt`` its step; ``irsim`` is the file as written.
+    its obstacles (circles as points, polygons and lines by their vertices),
+    ``simulation.dt`` its step; ``irsim`` is the file as written.
     """
 
     irsim: IrsimMissionSpec = Field(description="the IR-SIM mission file this was made from")

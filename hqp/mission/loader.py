@@ -283,9 +283,10 @@ def warnings_of(mission: MissionSpec) -> list[str]:
         return []  # the world's robots and obstacles are IR-SIM's to check
     safe = safe_distances(mission)
     obstacles = [(k, o) for k, o in enumerate(mission.world.obstacles) if o.name in safe]
+    points = [(k, o) for k, o in obstacles if not o.is_shape]  # the circles' overlap: point obstacles
     out = []
-    for a, (i, p) in enumerate(obstacles):
-        for j, q in obstacles[a + 1 :]:
+    for a, (i, p) in enumerate(points):
+        for j, q in points[a + 1 :]:
             gap = math.dist(p.center, q.center)
             if gap < safe[p.name] + safe[q.name]:
                 out.append(
@@ -300,7 +301,7 @@ def warnings_of(mission: MissionSpec) -> list[str]:
         starts = [(key.format(i), f"robot {name!r}", pose[:2]) for i, (name, pose) in enumerate(mission.team.members())]
     for where, who, xy in starts:
         for k, o in obstacles:
-            d = math.dist(xy, o.center)
+            d = float(o.distances(xy))
             if d < safe[o.name]:
                 out.append(
                     f"{where}: {who} starts {100 * d:.1f} cm from {o.name!r} (world.obstacles[{k}]), inside "
@@ -593,7 +594,6 @@ def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str
         msg = f"a mission with tasks takes one velocity range for every robot, the world's have {sorted(limits)}"
         raise MissionError(file, [_from_override(Problem(_path(where), _line(root, where), msg), changed)])
     ((v_max, omega_max),) = limits
-    circles = [o for o in obstacles if o["shape"] == "circle"]  # point obstacles for the tasks; polygons are not
     team_data = {
         "name": own.name,
         "description": own.description,
@@ -607,7 +607,7 @@ def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str
             },
             "robots": [{"name": r["name"], "pose": r["pose"]} for r in robots],
         },
-        "world": {"obstacles": [{"name": o["name"], "center": o["center"]} for o in circles]},
+        "world": {"obstacles": [_world_obstacle(o) for o in obstacles]},
         "simulation": {"dt": step_time, "duration": own.simulation.duration, "seed": own.simulation.seed},
         **{key: data[key] for key in _TEAM_SECTIONS if key in data},
         "outputs": data.get("outputs", {}),
@@ -617,9 +617,9 @@ def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str
     refs = _cross_references(mission)
     if refs:
         # the team and the obstacles are the world's: say so, with their names
-        circle_names = ", ".join(o["name"] for o in circles) or "none"
+        obstacle_names = ", ".join(o["name"] for o in obstacles) or "none"
         theirs = {
-            "in world.obstacles": f"among the IR-SIM world's circles ({circle_names})",
+            "in world.obstacles": f"among the IR-SIM world's obstacles ({obstacle_names})",
             "in the team": f"among the IR-SIM world's robots ({', '.join(r['name'] for r in robots)})",
         }
         problems = []
@@ -629,6 +629,13 @@ def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str
             problems.append(_from_override(Problem(_path(loc), _line(root, loc), msg), changed))
         raise MissionError(file, problems[:MAX_PROBLEMS])
     return mission
+
+
+def _world_obstacle(o: dict) -> dict:
+    """An IR-SIM obstacle as a world.obstacles entry: a circle at its centre, a shape by its vertices."""
+    if "vertices" in o:
+        return {"name": o["name"], "vertices": o["vertices"], "closed": o["closed"]}
+    return {"name": o["name"], "center": o["center"]}
 
 
 def _other(key: str) -> str:

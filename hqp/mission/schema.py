@@ -9,10 +9,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Union
 
+import numpy as np
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from ..sim.robot_models import ROBOT_MODELS
 from ..solver import METHODS
+from ..tasks.shapes import signed_distance
 from ..tasks.team import pattern
 from .fields import NonNegative, Positive, Real, Spec, Vec2
 from .task_types import TASK_TYPES
@@ -126,10 +128,52 @@ class TeamSpec(Spec):
 
 # -- world --------------------------------------------------------------------------------------
 class ObstacleSpec(Spec):
-    """A point obstacle (the tasks keep a safe distance from its centre)."""
+    """An obstacle: a point (its tasks keep their distance from its centre), or a polygon or polyline (its edges)."""
 
     name: str = Field(description="name the tasks refer to")
-    center: Vec2 = Field(description="position [m]")
+    center: Vec2 | None = Field(None, description="a point obstacle's position [m]")
+    vertices: list[Vec2] | None = Field(
+        None, description="or a polygon's vertices (3 or more), or a polyline's (closed: false; 2 vertices: a wall) [m]"
+    )
+    closed: bool | None = Field(
+        None, description="vertices: a polygon, the last joined to the first (default: 3 or more)"
+    )
+
+    @model_validator(mode="after")
+    def _point_or_shape(self) -> ObstacleSpec:
+        if (self.center is None) == (self.vertices is None):
+            raise ValueError("expected exactly one of center (a point) and vertices (a polygon or a polyline)")
+        if self.vertices is None:
+            if self.closed is not None:
+                raise ValueError("closed applies to vertices, not to a point obstacle")
+            return self
+        closed = len(self.vertices) >= 3 if self.closed is None else self.closed
+        if len(self.vertices) < (3 if closed else 2):
+            kind = "a closed polygon needs 3" if closed else "a polyline needs 2"
+            raise ValueError(f"{kind} vertices or more, found {len(self.vertices)}")
+        return self
+
+    @property
+    def is_shape(self) -> bool:
+        """A polygon or a polyline (its tasks keep their distance from its edges)."""
+        return self.vertices is not None
+
+    @property
+    def is_closed(self) -> bool:
+        """A polygon (closed) rather than a polyline."""
+        return len(self.vertices or ()) >= 3 if self.closed is None else self.closed
+
+    def distances(self, points: object) -> np.ndarray:
+        """Each of ``points`` (..., 2) [m] from the obstacle [m]: from the centre, or signed from the edges.
+
+        Negative inside a polygon (:func:`hqp.tasks.shapes.signed_distance`).
+        """
+        p = np.asarray(points, dtype=np.float64)
+        if not self.is_shape:
+            return np.linalg.norm(p - np.asarray(self.center, dtype=np.float64), axis=-1)
+        v = np.asarray(self.vertices, dtype=np.float64)
+        flat = [signed_distance(q, v, self.is_closed)[0] for q in p.reshape(-1, 2)]
+        return np.array(flat).reshape(p.shape[:-1])
 
 
 class FieldSpec(Spec):

@@ -33,7 +33,16 @@ from ..linalg import pinv_solve
 from ..methods.closed_form import saturate
 from ..solution import Recovery
 from ..solver import HierarchySolver
-from ..tasks import EachRobot, Formation, ObstacleAvoidance, PointState, RobotAvoidance, Task, TeamState
+from ..tasks import (
+    EachRobot,
+    Formation,
+    ObstacleAvoidance,
+    PointState,
+    RobotAvoidance,
+    ShapeAvoidance,
+    Task,
+    TeamState,
+)
 
 Array = NDArray[np.float64]
 
@@ -68,11 +77,12 @@ def _fulfilled(task: Task, point: PointState | TeamState, tolerance: float) -> b
     whose every robot is within the tolerance of its place (else formation, never
     fulfilled, would subsume the barycenter for good); the other tasks never are.
     """
-    if isinstance(task, ObstacleAvoidance):
-        return float(np.hypot(*(point.position - task.center))) >= task.safe_distance - tolerance
-    if isinstance(task, EachRobot) and isinstance(task.task, ObstacleAvoidance):
-        p = point.positions[task.members(point)]
-        return bool(np.all(np.linalg.norm(p - task.task.center, axis=1) >= task.task.safe_distance - tolerance))
+    if isinstance(task, (ObstacleAvoidance, ShapeAvoidance)):  # sigma: the distance (to the centre, the edges)
+        return task.signal_value(point) >= task.safe_distance - tolerance
+    if isinstance(task, EachRobot) and isinstance(task.task, (ObstacleAvoidance, ShapeAvoidance)):
+        inner = task.task
+        members = task.members(point)
+        return all(inner.signal_value(point.robot(int(i))) >= inner.safe_distance - tolerance for i in members)
     if isinstance(task, RobotAvoidance):
         _, distances, _ = task.pairs(point)
         return bool(np.all(distances >= task.safe_distance - tolerance))

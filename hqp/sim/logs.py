@@ -11,7 +11,8 @@ JSON-encoded channels, one message per control step at its simulated time
 * ``/supervisor`` — ``hqp.Supervisor``: the state and the active tasks, highest first;
 * ``/ball/pose`` — ``foxglove.PoseInFrame``, when the mission has a ball;
 * ``/scene`` — ``foxglove.SceneUpdate`` once at :math:`t = 0`: every obstacle's
-  safety and detection circles as flat cylinders, the goals as spheres.
+  safety and detection circles as flat cylinders, the polygon obstacles as lines, the goals as
+  spheres.
 
 The Foxglove panels recognise the ``foxglove.*`` schemas by name; the schemas
 written here are JSON Schemas of their fields (after Foxglove's documentation).
@@ -62,6 +63,19 @@ SCHEMAS = {
                 frame_locked={"type": "boolean"},
                 cylinders={"type": "array", "items": _object(pose=_POSE, size=_VECTOR3, color=_COLOR)},
                 spheres={"type": "array", "items": _object(pose=_POSE, size=_VECTOR3, color=_COLOR)},
+                lines={
+                    "type": "array",
+                    "items": _object(
+                        type={"type": "integer"},
+                        pose=_POSE,
+                        thickness={"type": "number"},
+                        scale_invariant={"type": "boolean"},
+                        points={"type": "array", "items": _VECTOR3},
+                        color=_COLOR,
+                        colors={"type": "array"},
+                        indices={"type": "array"},
+                    ),
+                },
             ),
         },
     ),
@@ -72,6 +86,7 @@ SCHEMAS = {
 
 RED, ORANGE = {"r": 0.9, "g": 0.2, "b": 0.2, "a": 0.5}, {"r": 0.9, "g": 0.6, "b": 0.2, "a": 0.2}
 GREEN = {"r": 0.1, "g": 0.7, "b": 0.1, "a": 1.0}
+GREY = {"r": 0.3, "g": 0.3, "b": 0.3, "a": 1.0}
 
 
 def _time(t: float) -> dict:
@@ -88,7 +103,7 @@ def _pose(x: float, y: float, theta: float = 0.0) -> dict:
 
 
 def _scene(mission: MissionSpec) -> dict:
-    """The obstacles' circles (1 mm high cylinders) and the fixed goals (spheres)."""
+    """The obstacles' circles (1 mm high cylinders), the polygon obstacles (lines) and the fixed goals (spheres)."""
     entities = []
     colors = {"k-": RED, "k:": ORANGE}  # safety and detection circles
     for name, spec in mission.tasks.items():
@@ -114,6 +129,30 @@ def _scene(mission: MissionSpec) -> dict:
                     "frame_locked": False,
                     "cylinders": cylinders,
                     "spheres": spheres,
+                }
+            )
+    for o in mission.world.obstacles:  # polygons and polylines as themselves (LINE_LOOP 1, LINE_STRIP 0)
+        if o.is_shape:
+            line = {
+                "type": 1 if o.is_closed else 0,
+                "pose": _pose(0.0, 0.0),
+                "thickness": 0.005,
+                "scale_invariant": False,
+                "points": [{"x": float(x), "y": float(y), "z": 0.0} for x, y in o.vertices],
+                "color": GREY,
+                "colors": [],
+                "indices": [],
+            }
+            entities.append(
+                {
+                    "timestamp": _time(0.0),
+                    "frame_id": "world",
+                    "id": f"obstacle:{o.name}",
+                    "lifetime": _time(0.0),
+                    "frame_locked": False,
+                    "cylinders": [],
+                    "spheres": [],
+                    "lines": [line],
                 }
             )
     return {"deletions": [], "entities": entities}

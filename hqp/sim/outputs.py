@@ -161,7 +161,7 @@ def _results(mission: MissionSpec, trace: Trace) -> dict:
         target = target_of(mission, goal_tasks[0], scene)
         err = float(np.hypot(*(points[-1] - target)))
         result.update(goal_task=goal_tasks[0], final_error=err, goal_reached=err <= mission.outputs.goal_tolerance)
-    clearance = {o.name: float(np.min(np.hypot(*(points - np.asarray(o.center)).T))) for o in mission.world.obstacles}
+    clearance = {o.name: float(np.min(o.distances(points))) for o in mission.world.obstacles}
     if clearance:
         result["min_clearance"] = clearance
         safe = safe_distances(mission)
@@ -216,6 +216,13 @@ def _obstacles(ax, mission: MissionSpec) -> None:
         for center, radius, style in spec.circles(mission):
             ax.plot(100 * center[0], 100 * center[1], "kx", label=once("obstacle"))
             _circle(ax, center, radius, style, label=once(_CIRCLE_LABELS.get(style, "obstacle circle")))
+    for o in mission.world.obstacles:  # polygons and polylines as themselves
+        if o.is_shape:
+            v = 100 * np.asarray(o.vertices, dtype=np.float64)
+            if o.is_closed:
+                ax.fill(v[:, 0], v[:, 1], color="0.8", ec="k", lw=0.8, label=once("obstacle"))
+            else:
+                ax.plot(v[:, 0], v[:, 1], "k-", lw=2.0, label=once("obstacle"))
 
 
 def _world(ax, mission: MissionSpec) -> None:

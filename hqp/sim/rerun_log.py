@@ -11,7 +11,7 @@ start), in metres and the world's frame, one row per control step:
   fastest robot's ``|v|`` and ``|omega|``);
 * ``supervisor`` — a ``TextLog`` line whenever the state or the active tasks change;
 * static: ``world/path`` (the whole path, ``LineStrips2D``; a team's a strip per
-  robot), ``world/obstacles`` (each task's safety and detection circles) and
+  robot), ``world/obstacles`` (each task's safety and detection circles, the polygon obstacles) and
   ``world/goals`` (the fixed goals).
 """
 
@@ -48,6 +48,11 @@ def write_rerun(mission: MissionSpec, trace, path: Path) -> None:
         for center, radius, style in spec.circles(mission):
             circles.append(_circle(center, radius))
             styles.append((220, 50, 50) if style == "k-" else (230, 150, 50))
+    for o in mission.world.obstacles:  # polygons and polylines as themselves
+        if o.is_shape:
+            v = np.asarray(o.vertices, dtype=np.float64)
+            circles.append(np.vstack((v, v[:1])) if o.is_closed else v)
+            styles.append((90, 90, 90))
     if circles:
         rec.log("world/obstacles", rr.LineStrips2D(circles, colors=styles), static=True)
     goals = [g for g in (fixed_goal(spec, mission) for spec in mission.tasks.values()) if g is not None]

@@ -92,7 +92,7 @@ def series(mission: MissionSpec, trace: TeamTrace) -> dict[str, Array]:
     margin = np.full(T, np.nan)
     for o in mission.world.obstacles:
         if o.name in safe:
-            dist = np.linalg.norm(points - np.asarray(o.center), axis=2).min(axis=1)
+            dist = o.distances(points).min(axis=1)
             margin = np.fmin(margin, dist - safe[o.name])
     return {"formation": form, "goal": goal, "robots": closest, "obstacle_margin": margin}
 
@@ -110,9 +110,7 @@ def team_results(mission: MissionSpec, trace: TeamTrace) -> dict:
     if f is not None:
         result.update(formation_task=f, formation_error=formation_error(mission, f, points[-1]))
     if mission.world.obstacles:
-        clearance = {
-            o.name: float(np.linalg.norm(points - np.asarray(o.center), axis=2).min()) for o in mission.world.obstacles
-        }
+        clearance = {o.name: float(o.distances(points).min()) for o in mission.world.obstacles}
         safe = safe_distances(mission)
         result["min_clearance"] = clearance
         result["inside_safe_distance"] = {

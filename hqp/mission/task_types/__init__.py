@@ -86,6 +86,11 @@ def register(cls: type[TaskType]) -> type[TaskType]:
     return cls
 
 
+def obstacle_spec(mission: MissionSpec, obstacle: str):
+    """The world.obstacles entry named ``obstacle`` (a point or a shape)."""
+    return next(o for o in mission.world.obstacles if o.name == obstacle)
+
+
 def obstacle_center(mission: MissionSpec, obstacle: str, ball: Array | None) -> Array:
     """Where an obstacle named in a task is [m]: one of world.obstacles, or the ball."""
     if obstacle == "ball":

@@ -6,9 +6,9 @@ from typing import Literal
 
 from pydantic import Field
 
-from ...tasks import ObstacleAvoidance
+from ...tasks import ObstacleAvoidance, ShapeAvoidance
 from ..fields import Positive
-from . import TaskType, obstacle_center, register
+from . import TaskType, obstacle_center, obstacle_spec, register
 
 
 class ObstacleReference:
@@ -26,9 +26,16 @@ class ObstacleReference:
         if self.obstacle == "ball":  # type: ignore[attr-defined]
             task.center = obstacle_center(mission, "ball", ball)
 
-    def circles(self, mission):
+    def shape(self, mission):
+        """The named obstacle when it is a polygon or a polyline, else ``None`` (a point, the ball)."""
         if self.obstacle == "ball":  # type: ignore[attr-defined]
-            return []
+            return None
+        o = obstacle_spec(mission, self.obstacle)  # type: ignore[attr-defined]
+        return o if o.is_shape else None
+
+    def circles(self, mission):
+        if self.obstacle == "ball" or self.shape(mission) is not None:  # type: ignore[attr-defined]
+            return []  # a shape is drawn as itself (its world entry)
         center = obstacle_center(mission, self.obstacle, None)  # type: ignore[attr-defined]
         return [(center, radius, style) for radius, style in self.drawn_radii()]
 
@@ -56,6 +63,16 @@ class ObstacleAvoidanceSpec(ObstacleReference, TaskType):
         return out
 
     def build(self, mission, *, name, gain):
+        shape = self.shape(mission)
+        if shape is not None:  # a polygon or a polyline: the distance to its edges
+            return ShapeAvoidance(
+                vertices=shape.vertices,
+                closed=shape.is_closed,
+                safe_distance=self.safe_distance,
+                detection_distance=self.detection_distance,
+                gain=gain or self.gain,
+                name=name,
+            )
         return ObstacleAvoidance(
             center=obstacle_center(mission, self.obstacle, None),
             safe_distance=self.safe_distance,

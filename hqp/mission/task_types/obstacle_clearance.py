@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from ...tasks import Activation, ObstacleClearance
+from ...tasks import Activation, ObstacleClearance, ShapeClearance
 from ..fields import Positive
 from . import TaskType, obstacle_center, register
 from .obstacle_avoidance import ObstacleReference, _obstacle_exists
@@ -41,6 +41,16 @@ class ObstacleClearanceSpec(ObstacleReference, TaskType):
 
     def build(self, mission, *, name, gain):
         within = self.detection_distance
+        shape = self.shape(mission)
+        if shape is not None:  # a polygon or a polyline: the distance to its edges
+            return ShapeClearance(
+                vertices=shape.vertices,
+                closed=shape.is_closed,
+                safe_distance=self.safe_distance,
+                gain=gain or self.gain,
+                name=name,
+                activation=None if within is None else Activation(within=within),
+            )
         return ObstacleClearance(
             center=obstacle_center(mission, self.obstacle, None),
             safe_distance=self.safe_distance,
