@@ -229,8 +229,8 @@ def test_bad_irsim_missions_with_tasks_are_named(tmp_path):
     assert "no robot named 'r1' among the IR-SIM world's robots (robot_0, robot_1, robot_2, robot_3)" in msg
     msg = problems(text.replace("  offset: 0.05", "  offset: 0.05\n  gain: 3.0"))
     assert "controller.gain: applies to the built-in hierarchy; with tasks only controller.offset does" in msg
-    msg = problems(text.replace("world: irsim/platoon.yaml", "world: irsim/obstacles.yaml"))
-    assert "simulation.world: a mission with tasks drives a team: the world needs 2 robots or more, it has 1" in msg
+    msg = problems(text.replace("world: irsim/platoon.yaml", "world: irsim/obstacles.yaml"))  # one robot
+    assert "tasks.square.offsets: expected 1 offsets, one per robot of the team, found 4" in msg
     cut = text.index("supervisor:")
     assert "supervisor: missing key" in problems(text[:cut] + text[text.index("outputs:") :])
     msg = problems(text.replace("method: hqp", "method: nsb"))
@@ -270,3 +270,31 @@ def test_a_mission_task_keeps_the_team_off_a_polygon_of_the_world(tmp_path):
     least = shapely.distance(shapely.points(points), shapely.Polygon(square)).min()
     assert least >= 0.30 - 0.01  # the task's safe distance from the square's edges, by shapely
     assert summary["min_clearance"]["obstacle_4"] == pytest.approx(least, abs=1e-9)  # hqp's own measure agrees
+
+
+def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a_square(tmp_path):
+    """missions/irsim_solo.yaml: the world's circle by its centre, its square (a polygon) by its edges."""
+    import csv
+    import json
+
+    import shapely
+    from click.testing import CliRunner
+
+    from hqp.cli import main
+
+    res = CliRunner().invoke(main, ["run", str(WORLDS.parent / "irsim_solo.yaml"), "--out", str(tmp_path), "--quiet"])
+    assert res.exit_code == 0, res.output
+    result = json.loads((tmp_path / "summary.json").read_text())["result"]
+    assert result["arrived"] == 1
+    assert result["collisions"] == 0
+    env = irsim.make(str(WORLDS / "obstacles.yaml"), headless=True, display=False)
+    circle, square = env.obstacle_list
+    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
+    pose = np.array([[float(r["x"]), float(r["y"]), float(r["theta"])] for r in rows])
+    ahead = pose[:, :2] + 0.05 * np.column_stack((np.cos(pose[:, 2]), np.sin(pose[:, 2])))  # the controlled point
+    point = shapely.points(ahead)
+    to_circle = shapely.distance(point, shapely.Point(circle.state.ravel()[:2])).min()
+    to_square = shapely.distance(point, shapely.Polygon(np.asarray(square.vertices).T)).min()
+    assert to_circle >= 0.80 - 0.01  # from the centre
+    assert to_square >= 0.30 - 0.01  # from the edges
+    np.testing.assert_allclose(ahead[-1], [9.05, 5.0], atol=0.01)  # move_to_goal's target

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from .fields import NonNegative, Positive, Spec
-from .schema import MissionSpec, OutputSpec
+from .schema import MAX_ROBOTS, MissionSpec, OutputSpec, TeamSpec
 
 
 class IrsimSimulationSpec(Spec):
@@ -88,6 +88,16 @@ class IrsimMissionSpec(Spec):
         return None
 
 
+class IrsimTeamSpec(TeamSpec):
+    """The world's robots as a team: one robot is a team too (a file's team needs two)."""
+
+    @model_validator(mode="after")
+    def _one_way(self) -> IrsimTeamSpec:  # replaces TeamSpec's check of the same name
+        if self.robots is None or not 1 <= len(self.robots) <= MAX_ROBOTS:
+            raise ValueError(f"expected 1 to {MAX_ROBOTS} robots in the world")
+        return self
+
+
 class IrsimTeamMissionSpec(MissionSpec):
     """An IR-SIM mission with tasks: the team mission the loader makes of the file and the world.
 
@@ -97,4 +107,5 @@ class IrsimTeamMissionSpec(MissionSpec):
     ``simulation.dt`` its step; ``irsim`` is the file as written.
     """
 
+    team: IrsimTeamSpec = Field(description="the world's robots")  # type: ignore[assignment]
     irsim: IrsimMissionSpec = Field(description="the IR-SIM mission file this was made from")

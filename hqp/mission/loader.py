@@ -586,8 +586,8 @@ def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str
     own = _irsim_world(own, root, file, changed)
     robots, obstacles, step_time = _irsim_contents(own, root, file)
     where = ("simulation", "world")
-    if len(robots) < 2:
-        msg = f"a mission with tasks drives a team: the world needs 2 robots or more, it has {len(robots)}"
+    if not robots:
+        msg = "a mission with tasks drives the world's robots: the world has none"
         raise MissionError(file, [_from_override(Problem(_path(where), _line(root, where), msg), changed)])
     limits = {(r["v_max"], r["omega_max"]) for r in robots}
     if len(limits) > 1:

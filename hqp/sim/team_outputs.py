@@ -116,12 +116,13 @@ def team_results(mission: MissionSpec, trace: TeamTrace) -> dict:
         result["inside_safe_distance"] = {
             name: safe[name] - c for name, c in clearance.items() if name in safe and c < safe[name] - 1e-4
         }
-    closest = min(float(pdist(p).min()) for p in points)
-    result["min_robot_distance"] = closest
-    d = robot_distance(mission)
-    if d is not None:
-        result["robot_safe_distance"] = d
-        result["inside_robot_distance"] = d - closest if closest < d - 1e-4 else 0.0
+    if points.shape[1] > 1:  # one robot (an IR-SIM world's) has no closest pair
+        closest = min(float(pdist(p).min()) for p in points)
+        result["min_robot_distance"] = closest
+        d = robot_distance(mission)
+        if d is not None:
+            result["robot_safe_distance"] = d
+            result["inside_robot_distance"] = d - closest if closest < d - 1e-4 else 0.0
     # the team's saturation (holonomic points): how often u was scaled to keep the fastest robot at v_max
     result["saturated_steps"] = len(trace.saturated)
     result["min_saturation_scale"] = min((s for _, s in trace.saturated), default=1.0)
@@ -156,13 +157,15 @@ def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
     for i in range(points.shape[1]):  # a colour per robot, from the first (dark) to the last
         ax.plot(100 * points[:, i, 0], 100 * points[:, i, 1], "-", color=colours[i], lw=0.5 if many else 1.0)
     moments = _snapshots(trace)
-    label = f"team every {trace.t[moments[1]]:.0f} s" if len(moments) > 1 else "team"
+    who = "team" if points.shape[1] > 1 else "robot"
+    label = f"{who} every {trace.t[moments[1]]:.0f} s" if len(moments) > 1 else who
     for k in moments:
         keeps = _first_of(mission, trace.state[k], ("formation",)) is not None
         _draw_team(ax, mission, points[k], keeps, label)
         label = None
-    bary = points.mean(axis=1)
-    ax.plot(100 * bary[:, 0], 100 * bary[:, 1], "k--", lw=0.8, label="barycenter")
+    if points.shape[1] > 1:  # one robot (an IR-SIM world's) is its own barycenter
+        bary = points.mean(axis=1)
+        ax.plot(100 * bary[:, 0], 100 * bary[:, 1], "k--", lw=0.8, label="barycenter")
     for name in trace.goals[0] if trace.goals else {}:
         path = np.array([g[name] for g in trace.goals])
         ax.plot(100 * path[:, 0], 100 * path[:, 1], "g:", lw=1.2, label=f"{name} goal (moving)")
@@ -202,10 +205,11 @@ def make_figure(mission: MissionSpec, traces: dict[str, TeamTrace]):
             twin.plot(t, 100 * s["goal"], "C1", label="goal error")
             twin.set_ylabel("goal error [cm]", color="C1")
         ax = fig.add_subplot(grid[2, j])
-        if d_robot is not None:
-            ax.plot(t, 100 * (s["robots"] - d_robot), label=f"closest robots − {100 * d_robot:g} cm")
-        else:
-            ax.plot(t, 100 * s["robots"], label="closest robots")
+        if not np.all(np.isnan(s["robots"])):  # one robot has no pair
+            if d_robot is not None:
+                ax.plot(t, 100 * (s["robots"] - d_robot), label=f"closest robots − {100 * d_robot:g} cm")
+            else:
+                ax.plot(t, 100 * s["robots"], label="closest robots")
         if not np.all(np.isnan(s["obstacle_margin"])):
             ax.plot(t, 100 * s["obstacle_margin"], label="closest obstacle − its safe distance")
         ax.axhline(0.0, color="k", lw=0.6, ls="--")
