@@ -13,8 +13,28 @@ irsim = pytest.importorskip("irsim", reason="needs the irsim extra: pip install 
 WORLDS = Path(__file__).resolve().parent.parent / "missions" / "irsim"
 
 
-def run(world: Path, steps: int, **options):
-    env = irsim.make(str(world), headless=True, display=False)
+@pytest.fixture
+def make_env():
+    """``irsim.make``, each environment ended after the test.
+
+    IR-SIM removes an environment's logger sinks in ``end()``, or else in a finalizer when
+    the environment is collected; a finalizer run inside a later ``irsim.make`` (loguru's
+    ``add`` holds its lock) deadlocks.
+    """
+    made = []
+
+    def make(world) -> object:
+        env = irsim.make(str(world), headless=True, display=False)
+        made.append(env)
+        return env
+
+    yield make
+    for env in made:
+        env.end(0)
+
+
+def run(make_env, world: Path, steps: int, **options):
+    env = make_env(world)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         controller = bridge.IrsimController.from_env(env, **options)
@@ -39,8 +59,8 @@ def run(world: Path, steps: int, **options):
     return env, controller, least, collided, caught
 
 
-def test_twenty_robots_swap_across_the_circle_without_a_collision():
-    env, _, least, collided, _ = run(WORLDS / "swap.yaml", 400)
+def test_twenty_robots_swap_across_the_circle_without_a_collision(make_env):
+    env, _, least, collided, _ = run(make_env, WORLDS / "swap.yaml", 400)
     assert all(r.arrive for r in env.robot_list)  # IR-SIM's own arrival flags
     assert not collided  # IR-SIM's own collision flags
     assert least >= 2 * 0.2  # the bodies never touched (centres, 0.2 m discs)
@@ -48,11 +68,11 @@ def test_twenty_robots_swap_across_the_circle_without_a_collision():
 
 @pytest.mark.parametrize("method", ["hqp", "nsb"])
 @pytest.mark.parametrize("sensing", ["world", "lidar"])
-def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing, method):
+def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing, method, make_env):
     # world: the obstacles as IR-SIM lists them; lidar: known only from the robot's scan
     import shapely  # the distances, apart from hqp's
 
-    env, controller, _, collided, caught = run(WORLDS / "obstacles.yaml", 300, sensing=sensing, method=method)
+    env, controller, _, collided, caught = run(make_env, WORLDS / "obstacles.yaml", 300, sensing=sensing, method=method)
     assert env.robot_list[0].arrive
     assert not collided
     assert not caught  # no warning: both shapes are handled exactly
@@ -66,10 +86,10 @@ def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing, method):
 
 
 @pytest.mark.parametrize("method", ["hqp", "nsb"])
-def test_alone_the_point_ahead_goes_for_its_goal_within_the_robot_s_range(method):
+def test_alone_the_point_ahead_goes_for_its_goal_within_the_robot_s_range(method, make_env):
     """Out of every obstacle's reach: nsb moves the point ahead along gain (target - point), scaled into the
     robot's range; hqp gives the (v, w) of that range whose point velocity is nearest to it (a grid search)."""
-    env = irsim.make(str(WORLDS / "obstacles.yaml"), headless=True, display=False)
+    env = make_env(WORLDS / "obstacles.yaml")
     robot = env.robot_list[0]
     controller = bridge.IrsimController.from_env(env, method=method, offset=0.05, goal_gain=1.0)
     x, y, th = 1.0, 5.0, 0.4  # the robot's pose, turned away from the goal, the circle 3 m off
@@ -93,8 +113,8 @@ def test_alone_the_point_ahead_goes_for_its_goal_within_the_robot_s_range(method
         assert np.linalg.norm(velocity - wanted) <= miss.min() + 1e-6
 
 
-def test_bad_options_are_named():
-    env = irsim.make(str(WORLDS / "swap.yaml"), headless=True, display=False)
+def test_bad_options_are_named(make_env):
+    env = make_env(WORLDS / "swap.yaml")
     with pytest.raises(bridge.InputError, match="offset > 0"):
         bridge.IrsimController.from_env(env, offset=0.0)
     with pytest.raises(bridge.InputError, match="no robot"):
@@ -131,7 +151,7 @@ def test_hqp_run_of_the_swap_mission_ends_with_every_robot_arrived_and_no_collis
 
 @pytest.mark.parametrize("method", ["hqp", "strict", "nsb"])
 @pytest.mark.parametrize("sensing", ["world", "lidar"])
-def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp_path, sensing, method):
+def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp_path, sensing, method, make_env):
     import json
 
     from click.testing import CliRunner
@@ -151,7 +171,7 @@ def test_the_obstacle_mission_arrives_from_the_world_list_and_from_the_lidar(tmp
 
     import shapely
 
-    env = irsim.make(str(WORLDS / "obstacles.yaml"), headless=True, display=False)
+    env = make_env(WORLDS / "obstacles.yaml")
     circle, square = env.obstacle_list
     disc = shapely.Point(circle.state.ravel()[:2]).buffer(circle.radius, quad_segs=256)
     box = shapely.Polygon(np.asarray(square.vertices).T)
@@ -179,7 +199,7 @@ def test_bad_irsim_missions_exit_2_with_the_key_named(tmp_path):
     assert "takes method hqp, nsb or strict" in res.output
 
 
-def test_a_mission_s_own_tasks_drive_the_world_s_robots(tmp_path):
+def test_a_mission_s_own_tasks_drive_the_world_s_robots(tmp_path, make_env):
     """missions/irsim_platoon.yaml: a square past a rock, barycenter to its goal, on IR-SIM's four robots.
 
     The distances are recomputed from the trajectory (the points 5 cm ahead of the centres) and
@@ -202,7 +222,7 @@ def test_a_mission_s_own_tasks_drive_the_world_s_robots(tmp_path):
     steps = len(rows) // 4
     pose = np.array([[float(r["x"]), float(r["y"]), float(r["theta"])] for r in rows]).reshape(steps, 4, 3)
     point = pose[..., :2] + 0.05 * np.stack((np.cos(pose[..., 2]), np.sin(pose[..., 2])), axis=-1)
-    env = irsim.make(str(WORLDS / "platoon.yaml"), headless=True, display=False)
+    env = make_env(WORLDS / "platoon.yaml")
     rock = env.obstacle_list[0]
     assert np.linalg.norm(point - rock.state.ravel()[:2], axis=2).min() >= 0.80 - 0.01  # the rock's safe distance
     gaps = np.linalg.norm(point[:, :, None] - point[:, None], axis=3) + 9 * np.eye(4)
@@ -272,7 +292,7 @@ def test_a_mission_task_keeps_the_team_off_a_polygon_of_the_world(tmp_path):
     assert summary["min_clearance"]["obstacle_4"] == pytest.approx(least, abs=1e-9)  # hqp's own measure agrees
 
 
-def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a_square(tmp_path):
+def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a_square(tmp_path, make_env):
     """missions/irsim_solo.yaml: the world's circle by its centre, its square (a polygon) by its edges."""
     import csv
     import json
@@ -287,7 +307,7 @@ def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a
     result = json.loads((tmp_path / "summary.json").read_text())["result"]
     assert result["arrived"] == 1
     assert result["collisions"] == 0
-    env = irsim.make(str(WORLDS / "obstacles.yaml"), headless=True, display=False)
+    env = make_env(WORLDS / "obstacles.yaml")
     circle, square = env.obstacle_list
     rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
     pose = np.array([[float(r["x"]), float(r["y"]), float(r["theta"])] for r in rows])
@@ -298,3 +318,45 @@ def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a
     assert to_circle >= 0.80 - 0.01  # from the centre
     assert to_square >= 0.30 - 0.01  # from the edges
     np.testing.assert_allclose(ahead[-1], [9.05, 5.0], atol=0.01)  # move_to_goal's target
+
+
+@pytest.mark.parametrize(("kind", "method"), [("lidar_clearance", "hqp"), ("lidar_avoidance", "nsb")])
+def test_a_mission_task_keeps_the_robot_off_what_its_lidar_returns(tmp_path, kind, method, make_env):
+    """missions/irsim_solo_lidar.yaml: no obstacle list, only the scan; 0.30 m from the shapes' surfaces."""
+    import csv
+    import json
+
+    import shapely
+    from click.testing import CliRunner
+
+    from hqp.cli import main
+
+    mission = str(WORLDS.parent / "irsim_solo_lidar.yaml")
+    sets = ["--set", f"tasks.sensed.type={kind}", "--set", f"coordination.method={method}"]
+    res = CliRunner().invoke(main, ["run", mission, "--out", str(tmp_path), "--quiet", *sets])
+    assert res.exit_code == 0, res.output
+    result = json.loads((tmp_path / "summary.json").read_text())["result"]
+    assert result["arrived"] == 1
+    assert result["collisions"] == 0
+    env = make_env(WORLDS / "obstacles.yaml")
+    circle, square = env.obstacle_list
+    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
+    pose = np.array([[float(r["x"]), float(r["y"]), float(r["theta"])] for r in rows])
+    ahead = shapely.points(pose[:, :2] + 0.05 * np.column_stack((np.cos(pose[:, 2]), np.sin(pose[:, 2]))))
+    disc = shapely.Point(circle.state.ravel()[:2]).buffer(circle.radius, quad_segs=256)
+    box = shapely.Polygon(np.asarray(square.vertices).T)
+    for shape in (disc, box):  # the returns lie on the surfaces: the task's distance is from them
+        assert shapely.distance(ahead, shape).min() >= 0.30 - 0.01
+
+
+def test_lidar_tasks_need_an_irsim_world_whose_robots_carry_one():
+    from hqp.mission import load_mission
+    from hqp.mission.loader import MissionError
+
+    lidar = "{type: lidar_clearance, safe_distance: 0.1, within: 0.3, gain: 2.0}"
+    with pytest.raises(MissionError, match=r"a LiDAR task needs an IR-SIM world \(simulation.engine: irsim\)"):
+        load_mission(WORLDS.parent / "flock.yaml", [f"tasks.neighbours={lidar}"])
+    with pytest.raises(
+        MissionError, match="no lidar2d sensor in the IR-SIM world on robot_0, robot_1, robot_2, robot_3"
+    ):
+        load_mission(WORLDS.parent / "irsim_platoon.yaml", [f"tasks.neighbours={lidar}"])

@@ -57,8 +57,10 @@ def run(robots: int, method: str, steps: int = 1500) -> dict:
         if all(r.arrive for r in env.robot_list):
             arrived_at = (k + 1) * env.step_time
             break
+    arrived = sum(r.arrive for r in env.robot_list)
+    env.end(0)  # its logger sinks now: collected inside a later irsim.make, they deadlock loguru
     return {
-        "arrived": sum(r.arrive for r in env.robot_list),
+        "arrived": arrived,
         "collided": len(collided),
         "least": least,
         "time": arrived_at,

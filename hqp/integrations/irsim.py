@@ -39,6 +39,7 @@ mission runners). Call it from your own loop::
     controller = IrsimController.from_env(env)
     while not env.done():
         env.step(controller.step(env))
+    env.end(0)  # now: IR-SIM's logger finalizer, run inside a later irsim.make, deadlocks loguru
 """
 
 from __future__ import annotations
@@ -98,6 +99,29 @@ def import_irsim() -> Any:
     return irsim
 
 
+def lidar_points(robot: Any, pose: Array, offset: float, cluster_gap: float = 0.1) -> Array:
+    """The robot's LiDAR returns in the world frame [m], the nearest of each cluster; none without a LiDAR.
+
+    The returns are put in the world's frame (the pose and the sensor's offset), grouped
+    into runs of neighbouring beams ``cluster_gap`` [m] apart, and of each run the return
+    nearest to the controlled point ``offset`` [m] ahead of the centre is kept, ``(k, 2)``.
+    """
+    if getattr(robot, "lidar", None) is None:
+        return np.zeros((0, 2))
+    local = robot.get_lidar_points()  # (2, k) in the sensor's frame, or None: nothing in range
+    if local is None:
+        return np.zeros((0, 2))
+    ox, oy, oth = (float(c) for c in np.asarray(robot.get_lidar_offset(), dtype=np.float64).reshape(-1)[:3])
+    x, y, th = (float(c) for c in pose[:3])
+    c, s = math.cos(th), math.sin(th)
+    sensor = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
+    a = th + oth
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    world = (rot @ np.asarray(local, dtype=np.float64)).T + sensor
+    point = np.array([x + offset * c, y + offset * s])  # the controlled point
+    return PointsClearance.nearest_per_cluster(world, point, cluster_gap)
+
+
 def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
     """What a mission's tasks may use of an IR-SIM world: its robots and its obstacles, as plain data.
 
@@ -117,6 +141,7 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
                 "radius": float(r.radius),
                 "v_max": float(max(-low[0], high[0])),
                 "omega_max": float(max(-low[1], high[1])),
+                "lidar": getattr(r, "lidar", None) is not None,
             }
         )
     obstacles = []
@@ -276,23 +301,6 @@ class IrsimController:
         v = np.asarray(obstacle.vertices, dtype=np.float64)  # IR-SIM: (2, k), in the world's frame
         return v.T if v.shape[0] == 2 else v
 
-    def _sensed(self, robot: Any, pose: Array) -> Array:
-        """The robot's LiDAR returns in the world frame [m], the nearest of each cluster; none without a LiDAR."""
-        if getattr(robot, "lidar", None) is None:
-            return np.zeros((0, 2))
-        local = robot.get_lidar_points()  # (2, k) in the sensor's frame, or None: nothing in range
-        if local is None:
-            return np.zeros((0, 2))
-        ox, oy, oth = (float(c) for c in np.asarray(robot.get_lidar_offset(), dtype=np.float64).reshape(-1)[:3])
-        x, y, th = pose
-        c, s = math.cos(th), math.sin(th)
-        sensor = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
-        a = th + oth
-        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-        world = (rot @ np.asarray(local, dtype=np.float64)).T + sensor
-        point = np.array([x + self.offset * c, y + self.offset * s])  # the controlled point
-        return PointsClearance.nearest_per_cluster(world, point, self.cluster_gap)
-
     def step(self, env: Any = None) -> dict[str, list[float]]:
         """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""
         poses = [np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in self.robots]
@@ -302,7 +310,9 @@ class IrsimController:
             heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
             task.task.goal = _xy(r.goal) + self.offset * heading
         if self.sensing == "lidar":
-            self.scan.points = [self._sensed(r, pose) for r, pose in zip(self.robots, poses)]
+            self.scan.points = [
+                lidar_points(r, pose, self.offset, self.cluster_gap) for r, pose in zip(self.robots, poses)
+            ]
         team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])
         self.solution = self.controller.solve(team)  # its status names an unsettled activation, a saturation
         u = self.solution.u.reshape(-1, 2)

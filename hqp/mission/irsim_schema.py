@@ -108,4 +108,5 @@ class IrsimTeamMissionSpec(MissionSpec):
     """
 
     team: IrsimTeamSpec = Field(description="the world's robots")  # type: ignore[assignment]
+    lidar_robots: list[str] = Field(default_factory=list, description="the robots that carry a lidar2d sensor")
     irsim: IrsimMissionSpec = Field(description="the IR-SIM mission file this was made from")

@@ -608,6 +608,7 @@ def _irsim_team(data: dict, root: yaml.Node | None, file: str, changed: list[str
             "robots": [{"name": r["name"], "pose": r["pose"]} for r in robots],
         },
         "world": {"obstacles": [_world_obstacle(o) for o in obstacles]},
+        "lidar_robots": [r["name"] for r in robots if r["lidar"]],
         "simulation": {"dt": step_time, "duration": own.simulation.duration, "seed": own.simulation.seed},
         **{key: data[key] for key in _TEAM_SECTIONS if key in data},
         "outputs": data.get("outputs", {}),
@@ -656,8 +657,11 @@ def _irsim_contents(
         raise MissionError(file, [Problem(_path(loc), _line(root, loc), why)]) from None
     sim = mission.simulation  # the run's seed: the same robots where the world draws them at random
     env = irsim.make(sim.world, headless=True, display=False, seed=sim.seed, log_level="WARNING")
-    robots, obstacles = world_contents(env)
-    return robots, obstacles, float(env.step_time)
+    try:
+        robots, obstacles = world_contents(env)
+        return robots, obstacles, float(env.step_time)
+    finally:  # now, not when collected: IR-SIM's logger finalizer, run inside a later make, deadlocks in loguru
+        env.end(0)
 
 
 def _from_override(problem: Problem, changed: list[str]) -> Problem:

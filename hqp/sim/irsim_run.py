@@ -127,6 +127,7 @@ class IrsimSimulation:
                 trace.world_step_times.append(time.perf_counter() - tick)
         finally:
             trace.wall_time = time.perf_counter() - start
+            env.end(0)  # its logger's sinks now (collected later, inside another make, they deadlock loguru)
         return trace
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import HQPError
 from ..mission.irsim_schema import IrsimTeamMissionSpec
-from ..tasks import PointState, TeamState
+from ..tasks import PointState, Task, TeamState
 from .irsim_run import IrsimTrace
 from .team import TeamSimulation, goal_at
 
@@ -29,6 +29,14 @@ class IrsimTeamSimulation(TeamSimulation):
     def __init__(self, mission: IrsimTeamMissionSpec, **options) -> None:
         super().__init__(mission, **options)
         self.trace = IrsimTrace(names=self.names)
+        #: per state, its LiDAR tasks (lidar_clearance, lidar_avoidance): the task, its cluster gap, its robots
+        self.scans: dict[str, list[tuple[Task, float, set[int]]]] = {}
+        for state, levels in self.tasks.items():
+            for task in (t for level in levels for t in level):
+                spec = mission.tasks.get(getattr(task, "name", None) or "")
+                if spec is not None and spec.type in ("lidar_clearance", "lidar_avoidance"):
+                    members = set(range(len(self.names)) if spec.robots is None else map(self.names.index, spec.robots))
+                    self.scans.setdefault(state, []).append((task, spec.cluster_gap, members))
 
     def run(
         self,
@@ -36,7 +44,7 @@ class IrsimTeamSimulation(TeamSimulation):
         on_row: Callable[[IrsimTrace], None] | None = None,
     ) -> IrsimTrace:
         """Run the world; ``self.trace`` holds every complete step, also after an exception."""
-        from ..integrations.irsim import import_irsim
+        from ..integrations.irsim import import_irsim, lidar_points
 
         m = self.m
         irsim = import_irsim()
@@ -52,6 +60,7 @@ class IrsimTeamSimulation(TeamSimulation):
         policy = m.coordination.on_solver_failure
         splits = np.cumsum(self.sizes)[:-1]
         commands = [np.zeros(size) for size in self.sizes]
+        offset = m.team.robot.control_point.offset
         start = time.perf_counter()
         try:
             for k in range(steps + 1):
@@ -60,6 +69,11 @@ class IrsimTeamSimulation(TeamSimulation):
                 tick = time.perf_counter()
                 team = TeamState.from_points([PointState.of(cp, pose) for cp, pose in zip(self.cps, poses)])
                 state, entered = self._supervise(t, state, entered, team, transitions, moving)
+                for task, gap, members in self.scans.get(state, ()):  # what each robot senses this step
+                    task.points = [
+                        lidar_points(r, pose, offset, gap) if i in members else np.zeros((0, 2))
+                        for i, (r, pose) in enumerate(zip(robots, poses))
+                    ]
                 u, active = self._decide(t, state, team, trace, policy)
                 if u is not None:
                     commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.cps, poses, np.split(u, splits))]
@@ -85,4 +99,5 @@ class IrsimTeamSimulation(TeamSimulation):
                 trace.world_step_times.append(time.perf_counter() - tick)
         finally:
             trace.wall_time = time.perf_counter() - start
+            env.end(0)  # its logger's sinks now (collected later, inside another make, they deadlock loguru)
         return trace

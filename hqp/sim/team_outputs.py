@@ -214,7 +214,10 @@ def make_figure(mission: MissionSpec, traces: dict[str, TeamTrace]):
             ax.plot(t, 100 * s["obstacle_margin"], label="closest obstacle − its safe distance")
         ax.axhline(0.0, color="k", lw=0.6, ls="--")
         ax.set(ylabel="margin [cm]", xlabel="t [s]")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:  # one robot and no listed obstacle (a LiDAR's): nothing to say
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "no pair, no listed obstacle", transform=ax.transAxes, ha="center", color="0.5")
     fig.tight_layout()
     return fig
 
