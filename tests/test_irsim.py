@@ -292,26 +292,32 @@ def test_a_mission_task_keeps_the_team_off_a_polygon_of_the_world(tmp_path):
     assert summary["min_clearance"]["obstacle_4"] == pytest.approx(least, abs=1e-9)  # hqp's own measure agrees
 
 
-def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a_square(tmp_path, make_env):
-    """missions/irsim_solo.yaml: the world's circle by its centre, its square (a polygon) by its edges."""
+def solo_run(tmp_path, mission: str, *sets: str) -> tuple[dict, np.ndarray]:
+    """``hqp run`` of a one-robot IR-SIM mission: its result, and the controlled point (5 cm ahead) per step."""
     import csv
     import json
 
-    import shapely
     from click.testing import CliRunner
 
     from hqp.cli import main
 
-    res = CliRunner().invoke(main, ["run", str(WORLDS.parent / "irsim_solo.yaml"), "--out", str(tmp_path), "--quiet"])
+    args = ["run", str(WORLDS.parent / mission), "--out", str(tmp_path), "--quiet"]
+    res = CliRunner().invoke(main, args + [a for s in sets for a in ("--set", s)])
     assert res.exit_code == 0, res.output
     result = json.loads((tmp_path / "summary.json").read_text())["result"]
-    assert result["arrived"] == 1
-    assert result["collisions"] == 0
-    env = make_env(WORLDS / "obstacles.yaml")
-    circle, square = env.obstacle_list
     rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
     pose = np.array([[float(r["x"]), float(r["y"]), float(r["theta"])] for r in rows])
-    ahead = pose[:, :2] + 0.05 * np.column_stack((np.cos(pose[:, 2]), np.sin(pose[:, 2])))  # the controlled point
+    return result, pose[:, :2] + 0.05 * np.column_stack((np.cos(pose[:, 2]), np.sin(pose[:, 2])))
+
+
+def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a_square(tmp_path, make_env):
+    """missions/irsim_solo.yaml: the world's circle by its centre, its square (a polygon) by its edges."""
+    import shapely
+
+    result, ahead = solo_run(tmp_path, "irsim_solo.yaml")
+    assert result["arrived"] == 1
+    assert result["collisions"] == 0
+    circle, square = make_env(WORLDS / "obstacles.yaml").obstacle_list
     point = shapely.points(ahead)
     to_circle = shapely.distance(point, shapely.Point(circle.state.ravel()[:2])).min()
     to_square = shapely.distance(point, shapely.Polygon(np.asarray(square.vertices).T)).min()
@@ -323,30 +329,17 @@ def test_one_robot_of_the_world_runs_the_mission_s_own_tasks_past_a_circle_and_a
 @pytest.mark.parametrize(("kind", "method"), [("lidar_clearance", "hqp"), ("lidar_avoidance", "nsb")])
 def test_a_mission_task_keeps_the_robot_off_what_its_lidar_returns(tmp_path, kind, method, make_env):
     """missions/irsim_solo_lidar.yaml: no obstacle list, only the scan; 0.30 m from the shapes' surfaces."""
-    import csv
-    import json
-
     import shapely
-    from click.testing import CliRunner
 
-    from hqp.cli import main
-
-    mission = str(WORLDS.parent / "irsim_solo_lidar.yaml")
-    sets = ["--set", f"tasks.sensed.type={kind}", "--set", f"coordination.method={method}"]
-    res = CliRunner().invoke(main, ["run", mission, "--out", str(tmp_path), "--quiet", *sets])
-    assert res.exit_code == 0, res.output
-    result = json.loads((tmp_path / "summary.json").read_text())["result"]
+    sets = (f"tasks.sensed.type={kind}", f"coordination.method={method}")
+    result, ahead = solo_run(tmp_path, "irsim_solo_lidar.yaml", *sets)
     assert result["arrived"] == 1
     assert result["collisions"] == 0
-    env = make_env(WORLDS / "obstacles.yaml")
-    circle, square = env.obstacle_list
-    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
-    pose = np.array([[float(r["x"]), float(r["y"]), float(r["theta"])] for r in rows])
-    ahead = shapely.points(pose[:, :2] + 0.05 * np.column_stack((np.cos(pose[:, 2]), np.sin(pose[:, 2]))))
+    circle, square = make_env(WORLDS / "obstacles.yaml").obstacle_list
     disc = shapely.Point(circle.state.ravel()[:2]).buffer(circle.radius, quad_segs=256)
     box = shapely.Polygon(np.asarray(square.vertices).T)
     for shape in (disc, box):  # the returns lie on the surfaces: the task's distance is from them
-        assert shapely.distance(ahead, shape).min() >= 0.30 - 0.01
+        assert shapely.distance(shapely.points(ahead), shape).min() >= 0.30 - 0.01
 
 
 def test_lidar_tasks_need_an_irsim_world_whose_robots_carry_one():
