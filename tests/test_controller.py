@@ -230,3 +230,12 @@ def test_a_goal_or_a_center_moved_as_a_tuple_gives_the_rows_of_one_given_at_cons
         goal.goal = (1.0, 2.0, 3.0)
     with pytest.raises(InputError, match="ObstacleAvoidance: center must be 2 numbers"):
         ObstacleAvoidance(center=[0.1])
+
+
+def test_a_goal_changed_in_place_is_refused_not_silently_ignored():
+    goal = np.array([0.4, -0.03])
+    task = MoveToGoal(goal=goal)
+    goal[0] = 9.0  # the caller's array: the task keeps its own copy
+    np.testing.assert_allclose(task.rows(holonomic((0.0, 0.0))).b, [0.4, -0.03])
+    with pytest.raises(ValueError, match="read-only"):
+        task.goal[0] = 1.0  # move it by assignment (task.goal = ...), which the rows then follow

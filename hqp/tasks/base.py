@@ -148,21 +148,23 @@ class PlanePoints:
     """Mixin for tasks whose fields named in ``plane_points`` are points of the plane [m].
 
     Every assignment — at construction and later, e.g. a goal moved each step — is
-    checked (two numbers) and kept as a float array, and as Python floats in
-    ``_xy[name]`` for the rows' scalar arithmetic.
+    checked (two numbers) and kept as a read-only float array (a copy: move a point by
+    assigning it, not in place), and as Python floats in ``_xy[name]`` for the rows'
+    scalar arithmetic.
     """
 
     plane_points: ClassVar[tuple[str, ...]] = ()
 
     def __setattr__(self, name: str, value: Any) -> None:
         if name in self.plane_points:
-            p = np.asarray(value, dtype=np.float64)
+            p = np.array(value, dtype=np.float64)  # a copy, read-only: the floats below must stay its values
             if p.shape != (2,):
                 raise InputError(f"task {type(self).__name__}: {name} must be 2 numbers [m], got shape {p.shape}")
             xy = self.__dict__.get("_xy")
             if xy is None:
                 xy = self.__dict__["_xy"] = {}
             xy[name] = (float(p[0]), float(p[1]))
+            p.setflags(write=False)
             value = p
         object.__setattr__(self, name, value)
 
