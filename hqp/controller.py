@@ -93,7 +93,6 @@ class Controller:
             raise InputError(f"controller: activation_passes must be an integer >= 1, got {activation_passes!r}")
         self.activation_passes = activation_passes
         self._also: Array | None = None  # this step's motions that also decide the rows read below (passes > 1)
-        self._read_rows: tuple[bytes, ...] = ()  # with passes: the rows of the tasks that read below, last decided
         self._reads_below = any(task.reads_below for tasks in self.stack for task in tasks)
         for limit in limits:
             if not isinstance(limit, Limit):
@@ -131,7 +130,7 @@ class Controller:
         out: list[tuple[int, Sequence[Task], list[Rows]]] = []
         kept_tasks: list[Sequence[Task]] = []
         was = self._was_active
-        also, read_rows = self._also, []
+        also = self._also
         self._below = None
         if self._composed:  # this step's compositions below, made on demand
             self._composed.clear()
@@ -150,8 +149,6 @@ class Controller:
                     if below is None:
                         below, ahead = self._motion_without(k, point, out)
                     r = task.rows_below(point, below if also is None else np.vstack((below, also)))
-                    if self.activation_passes > 1:  # the rows themselves (same rows, same bytes)
-                        read_rows.append(r.A.tobytes() + r.G.tobytes())
                     if r.count:
                         kept.append(task)
                         kept_rows.append(r)
@@ -180,7 +177,6 @@ class Controller:
                 out.append((k, kept, kept_rows))
                 kept_tasks.append(kept)
         self._kept = kept_tasks
-        self._read_rows = tuple(read_rows)
         return out
 
     @property
@@ -305,14 +301,14 @@ class Controller:
             return solution
         motions, passes = [], 1
         while True:  # the rows the solved motion also closes, until none comes in
-            before, kept = self._read_rows, self._kept
+            before, kept = _rows_read_below(active), self._kept
             motions.append(solution.u)
             self._also = np.vstack(motions)
             try:
                 active = self._active(point)
             finally:
                 self._also = None
-            if self._read_rows == before:  # the same rows: the solution stands
+            if _rows_read_below(active) == before:  # the same rows: the solution stands
                 return solution
             if passes == self.activation_passes:
                 self._kept = kept  # the tasks of the solution returned
@@ -382,6 +378,13 @@ class Controller:
         if scale != 1.0:
             u = u * scale
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
+
+
+def _rows_read_below(active: list[tuple[int, Sequence[Task], list[Rows]]]) -> tuple[bytes, ...]:
+    """The rows of the tasks that read the motion below, as bytes (the same rows give the same bytes)."""
+    return tuple(
+        r.A.tobytes() + r.G.tobytes() for _, tasks, rows in active for t, r in zip(tasks, rows) if t.reads_below
+    )
 
 
 _SCALARS = (int, float)

@@ -274,9 +274,20 @@ def test_activation_passes_go_from_the_file_to_every_state_s_controller():
     spec = load_mission(FORMATION, ["coordination.activation_passes=3"])
     sim = simulation_for(spec, coordination="nsb")
     assert {c.activation_passes for c in sim.coordinator.controllers.values()} == {3}
-    from hqp.sim.team_outputs import team_results
-
-    trace = sim.run()
-    assert team_results(spec, trace)["activation_unsettled_steps"] == len(trace.unsettled)
     msg = _problems(_team_yaml(**{"coordination.activation_passes": 0}))
     assert "coordination.activation_passes" in msg
+
+
+def test_a_step_whose_activation_did_not_settle_reaches_the_run_s_record():
+    """The line of four robots of tests/test_team_tasks.py: two passes leave a pair out, three settle it."""
+    from hqp.sim.coordination import Coordinator
+    from hqp.tasks import EachRobot, MoveToGoal, RobotAvoidance, TeamState
+
+    p = np.array([[0.0, 0.0], [0.07, 0.0], [0.12, 0.0], [0.17, 0.0]])
+    for passes, unsettled in ((2, True), (3, False)):
+        stack = [
+            [RobotAvoidance(safe_distance=0.06, detection_distance=0.10)],
+            [EachRobot(task=MoveToGoal(goal=(0.5, 0.0)), robots=[0])],
+        ]
+        coordinator = Coordinator({"go": stack}, "nsb", None, {}, "motor_schema", activation_passes=passes)
+        assert coordinator.decide("go", TeamState.holonomic(p)).unsettled is unsettled

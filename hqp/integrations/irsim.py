@@ -99,6 +99,11 @@ def import_irsim() -> Any:
     return irsim
 
 
+def robot_poses(robots: Sequence[Any]) -> Array:
+    """The robots' poses ``(x, y, θ)`` [m, rad], ``(N, 3)``, from IR-SIM's ``state``."""
+    return np.array([np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in robots])
+
+
 def lidar_points(robot: Any, pose: Array, offset: float, cluster_gap: float = 0.1) -> Array:
     """The robot's LiDAR returns in the world frame [m], the nearest of each cluster; none without a LiDAR.
 
@@ -137,7 +142,7 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
         robots.append(
             {
                 "name": str(r.name),
-                "pose": [float(c) for c in np.asarray(r.state, dtype=np.float64).reshape(-1)[:3]],
+                "pose": robot_poses([r])[0].tolist(),
                 "radius": float(r.radius),
                 "v_max": float(max(-low[0], high[0])),
                 "omega_max": float(max(-low[1], high[1])),
@@ -303,7 +308,7 @@ class IrsimController:
 
     def step(self, env: Any = None) -> dict[str, list[float]]:
         """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""
-        poses = [np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in self.robots]
+        poses = robot_poses(self.robots)
         for task, r, pose in zip(self.goals, self.robots, poses):
             # the point ahead goes where it is when the centre is at the goal (IR-SIM judges arrival by the
             # centre); read every step: a robot's goal may change (IR-SIM goal lists)

@@ -73,7 +73,7 @@ class IrsimSimulation:
         on_row: Callable[[IrsimTrace], None] | None = None,
     ) -> IrsimTrace:
         """Run the world; ``self.trace`` holds every complete step, also after an exception."""
-        from ..integrations.irsim import IrsimController, import_irsim
+        from ..integrations.irsim import IrsimController, import_irsim, robot_poses
 
         irsim = import_irsim()
 
@@ -100,7 +100,7 @@ class IrsimSimulation:
         try:
             for k in range(steps + 1):
                 t = k * dt
-                poses = np.array([np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in robots])
+                poses = robot_poses(robots)
                 tick = time.perf_counter()
                 commands = controller.step(env)
                 step_time = time.perf_counter() - tick

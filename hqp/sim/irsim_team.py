@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import HQPError
 from ..mission.irsim_schema import IrsimTeamMissionSpec
-from ..tasks import PointState, Task, TeamState
+from ..tasks import PointsClearance, PointState, Task, TeamState
 from .irsim_run import IrsimTrace
 from .team import TeamSimulation, goal_at
 
@@ -34,7 +34,7 @@ class IrsimTeamSimulation(TeamSimulation):
         for state, levels in self.tasks.items():
             for task in (t for level in levels for t in level):
                 spec = mission.tasks.get(getattr(task, "name", None) or "")
-                if spec is not None and spec.type in ("lidar_clearance", "lidar_avoidance"):
+                if isinstance(task, PointsClearance) and spec is not None:  # a LiDAR task (PointsAvoidance too)
                     members = set(range(len(self.names)) if spec.robots is None else map(self.names.index, spec.robots))
                     self.scans.setdefault(state, []).append((task, spec.cluster_gap, members))
 
@@ -44,7 +44,7 @@ class IrsimTeamSimulation(TeamSimulation):
         on_row: Callable[[IrsimTrace], None] | None = None,
     ) -> IrsimTrace:
         """Run the world; ``self.trace`` holds every complete step, also after an exception."""
-        from ..integrations.irsim import import_irsim, lidar_points
+        from ..integrations.irsim import import_irsim, lidar_points, robot_poses
 
         m = self.m
         irsim = import_irsim()
@@ -65,7 +65,7 @@ class IrsimTeamSimulation(TeamSimulation):
         try:
             for k in range(steps + 1):
                 t = k * dt
-                poses = np.array([np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in robots])
+                poses = robot_poses(robots)
                 tick = time.perf_counter()
                 team = TeamState.from_points([PointState.of(cp, pose) for cp, pose in zip(self.cps, poses)])
                 state, entered = self._supervise(t, state, entered, team, transitions, moving)
