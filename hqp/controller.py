@@ -32,7 +32,7 @@ from .backends import Backend
 from .errors import InputError
 from .level import Level
 from .linalg import RCOND, pinv_solve, pinv_step, weighted_equality_rows
-from .problem import Hierarchy, _hard_rows, build_hierarchy
+from .problem import Bounds, Hierarchy, _hard_rows, check_bounds
 from .solution import LazyLevels, Solution
 from .solver import HierarchySolver
 from .tasks.base import PointState, Rows, Task, _level
@@ -101,7 +101,7 @@ class Controller:
         self.lb = None if lb is None else np.asarray(lb, dtype=np.float64)
         self.ub = None if ub is None else np.asarray(ub, dtype=np.float64)
         self.solver = HierarchySolver(method, solver, **options)
-        self._bounds: dict[int, tuple[Array | None, Array | None]] = {}  # checked once per input size
+        self._bounds: dict[int, Bounds | None] = {}  # checked once per input size
         # Eq. (6) straight on the rows (Controller._solve_nsb), while the solver is this nsb one: a solver
         # assigned later (Coordinator.use_solver, a recorder) is called as it is
         self._nsb_solver = self.solver if method == "nsb" else None
@@ -280,14 +280,11 @@ class Controller:
             return parts[0]
         return np.vstack([G for G, _ in parts]), np.concatenate([h for _, h in parts])
 
-    def _bounds_for(self, n: int, levels: Sequence[Level]) -> tuple[Array | None, Array | None]:
-        """``(lb, ub)`` checked once per input size (``build_hierarchy`` raises the message)."""
-        bounds = self._bounds.get(n)
-        if bounds is None:
-            checked = build_hierarchy(levels, lb=self.lb, ub=self.ub)
-            no_bounds = checked.lb is None and checked.ub is None
-            bounds = self._bounds[n] = _NO_BOUNDS if no_bounds else (checked.lb, checked.ub)
-        return bounds
+    def _bounds_for(self, n: int) -> Bounds | None:
+        """``lb <= u <= ub`` checked once per input size (:func:`~hqp.problem.check_bounds` raises the message)."""
+        if n not in self._bounds:
+            self._bounds[n] = check_bounds(self.lb, self.ub, n)
+        return self._bounds[n]
 
     def solve(self, point: PointState) -> Solution:
         """The input ``u`` of this step (``solution.u``) and what every level achieved.
@@ -330,8 +327,7 @@ class Controller:
         G, h = self.hard_rows(point)
         if G is not None:
             G, h = _hard_rows(G, h, n)
-        names = tuple(level.name for level in levels)
-        hierarchy = Hierarchy(tuple(levels), names, n, *self._bounds_for(n, levels), G, h)
+        hierarchy = Hierarchy(tuple(levels), n, self._bounds_for(n), G, h)
         return self.solver.solve_hierarchy(hierarchy, t0=t0)
 
     def _solve_nsb(self, active, point: PointState, t0: float) -> Solution:
@@ -373,8 +369,8 @@ class Controller:
         elif not math.isfinite(sum(u.tolist())):  # a NaN or an infinity in a row reaches u (an overflow: re-checked)
             self.levels(point)  # raises the message naming the level with NaN or inf
         levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
-        bounds = self._bounds.get(n) or self._bounds_for(n, list(levels))
-        scale = 1.0 if bounds is _NO_BOUNDS else solver.saturation_scale(u, *bounds)
+        bounds = self._bounds_for(n)
+        scale = 1.0 if bounds is None else solver.saturation_scale(u, bounds.lb, bounds.ub)
         if scale != 1.0:
             u = u * scale
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
@@ -388,7 +384,6 @@ def _rows_read_below(active: list[tuple[int, Sequence[Task], list[Rows]]]) -> tu
 
 
 _SCALARS = (int, float)
-_NO_BOUNDS: tuple[None, None] = (None, None)
 
 
 def _idle(n: int, solver: HierarchySolver) -> Solution:

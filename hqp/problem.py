@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from functools import cached_property
+from functools import cache
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -15,21 +16,40 @@ from .level import Level, _matrix, _vector
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True, eq=False)
+class Bounds(NamedTuple):
+    """``lb <= u <= ub``, checked once (:func:`check_bounds`), with what the methods read of it.
+
+    ``lower`` and ``upper`` hold ``-inf`` / ``+inf`` where a side is absent; ``finite`` is the
+    pair of masks of the finite ``upper`` and ``lower`` entries, ``(None, None)`` when every
+    entry is finite.
+    """
+
+    lb: Array | None
+    ub: Array | None
+    lower: Array
+    upper: Array
+    finite: tuple[Array | None, Array | None]
+
+
 class Hierarchy:
     """Levels (highest priority first) and the hard constraints that hold under all of them.
 
     Hard constraints are ``lb <= u <= ub`` (entries may be ``-inf`` / ``+inf``) and
-    ``G u <= h``; they are never relaxed.
+    ``G u <= h``; they are never relaxed. Made by :func:`build_hierarchy`, which checks them.
     """
 
-    levels: tuple[Level, ...]
-    names: tuple[str, ...]
-    n: int
-    lb: Array | None
-    ub: Array | None
-    G: Array | None
-    h: Array | None
+    __slots__ = ("G", "bounds", "h", "lb", "levels", "n", "ub")
+
+    def __init__(
+        self, levels: tuple[Level, ...], n: int, bounds: Bounds | None, G: Array | None, h: Array | None
+    ) -> None:
+        self.levels, self.n, self.bounds, self.G, self.h = levels, n, bounds, G, h
+        self.lb, self.ub = (None, None) if bounds is None else (bounds.lb, bounds.ub)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Each level's name, ``"level k"`` where it has none (for reports and messages)."""
+        return tuple(level.name or f"level {k}" for k, level in enumerate(self.levels))
 
     @property
     def has_inequality_rows(self) -> bool:
@@ -37,23 +57,20 @@ class Hierarchy:
 
     @property
     def has_bounds(self) -> bool:
-        return self.lb is not None or self.ub is not None
+        return self.bounds is not None
 
-    @cached_property
+    @property
     def lb_or_inf(self) -> Array:
-        return self.lb if self.lb is not None else np.full(self.n, -np.inf)
+        return self.bounds.lower if self.bounds is not None else _infinite(self.n, -np.inf)
 
-    @cached_property
+    @property
     def ub_or_inf(self) -> Array:
-        return self.ub if self.ub is not None else np.full(self.n, np.inf)
+        return self.bounds.upper if self.bounds is not None else _infinite(self.n, np.inf)
 
-    @cached_property
+    @property
     def finite_bounds(self) -> tuple[Array | None, Array | None]:
         """Masks of the finite ``ub`` and ``lb`` entries; ``(None, None)`` when every one is finite."""
-        up, down = np.isfinite(self.ub_or_inf), np.isfinite(self.lb_or_inf)
-        if up.all() and down.all():
-            return None, None
-        return up, down
+        return self.bounds.finite if self.bounds is not None else (None, None)
 
     def hard_conflict(self) -> InfeasibleError | None:
         r"""``None`` if some ``u`` meets the bounds and ``G u <= h``; else the error, with its proof.
@@ -107,14 +124,31 @@ def build_hierarchy(
 ) -> Hierarchy:
     """Check that the levels fit together and with the hard constraints."""
     levels, n = check_levels(levels)
-    names = tuple(level.name or f"level {k}" for k, level in enumerate(levels))
-    lb_ = _bound(lb, "lb", n, -np.inf)
-    ub_ = _bound(ub, "ub", n, np.inf)
+    G_, h_ = _hard_rows(G, h, n) if G is not None or h is not None else (None, None)
+    return Hierarchy(levels, n, check_bounds(lb, ub, n), G_, h_)
+
+
+def check_bounds(lb: ArrayLike | None, ub: ArrayLike | None, n: int) -> Bounds | None:
+    """``lb <= u <= ub`` checked (sizes, NaN, the wrong infinity, ``lb <= ub``); ``None`` when absent or infinite."""
+    lb_, lb_finite = _bound(lb, "lb", n, -np.inf)
+    ub_, ub_finite = _bound(ub, "ub", n, np.inf)
+    if lb_ is None and ub_ is None:
+        return None
+    lower = lb_ if lb_ is not None else _infinite(n, -np.inf)
+    upper = ub_ if ub_ is not None else _infinite(n, np.inf)
     if lb_ is not None and ub_ is not None and (lb_ > ub_).any():
         i = int(np.argmax(lb_ > ub_))
         raise InputError(f"bounds: lb[{i}] = {lb_[i]} is above ub[{i}] = {ub_[i]}")
-    G_, h_ = _hard_rows(G, h, n)
-    return Hierarchy(levels, names, n, lb_, ub_, G_, h_)
+    finite = (None, None) if lb_finite and ub_finite else (np.isfinite(upper), np.isfinite(lower))
+    return Bounds(lb_, ub_, lower, upper, finite)
+
+
+@cache
+def _infinite(n: int, value: float) -> Array:
+    """A shared, read-only vector of ``n`` infinities (an absent side of the box)."""
+    out = np.full(n, value)
+    out.setflags(write=False)
+    return out
 
 
 def check_levels(levels: Sequence[Level] | Level) -> tuple[tuple[Level, ...], int]:
@@ -153,10 +187,10 @@ def _hard_rows(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array 
     return G_, h_
 
 
-def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> Array | None:
-    """Checked bound vector, ``None`` when absent or infinite everywhere (hot path: few numpy calls)."""
+def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> tuple[Array | None, bool]:
+    """Checked bound vector, ``None`` when absent or infinite everywhere; and whether every entry is finite."""
     if value is None:
-        return None
+        return None, False
     try:
         arr = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
@@ -165,10 +199,12 @@ def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> Array
         arr = np.full(n, arr[0])
     if arr.shape[0] != n:
         raise InputError(f"bounds: {what} has {arr.shape[0]} entries, expected {n}")
+    if math.isfinite(float(arr.sum())):  # a finite sum: every entry finite (one NaN or inf makes it NaN or inf)
+        return arr, True
     # one comparison rejects NaN and the wrong infinity (lb = +inf, ub = -inf) together
     ok = (arr < np.inf) if infinite < 0 else (arr > -np.inf)
     if not ok.all():
         raise InputError(f"bounds: {what} contains NaN or {-infinite}")
     if (arr == infinite).all():
-        return None  # no bound at all
-    return arr
+        return None, False  # no bound at all
+    return arr, bool(np.isfinite(arr).all())  # a sum that overflowed: finite after all

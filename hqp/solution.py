@@ -108,6 +108,9 @@ class Solution:
             when none was): what failed and what answered instead.
         level_solvers: per level, the back-end whose point was taken (``None`` for a
             level not optimised).
+        refined: the levels whose back-end point met the rows only within the back-end's
+            tolerance, polished by the engine onto its active set (certified, held exactly):
+            a refinement, not a miss.
 
     """
 
@@ -124,6 +127,7 @@ class Solution:
     iterations: int = 0
     recovered: tuple[Recovery, ...] = ()
     level_solvers: tuple[str | None, ...] = ()
+    refined: tuple[int, ...] = ()
 
     @classmethod
     def _of(cls, **fields: object) -> Solution:

@@ -147,7 +147,7 @@ class HierarchySolver:
                     stacklevel=2,
                 )
             backend, preset = make_backend(self.solver, accuracy, solver_settings)
-            self._attempts = Attempts(backend, preset, accuracy, recover=recover, fallbacks=fallbacks)
+            self._attempts = Attempts(backend, preset, accuracy, recover=recover, fallbacks=fallbacks, mu=self.epsilon)
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -218,6 +218,7 @@ class HierarchySolver:
                 recovered=res.recovered,
                 level_solvers=res.level_solvers,
                 hold_tolerance=res.hold_margin,
+                refined=res.refined,
             )
             sparse_path = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), None)
             if sparse_path is not None:  # the back-end that answered, not the dense one the solver was made with
@@ -232,6 +233,7 @@ class HierarchySolver:
             "recovered": (),
             "level_solvers": (),
             "solve_time": 0.0,
+            "refined": (),
         }
         base.update(fields)
         return Solution._of(
@@ -294,7 +296,7 @@ class HierarchySolver:
             if conflict is not None:
                 raise conflict
 
-        outcome = self._attempts.solve(lambda margin: qp, slot=0, relaxable=False, check_feasible=check_feasible)
+        outcome = self._attempts.solve(lambda margin: qp, slot=0, check_feasible=check_feasible)
         answer = outcome.answer
         if answer is None:
             raise SolverError(

@@ -130,13 +130,13 @@ def test_empty_null_space_stops_early():
     assert [r.optimised for r in sol.levels] == [True, False, False]
 
 
-def test_the_margin_given_to_held_rows_is_reported():
+def test_held_rows_are_held_as_they_are_without_a_margin():
     # the wall u1 + u2 <= 0.5 is met at level 0 and held at level 1, which pulls into it
     levels = [hqp.Level(G=[[1.0, 1.0]], h=[0.5]), hqp.Level(A=np.eye(2), b=[1.0, 1.0])]
     for solver in BACKENDS:
         sol = hqp.solve(levels, solver=solver)
-        assert sol.hold_tolerance == pytest.approx(1e-10), solver
-        assert sol.levels[0].slack[0] <= 1e-6, solver
+        assert sol.hold_tolerance == 0.0, solver
+        assert sol.levels[0].slack[0] <= 1e-12, solver  # on the wall, not past it (an answer past it is refined)
         np.testing.assert_allclose(sol.u, [0.25, 0.25], atol=1e-5)
     unheld = hqp.solve([hqp.Level(A=np.eye(2), b=[1.0, 1.0])])
     assert unheld.hold_tolerance == 0.0

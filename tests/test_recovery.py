@@ -212,7 +212,7 @@ def test_when_every_attempt_fails_the_error_lists_them_all():
     assert "level 0 ('top')" in str(info.value)
 
 
-def test_held_rows_are_relaxed_before_another_backend_is_asked():
+def test_a_degenerate_vertex_is_opened_by_relaxed_held_rows_and_the_point_polished_back():
     class RefusesTightHolds(Backend):
         """quadprog, but it refuses a QP whose held rows sit closer than 1e-9 to their bound."""
 
@@ -235,11 +235,13 @@ def test_held_rows_are_relaxed_before_another_backend_is_asked():
         hqp.Level(A=np.eye(2), b=[1.0, 1.0], name="goal"),
     ]
     sol = hqp.solve(levels, solver=RefusesTightHolds(), fallbacks=[])
-    np.testing.assert_allclose(sol.u, [0.5, 1.5], atol=2e-6)
+    np.testing.assert_allclose(sol.u, [0.5, 1.5], atol=1e-12)  # on the wall exactly: polished back
     (rec,) = sol.recovered
     assert rec.level == 2
-    assert rec.answered == "tight with held rows relaxed by 1e-06"
-    assert sol.hold_tolerance == pytest.approx(1e-6)
+    # the cascade's margin (1e-10) is still too tight for it; its tolerance (1e-6, a back-end of unknown name) opens it
+    assert rec.failed == ("tight: infeasible", "tight with active rows relaxed by 1e-10: infeasible")
+    assert rec.answered == "tight with active rows relaxed by 1e-06, polished on the QP as built"
+    assert sol.hold_tolerance == 0.0  # polished back: nothing was given away
 
 
 def test_infeasible_hard_constraints_name_the_rows_and_bounds_in_conflict():

@@ -55,20 +55,29 @@ def daqp_arguments(qp: QP) -> tuple[np.ndarray, ...]:
     """``(H, f, A, bupper, blower, sense)`` for ``daqp.solve``: bounds first, as DAQP's simple bounds.
 
     DAQP takes infinite bounds as they are (checked in the test suite through the
-    unbounded slacks of the cascade).
+    unbounded slacks of the cascade). Its wrapper asks for writable buffers: the bounds
+    and the flags it gets are its own copies (the QP's may be the caller's, or shared).
     """
     n = qp.n
     has_box = qp.lb is not None or qp.ub is not None
-    mg = 0 if qp.G is None else qp.G.shape[0]
+    mg = qp.rows
+    g = (qp.g if qp.g is not None else _minus_inf(mg)) if mg else None
     if has_box:
         lb, ub = _bounds_or_inf(qp)
-        bu = np.concatenate((ub, qp.h)) if mg else ub
-        bl = np.concatenate((lb, np.full(mg, -np.inf))) if mg else lb
+        bu = np.concatenate((ub, qp.h)) if mg else ub.copy()
+        bl = np.concatenate((lb, g)) if mg else lb.copy()
     else:
-        bu = qp.h if mg else np.zeros(0)
-        bl = np.full(mg, -np.inf)
+        bu = qp.h.copy() if mg else np.zeros(0)
+        bl = g.copy() if mg else np.zeros(0)
     A = qp.G if mg else _no_rows(n)
-    return qp.P, qp.q, A, bu, bl, _sense(bu.shape[0])
+    return qp.P, qp.q, A, bu, bl, np.zeros(bu.shape[0], dtype=np.intc)
+
+
+@cache
+def _minus_inf(m: int) -> np.ndarray:
+    out = np.full(m, -np.inf)
+    out.setflags(write=False)  # only ever copied
+    return out
 
 
 @cache
@@ -76,36 +85,45 @@ def _no_rows(n: int) -> np.ndarray:
     return np.zeros((0, n))  # empty: nothing for DAQP to write into
 
 
-@cache
-def _sense(m: int) -> np.ndarray:
-    """DAQP's constraint flags, all 0 (inequality, inactive).
-
-    Each call gets a copy: DAQP's C solver writes its active set into ``sense``, and
-    whether the Python wrapper copies it first is not documented.
-    """
-    return np.zeros(m, dtype=np.intc)
-
-
 def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """``(G, a, C, b)`` for ``quadprog.solve_qp`` (``min 1/2 x'Gx - a'x``, ``C' x >= b``)."""
+    """``(G, a, C, b)`` for ``quadprog.solve_qp`` (``min 1/2 x'Gx - a'x``, ``C' x >= b``).
+
+    The columns of ``C``: the one-sided rows (:meth:`QP.one_sided`), then the finite lower
+    bounds, then the finite upper bounds (:func:`quadprog_multipliers` reads them back).
+    """
     n = qp.n
     blocks, rhs = [], []
-    if qp.G is not None and qp.G.shape[0]:
-        blocks.append(-qp.G)
-        rhs.append(-qp.h)
+    rows = qp.one_sided()
+    if rows.h.shape[0]:
+        blocks.append(-rows.G)
+        rhs.append(-rows.h)
     for sign, bound in ((1.0, qp.lb), (-1.0, qp.ub)):
         if bound is not None:
             keep = np.isfinite(bound)
-            rows = _signed_eye(n, sign)
+            signed = _signed_eye(n, sign)
             if keep.all():  # the common case: no boolean indexing
-                blocks.append(rows)
+                blocks.append(signed)
                 rhs.append(bound if sign > 0 else -bound)
             else:
-                blocks.append(rows[keep])
+                blocks.append(signed[keep])
                 rhs.append(sign * bound[keep])
     if not blocks:  # quadprog rejects an empty (n, 0) matrix
         return qp.P, -qp.q, None, None
     return qp.P, -qp.q, np.vstack(blocks).T, np.concatenate(rhs)
+
+
+def quadprog_multipliers(qp: QP, lagrangian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(z, z_box)`` from quadprog's multipliers, one >= 0 per column of :func:`quadprog_arguments`' ``C``."""
+    rows = qp.one_sided()
+    k = rows.h.shape[0]
+    z = rows.signed(lagrangian[:k], qp.rows)
+    z_box = np.zeros(qp.n)
+    for sign, bound in ((-1.0, qp.lb), (1.0, qp.ub)):  # x >= lb acts downwards, -x >= -ub upwards
+        if bound is not None:
+            keep = np.flatnonzero(np.isfinite(bound))
+            z_box[keep] += sign * lagrangian[k : k + keep.shape[0]]
+            k += keep.shape[0]
+    return z, z_box
 
 
 @cache
@@ -162,11 +180,25 @@ class DaqpBackend(Backend):
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
         H, f, A, bu, bl, sense = daqp_arguments(qp)
         t0 = time.perf_counter()
-        x, _, flag, info = self._solve(H, f, A, bu, bl, sense.copy(), **self.settings)
+        x, _, flag, info = self._solve(H, f, A, bu, bl, sense, **self.settings)
         dt = time.perf_counter() - t0
-        if flag == 1 or flag == INEXACT:  # inexact: the cascade's violation check judges x
-            return QPResult(x, True, self._STATUS[flag], dt, info["iterations"])
+        if flag == 1 or flag == INEXACT:  # inexact: the certificate judges x
+            z, z_box = _split_multipliers(info["lam"], qp, qp.lb is not None or qp.ub is not None)
+            return QPResult(x, True, self._STATUS[flag], dt, info["iterations"], z, z_box)
         return QPResult(None, False, self._STATUS.get(flag, f"exit flag {flag}"), dt, info.get("iterations", 0))
+
+
+def _split_multipliers(lam: np.ndarray, qp: QP, box_first: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(z, z_box)`` from one signed vector over the box (first, when ``box_first``) and the rows ``G``.
+
+    DAQP, ProxQP and OSQP give one multiplier per two-sided row, positive where the upper
+    side acts, as the engine's convention is: the box's are ``z_box``, the rows' ``z``.
+    """
+    n = qp.n
+    if box_first:
+        return lam[n:], lam[:n]
+    mg = qp.rows
+    return lam[:mg], (lam[mg:] if lam.shape[0] > mg else np.zeros(n))
 
 
 class QuadprogBackend(Backend):
@@ -184,10 +216,12 @@ class QuadprogBackend(Backend):
         P, a, C, b = quadprog_arguments(qp)
         t0 = time.perf_counter()
         try:
-            x, _, _, iters, _, _ = self._solve_qp(P, a, C, b, 0, **self.settings)
+            x, _, _, iters, lagrangian, _ = self._solve_qp(P, a, C, b, 0, **self.settings)
         except ValueError as exc:  # quadprog reports failure by raising
             return QPResult(None, False, str(exc), time.perf_counter() - t0)
-        return QPResult(x, True, "optimal", time.perf_counter() - t0, int(iters[0]))
+        dt = time.perf_counter() - t0
+        z, z_box = quadprog_multipliers(qp, lagrangian)
+        return QPResult(x, True, "optimal", dt, int(iters[0]), z, z_box)
 
 
 class ProxqpBackend(Backend):
@@ -253,20 +287,21 @@ class ProxqpBackend(Backend):
         res = solver.results
         info = res.info
         if info.status == self._solved:  # the status's name is made only on failure (1.4 us)
-            return QPResult(res.x.copy(), True, "PROXQP_SOLVED", dt, info.iter)
+            z, z_box = _split_multipliers(res.z.copy(), qp, False)
+            return QPResult(res.x.copy(), True, "PROXQP_SOLVED", dt, info.iter, z, z_box)
         return QPResult(None, False, str(info.status).split(".")[-1], dt, info.iter)
 
 
 def stacked_rows(qp: QP, *, big: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(C, lower, upper)`` with ``lower <= C x <= upper``: the rows ``G``, then the box as identity rows.
 
-    Infinite bounds become ``+-big`` (OSQP and DAQP take "infinite" as a large number).
+    Infinite sides become ``+-big`` (OSQP and DAQP take "infinite" as a large number).
     """
     n = qp.n
-    mg = 0 if qp.G is None else qp.G.shape[0]
+    mg = qp.rows
     box = qp.lb is not None or qp.ub is not None
     rows = [qp.G] if mg else []
-    lo = [np.full(mg, -big)] if mg else []
+    lo = [np.full(mg, -big) if qp.g is None else np.maximum(qp.g, -big)] if mg else []
     hi = [np.minimum(qp.h, big)] if mg else []
     if box:
         lb, ub = _bounds_or_inf(qp)
@@ -340,5 +375,7 @@ class OsqpBackend(Backend):
             res = solver.solve(raise_error=False)
         dt = time.perf_counter() - t0
         st = self._osqp.SolverStatus
-        found = res.info.status_val == st.OSQP_SOLVED
-        return QPResult(np.array(res.x) if found else None, found, res.info.status, dt, int(res.info.iter))
+        if res.info.status_val != st.OSQP_SOLVED:
+            return QPResult(None, False, res.info.status, dt, int(res.info.iter))
+        z, z_box = _split_multipliers(np.array(res.y), qp, False)
+        return QPResult(np.array(res.x), True, res.info.status, dt, int(res.info.iter), z, z_box)

@@ -7,7 +7,9 @@ import time
 import warnings
 from typing import Any
 
-from .base import QP, Backend, QPResult
+import numpy as np
+
+from .base import QP, Backend, OneSided, QPResult
 from .direct import silence_c_stdout
 
 
@@ -24,7 +26,9 @@ class QpsolversBackend(Backend):
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
         qps = self._qpsolvers
-        problem = qps.Problem(qp.P, qp.q, qp.G, qp.h, None, None, qp.lb, qp.ub)
+        rows = qp.one_sided()
+        G, h = (rows.G, rows.h) if rows.h.shape[0] else (None, None)
+        problem = qps.Problem(qp.P, qp.q, G, h, None, None, qp.lb, qp.ub)
         t0 = time.perf_counter()
         # OSQP's polish prints even when told not to; HiGHS prints its banner on the first solve
         loud = self.settings.get("polishing") or self.solver == "highs"
@@ -41,4 +45,15 @@ class QpsolversBackend(Backend):
         dt = time.perf_counter() - t0
         if not sol.found or sol.x is None:
             return QPResult(None, False, "not found", dt)
-        return QPResult(sol.x, True, "optimal", dt)
+        return QPResult(sol.x, True, "optimal", dt, 0, *_multipliers(qp, rows, sol))
+
+
+def _multipliers(qp: QP, rows: OneSided, sol) -> tuple:
+    """The multipliers of a qpsolvers solution, ``(z, z_box)`` in the engine's convention, or ``(None, None)``."""
+    k = rows.h.shape[0]
+    z = sol.z if k else np.zeros(0)
+    has_box = qp.lb is not None or qp.ub is not None
+    z_box = sol.z_box if has_box else np.zeros(qp.n)
+    if z is None or z_box is None or np.shape(z) != (k,) or np.shape(z_box) != (qp.n,):
+        return None, None
+    return rows.signed(np.asarray(z, dtype=np.float64), qp.rows), np.asarray(z_box, dtype=np.float64)

@@ -10,9 +10,15 @@ polishes, and its tolerance is looser.
 
 from __future__ import annotations
 
+from dataclasses import replace
+from functools import cache
+
 from .base import Preset
 
 ACCURACIES = ("default", "low", "mid", "high")
+#: the optimality gap every level's answer is certified within at each accuracy, relative to
+#: 1 + the level's cost (:mod:`hqp.methods.certificate`); the benchmark judges at the same values
+GAP = {"default": 1e-5, "low": 1e-3, "mid": 1e-5, "high": 1e-7}
 
 
 def _ipm(gap: str, feas: str, extra: dict | None = None) -> dict[str, Preset]:
@@ -110,6 +116,7 @@ PRESETS: dict[str, dict[str, Preset]] = {
 UNKNOWN = {acc: Preset({}, 1e-6) for acc in ACCURACIES}
 
 
+@cache
 def preset_for(solver: str, accuracy: str, *, path: str = "direct") -> Preset:
     """The preset of ``solver`` (a qpsolvers name) at ``accuracy``.
 
@@ -118,4 +125,4 @@ def preset_for(solver: str, accuracy: str, *, path: str = "direct") -> Preset:
     table = PRESETS.get(f"qpsolvers:{solver}") if path == "qpsolvers" else None
     if path == "hierarchical":
         table = PRESETS["daqp_hierarchical"]
-    return (table or PRESETS.get(solver, UNKNOWN))[accuracy]
+    return replace((table or PRESETS.get(solver, UNKNOWN))[accuracy], gap=GAP[accuracy])

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-#: relative cost tolerance of "at the lexicographic optimum" per accuracy preset
-TOLERANCE = {"default": 1e-5, "low": 1e-3, "mid": 1e-5, "high": 1e-7}
+from ..backends.presets import GAP
+
+#: relative cost tolerance of "at the lexicographic optimum" per accuracy preset: what the engine certifies
+TOLERANCE = GAP
 #: shift of the shifted geometric mean of times [s]: on the scale of a control-loop QP (10 us)
 TIME_SHIFT = 1e-5
 

@@ -26,19 +26,25 @@ inequalities :math:`g_i^T u \le h_i`. Holding a violated row as the inequality
 equality implied by a combination of other rows: a feasible set with no interior
 in that direction, which is where active-set and interior-point back-ends fail.
 
-**Margins.** A held, hard or bound row that is active at :math:`u_{k-1}` (or met
-only within the back-end's tolerance) is given a margin :math:`\tau` =
-:data:`MARGIN` (10⁻¹⁰), so :math:`z = 0` stays feasible; a row whose projection on
-:math:`Z` vanishes cannot change any more and is left out of the QP. When a
-back-end still misses a level, :mod:`hqp.methods.attempts` recovers (a wider
-margin, other back-ends) and the solution records it. :math:`\epsilon = \lambda^2 +
-\epsilon_0` is the damping plus a tiny regularisation that makes every QP strictly
-convex. When :math:`Z` has no column left, the lower levels cannot move :math:`u`
-and the cascade stops.
+**Margins.** A held, hard or bound side that ``u_{k-1}`` meets only within the tolerance
+the level above was accepted at is moved onto :math:`u_{k-1}`, so that :math:`z = 0` is
+feasible; a row whose projection on :math:`Z` vanishes cannot change any more and is left
+out of the QP. The QP is handed over as it is, without a margin: a point that violates a
+row of a level above by even :math:`10^{-10}` can cost a level in between
+:math:`\lambda \cdot 10^{-10}` of its optimum, and its multiplier :math:`\lambda` can be large
+(10⁴ on random hierarchies). Every level's answer is certified optimal
+(:mod:`hqp.methods.certificate`); when a back-end misses a level or its answer is not
+certified, :mod:`hqp.methods.attempts` recovers (a polish, the active sides given a margin
+of :data:`~hqp.methods.attempts.MARGIN`, other back-ends, a margin of the back-end's
+tolerance), polishes a point found with a margin back onto the rows as they are, and the
+solution records it. :math:`\epsilon = \lambda^2 + \epsilon_0` is the damping plus a tiny
+regularisation that makes every QP strictly convex. When :math:`Z` has no column left, the
+lower levels cannot move :math:`u` and the cascade stops.
 """
 
 from __future__ import annotations
 
+from functools import cache
 from typing import NamedTuple
 
 import numpy as np
@@ -50,14 +56,10 @@ from ..level import Level
 from ..linalg import null_space, weighted_equality_rows
 from ..problem import Hierarchy
 from ..solution import Recovery
-from .attempts import Attempts
+from .attempts import MARGIN, Attempts
 
 Array = NDArray[np.float64]
 
-#: margin given to rows active at the previous level's solution [row units]: small
-#: enough not to change what the levels below achieve, large enough to spare the
-#: back-ends a point exactly on many rows at once
-MARGIN = 1e-10
 #: a projected row shorter than this (relative to the row) can no longer move: left out
 PRUNE = 1e-10
 #: an inequality row violated by more than this many tolerances counts as violated
@@ -74,7 +76,8 @@ class CascadeResult(NamedTuple):
     recovered: tuple[Recovery, ...]
     solve_time: float
     iterations: int
-    hold_margin: float  #: the largest margin given to held rows (0 when none were held)
+    hold_margin: float  #: the largest margin kept in an answer (0 when every answer holds the rows as they are)
+    refined: tuple[int, ...] = ()  #: the levels whose back-end point was polished to hold the rows exactly
 
 
 class _Rows(NamedTuple):
@@ -90,17 +93,19 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
     Raises :class:`hqp.InfeasibleError` when the hard constraints admit no ``u`` and
     :class:`hqp.SolverError` when every attempt at a level failed.
     """
-    n = hierarchy.n
     levels = hierarchy.levels
-    u = np.zeros(n)
+    u = np.zeros(hierarchy.n)
     Z: Array | None = None  # None: the identity, nothing fixed yet
     held: _Rows | None = None  # inequality rows held from the levels above
     hard = _unit_rows(hierarchy.G, hierarchy.h) if hierarchy.G is not None else None
     optimised = [False] * len(levels)
     solvers: list[str | None] = [None] * len(levels)
     recovered: list[Recovery] = []
+    refined: list[int] = []
+    reached: list[Array] = []  # u after each level: what a relaxed level below may not give away
     solve_time, iterations, hold_margin, accepted = 0.0, 0, 0.0, 0.0
     tolerance = attempts.preset.tolerance
+    last = len(levels) - 1
     for k, level in enumerate(levels):
         if Z is not None and Z.shape[1] == 0:
             break  # no freedom left: the levels below cannot move u
@@ -108,7 +113,7 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
         outcome = attempts.solve(
             build,
             slot=k,
-            relaxable=build.n_held > 0,
+            keeps_above=None if k == 0 else _keeps_above(levels, reached, u, Z, build.nz, attempts.preset.gap),
             check_feasible=_raise_if_infeasible(hierarchy) if k == 0 else None,
         )
         solve_time += outcome.solve_time
@@ -126,30 +131,57 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
             )
         if answer.failed:
             recovered.append(Recovery(k, hierarchy.names[k], tuple(answer.failed), answer.label))
-        if build.n_held:
-            hold_margin = max(hold_margin, MARGIN if answer.relaxed is None else answer.relaxed)
+        if answer.relaxed is not None:
+            hold_margin = max(hold_margin, answer.relaxed)
+        if answer.refined:
+            refined.append(k)
         tolerance = max(tolerance, answer.tolerance)
         accepted = max(accepted, answer.accepted)
         optimised[k], solvers[k] = True, answer.path
-        z = answer.x[: build.nz]
-        u = u + (z if Z is None else Z @ z)
-        if k + 1 < len(levels):
+        z = answer.x if answer.x.shape[0] == build.nz else answer.x[: build.nz]
+        u = u + (z if Z is None else Z.dot(z))
+        if k < last:
+            reached.append(u)
             Z, held = _hold(level, u, Z, held, answer.tolerance, rcond)
     _check_hard(hierarchy, u, tolerance, attempts.backend.name, optimised, accepted)
-    return CascadeResult(u, optimised, tuple(solvers), tuple(recovered), solve_time, iterations, hold_margin)
+    return CascadeResult(
+        u, optimised, tuple(solvers), tuple(recovered), solve_time, iterations, hold_margin, tuple(refined)
+    )
 
 
-_NO_RHS = np.zeros(0)
+def _keeps_above(levels, reached: list[Array], u: Array, Z: Array | None, nz: int, gap: float):
+    """For a point found with held rows relaxed: why it gives a level above more than that level's gap, or ``""``."""
+
+    def judge(x: Array) -> str:
+        after = u + (x[:nz] if Z is None else Z.dot(x[:nz]))
+        for j, before in enumerate(reached):
+            was, now = levels[j].cost(before), levels[j].cost(after)
+            if now - was > gap * (1.0 + abs(was)):
+                return f"it gives level {j} away {now - was:.2g} of its cost (more than its gap {gap:g})"
+        return ""
+
+    return judge
+
+
+@cache
+def _regularisation(n: int, epsilon: float) -> Array:
+    """``epsilon * I``, shared (read-only) between solves of one size."""
+    out = epsilon * np.eye(n)
+    out.setflags(write=False)
+    return out
 
 
 class _LevelQP:
-    """One level's QP in ``x = (z, w)``, built when called with the held rows' margin (``None``: :data:`MARGIN`).
+    """One level's QP in ``x = (z, w)``, built when called with a margin for the sides active at ``u`` (or ``None``).
 
     The rows other than the level's own are, in order: the held rows (``n_held`` of
     them, the only ones a wider margin applies to), the hard rows and, once ``Z`` is
-    not the identity, the finite bounds; each in z-space with its right-hand side at
-    ``u``, those whose projection vanished left out.
+    not the identity, the bounds as two-sided rows ``lb - u <= Z z <= ub - u``; each in
+    z-space with its sides at ``u``, those whose projection vanished left out. ``c`` is
+    the level's cost at ``x = 0``, the objective's constant.
     """
+
+    __slots__ = ("G", "P", "box", "c", "first", "g", "h", "n_held", "nz", "own", "p", "q")
 
     def __init__(
         self,
@@ -166,88 +198,101 @@ class _LevelQP:
         A, b = weighted_equality_rows(level)
         p = level.p
         nz = u.shape[0] if Z is None else Z.shape[1]
-        M = A if Z is None else A @ Z
-        r = b if first else b - A @ u
+        M = A if Z is None else A.dot(Z)
+        r = b if first else b - A.dot(u)
         if p:
             nx = nz + p
             P = np.zeros((nx, nx))
-            P[:nz, :nz] = M.T @ M
+            P[:nz, :nz] = M.T.dot(M)
             _, wg = level.weights()
             P.ravel()[nz * (nx + 1) :: nx + 1] = 1.0 if wg is None else wg
             q = np.zeros(nx)
-            q[:nz] = -(M.T @ r)
+            q[:nz] = M.T.dot(-r)
+            # its own rows over (z, w): G_k (u + Z z) - w <= h_k
+            self.own = (level.G if Z is None else level.G.dot(Z), level.h if first else level.h - level.G.dot(u))
         else:  # the common case: the products are the QP, no copies
             nx = nz
-            P = M.T @ M
-            q = -(M.T @ r)
-        P.ravel()[:: nx + 1] += epsilon
+            P = M.T.dot(M)
+            q = M.T.dot(-r)
+        P += _regularisation(nx, epsilon)
         self.P, self.q, self.nz, self.p, self.first = P, q, nz, p, first
+        self.c = 0.5 * float(r.dot(r))
 
-        if p:
-            self.own_G = level.G if Z is None else level.G @ Z
-            self.own_h = level.h if first else level.h - level.G @ u
         G: list[Array] = []
         h: list[Array] = []
         for rows in (held, hard):
             if rows is not None:
-                G.append(rows.G if Z is None else rows.G @ Z)
-                h.append(rows.h if first else rows.h - rows.G @ u)
+                G.append(rows.G if Z is None else rows.G.dot(Z))
+                h.append(rows.h if first else rows.h - rows.G.dot(u))
         self.n_held = 0 if held is None else held.h.shape[0]
+        one_sided = sum(block.shape[0] for block in h)
         self.box: tuple[Array, Array] | None = None
-        if hierarchy.has_bounds:
-            if Z is None:  # native box bounds on z
-                self.box = (hierarchy.lb_or_inf - u, hierarchy.ub_or_inf - u)
-            else:  # the finite bounds as unit rows in u, projected on Z
-                up, down = hierarchy.finite_bounds
-                if up is None:
-                    G += [Z, -Z]
-                    h += [hierarchy.ub - u, u - hierarchy.lb]
-                else:
-                    G += [Z[up], -Z[down]]
-                    h += [hierarchy.ub_or_inf[up] - u[up], u[down] - hierarchy.lb_or_inf[down]]
+        g: Array | None = None
+        bounds = hierarchy.bounds
+        if bounds is not None:
+            lower, upper = bounds.lower, bounds.upper
+            if Z is None:  # native box bounds on z (u is zero at the first level)
+                self.box = (lower, upper) if first else (lower - u, upper - u)
+            else:  # the bounds as two-sided rows in u, projected on Z
+                G.append(Z)
+                h.append(upper - u)
+                g = lower - u
+                if one_sided:
+                    g = np.concatenate((_infinite(one_sided, -1.0), g))
         if len(G) > 1:
             G, h = np.concatenate(G), np.concatenate(h)
         elif G:
             G, h = G[0], h[0]
         else:
-            G, h = np.zeros((0, nz)), _NO_RHS
+            G, h = _no_rows(nz), _NO_RHS
         if Z is not None and G.shape[0]:
             # a unit row whose projection on Z vanished cannot move any more: it was met at the
             # level that fixed it, and kept it would hand the back-end a row 0 <= margin
-            keep = (G * G).sum(axis=1) > PRUNE * PRUNE
+            keep = _row_norms_squared(G) > PRUNE * PRUNE
             if not keep.all():
                 self.n_held = int(keep[: self.n_held].sum())
                 G, h = G[keep], h[keep]
-        self.others_G, self.others_h = G, h
+                g = None if g is None else g[keep]
+        self.G, self.h, self.g = G, h, g
 
     def __call__(self, margin: float | None) -> QP:
         nz, p = self.nz, self.p
-        h = self.others_h
+        h, g = self.h, self.g
         if not self.first:
-            # rows active at u (or met within the tolerance the level above was accepted at)
-            # get a margin, so that z = 0 is feasible; held rows get the wider one when asked
-            h = np.maximum(h, MARGIN)
-            if margin is not None and self.n_held:
-                h[: self.n_held] = np.maximum(h[: self.n_held], margin)
+            # z = 0 is feasible: a side met at u only within the tolerance the level above was
+            # accepted at is moved onto u; asked for a margin, every side is at least that far
+            m = 0.0 if margin is None else margin
+            h = np.maximum(h, m)
+            if g is not None:
+                g = np.minimum(g, -m)
         lb = ub = None
         if self.box is not None:
             lb, ub = self.box
             if not self.first:
-                lb, ub = np.minimum(lb, -MARGIN), np.maximum(ub, MARGIN)
+                lb, ub = np.minimum(lb, -m), np.maximum(ub, m)
             if p:  # the slacks are free
-                lb = np.concatenate((lb, np.full(p, -np.inf)))
-                ub = np.concatenate((ub, np.full(p, np.inf)))
+                lb = np.concatenate((lb, _infinite(p, -1.0)))
+                ub = np.concatenate((ub, _infinite(p, 1.0)))
         if not p:
             if not h.shape[0]:
-                return QP(self.P, self.q, None, None, lb, ub)
-            return QP(self.P, self.q, self.others_G, h, lb, ub)
-        rows = p + h.shape[0]
-        G = np.zeros((rows, nz + p))
-        G[:p, :nz] = self.own_G
+                return QP(self.P, self.q, None, None, lb, ub, self.c)
+            return QP(self.P, self.q, self.G, h, lb, ub, self.c, g)
+        own_G, own_h = self.own
+        G = np.zeros((p + h.shape[0], nz + p))
+        G[:p, :nz] = own_G
         G[:p, nz:] = -np.eye(p)
-        if h.shape[0]:
-            G[p:, :nz] = self.others_G
-        return QP(self.P, self.q, G, np.concatenate((self.own_h, h)), lb, ub)
+        G[p:, :nz] = self.G
+        if g is not None:
+            g = np.concatenate((_infinite(p, -1.0), g))
+        return QP(self.P, self.q, G, np.concatenate((own_h, h)), lb, ub, self.c, g)
+
+
+@cache
+def _infinite(m: int, sign: float) -> Array:
+    """``m`` infinities of ``sign`` (read-only, shared): the absent side of rows or bounds."""
+    out = np.full(m, np.copysign(np.inf, sign))
+    out.setflags(write=False)
+    return out
 
 
 def _hold(level: Level, u: Array, Z: Array | None, held: _Rows | None, tolerance: float, rcond: float):
@@ -256,7 +301,7 @@ def _hold(level: Level, u: Array, Z: Array | None, held: _Rows | None, tolerance
     fixed = A
     if level.p:
         G, h = level.G, level.h
-        v = G @ u - h
+        v = G.dot(u) - h
         _, wg = level.weights()
         on = np.ones(level.p, dtype=bool) if wg is None else wg > 0  # weight 0: the row is off
         violated = on & (v > VIOLATED * tolerance * (1.0 + np.abs(h)))
@@ -267,20 +312,35 @@ def _hold(level: Level, u: Array, Z: Array | None, held: _Rows | None, tolerance
             new = _unit_rows(G[met], h[met] + np.maximum(v[met], 0.0))
             held = new if held is None else _Rows(np.vstack([held.G, new.G]), np.concatenate([held.h, new.h]))
     if fixed.shape[0]:
-        norms = np.sqrt((fixed * fixed).sum(axis=1))
+        norms = np.sqrt(_row_norms_squared(fixed))
         if not norms.all():  # rows of weight 0 fix nothing
             fixed, norms = fixed[norms > 0], norms[norms > 0]
         # unit rows: the rank test is against 1, whatever the rows' scales
-        F = fixed / norms[:, None] if Z is None else (fixed / norms[:, None]) @ Z
+        F = fixed / norms[:, None] if Z is None else (fixed / norms[:, None]).dot(Z)
         if F.shape[0]:
             null = null_space(F, rcond=rcond, scale=1.0)
-            Z = null if Z is None else Z @ null
+            Z = null if Z is None else Z.dot(null)
     return Z, held
+
+
+_NO_RHS = np.zeros(0)
+_NO_RHS.setflags(write=False)
+
+
+@cache
+def _no_rows(n: int) -> Array:
+    out = np.zeros((0, n))
+    out.setflags(write=False)
+    return out
+
+
+def _row_norms_squared(G: Array) -> Array:
+    return np.add.reduce(G * G, axis=1)
 
 
 def _unit_rows(G: Array, h: Array) -> _Rows:
     """``G u <= h`` with each row scaled to unit norm (zero rows kept as they are)."""
-    norms = np.sqrt((G * G).sum(axis=1))
+    norms = np.sqrt(_row_norms_squared(G))
     norms[norms == 0] = 1.0
     return _Rows(G / norms[:, None], h / norms)
 
@@ -302,7 +362,7 @@ def hard_violation(hierarchy: Hierarchy, u: Array) -> float:
     if hierarchy.ub is not None:
         v = max(v, float((u - hierarchy.ub).max()))
     if hierarchy.G is not None:
-        v = max(v, float((hierarchy.G @ u - hierarchy.h).max(initial=0.0)))
+        v = max(v, float((hierarchy.G.dot(u) - hierarchy.h).max(initial=0.0)))
     return v
 
 
@@ -323,7 +383,7 @@ def _check_hard(
         if arr is not None and arr.size:
             fin = arr[np.isfinite(arr)]
             scale = max(scale, 1.0 + float(np.max(np.abs(fin), initial=0.0)))
-    if viol > max(tolerance * scale, accepted) + MARGIN * sum(optimised):
+    if viol > max(tolerance * scale, accepted) + MARGIN * sum(optimised):  # margins kept where no polish was
         k = max(i for i, done in enumerate(optimised) if done)
         raise SolverError(
             f"level {k}: the cascade left the hard constraints violated by {viol:.3g} "

@@ -33,6 +33,7 @@ from __future__ import annotations
 import importlib.util
 import time
 from collections.abc import Sequence
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -52,8 +53,13 @@ TOLERANCE = 1e-9
 
 
 def available() -> list[str]:
-    """The installed back-ends of :data:`SPARSE_SOLVERS` (found, not imported: a solver's construction stays cheap)."""
-    return [s for s in SPARSE_SOLVERS if importlib.util.find_spec(s) is not None]
+    """The installed back-ends of :data:`SPARSE_SOLVERS` (found once per process, not imported)."""
+    return list(_available())
+
+
+@cache
+def _available() -> tuple[str, ...]:
+    return tuple(s for s in SPARSE_SOLVERS if importlib.util.find_spec(s) is not None)
 
 
 def _settings(solver: str) -> dict:

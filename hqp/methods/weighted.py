@@ -80,4 +80,5 @@ def weighted_qp(hierarchy: Hierarchy, epsilon: float) -> QP:
         hi = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
         lb = np.concatenate((lo, np.full(p_total, -np.inf)))
         ub = np.concatenate((hi, np.full(p_total, np.inf)))
-    return QP(P, q, np.vstack(rows) if rows else None, np.concatenate(rhs) if rhs else None, lb, ub)
+    G, h = (np.vstack(rows), np.concatenate(rhs)) if rows else (None, None)
+    return QP(P, q, G, h, lb, ub, 0.5 * float(b.dot(b)))

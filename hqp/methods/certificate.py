@@ -1,0 +1,315 @@
+r"""How far a QP point can be from the optimum: a bound from its multipliers, and a polish when it is too far.
+
+Every QP the engine builds is convex, :math:`P \succeq \mu I` with :math:`\mu \ge \epsilon > 0`
+(the regularisation of :mod:`hqp.solver`):
+
+.. math::
+
+    \min_x f(x) = \tfrac12 x^T P x + q^T x + c
+    \quad\text{s.t.}\quad G x \le h,\quad lb \le x \le ub .
+
+**The bound.** Take any multipliers :math:`z \ge 0` of the rows and :math:`z_b` of the box
+(positive where an upper bound acts, negative where a lower one does; qpsolvers' convention),
+and the stationarity residual :math:`\rho = P x + q + G^T z + z_b`. For every feasible
+:math:`y`, convexity gives :math:`f(y) \ge f(x) + \nabla f(x)^T (y - x) + \tfrac12 (y-x)^T P (y-x)`,
+and :math:`z^T (h - G y) \ge 0`, :math:`z_b^{+T} (ub - y) \ge 0`, :math:`z_b^{-T} (y - lb) \ge 0`; so
+
+.. math::
+
+    f(x) - f^\star \;\le\; \underbrace{z^T (h - G x) + z_b^{+T}(ub - x) + z_b^{-T}(x - lb)}_{\text{complementarity}}
+    \;+\; \tfrac12 \rho^T P^{-1} \rho
+    \;\le\; \text{complementarity} + \frac{\|\rho\|^2}{2\mu} .
+
+It holds for any :math:`x` and any multipliers of the right signs: nothing of the back-end is
+trusted but the numbers it returned, which the bound re-evaluates. An exact active-set answer
+(DAQP, quadprog) has both terms at round-off; an interior point stopped early has a visible
+complementarity gap. A back-end that returns no multipliers gets least-squares ones on the rows
+its point holds (:func:`estimate_multipliers`).
+
+**The polish.** When the bound is above the tolerance, the rows the multipliers say are active
+(a multiplier larger than its row's slack: an interior point's complementary pairs) are held as
+equalities and the KKT system of that equality-constrained QP is solved (least squares: dependent
+active rows and flat directions are harmless); the polished point passes only if the same bound
+certifies it. What the certificate measures is in :class:`Certificate`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..backends.base import QP
+
+Array = NDArray[np.float64]
+
+
+class Certificate(NamedTuple):
+    r"""What a point of one QP is worth.
+
+    Attributes:
+        violation: the largest violation of the QP's rows and bounds [row units] (0 when feasible).
+        gap: the bound of the module docstring on :math:`f(x) - f^\star` [objective units].
+        scale: :math:`1 + |f(x)|`, what ``gap`` is relative to (the level's cost, its constant included).
+
+    """
+
+    violation: float
+    gap: float
+    scale: float
+
+    def holds(self, gap_tolerance: float) -> bool:
+        """The point is optimal within ``gap_tolerance`` relative to its cost (its violation is judged apart)."""
+        return self.gap <= gap_tolerance * self.scale
+
+
+def certify(qp: QP, x: Array, z: Array | None, z_box: Array | None, mu: float, tolerance: float) -> Certificate:
+    r"""The bound of the module docstring at ``x``, as tight as needed to show ``gap <= tolerance * scale``.
+
+    With the back-end's multipliers ``z`` (rows) and ``z_box`` (box) first, the cheap form
+    :math:`\|\rho\|^2 / 2\mu` (``mu`` > 0: a lower bound of ``P``'s eigenvalues); when that does
+    not certify ``x``, the exact :math:`\tfrac12\rho^T P^{-1}\rho`; then multipliers fitted to
+    ``x`` by least squares on the rows it holds (:func:`estimate_multipliers`: a back-end's
+    multipliers can be off where its point is not). Every one is a valid bound: the smallest is kept.
+    """
+    if z is None or z_box is None:
+        z, z_box = estimate_multipliers(qp, x)
+    cert = _bound(qp, x, z, z_box, mu, exact=False)
+    if cert.holds(tolerance):
+        return cert
+    cert = min(cert, _bound(qp, x, z, z_box, mu, exact=True), key=_gap)
+    if cert.holds(tolerance):
+        return cert
+    return min(cert, _bound(qp, x, *estimate_multipliers(qp, x), mu, exact=True), key=_gap)
+
+
+def _gap(cert: Certificate) -> float:
+    return cert.gap
+
+
+def _bound(qp: QP, x: Array, z: Array, z_box: Array, mu: float, *, exact: bool) -> Certificate:
+    r"""The module docstring's bound with these multipliers; ``exact``: :math:`\tfrac12\rho^T P^{-1}\rho`."""
+    Px = qp.P.dot(x)
+    rho = Px + qp.q
+    value = 0.5 * float(x.dot(Px)) + float(qp.q.dot(x)) + qp.c
+    violation = complementarity = 0.0
+    if qp.rows:
+        if qp.g is None and _smallest(z) < 0.0:
+            z = _positive(z)  # one-sided rows: a negative multiplier would only loosen the bound
+        rho += z.dot(qp.G)
+        violation, complementarity = _sides(qp.G.dot(x), qp.g, qp.h, z)
+    if qp.lb is not None or qp.ub is not None:
+        rho += z_box
+        v, c = _sides(x, qp.lb, qp.ub, z_box)
+        violation, complementarity = max(violation, v), complementarity + c
+    if exact:
+        eigenvalues, vectors = np.linalg.eigh(qp.P)
+        projected = vectors.T.dot(rho)
+        stationarity = 0.5 * float(np.sum(projected * projected / np.maximum(eigenvalues, mu)))
+    else:
+        stationarity = float(rho.dot(rho)) / (2.0 * mu)
+    gap = complementarity + stationarity
+    return Certificate(max(violation, 0.0), max(gap, 0.0) if gap < np.inf else np.inf, 1.0 + abs(value))
+
+
+def _sides(values: Array, lower: Array | None, upper: Array | None, z: Array) -> tuple[float, float]:
+    r"""``lower <= values <= upper`` with signed multipliers ``z``: the largest violation and the complementarity.
+
+    The complementarity is :math:`\sum z^+ (\text{upper} - v) + z^- (v - \text{lower})`. An infinite
+    side's room is taken as :data:`_FAR`: nothing where its multiplier is zero (as it is where a
+    back-end was not given the side), a bound too large to certify where it is not.
+    """
+    violation = complementarity = 0.0
+    if upper is not None:
+        room = upper - values
+        violation = -float(_smallest(room))
+        complementarity = float(_positive(z).dot(_minimum(room, _FAR)))
+    if lower is not None:
+        room = values - lower
+        violation = max(violation, -float(_smallest(room)))
+        complementarity += float(_positive(-z).dot(_minimum(room, _FAR)))
+    return violation, complementarity
+
+
+#: the room to an infinite side: finite, so that a zero multiplier times it is zero, and far
+#: below overflow for any multiplier a back-end returns
+_FAR = 1e150
+_smallest = np.minimum.reduce  # ufunc methods called directly: a control step's arrays are tiny
+_minimum = np.minimum
+
+
+def _positive(z: Array) -> Array:
+    return np.maximum(z, 0.0)
+
+
+def estimate_multipliers(qp: QP, x: Array, *, near: float = 1e-7) -> tuple[Array, Array]:
+    r"""Multipliers fitted to ``x``: least squares on the rows and bounds it holds, each of its side's sign.
+
+    A row or finite bound within ``near`` (relative to ``1 + |bound|``) of its limit counts as
+    held; :math:`\min_\lambda \|P x + q + C_{\text{held}}^T \lambda\|` over multipliers >= 0 at upper
+    sides and <= 0 at lower ones (scipy's bounded least squares) gives them. Used for a back-end
+    that returns none, and where a back-end's own are off.
+    """
+    held = _Active.near(qp, x, near)
+    C, _ = held.rows(qp)
+    if not C.shape[0]:
+        return held.scatter(np.zeros(0), qp)
+    from scipy.optimize import lsq_linear
+
+    # the signs a side allows: >= 0 at an upper side, <= 0 at a lower one
+    upper_side = np.concatenate([np.full(idx.shape[0], side) for idx, side in zip(held, (1.0, 0.0, 1.0, 0.0))])
+    low = np.where(upper_side > 0, 0.0, -np.inf)
+    high = np.where(upper_side > 0, np.inf, 0.0)
+    lam = lsq_linear(C.T, -(qp.P.dot(x) + qp.q), bounds=(low, high), method="bvls").x
+    return held.scatter(lam, qp)
+
+
+def onto_active(qp: QP, x: Array, *, near: float = 1e-9) -> Array:
+    """``x`` moved the least distance that puts it exactly on the rows and bounds it holds within ``near``.
+
+    For a point that is optimal but meets its active rows only within a back-end's
+    tolerance (violated by 1e-11, say): the correction is of the size of that violation,
+    so the objective changes by as little; the caller certifies the result.
+    """
+    held = _Active.near(qp, x, near)
+    C, d = held.rows(qp)
+    if not C.shape[0]:
+        return x
+    step = np.linalg.lstsq(C, d - C.dot(x), rcond=None)[0]
+    return x + step
+
+
+#: rounds of the polish: rows it violates join its active set, rows with a multiplier of the wrong sign leave
+POLISH_ROUNDS = 5
+
+
+def polish(
+    qp: QP, x: Array, z: Array | None, z_box: Array | None, *, near: float = 1e-7
+) -> tuple[Array, Array, Array] | None:
+    """The optimum of ``qp`` on the active set the multipliers point to (module docstring), or ``None``.
+
+    A row acts where its multiplier is larger than its slack (an interior point's complementary
+    pairs) or where ``x`` holds it within ``near``. The equality-constrained QP on those rows is
+    solved through its KKT system (least squares: dependent rows and flat directions are
+    harmless); a row the result violates joins, a row whose multiplier came out negative leaves,
+    for :data:`POLISH_ROUNDS` rounds at most. Returns ``(x, z, z_box)``, which the caller
+    certifies; ``None`` when the KKT solve breaks down.
+    """
+    if z is None or z_box is None:
+        z, z_box = estimate_multipliers(qp, x)
+    active = _Active.acting(qp, x, z, z_box, near)
+    n = qp.n
+    for _ in range(POLISH_ROUNDS):
+        C, d = active.rows(qp)
+        k = C.shape[0]
+        K = np.zeros((n + k, n + k))
+        K[:n, :n] = qp.P
+        K[:n, n:] = C.T
+        K[n:, :n] = C
+        rhs = np.concatenate((-qp.q, d))
+        sol = np.linalg.lstsq(K, rhs, rcond=None)[0]  # least squares: dependent rows, flat directions
+        sol += np.linalg.lstsq(K, rhs - K.dot(sol), rcond=None)[0]  # one step of iterative refinement
+        if not np.isfinite(sol).all():
+            return None
+        x = sol[:n]
+        z, z_box = active.scatter(sol[n:], qp)
+        changed = active.revised(qp, x, z, z_box, near)
+        if changed is None:
+            break
+        active = changed
+    return x, z, z_box
+
+
+def _where(present: object, mask) -> Array:
+    """``flatnonzero(mask())`` where the constraints are ``present``, else no index."""
+    if not present:
+        return np.zeros(0, dtype=np.intp)
+    with np.errstate(invalid="ignore"):  # comparisons with an infinite side are False (masked anyway)
+        return np.flatnonzero(mask())
+
+
+def _near(side: Array, room: Array, near: float) -> Array:
+    """Where a finite ``side`` is within ``near`` (relative to ``1 + |side|``): ``room`` is the distance to it."""
+    return np.isfinite(side) & (room <= near * (1.0 + np.abs(side)))
+
+
+class _Active(NamedTuple):
+    """Constraints held as equalities: rows of ``G`` at their upper and lower sides, bounds at theirs (indices)."""
+
+    row_up: Array
+    row_down: Array
+    box_up: Array
+    box_down: Array
+
+    @classmethod
+    def near(cls, qp: QP, x: Array, near: float) -> _Active:
+        """What ``x`` holds within ``near`` (relative to ``1 + |side|``)."""
+        Gx = qp.G.dot(x) if qp.rows else None
+        return cls(
+            _where(qp.rows, lambda: _near(qp.h, qp.h - Gx, near)),
+            _where(qp.rows and qp.g is not None, lambda: _near(qp.g, Gx - qp.g, near)),
+            _where(qp.ub is not None, lambda: _near(qp.ub, qp.ub - x, near)),
+            _where(qp.lb is not None, lambda: _near(qp.lb, x - qp.lb, near)),
+        )
+
+    @classmethod
+    def acting(cls, qp: QP, x: Array, z: Array, z_box: Array, near: float) -> _Active:
+        """What ``x`` holds within ``near``, and where a multiplier exceeds its side's slack."""
+        held = cls.near(qp, x, near)
+        Gx = qp.G.dot(x) if qp.rows else None
+        return cls(
+            np.union1d(held.row_up, _where(qp.rows, lambda: np.isfinite(qp.h) & (z > qp.h - Gx))),
+            np.union1d(
+                held.row_down, _where(qp.rows and qp.g is not None, lambda: np.isfinite(qp.g) & (-z > Gx - qp.g))
+            ),
+            np.union1d(held.box_up, _where(qp.ub is not None, lambda: np.isfinite(qp.ub) & (z_box > qp.ub - x))),
+            np.union1d(held.box_down, _where(qp.lb is not None, lambda: np.isfinite(qp.lb) & (-z_box > x - qp.lb))),
+        )
+
+    def revised(self, qp: QP, x: Array, z: Array, z_box: Array, near: float) -> _Active | None:
+        """The set after one polish round: violated sides in, wrong-signed multipliers out; ``None`` if unchanged."""
+        tiny = 1e-12 * (1.0 + float(np.max(np.abs(z), initial=0.0)) + float(np.max(np.abs(z_box), initial=0.0)))
+        Gx = qp.G.dot(x) if qp.rows else None
+        kept = (
+            self.row_up[z[self.row_up] >= -tiny],
+            self.row_down[z[self.row_down] <= tiny],
+            self.box_up[z_box[self.box_up] >= -tiny],
+            self.box_down[z_box[self.box_down] <= tiny],
+        )
+        over = (
+            _where(qp.rows, lambda: Gx - qp.h > near * (1.0 + np.abs(qp.h))),
+            _where(qp.rows and qp.g is not None, lambda: qp.g - Gx > near * (1.0 + np.abs(qp.g))),
+            _where(qp.ub is not None, lambda: x - qp.ub > near * (1.0 + np.abs(qp.ub))),
+            _where(qp.lb is not None, lambda: qp.lb - x > near * (1.0 + np.abs(qp.lb))),
+        )
+        new = _Active(*(np.union1d(a, b) for a, b in zip(kept, over)))
+        if all(np.array_equal(a, b) for a, b in zip(new, self)):
+            return None
+        return new
+
+    def rows(self, qp: QP) -> tuple[Array, Array]:
+        """``(C, d)``: the held constraints as ``C x = d`` (a row of ``G`` as it is, a bound as a unit row)."""
+        n = qp.n
+        parts = [
+            (qp.G[self.row_up], qp.h[self.row_up]) if self.row_up.shape[0] else None,
+            (qp.G[self.row_down], qp.g[self.row_down]) if self.row_down.shape[0] else None,
+        ]
+        for idx, side in ((self.box_up, qp.ub), (self.box_down, qp.lb)):
+            if idx.shape[0]:
+                unit = np.zeros((idx.shape[0], n))
+                unit[np.arange(idx.shape[0]), idx] = 1.0
+                parts.append((unit, side[idx]))
+        parts = [part for part in parts if part is not None]
+        if not parts:
+            return np.zeros((0, n)), np.zeros(0)
+        return np.vstack([C for C, _ in parts]), np.concatenate([d for _, d in parts])
+
+    def scatter(self, lam: Array, qp: QP) -> tuple[Array, Array]:
+        """The multipliers ``lam`` of :meth:`rows`, back as signed ``(z, z_box)`` (the engine's convention)."""
+        z, z_box = np.zeros(qp.rows), np.zeros(qp.n)
+        k = 0
+        for target, idx in ((z, self.row_up), (z, self.row_down), (z_box, self.box_up), (z_box, self.box_down)):
+            np.add.at(target, idx, lam[k : k + idx.shape[0]])
+            k += idx.shape[0]
+        return z, z_box

@@ -1,0 +1,152 @@
+"""The optimality certificate: a valid bound on every point, tight at the optimum, and the engine acting on it."""
+
+import numpy as np
+import pytest
+import qpsolvers
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from reference import conditional_optima
+
+import hqp
+from hqp.backends import QP, Backend, QPResult, make_backend
+from hqp.bench.problems import feasible_problem
+from hqp.methods.certificate import certify, estimate_multipliers, polish
+
+MU = 1e-4  # the property tests' regularisation: their reference, quadprog, is exact on these Hessians
+
+
+def random_qp(seed: int, *, two_sided: bool) -> QP:
+    """A strictly convex QP with rows and a box, feasible at x = 0 (every side holds 0), flat but for MU."""
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(2, 8)), int(rng.integers(1, 6))
+    M = rng.standard_normal((int(rng.integers(1, n + 1)), n))
+    P = M.T @ M + MU * np.eye(n)
+    q = rng.standard_normal(n) * 3
+    G = rng.standard_normal((m, n))
+    h = rng.random(m)
+    g = -rng.random(m) if two_sided else None
+    lb, ub = -rng.random(n) - 0.1, rng.random(n) + 0.1
+    return QP(P, q, G, h, lb, ub, 0.0, g)
+
+
+def objective(qp: QP, x: np.ndarray) -> float:
+    return 0.5 * float(x @ qp.P @ x) + float(qp.q @ x)
+
+
+def reference_optimum(qp: QP) -> np.ndarray:
+    """quadprog (an exact active-set method, not the engine's default) on the one-sided form."""
+    rows = qp.one_sided()
+    sol = qpsolvers.solve_problem(qpsolvers.Problem(qp.P, qp.q, rows.G, rows.h, None, None, qp.lb, qp.ub), "quadprog")
+    assert sol.found
+    return sol.x
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), two_sided=st.booleans(), t=st.floats(0.0, 1.0))
+def test_the_bound_holds_for_any_feasible_point_and_any_multipliers(seed, two_sided, t):
+    qp = random_qp(seed, two_sided=two_sided)
+    best = reference_optimum(qp)
+    f_star = objective(qp, best)
+    # a feasible point between the optimum and x = 0 (both feasible, the set is convex)
+    x = (1.0 - t) * best
+    rng = np.random.default_rng(seed + 1)
+    z = rng.standard_normal(qp.G.shape[0]) if two_sided else rng.random(qp.G.shape[0])
+    z_box = rng.standard_normal(qp.n)
+    cert = certify(qp, x, z, z_box, MU, 0.0)  # tolerance 0: every stage of the bound is tried
+    assert cert.violation <= 1e-9
+    assert cert.gap >= objective(qp, x) - f_star - 1e-9 * (1 + abs(f_star))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), two_sided=st.booleans())
+def test_the_optimum_is_certified_with_fitted_multipliers_and_after_a_polish(seed, two_sided):
+    qp = random_qp(seed, two_sided=two_sided)
+    best = reference_optimum(qp)
+    z, z_box = estimate_multipliers(qp, best)
+    assert certify(qp, best, z, z_box, MU, 1e-9).holds(1e-9)
+    # polished from a point off the optimum, multipliers guessed: the polish lands on it
+    start = 0.9 * best
+    polished = polish(qp, start, None, None)
+    assert polished is not None
+    cert = certify(qp, *polished, MU, 1e-9)
+    if cert.violation <= 1e-9 and cert.holds(1e-9):  # a polish may fail; when it is taken, it is right
+        assert objective(qp, polished[0]) <= objective(qp, best) + 1e-9 * (1 + abs(objective(qp, best)))
+
+
+class Lazy(Backend):
+    """DAQP, except that at one level its point is pulled halfway to the level's start (feasible, not optimal)."""
+
+    name = "lazy"
+
+    def __init__(self, level: int, *, multipliers: bool = True) -> None:
+        super().__init__()
+        self.level = level
+        self.multipliers = multipliers
+        self.inner = make_backend("daqp", "high", {})[0]
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        res = self.inner.solve(qp, slot)
+        if not res.found:
+            return res
+        x = 0.5 * res.x if slot == self.level else res.x  # x = 0 is feasible in every level's QP (margins)
+        z, z_box = (res.z, res.z_box) if self.multipliers else (None, None)
+        return QPResult(x, True, "optimal", res.solve_time, res.iterations, z, z_box)
+
+
+def test_a_feasible_point_off_the_optimum_is_caught_and_polished_and_the_solution_says_so():
+    levels = [
+        hqp.Level(A=[[1.0, 1.0, 0.0]], b=[1.0], name="line"),
+        hqp.Level(A=np.eye(3), b=[2.0, -1.0, 0.5], name="goal"),
+    ]
+    lb, ub = -np.ones(3), np.ones(3)
+    exact = hqp.solve(levels, solver="quadprog", lb=lb, ub=ub)
+    sol = hqp.solve(levels, solver=Lazy(1), lb=lb, ub=ub, fallbacks=[])
+    np.testing.assert_allclose(sol.u, exact.u, atol=1e-8)
+    (rec,) = sol.recovered
+    assert rec.level == 1
+    assert rec.failed[0].startswith("lazy: optimality not certified (gap bound")
+    assert rec.answered == "lazy, polished on its active set"
+
+
+def test_without_recovery_an_uncertified_point_is_an_error_not_an_answer():
+    levels = [hqp.Level(A=[[1.0, 1.0]], b=[1.0]), hqp.Level(A=np.eye(2), b=[3.0, 0.0])]
+    with pytest.raises(hqp.SolverError, match="optimality not certified"):
+        hqp.solve(levels, solver=Lazy(1), lb=[-2, -2], ub=[2, 2], recover=False)
+
+
+@pytest.mark.parametrize("seed", [9, 33, 39])  # hierarchies with hard rows
+def test_a_backend_without_multipliers_is_certified_with_fitted_ones(seed):
+    pb = feasible_problem(seed)
+    hr = pb.hierarchies[0]
+    sol = hqp.solve(hr.as_levels(), solver=Lazy(-1, multipliers=False), **hr.bounds())
+    # its points are DAQP's, exact: fitted multipliers certify every one it found
+    assert not any("optimality not certified" in why for rec in sol.recovered for why in rec.failed)
+    best = conditional_optima(hr.levels, hr.n, sol.u, hr.lb, hr.ub, hr.G, hr.h)
+    assert np.all(sol.costs - best <= 1e-6 * (1 + np.abs(best)))
+
+
+@pytest.mark.parametrize("level", [0, 1, 2])
+def test_on_random_hierarchies_a_lazy_level_never_reaches_the_user(level):
+    for seed in range(40):
+        pb = feasible_problem(seed)
+        hr = pb.hierarchies[0]
+        if level >= len(hr.levels):
+            continue
+        sol = hqp.solve(hr.as_levels(), solver=Lazy(level), **hr.bounds())
+        best = conditional_optima(hr.levels, hr.n, sol.u, hr.lb, hr.ub, hr.G, hr.h)
+        worst = float(np.max((sol.costs - best) / (1 + np.abs(best))))
+        assert worst <= 1e-6, f"seed {seed}: level error {worst:.2e}, recovered {sol.recovered}"
+
+
+def test_a_relaxed_point_that_gives_a_level_above_away_is_judged_so():
+    """The last resort for a point found with relaxed held rows: refused if a level above loses more than its gap."""
+    from hqp.methods.cascade import _keeps_above
+
+    wall = hqp.Level(G=[[1.0, 0.0]], h=[0.5], row_weights=[1e12], name="wall")
+    line = hqp.Level(A=[1.0, 1.0], b=[2.0], name="line")
+    on_the_wall = np.array([0.5, 1.5])
+    judge = _keeps_above([wall, line], [on_the_wall], on_the_wall, None, 2, 1e-7)
+    assert judge(np.zeros(2)) == ""  # staying put loses nothing
+    assert judge(np.array([1e-10, -1e-10])) == ""  # 1e-10 into the wall at weight 1e12: 5e-9 of cost, within 1e-7
+    lost = judge(np.array([1e-6, -1e-6]))  # 1e-6 into the wall at weight 1e12: 0.5 of cost
+    assert lost.startswith("it gives level 0 away 0.5 of its cost")
