@@ -6,9 +6,7 @@ naming the file, the key path and the line; never a traceback.
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import time
 import warnings
 from contextlib import contextmanager
@@ -16,7 +14,7 @@ from pathlib import Path
 
 import click
 
-from . import __version__
+from . import __version__, stopping
 from .bench.sets import SETS
 from .errors import HQPError
 
@@ -103,50 +101,70 @@ def main() -> None:
 def _simulate(sim, path: str, quiet: bool, on_row=None):
     """Run ``sim`` (progress bar on a terminal); returns ``(trace, stopped, exit code)``.
 
-    Ctrl-C and a step no back-end could solve (policy ``stop``) end the run, not the
-    program: the trace up to the last complete step comes back with why it stopped.
+    A stop signal (Ctrl-C, SIGTERM, SIGHUP) and a step no back-end could solve (policy
+    ``stop``) end the run, not the program: the trace up to the last complete step comes
+    back with why it stopped. The signal is taken between steps, after a step's row is in
+    the trace and in the file: one landing inside a step would leave the trace's lists,
+    or the file, a row apart (a second signal stops at once).
     """
     from .sim.runner import RunFailed
 
     stopped, code = None, 0
-    # Ctrl-C is taken between steps, after a step's row is in the trace and in the file: a signal
-    # landing inside a step would leave the trace's lists, or the file, a row apart
-    requested: list[bool] = []
     written = on_row
 
-    def on_row(trace) -> None:
-        if written is not None:
-            written(trace)
-        if requested:
-            raise KeyboardInterrupt
+    with stopping.deferred() as request:
 
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, lambda *_: requested.append(True)) if main_thread else None
-    try:
-        if quiet:
-            sim.run(on_row=on_row)
-        elif not sys.stderr.isatty():  # a log, not a terminal: a line every LOG_EVERY seconds of wall time
-            sim.run(
-                progress=_log_progress(f"{Path(path).name} [{sim.method}]", sim.m.simulation.duration), on_row=on_row
-            )
-        else:
-            with click.progressbar(length=1000, label=f"{Path(path).name} [{sim.method}]", file=sys.stderr) as bar:
-                done = [0]
+        def on_row(trace) -> None:
+            if written is not None:
+                written(trace)
+            request.check()
 
-                def tick(fraction: float) -> None:
-                    n = int(1000 * fraction)
-                    bar.update(n - done[0])
-                    done[0] = n
+        try:
+            if quiet:
+                sim.run(on_row=on_row)
+            elif not sys.stderr.isatty():  # a log, not a terminal: a line every LOG_EVERY seconds of wall time
+                label = f"{Path(path).name} [{sim.method}]"
+                sim.run(progress=_log_progress(label, sim.m.simulation.duration), on_row=on_row)
+            else:
+                with click.progressbar(length=1000, label=f"{Path(path).name} [{sim.method}]", file=sys.stderr) as bar:
+                    done = [0]
 
-                sim.run(progress=tick, on_row=on_row)
-    except KeyboardInterrupt:
-        stopped, code = "interrupted", 130
-    except RunFailed as exc:
-        stopped, code = str(exc), 1
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+                    def tick(fraction: float) -> None:
+                        n = int(1000 * fraction)
+                        bar.update(n - done[0])
+                        done[0] = n
+
+                    sim.run(progress=tick, on_row=on_row)
+        except KeyboardInterrupt as exc:
+            stop = stopping.stopped_by(exc)
+            stopped, code = stop.reason, stop.exit_code
+        except RunFailed as exc:
+            stopped, code = str(exc), 1
     return sim.trace, stopped, code
+
+
+def _write_outputs(stages, summary: dict, summary_path: Path, *, quiet: bool) -> tuple[list[str], int]:
+    """Each ``(file name, make)`` of ``stages`` in turn; a stop signal ends them and is written in the summary.
+
+    Returns the files written and the exit code of a stop (0 if none).
+    """
+    from .sim import outputs
+
+    written = []
+    with stopping.immediate():
+        try:
+            for name, make in stages:
+                if not quiet:
+                    click.echo(f"writing {name} ...", err=True)
+                make()
+                written.append(name)
+        except KeyboardInterrupt as exc:
+            stop = stopping.stopped_by(exc)
+            summary["stopped"] = stop.reason
+            summary["interrupted_in"] = name  # the simulation had ended: every step is in trajectory.csv
+            outputs.write_summary(summary, summary_path)
+            return written, stop.exit_code
+    return written, 0
 
 
 #: seconds of wall time between two progress lines written to a log
@@ -261,19 +279,18 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     summary = outputs.summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
     summary["overrides"] = list(sets)  # what the run changed from the file
     outputs.write_summary(summary, folder / "summary.json")
-    written = ["trajectory.csv", "summary.json"]
+    stages = []
     if trace.t and spec.outputs.figures:
-        drawn.figure(spec, {sim.method: trace}, folder / "figure.png")
-        written.append("figure.png")
+        stages.append(("figure.png", lambda: drawn.figure(spec, {sim.method: trace}, folder / "figure.png")))
     if trace.t and (animation or (animation is None and spec.outputs.animation)):
-        drawn.animation(spec, trace, folder / "animation.gif")
-        written.append("animation.gif")
+        stages.append(("animation.gif", lambda: drawn.animation(spec, trace, folder / "animation.gif")))
     for kind, name in (("mcap", "run.mcap"), ("rerun", "run.rrd")):
         if kind in logs:
-            _write_log(kind, spec, trace, folder / name)
-            written.append(name)
+            stages.append((name, lambda kind=kind, name=name: _write_log(kind, spec, trace, folder / name)))
+    written, stop = _write_outputs(stages, summary, folder / "summary.json", quiet=quiet)
+    code = code or stop
     click.echo(_report(summary))
-    click.echo(f"wrote {', '.join(written)} to {folder}")
+    click.echo(f"wrote {', '.join(['trajectory.csv', 'summary.json', *written])} to {folder}")
     if code:
         sys.exit(code)
 
@@ -295,8 +312,6 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     """Run MISSION under several coordination schemes; one figure with them side by side."""
-    import json
-
     from .mission import load_mission
     from .sim import outputs, outputs_for, simulation_for
 
@@ -320,8 +335,8 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
         trace, stopped, c = _simulate(sim, mission, quiet)
         runs[m] = (sim, trace, stopped)
         code = code or c
-        if c == 130:
-            break  # Ctrl-C stops the whole comparison
+        if c > 128:
+            break  # a stop signal stops the whole comparison
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
     summaries = {
@@ -331,11 +346,20 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     for s in summaries.values():
         click.echo(_report(s))
     traces = {m: tr for m, (_, tr, _) in runs.items() if tr.t}
+    outputs.write_atomically(folder / "compare.json", outputs.strict_json(summaries))
     written = ["compare.json"]
     if traces:
-        outputs_for(spec).figure(spec, traces, folder / "compare.png")
-        written.insert(0, "compare.png")
-    (folder / "compare.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+        with stopping.immediate():
+            try:
+                outputs_for(spec).figure(spec, traces, folder / "compare.png")
+                written.insert(0, "compare.png")
+            except KeyboardInterrupt as exc:
+                stop = stopping.stopped_by(exc)
+                for summary in summaries.values():
+                    summary["stopped"] = summary["stopped"] or stop.reason
+                    summary["interrupted_in"] = "compare.png"
+                outputs.write_atomically(folder / "compare.json", outputs.strict_json(summaries))
+                code = code or stop.exit_code
     click.echo(f"wrote {', '.join(written)} to {folder}")
     if code:
         sys.exit(code)
@@ -584,5 +608,7 @@ def first_use(repeat: int, solvers: tuple[str, ...]) -> None:
     click.echo(format_report(rows))
 
 
-if __name__ == "__main__":  # pragma: no cover
-    main()
+if __name__ == "__main__":  # pragma: no cover - python -m hqp.cli: the installed command's entry point
+    from .entry import main as entry
+
+    entry()

@@ -101,16 +101,33 @@ def read_rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def test_ctrl_c_leaves_a_readable_trajectory_and_a_summary_that_says_so(tmp_path):
+def start_run(tmp_path: Path, duration: float, *extra: str) -> tuple[subprocess.Popen, Path]:
     mission = tmp_path / "long.yaml"
-    mission.write_text(with_line(VALID, r"^  duration: .*$", "  duration: 5000.0"))
+    mission.write_text(with_line(VALID, r"^  duration: .*$", f"  duration: {duration}"))
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hqp.cli", "run", str(mission), "--out", str(out), "--quiet"],
+        [sys.executable, "-m", "hqp", "run", str(mission), "--out", str(out), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+    return proc, out
+
+
+def wait_for_line(proc: subprocess.Popen, text: str, timeout: float = 120.0) -> None:
+    """Read the run's stderr until a line holds ``text`` (the stage the signal is meant for has begun)."""
+    deadline = time.monotonic() + timeout
+    for line in proc.stderr:
+        if text in line:
+            return
+        if time.monotonic() > deadline:
+            break
+    proc.kill()
+    pytest.fail(f"the run never said {text!r}")
+
+
+def test_ctrl_c_leaves_a_readable_trajectory_and_a_summary_that_says_so(tmp_path):
+    proc, out = start_run(tmp_path, 5000.0, "--quiet")
     trajectory = out / "trajectory.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:  # rows reach the file as the run goes (flushed every second)
@@ -131,6 +148,45 @@ def test_ctrl_c_leaves_a_readable_trajectory_and_a_summary_that_says_so(tmp_path
     t = np.array([float(r["t"]) for r in rows])
     np.testing.assert_allclose(np.diff(t), 0.05)  # whole rows, in order, none torn
     assert "stopped after" in stdout
+
+
+@pytest.mark.parametrize(
+    ("stage", "extra"),
+    [("figure.png", ("--no-animation",)), ("animation.gif", ("--animation",))],
+)
+def test_ctrl_c_while_the_outputs_are_drawn_exits_130_and_the_summary_says_interrupted(tmp_path, stage, extra):
+    """The simulation ended (every step in trajectory.csv); the stage the signal lands in is named."""
+    proc, out = start_run(tmp_path, 400.0, *extra)
+    wait_for_line(proc, f"writing {stage}")
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert "Aborted" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped"] == "interrupted"
+    assert summary["interrupted_in"] == stage
+    assert len(read_rows(out / "trajectory.csv")) == summary["steps"] == 8001
+    assert not (out / stage).exists()
+
+
+@pytest.mark.parametrize(
+    ("signum", "code", "said"),
+    [(signal.SIGTERM, 143, "interrupted (SIGTERM)"), (signal.SIGHUP, 129, "interrupted (SIGHUP)")],
+)
+def test_sigterm_and_sighup_stop_a_run_as_ctrl_c_does(tmp_path, signum, code, said):
+    proc, out = start_run(tmp_path, 5000.0, "--quiet")
+    trajectory = out / "trajectory.csv"
+    deadline = time.monotonic() + 120
+    while not (trajectory.exists() and trajectory.read_text().count("\n") > 50):
+        assert time.monotonic() < deadline, "no rows written"
+        time.sleep(0.2)
+    proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped"] == said
+    assert len(read_rows(trajectory)) == summary["steps"]
 
 
 def test_a_step_no_backend_solves_stops_the_run_and_keeps_what_was_done(tmp_path):

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import math
+import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -18,22 +22,26 @@ def _num(x: float) -> str:
     return f"{x:.12g}"
 
 
-TRAJECTORY_COLUMNS = "t,x,y,theta,v,omega,state,active"
+TRAJECTORY_COLUMNS = ("t", "x", "y", "theta", "v", "omega", "state", "active")
 
 
 class StreamingCsv:
     """A CSV file written row by row as a run goes, flushed at least every ``flush_every`` s of wall time.
 
-    A run that is stopped or killed leaves every row written until then; subclasses
-    write their rows in ``__call__(trace)``, then call :meth:`_written_up_to`.
+    UTF-8, through the csv module: a field with a comma, a quote or a line break (a task
+    or a state named so) is quoted, so every row has the header's fields. A run that is
+    stopped or killed leaves every row written until then; subclasses write their rows
+    (:meth:`_row`) in ``__call__(trace)``, then call :meth:`_written_up_to`.
     """
 
-    def __init__(self, path: Path, header: str, *, flush_every: float = 1.0) -> None:
-        self._file = path.open("w", encoding="utf-8", newline="\n")
+    def __init__(self, path: Path, header: Sequence[str], *, flush_every: float = 1.0) -> None:
+        self._file = path.open("w", encoding="utf-8", newline="")
+        self._csv = csv.writer(self._file, lineterminator="\n")
+        self._row = self._csv.writerow
         self._written = 0
         self._flush_every = flush_every
         self._last_flush = time.monotonic()
-        self._file.write(header + "\n")
+        self._row(header)
 
     def _written_up_to(self, rows: int) -> None:
         self._written = rows
@@ -49,26 +57,26 @@ class StreamingCsv:
 class TrajectoryWriter(StreamingCsv):
     """``trajectory.csv`` written as the run goes: a row per control step, SI units.
 
-    Columns ``t,x,y,theta,v,omega,state,active`` (+ ``ball_x,ball_y``). Called with the
-    trace after each step (``Simulation.run(on_row=...)``), it writes the new rows
-    (:class:`StreamingCsv`).
+    Columns ``t,x,y,theta,v,omega,state,active`` (+ ``ball_x,ball_y``), numbers with 12
+    significant digits. Called with the trace after each step (``Simulation.run(on_row=...)``),
+    it writes the new rows (:class:`StreamingCsv`).
     """
 
     def __init__(self, path: Path, *, ball: bool, flush_every: float = 1.0) -> None:
-        super().__init__(path, TRAJECTORY_COLUMNS + (",ball_x,ball_y" if ball else ""), flush_every=flush_every)
+        super().__init__(path, TRAJECTORY_COLUMNS + (("ball_x", "ball_y") if ball else ()), flush_every=flush_every)
         self._ball = ball
 
     def __call__(self, trace: Trace) -> None:
-        write = self._file.write
+        row = self._row
         for i in range(self._written, len(trace.t)):
             x, y, th = trace.pose[i].tolist()  # Python floats format faster than numpy's
             v, w = trace.command[i].tolist()
-            # one formatting per row, the numbers as _num writes them (12 significant digits)
-            line = f"{trace.t[i]:.12g},{x:.12g},{y:.12g},{th:.12g},{v:.12g},{w:.12g},{trace.state[i]},{trace.active[i]}"
+            fields = [f"{trace.t[i]:.12g}", f"{x:.12g}", f"{y:.12g}", f"{th:.12g}", f"{v:.12g}", f"{w:.12g}"]
+            fields += (trace.state[i], trace.active[i])
             if self._ball:
                 bx, by = trace.ball[i].tolist()
-                line += f",{bx:.12g},{by:.12g}"
-            write(line + "\n")
+                fields += (f"{bx:.12g}", f"{by:.12g}")
+            row(fields)
         self._written_up_to(len(trace.t))
 
 
@@ -189,8 +197,43 @@ def _ball_in_goal(mission: MissionSpec, ball: np.ndarray) -> bool:
 
 
 def write_summary(summary: dict, path: Path) -> None:
-    """``summary.json``, keys sorted so that replays compare equal."""
-    path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    """``summary.json``: strict JSON (:func:`strict_json`), keys sorted so that replays compare equal, written whole."""
+    write_atomically(path, strict_json(summary))
+
+
+def strict_json(data: dict) -> str:
+    """``data`` as JSON that every parser reads: a NaN or an infinity becomes ``null``, its key path listed.
+
+    JSON has no NaN or Infinity (Python's ``json`` writes them, JavaScript's parsers refuse
+    them); a value that is not finite is written as ``null`` and its path (``"result.min_clearance"``)
+    goes in the top-level list ``"non_finite"``, so that it is not mistaken for an absent value.
+    """
+    paths: list[str] = []
+
+    def clean(value: object, path: str) -> object:
+        if isinstance(value, float) and not math.isfinite(value):
+            paths.append(path)
+            return None
+        if isinstance(value, dict):
+            return {key: clean(item, f"{path}.{key}" if path else str(key)) for key, item in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [clean(item, f"{path}[{i}]") for i, item in enumerate(value)]
+        return value
+
+    cleaned = clean(data, "")
+    if paths:
+        cleaned["non_finite"] = paths
+    return json.dumps(cleaned, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """``text`` to ``path`` through a temporary file and a rename: the file is whole, or as it was before."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _circle(ax, center, radius, style, scale=100.0, label=None):
@@ -311,8 +354,18 @@ def make_figure(mission: MissionSpec, traces: dict[str, Trace]):
     return fig
 
 
+#: a GIF has at most this many frames: a longer run is shown faster (the work and the file stay bounded)
+MAX_FRAMES = 300
+
+
+def frame_steps(steps: int, dt: float, fps: int) -> range:
+    """The steps a GIF shows: ``fps`` frames per simulated second, at most :data:`MAX_FRAMES` of them."""
+    stride = max(1, round(1.0 / (fps * dt)), -(-steps // MAX_FRAMES))
+    return range(0, steps, stride)
+
+
 def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 5) -> None:
-    """A GIF of the run (robot disc, its path, the ball), at ``fps`` frames per simulated second."""
+    """A GIF of the run (robot disc, its path, the ball), ``fps`` frames per simulated second (:func:`frame_steps`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -320,8 +373,7 @@ def animation(mission: MissionSpec, trace: Trace, path: Path, fps: int = 5) -> N
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     pts = np.array(trace.pose)
-    stride = max(1, round(1.0 / (fps * mission.simulation.dt)))
-    frames = range(0, len(trace.t), stride)
+    frames = frame_steps(len(trace.t), mission.simulation.dt, fps)
     fig, ax = plt.subplots(figsize=(5, 4))
     _obstacles(ax, mission)
     _world(ax, mission)

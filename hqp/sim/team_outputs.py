@@ -15,32 +15,31 @@ from scipy.spatial.distance import pdist
 from ..mission.loader import safe_distances
 from ..mission.schema import MissionSpec
 from ..mission.task_types import member_indices
-from .outputs import StreamingCsv, _obstacles, _world
+from .outputs import StreamingCsv, _obstacles, _world, frame_steps
 from .team import TeamTrace, goal_error
 
 Array = NDArray[np.float64]
 
-TRAJECTORY_COLUMNS = "t,robot,x,y,theta,v,omega,state,active"
+TRAJECTORY_COLUMNS = ("t", "robot", "x", "y", "theta", "v", "omega", "state", "active")
 
 
 class TrajectoryWriter(StreamingCsv):
     """``trajectory.csv`` as the run goes: columns ``t,robot,x,y,theta,v,omega,state,active``, SI units.
 
     One row per robot per control step (the robot by name; ``state`` and ``active``,
-    the tasks with rows in the step's hierarchy, are the team's), flushed as the
-    single-robot writer (:class:`hqp.sim.outputs.StreamingCsv`).
+    the tasks with rows in the step's hierarchy, are the team's), written and flushed as
+    the single-robot writer (:class:`hqp.sim.outputs.StreamingCsv`).
     """
 
     def __init__(self, path: Path, *, flush_every: float = 1.0) -> None:
         super().__init__(path, TRAJECTORY_COLUMNS, flush_every=flush_every)
 
     def __call__(self, trace: TeamTrace) -> None:
-        write = self._file.write
+        row = self._row
         for k in range(self._written, len(trace.t)):
-            tail = f",{trace.state[k]},{trace.active[k]}\n"
-            t = f"{trace.t[k]:.12g}"
+            t, state, active = f"{trace.t[k]:.12g}", trace.state[k], trace.active[k]
             for name, (x, y, th), (v, w) in zip(trace.names, trace.pose[k].tolist(), trace.command[k].tolist()):
-                write(f"{t},{name},{x:.12g},{y:.12g},{th:.12g},{v:.12g},{w:.12g}{tail}")
+                row((t, name, f"{x:.12g}", f"{y:.12g}", f"{th:.12g}", f"{v:.12g}", f"{w:.12g}", state, active))
         self._written_up_to(len(trace.t))
 
 
@@ -241,7 +240,6 @@ def animation(mission: MissionSpec, trace: TeamTrace, path: Path, fps: int = 5) 
 
     points = np.array(trace.point)
     dt = trace.t[1] - trace.t[0] if len(trace.t) > 1 else 1.0  # the step (an IR-SIM world's is its own)
-    stride = max(1, round(1.0 / (fps * dt)))
     tail = max(1, round(3.0 / dt))  # 3 s of trail
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
     if hasattr(mission, "tasks"):  # an IR-SIM mission's obstacles are the world's, not in the file
@@ -268,7 +266,7 @@ def animation(mission: MissionSpec, trace: TeamTrace, path: Path, fps: int = 5) 
         title.set_text(f"t = {trace.t[k]:.1f} s   {trace.state[k]}")
         return [*trails, ring, dots, title]
 
-    FuncAnimation(fig, draw, frames=range(0, len(trace.t), stride), blit=False).save(
+    FuncAnimation(fig, draw, frames=frame_steps(len(trace.t), dt, fps), blit=False).save(
         path, writer=PillowWriter(fps=fps), dpi=70
     )
     plt.close(fig)

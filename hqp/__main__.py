@@ -1,0 +1,5 @@
+"""``python -m hqp``: the ``hqp`` command."""
+
+from .entry import main
+
+main()

@@ -1,0 +1,90 @@
+"""Stopping a command by a signal: Ctrl-C (SIGINT), SIGTERM and SIGHUP end it the same way, at any moment.
+
+A run takes a stop request between two control steps, so that its trace and its file end
+on a whole step (:func:`deferred`); anywhere else (loading, figures, the GIF, logs) the
+request interrupts at once (:func:`immediate`). Either way the command says where it
+stopped and exits with ``128 + signal number`` (130 for Ctrl-C), the shells' convention.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+#: the signals that stop a command like Ctrl-C (SIGHUP: the terminal closed; absent on Windows)
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+class Stopped(KeyboardInterrupt):
+    """A stop signal arrived; ``signum`` says which (a :class:`KeyboardInterrupt`, so ``except`` of those sees it)."""
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def reason(self) -> str:
+        """What ``summary.json`` says in ``stopped``: ``"interrupted"``, or ``"interrupted (SIGTERM)"``."""
+        return "interrupted" if self.signum == signal.SIGINT else f"interrupted ({signal.Signals(self.signum).name})"
+
+
+def stopped_by(exc: BaseException) -> Stopped:
+    """``exc`` as a :class:`Stopped` (a plain :class:`KeyboardInterrupt` is Ctrl-C)."""
+    return exc if isinstance(exc, Stopped) else Stopped(signal.SIGINT)
+
+
+def _raise(signum: int, frame: object) -> None:
+    raise Stopped(signum)
+
+
+@contextmanager
+def _handlers(handler) -> Iterator[None]:
+    """``handler`` for every stop signal while inside (main thread only: elsewhere signals are not ours)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+@contextmanager
+def immediate() -> Iterator[None]:
+    """Inside, a stop signal raises :class:`Stopped` where the program is."""
+    with _handlers(_raise):
+        yield
+
+
+class Deferred:
+    """A stop signal recorded, to be taken where the code checks (:meth:`check`); a second one stops at once."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, frame: object) -> None:
+        if self.signum is not None:  # asked twice before the code checked: stop now
+            raise Stopped(signum)
+        self.signum = signum
+
+    def check(self) -> None:
+        """Raise :class:`Stopped` if a stop signal arrived since the last check."""
+        if self.signum is not None:
+            signum, self.signum = self.signum, None
+            raise Stopped(signum)
+
+
+@contextmanager
+def deferred() -> Iterator[Deferred]:
+    """Inside, a stop signal is recorded; the code raises it at a safe point with ``.check()``."""
+    request = Deferred()
+    with _handlers(request):
+        yield request
