@@ -10,7 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hqp
-from hqp.tasks import Activation, MoveToGoal, ObstacleAvoidance, PointState, SpeedPolygon, WheelSpeedLimit
+from hqp.tasks import (
+    Activation,
+    MoveToGoal,
+    ObstacleAvoidance,
+    ObstacleClearance,
+    PointState,
+    SpeedPolygon,
+    WheelSpeedLimit,
+)
 
 CENTER, GOAL, SAFE, DETECT, LAMBDA = np.array([0.20, -0.05]), np.array([0.40, -0.03]), 0.08, 0.10, 10.0
 
@@ -239,3 +247,46 @@ def test_a_goal_changed_in_place_is_refused_not_silently_ignored():
     np.testing.assert_allclose(task.rows(holonomic((0.0, 0.0))).b, [0.4, -0.03])
     with pytest.raises(ValueError, match="read-only"):
         task.goal[0] = 1.0  # move it by assignment (task.goal = ...), which the rows then follow
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: MoveToGoal(gain=-5.0), "task 'MoveToGoal': gain: expected a finite number > 0, found -5.0"),
+        (lambda: MoveToGoal(gain=float("inf")), "gain: expected a finite number > 0, found inf"),
+        (lambda: MoveToGoal(gain=[1.0, -1.0]), r"gain: expected finite numbers > 0, found \[1.0, -1.0\]"),
+        (lambda: MoveToGoal(gain="fast"), "gain: expected a number > 0 or one per row, found str"),
+        (lambda: MoveToGoal(weight=-1.0, name="goal"), "task 'goal': weight: expected a finite number >= 0"),
+        (lambda: MoveToGoal(name=3), "name: expected text, found int"),
+        (lambda: MoveToGoal(activation=0.1), "activation: expected an hqp.tasks.Activation or None"),
+        (lambda: ObstacleAvoidance(safe_distance=0.0), "safe_distance: expected a finite number > 0, found 0.0"),
+        (
+            lambda: ObstacleAvoidance(detection_distance=0.30, activation=Activation(within=0.10)),
+            r"detection_distance \(0.3\) and activation.within \(0.1\) disagree",
+        ),
+        (
+            lambda: ObstacleAvoidance(safe_distance=0.08, detection_distance=0.05),
+            r"detection_distance: expected >= safe_distance \(0.08\), found 0.05$",
+        ),
+        (
+            lambda: ObstacleAvoidance(safe_distance=0.2),
+            r"found 0.1 \(the paper's, taken when none is given\)",
+        ),
+        (lambda: ObstacleClearance(safe_distance=-0.1), "safe_distance: expected a finite number > 0"),
+        (lambda: Activation(within=-1.0), "activation: within: expected a finite number > 0 or None, found -1.0"),
+        (lambda: Activation(approaching="yes"), "activation: approaching: expected true or false"),
+    ],
+)
+def test_the_library_refuses_what_the_schema_refuses_with_the_same_kind_of_message(make, message):
+    with pytest.raises(hqp.InputError, match=message):
+        make()
+
+
+def test_an_avoidance_task_says_what_acts():
+    assert ObstacleAvoidance().detection_distance == 0.10  # the paper's rule
+    assert ObstacleAvoidance().activation == Activation(within=0.10, approaching=True)
+    always = ObstacleAvoidance(activation=Activation())
+    assert always.detection_distance is None  # no distance condition: the field does not pretend one
+    mine = ObstacleAvoidance(activation=Activation(within=0.2, release=0.25))
+    assert mine.detection_distance == 0.2
+    assert ObstacleAvoidance(detection_distance=0.2).activation == Activation(within=0.2, approaching=True)

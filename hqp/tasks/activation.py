@@ -25,6 +25,7 @@ task's activation every step, keeps the hysteresis state, and leaves inactive ta
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..errors import InputError
@@ -47,6 +48,15 @@ class Activation:
     release: float | None = None
 
     def __post_init__(self) -> None:
+        for name in ("within", "release"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise InputError(f"activation: {name}: expected a finite number > 0 or None, found {value!r}")
+            object.__setattr__(self, name, float(value))
+        if not isinstance(self.approaching, bool):
+            raise InputError(f"activation: approaching: expected true or false, found {self.approaching!r}")
         if self.release is not None:
             if self.within is None:
                 raise InputError("activation: release needs within (the distance it releases from)")

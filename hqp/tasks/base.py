@@ -31,6 +31,7 @@ provides (position, heading and their Jacobians with respect to ``u``).
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -169,6 +170,35 @@ class PlanePoints:
         object.__setattr__(self, name, value)
 
 
+def checked_number(task: Task, what: str, value: Any, *, positive: bool, per_row: bool = False) -> Any:
+    """``value`` if it is a finite number > 0 (``positive``) or >= 0 (or, ``per_row``, a vector of them).
+
+    A Python or numpy number comes back as a ``float``; a vector as a float array. Anything
+    else raises :class:`~hqp.InputError` naming the task, the field, what was expected and
+    what was found, as a mission file's schema does.
+    """
+    bound = "> 0" if positive else ">= 0"
+    if isinstance(value, bool) or value is None:
+        raise InputError(f"task {task.label!r}: {what}: expected a finite number {bound}, found {value!r}")
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        number = float(value)
+        if not (math.isfinite(number) and (number > 0 if positive else number >= 0)):
+            raise InputError(f"task {task.label!r}: {what}: expected a finite number {bound}, found {number!r}")
+        return number
+    if not per_row:
+        raise InputError(f"task {task.label!r}: {what}: expected a finite number {bound}, found {type(value).__name__}")
+    try:
+        arr = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"task {task.label!r}: {what}: expected a number {bound} or one per row, found {type(value).__name__}"
+        ) from None
+    ok = np.isfinite(arr) & ((arr > 0) if positive else (arr >= 0))
+    if not arr.size or not ok.all():
+        raise InputError(f"task {task.label!r}: {what}: expected finite numbers {bound}, found {arr.tolist()}")
+    return arr
+
+
 def _per_row(value: float | ArrayLike, m: int, what: str, name: str) -> Array:
     g = np.asarray(value, dtype=np.float64)
     if g.ndim == 0:
@@ -198,10 +228,30 @@ class Task(ABC):
     #: a per-row activation, e.g. a team's pairs); a :class:`~hqp.Controller` hands it over
     reads_below: ClassVar[bool] = False
 
+    #: fields of the subclass that must be finite numbers > 0, and >= 0, checked when the task is made
+    positive_fields: ClassVar[tuple[str, ...]] = ()
+    non_negative_fields: ClassVar[tuple[str, ...]] = ()
+
     gain: float | ArrayLike = field(default=1.0, kw_only=True)
     weight: float | ArrayLike = field(default=1.0, kw_only=True)
     name: str | None = field(default=None, kw_only=True)
     activation: Activation | None = field(default=None, kw_only=True)
+
+    def __post_init__(self) -> None:
+        """What a mission file's schema checks, checked where the task is made (a subclass calls it first)."""
+        if self.name is not None and not isinstance(self.name, str):
+            raise InputError(f"task {type(self).__name__}: name: expected text, found {type(self.name).__name__}")
+        self.gain = checked_number(self, "gain", self.gain, positive=True, per_row=True)
+        self.weight = checked_number(self, "weight", self.weight, positive=False, per_row=True)
+        if self.activation is not None and not isinstance(self.activation, Activation):
+            raise InputError(
+                f"task {self.label!r}: activation: expected an hqp.tasks.Activation or None, "
+                f"found {type(self.activation).__name__}"
+            )
+        for name in self.positive_fields:
+            setattr(self, name, checked_number(self, name, getattr(self, name), positive=True))
+        for name in self.non_negative_fields:
+            setattr(self, name, checked_number(self, name, getattr(self, name), positive=False))
 
     @abstractmethod
     def evaluate(self, point: PointState) -> TaskValue:

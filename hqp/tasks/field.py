@@ -23,6 +23,8 @@ class StayInField(SetTask):
     y_max: float = 1.0
     margin: float = 0.0
 
+    non_negative_fields = ("margin",)
+
     @property
     def lower(self) -> np.ndarray:
         return np.array([self.x_min + self.margin, self.y_min + self.margin])

@@ -54,6 +54,8 @@ class ExecuteKick(Task):
     gain_along: float = 30.0
     alpha: float = 0.8
 
+    positive_fields = ("gain_line", "gain_along", "alpha")
+
     def evaluate(self, point: PointState) -> TaskValue:
         v = kick_velocity(
             point.position,

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import InputError
 from .activation import Activation
 from .base import _NO_RHS, PlanePoints, PointState, Rows, SetTask, Task, TaskValue, _no_rows, _per_row
 
@@ -66,22 +67,25 @@ class ObstacleAvoidance(PlanePoints, Task):
     Args:
         center: obstacle position [m].
         safe_distance: d [m].
-        detection_distance: the task is active only closer than this [m], and only
-            while the level below drives toward the obstacle (the paper's rule, the
-            default ``activation``; pass ``activation=Activation()`` to keep it always on).
+        detection_distance: the task is active only closer than this [m] (>= ``safe_distance``),
+            and only while the level below drives toward the obstacle: the paper's rule, the
+            default ``activation`` (10 cm when neither is given). Or give ``activation``
+            (``Activation()`` keeps it always on): ``detection_distance`` then reads its
+            ``within``; both given and different is an error.
         gain: λ [1/s] (the paper: 10 in case 5.1, 1 in case 5.2).
 
     """
 
     center: ArrayLike = (0.0, 0.0)
     safe_distance: float = 0.08
-    detection_distance: float = 0.10
+    detection_distance: float | None = None
 
     plane_points = ("center",)  # checked and converted whenever it is set (a moving obstacle, the ball)
+    positive_fields = ("safe_distance",)
 
     def __post_init__(self) -> None:
-        if self.activation is None:
-            self.activation = Activation(within=self.detection_distance, approaching=True)
+        super().__post_init__()
+        self.detection_distance, self.activation = detection(self, self.detection_distance, self.activation)
 
     def evaluate(self, point: PointState) -> TaskValue:
         dist, rhat = distance_and_direction(point.position, self.center)
@@ -117,6 +121,7 @@ class ObstacleClearance(PlanePoints, SetTask):
     safe_distance: float = 0.08
 
     plane_points = ("center",)
+    positive_fields = ("safe_distance",)
 
     @property
     def lower(self) -> float:
@@ -139,6 +144,39 @@ class ObstacleClearance(PlanePoints, SetTask):
         G = _row(-ux, -uy, point.jacobian).reshape(1, -1)
         no = _no_rows(point.n)
         return Rows(no, _NO_RHS, G, np.array([_scalar_gain(self) * (dist - self.safe_distance)]))
+
+
+#: the paper's detection distance [m], taken when neither it nor an activation is given
+PAPER_DETECTION = 0.10
+
+
+def detection(task: Task, distance: float | None, activation: Activation | None) -> tuple[float | None, Activation]:
+    """An avoidance task's ``(detection_distance, activation)``: one given, the other made to match.
+
+    Neither: the paper's rule at :data:`PAPER_DETECTION`. A distance only: the paper's rule
+    at it. An activation only: its ``within`` (``None`` for an always-on task). Both, and
+    the activation's ``within`` not the distance: refused, since one of them would not act.
+    """
+    if distance is not None:
+        from .base import checked_number
+
+        distance = checked_number(task, "detection_distance", distance, positive=True)
+    if activation is not None and distance is not None and activation.within != distance:
+        raise InputError(
+            f"task {task.label!r}: detection_distance ({distance}) and activation.within ({activation.within}) "
+            "disagree: give one of them (the activation acts, the distance would only be shown)"
+        )
+    default = activation is None and distance is None
+    if activation is None:
+        activation = Activation(within=PAPER_DETECTION if distance is None else distance, approaching=True)
+    within = activation.within
+    safe = task.safe_distance  # type: ignore[attr-defined]
+    if within is not None and within < safe:  # it would be out of its stack wherever it could act
+        raise InputError(
+            f"task {task.label!r}: detection_distance: expected >= safe_distance ({safe}), found {within}"
+            + (" (the paper's, taken when none is given)" if default else "")
+        )
+    return within, activation
 
 
 def _scalar_gain(task: Task) -> float:

@@ -33,8 +33,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
-from .activation import Activation
 from .base import _NO_RHS, PointState, Rows, SetTask, Task, TaskValue, _no_rows, _per_row
+from .obstacle import detection
 
 Array = NDArray[np.float64]
 
@@ -119,12 +119,14 @@ class ShapeAvoidance(_Shape, Task):
     vertices: ArrayLike = ((0.0, 0.0), (1.0, 0.0))
     closed: bool | None = None
     safe_distance: float = 0.08
-    detection_distance: float = 0.10
+    detection_distance: float | None = None
+
+    positive_fields = ("safe_distance",)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         self._init_shape()
-        if self.activation is None:
-            self.activation = Activation(within=self.detection_distance, approaching=True)
+        self.detection_distance, self.activation = detection(self, self.detection_distance, self.activation)
 
     def rows(self, point: PointState) -> Rows:
         r"""One row: :math:`\hat n^T J_p u = \lambda(d - \sigma)`."""
@@ -144,7 +146,10 @@ class ShapeClearance(_Shape, SetTask):
     closed: bool | None = None
     safe_distance: float = 0.08
 
+    positive_fields = ("safe_distance",)
+
     def __post_init__(self) -> None:
+        super().__post_init__()
         self._init_shape()
 
     @property

@@ -206,6 +206,7 @@ class Barycenter(TeamTask):
     goal_velocity: ArrayLike | None = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         self.goal = np.asarray(self.goal, dtype=np.float64)
 
     def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
@@ -225,6 +226,7 @@ class Formation(TeamTask):
     offsets: ArrayLike = ()
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         d = np.asarray(self.offsets, dtype=np.float64)
         if d.ndim != 2 or d.shape[1] != 2 or d.shape[0] < 2:
             raise InputError(f"task {self.label!r}: offsets must have shape (N, 2) with N >= 2, got {d.shape}")
@@ -275,6 +277,8 @@ class Spread(TeamTask):
 
     variance: float = 0.0
 
+    non_negative_fields = ("variance",)
+
     def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
         S = self.members(team)
         r = team.positions[S] - team.positions[S].mean(axis=0)
@@ -306,7 +310,10 @@ class _PairTask(TeamTask):
     detection_distance: float = 0.10
     approaching: bool = True
 
+    positive_fields = ("safe_distance", "detection_distance")
+
     def __post_init__(self) -> None:
+        super().__post_init__()
         _no_activation(self)
         if not 0 < self.safe_distance <= self.detection_distance:
             raise InputError(
@@ -403,6 +410,7 @@ class EachRobot(TeamTask):
     approaching: bool | None = None
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _no_activation(self)
         if not isinstance(self.task, Task) or isinstance(self.task, TeamTask):
             raise InputError(f"EachRobot: task must be a single-point hqp.tasks.Task, got {type(self.task).__name__}")
@@ -458,7 +466,10 @@ class PointsClearance(TeamTask):
     safe_distances: ArrayLike = ()
     within: float = 0.5
 
+    positive_fields = ("within",)
+
     def __post_init__(self) -> None:
+        super().__post_init__()
         _no_activation(self)
 
     def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
