@@ -37,3 +37,12 @@ __all__ = [
     "solve_tasks",
 ]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """``hqp.bench`` (the benchmarks) on first use: ``import hqp`` stays the engine's light import."""
+    if name == "bench":
+        import importlib
+
+        return importlib.import_module(".bench", __name__)
+    raise AttributeError(f"module 'hqp' has no attribute {name!r}")

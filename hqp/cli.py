@@ -469,7 +469,7 @@ def schema() -> None:
     type=click.Path(file_okay=False),
     help="Folder of results.csv, report.md and the plots; an existing results.csv is resumed.",
 )
-@click.option("--quick", is_flag=True, help="A small sweep (under two minutes here).")
+@click.option("--quick", is_flag=True, help="A small sweep (seconds).")
 @click.option(
     "--set",
     "sets",

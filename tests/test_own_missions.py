@@ -4,6 +4,7 @@ from itertools import groupby
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hqp import robots
 from hqp.mission import load_mission
@@ -47,6 +48,7 @@ def test_patrol_cycles_through_its_waypoints_around_the_pillar():
 CORRIDOR_BACKENDS = ["proxqp", "osqp", "quadprog", "clarabel", "piqp", "highs", "daqp_hierarchical"]
 
 
+@pytest.mark.slow
 def test_corridor_finishes_under_every_backend_and_ends_where_daqp_ends():
     mission = load_mission(MISSIONS / "corridor.yaml")
     ref = Simulation(mission, solver="daqp").run()

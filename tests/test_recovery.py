@@ -59,6 +59,7 @@ def test_an_exact_backend_solves_every_feasible_hierarchy_to_the_optimum(solver,
     assert len(sol.level_solvers) == len(pb.hierarchies[0].levels)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", EXACT)
 def test_a_few_hundred_feasible_hierarchies_none_refused_none_off(solver):
     """The done-when of issue 9 on a fixed batch: 300 hierarchies, n 2-30, 2-5 levels."""

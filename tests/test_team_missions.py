@@ -234,6 +234,7 @@ def test_escort_switches_formation_and_surrounds_the_moving_target():
     assert np.allclose(np.linalg.norm(final - target, axis=1), 0.15, atol=0.01)  # on the ring round it
 
 
+@pytest.mark.slow
 def test_flock_crosses_without_a_failed_step_and_keeps_its_distances():
     spec = load_mission(MISSIONS / "flock.yaml")
     trace = simulation_for(spec).run()

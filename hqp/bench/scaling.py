@@ -70,13 +70,20 @@ def measure(sizes: Sequence[int], *, repeat: int = 5, dense_up_to: int = 300, pr
     return out
 
 
-def exponent(sizes: list[Size], path: str, low: int = 30, high: int = 300) -> float | None:
-    """The slope of log(time) against log(N) over ``low <= N <= high`` (``None`` with fewer than 2 sizes)."""
-    pts = [(s.robots, getattr(s, path)) for s in sizes if low <= s.robots <= high and getattr(s, path)]
-    if len(pts) < 2:
+def exponent(sizes: list[Size], path: str) -> float | None:
+    """The slope of log(time) against log(N) over the sizes measured on ``path`` (``None`` with fewer than 2)."""
+    span = fitted_span(sizes, path)
+    if span is None:
         return None
+    pts = [(s.robots, getattr(s, path)) for s in sizes if getattr(s, path)]
     x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
     return float(np.polyfit(x, y, 1)[0])
+
+
+def fitted_span(sizes: list[Size], path: str) -> tuple[int, int] | None:
+    """The smallest and largest team measured on ``path``: what :func:`exponent` fits over."""
+    robots = [s.robots for s in sizes if getattr(s, path)]
+    return (min(robots), max(robots)) if len(robots) >= 2 else None
 
 
 def crossover(sizes: list[Size]) -> int | None:
@@ -100,8 +107,8 @@ def format_report(sizes: list[Size]) -> str:
         )
     lines.append("")
     for path in ("dense", "sparse"):
-        e = exponent(sizes, path)
-        lines.append(f"{path}: time grows as N^{e:.2f} from N = 30 to 300" if e is not None else f"{path}: -")
+        e, span = exponent(sizes, path), fitted_span(sizes, path)
+        lines.append(f"{path}: time grows as N^{e:.2f} from N = {span[0]} to {span[1]}" if span else f"{path}: -")
     c = crossover(sizes)
     lines.append(f"crossover: the sparse path is faster from N = {c} robots" if c else "crossover: not reached")
     lines.append(

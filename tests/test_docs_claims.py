@@ -1,0 +1,35 @@
+"""Every number the docs quote from a run is the number a fresh run gives (docs/claims.py has the list)."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parent.parent
+_spec = importlib.util.spec_from_file_location("docs_claims", ROOT / "docs" / "claims.py")
+claims = importlib.util.module_from_spec(_spec)
+sys.modules["docs_claims"] = claims  # dataclasses look their module up while the module runs
+_spec.loader.exec_module(claims)
+
+
+def _params(slow: bool):
+    return [
+        pytest.param(c, id=c.name, marks=[pytest.mark.slow] if slow else []) for c in claims.CLAIMS if c.slow == slow
+    ]
+
+
+@pytest.mark.parametrize("claim", _params(slow=False) + _params(slow=True))
+def test_the_page_states_what_a_fresh_run_gives(claim):
+    assert claim.stated() == claim.values(), f"{claim.page}: python docs/claims.py --write puts the fresh numbers in"
+
+
+def test_a_claim_rewrites_only_its_numbers(tmp_path, monkeypatch):
+    page = tmp_path / "page.md"
+    page.write_text("Before. The robot stops 12.3 cm short, 4 mm wide. After.\n", encoding="utf-8")
+    monkeypatch.setattr(claims, "DOCS", tmp_path)
+    claim = claims.Claim("t", "page.md", r"stops (\d+\.\d) cm short, (\d+) mm wide", lambda: ("7.0", "5"))
+    assert claim.stated() == ("12.3", "4")
+    assert claim.write(claim.values())
+    assert page.read_text(encoding="utf-8") == "Before. The robot stops 7.0 cm short, 5 mm wide. After.\n"
+    assert not claim.write(claim.values())  # nothing left to change
