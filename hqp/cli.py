@@ -417,8 +417,8 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
                 if not quiet and time.monotonic() - last >= LOG_EVERY:  # on a terminal and into a log alike
                     last = time.monotonic()
                     click.echo(f"{Path(mission).name} sweep: {k + 1} of {len(todo)} runs", err=True)
-    except KeyboardInterrupt:
-        code = 130  # the runs that ended are in sweep.csv
+    except KeyboardInterrupt as exc:
+        code = stopping.stopped_by(exc).exit_code  # the runs that ended are in sweep.csv
     finally:
         writer.close()
     rows = sweeps.finished_rows(table, jobs, grid_keys)

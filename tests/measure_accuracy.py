@@ -24,10 +24,10 @@ SOLVERS = ["daqp", "quadprog", "clarabel", "piqp", "proxqp", "osqp", "highs", "d
 
 def main(count: int = 300) -> None:
     problems = [feasible_problem(seed).hierarchies[0] for seed in range(count)]
-    print("| back-end | refused | recovery needed | median error | worst error | errors > 1e-6 |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| back-end | refused | recovery needed | refined | median error | worst error | errors > 1e-6 |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for solver in SOLVERS:
-        refused, recovered, errs = 0, 0, []
+        refused, recovered, refined, errs = 0, 0, 0, []
         for hr in problems:
             try:
                 sol = hqp.solve(hr.as_levels(), solver=solver, **hr.bounds())
@@ -35,11 +35,13 @@ def main(count: int = 300) -> None:
                 refused += 1
                 continue
             recovered += bool(sol.recovered)
+            refined += bool(sol.refined)
             best = conditional_optima(hr.levels, hr.n, sol.u, hr.lb, hr.ub, hr.G, hr.h)
             errs.append(max(0.0, float(np.max((sol.costs - best) / (1 + np.abs(best))))))
         e = np.array(errs)
         print(
-            f"| {solver} | {refused}/{count} | {recovered}/{count} | {np.median(e):.1e} | {e.max():.1e} | "
+            f"| {solver} | {refused}/{count} | {recovered}/{count} | {refined}/{count} | {np.median(e):.1e} | "
+            f"{e.max():.1e} | "
             f"{(e > 1e-6).sum()} |",
             flush=True,
         )
