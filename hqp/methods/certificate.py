@@ -46,17 +46,13 @@ Array = NDArray[np.float64]
 
 
 class Certificate(NamedTuple):
-    r"""What a point of one QP is worth.
+    """What a point of one QP is worth."""
 
-    Attributes:
-        violation: the largest violation of the QP's rows and bounds [row units] (0 when feasible).
-        gap: the bound of the module docstring on :math:`f(x) - f^\star` [objective units].
-        scale: :math:`1 + |f(x)|`, what ``gap`` is relative to (the level's cost, its constant included).
-
-    """
-
+    #: the largest violation of the QP's rows and bounds [row units] (0 when feasible)
     violation: float
+    #: the bound of the module docstring on f(x) - f* [objective units]
     gap: float
+    #: 1 + |f(x)|, what ``gap`` is relative to (the level's cost, its constant included)
     scale: float
 
     def holds(self, gap_tolerance: float) -> bool:
