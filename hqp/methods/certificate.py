@@ -52,7 +52,7 @@ class Certificate(NamedTuple):
     violation: float
     #: the bound of the module docstring on f(x) - f* [objective units]
     gap: float
-    #: 1 + |f(x)|, what ``gap`` is relative to (the level's cost, its constant included)
+    #: one plus the absolute value of f(x): what ``gap`` is relative to (the level's cost, its constant included)
     scale: float
 
     def holds(self, gap_tolerance: float) -> bool:
