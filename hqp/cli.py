@@ -214,6 +214,8 @@ def _report(summary: dict) -> str:
     t = summary["timing"]
     if t["mean_step_time"] is not None:
         parts.append(f"{1e6 * t['mean_step_time']:.0f} us/step")
+        p50, p99, top = (1e6 * t[f"step_time_{q}"] for q in ("p50", "p99", "max"))
+        parts.append(f"(p50 {p50:.0f}, p99 {p99:.0f}, max {top:.0f})")
     if "mean_world_step_time" in t:
         per_robot, world = 1e6 * t["controller_time_per_robot"], 1e6 * t["mean_world_step_time"]
         parts.append(f"({per_robot:.0f} us per robot; IR-SIM's step {world:.0f} us)")
@@ -563,7 +565,10 @@ def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
     "--dense-up-to", default=300, show_default=True, type=click.IntRange(min=0), help="Largest N for the dense path."
 )
 @click.option("--out", type=click.Path(file_okay=False), help="Also write scaling.csv and scaling.png here.")
-def scaling(sizes: str, repeat: int, dense_up_to: int, out: str | None) -> None:
+@click.option(
+    "--density/--no-density", default=True, show_default=True, help="Also: both paths as the rows fill up (n = 200)."
+)
+def scaling(sizes: str, repeat: int, dense_up_to: int, out: str | None, density: bool) -> None:
     """Time the dense and the sparse cascade on team hierarchies of N robots; growth exponents, crossover."""
     from .bench import scaling as sc
 
@@ -577,6 +582,12 @@ def scaling(sizes: str, repeat: int, dense_up_to: int, out: str | None) -> None:
         warnings.simplefilter("ignore")
         rows = sc.measure(team, repeat=repeat, dense_up_to=dense_up_to, progress=lambda m: click.echo(m, err=True))
     click.echo(sc.format_report(rows))
+    if density:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fill = sc.density_crossover(progress=lambda m: click.echo(m, err=True))
+        click.echo("")
+        click.echo(sc.format_density(fill))
     if out is not None:
         import csv
         import dataclasses
@@ -606,6 +617,26 @@ def first_use(repeat: int, solvers: tuple[str, ...]) -> None:
         sys.exit(2)
     rows = run(names, repeat, progress=lambda what: click.echo(f"first use of {what} ...", err=True))
     click.echo(format_report(rows))
+
+
+@main.command()
+@click.option("--sizes", default="60,100", show_default=True, help="Team sizes N (robots), comma-separated.")
+@click.option("--load", default=2, show_default=True, type=click.IntRange(min=0), help="Busy processes meanwhile.")
+def threads(sizes, load) -> None:
+    """Dense team hierarchies with OpenBLAS's own threads against the engine's default, under load."""
+    from . import threads as blas
+    from .bench import threads as bench
+
+    try:
+        team = [int(x) for x in sizes.split(",") if x.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated integers, found {sizes!r}", param_hint="--sizes") from None
+    if not team or min(team) < 2:
+        raise click.BadParameter(f"expected team sizes of 2 robots or more, found {sizes!r}", param_hint="--sizes")
+    with _bad_input_exits_2():
+        default = blas.default_threads()
+    rows = bench.run(team, load=load, progress=lambda what: click.echo(what + " ...", err=True))
+    click.echo(bench.format_report(rows, load, default))
 
 
 if __name__ == "__main__":  # pragma: no cover - python -m hqp.cli: the installed command's entry point

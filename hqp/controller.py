@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import threads
 from .backends import Backend
 from .errors import InputError
 from .level import Level
@@ -291,6 +292,12 @@ class Controller:
 
         With no task in (every one inactive), ``u = 0`` by a solution of no level.
         """
+        if point.n >= threads.LIMIT_FROM:  # a team's step: BLAS threads limited (hqp.threads)
+            with threads.limit(point.n, self.solver.blas_threads):
+                return self._solve(point)
+        return self._solve(point)
+
+    def _solve(self, point: PointState) -> Solution:
         t0 = time.perf_counter()
         active = self._active(point)
         solution = self._solve_active(active, point, t0)

@@ -207,6 +207,18 @@ class Level:
         self.__dict__["_sparse"] = out
         return out
 
+    @property
+    def nonzeros(self) -> int:
+        """Stored nonzeros of ``A`` and ``G`` (a sparse input's own count; a dense one's counted once)."""
+        count = self.__dict__.get("_nonzeros")
+        if count is None:
+            given = self.__dict__.get("_sparse", (None, None))
+            count = sum(
+                g.nnz if g is not None else int(np.count_nonzero(dense)) for g, dense in zip(given, (self.A, self.G))
+            )
+            self.__dict__["_nonzeros"] = count
+        return count
+
     def weights(self) -> tuple[Array | None, Array | None]:
         """Per-row weights ``(w_A, w_G)``, or ``None`` where every row weighs 1."""
         if self.row_weights is None:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import threads
 from .backends import DEFAULT_SOLVER, HIERARCHICAL, Backend, make_backend, resolve
 from .errors import AccuracyWarning, InputError, SolverError
 from .level import Level
@@ -29,9 +30,11 @@ METHODS = ("nsb", "strict", "hqp", "weighted")
 #: cost is at most ``epsilon * |u|^2 / 2``, far below every back-end's tolerance
 EPSILON = 1e-10
 
-#: from this many variables on, method 'hqp' takes the sparse cascade by default (structure='auto'):
-#: where it is faster on team hierarchies here (docs/benchmark.md, "Teams at scale")
+#: method 'hqp' takes the sparse cascade by default (structure='auto') from this many variables on,
+#: when its rows have at most SPARSE_ROWS_UP_TO nonzeros on average: where it was faster here, on
+#: team hierarchies and on random ones of controlled density (docs/benchmark.md, "Dense or sparse")
 SPARSE_FROM = 100
+SPARSE_ROWS_UP_TO = 8.0
 
 
 class HierarchySolver:
@@ -76,11 +79,14 @@ class HierarchySolver:
             (:mod:`hqp.methods.cascade`); ``"sparse"``: the levels above held as
             sparse rows, each level a sparse QP for PIQP or Clarabel
             (:mod:`hqp.methods.sparse_cascade`, always at 1e-9); ``"auto"``: sparse
-            from :data:`SPARSE_FROM` variables on, when no dense back-end was asked
+            from :data:`SPARSE_FROM` variables on for rows of at most
+            :data:`SPARSE_ROWS_UP_TO` nonzeros on average, when no dense back-end was asked
             for by name, no accuracy preset or solver setting was given (they are the
             dense path's), and a sparse one is installed. ``Solution.level_solvers`` says which
             ran; a sparse level no back-end answers falls back to the dense cascade,
             recorded in ``Solution.recovered``.
+        blas_threads: BLAS threads during a solve of 16 inputs or more (:mod:`hqp.threads`):
+            ``"default"`` is ``HQP_BLAS_THREADS`` or 1; ``None`` leaves BLAS as it is.
         **solver_settings: passed to the back-end untouched, over the preset.
 
     """
@@ -97,8 +103,10 @@ class HierarchySolver:
         recover: bool = True,
         fallbacks: Sequence[str | Backend] | None = None,
         structure: str = "auto",
+        blas_threads: int | str | None = "default",
         **solver_settings: Any,
     ) -> None:
+        self.blas_threads = threads.default_threads() if blas_threads == "default" else threads.checked(blas_threads)
         if method not in METHODS:
             raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
         if not (isinstance(damping, (int, float)) and np.isfinite(damping) and damping >= 0):
@@ -169,10 +177,20 @@ class HierarchySolver:
         return have
 
     def uses_sparse(self, hierarchy: Hierarchy) -> bool:
-        """Whether ``hierarchy`` goes to the sparse cascade: forced, or (auto) from :data:`SPARSE_FROM` variables."""
+        """Whether ``hierarchy`` goes to the sparse cascade: forced, or (auto) by its size and density.
+
+        Auto: from :data:`SPARSE_FROM` variables on, when its rows hold at most
+        :data:`SPARSE_ROWS_UP_TO` nonzeros on average (a team's pair and formation rows
+        touch 2 or 4 columns; a dense level's rows all of them, and then the dense path wins).
+        """
         if not self.sparse_solvers or self._path == "hierarchical":
             return False
-        return self.structure == "sparse" or (self.structure == "auto" and hierarchy.n >= SPARSE_FROM)
+        if self.structure != "auto":
+            return self.structure == "sparse"
+        if hierarchy.n < SPARSE_FROM:
+            return False
+        rows = sum(level.m + level.p for level in hierarchy.levels)
+        return rows > 0 and sum(level.nonzeros for level in hierarchy.levels) <= SPARSE_ROWS_UP_TO * rows
 
     def reset(self) -> None:
         """Drop the back-ends' workspaces: the next solve starts cold."""
@@ -199,6 +217,12 @@ class HierarchySolver:
         """
         if t0 is None:
             t0 = time.perf_counter()
+        if hierarchy.n >= threads.LIMIT_FROM:  # BLAS threads limited (hqp.threads)
+            with threads.limit(hierarchy.n, self.blas_threads):
+                return self._solve_hierarchy(hierarchy, t0)
+        return self._solve_hierarchy(hierarchy, t0)
+
+    def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float) -> Solution:
         method = self.method
         if method in ("nsb", "strict"):
             u, optimised, scale = self._closed_form(hierarchy)

@@ -175,12 +175,17 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
         ("step/hqp", "daqp"),
         ("nsb", "numpy"),
         ("strict", "numpy"),
+        ("hqp", "daqp (2 calls, H f)"),
         ("hqp", "daqp"),
         ("hqp", "quadprog"),
     ]
     assert all(r.library > 0 and r.bare > 0 for r in rows)
+    baseline = rows[4]  # issue 20's: both the loop and the one-shot, paired against two plain daqp.solve calls
+    assert baseline.paired is not None
+    assert baseline.paired_one_shot is not None
     report = overhead.format_report(rows)
     assert "2 bare daqp calls" in report
+    assert "2 daqp.solve, H, f built" in report
     assert "by hand" in report
     assert "ratio" in report
 

@@ -98,3 +98,12 @@ def test_a_gif_shows_5_frames_per_second_and_at_most_300_frames():
         assert 290 < len(frames) <= 300
         assert frames[0] == 0
         assert frames[-1] >= steps - frames.step
+
+
+def test_the_summary_and_the_run_line_give_the_step_time_tail(tmp_path):
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["run", str(ROOT / "missions" / "move_to_goal.yaml"), "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    timing = strict(out / "summary.json")["timing"]
+    assert 0 < timing["step_time_p50"] <= timing["step_time_p99"] <= timing["step_time_max"]
+    assert f"p50 {1e6 * timing['step_time_p50']:.0f}, p99 {1e6 * timing['step_time_p99']:.0f}" in res.output

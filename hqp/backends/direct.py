@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import sparse
 
-from .base import QP, Backend, QPResult
+from .base import QP, Backend, OneSided, QPResult
 
 #: DAQP and OSQP take "infinite" as a large number
 BIG = 1e30
@@ -85,7 +85,9 @@ def _no_rows(n: int) -> np.ndarray:
     return np.zeros((0, n))  # empty: nothing for DAQP to write into
 
 
-def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+def quadprog_arguments(
+    qp: QP, rows: OneSided | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
     """``(G, a, C, b)`` for ``quadprog.solve_qp`` (``min 1/2 x'Gx - a'x``, ``C' x >= b``).
 
     The columns of ``C``: the one-sided rows (:meth:`QP.one_sided`), then the finite lower
@@ -93,7 +95,7 @@ def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
     """
     n = qp.n
     blocks, rhs = [], []
-    rows = qp.one_sided()
+    rows = qp.one_sided() if rows is None else rows
     if rows.h.shape[0]:
         blocks.append(-rows.G)
         rhs.append(-rows.h)
@@ -112,9 +114,8 @@ def quadprog_arguments(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
     return qp.P, -qp.q, np.vstack(blocks).T, np.concatenate(rhs)
 
 
-def quadprog_multipliers(qp: QP, lagrangian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def quadprog_multipliers(qp: QP, lagrangian: np.ndarray, rows: OneSided) -> tuple[np.ndarray, np.ndarray]:
     """``(z, z_box)`` from quadprog's multipliers, one >= 0 per column of :func:`quadprog_arguments`' ``C``."""
-    rows = qp.one_sided()
     k = rows.h.shape[0]
     z = rows.signed(lagrangian[:k], qp.rows)
     z_box = np.zeros(qp.n)
@@ -213,14 +214,15 @@ class QuadprogBackend(Backend):
         self._solve_qp = quadprog.solve_qp
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
-        P, a, C, b = quadprog_arguments(qp)
+        rows = qp.one_sided()
+        P, a, C, b = quadprog_arguments(qp, rows)
         t0 = time.perf_counter()
         try:
             x, _, _, iters, lagrangian, _ = self._solve_qp(P, a, C, b, 0, **self.settings)
         except ValueError as exc:  # quadprog reports failure by raising
             return QPResult(None, False, str(exc), time.perf_counter() - t0)
         dt = time.perf_counter() - t0
-        z, z_box = quadprog_multipliers(qp, lagrangian)
+        z, z_box = quadprog_multipliers(qp, lagrangian, rows)
         return QPResult(x, True, "optimal", dt, int(iters[0]), z, z_box)
 
 

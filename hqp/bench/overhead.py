@@ -255,11 +255,44 @@ class Row:
     bare: float
     bare_what: str
     paired: float | None = None  # the batch-by-batch ratio (paired_ratio), where the batches were interleaved
+    paired_one_shot: float | None = None  # the same for the one-shot call, where measured so
 
     @property
     def ratio(self) -> float:
         """The library over the bare: the paired ratio where there is one, else the ratio of the medians."""
         return self.library / self.bare if self.paired is None else self.paired
+
+    @property
+    def one_shot_ratio(self) -> float:
+        """The one-shot call over the bare (``nan`` where it was not measured)."""
+        if self.paired_one_shot is not None:
+            return self.paired_one_shot
+        return self.one_shot / self.bare if self.one_shot == self.one_shot else float("nan")
+
+
+def two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> Callable[[], None]:
+    """Two bare ``daqp.solve`` calls, each level's ``H = A^T A + eps I`` and ``f = -A^T b`` built from its rows.
+
+    The baseline of issue 20: what the two levels' QPs cost with nothing around them (no
+    null space, no certificate, no recovery) — less than a cascade must do, more than the
+    back-end alone.
+    """
+    import daqp
+
+    from ..solver import EPSILON
+
+    settings = make_backend("daqp", "high", {})[0].settings
+    rows = [(level.A, level.b) for level in levels]
+    eye = np.eye(levels[0].n)
+    empty = np.zeros((0, levels[0].n))
+
+    def calls() -> None:
+        for A, b in rows:
+            H = A.T @ A + EPSILON * eye
+            f = -(A.T @ b)
+            daqp.solve(H, f, empty, ub, lb, np.zeros(ub.shape[0], dtype=np.intc), **settings)
+
+    return calls
 
 
 def bare_nsb(levels: list[Level]) -> Callable[[], np.ndarray]:
@@ -306,6 +339,30 @@ def run(
         lib = median_time(lambda loop=loop: loop.solve(levels), repeat=repeat, number=number)
         one = median_time(lambda m=method: solve(levels, method=m), repeat=repeat, number=number)
         rows.append(Row(method, "numpy", lib, one, t_numpy, "numpy Eq. (6)"))
+    say("hqp on daqp against two bare daqp.solve calls")
+    persistent = HierarchySolver("hqp", "daqp")
+    bare, loop, one = interleaved_batches(
+        [
+            two_daqp_calls(levels, lb, ub),
+            lambda: persistent.solve(levels, lb=lb, ub=ub),
+            lambda: solve(levels, solver="daqp", lb=lb, ub=ub),
+        ],
+        repeat=repeat,
+        number=number,
+    )
+    t_bare = statistics.median(bare)
+    rows.append(
+        Row(
+            "hqp",
+            "daqp (2 calls, H f)",
+            statistics.median(loop),
+            statistics.median(one),
+            t_bare,
+            "2 daqp.solve, H, f built",
+            paired_ratio(loop, bare),
+            paired_ratio(one, bare),
+        )
+    )
     installed = installed_solvers()
     for solver in solvers or [s for s in installed if not s.startswith("qpsolvers:")]:
         say(f"hqp on {solver}")
@@ -336,16 +393,27 @@ def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) ->
 
 def format_report(rows: list[Row]) -> str:
     """The table printed by ``hqp overhead``."""
-    head = f"{'method':<8} {'solver':<22} {'loop [us]':>10} {'one-shot [us]':>14} {'bare [us]':>10} {'ratio':>6}  bare"
+    head = (
+        f"{'method':<8} {'solver':<22} {'loop [us]':>10} {'one-shot [us]':>14} {'bare [us]':>10} "
+        f"{'ratio':>6} {'one-shot':>8}  bare"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         one_shot = "-" if r.one_shot != r.one_shot else f"{r.one_shot * 1e6:.1f}"  # NaN: not measured
+        one_ratio = "-" if r.one_shot_ratio != r.one_shot_ratio else f"{r.one_shot_ratio:.2f}"
         lines.append(
             f"{r.method:<8} {r.solver:<22} {r.library * 1e6:>10.1f} {one_shot:>14} "
-            f"{r.bare * 1e6:>10.1f} {r.ratio:>6.2f}  {r.bare_what}"
+            f"{r.bare * 1e6:>10.1f} {r.ratio:>6.2f} {one_ratio:>8}  {r.bare_what}"
         )
     lines.append("")
-    lines.append("loop: HierarchySolver built once, solve() per step; one-shot: hqp.solve(); ratio = loop / bare")
+    lines.append(
+        "loop: HierarchySolver built once, solve() per step; one-shot: hqp.solve(); ratio = loop / bare, "
+        "one-shot = one-shot / bare"
+    )
+    lines.append(
+        "daqp (2 calls, H f): against two daqp.solve calls with H = A'A + eps I and f = -A'b built from each "
+        "level's rows, no cascade around them (issue 20's baseline), batches interleaved"
+    )
     lines.append("step/* ratio: the median of the ratios of batches run back to back (the load's drift cancels)")
     lines.append(
         "step/*: the whole control step (point, tasks, activation, hierarchy, solve, heading controller, "

@@ -209,6 +209,47 @@ def recovery_table(rows: list[dict]) -> list[str]:
     return out
 
 
+def framework_share(rows: list[dict], solver: str = "daqp") -> list[str]:
+    """Per set, ``solver``'s time per hierarchy against the time inside its back-end calls (preset high).
+
+    The ratio is what the engine costs around the back-end: building the levels' QPs,
+    certifying each answer, holding what it fixed; a shifted geometric mean over the
+    problems of the set of (time per hierarchy) / (back-end time per hierarchy).
+    """
+    out = [
+        f"## The framework's share (`hqp` on `{solver}`, preset high)",
+        "",
+        f"Time per hierarchy over the time spent inside `{solver}`'s own calls, per problem, "
+        "and their geometric mean per set: what the engine adds around the back-end (the level QPs, the "
+        "certificate of each answer, what a level fixes for the next).",
+        "",
+        "| set | problems | time per hierarchy | inside the back-end | time / back-end |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    any_row = False
+    for s in SETS:
+        cells = [
+            r
+            for r in rows
+            if r["set"] == s
+            and r["method"] == "hqp"
+            and r["solver"] == solver
+            and r["preset"] == "high"
+            and _f(r, "solve_median") > 0
+            and _f(r, "time_median") > 0
+        ]
+        if not cells:
+            continue
+        any_row = True
+        t = np.array([_f(r, "time_median") for r in cells])
+        b = np.array([_f(r, "solve_median") for r in cells])
+        ratio = float(np.exp(np.mean(np.log(t / b))))
+        out.append(
+            f"| `{s}` | {len(cells)} | {1e6 * np.median(t):.0f} µs | {1e6 * np.median(b):.0f} µs | {ratio:.1f} |"
+        )
+    return out if any_row else []
+
+
 def plots(rows: list[dict], folder: Path) -> list[str]:
     """Time against n per back-end and success per back-end, as PNG files in ``folder``."""
     import matplotlib
@@ -327,6 +368,7 @@ def write_report(results: Path, folder: Path, *, command: str, compare_with: Pat
         if set_rows:
             lines += [f"## Set `{s}` (preset high)", "", *_table(set_rows, "high"), ""]
     lines += [*recovery_table(rows), ""]
+    lines += [*framework_share(rows), ""]
     lines += [*answers(rows), ""]
     made = plots(rows, folder)
     for png in made:

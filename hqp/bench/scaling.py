@@ -6,9 +6,11 @@ once. A persistent :class:`hqp.HierarchySolver` per path (``structure="dense"`` 
 ``"sparse"``) solves it once to warm up, then ``repeat`` times; the figure is the
 median. Both answers are compared level by level (the lexicographic costs). The
 growth exponent is the least-squares slope of :math:`\log t` against :math:`\log N`
-over the sizes from 30 to 300; the crossover is the smallest size where the sparse
-path is faster. The dense path is the baseline, measured in the same run; it is left
-out above ``dense_up_to`` robots (at 1000 robots one dense step takes over a minute).
+over the sizes measured; the crossover is the smallest size where the sparse path is
+faster. :func:`density_crossover` then holds the size and fills the rows: where the
+sparse path stops paying, which ``structure="auto"`` follows. The dense path is the
+baseline, measured in the same run; it is left out above ``dense_up_to`` robots (at
+1000 robots one dense step takes over a minute).
 """
 
 from __future__ import annotations
@@ -139,3 +141,63 @@ def plot(sizes: list[Size], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+@dataclass
+class Density:
+    """One random hierarchy of ``n`` variables whose rows have ``per_row`` nonzeros: both paths [s], auto's pick."""
+
+    n: int
+    per_row: int
+    dense: float
+    sparse: float
+    auto: str
+
+
+def random_sparse_levels(n: int, per_row: int, seed: int = 0):
+    """Three levels of ``n // 2`` rows, each with ``per_row`` nonzeros at random columns: set-based, then equalities.
+
+    Returns ``(levels, lb, ub)``; ``u = 0`` meets the first level and the bounds.
+    """
+    from ..level import Level
+
+    rng = np.random.default_rng([n, per_row, seed])
+    m = n // 2
+    levels = []
+    for k in range(3):
+        M = np.zeros((m, n))
+        for i in range(m):
+            M[i, rng.choice(n, size=per_row, replace=False)] = rng.standard_normal(per_row)
+        levels.append(Level(G=M, h=rng.random(m)) if k == 0 else Level(A=M, b=rng.standard_normal(m)))
+    return levels, -np.ones(n), np.ones(n)
+
+
+def density_crossover(
+    n: int = 200, per_row: Sequence[int] = (2, 4, 8, 16, 32), *, repeat: int = 3, progress=None
+) -> list[Density]:
+    """Dense and sparse cascade on random hierarchies of ``n`` variables as their rows fill up (and fully dense)."""
+    out = []
+    for k in [*per_row, n]:
+        if progress is not None:
+            progress(f"n = {n}, {k} nonzeros per row ...")
+        levels, lb, ub = random_sparse_levels(n, k)
+        hierarchy = build_hierarchy(levels, lb=lb, ub=ub)
+        dense, _ = _median_time(HierarchySolver("hqp", structure="dense"), hierarchy, repeat)
+        sparse, _ = _median_time(HierarchySolver("hqp", structure="sparse"), hierarchy, repeat)
+        auto = "sparse" if HierarchySolver("hqp").uses_sparse(hierarchy) else "dense"
+        out.append(Density(n, k, dense, sparse, auto))
+    return out
+
+
+def format_density(rows: list[Density]) -> str:
+    """The density table ``hqp scaling`` prints after the team sizes."""
+    head = f"{'n':>5} {'nonzeros/row':>12} {'dense [ms]':>11} {'sparse [ms]':>11} {'faster':>7} {'auto':>7}"
+    lines = [head, "-" * 58]
+    for r in rows:
+        faster = "sparse" if r.sparse < r.dense else "dense"
+        lines.append(f"{r.n:5d} {r.per_row:12d} {1e3 * r.dense:11.1f} {1e3 * r.sparse:11.1f} {faster:>7} {r.auto:>7}")
+    lines.append(
+        "random hierarchies (three levels of n/2 rows, set-based then equalities, bounds); auto: "
+        "structure='auto' takes the sparse path from 100 variables on for at most 8 nonzeros per row"
+    )
+    return "\n".join(lines)

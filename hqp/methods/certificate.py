@@ -172,7 +172,11 @@ def onto_active(qp: QP, x: Array, *, near: float = 1e-9) -> Array:
     C, d = held.rows(qp)
     if not C.shape[0]:
         return x
-    step = np.linalg.lstsq(C, d - C.dot(x), rcond=None)[0]
+    r = d - C.dot(x)
+    try:  # independent rows (the usual case): the normal equations, a k x k solve
+        step = C.T.dot(np.linalg.solve(C.dot(C.T), r))
+    except np.linalg.LinAlgError:  # dependent rows: the least-norm step by least squares
+        step = np.linalg.lstsq(C, r, rcond=None)[0]
     return x + step
 
 

@@ -113,7 +113,7 @@ def summarize(
         "solver_report": _solver_report(trace),
         "timing": {
             "mean_step_time": float(np.mean(trace.step_times)) if steps else None,
-            "max_step_time": float(np.max(trace.step_times)) if steps else None,
+            **step_time_quantiles(trace.step_times),
             "wall_time": trace.wall_time,
             "realtime_factor": trace.t[-1] / trace.wall_time if steps and trace.wall_time > 0 else None,
         },
@@ -123,6 +123,14 @@ def summarize(
         summary["timing"]["mean_world_step_time"] = float(np.mean(world))
         summary["timing"]["controller_time_per_robot"] = float(np.mean(trace.step_times)) / len(trace.names)
     return summary
+
+
+def step_time_quantiles(step_times) -> dict:
+    """``step_time_p50``, ``step_time_p99``, ``step_time_max`` [s] of the controller's step (``None`` without steps)."""
+    if not len(step_times):
+        return {"step_time_p50": None, "step_time_p99": None, "step_time_max": None}
+    p50, p99 = np.percentile(step_times, [50, 99])
+    return {"step_time_p50": float(p50), "step_time_p99": float(p99), "step_time_max": float(np.max(step_times))}
 
 
 def _solver_report(trace: Trace) -> dict:

@@ -1,0 +1,80 @@
+"""BLAS threads during a solve: one by default, where threads cost more than they give.
+
+OpenBLAS starts a thread per core and spins them on every call; the products and
+decompositions of a control step are small, so the threads bring nothing on a quiet
+machine and, on a loaded one (a robot's computer, a shared CI runner), wait for a core:
+a 60-robot team hierarchy took 52 ms with OpenBLAS's two threads under load against
+17 ms with one, a 100-robot swap's step 9.4 s against 0.1 s (docs/benchmark.md). So the
+engine runs its solves of :data:`LIMIT_FROM` inputs or more with ``blas_threads`` BLAS
+threads (1 unless told otherwise), through threadpoolctl, and gives the threads back
+after; smaller solves are left alone (their calls are single-threaded anyway, and the
+limit costs a few microseconds).
+
+Choose per solver (``HierarchySolver(..., blas_threads=2)``, the same on a ``Controller``;
+``None`` leaves BLAS as it is) or per process (``HQP_BLAS_THREADS=2``, or ``all``).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
+from functools import cache
+
+from .errors import InputError
+
+#: solves with at least this many inputs run under the thread limit
+LIMIT_FROM = 16
+
+
+def default_threads() -> int | None:
+    """``HQP_BLAS_THREADS`` (a number, or ``all`` for no limit); 1 when it is not set."""
+    value = os.environ.get("HQP_BLAS_THREADS", "1").strip().lower()
+    if value in ("all", "none", ""):
+        return None
+    try:
+        threads = int(value)
+    except ValueError:
+        raise InputError(f"HQP_BLAS_THREADS: expected a number of threads or 'all', found {value!r}") from None
+    if threads < 1:
+        raise InputError(f"HQP_BLAS_THREADS: expected a number of threads >= 1 or 'all', found {threads}")
+    return threads
+
+
+def checked(threads: object) -> int | None:
+    """A ``blas_threads`` argument: an integer >= 1, or ``None`` (no limit)."""
+    if threads is None:
+        return None
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InputError(f"blas_threads must be an integer >= 1 or None, got {threads!r}")
+    return threads
+
+
+@cache
+def _controller():
+    """The BLAS libraries loaded, seen by threadpoolctl (made once, after numpy and scipy are)."""
+    import scipy.linalg  # noqa: F401  (its own OpenBLAS, loaded so that the controller sees it)
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+_inside = threading.local()  # a limit already set in this thread (a Controller's step around its solve)
+
+
+@contextmanager
+def _limited(threads: int) -> Iterator[None]:
+    _inside.on = True
+    try:
+        with _controller().limit(limits=threads, user_api="blas"):
+            yield
+    finally:
+        _inside.on = False
+
+
+def limit(n: int, threads: int | None):
+    """The context a solve of ``n`` inputs runs in: ``threads`` BLAS threads from :data:`LIMIT_FROM` on."""
+    if threads is None or n < LIMIT_FROM or getattr(_inside, "on", False):
+        return nullcontext()
+    return _limited(threads)

@@ -1,0 +1,79 @@
+"""BLAS threads during a solve, and the dense or sparse path chosen by size and density."""
+
+import numpy as np
+import pytest
+from threadpoolctl import threadpool_info
+
+import hqp
+from hqp import threads
+from hqp.backends import QP, Backend, QPResult, make_backend
+from hqp.bench.problems import team_hierarchy_levels
+from hqp.bench.scaling import random_sparse_levels
+
+
+class Counting(Backend):
+    """DAQP, noting how many BLAS threads each call ran under."""
+
+    name = "counting"
+
+    def __init__(self):
+        super().__init__()
+        self.inner = make_backend("daqp", "high", {})[0]
+        self.seen: list[int] = []
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        self.seen.append(max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"))
+        return self.inner.solve(qp, slot)
+
+
+def blas_threads_now() -> int:
+    return max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+
+
+def test_a_large_solve_runs_on_one_blas_thread_and_gives_the_threads_back():
+    before = blas_threads_now()
+    levels, lb, ub = team_hierarchy_levels(10)  # n = 20: at or above the limit's size
+    backend = Counting()
+    hqp.solve([hqp.Level(A=lv.A, b=lv.b, G=lv.G, h=lv.h) for lv in levels], solver=backend, lb=lb, ub=ub)
+    assert set(backend.seen) == {1}
+    assert blas_threads_now() == before
+
+
+def test_blas_left_as_it_is_on_request_and_for_small_solves():
+    before = blas_threads_now()
+    levels, lb, ub = team_hierarchy_levels(10)
+    backend = Counting()
+    hqp.HierarchySolver("hqp", backend, blas_threads=None).solve(levels, lb=lb, ub=ub)
+    assert set(backend.seen) == {before}
+    small = Counting()
+    hqp.solve([hqp.Level(A=np.eye(2), b=[1.0, 2.0])], solver=small, lb=[-1, -1], ub=[1, 1])
+    assert set(small.seen) == {before}  # two inputs: under the limit's size, no context entered
+
+
+def test_the_process_default_comes_from_the_environment(monkeypatch):
+    monkeypatch.setenv("HQP_BLAS_THREADS", "all")
+    assert hqp.HierarchySolver("hqp").blas_threads is None
+    monkeypatch.setenv("HQP_BLAS_THREADS", "2")
+    assert hqp.HierarchySolver("hqp").blas_threads == 2
+    monkeypatch.setenv("HQP_BLAS_THREADS", "many")
+    with pytest.raises(hqp.InputError, match="HQP_BLAS_THREADS: expected a number of threads or 'all', found 'many'"):
+        hqp.HierarchySolver("hqp")
+    with pytest.raises(hqp.InputError, match="blas_threads must be an integer >= 1 or None"):
+        hqp.HierarchySolver("hqp", blas_threads=0)
+
+
+def test_auto_takes_the_sparse_path_for_sparse_rows_only():
+    auto = hqp.HierarchySolver("hqp")
+    team, lb, ub = team_hierarchy_levels(100)  # n = 200, pair and formation rows of 2 to 4 nonzeros
+    assert auto.uses_sparse(hqp.problem.build_hierarchy(team, lb=lb, ub=ub))
+    dense, lb, ub = random_sparse_levels(200, 200)  # every row full
+    assert not auto.uses_sparse(hqp.problem.build_hierarchy(dense, lb=lb, ub=ub))
+    thin, lb, ub = random_sparse_levels(200, 4)
+    assert auto.uses_sparse(hqp.problem.build_hierarchy(thin, lb=lb, ub=ub))
+    small, lb, ub = random_sparse_levels(60, 2)  # below 100 variables: dense, however sparse
+    assert not auto.uses_sparse(hqp.problem.build_hierarchy(small, lb=lb, ub=ub))
+
+
+def test_the_limit_is_only_taken_from_its_size_on():
+    assert threads.limit(threads.LIMIT_FROM - 1, 1).__class__.__name__ == "nullcontext"
+    assert threads.limit(threads.LIMIT_FROM, None).__class__.__name__ == "nullcontext"
