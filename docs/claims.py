@@ -74,12 +74,13 @@ class Claim:
 def run(mission: str, *overrides: str, method: str | None = None, seed: int | None = None):
     """``(spec, trace, summary)`` of ``mission`` (a path under the repository) run as ``hqp run`` would."""
     from hqp.mission import load_mission
-    from hqp.sim import outputs, simulation_for
+    from hqp.sim import simulation_for
+    from hqp.sim.summary import summarize
 
     spec = load_mission(ROOT / mission, list(overrides))
     sim = simulation_for(spec, coordination=method, seed=seed)
     trace = sim.run()
-    return spec, trace, outputs.summarize(spec, trace, sim.method, sim.solver_name, sim.seed)
+    return spec, trace, summarize(spec, trace, sim.method, sim.solver_name, sim.seed)
 
 
 @cache

@@ -163,6 +163,7 @@ def team_figure():
 def mission_figures():
     from hqp.mission import load_mission
     from hqp.sim import Simulation, outputs
+    from hqp.sim.summary import summarize
 
     move = load_mission(MISSIONS / "move_to_goal.yaml")
     runs = {m: Simulation(move, coordination=m).run() for m in ("layered", "motor_schema", "nsb")}
@@ -172,7 +173,7 @@ def mission_figures():
     results = []
     for seed in range(8):
         trace = Simulation(kick, seed=seed).run()
-        results.append((seed, trace, outputs.summarize(kick, trace, "nsb", None, seed)["result"]))
+        results.append((seed, trace, summarize(kick, trace, "nsb", None, seed)["result"]))
     fig, ax = plt.subplots(figsize=(8, 5.5))
     f, g = kick.world.field, kick.world.goal
     ax.plot(
@@ -183,7 +184,7 @@ def mission_figures():
     )
     ax.plot([100 * g.center[0]] * 2, [100 * (g.center[1] - g.width / 2), 100 * (g.center[1] + g.width / 2)], "g-", lw=5)
     for seed, trace, result in results:
-        pts, ball = np.array(trace.point), np.array(trace.ball)
+        pts, ball = trace.robot().point, trace.robot().ball
         (line,) = ax.plot(
             100 * pts[:, 0],
             100 * pts[:, 1],
@@ -206,7 +207,7 @@ def mission_figures():
     outputs.figure(kick, {"a run with a second kick": two}, OUT / "fig15_timeline.png")
     one = next(t for _, t, r in results if r["scored"] and r["kicks"] == 1)
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-    cmd = np.array(one.command)
+    cmd = one.robot().command
     a.plot(one.t, 100 * cmd[:, 0])
     a.set(ylabel="v [cm/s]", title="commanded velocities, a one-kick run (cf. Fig. 17)")
     b.plot(one.t, np.degrees(cmd[:, 1]))

@@ -14,7 +14,7 @@ from .backends import DEFAULT_SOLVER, installed_solvers
 from .controller import Controller, solve_tasks
 from .errors import AccuracyWarning, HQPError, InfeasibleError, InputError, SolverError, SolverNotFound
 from .level import Level
-from .solution import LevelReport, Recovery, Solution
+from .solution import LevelReport, Recovery, Solution, Status
 from .solver import METHODS, HierarchySolver, solve
 
 __all__ = [
@@ -32,6 +32,7 @@ __all__ = [
     "Solution",
     "SolverError",
     "SolverNotFound",
+    "Status",
     "installed_solvers",
     "solve",
     "solve_tasks",

@@ -107,7 +107,7 @@ def _simulate(sim, path: str, quiet: bool, on_row=None):
     the trace and in the file: one landing inside a step would leave the trace's lists,
     or the file, a row apart (a second signal stops at once).
     """
-    from .sim.runner import RunFailed
+    from .sim import RunFailed
 
     stopped, code = None, 0
     written = on_row
@@ -148,7 +148,7 @@ def _write_outputs(stages, summary: dict, summary_path: Path, *, quiet: bool) ->
 
     Returns the files written and the exit code of a stop (0 if none).
     """
-    from .sim import outputs
+    from .sim.files import write_summary
 
     written = []
     with stopping.immediate():
@@ -162,7 +162,7 @@ def _write_outputs(stages, summary: dict, summary_path: Path, *, quiet: bool) ->
             stop = stopping.stopped_by(exc)
             summary["stopped"] = stop.reason
             summary["interrupted_in"] = name  # the simulation had ended: every step is in trajectory.csv
-            outputs.write_summary(summary, summary_path)
+            write_summary(summary, summary_path)
             return written, stop.exit_code
     return written, 0
 
@@ -260,7 +260,9 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     written, summary.json says why it stopped, and the exit status is 130 or 1.
     """
     from .mission import load_mission
-    from .sim import outputs, outputs_for, simulation_for
+    from .sim import outputs_for, simulation_for
+    from .sim.files import write_summary
+    from .sim.summary import summarize
 
     with _bad_input_exits_2():
         spec = load_mission(mission, sets)
@@ -270,17 +272,14 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     drawn = outputs_for(spec)
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
-    if spec.robot is None:  # a team's, or an IR-SIM world's robots
-        writer = drawn.TrajectoryWriter(folder / "trajectory.csv")
-    else:
-        writer = outputs.TrajectoryWriter(folder / "trajectory.csv", ball=spec.world.ball is not None)
+    writer = drawn.trajectory_writer(spec, folder / "trajectory.csv")
     try:
         trace, stopped, code = _simulate(sim, mission, quiet, on_row=writer)
     finally:
         writer.close()
-    summary = outputs.summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
+    summary = summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
     summary["overrides"] = list(sets)  # what the run changed from the file
-    outputs.write_summary(summary, folder / "summary.json")
+    write_summary(summary, folder / "summary.json")
     stages = []
     if trace.t and spec.outputs.figures:
         stages.append(("figure.png", lambda: drawn.figure(spec, {sim.method: trace}, folder / "figure.png")))
@@ -315,7 +314,9 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
 def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     """Run MISSION under several coordination schemes; one figure with them side by side."""
     from .mission import load_mission
-    from .sim import outputs, outputs_for, simulation_for
+    from .sim import outputs_for, simulation_for
+    from .sim.files import strict_json, write_atomically
+    from .sim.summary import summarize
 
     methods = [m.strip() for m in coordination.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
@@ -342,13 +343,13 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     folder = _out_folder(out, mission)
     folder.mkdir(parents=True, exist_ok=True)
     summaries = {
-        m: outputs.summarize(spec, tr, sim.method, sim.solver_name, sim.seed, stopped=stopped)
+        m: summarize(spec, tr, sim.method, sim.solver_name, sim.seed, stopped=stopped)
         for m, (sim, tr, stopped) in runs.items()
     }
     for s in summaries.values():
         click.echo(_report(s))
     traces = {m: tr for m, (_, tr, _) in runs.items() if tr.t}
-    outputs.write_atomically(folder / "compare.json", outputs.strict_json(summaries))
+    write_atomically(folder / "compare.json", strict_json(summaries))
     written = ["compare.json"]
     if traces:
         with stopping.immediate():
@@ -360,7 +361,7 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
                 for summary in summaries.values():
                     summary["stopped"] = summary["stopped"] or stop.reason
                     summary["interrupted_in"] = "compare.png"
-                outputs.write_atomically(folder / "compare.json", outputs.strict_json(summaries))
+                write_atomically(folder / "compare.json", strict_json(summaries))
                 code = code or stop.exit_code
     click.echo(f"wrote {', '.join(written)} to {folder}")
     if code:

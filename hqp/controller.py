@@ -34,7 +34,7 @@ from .errors import InputError
 from .level import Level
 from .linalg import RCOND, pinv_solve, pinv_step, weighted_equality_rows
 from .problem import Bounds, Hierarchy, _hard_rows, check_bounds
-from .solution import LazyLevels, Solution
+from .solution import LazyLevels, Solution, Status
 from .solver import HierarchySolver
 from .tasks.base import PointState, Rows, Task, _level
 from .tasks.limits import Limit
@@ -72,7 +72,7 @@ class Controller:
             in while the motion of the levels below closes it. More: the step is solved
             again with every row that the motion just found also closes, until no row
             comes in (a crowd, where one pair's avoidance pushes a robot onto a third);
-            a step still taking rows at the last pass says so in ``solution.status``.
+            a step still taking rows at the last pass says so (``solution.activation_unsettled``).
         **options: passed to :class:`HierarchySolver` (``accuracy``, ``damping``, ...).
 
     """
@@ -316,8 +316,7 @@ class Controller:
                 return solution
             if passes == self.activation_passes:
                 self._kept = kept  # the tasks of the solution returned
-                status = f"{solution.status} (activation unsettled after {passes} passes)"
-                return dataclasses.replace(solution, status=status)
+                return dataclasses.replace(solution, activation_unsettled=True)
             solution = self._solve_active(active, point, t0)
             passes += 1
 
@@ -395,7 +394,7 @@ _SCALARS = (int, float)
 
 def _idle(n: int, solver: HierarchySolver) -> Solution:
     """The solution when no task is in: stand still."""
-    return Solution._closed_form(np.zeros(n), solver.method, (), [], 0.0, solver="none", status="no task active")
+    return Solution._closed_form(np.zeros(n), solver.method, (), [], 0.0, solver="none", status=Status.NO_TASK)
 
 
 def solve_tasks(

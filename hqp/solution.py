@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import enum
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -16,6 +18,17 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 
 
+class Status(enum.StrEnum):
+    """How a :class:`Solution` was reached (a string too: ``Status.OPTIMAL == "optimal"``)."""
+
+    #: every level solved to its optimum
+    OPTIMAL = "optimal"
+    #: a closed-form method (nsb, strict) scaled ``u`` into its bounds (``Solution.saturation_scale``)
+    SATURATED = "optimal (saturated)"
+    #: no task was in its stack: ``u = 0``
+    NO_TASK = "no task active"
+
+
 @dataclass(frozen=True)
 class LevelReport:
     """What one level achieved at the returned ``u``.
@@ -23,8 +36,9 @@ class LevelReport:
     Attributes:
         name: the level's name (``"level k"`` when it has none).
         residual: equality residual ``A u - b``, shape ``(m,)``.
-        slack: inequality violation ``max(0, G u - h)``, shape ``(p,)``.
-        cost: the level cost ``0.5 (|A u - b|^2_W + |slack|^2_W)``.
+        violation: inequality violation ``max(0, G u - h)``, shape ``(p,)`` (``slack``, its old name,
+            still reads it, with a deprecation warning).
+        cost: the level cost ``0.5 (|A u - b|^2_W + |violation|^2_W)``.
         optimised: ``False`` when the level was skipped because the levels above it
             left no freedom (empty null space) — it cannot move ``u``.
 
@@ -32,9 +46,15 @@ class LevelReport:
 
     name: str
     residual: Array
-    slack: Array
+    violation: Array
     cost: float
     optimised: bool = True
+
+    @property
+    def slack(self) -> Array:
+        """Deprecated name of :attr:`violation` (it is a violation, not a slack)."""
+        warnings.warn("LevelReport.slack is now LevelReport.violation", DeprecationWarning, stacklevel=2)
+        return self.violation
 
 
 @dataclass(frozen=True)
@@ -90,8 +110,11 @@ class Solution:
         solver: the back-end the solver was made with (e.g. ``"daqp"``,
             ``"qpsolvers:clarabel"``), or ``"numpy"`` for the closed-form methods;
             ``level_solvers`` says which one answered each level.
-        status: ``"optimal"``, or ``"optimal (saturated)"`` when a closed-form
-            method scaled ``u`` into the bounds.
+        status: a :class:`Status`: ``OPTIMAL``, ``SATURATED`` when a closed-form method
+            scaled ``u`` into the bounds, ``NO_TASK`` when no task was in.
+        activation_unsettled: a :class:`hqp.Controller` still took rows in at its last
+            activation pass (its ``activation_passes``): the rows in may not be those the
+            solved motion would keep.
         levels: one :class:`LevelReport` per level, highest priority first (computed
             on first access, so a control loop that only needs ``u`` does not pay for it).
         inputs: the levels that were solved, as given (a :class:`hqp.Controller`
@@ -117,7 +140,7 @@ class Solution:
     u: Array
     method: str
     solver: str
-    status: str
+    status: Status
     inputs: Sequence[Level] = field(repr=False)
     optimised: list[bool] = field(repr=False)
     build_time: float = 0.0
@@ -128,6 +151,12 @@ class Solution:
     recovered: tuple[Recovery, ...] = ()
     level_solvers: tuple[str | None, ...] = ()
     refined: tuple[int, ...] = ()
+    activation_unsettled: bool = False
+
+    @property
+    def saturated(self) -> bool:
+        """A closed-form method scaled ``u`` into its bounds."""
+        return self.saturation_scale < 1.0
 
     @classmethod
     def _of(cls, **fields: object) -> Solution:
@@ -147,7 +176,7 @@ class Solution:
         scale: float = 1.0,
         *,
         solver: str = "numpy",
-        status: str | None = None,
+        status: Status | None = None,
     ) -> Solution:
         """A solution no back-end took part in (``nsb``, ``strict``, no task in), saturated by ``scale``."""
         sol = object.__new__(cls)
@@ -157,7 +186,7 @@ class Solution:
         d["u"] = u
         d["method"] = method
         d["solver"] = solver
-        d["status"] = status or ("optimal" if scale == 1.0 else "optimal (saturated)")
+        d["status"] = status or (Status.OPTIMAL if scale == 1.0 else Status.SATURATED)
         d["inputs"] = inputs
         d["optimised"] = optimised
         d["build_time"] = build_time

@@ -21,7 +21,7 @@ from .methods.closed_form import saturate, solve_nsb, solve_strict
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
 from .problem import Hierarchy, build_hierarchy
-from .solution import Recovery, Solution
+from .solution import Recovery, Solution, Status
 
 Array = NDArray[np.float64]
 
@@ -250,7 +250,7 @@ class HierarchySolver:
         solve_time = fields.get("solve_time", 0.0)
         base = {
             "solver": self._attempts.backend.name if self._attempts is not None else "numpy",
-            "status": "optimal",
+            "status": Status.OPTIMAL,
             "hold_tolerance": 0.0,
             "saturation_scale": 1.0,
             "iterations": 0,

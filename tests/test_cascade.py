@@ -109,7 +109,7 @@ def test_infeasible_inequality_level_is_least_violated_and_held():
     for solver in BACKENDS:
         sol = hqp.solve(levels, solver=solver)
         np.testing.assert_allclose(sol.u, [0.0, 2.0], atol=1e-3)
-        np.testing.assert_allclose(sol.levels[0].slack, [1.0, 1.0], atol=1e-3)
+        np.testing.assert_allclose(sol.levels[0].violation, [1.0, 1.0], atol=1e-3)
 
 
 def test_bounds_hold_under_every_level():
@@ -136,7 +136,7 @@ def test_held_rows_are_held_as_they_are_without_a_margin():
     for solver in BACKENDS:
         sol = hqp.solve(levels, solver=solver)
         assert sol.hold_tolerance == 0.0, solver
-        assert sol.levels[0].slack[0] <= 1e-12, solver  # on the wall, not past it (an answer past it is refined)
+        assert sol.levels[0].violation[0] <= 1e-12, solver  # on the wall, not past it (an answer past it is refined)
         np.testing.assert_allclose(sol.u, [0.25, 0.25], atol=1e-5)
     unheld = hqp.solve([hqp.Level(A=np.eye(2), b=[1.0, 1.0])])
     assert unheld.hold_tolerance == 0.0

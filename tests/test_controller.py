@@ -236,7 +236,7 @@ def test_a_goal_or_a_center_moved_as_a_tuple_gives_the_rows_of_one_given_at_cons
     np.testing.assert_allclose(clearance.rows(point).h, [clearance.gain * (dist - clearance.safe_distance)])
     with pytest.raises(InputError, match="MoveToGoal: goal must be 2 numbers"):
         goal.goal = (1.0, 2.0, 3.0)
-    with pytest.raises(InputError, match="ObstacleAvoidance: center must be 2 numbers"):
+    with pytest.raises(InputError, match="'ObstacleAvoidance': center must be 2 numbers"):
         ObstacleAvoidance(center=[0.1])
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from hqp.mission import load_mission
 from hqp.sim import Simulation
-from hqp.sim.outputs import summarize
+from hqp.sim.summary import summarize
 
 MISSION = Path(__file__).parent.parent / "missions" / "kick_to_goal.yaml"
 SEEDS = range(20)
@@ -21,7 +21,7 @@ def batch():
     out = []
     for seed in SEEDS:
         trace = Simulation(mission, seed=seed).run()
-        out.append((trace, summarize(mission, trace, "nsb", None, seed)["result"]))
+        out.append((trace.robot(), summarize(mission, trace, "nsb", None, seed)["result"]))
     return mission, out
 
 

@@ -26,7 +26,7 @@ def mission():
 
 @pytest.fixture(scope="module")
 def runs(mission):
-    return {m: Simulation(mission, coordination=m).run() for m in ("nsb", "layered", "motor_schema")}
+    return {m: Simulation(mission, coordination=m).run().robot() for m in ("nsb", "layered", "motor_schema")}
 
 
 def clearance(trace):
@@ -78,7 +78,7 @@ def test_weighted_recovers_the_literal_schemes_in_closed_loop(mission, runs, sch
     spec = mission.model_copy(
         update={"coordination": mission.coordination.model_copy(update={"method": "weighted", "scheme": scheme})}
     )
-    weighted = Simulation(spec).run()
+    weighted = Simulation(spec).run().robot()
     literal = runs[scheme]
     np.testing.assert_allclose(np.array(weighted.pose), np.array(literal.pose), atol=1e-9, rtol=0)
     assert weighted.active == literal.active
@@ -164,7 +164,7 @@ def test_the_path_panel_says_what_its_circles_are(mission, runs):
 
     from hqp.sim import outputs
 
-    fig = outputs.make_figure(mission, {"nsb": runs["nsb"]})
+    fig = outputs.make_figure(mission, {"nsb": Simulation(mission, coordination="nsb").run()})
     try:
         labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     finally:
@@ -209,7 +209,7 @@ def test_a_path_inside_a_safe_distance_is_reported(tmp_path):
     # the tutorial's rock is kept at 6 cm by a task; the quantised robot passes 0.8 mm inside
     tutorial = ROOT / "docs" / "examples" / "my_mission.yaml"
     spec = load_mission(tutorial)
-    trace = Simulation(spec).run()
+    trace = Simulation(spec).run().robot()
     rock = np.array(next(o.center for o in spec.world.obstacles if o.name == "rock"))
     closest = np.min(np.hypot(*(np.array(trace.point) - rock).T))
     res = CliRunner().invoke(main, ["run", str(tutorial), "--out", str(tmp_path), "--quiet"])
@@ -261,7 +261,7 @@ def test_nsb_through_an_offset_point_stalls_on_the_circle_and_through_its_body_v
     ends = {}
     for kind in ("offset", "body_velocity"):
         spec = load_mission(MOVE, [f"robot.control_point.type={kind}", "robot.control_point.offset=0.02"])
-        tr = Simulation(spec, coordination="nsb").run()
+        tr = Simulation(spec, coordination="nsb").run().robot()
         ends[kind] = float(np.hypot(*(tr.point[-1] - GOAL)))
         assert clearance(tr).min() > 0.08 - 1e-3
     assert ends["offset"] > 0.2  # stopped on the circle, short of the goal
@@ -281,7 +281,7 @@ def test_a_polygon_obstacle_is_kept_at_its_distance_from_the_edges(method):
         "tasks.obstacle_avoidance.safe_distance=0.05",
         "tasks.obstacle_avoidance.detection_distance=0.07",
     ]
-    tr = Simulation(load_mission(MOVE, sets), coordination=method).run()
+    tr = Simulation(load_mission(MOVE, sets), coordination=method).run().robot()
     p = np.array(tr.point)
     outside = np.maximum(np.abs(p - [0.20, -0.05]) - 0.03, 0.0)  # the axis-aligned square's distance, per axis
     least = float(np.hypot(*outside.T).min())

@@ -11,7 +11,8 @@ import yaml
 from click.testing import CliRunner
 
 from hqp.cli import main
-from hqp.sim.outputs import frame_steps, strict_json
+from hqp.sim.drawing import frame_steps
+from hqp.sim.files import strict_json
 
 ROOT = Path(__file__).parent.parent
 #: a comma, quotes, a dash and a letter outside ASCII: what a CSV written by hand tears on

@@ -16,7 +16,7 @@ MISSIONS = Path(__file__).parent.parent / "missions"
 def test_corridor_is_crossed_with_every_clearance_and_the_wheel_limit_held():
     mission = load_mission(MISSIONS / "corridor.yaml")
     sim = Simulation(mission)
-    trace = sim.run()
+    trace = sim.run().robot()
     points = np.array(trace.point)
     assert np.hypot(*(points[-1] - np.array(mission.tasks["move_to_goal"].target))) < 5e-3
     for o in mission.world.obstacles:
@@ -33,7 +33,7 @@ def test_corridor_is_crossed_with_every_clearance_and_the_wheel_limit_held():
 
 def test_patrol_cycles_through_its_waypoints_around_the_pillar():
     mission = load_mission(MISSIONS / "patrol.yaml")
-    trace = Simulation(mission).run()
+    trace = Simulation(mission).run().robot()
     states = [k for k, _ in groupby(trace.state)]
     assert states[:7] == ["go_a", "at_a", "go_b", "at_b", "go_c", "at_c", "go_a"]
     pillar = np.array(mission.world.obstacles[0].center)
@@ -51,10 +51,10 @@ CORRIDOR_BACKENDS = ["proxqp", "osqp", "quadprog", "clarabel", "piqp", "highs", 
 @pytest.mark.slow
 def test_corridor_finishes_under_every_backend_and_ends_where_daqp_ends():
     mission = load_mission(MISSIONS / "corridor.yaml")
-    ref = Simulation(mission, solver="daqp").run()
+    ref = Simulation(mission, solver="daqp").run().robot()
     end = np.array(ref.point[-1])
     for solver in CORRIDOR_BACKENDS:
-        trace = Simulation(mission, solver=solver).run()
+        trace = Simulation(mission, solver=solver).run().robot()
         assert len(trace.t) == len(ref.t), solver  # the whole run: no step refused
         assert not trace.failures, solver
         assert np.hypot(*(np.array(trace.point[-1]) - end)) < 2e-3, solver  # within millimetres

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hqp.robots.models import ROBOT_MODELS
 
 import hqp
 from hqp import robots
@@ -12,7 +13,6 @@ from hqp.mission import parse_mission
 from hqp.mission.reference import markdown
 from hqp.mission.task_types import TASK_TYPES
 from hqp.sim import Simulation
-from hqp.sim.robot_models import ROBOT_MODELS
 
 ROOT = Path(__file__).parent.parent
 VALID = (ROOT / "missions" / "move_to_goal.yaml").read_text()
@@ -48,7 +48,7 @@ def test_a_task_type_added_in_one_module_runs_in_a_mission():
     # hqp/mission/task_types/keep_heading.py is the whole of it: the schema, the loader and
     # the simulator know it from the registry
     assert "keep_heading" in TASK_TYPES
-    trace = Simulation(parse_mission(KEEP_HEADING)).run()
+    trace = Simulation(parse_mission(KEEP_HEADING)).run().robot()
     theta = np.array([p[2] for p in trace.pose])
     assert abs(theta[-1] - np.pi / 2) < 1e-3  # turned to the heading and kept it
     assert np.all(np.diff(np.abs(np.pi / 2 - theta)) <= 1e-12)  # monotonically, gain 2/s
@@ -74,7 +74,7 @@ def test_the_schema_reads_the_robot_models_registry():
 def test_the_khepera_as_a_differential_drive_shows_its_wheel_quantisation():
     mission = parse_mission(with_line(VALID, r"^  model: unicycle$", "  model: differential_drive"))
     sim = Simulation(mission)
-    trace = sim.run()
+    trace = sim.run().robot()
     drive = robots.khepera_ii()
     q = drive.quantization
     wheels = np.array([drive.to_wheels(c) for c in trace.command])
@@ -87,8 +87,9 @@ def test_the_khepera_as_a_differential_drive_shows_its_wheel_quantisation():
 
 def test_a_motor_lag_delays_the_wheels():
     text = with_line(VALID, r"^  model: unicycle$", "  model: differential_drive\n  motor_time_constant: 0.2")
-    lagged = Simulation(parse_mission(text)).run()
-    instant = Simulation(parse_mission(with_line(VALID, r"^  model: unicycle$", "  model: differential_drive"))).run()
+    lagged = Simulation(parse_mission(text)).run().robot()
+    instant_text = with_line(VALID, r"^  model: unicycle$", "  model: differential_drive")
+    instant = Simulation(parse_mission(instant_text)).run().robot()
     v_lag = np.array([c[0] for c in lagged.command[:6]])
     v_now = np.array([c[0] for c in instant.command[:6]])
     assert v_lag[0] == 0.0 < v_now[0]  # the wheels start at rest

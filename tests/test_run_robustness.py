@@ -18,7 +18,7 @@ from hqp.backends import QP, Backend, QPResult, make_backend
 from hqp.cli import main
 from hqp.mission import load_mission, parse_mission
 from hqp.sim import Simulation
-from hqp.sim.outputs import summarize
+from hqp.sim.summary import summarize
 
 ROOT = Path(__file__).parent.parent
 VALID = (ROOT / "missions" / "move_to_goal.yaml").read_text()

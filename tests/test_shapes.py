@@ -1,4 +1,4 @@
-"""Polygon and polyline obstacles: the signed distance against shapely, its Jacobian, a robot round a square."""
+"""Obstacle geometry: the signed distance against shapely, its Jacobian, a robot round a square."""
 
 import numpy as np
 import pytest
@@ -6,8 +6,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hqp
+from hqp.geometry import Circle, PointSet, edges
 from hqp.tasks import MoveToGoal, PointState, ShapeAvoidance, ShapeClearance, rectangle
-from hqp.tasks.shapes import signed_distance
+
+
+def signed_distance(p, vertices, closed):
+    return edges(vertices, closed).signed_distance(np.asarray(p, dtype=float))
 
 # the independent distance: shapely, which the irsim extra brings (in dev)
 shapely = pytest.importorskip("shapely", reason="needs shapely, from the irsim extra: pip install 'hqp-control[irsim]'")
@@ -76,3 +80,14 @@ def test_bad_vertices_are_named():
         ShapeClearance(vertices=[[0, 0]], name="wall")
     with pytest.raises(hqp.InputError, match="3 vertices or more"):
         ShapeClearance(vertices=[[0, 0], [1, 0]], closed=True, name="wall")
+
+
+@settings(max_examples=100, deadline=None)
+@given(p=points, c=points, r=st.floats(0.0, 0.5))
+def test_a_circle_and_a_point_set_are_shapelys_too(p, c, r):
+    sigma, n = Circle(c, r).signed_distance(np.array(p))
+    assert sigma == pytest.approx(shapely.distance(shapely.Point(p), shapely.Point(c)) - r, abs=1e-12)
+    assert np.hypot(*n) == pytest.approx(1.0)
+    cloud = np.array([c, (c[0] + 1.0, c[1]), (c[0], c[1] - 0.5)])
+    nearest = min(shapely.distance(shapely.Point(p), shapely.Point(q)) for q in cloud)
+    assert PointSet(cloud).signed_distance(np.array(p))[0] == pytest.approx(nearest, abs=1e-12)

@@ -18,7 +18,8 @@ from click.testing import CliRunner
 from hqp.cli import main
 from hqp.mission import load_mission
 from hqp.mission.loader import MissionError, parse_mission, warnings_of
-from hqp.sim import TeamSimulation, outputs, simulation_for
+from hqp.sim import Simulation, simulation_for
+from hqp.sim.summary import summarize
 from hqp.tasks import pattern
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
@@ -56,7 +57,7 @@ def test_formation_mission_meets_its_numbers_under_nsb(formation_runs):
 
 def test_the_schemes_differ_as_docs_say(formation_runs):
     spec, runs = formation_runs
-    summary = {m: outputs.summarize(spec, tr, m, None, 0)["result"] for m, tr in runs.items()}
+    summary = {m: summarize(spec, tr, m, None, 0)["result"] for m, tr in runs.items()}
     # motor schema blends the obstacle's push with the others': it gets there but enters the safe distance
     assert summary["motor_schema"]["goal_reached"]
     assert summary["motor_schema"]["min_clearance"]["obstacle"] < 0.08 - 0.003
@@ -211,12 +212,12 @@ def test_a_seed_replays_a_noisy_team_byte_for_byte_and_robots_draw_their_own_err
         "team.robot.quantized=false",  # errors below the wheels' speed unit would round away
     ]
     spec = load_mission(FORMATION, sets)
-    a, b = (np.array(TeamSimulation(spec, seed=3).run().pose) for _ in range(2))
+    a, b = (np.array(Simulation(spec, seed=3).run().pose) for _ in range(2))
     assert np.array_equal(a, b)
-    c = np.array(TeamSimulation(spec, seed=4).run().pose)
+    c = np.array(Simulation(spec, seed=4).run().pose)
     assert not np.array_equal(a, c)
     # without noise all four robots move alike at first (the same command); with it they do not
-    exact = np.array(TeamSimulation(load_mission(FORMATION, [*sets[:1], sets[-1]])).run().pose)
+    exact = np.array(Simulation(load_mission(FORMATION, [*sets[:1], sets[-1]])).run().pose)
     assert np.ptp(exact[-1, :, 2]) < 1e-9 < np.ptp(a[-1, :, 2])
 
 

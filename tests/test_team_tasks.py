@@ -270,7 +270,7 @@ def test_more_activation_passes_take_the_pairs_a_neighbour_s_avoidance_pushes_to
         sol = ctrl.solve(TeamState.holonomic(p))
         np.testing.assert_allclose(sol.u, eq6(pairs), atol=1e-12)
         # one pass is the paper's rule, nothing to say; a cap reached while rows still come in is said
-        assert ("activation unsettled after 2 passes" in sol.status) is not settled
+        assert sol.activation_unsettled is not settled
         rates = [float(pair_row(i)[0] @ sol.u) for i in range(3)]
         if pairs < 3:
             assert rates[pairs] < 0.0  # the next pair pushed together, already inside the safe distance

@@ -22,7 +22,7 @@ def test_mission_tutorial_file_runs_to_its_goal():
     from hqp.sim import Simulation
 
     mission = load_mission(EXAMPLE.parent / "my_mission.yaml")
-    trace = Simulation(mission).run()
+    trace = Simulation(mission).run().robot()
     assert [k for k, _ in groupby(trace.state)] == ["first", "pause", "second"]
     points = np.array(trace.point)
     assert np.hypot(*(points[-1] - np.array([0.40, -0.03]))) < 5e-3

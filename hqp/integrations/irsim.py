@@ -54,19 +54,18 @@ from numpy.typing import NDArray
 from .. import robots as models
 from ..controller import Controller
 from ..errors import InputError
+from ..geometry import Circle, Geometry, PointSet, edges
 from ..solution import Solution
 from ..tasks import (
+    Avoidance,
+    Clearance,
     EachRobot,
     MoveToGoal,
-    ObstacleAvoidance,
-    ObstacleClearance,
     PointsAvoidance,
     PointsClearance,
     PointState,
     RobotAvoidance,
     RobotClearance,
-    ShapeAvoidance,
-    ShapeClearance,
     TeamState,
 )
 
@@ -99,18 +98,34 @@ def import_irsim() -> Any:
     return irsim
 
 
+def open_world(path: str, seed: int = 0) -> Any:
+    """The IR-SIM environment of the world file ``path``, headless, seeded (end it with ``env.end(0)``)."""
+    irsim = import_irsim()
+    return irsim.make(path, headless=True, display=False, seed=seed, log_level="WARNING")
+
+
+def read_world(path: str, seed: int = 0) -> tuple[list[dict], list[dict], float]:
+    """What a mission may use of the IR-SIM world ``path`` (:func:`world_contents`) and its step [s]."""
+    env = open_world(path, seed)
+    try:
+        robots, obstacles = world_contents(env)
+        return robots, obstacles, float(env.step_time)
+    finally:  # now, not when collected: IR-SIM's logger finalizer, run inside a later make, deadlocks in loguru
+        env.end(0)
+
+
 def robot_poses(robots: Sequence[Any]) -> Array:
     """The robots' poses ``(x, y, θ)`` [m, rad], ``(N, 3)``, from IR-SIM's ``state``."""
     return np.array([np.asarray(r.state, dtype=np.float64).reshape(-1)[:3] for r in robots])
 
 
-def lidar_points(robot: Any, pose: Array, offset: float, cluster_gap: float = 0.1) -> Array:
-    """The robot's LiDAR returns in the world frame [m], the nearest of each cluster; none without a LiDAR.
+def robot_goals(robots: Sequence[Any]) -> Array:
+    """The robots' goals ``(x, y)`` [m], ``(N, 2)``, from IR-SIM's ``goal`` (read every step: a goal list moves on)."""
+    return np.array([_xy(r.goal) for r in robots]).reshape(-1, 2)
 
-    The returns are put in the world's frame (the pose and the sensor's offset), grouped
-    into runs of neighbouring beams ``cluster_gap`` [m] apart, and of each run the return
-    nearest to the controlled point ``offset`` [m] ahead of the centre is kept, ``(k, 2)``.
-    """
+
+def lidar_returns(robot: Any, pose: Array) -> Array:
+    """The robot's LiDAR returns in the world frame [m], ``(k, 2)`` in scan order; none without a LiDAR."""
     if getattr(robot, "lidar", None) is None:
         return np.zeros((0, 2))
     local = robot.get_lidar_points()  # (2, k) in the sensor's frame, or None: nothing in range
@@ -122,9 +137,24 @@ def lidar_points(robot: Any, pose: Array, offset: float, cluster_gap: float = 0.
     sensor = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
     a = th + oth
     rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-    world = (rot @ np.asarray(local, dtype=np.float64)).T + sensor
-    point = np.array([x + offset * c, y + offset * s])  # the controlled point
-    return PointsClearance.nearest_per_cluster(world, point, cluster_gap)
+    return (rot @ np.asarray(local, dtype=np.float64)).T + sensor
+
+
+def controlled_point(pose: Array, offset: float) -> Array:
+    """The point ``offset`` [m] ahead of a pose's centre [m] (a body-velocity point's)."""
+    x, y, th = (float(c) for c in pose[:3])
+    return np.array([x + offset * math.cos(th), y + offset * math.sin(th)])
+
+
+def lidar_points(robot: Any, pose: Array, offset: float, cluster_gap: float = 0.1) -> Array:
+    """The robot's LiDAR returns in the world frame [m], the nearest of each cluster; none without a LiDAR.
+
+    The returns (:func:`lidar_returns`) are grouped into runs of neighbouring beams
+    ``cluster_gap`` [m] apart, and of each run the return nearest to the controlled point
+    ``offset`` [m] ahead of the centre is kept, ``(k, 2)``.
+    """
+    returns = PointSet(lidar_returns(robot, pose))
+    return returns.nearest_per_cluster(controlled_point(pose, offset), cluster_gap).points
 
 
 def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
@@ -157,11 +187,31 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
             "center": [float(c) for c in _xy(o.state)],
             "radius": float(o.radius),
         }
-        vertices = IrsimController._polygon_of(o)
+        vertices = _polygon_of(o)
         if vertices is not None:
             entry.update(vertices=vertices.tolist(), closed=entry["shape"] != "linestring")
         obstacles.append(entry)
     return robots, obstacles
+
+
+def obstacle_geometry(obstacle: Any) -> tuple[Geometry, float]:
+    """An IR-SIM obstacle as ``(geometry, radius)``: a circle's centre and radius, a shape's edges and 0 [m].
+
+    A circle is kept as its centre with the radius added to the safe distance (the
+    distance is then from the centre, as for the paper's point obstacles).
+    """
+    vertices = _polygon_of(obstacle)
+    if vertices is None:
+        return Circle(_xy(obstacle.state)), float(obstacle.radius)
+    return edges(vertices, closed=getattr(obstacle, "shape", "polygon") != "linestring"), 0.0
+
+
+def _polygon_of(obstacle: Any) -> Array | None:
+    """The obstacle's vertices [m], ``(k, 2)``; ``None`` for a circle."""
+    if getattr(obstacle, "shape", "circle") == "circle":
+        return None
+    v = np.asarray(obstacle.vertices, dtype=np.float64)  # IR-SIM: (2, k), in the world's frame
+    return v.T if v.shape[0] == 2 else v
 
 
 class IrsimController:
@@ -197,100 +247,78 @@ class IrsimController:
         step_time: float = 0.1,
         activation_passes: int | None = None,
     ) -> None:
-        if not robots:
-            raise InputError("IrsimController: the world has no robot to control")
-        if sensing not in ("world", "lidar"):
-            raise InputError(f"IrsimController: sensing must be 'world' or 'lidar', got {sensing!r}")
-        if sensing == "lidar" and not any(getattr(r, "lidar", None) is not None for r in robots):
-            raise InputError("IrsimController: sensing='lidar' needs a robot with a lidar2d sensor in the world")
-        self.sensing, self.cluster_gap, self.offset = sensing, cluster_gap, offset
-        if not offset > 0 or margin < 0 or not gain > 0 or not goal_gain > 0 or not step_time > 0:
-            raise InputError(
-                f"IrsimController: needs offset > 0, margin >= 0, gain > 0, goal_gain > 0, step_time > 0; got "
-                f"offset={offset}, margin={margin}, gain={gain}, goal_gain={goal_gain}, step_time={step_time}"
-            )
+        _check_options(robots, offset, margin, gain, goal_gain, step_time, sensing)
+        self.sensing, self.cluster_gap, self.offset, self.margin, self.gain = sensing, cluster_gap, offset, margin, gain
         self.robots = list(robots)
         self.names = [r.name for r in self.robots]
-        self.points = []
-        lows, highs = [], []
-        for r in self.robots:
-            low, high = (np.asarray(v, dtype=np.float64).reshape(-1)[:2] for v in r.get_vel_range())
-            lows.append(low)
-            highs.append(high)
-            # u_i = (v_i, l w_i): J_p is a rotation, so Eq. (6)'s projections in u are the plane's (with
-            # (v, w) an obstacle head-on left the goal's turn, cheap in that norm, and the robot rocked in place)
-            self.points.append(
-                models.BodyVelocityPoint(
-                    offset=offset, v_max=float(max(-low[0], high[0])), omega_max=float(max(-low[1], high[1]))
-                )
+        ranges = [tuple(np.asarray(v, dtype=np.float64).reshape(-1)[:2] for v in r.get_vel_range()) for r in robots]
+        # u_i = (v_i, l w_i): J_p is a rotation, so Eq. (6)'s projections in u are the plane's (with
+        # (v, w) an obstacle head-on left the goal's turn, cheap in that norm, and the robot rocked in place)
+        self.points = [
+            models.BodyVelocityPoint(
+                offset=offset, v_max=float(max(-lo[0], hi[0])), omega_max=float(max(-lo[1], hi[1]))
             )
-        scale = np.array([1.0, offset])  # the world's (v, w) range in u
-        lb, ub = np.concatenate(lows) * np.tile(scale, len(lows)), np.concatenate(highs) * np.tile(scale, len(lows))
-        v_top = max(
-            math.hypot(float(max(-lo[0], hi[0])), offset * float(max(-lo[1], hi[1]))) for lo, hi in zip(lows, highs)
-        )
-        radii = np.array([float(r.radius) for r in self.robots])
-        pair = 2.0 * float(radii.max()) + 2.0 * offset + margin
+            for lo, hi in ranges
+        ]
+        scale = np.tile(np.array([1.0, offset]), len(ranges))  # the world's (v, w) range in u
+        lb, ub = np.concatenate([lo for lo, _ in ranges]) * scale, np.concatenate([hi for _, hi in ranges]) * scale
+        v_top = max(math.hypot(float(max(-lo[0], hi[0])), offset * float(max(-lo[1], hi[1]))) for lo, hi in ranges)
+        self.radii = np.array([float(r.radius) for r in self.robots])
         # set-based rows for the cascade; for nsb and strict, the equality forms with the paper's rule (in only
         # closer than the detection distance while the motion below closes in), which Eq. (6) composes
-        equality = method in ("nsb", "strict")
+        self.equality = method in ("nsb", "strict")
         # where a row comes in: a set-based row, once it can bind (slack before); an equality row asks
         # sigma -> d, so it pulls in from d to its detection distance: that band is the distance of one step
         # at full speed (a pair closes at twice a point's speed), no wider, so that no step jumps it
-        reach = 2.0 * v_top * step_time if equality else 2.0 * v_top / gain
-        ahead = v_top * step_time if equality else v_top / gain  # the same for an obstacle
-        if equality:
-            between = RobotAvoidance(safe_distance=pair, detection_distance=pair + reach, gain=gain, name="robots")
-        else:
-            between = RobotClearance(safe_distance=pair, detection_distance=pair + reach, gain=gain, name="robots")
-        top: list = [between]
-        #: the LiDAR's nearest returns per cluster, as rows (sensing='lidar'; world obstacles are then unknown)
-        self.scan = (PointsAvoidance if equality else PointsClearance)(
-            safe_distances=radii + offset + margin,
-            within=float(radii.max()) + offset + margin + ahead,
-            gain=gain,
-            name="scan",
-        )
-        if sensing == "lidar":
-            top.append(self.scan)
-            obstacles = ()
-        for k, obstacle in enumerate(obstacles):
-            name = getattr(obstacle, "name", str(k))
-            vertices = self._polygon_of(obstacle)
-            for i, r in enumerate(self.robots):
-                if vertices is None:  # a circle: the distance to its centre
-                    d = float(obstacle.radius) + float(r.radius) + offset + margin
-                    center = _xy(obstacle.state)
-                    task = (
-                        ObstacleAvoidance(center=center, safe_distance=d, detection_distance=d + ahead, gain=gain)
-                        if equality
-                        else ObstacleClearance(center=center, safe_distance=d, gain=gain)
-                    )
-                else:  # a polygon or a line: the distance to its edges (hqp.tasks.ShapeClearance)
-                    d = float(r.radius) + offset + margin
-                    closed = getattr(obstacle, "shape", "polygon") != "linestring"
-                    task = (
-                        ShapeAvoidance(
-                            vertices=vertices, closed=closed, safe_distance=d, detection_distance=d + ahead, gain=gain
-                        )
-                        if equality
-                        else ShapeClearance(vertices=vertices, closed=closed, safe_distance=d, gain=gain)
-                    )
-                within = d + ahead
-                top.append(
-                    EachRobot(task=task, robots=[i], within=within, approaching=equality, name=f"{name}:{r.name}")
-                )
+        self.ahead = v_top * step_time if self.equality else v_top / gain
+        top = [self._between(), *self._sensed(obstacles)]
         self.goals = [
             EachRobot(task=MoveToGoal(goal=_xy(r.goal), gain=goal_gain), robots=[i], name=f"goal:{r.name}")
             for i, r in enumerate(self.robots)
         ]
         # equality rows in by the motion below only let one pair's avoidance push a robot onto a third in a
         # crowd: the rows are decided again on the solved motion (Controller's activation_passes)
-        passes = activation_passes if activation_passes is not None else (8 if equality else 1)
+        passes = activation_passes if activation_passes is not None else (8 if self.equality else 1)
         self.controller = Controller(
             [top, self.goals], method=method, solver=solver, lb=lb, ub=ub, activation_passes=passes
         )
         self.solution: Solution | None = None  # the last step's
+
+    def _between(self) -> RobotAvoidance | RobotClearance:
+        """Every pair's row: the bodies ``margin`` apart, in from one band ahead (a pair closes at twice the speed)."""
+        pair = 2.0 * float(self.radii.max()) + 2.0 * self.offset + self.margin
+        kind = RobotAvoidance if self.equality else RobotClearance
+        return kind(safe_distance=pair, detection_distance=pair + 2.0 * self.ahead, gain=self.gain, name="robots")
+
+    def _sensed(self, obstacles: Sequence[Any]) -> list:
+        """The obstacles' rows per robot (the world's list), or the scan's (``sensing="lidar"``)."""
+        #: the LiDAR's nearest returns per cluster, as rows (sensing='lidar'; world obstacles are then unknown)
+        self.scan = (PointsAvoidance if self.equality else PointsClearance)(
+            safe_distances=self.radii + self.offset + self.margin,
+            within=float(self.radii.max()) + self.offset + self.margin + self.ahead,
+            gain=self.gain,
+            name="scan",
+        )
+        if self.sensing == "lidar":
+            return [self.scan]
+        rows = []
+        for k, obstacle in enumerate(obstacles):
+            name = getattr(obstacle, "name", str(k))
+            geometry, radius = obstacle_geometry(obstacle)
+            for i, r in enumerate(self.robots):
+                d = radius + float(r.radius) + self.offset + self.margin
+                if self.equality:
+                    task = Avoidance(
+                        geometry=geometry, safe_distance=d, detection_distance=d + self.ahead, gain=self.gain
+                    )
+                else:
+                    task = Clearance(geometry=geometry, safe_distance=d, gain=self.gain)
+                rows.append(
+                    EachRobot(
+                        task=task, robots=[i], within=d + self.ahead, approaching=self.equality, name=f"{name}:{r.name}"
+                    )
+                )
+        return rows
 
     @classmethod
     def from_env(cls, env: Any, **options: Any) -> IrsimController:
@@ -298,30 +326,44 @@ class IrsimController:
         options.setdefault("step_time", float(env.step_time))
         return cls(env.robot_list, env.obstacle_list, **options)
 
-    @staticmethod
-    def _polygon_of(obstacle: Any) -> Array | None:
-        """The obstacle's vertices [m], ``(k, 2)``; ``None`` for a circle."""
-        if getattr(obstacle, "shape", "circle") == "circle":
-            return None
-        v = np.asarray(obstacle.vertices, dtype=np.float64)  # IR-SIM: (2, k), in the world's frame
-        return v.T if v.shape[0] == 2 else v
-
     def step(self, env: Any = None) -> dict[str, list[float]]:
-        """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it)."""
+        """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it).
+
+        Reads the robots' poses, goals and (``sensing="lidar"``) scans from their IR-SIM objects.
+        """
         poses = robot_poses(self.robots)
-        for task, r, pose in zip(self.goals, self.robots, poses):
+        scans = [lidar_returns(r, pose) for r, pose in zip(self.robots, poses)] if self.sensing == "lidar" else None
+        commands = self.commands(poses, robot_goals(self.robots), scans)
+        return {name: [float(c) for c in command] for name, command in zip(self.names, commands)}
+
+    def commands(self, poses: Array, goals: Array, scans: Sequence[Array] | None = None) -> list[Array]:
+        """Each robot's ``(v, ω)`` [m/s, rad/s] from the poses ``(N, 3)``, goals ``(N, 2)`` and scans (world frame)."""
+        for task, goal, pose in zip(self.goals, goals, poses):
             # the point ahead goes where it is when the centre is at the goal (IR-SIM judges arrival by the
             # centre); read every step: a robot's goal may change (IR-SIM goal lists)
             heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
-            task.task.goal = _xy(r.goal) + self.offset * heading
+            task.task.goal = goal + self.offset * heading
         if self.sensing == "lidar":
             self.scan.points = [
-                lidar_points(r, pose, self.offset, self.cluster_gap) for r, pose in zip(self.robots, poses)
+                PointSet(scan).nearest_per_cluster(controlled_point(pose, self.offset), self.cluster_gap).points
+                for scan, pose in zip(scans or [np.zeros((0, 2))] * len(poses), poses)
             ]
         team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])
-        self.solution = self.controller.solve(team)  # its status names an unsettled activation, a saturation
+        self.solution = self.controller.solve(team)  # solution.activation_unsettled, solution.saturated
         u = self.solution.u.reshape(-1, 2)
-        return {
-            name: [float(c) for c in point.command(pose, ui)]
-            for name, point, pose, ui in zip(self.names, self.points, poses, u)
-        }
+        return [point.command(pose, ui) for point, pose, ui in zip(self.points, poses, u)]
+
+
+def _check_options(robots, offset, margin, gain, goal_gain, step_time, sensing) -> None:
+    """:class:`IrsimController`'s arguments, each checked, or an :class:`~hqp.InputError` naming it."""
+    if not robots:
+        raise InputError("IrsimController: the world has no robot to control")
+    if sensing not in ("world", "lidar"):
+        raise InputError(f"IrsimController: sensing must be 'world' or 'lidar', got {sensing!r}")
+    if sensing == "lidar" and not any(getattr(r, "lidar", None) is not None for r in robots):
+        raise InputError("IrsimController: sensing='lidar' needs a robot with a lidar2d sensor in the world")
+    if not offset > 0 or margin < 0 or not gain > 0 or not goal_gain > 0 or not step_time > 0:
+        raise InputError(
+            f"IrsimController: needs offset > 0, margin >= 0, gain > 0, goal_gain > 0, step_time > 0; got "
+            f"offset={offset}, margin={margin}, gain={gain}, goal_gain={goal_gain}, step_time={step_time}"
+        )

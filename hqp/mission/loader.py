@@ -16,7 +16,6 @@ would silently keep the last). Messages show values through a bounded ``repr``.
 
 from __future__ import annotations
 
-import difflib
 import math
 import reprlib
 from collections.abc import Sequence
@@ -30,9 +29,11 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import InputError
 from . import schema
+from .conditions import condition
 from .irsim_schema import IrsimControllerSpec, IrsimMissionSpec, IrsimTeamMissionSpec
+from .names import near
 from .schema import MissionSpec
-from .task_types import TASK_TYPES, TaskType
+from .task_types import TASK_TYPES
 
 
 @dataclass(frozen=True)
@@ -82,13 +83,6 @@ _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 _REPR = reprlib.Repr()  # keyword arguments need Python 3.12
 _REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple, _REPR.maxstring, _REPR.maxother = 2, 4, 4, 4, 50, 50
-
-
-def near(word: str, choices: list[str]) -> str:
-    """``"; did you mean 'x'?"`` for the closest of ``choices`` to ``word``, or ``""``."""
-    others = [c for c in choices if c != str(word)]  # a key valid elsewhere is no suggestion for itself
-    close = difflib.get_close_matches(str(word), others, n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def _path(loc: tuple[Any, ...]) -> str:
@@ -198,7 +192,8 @@ def _cross_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
             f"no state named {tr.from_!r}{near(tr.from_, states)}",
         )
         need(tr.to in states, ("supervisor", "transitions", i, "to"), f"no state named {tr.to!r}{near(tr.to, states)}")
-        _check_condition(tr.when, ("supervisor", "transitions", i, "when"), m, need)
+        for path, ok, message in condition(tr.when).problems(m):
+            need(ok, ("supervisor", "transitions", i, "when", *path), message)
     for tname, t in m.tasks.items():
         out += [(("tasks", tname, *loc), msg) for loc, msg in t.check(m)]
     for tname in m.coordination.weights:
@@ -262,16 +257,6 @@ def _team_references(m: MissionSpec) -> list[tuple[tuple[Any, ...], str]]:
     return out
 
 
-def safe_distances(mission: MissionSpec) -> dict[str, float]:
-    """Per named obstacle, the largest safe distance a task of the mission keeps from it [m]."""
-    safe: dict[str, float] = {}
-    for spec in mission.tasks.values():
-        name, d = getattr(spec, "obstacle", None), getattr(spec, "safe_distance", None)
-        if isinstance(name, str) and d is not None:
-            safe[name] = max(safe.get(name, 0.0), float(d))
-    return safe
-
-
 def warnings_of(mission: MissionSpec) -> list[str]:
     """What is valid but likely not meant, as ``key.path: message``.
 
@@ -281,7 +266,7 @@ def warnings_of(mission: MissionSpec) -> list[str]:
     """
     if isinstance(mission, IrsimMissionSpec):
         return []  # the world's robots and obstacles are IR-SIM's to check
-    safe = safe_distances(mission)
+    safe = mission.safe_distances()
     obstacles = [(k, o) for k, o in enumerate(mission.world.obstacles) if o.name in safe]
     points = [(k, o) for k, o in obstacles if not o.is_shape]  # the circles' overlap: point obstacles
     out = []
@@ -313,7 +298,7 @@ def warnings_of(mission: MissionSpec) -> list[str]:
     for name, t in mission.tasks.items():
         det = getattr(t, "detection_distance", None)
         if t.set_based and det is not None:
-            closing = 2 * top if t.type == "robot_clearance" else top  # two robots close on each other
+            closing = t.closing_bodies * top  # two robots of a pair close on each other
             if t.gain * (det - t.safe_distance) < closing * (1 - 1e-9):
                 out.append(
                     f"tasks.{name}.detection_distance: a row appears at {100 * det:g} cm where it allows "
@@ -321,7 +306,7 @@ def warnings_of(mission: MissionSpec) -> list[str]:
                     f"{closing:.3g} m/s the robots can close at: it may bind the moment it appears (a jolt); "
                     f"detection_distance >= {t.safe_distance + closing / t.gain:.3g} m makes it slack then"
                 )
-    apart = [t.safe_distance for t in mission.tasks.values() if t.type in ("robot_avoidance", "robot_clearance")]
+    apart = [d for d in (t.robot_distance() for t in mission.tasks.values()) if d is not None]
     if mission.team is not None and apart:
         d_min = max(apart)
         xy = np.array([pose[:2] for _, pose in mission.team.members()])
@@ -336,50 +321,6 @@ def warnings_of(mission: MissionSpec) -> list[str]:
                 f"{100 * d_min:g} cm they keep from each other (the run pushes them apart)"
             )
     return out
-
-
-def fixed_goal(spec: TaskType, mission: MissionSpec) -> Any:
-    """The point a task drives to when it is fixed in the file (not the ball's), else ``None`` [m]."""
-    moving = isinstance(getattr(spec, "target", None), str) or getattr(spec, "velocity", None) is not None
-    if has_target(spec) and not moving:
-        return spec.goal_point(mission, None)  # type: ignore[attr-defined]
-    return None
-
-
-def has_target(spec: TaskType) -> bool:
-    """Whether a task type drives to a point (``reached:`` conditions and the summary's goal error)."""
-    return type(spec).goal_point is not TaskType.goal_point
-
-
-def _check_condition(c: schema.Condition, loc: tuple[Any, ...], m: MissionSpec, need: Any) -> None:
-    if c.reached is not None:
-        t = m.tasks.get(c.reached.task)
-        targeted = [name for name, spec in m.tasks.items() if has_target(spec)]
-        need(
-            t is not None and has_target(t),
-            (*loc, "reached", "task"),
-            f"expected the name of a task with a target (move_to_goal), found {c.reached.task!r}"
-            f"{near(c.reached.task, targeted)}",
-        )
-    if c.ball_in_goal is not None:
-        need(
-            m.world.ball is not None and m.world.goal is not None,
-            (*loc, "ball_in_goal"),
-            "needs world.ball and world.goal",
-        )
-    if c.ball_out_of_field is not None:
-        need(
-            m.world.ball is not None and m.world.field is not None,
-            (*loc, "ball_out_of_field"),
-            "needs world.ball and world.field",
-        )
-    if c.ball_stopped is not None:
-        need(m.world.ball is not None, (*loc, "ball_stopped"), "needs world.ball")
-    for key in ("all", "any"):
-        for i, sub in enumerate(getattr(c, key) or []):
-            _check_condition(sub, (*loc, key, i), m, need)
-    if c.not_ is not None:
-        _check_condition(c.not_, (*loc, "not"), m, need)
 
 
 def _yaml(text: str, file: str) -> tuple[yaml.Node | None, Any]:
@@ -646,22 +587,17 @@ def _other(key: str) -> str:
 def _irsim_contents(
     mission: IrsimMissionSpec, root: yaml.Node | None, file: str
 ) -> tuple[list[dict], list[dict], float]:
-    """The world's robots, obstacles (:func:`hqp.integrations.irsim.world_contents`) and step [s], read by IR-SIM."""
-    from ..integrations.irsim import import_irsim, world_contents
-
+    """The world's robots, obstacles and step [s] (:func:`hqp.integrations.irsim.read_world`), read by IR-SIM."""
     try:
-        irsim = import_irsim()
+        from ..integrations.irsim import import_irsim, read_world
+
+        import_irsim()
     except ModuleNotFoundError:
         loc = ("simulation", "engine")
         why = "an IR-SIM mission needs the 'irsim' extra: pip install 'hqp-control[irsim]'"
         raise MissionError(file, [Problem(_path(loc), _line(root, loc), why)]) from None
     sim = mission.simulation  # the run's seed: the same robots where the world draws them at random
-    env = irsim.make(sim.world, headless=True, display=False, seed=sim.seed, log_level="WARNING")
-    try:
-        robots, obstacles = world_contents(env)
-        return robots, obstacles, float(env.step_time)
-    finally:  # now, not when collected: IR-SIM's logger finalizer, run inside a later make, deadlocks in loguru
-        env.end(0)
+    return read_world(sim.world, sim.seed)
 
 
 def _from_override(problem: Problem, changed: list[str]) -> Problem:

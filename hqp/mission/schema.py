@@ -12,9 +12,9 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
-from ..sim.robot_models import ROBOT_MODELS
+from ..geometry import Circle, Geometry, edges
+from ..robots.models import ROBOT_MODELS
 from ..solver import METHODS
-from ..tasks.shapes import signed_distance
 from ..tasks.team import pattern
 from .fields import NonNegative, Positive, Real, Spec, Vec2
 from .task_types import TASK_TYPES
@@ -49,7 +49,7 @@ class RobotBase(Spec):
     """A robot's model, control point and limits (a team's ``robot``: every member's)."""
 
     model: Literal[tuple(ROBOT_MODELS)] = Field(  # type: ignore[valid-type]
-        "unicycle", description="the robot model the simulator integrates (hqp/sim/robot_models.py)"
+        "unicycle", description="the robot model the simulator integrates (robots/models.py)"
     )
     preset: Literal["khepera_ii"] | None = Field(None, description="wheel geometry and quantisation of a known robot")
     control_point: ControlPointSpec = Field(default_factory=ControlPointSpec)
@@ -163,17 +163,15 @@ class ObstacleSpec(Spec):
         """A polygon (closed) rather than a polyline."""
         return len(self.vertices or ()) >= 3 if self.closed is None else self.closed
 
-    def distances(self, points: object) -> np.ndarray:
-        """Each of ``points`` (..., 2) [m] from the obstacle [m]: from the centre, or signed from the edges.
+    def geometry(self) -> Geometry:
+        """The obstacle as :mod:`hqp.geometry` sees it: a point (a ``Circle`` of radius 0), or its edges."""
+        if self.vertices is None:
+            return Circle(self.center)
+        return edges(self.vertices, self.is_closed)
 
-        Negative inside a polygon (:func:`hqp.tasks.shapes.signed_distance`).
-        """
-        p = np.asarray(points, dtype=np.float64)
-        if not self.is_shape:
-            return np.linalg.norm(p - np.asarray(self.center, dtype=np.float64), axis=-1)
-        v = np.asarray(self.vertices, dtype=np.float64)
-        flat = [signed_distance(q, v, self.is_closed)[0] for q in p.reshape(-1, 2)]
-        return np.array(flat).reshape(p.shape[:-1])
+    def distances(self, points: object) -> np.ndarray:
+        """Each of ``points`` (..., 2) [m] from the obstacle [m]: from the centre, or signed from the edges."""
+        return self.geometry().distances(points)
 
 
 class FieldSpec(Spec):
@@ -404,3 +402,18 @@ class MissionSpec(Spec):
     def vehicle(self) -> RobotBase:
         """The robot spec: the mission's robot, or the one every member of its team is."""
         return self.robot if self.robot is not None else self.team.robot
+
+    def safe_distances(self) -> dict[str, float]:
+        """Per named obstacle, the largest safe distance a task of the mission keeps from it [m]."""
+        safe: dict[str, float] = {}
+        for spec in self.tasks.values():
+            kept = spec.keeps_from()
+            if kept is not None:
+                safe[kept[0]] = max(safe.get(kept[0], 0.0), kept[1])
+        return safe
+
+    def robot_members(self) -> tuple[RobotBase, list[tuple[str, tuple[float, float, float]]]]:
+        """The robot spec and ``(name, pose)`` of every robot: one robot is a team of one, named ``robot``."""
+        if self.robot is not None:
+            return self.robot, [("robot", tuple(self.robot.pose))]
+        return self.team.robot, self.team.members()

@@ -1,34 +1,30 @@
-"""The simulator that runs missions: robot, ball, sensors, link, supervisor, coordination."""
+"""The simulator that runs missions: one loop (:mod:`hqp.sim.loop`) over a world and a control.
+
+:class:`Simulation` runs any mission — one robot, a team, an IR-SIM world — and fills a
+:class:`Trace` (every array over the robots: a single robot is a team of one);
+:func:`outputs_for` names the module that writes that mission's files and figures.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["Simulation", "TeamSimulation", "TeamTrace", "Trace", "outputs_for", "simulation_for"]
+from .loop import Simulation
+from .trace import RobotTrace, RunFailed, Trace
+
+__all__ = ["RobotTrace", "RunFailed", "Simulation", "Trace", "outputs_for", "simulation_for"]
 
 
-def simulation_for(mission: Any, **options: Any) -> Any:
-    """The simulator for ``mission``: :class:`Simulation` for one robot, :class:`TeamSimulation` for a team."""
-    if getattr(mission, "irsim", None) is not None:  # an IR-SIM mission with tasks (IrsimTeamMissionSpec)
-        from .irsim_team import IrsimTeamSimulation
-
-        return IrsimTeamSimulation(mission, **options)
-    if getattr(mission.simulation, "engine", "hqp") == "irsim":
-        from .irsim_run import IrsimSimulation
-
-        return IrsimSimulation(mission, **options)
-    if mission.team is not None:
-        from .team import TeamSimulation
-
-        return TeamSimulation(mission, **options)
-    from .runner import Simulation
-
+def simulation_for(mission: Any, **options: Any) -> Simulation:
+    """The simulation of ``mission`` (``seed``, ``coordination``, ``solver``: overrides of the file's)."""
     return Simulation(mission, **options)
 
 
 def outputs_for(mission: Any) -> Any:
-    """The module writing ``mission``'s outputs (``TrajectoryWriter``, ``figure``, ``animation``)."""
-    if getattr(mission.simulation, "engine", "hqp") == "irsim":
+    """The module writing ``mission``'s outputs (``results``, ``trajectory_writer``, ``figure``, ``animation``)."""
+    from ..worlds import engine_of
+
+    if engine_of(mission) == "irsim" and getattr(mission, "tasks", None) is None:  # the built-in hierarchy's
         from . import irsim_outputs
 
         return irsim_outputs
@@ -39,16 +35,3 @@ def outputs_for(mission: Any) -> Any:
     from . import outputs
 
     return outputs
-
-
-def __getattr__(name: str) -> Any:
-    # lazy, so that the mission schema can read hqp.sim.robot_models' registry without a cycle
-    if name in ("Simulation", "Trace"):
-        from . import runner
-
-        return getattr(runner, name)
-    if name in ("TeamSimulation", "TeamTrace"):
-        from . import team
-
-        return getattr(team, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -8,7 +8,14 @@ two levels: the lower level's own velocity; :mod:`hqp.tasks.activation`). Then:
 * ``nsb``, ``strict``, ``hqp`` — the active levels go to :class:`hqp.HierarchySolver`;
 * ``layered`` (literal subsumption) — the highest active behaviour that is not
   fulfilled wins, :math:`u = v_i`; a fulfilled behaviour outputs zero and does not
-  subsume (obstacle avoidance is fulfilled outside the safe distance);
+  subsume. Each task says when it is (:meth:`hqp.tasks.Task.fulfilled`): obstacle
+  avoidance outside its safe distance less ``fulfilled_tolerance`` — exactly at the
+  safe distance its output tends to zero continuously, and a robot held there by a
+  vanishing push would stop dead; the tolerance hands over to the lower behaviour a
+  little before, which is what makes layered chatter around the circle toward the goal
+  (the paper's Fig. 10) instead of stopping — in a team each robot's obstacle, every
+  pair of inter-robot avoidance, and a formation whose every robot is within the
+  tolerance of its place; the other tasks never are;
 * ``motor_schema`` (literal) — :math:`u = \sum_i \alpha_i v_i / \sum_i \alpha_i` over
   the active behaviours;
 * ``weighted`` — Eq. (9): each active behaviour as velocity rows :math:`u = v_i`
@@ -33,16 +40,7 @@ from ..linalg import pinv_solve
 from ..methods.closed_form import saturate
 from ..solution import Recovery
 from ..solver import HierarchySolver
-from ..tasks import (
-    EachRobot,
-    Formation,
-    ObstacleAvoidance,
-    PointState,
-    RobotAvoidance,
-    ShapeAvoidance,
-    Task,
-    TeamState,
-)
+from ..tasks import PointState, Task, TeamState
 
 Array = NDArray[np.float64]
 
@@ -63,34 +61,6 @@ def level_velocity(level: Level) -> Array:
     if not level.m:
         return np.zeros(level.n)
     return pinv_solve(level.A, level.b)
-
-
-def _fulfilled(task: Task, point: PointState | TeamState, tolerance: float) -> bool:
-    """Layered's rule: a behaviour is fulfilled within ``tolerance`` [m] of its goal, and then does not subsume.
-
-    Obstacle avoidance is fulfilled outside its safe distance less the tolerance.
-    Exactly at the safe distance its output tends to zero continuously, and a robot
-    held there by a vanishing push would stop dead; the tolerance hands over to the
-    lower behaviour a little before, which is what makes layered chatter around the
-    circle toward the goal (the paper's Fig. 10) instead of stopping. In a team: the
-    obstacle task of each robot, every pair of inter-robot avoidance, and a formation
-    whose every robot is within the tolerance of its place (else formation, never
-    fulfilled, would subsume the barycenter for good); the other tasks never are.
-    """
-    if isinstance(task, (ObstacleAvoidance, ShapeAvoidance)):  # sigma: the distance (to the centre, the edges)
-        return task.signal_value(point) >= task.safe_distance - tolerance
-    if isinstance(task, EachRobot) and isinstance(task.task, (ObstacleAvoidance, ShapeAvoidance)):
-        inner = task.task
-        members = task.members(point)
-        return all(inner.signal_value(point.robot(int(i))) >= inner.safe_distance - tolerance for i in members)
-    if isinstance(task, RobotAvoidance):
-        _, distances, _ = task.pairs(point)
-        return bool(np.all(distances >= task.safe_distance - tolerance))
-    if isinstance(task, Formation):
-        value = task.evaluate(point)
-        error = (np.asarray(value.sigma) - np.asarray(value.sigma_d)).reshape(-1, 2)
-        return bool(np.all(np.linalg.norm(error, axis=1) <= tolerance))
-    return False
 
 
 class Coordinator:
@@ -142,7 +112,7 @@ class Coordinator:
 
     def _layered_choice(self, levels: list[list[Task]], point: PointState | TeamState) -> int | None:
         for k, level in enumerate(levels):
-            if not all(_fulfilled(t, point, self.fulfilled_tolerance) for t in level):
+            if not all(t.fulfilled(point, self.fulfilled_tolerance) for t in level):
                 return k
         return None
 
@@ -152,8 +122,8 @@ class Coordinator:
         m = self.method
         if m in ("nsb", "strict", "hqp"):
             sol = ctrl.solve(point)
-            unsettled = "activation unsettled" in sol.status
-            return Decision(sol.u, [name for level in ctrl.active for name in level], sol.recovered, unsettled)
+            names = [name for level in ctrl.active for name in level]
+            return Decision(sol.u, names, sol.recovered, sol.activation_unsettled)
         levels = ctrl.levels(point)
         if not levels:
             return Decision(np.zeros(point.n), [])

@@ -1,4 +1,4 @@
-"""What ``hqp run`` writes for an IR-SIM mission: a team's trajectory.csv and GIF, a figure of its own."""
+"""What ``hqp run`` writes for an IR-SIM mission's built-in hierarchy: a team's trajectory.csv and GIF, its results."""
 
 from __future__ import annotations
 
@@ -6,19 +6,40 @@ from pathlib import Path
 
 import numpy as np
 
-from .irsim_run import IrsimTrace
-from .team_outputs import TrajectoryWriter, animation
+from .drawing import agg, save
+from .team_outputs import TrajectoryWriter, animation, trajectory_writer
+from .trace import Trace
 
-__all__ = ["TrajectoryWriter", "animation", "figure", "make_figure"]
+__all__ = ["TrajectoryWriter", "animation", "figure", "make_figure", "results", "trajectory_writer"]
 
 
-def make_figure(mission, traces: dict[str, IrsimTrace]):
+def results(mission, trace: Trace) -> dict:
+    """``summary.json``'s ``result``: arrivals and collisions by IR-SIM's flags, the closest bodies [m]."""
+    centres = np.array(trace.pose)[:, :, :2]
+    radii = np.array(trace.radii)
+    N = len(trace.names)
+    result: dict = {"final_state": trace.state[-1], "robots": N}
+    result.update(arrived=len(trace.arrived), collisions=len(trace.collided))
+    result["goal_reached"] = len(trace.arrived) == N
+    result["all_arrived_at"] = max(trace.arrived.values()) if len(trace.arrived) == N else None
+    result["collided"] = dict(sorted(trace.collided.items()))
+    result["activation_unsettled_steps"] = len(trace.unsettled)  # nsb, strict: Controller(activation_passes=...)
+    if N > 1:
+        gap = np.inf
+        for step in centres:
+            d = np.linalg.norm(step[:, None] - step[None], axis=2) - (radii[:, None] + radii[None])
+            np.fill_diagonal(d, np.inf)
+            gap = min(gap, float(d.min()))
+        result["min_body_gap"] = gap  # between two robots' bodies (negative: they overlapped)
+    cmd = np.abs(np.array(trace.command))
+    result["max_v"] = float(cmd[:, :, 0].max())
+    result["max_omega"] = float(cmd[:, :, 1].max())
+    return result
+
+
+def make_figure(mission, traces: dict[str, Trace]):
     """Every robot's path (m) and the closest two bodies' gap over time, per run."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = agg()
     fig, axes = plt.subplots(2, len(traces), figsize=(6 * len(traces), 8.5), squeeze=False)
     for j, (label, tr) in enumerate(traces.items()):
         centres = np.array(tr.pose)[:, :, :2]
@@ -47,10 +68,6 @@ def make_figure(mission, traces: dict[str, IrsimTrace]):
     return fig
 
 
-def figure(mission, traces: dict[str, IrsimTrace], path: Path) -> None:
+def figure(mission, traces: dict[str, Trace], path: Path) -> None:
     """:func:`make_figure`, saved."""
-    import matplotlib.pyplot as plt
-
-    fig = make_figure(mission, traces)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save(make_figure(mission, traces), path, dpi=90)

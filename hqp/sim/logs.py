@@ -26,10 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mission.loader import fixed_goal
 from ..mission.schema import MissionSpec
-from .runner import Trace
-from .team import TeamTrace
+from .trace import Trace
 
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
 _VECTOR3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
@@ -115,7 +113,7 @@ def _scene(mission: MissionSpec) -> dict:
             }
             for center, r, style in spec.circles(mission)
         ]
-        goal = fixed_goal(spec, mission)
+        goal = spec.fixed_goal(mission)
         spheres = (
             [] if goal is None else [{"pose": _pose(*goal), "size": {"x": 0.02, "y": 0.02, "z": 0.02}, "color": GREEN}]
         )
@@ -158,7 +156,7 @@ def _scene(mission: MissionSpec) -> dict:
     return {"deletions": [], "entities": entities}
 
 
-def write_mcap(mission: MissionSpec, trace: Trace | TeamTrace, path: Path) -> None:
+def write_mcap(mission: MissionSpec, trace: Trace, path: Path) -> None:
     """``run.mcap`` of the module docstring, from a run's trace (a stopped run's steps included)."""
     from mcap.writer import Writer
 
@@ -169,13 +167,13 @@ def write_mcap(mission: MissionSpec, trace: Trace | TeamTrace, path: Path) -> No
             name: writer.register_schema(name=name, encoding="jsonschema", data=json.dumps(s).encode())
             for name, s in SCHEMAS.items()
         }
-        names = getattr(trace, "names", None)  # a team's robots, else one robot
-        robots = [(f"/robots/{n}", n) for n in names] if names else [("/robot", "robot")]
+        one = getattr(mission, "robot", None) is not None  # one robot's topics, else a team's (or a world's)
+        robots = [("/robot", "robot")] if one else [(f"/robots/{n}", n) for n in trace.names]
         topics = {"/tf": "foxglove.FrameTransform", "/supervisor": "hqp.Supervisor", "/scene": "foxglove.SceneUpdate"}
         for prefix, _ in robots:
             topics[f"{prefix}/pose"] = "foxglove.PoseInFrame"
             topics[f"{prefix}/command"] = "hqp.Command"
-        if getattr(trace, "ball", None):
+        if trace.ball:
             topics["/ball/pose"] = "foxglove.PoseInFrame"
         channel = {
             topic: writer.register_channel(topic=topic, message_encoding="json", schema_id=schema[name])
@@ -208,7 +206,7 @@ def write_mcap(mission: MissionSpec, trace: Trace | TeamTrace, path: Path) -> No
                 put(f"{prefix}/command", t, {"timestamp": stamp, "v": command[0], "omega": command[1]})
             active = [a for a in trace.active[k].split(">") if a]
             put("/supervisor", t, {"timestamp": stamp, "state": trace.state[k], "active": active})
-            if getattr(trace, "ball", None):
+            if trace.ball:
                 bx, by = (float(c) for c in trace.ball[k][:2])
                 put("/ball/pose", t, {"timestamp": stamp, "frame_id": "world", "pose": _pose(bx, by)})
         writer.finish()

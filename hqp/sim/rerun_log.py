@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mission.loader import fixed_goal
 from ..mission.schema import MissionSpec
 
 TIMELINE = "sim_time"
@@ -41,8 +40,25 @@ def write_rerun(mission: MissionSpec, trace, path: Path) -> None:
     rec = rr.RecordingStream(app, send_properties=False)
     rec.save(str(path))
     times = [rr.TimeColumn(TIMELINE, duration=np.asarray(trace.t, dtype=np.float64))]
-    points = np.array(trace.point, dtype=np.float64)  # (T, 2) one robot, (T, N, 2) a team
-    team = points.ndim == 3
+    _scene(rr, rec, mission)
+    if getattr(mission, "robot", None) is None:  # a team (or an IR-SIM world's robots)
+        v, omega = _team(rr, rec, trace, times)
+    else:
+        v, omega = _robot(rr, rec, trace, times)
+    rec.send_columns("command/v", indexes=times, columns=rr.Scalars.columns(scalars=v))
+    rec.send_columns("command/omega", indexes=times, columns=rr.Scalars.columns(scalars=omega))
+    last = None
+    for t, state, active in zip(trace.t, trace.state, trace.active):
+        if (state, active) != last:
+            rec.set_time(TIMELINE, duration=t)
+            rec.log("supervisor", rr.TextLog(f"{state}: {active or '(no task)'}"))
+            last = (state, active)
+    rec.flush()
+    rec.disconnect()
+
+
+def _scene(rr, rec, mission) -> None:
+    """The obstacles' circles and shapes, and the fixed goals, once."""
     circles, styles = [], []
     for spec in mission.tasks.values():
         for center, radius, style in spec.circles(mission):
@@ -55,42 +71,36 @@ def write_rerun(mission: MissionSpec, trace, path: Path) -> None:
             styles.append((90, 90, 90))
     if circles:
         rec.log("world/obstacles", rr.LineStrips2D(circles, colors=styles), static=True)
-    goals = [g for g in (fixed_goal(spec, mission) for spec in mission.tasks.values()) if g is not None]
+    goals = [g for g in (spec.fixed_goal(mission) for spec in mission.tasks.values()) if g is not None]
     if goals:
         rec.log("world/goals", rr.Points2D(goals, radii=0.01, colors=(30, 170, 30)), static=True)
+
+
+def _team(rr, rec, trace, times) -> tuple[np.ndarray, np.ndarray]:
+    """Every robot's point and path, the barycenter; the fastest robot's ``|v|``, ``|ω|`` per step."""
+    points = np.array(trace.point, dtype=np.float64)  # (T, N, 2)
+    T, N, _ = points.shape
+    rec.log("world/path", rr.LineStrips2D([points[:, i] for i in range(N)], radii=0.001), static=True)
+    rec.send_columns(
+        "world/robots",
+        indexes=times,
+        columns=rr.Points2D.columns(positions=points.reshape(-1, 2), radii=np.full(T * N, 0.01)).partition([N] * T),
+    )
+    rec.log("world/robots", rr.Points2D.from_fields(labels=trace.names), static=True)
+    rec.send_columns("world/barycenter", indexes=times, columns=rr.Points2D.columns(positions=points.mean(axis=1)))
     commands = np.abs(np.array(trace.command, dtype=np.float64))
-    if team:
-        T, N, _ = points.shape
-        rec.log("world/path", rr.LineStrips2D([points[:, i] for i in range(N)], radii=0.001), static=True)
-        rec.send_columns(
-            "world/robots",
-            indexes=times,
-            columns=rr.Points2D.columns(positions=points.reshape(-1, 2), radii=np.full(T * N, 0.01)).partition([N] * T),
-        )
-        rec.log("world/robots", rr.Points2D.from_fields(labels=trace.names), static=True)
-        rec.send_columns("world/barycenter", indexes=times, columns=rr.Points2D.columns(positions=points.mean(axis=1)))
-        v, omega = commands[:, :, 0].max(axis=1), commands[:, :, 1].max(axis=1)
-    else:
-        rec.log("world/path", rr.LineStrips2D([points], radii=0.001), static=True)
-        rec.send_columns("world/robot", indexes=times, columns=rr.Points2D.columns(positions=points))
-        theta = np.array(trace.pose, dtype=np.float64)[:, 2]
-        arrows = 0.05 * np.column_stack((np.cos(theta), np.sin(theta)))
-        rec.send_columns(
-            "world/robot/heading", indexes=times, columns=rr.Arrows2D.columns(origins=points, vectors=arrows)
-        )
-        command = np.array(trace.command, dtype=np.float64)
-        v, omega = command[:, 0], command[:, 1]
-        if getattr(trace, "ball", None):
-            rec.send_columns(
-                "world/ball", indexes=times, columns=rr.Points2D.columns(positions=np.array(trace.ball, np.float64))
-            )
-    rec.send_columns("command/v", indexes=times, columns=rr.Scalars.columns(scalars=v))
-    rec.send_columns("command/omega", indexes=times, columns=rr.Scalars.columns(scalars=omega))
-    last = None
-    for t, state, active in zip(trace.t, trace.state, trace.active):
-        if (state, active) != last:
-            rec.set_time(TIMELINE, duration=t)
-            rec.log("supervisor", rr.TextLog(f"{state}: {active or '(no task)'}"))
-            last = (state, active)
-    rec.flush()
-    rec.disconnect()
+    return commands[:, :, 0].max(axis=1), commands[:, :, 1].max(axis=1)
+
+
+def _robot(rr, rec, trace, times) -> tuple[np.ndarray, np.ndarray]:
+    """The robot's point, path and heading, the ball; its ``v``, ``ω`` per step."""
+    robot = trace.robot(0)
+    points = robot.point
+    rec.log("world/path", rr.LineStrips2D([points], radii=0.001), static=True)
+    rec.send_columns("world/robot", indexes=times, columns=rr.Points2D.columns(positions=points))
+    theta = robot.pose[:, 2]
+    arrows = 0.05 * np.column_stack((np.cos(theta), np.sin(theta)))
+    rec.send_columns("world/robot/heading", indexes=times, columns=rr.Arrows2D.columns(origins=points, vectors=arrows))
+    if trace.ball:
+        rec.send_columns("world/ball", indexes=times, columns=rr.Points2D.columns(positions=robot.ball))
+    return robot.command[:, 0], robot.command[:, 1]

@@ -30,8 +30,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from . import outputs, simulation_for
-from .runner import RunFailed
+from . import simulation_for
+from .summary import summarize
+from .trace import RunFailed
 
 #: at most this many runs in one sweep (a typo like 0:1000000 is refused, not run for a day)
 MAX_RUNS = 10_000
@@ -140,7 +141,7 @@ def run_one(job: Job) -> dict[str, object]:
         sim.run()
     except RunFailed as exc:
         stopped = str(exc)
-    summary = outputs.summarize(mission, sim.trace, sim.method, sim.solver_name, seed, stopped=stopped)
+    summary = summarize(mission, sim.trace, sim.method, sim.solver_name, seed, stopped=stopped)
     return row_of(seed, summary, dict(values))
 
 

@@ -12,11 +12,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.distance import pdist
 
-from ..mission.loader import safe_distances
-from ..mission.schema import MissionSpec
-from ..mission.task_types import member_indices
-from .outputs import StreamingCsv, _obstacles, _world, frame_steps
-from .team import TeamTrace, goal_error
+from ..mission.task_types import TaskType
+from ..worlds import Sensed
+from .drawing import agg, frame_steps, obstacles, save, world
+from .files import StreamingCsv
+from .outputs import clearances
+from .trace import Trace
 
 Array = NDArray[np.float64]
 
@@ -28,13 +29,13 @@ class TrajectoryWriter(StreamingCsv):
 
     One row per robot per control step (the robot by name; ``state`` and ``active``,
     the tasks with rows in the step's hierarchy, are the team's), written and flushed as
-    the single-robot writer (:class:`hqp.sim.outputs.StreamingCsv`).
+    the single-robot writer (:class:`hqp.sim.files.StreamingCsv`).
     """
 
     def __init__(self, path: Path, *, flush_every: float = 1.0) -> None:
         super().__init__(path, TRAJECTORY_COLUMNS, flush_every=flush_every)
 
-    def __call__(self, trace: TeamTrace) -> None:
+    def __call__(self, trace: Trace) -> None:
         row = self._row
         for k in range(self._written, len(trace.t)):
             t, state, active = f"{trace.t[k]:.12g}", trace.state[k], trace.active[k]
@@ -43,33 +44,41 @@ class TrajectoryWriter(StreamingCsv):
         self._written_up_to(len(trace.t))
 
 
+def trajectory_writer(mission, path: Path) -> TrajectoryWriter:
+    """The mission's ``trajectory.csv`` writer."""
+    return TrajectoryWriter(path)
+
+
 # -- the team's numbers -------------------------------------------------------------------------
-def _first_of(mission: MissionSpec, state: str, types: tuple[str, ...]) -> str | None:
-    """The highest-priority task of ``state`` of one of ``types``, by name."""
+def _first(mission, state: str, measures) -> str | None:
+    """The highest-priority task of ``state`` for which ``measures(task type)`` holds, by name."""
     for level in mission.supervisor.states[state].stack:
         for name in level:
-            if mission.tasks[name].type in types:
+            if measures(mission.tasks[name]):
                 return name
     return None
 
 
-def formation_error(mission: MissionSpec, name: str, points: Array) -> float:
-    r"""RMS over the formation's robots of :math:`\|(p_i - p_b) - d_i\|` (offsets centred) [m]."""
-    spec = mission.tasks[name]
-    idx = member_indices(mission, spec.robots)
-    p = points if idx is None else points[idx]
-    d = spec.shape(mission)
-    e = (p - p.mean(axis=0)) - (d - d.mean(axis=0))
-    return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
+def _goal_task(mission, state: str) -> str | None:
+    return _first(mission, state, lambda spec: spec.has_goal)
 
 
-def robot_distance(mission: MissionSpec) -> float | None:
+def _formation_task(mission, state: str) -> str | None:
+    return _first(mission, state, lambda spec: type(spec).formation_error is not TaskType.formation_error)
+
+
+def robot_distance(mission) -> float | None:
     """The distance the inter-robot tasks keep [m] (the largest), or ``None`` without one."""
-    d = [t.safe_distance for t in mission.tasks.values() if t.type in ("robot_avoidance", "robot_clearance")]
+    d = [k for k in (t.robot_distance() for t in mission.tasks.values()) if k is not None]
     return max(d) if d else None
 
 
-def series(mission: MissionSpec, trace: TeamTrace) -> dict[str, Array]:
+def _at(t: float) -> Sensed:
+    """What a goal's time reads at ``t`` [s] (a team mission senses no ball)."""
+    return Sensed(t, np.zeros((0, 3)))
+
+
+def series(mission: object, trace: Trace) -> dict[str, Array]:
     """The team's numbers per step [m].
 
     ``formation``: the state's formation RMS error (NaN without one); ``goal``: its
@@ -80,14 +89,14 @@ def series(mission: MissionSpec, trace: TeamTrace) -> dict[str, Array]:
     T = points.shape[0]
     form, goal = np.full(T, np.nan), np.full(T, np.nan)
     for k, (state, t) in enumerate(zip(trace.state, trace.t)):
-        f = _first_of(mission, state, ("formation",))
+        f = _formation_task(mission, state)
         if f is not None:
-            form[k] = formation_error(mission, f, points[k])
-        g = _first_of(mission, state, ("barycenter", "move_to_goal"))
+            form[k] = mission.tasks[f].formation_error(mission, points[k])
+        g = _goal_task(mission, state)
         if g is not None:
-            goal[k] = goal_error(mission, g, points[k], t)
+            goal[k] = mission.tasks[g].goal_error(mission, points[k], _at(t))
     closest = np.array([pdist(p).min() for p in points]) if points.shape[1] > 1 else np.full(T, np.nan)
-    safe = safe_distances(mission)
+    safe = mission.safe_distances()
     margin = np.full(T, np.nan)
     for o in mission.world.obstacles:
         if o.name in safe:
@@ -96,25 +105,19 @@ def series(mission: MissionSpec, trace: TeamTrace) -> dict[str, Array]:
     return {"formation": form, "goal": goal, "robots": closest, "obstacle_margin": margin}
 
 
-def team_results(mission: MissionSpec, trace: TeamTrace) -> dict:
-    """``summary.json``'s ``result`` for a team (module docstring)."""
+def results(mission, trace: Trace) -> dict:
+    """``summary.json``'s ``result`` for a team (module docstring), with the world's own flags where it judges."""
     points = np.array(trace.point)
     final_state, t_end = trace.state[-1], trace.t[-1]
     result: dict = {"final_state": final_state, "robots": len(trace.names)}
-    g = _first_of(mission, final_state, ("barycenter", "move_to_goal"))
+    g = _goal_task(mission, final_state)
     if g is not None:
-        err = goal_error(mission, g, points[-1], t_end)
+        err = mission.tasks[g].goal_error(mission, points[-1], _at(t_end))
         result.update(goal_task=g, final_error=err, goal_reached=err <= mission.outputs.goal_tolerance)
-    f = _first_of(mission, final_state, ("formation",))
+    f = _formation_task(mission, final_state)
     if f is not None:
-        result.update(formation_task=f, formation_error=formation_error(mission, f, points[-1]))
-    if mission.world.obstacles:
-        clearance = {o.name: float(o.distances(points).min()) for o in mission.world.obstacles}
-        safe = safe_distances(mission)
-        result["min_clearance"] = clearance
-        result["inside_safe_distance"] = {
-            name: safe[name] - c for name, c in clearance.items() if name in safe and c < safe[name] - 1e-4
-        }
+        result.update(formation_task=f, formation_error=mission.tasks[f].formation_error(mission, points[-1]))
+    result.update(clearances(mission, points))
     if points.shape[1] > 1:  # one robot (an IR-SIM world's) has no closest pair
         closest = min(float(pdist(p).min()) for p in points)
         result["min_robot_distance"] = closest
@@ -126,6 +129,9 @@ def team_results(mission: MissionSpec, trace: TeamTrace) -> dict:
     result["saturated_steps"] = len(trace.saturated)
     result["min_saturation_scale"] = min((s for _, s in trace.saturated), default=1.0)
     result["activation_unsettled_steps"] = len(trace.unsettled)
+    if trace.judged:  # a world that flags arrivals and collisions (IR-SIM's): its own verdict too
+        result.update(arrived=len(trace.arrived), collisions=len(trace.collided))
+        result["collided"] = dict(sorted(trace.collided.items()))
     cmd = np.abs(np.array(trace.command))
     result["max_v"] = float(cmd[:, :, 0].max())
     result["max_omega"] = float(cmd[:, :, 1].max())
@@ -133,12 +139,12 @@ def team_results(mission: MissionSpec, trace: TeamTrace) -> dict:
 
 
 # -- figures ------------------------------------------------------------------------------------
-def _snapshots(trace: TeamTrace, count: int = 6) -> list[int]:
+def _snapshots(trace: Trace, count: int = 6) -> list[int]:
     """Step indices of ``count`` evenly spaced moments, the first and the last included."""
     return sorted({round(i) for i in np.linspace(0, len(trace.t) - 1, count)})
 
 
-def _draw_team(ax, mission: MissionSpec, points: Array, formation: bool, label: str | None) -> None:
+def _draw_team(ax, mission: object, points: Array, formation: bool, label: str | None) -> None:
     """One moment of the team (cm): its robots, joined in order (closed) when it keeps a formation."""
     if formation:
         ring = np.vstack((points, points[:1]))
@@ -146,11 +152,10 @@ def _draw_team(ax, mission: MissionSpec, points: Array, formation: bool, label: 
     ax.plot(100 * points[:, 0], 100 * points[:, 1], "o", color="0.25", ms=2.5, label=label)
 
 
-def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
-    import matplotlib.pyplot as plt
-
+def _paths(ax, mission: object, trace: Trace, title: str) -> None:
+    plt = agg()
     points = np.array(trace.point)
-    _obstacles(ax, mission)
+    obstacles(ax, mission)
     colours = plt.get_cmap("viridis")(np.linspace(0, 0.9, points.shape[1]))
     many = points.shape[1] > 12
     for i in range(points.shape[1]):  # a colour per robot, from the first (dark) to the last
@@ -159,7 +164,7 @@ def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
     who = "team" if points.shape[1] > 1 else "robot"
     label = f"{who} every {trace.t[moments[1]]:.0f} s" if len(moments) > 1 else who
     for k in moments:
-        keeps = _first_of(mission, trace.state[k], ("formation",)) is not None
+        keeps = _formation_task(mission, trace.state[k]) is not None
         _draw_team(ax, mission, points[k], keeps, label)
         label = None
     if points.shape[1] > 1:  # one robot (an IR-SIM world's) is its own barycenter
@@ -168,7 +173,7 @@ def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
     for name in trace.goals[0] if trace.goals else {}:
         path = np.array([g[name] for g in trace.goals])
         ax.plot(100 * path[:, 0], 100 * path[:, 1], "g:", lw=1.2, label=f"{name} goal (moving)")
-    _world(ax, mission)
+    world(ax, mission)
     ax.set(title=title, xlabel="x [cm]", ylabel="y [cm]", aspect="equal")
     from matplotlib.transforms import ScaledTranslation
 
@@ -176,12 +181,9 @@ def _paths(ax, mission: MissionSpec, trace: TeamTrace, title: str) -> None:
     ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=below, ncol=4, frameon=False)
 
 
-def make_figure(mission: MissionSpec, traces: dict[str, TeamTrace]):
+def make_figure(mission: object, traces: dict[str, Trace]):
     """Paths with the team every few seconds; formation and goal error; the distances kept (cm)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = agg()
 
     cols = len(traces)
     every = np.concatenate([np.array(tr.point).reshape(-1, 2) for tr in traces.values()])
@@ -221,30 +223,23 @@ def make_figure(mission: MissionSpec, traces: dict[str, TeamTrace]):
     return fig
 
 
-def figure(mission: MissionSpec, traces: dict[str, TeamTrace], path: Path) -> None:
+def figure(mission: object, traces: dict[str, Trace], path: Path) -> None:
     """:func:`make_figure`, saved."""
-    import matplotlib.pyplot as plt
-
-    fig = make_figure(mission, traces)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(make_figure(mission, traces), path)
 
 
-def animation(mission: MissionSpec, trace: TeamTrace, path: Path, fps: int = 5) -> None:
+def animation(mission: object, trace: Trace, path: Path, fps: int = 5) -> None:
     """A GIF of the team: every robot with its last seconds of path, the formation's ring, the obstacles."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = agg()
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     points = np.array(trace.point)
     dt = trace.t[1] - trace.t[0] if len(trace.t) > 1 else 1.0  # the step (an IR-SIM world's is its own)
     tail = max(1, round(3.0 / dt))  # 3 s of trail
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    if hasattr(mission, "tasks"):  # an IR-SIM mission's obstacles are the world's, not in the file
-        _obstacles(ax, mission)
-        _world(ax, mission)
+    if getattr(mission, "tasks", None) is not None:  # an IR-SIM mission's obstacles are the world's, not the file's
+        obstacles(ax, mission)
+        world(ax, mission)
     lo, hi = points.reshape(-1, 2).min(axis=0) - 0.1, points.reshape(-1, 2).max(axis=0) + 0.1
     ax.set(xlim=(100 * lo[0], 100 * hi[0]), ylim=(100 * lo[1], 100 * hi[1]), aspect="equal")
     ax.set(xlabel="x [cm]", ylabel="y [cm]")
@@ -258,7 +253,7 @@ def animation(mission: MissionSpec, trace: TeamTrace, path: Path, fps: int = 5) 
             seg = points[max(0, k - tail) : k + 1, i]
             line.set_data(100 * seg[:, 0], 100 * seg[:, 1])
         dots.set_data(100 * points[k, :, 0], 100 * points[k, :, 1])
-        if hasattr(mission, "supervisor") and _first_of(mission, trace.state[k], ("formation",)) is not None:
+        if getattr(mission, "supervisor", None) is not None and _formation_task(mission, trace.state[k]) is not None:
             loop = np.vstack((points[k], points[k, :1]))
             ring.set_data(100 * loop[:, 0], 100 * loop[:, 1])
         else:

@@ -1,11 +1,13 @@
 """The task library: robot-agnostic geometry on a control point (or a team's), turned into rows of a level.
 
 Write a new task by subclassing :class:`Task` (or :class:`SetTask`) and giving
-:meth:`Task.evaluate`: σ and its Jacobian. Tasks carry their gain, their weight in
+:meth:`Task.evaluate`: σ and its Jacobian; a new obstacle by a geometry
+(:mod:`hqp.geometry`) for :class:`Avoidance` or :class:`Clearance`. Tasks carry their gain, their weight in
 their level and when they are active (:class:`Activation`); limits (:class:`Limit`)
 give the hard rows. See the tutorial in ``docs/``.
 """
 
+from ..geometry import rectangle
 from .activation import Activation
 from .base import PointState, Rows, SetTask, Task, TaskValue, stack
 from .field import StayInField
@@ -13,8 +15,7 @@ from .goal import MoveToGoal
 from .heading import HeadingAlignment
 from .kick import ExecuteKick, kick_velocity
 from .limits import Limit, SpeedPolygon, WheelSpeedLimit
-from .obstacle import ObstacleAvoidance, ObstacleClearance
-from .shapes import ShapeAvoidance, ShapeClearance, rectangle
+from .obstacle import Avoidance, Clearance, ObstacleAvoidance, ObstacleClearance, ShapeAvoidance, ShapeClearance
 from .team import (
     Barycenter,
     EachRobot,
@@ -32,7 +33,9 @@ from .team import (
 
 __all__ = [
     "Activation",
+    "Avoidance",
     "Barycenter",
+    "Clearance",
     "EachRobot",
     "EdgeFormation",
     "ExecuteKick",

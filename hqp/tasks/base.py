@@ -35,7 +35,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, Generic, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -208,9 +208,19 @@ def _per_row(value: float | ArrayLike, m: int, what: str, name: str) -> Array:
     raise InputError(f"task {name!r}: {what} must be a number or {m} numbers, got shape {g.shape}")
 
 
+#: the state a task reads: :class:`PointState` (one controlled point) or :class:`hqp.tasks.TeamState` (a team's)
+S = TypeVar("S")
+
+
 @dataclass
-class Task(ABC):
+class Task(ABC, Generic[S]):
     r"""An equality task. Subclasses implement :meth:`evaluate` (σ and its Jacobian), nothing else.
+
+    ``Task`` is generic over the state it reads, ``S``: a single point's tasks read a
+    :class:`PointState` (``Task[PointState]``, the default), a team's a
+    :class:`~hqp.tasks.TeamState` (:class:`~hqp.tasks.TeamTask`). A single robot is a
+    team of one to the simulator, whose :class:`~hqp.tasks.EachRobot` hands each robot
+    of a team its own point.
 
     Args:
         gain: :math:`\Lambda` [1/s], a number or one per component of σ.
@@ -254,21 +264,21 @@ class Task(ABC):
             setattr(self, name, checked_number(self, name, getattr(self, name), positive=False))
 
     @abstractmethod
-    def evaluate(self, point: PointState) -> TaskValue:
+    def evaluate(self, point: S) -> TaskValue:
         """σ, its Jacobian with respect to the point's pose, σ_d and σ̇_d at ``point``."""
 
     @property
     def label(self) -> str:
         return self.name or type(self).__name__
 
-    def rows(self, point: PointState) -> Rows:
+    def rows(self, point: S) -> Rows:
         """``A = J_σ J_s``, ``b = σ̇_d + Λ (σ_d - σ)`` (Eq. 5), as :class:`Rows`."""
         sigma, J, err, dot = self.evaluate(point).arrays()
         A = J @ point.pose_jacobian(J.shape[1])
         b = dot + _per_row(self.gain, sigma.shape[0], "gain", self.label) * err
         return Rows(A, b, _no_rows(point.n), _NO_RHS)
 
-    def signal(self, point: PointState) -> tuple[float, Array]:
+    def signal(self, point: S) -> tuple[float, Array]:
         r"""What an :class:`~hqp.tasks.activation.Activation` reads: σ (a scalar) and :math:`J_\sigma J_s`.
 
         The rate of σ under an input ``v`` is ``row @ v``.
@@ -280,11 +290,11 @@ class Task(ABC):
             )
         return float(sigma[0]), J[0] @ point.pose_jacobian(J.shape[1])
 
-    def signal_value(self, point: PointState) -> float:
+    def signal_value(self, point: S) -> float:
         """σ of :meth:`signal` alone, what the distance half of an activation reads (a task may make it cheaper)."""
         return self.signal(point)[0]
 
-    def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
+    def rows_given(self, point: S, sigma: float, row: Array) -> Rows:
         """:meth:`rows`, when :meth:`signal` was just asked at ``point`` (a task may reuse its answer)."""
         return self.rows(point)
 
@@ -295,11 +305,19 @@ class Task(ABC):
             return None
         return _per_row(w, rows.count, "weight", self.label)
 
-    def level(self, point: PointState, *, alpha: float = 1.0) -> Level:
+    def fulfilled(self, point: S, tolerance: float) -> bool:
+        """Whether the task asks nothing more within ``tolerance`` [its unit]: the layered scheme's rule.
+
+        Only the avoidance tasks say so (outside their safe distance, :class:`~hqp.tasks.Avoidance`,
+        a team's pairs); a behaviour that is never fulfilled keeps subsuming the levels below it.
+        """
+        return False
+
+    def level(self, point: S, *, alpha: float = 1.0) -> Level:
         """The task alone, as one level of a hierarchy."""
         return _level([self], point, alpha=alpha)
 
-    def velocity(self, point: PointState, *, damping: float = 0.0) -> Array:
+    def velocity(self, point: S, *, damping: float = 0.0) -> Array:
         r"""The task's own input, Eq. (5): :math:`v_i = (J_\sigma J_s)^\dagger(\dot\sigma_d + \Lambda\tilde\sigma)`.
 
         Zero for a set-based task (it asks nothing while inside its set).
@@ -311,7 +329,7 @@ class Task(ABC):
 
 
 @dataclass
-class SetTask(Task):
+class SetTask(Task[S]):
     r"""A set-based task :math:`\sigma_{\min} \le \sigma \le \sigma_{\max}`, as inequality rows.
 
     Subclasses implement :meth:`evaluate` (σ and its Jacobian; ``sigma_d`` unused)
@@ -328,7 +346,7 @@ class SetTask(Task):
     @abstractmethod
     def upper(self) -> ArrayLike | None: ...
 
-    def rows(self, point: PointState) -> Rows:
+    def rows(self, point: S) -> Rows:
         """``G, h`` of the module docstring, as :class:`Rows`."""
         sigma, J, _, _ = self.evaluate(point).arrays()
         Ju = J @ point.pose_jacobian(J.shape[1])

@@ -1,72 +1,109 @@
-r"""Obstacle avoidance (paper, Sect. 5.1 a): the distance to a circular obstacle.
+r"""Obstacle tasks over any geometry (:mod:`hqp.geometry`): the paper's avoidance, and clearance as a set.
 
-.. math::
+With :math:`\sigma` the obstacle's signed distance at the controlled point and
+:math:`\hat n` its normal (:meth:`hqp.geometry.Geometry.signed_distance`),
+:math:`J_\sigma = \hat n^T`, and an obstacle moving at :math:`v_o` changes
+:math:`\sigma` by :math:`\dot\sigma = \hat n^T(J_p u - v_o)`:
 
-    \sigma = \|p - p_o\|, \qquad J_\sigma = \hat r^T, \quad
-    \hat r = \frac{p - p_o}{\|p - p_o\|}, \qquad \sigma_d = d .
+* :class:`Avoidance` (NSB, paper Sect. 5.1 a) — the equality row
+  :math:`\hat n^T J_p u = \lambda(d - \sigma) + \hat n^T v_o`, in its stack only closer
+  than ``detection_distance`` while the level below drives toward the obstacle. Its null
+  space, :math:`I - \hat n\hat n^T`, is the tangent: a lower-priority velocity projected
+  on it slides the robot around the obstacle;
+* :class:`Clearance` (set-based, :math:`\sigma \ge d`) — the inequality row
+  :math:`-\hat n^T J_p u \le \lambda(\sigma - d) - \hat n^T v_o`, slack away from the
+  obstacle and binding near it.
 
-Its null space, :math:`I - \hat r\hat r^T`, is the tangent of the circle: a
-lower-priority velocity projected on it slides the robot around the obstacle.
-
-**On the obstacle** (:math:`p = p_o`) the direction is undefined; the task then
-takes :math:`\hat r = (1, 0)` so that it pushes the point out along :math:`x` —
-a documented choice that never yields NaN.
-
-Both tasks give their rows directly (:meth:`rows`): they are in every step of the
-missions, and going through :class:`~hqp.tasks.base.TaskValue` costs more than the
-rows themselves.
+:class:`ObstacleAvoidance` and :class:`ObstacleClearance` are the two on a point
+(:class:`hqp.geometry.Circle` of radius 0, the paper's obstacle, a ``center`` that may
+move); :class:`ShapeAvoidance` and :class:`ShapeClearance` on a polygon or a polyline
+(``vertices``).
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+from ..geometry import Circle, Geometry, edges
 from .activation import Activation
-from .base import _NO_RHS, PlanePoints, PointState, Rows, SetTask, Task, TaskValue, _no_rows, _per_row
+from .base import _NO_RHS, PointState, Rows, SetTask, Task, TaskValue, _no_rows, _per_row, checked_number
 
 Array = NDArray[np.float64]
 
-#: below this distance [m] the direction to the obstacle counts as undefined
-COINCIDENT = 1e-12
+#: the paper's detection distance [m], taken when neither it nor an activation is given
+PAPER_DETECTION = 0.10
 
 
-def distance_and_direction(p: Array, center: Array) -> tuple[float, Array]:
-    """``(|p - center|, unit vector from center to p)``, with the fallback of the module docstring."""
-    dist, ux, uy = _distance_and_unit(p, center)
-    return dist, np.array([ux, uy])
-
-
-def _distance_and_unit(p: Array, center: Array) -> tuple[float, float, float]:
-    """:func:`distance_and_direction` in Python floats (cheaper than numpy scalars here)."""
-    px, py = p.tolist() if type(p) is np.ndarray else (float(p[0]), float(p[1]))
-    cx, cy = center.tolist() if type(center) is np.ndarray else center  # a task's center: Python floats
-    dx, dy = px - cx, py - cy
-    dist = math.hypot(dx, dy)
-    if dist < COINCIDENT:
-        return dist, 1.0, 0.0
-    return dist, dx / dist, dy / dist
-
-
-def _row(ux: float, uy: float, J: Array) -> Array:
-    r""":math:`\hat r^T J_p`: in Python floats for a point's usual 2 x 2 Jacobian."""
-    if J.shape == (2, 2):
+def _row(n: Sequence[float], J: Array) -> Array:
+    r""":math:`\hat n^T J_p`: in Python floats for a circle's normal on a point's usual 2 x 2 Jacobian."""
+    if type(n) is tuple and J.shape == (2, 2):  # the fast path: a Circle's normal, two Python floats
+        ux, uy = n
         (j00, j01), (j10, j11) = J.tolist()
         return np.array([ux * j00 + uy * j10, ux * j01 + uy * j11])
-    return np.array([ux, uy]).dot(J)
+    return np.asarray(n, dtype=np.float64) @ J
+
+
+def _feed_forward(geometry: Geometry, n: Sequence[float]) -> float:
+    r""":math:`\hat n^T v_o` [m/s] of a moving obstacle (0 for a static one)."""
+    v = geometry.velocity
+    return 0.0 if v is None else float(n[0] * v[0] + n[1] * v[1])
 
 
 @dataclass
-class ObstacleAvoidance(PlanePoints, Task):
-    """Keep ``safe_distance`` [m] from ``center`` [m]; the paper's task, with its activation rule.
+class _Obstacle(Task[PointState]):
+    """What both obstacle tasks share: the geometry, the safe distance, σ and its row at a point."""
+
+    geometry: Geometry | None = None
+    safe_distance: float = 0.08
+
+    def _check_geometry(self) -> None:
+        if not isinstance(self.geometry, Geometry):
+            raise InputError(
+                f"task {self.label!r}: geometry: expected an hqp.geometry.Geometry (Circle, Polygon, ...), "
+                f"found {type(self.geometry).__name__}"
+            )
+
+    def signal(self, point: PointState) -> tuple[float, Array]:
+        sigma, n = self.geometry.signed_distance(point.position)
+        return sigma, _row(n, point.jacobian)
+
+    def signal_value(self, point: PointState) -> float:
+        r""":math:`\sigma` alone: most steps of a mission are out of the detection distance."""
+        return self.geometry.distance(point.position)
+
+    def _moving(self, point: PointState) -> float:
+        r""":math:`\hat n^T v_o` at ``point`` (0 without a velocity: no second distance query)."""
+        if self.geometry.velocity is None:
+            return 0.0
+        return _feed_forward(self.geometry, self.geometry.signed_distance(point.position)[1])
+
+    def evaluate(self, point: PointState) -> TaskValue:
+        sigma, n = self.geometry.signed_distance(point.position)
+        return TaskValue(
+            sigma=[sigma],
+            jacobian=np.asarray(n, dtype=np.float64)[None, :],
+            sigma_d=[self.safe_distance],
+            sigma_d_dot=[_feed_forward(self.geometry, n)],
+        )
+
+    def fulfilled(self, point: PointState, tolerance: float) -> bool:
+        """Outside the safe distance less ``tolerance`` [m] (the layered scheme's rule)."""
+        return self.signal_value(point) >= self.safe_distance - tolerance
+
+
+@dataclass
+class Avoidance(_Obstacle):
+    """Keep ``safe_distance`` [m] from ``geometry``: the paper's task, with its activation rule.
 
     Args:
-        center: obstacle position [m].
-        safe_distance: d [m].
+        geometry: the obstacle (:mod:`hqp.geometry`).
+        safe_distance: d [m], of the signed distance.
         detection_distance: the task is active only closer than this [m] (>= ``safe_distance``),
             and only while the level below drives toward the obstacle: the paper's rule, the
             default ``activation`` (10 cm when neither is given). Or give ``activation``
@@ -76,52 +113,37 @@ class ObstacleAvoidance(PlanePoints, Task):
 
     """
 
-    center: ArrayLike = (0.0, 0.0)
-    safe_distance: float = 0.08
     detection_distance: float | None = None
 
-    plane_points = ("center",)  # checked and converted whenever it is set (a moving obstacle, the ball)
     positive_fields = ("safe_distance",)
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self._check_geometry()
         self.detection_distance, self.activation = detection(self, self.detection_distance, self.activation)
 
-    def evaluate(self, point: PointState) -> TaskValue:
-        dist, rhat = distance_and_direction(point.position, self.center)
-        return TaskValue(sigma=[dist], jacobian=rhat[None, :], sigma_d=[self.safe_distance])
-
     def rows(self, point: PointState) -> Rows:
-        r"""One row: :math:`\hat r^T J_p u = \lambda (d - \|p - p_o\|)`."""
-        dist, row = self.signal(point)
-        return self.rows_given(point, dist, row)
-
-    def signal(self, point: PointState) -> tuple[float, Array]:
-        dist, ux, uy = _distance_and_unit(point.position, self._xy["center"])
-        return dist, _row(ux, uy, point.jacobian)
-
-    def signal_value(self, point: PointState) -> float:
-        r""":math:`\|p - p_o\|` alone: most steps of a mission are out of the detection distance."""
-        return _distance_and_unit(point.position, self._xy["center"])[0]
+        r"""One row: :math:`\hat n^T J_p u = \lambda (d - \sigma) + \hat n^T v_o`."""
+        sigma, row = self.signal(point)
+        return self.rows_given(point, sigma, row)
 
     def rows_given(self, point: PointState, sigma: float, row: Array) -> Rows:
-        r"""The row is the signal's: :math:`\hat r^T J_p`, at :math:`\sigma = \|p - p_o\|`."""
-        b = np.array([_scalar_gain(self) * (self.safe_distance - sigma)])
-        return Rows(row.reshape(1, -1), b, _no_rows(point.n), _NO_RHS)
+        """The row is the signal's, at its σ."""
+        b = _scalar_gain(self) * (self.safe_distance - sigma)
+        if self.geometry.velocity is not None:
+            b += self._moving(point)
+        return Rows(row.reshape(1, -1), np.array([b]), _no_rows(point.n), _NO_RHS)
 
 
 @dataclass
-class ObstacleClearance(PlanePoints, SetTask):
-    r"""The same obstacle as a set-based task, :math:`\sigma \ge d`: always present, binding near the circle.
+class Clearance(_Obstacle, SetTask):
+    r"""``geometry`` as a set-based task, :math:`\sigma \ge d` [m]: always present, binding near the obstacle."""
 
-    Row: :math:`-\hat r^T J_p u \le \lambda(\|p - p_o\| - d)`.
-    """
-
-    center: ArrayLike = (0.0, 0.0)
-    safe_distance: float = 0.08
-
-    plane_points = ("center",)
     positive_fields = ("safe_distance",)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._check_geometry()
 
     @property
     def lower(self) -> float:
@@ -131,23 +153,95 @@ class ObstacleClearance(PlanePoints, SetTask):
     def upper(self) -> None:
         return None
 
-    def evaluate(self, point: PointState) -> TaskValue:
-        dist, rhat = distance_and_direction(point.position, self.center)
-        return TaskValue(sigma=[dist], jacobian=rhat[None, :])
-
-    def signal_value(self, point: PointState) -> float:
-        r""":math:`\|p - p_o\|` alone, for an activation's distance (most robots of a team are far from it)."""
-        return _distance_and_unit(point.position, self._xy["center"])[0]
-
     def rows(self, point: PointState) -> Rows:
-        dist, ux, uy = _distance_and_unit(point.position, self._xy["center"])
-        G = _row(-ux, -uy, point.jacobian).reshape(1, -1)
-        no = _no_rows(point.n)
-        return Rows(no, _NO_RHS, G, np.array([_scalar_gain(self) * (dist - self.safe_distance)]))
+        r"""One row: :math:`-\hat n^T J_p u \le \lambda(\sigma - d) - \hat n^T v_o`."""
+        sigma, row = self.signal(point)
+        h = _scalar_gain(self) * (sigma - self.safe_distance)
+        if self.geometry.velocity is not None:
+            h -= self._moving(point)
+        return Rows(_no_rows(point.n), _NO_RHS, -row.reshape(1, -1), np.array([h]))
 
 
-#: the paper's detection distance [m], taken when neither it nor an activation is given
-PAPER_DETECTION = 0.10
+class _OnPoint(_Obstacle):
+    """A point obstacle's ``center`` [m], read and moved through its :class:`~hqp.geometry.Circle`."""
+
+    @property
+    def center(self) -> Array:
+        return self.geometry.center
+
+    @center.setter
+    def center(self, value: ArrayLike) -> None:
+        try:
+            self.geometry.center = value
+        except InputError:
+            raise InputError(f"task {self.label!r}: center must be 2 numbers [m], found {value!r}") from None
+
+
+class _OnEdges(_Obstacle):
+    """A polygon's or a polyline's ``vertices`` [m] and ``closed``, read from its geometry."""
+
+    @property
+    def vertices(self) -> Array:
+        return self.geometry.vertices
+
+    @property
+    def closed(self) -> bool:
+        return self.geometry.closed
+
+
+def _circle(center: ArrayLike, label: str) -> Circle:
+    try:
+        return Circle(center)
+    except InputError:
+        raise InputError(f"task {label!r}: center must be 2 numbers [m], found {center!r}") from None
+
+
+def _edges(vertices: ArrayLike, closed: bool | None, label: str) -> Geometry:
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2:
+        raise InputError(f"task {label!r}: vertices must be (k, 2) finite numbers with k >= 2, got shape {v.shape}")
+    if closed and v.shape[0] < 3:
+        raise InputError(f"task {label!r}: a closed polygon needs 3 vertices or more, got {v.shape[0]}")
+    try:
+        return edges(v, closed)
+    except InputError as exc:
+        raise InputError(f"task {label!r}: {exc}") from None
+
+
+class ObstacleAvoidance(_OnPoint, Avoidance):
+    """:class:`Avoidance` of a point obstacle at ``center`` [m] (the paper's), its centre movable."""
+
+    def __init__(self, center: ArrayLike = (0.0, 0.0), safe_distance: float = 0.08, **options: Any) -> None:
+        super().__init__(
+            geometry=_circle(center, options.get("name") or "ObstacleAvoidance"), safe_distance=safe_distance, **options
+        )
+
+
+class ObstacleClearance(_OnPoint, Clearance):
+    """:class:`Clearance` of a point obstacle at ``center`` [m], its centre movable."""
+
+    def __init__(self, center: ArrayLike = (0.0, 0.0), safe_distance: float = 0.08, **options: Any) -> None:
+        super().__init__(
+            geometry=_circle(center, options.get("name") or "ObstacleClearance"), safe_distance=safe_distance, **options
+        )
+
+
+class ShapeAvoidance(_OnEdges, Avoidance):
+    """:class:`Avoidance` of a polygon (``closed``, the default for 3 vertices or more) or a polyline."""
+
+    def __init__(
+        self, vertices: ArrayLike = ((0.0, 0.0), (1.0, 0.0)), closed: bool | None = None, **options: Any
+    ) -> None:
+        super().__init__(geometry=_edges(vertices, closed, options.get("name") or "ShapeAvoidance"), **options)
+
+
+class ShapeClearance(_OnEdges, Clearance):
+    """:class:`Clearance` of a polygon (``closed``, the default for 3 vertices or more) or a polyline."""
+
+    def __init__(
+        self, vertices: ArrayLike = ((0.0, 0.0), (1.0, 0.0)), closed: bool | None = None, **options: Any
+    ) -> None:
+        super().__init__(geometry=_edges(vertices, closed, options.get("name") or "ShapeClearance"), **options)
 
 
 def detection(task: Task, distance: float | None, activation: Activation | None) -> tuple[float | None, Activation]:
@@ -158,8 +252,6 @@ def detection(task: Task, distance: float | None, activation: Activation | None)
     the activation's ``within`` not the distance: refused, since one of them would not act.
     """
     if distance is not None:
-        from .base import checked_number
-
         distance = checked_number(task, "detection_distance", distance, positive=True)
     if activation is not None and distance is not None and activation.within != distance:
         raise InputError(

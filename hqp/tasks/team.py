@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+from ..geometry import PointSet
 from .base import _NO_RHS, PointState, Rows, Task, TaskValue, _no_rows, _per_row
 
 Array = NDArray[np.float64]
@@ -120,7 +121,7 @@ class TeamState(NamedTuple):
 
 
 @dataclass
-class TeamTask(Task):
+class TeamTask(Task[TeamState]):
     """A task on the team's stacked control points (module docstring); ``robots``: the subset, ``None`` all."""
 
     robots: Sequence[int] | None = field(default=None, kw_only=True)
@@ -136,14 +137,14 @@ class TeamTask(Task):
             )
         return idx
 
-    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+    def rows(self, team: TeamState) -> Rows:
         r""":math:`A = J_\sigma J_p`, :math:`b = \dot\sigma_d + \Lambda(\sigma_d - \sigma)` (Eq. 5)."""
         sigma, J, err, dot = self.evaluate(team).arrays(columns=2 * team.size)
         A = J @ team.jacobian
         b = dot + _per_row(self.gain, sigma.shape[0], "gain", self.label) * err
         return Rows(A, b, _no_rows(team.n), _NO_RHS)
 
-    def signal(self, team: TeamState) -> tuple[float, Array]:  # type: ignore[override]
+    def signal(self, team: TeamState) -> tuple[float, Array]:
         sigma, J, _, _ = self.evaluate(team).arrays(columns=2 * team.size)
         if sigma.shape[0] != 1:
             raise InputError(
@@ -209,7 +210,7 @@ class Barycenter(TeamTask):
         super().__post_init__()
         self.goal = np.asarray(self.goal, dtype=np.float64)
 
-    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+    def evaluate(self, team: TeamState) -> TaskValue:
         S = self.members(team)
         return TaskValue(
             sigma=team.positions[S].mean(axis=0),
@@ -232,7 +233,7 @@ class Formation(TeamTask):
             raise InputError(f"task {self.label!r}: offsets must have shape (N, 2) with N >= 2, got {d.shape}")
         self.offsets = d - d.mean(axis=0)  # a shape about the barycenter: its own mean is zero
 
-    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+    def evaluate(self, team: TeamState) -> TaskValue:
         S = self.members(team)
         d = np.asarray(self.offsets)
         if d.shape[0] != S.size:
@@ -247,6 +248,12 @@ class Formation(TeamTask):
         sigma = (team.positions[S] - team.positions[S].mean(axis=0)).reshape(-1)
         return TaskValue(sigma=sigma, jacobian=J, sigma_d=d.reshape(-1))
 
+    def fulfilled(self, team: TeamState, tolerance: float) -> bool:
+        """Every robot within ``tolerance`` [m] of its place (else formation would subsume for good)."""
+        value = self.evaluate(team)
+        error = (np.asarray(value.sigma) - np.asarray(value.sigma_d)).reshape(-1, 2)
+        return bool(np.all(np.linalg.norm(error, axis=1) <= tolerance))
+
 
 @dataclass
 class EdgeFormation(TeamTask):
@@ -254,7 +261,7 @@ class EdgeFormation(TeamTask):
 
     edges: Sequence[tuple[int, int, ArrayLike]] = ()
 
-    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+    def evaluate(self, team: TeamState) -> TaskValue:
         N = team.size
         if not self.edges:
             raise InputError(f"task {self.label!r}: no edges")
@@ -279,7 +286,7 @@ class Spread(TeamTask):
 
     non_negative_fields = ("variance",)
 
-    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+    def evaluate(self, team: TeamState) -> TaskValue:
         S = self.members(team)
         r = team.positions[S] - team.positions[S].mean(axis=0)
         J = np.zeros((1, 2 * team.size))
@@ -341,14 +348,14 @@ class _PairTask(TeamTask):
             rows[k] = rhat[k] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
         return pairs, sig, rows
 
-    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+    def evaluate(self, team: TeamState) -> TaskValue:
         pairs, sig, rhat = self._close(team)
         J = np.zeros((len(pairs), 2 * team.size))
         for k, (i, j) in enumerate(pairs):
             J[k, 2 * i : 2 * i + 2], J[k, 2 * j : 2 * j + 2] = rhat[k], -rhat[k]
         return TaskValue(sigma=sig, jacobian=J, sigma_d=np.full(len(pairs), self.safe_distance))
 
-    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+    def rows(self, team: TeamState) -> Rows:
         return self.rows_below(team, None)
 
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:
@@ -376,6 +383,11 @@ class RobotAvoidance(_PairTask):
     def _rows_of(self, team: TeamState, sig: Array, rows: Array) -> Rows:
         lam = _per_row(self.gain, sig.shape[0], "gain", self.label)
         return Rows(rows, lam * (self.safe_distance - sig), _no_rows(team.n), _NO_RHS)
+
+    def fulfilled(self, team: TeamState, tolerance: float) -> bool:
+        """Every close pair outside the safe distance less ``tolerance`` [m]."""
+        _, distances, _ = self.pairs(team)
+        return bool(np.all(distances >= self.safe_distance - tolerance))
 
 
 @dataclass
@@ -426,11 +438,15 @@ class EachRobot(TeamTask):
     def label(self) -> str:
         return self.name or f"{self.task.label} (each robot)"
 
-    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+    def evaluate(self, team: TeamState) -> TaskValue:
         raise InputError(f"task {self.label!r}: its rows are its robots' (use rows())")
 
-    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+    def rows(self, team: TeamState) -> Rows:
         return self.rows_below(team, None)
+
+    def fulfilled(self, team: TeamState, tolerance: float) -> bool:
+        """The task fulfilled for every robot it is given to."""
+        return all(self.task.fulfilled(team.robot(int(i)), tolerance) for i in self.members(team))
 
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:
         """Each robot's rows of ``task`` (those the rule keeps), stacked."""
@@ -472,7 +488,7 @@ class PointsClearance(TeamTask):
         super().__post_init__()
         _no_activation(self)
 
-    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+    def rows(self, team: TeamState) -> Rows:
         G, h = self._near_rows(team)
         no = _no_rows(team.n)
         return Rows(no, _NO_RHS, G, h) if G.shape[0] else Rows(no, _NO_RHS, no, _NO_RHS)
@@ -483,33 +499,23 @@ class PointsClearance(TeamTask):
         rows, rhs = [], []
         lam = float(_per_row(self.gain, 1, "gain", self.label)[0])
         for i in range(min(team.size, len(self.points))):
-            q = np.asarray(self.points[i], dtype=np.float64).reshape(-1, 2)
-            if not q.shape[0]:
-                continue
-            diff = team.positions[i] - q
-            dist = np.hypot(diff[:, 0], diff[:, 1])
+            dist, unit = PointSet(self.points[i]).signed_distances(team.positions[i])
             near = dist < self.within
             if not near.any():
                 continue
-            unit = diff[near] / np.maximum(dist[near], 1e-12)[:, None]
-            rows.append(-unit @ team.jacobian[2 * i : 2 * i + 2])
+            rows.append(-unit[near] @ team.jacobian[2 * i : 2 * i + 2])
             rhs.append(lam * (dist[near] - d_safe[i]))
         if not rows:
             return _no_rows(team.n), _NO_RHS
         return np.vstack(rows), np.concatenate(rhs)
 
-    def evaluate(self, team: TeamState) -> TaskValue:  # type: ignore[override]
+    def evaluate(self, team: TeamState) -> TaskValue:
         raise InputError(f"task {self.label!r}: its rows are per sensed point (use rows())")
 
     @staticmethod
     def nearest_per_cluster(points: ArrayLike, origin: ArrayLike, gap: float = 0.1) -> Array:
-        """Of scan-ordered ``points`` (k, 2) [m], the nearest to ``origin`` in each run of neighbours ``gap`` apart."""
-        q = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        if not q.shape[0]:
-            return q
-        breaks = np.flatnonzero(np.hypot(*np.diff(q, axis=0).T) > gap) + 1
-        dist = np.hypot(*(q - np.asarray(origin, dtype=np.float64)).T)
-        return np.array([q[part[np.argmin(dist[part])]] for part in np.split(np.arange(len(q)), breaks)])
+        """Of scan-ordered ``points`` (k, 2) [m], the nearest to ``origin`` per run of neighbours (``PointSet``)."""
+        return PointSet(points).nearest_per_cluster(origin, gap).points
 
 
 @dataclass
@@ -522,7 +528,7 @@ class PointsAvoidance(PointsClearance):
 
     reads_below: ClassVar[bool] = True
 
-    def rows(self, team: TeamState) -> Rows:  # type: ignore[override]
+    def rows(self, team: TeamState) -> Rows:
         return self.rows_below(team, None)
 
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:

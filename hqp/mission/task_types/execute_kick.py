@@ -6,7 +6,7 @@ from typing import Literal
 
 from ...tasks import ExecuteKick
 from ..fields import Positive
-from . import TaskType, register
+from .base import TaskType, register
 
 
 @register
@@ -33,5 +33,5 @@ class ExecuteKickSpec(TaskType):
             name=name,
         )
 
-    def update(self, task, mission, ball):
-        task.ball = ball
+    def update(self, task, mission, sensed, points):
+        task.ball = sensed.ball

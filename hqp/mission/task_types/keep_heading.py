@@ -13,7 +13,7 @@ from pydantic import Field
 
 from ...tasks import HeadingAlignment
 from ..fields import Positive, Real
-from . import TaskType, register
+from .base import TaskType, register
 
 
 @register

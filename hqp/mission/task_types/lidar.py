@@ -1,10 +1,11 @@
 """``lidar_clearance``, ``lidar_avoidance``: keep clear of what each robot's 2D LiDAR returns (IR-SIM worlds).
 
-Every step the IR-SIM runner hands the task each robot's returns, put in the world's
-frame and clustered (:func:`hqp.integrations.irsim.lidar_points`: the nearest return of
-each run of neighbouring beams); each return closer than ``within`` is a point obstacle
-for that robot this step: :class:`hqp.tasks.PointsClearance` (set-based, for hqp) or
-:class:`hqp.tasks.PointsAvoidance` (the paper's rule per point, for nsb and strict).
+Every step the task takes each robot's returns in the world's frame (the IR-SIM
+world's scans, :class:`hqp.worlds.Sensed`), clustered: the nearest return of each run
+of neighbouring beams (:meth:`hqp.geometry.PointSet.nearest_per_cluster`); each return
+closer than ``within`` is a point obstacle for that robot this step:
+:class:`hqp.tasks.PointsClearance` (set-based, for hqp) or :class:`hqp.tasks.PointsAvoidance`
+(the paper's rule per point, for nsb and strict).
 The robot avoids what it senses, not what the world lists.
 """
 
@@ -12,11 +13,13 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
 from pydantic import Field
 
+from ...geometry import PointSet
 from ...tasks import PointsAvoidance, PointsClearance
 from ..fields import Positive
-from . import TaskType, member_indices, register
+from .base import TaskType, member_indices, register
 
 
 class _LidarSpec(TaskType):
@@ -40,6 +43,19 @@ class _LidarSpec(TaskType):
         if self.within <= self.safe_distance:
             out.append((("within",), f"expected within > safe_distance ({self.safe_distance}), found {self.within}"))
         return out
+
+    @property
+    def moves(self):
+        return True
+
+    def update(self, task, mission, sensed, points):
+        """Each robot's scan, clustered about its controlled point (a robot not of the task: no points)."""
+        members = range(len(points)) if self.robots is None else set(member_indices(mission, self.robots))
+        scans = sensed.scans or [np.zeros((0, 2))] * len(points)
+        task.points = [
+            PointSet(scan).nearest_per_cluster(point, self.cluster_gap).points if i in members else np.zeros((0, 2))
+            for i, (scan, point) in enumerate(zip(scans, points))
+        ]
 
     def _kw(self, mission, name, gain) -> dict:
         return {

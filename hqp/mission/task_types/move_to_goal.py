@@ -9,7 +9,7 @@ from pydantic import Field
 
 from ...tasks import MoveToGoal
 from ..fields import Positive, Vec2
-from . import TaskType, register
+from .base import TaskType, register
 
 
 @register
@@ -37,17 +37,21 @@ class MoveToGoalSpec(TaskType):
     def moves(self):
         return self.target == "kick_point"
 
-    def update(self, task, mission, ball):
+    def update(self, task, mission, sensed, points):
         if self.target == "kick_point":  # moves with the ball
-            task.goal = self.goal_point(mission, ball)
+            task.goal = self.goal_point(mission, sensed)
 
-    def goal_point(self, mission, ball):
-        """Where the task is heading now [m]."""
+    def goal_point(self, mission, sensed):
+        """Where the task is heading now [m] (the kick point: behind the measured ball, at the start the file's)."""
         if self.target == "kick_point":
-            return kick_point(mission, ball, self.kick_distance)
+            ball = mission.world.ball.position if sensed is None or sensed.ball is None else sensed.ball
+            return kick_point(mission, np.asarray(ball, dtype=np.float64), self.kick_distance)
         if self.target == "rest":
             return np.asarray(mission.world.rest, dtype=np.float64)
         return np.asarray(self.target, dtype=np.float64)
+
+    def fixed_goal(self, mission):
+        return None if self.target == "kick_point" else self.goal_point(mission, None)
 
 
 def kick_point(mission, ball, distance: float):

@@ -6,7 +6,7 @@ from typing import Literal
 
 from ...tasks import StayInField
 from ..fields import NonNegative, Positive
-from . import TaskType, register
+from .base import TaskType, register
 
 
 @register

@@ -15,7 +15,7 @@ from pydantic import Field, model_validator
 from ...tasks import Barycenter, Formation, RobotAvoidance, RobotClearance, Spread
 from ...tasks.team import pattern
 from ..fields import NonNegative, Positive, Spec, Vec2
-from . import TaskType, member_indices, register
+from .base import TaskType, member_indices, register
 
 
 def _team_size(mission, robots) -> int:
@@ -46,8 +46,24 @@ class BarycenterSpec(TaskType):
         goal = np.asarray(self.goal, dtype=np.float64)
         return goal if self.velocity is None else goal + t * np.asarray(self.velocity, dtype=np.float64)
 
-    def goal_point(self, mission, ball):
-        return self.goal_at(0.0)
+    @property
+    def moves(self):
+        return self.velocity is not None
+
+    def update(self, task, mission, sensed, points):
+        task.goal = self.goal_at(sensed.t)
+
+    def goal_point(self, mission, sensed):
+        return self.goal_at(0.0 if sensed is None else sensed.t)
+
+    def goal_error(self, mission, points, sensed):
+        """The barycenter's distance to its goal [m]."""
+        idx = member_indices(mission, self.robots)
+        p = points if idx is None else points[idx]
+        return float(np.hypot(*(p.mean(axis=0) - self.goal_point(mission, sensed))))
+
+    def fixed_goal(self, mission):
+        return self.goal_at(0.0) if self.velocity is None else None
 
 
 class ShapeSpec(Spec):
@@ -88,6 +104,14 @@ class FormationSpec(TaskType):
             return np.asarray(self.offsets, dtype=np.float64)
         return pattern(self.pattern.shape, _team_size(mission, self.robots), self.pattern.spacing)
 
+    def formation_error(self, mission, points):
+        r"""RMS over its robots of :math:`\|(p_i - p_b) - d_i\|` (the offsets centred) [m]."""
+        idx = member_indices(mission, self.robots)
+        p = points if idx is None else points[idx]
+        d = self.shape(mission)
+        e = (p - p.mean(axis=0)) - (d - d.mean(axis=0))
+        return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
+
     def build(self, mission, *, name, gain):
         return Formation(
             offsets=self.shape(mission), gain=gain or self.gain, name=name, robots=member_indices(mission, self.robots)
@@ -111,6 +135,7 @@ class SpreadSpec(TaskType):
 
 class _PairSpec(TaskType):
     team_only = True
+    closing_bodies = 2
     safe_distance: Positive = Field(description="d [m], between control points")
     detection_distance: Positive = Field(description="pairs closer than this have a row [m]")
     gain: Positive = Field(description="lambda [1/s]")
@@ -125,6 +150,9 @@ class _PairSpec(TaskType):
                 )
             ]
         return []
+
+    def robot_distance(self):
+        return float(self.safe_distance)
 
     def _kw(self, mission, name, gain) -> dict:
         return {

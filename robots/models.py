@@ -1,22 +1,19 @@
-r"""The robot models a mission can choose (``robot.model``), registered by name.
+r"""The robot models a simulator integrates, registered by name (a mission's ``robot.model``).
 
-A model is what the simulator integrates: it takes the control point's command
-(``(v, ω)`` for the holonomic and offset points, wheel speeds for the wheels point),
-applies what the robot does to it — saturation, the wheel-speed unit, a motor lag —
-and moves its state over a step. The state is the pose ``(x, y, θ)`` [m, m, rad],
-plus the wheels' actual speeds [rad/s] when the motors lag.
+A model takes the control point's command (``(v, ω)`` for the holonomic, offset and
+body-velocity points, wheel speeds for the wheels point), applies what the robot does to
+it — saturation, the wheel-speed unit, a motor lag — and moves its state over a step. The
+state is the pose ``(x, y, θ)`` [m, m, rad], plus the wheels' actual speeds [rad/s] when the
+motors lag.
 
-* ``unicycle`` — exact arcs (:func:`robots.arc_step`) at the saturated ``(v, ω)``; with a
-  preset and ``quantized``, ``(v, ω)`` is rounded to the preset's wheel-speed unit
-  first (and stepped back a unit where rounding passed a saturation), the paper's
-  Khepera II set-up.
-* ``differential_drive`` — the preset's :class:`robots.DifferentialDrive` itself: wheel
-  speeds quantised (``quantized``), saturated at the wheel limit, followed by the
-  motors through a first-order lag (``robot.motor_time_constant``), the pose
-  integrated by its ``step``.
+* ``unicycle`` — exact arcs (:func:`arc_step`) at the saturated ``(v, ω)``; with a drive
+  and ``quantized``, ``(v, ω)`` is rounded to the drive's wheel-speed unit first (and
+  stepped back a unit where rounding passed a saturation), the paper's Khepera II set-up.
+* ``differential_drive`` — the :class:`DifferentialDrive` itself: wheel speeds quantised,
+  saturated at the wheel limit, followed by the motors through a first-order lag
+  (``motor_time_constant``), the pose integrated by its ``step``.
 
-Adding a model is a class here with ``register`` (its name is then valid in
-``robot.model``).
+Adding a model is a class with :func:`register` (its name is then valid in ``robot.model``).
 """
 
 from __future__ import annotations
@@ -24,15 +21,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import robots
-
-if TYPE_CHECKING:  # the schema reads this module's registry: no import of it at run time
-    from ..mission.schema import RobotBase, RobotSpec
+from .control_points import WheelSpeeds
+from .differential_drive import DifferentialDrive
+from .unicycle import Unicycle, arc_step
 
 Array = NDArray[np.float64]
 
@@ -41,7 +36,7 @@ ROBOT_MODELS: dict[str, type[RobotModel]] = {}
 
 
 def register(name: str) -> Callable[[type[RobotModel]], type[RobotModel]]:
-    """A class decorator adding a robot model under ``name`` (valid then in ``robot.model``)."""
+    """A class decorator adding a robot model under ``name``."""
 
     def add(cls: type[RobotModel]) -> type[RobotModel]:
         ROBOT_MODELS[name] = cls
@@ -51,12 +46,32 @@ def register(name: str) -> Callable[[type[RobotModel]], type[RobotModel]]:
 
 
 class RobotModel:
-    """The interface the simulator integrates (module docstring)."""
+    """The interface a simulator integrates (module docstring).
 
-    def __init__(self, spec: RobotSpec, control_point: object, drive: robots.DifferentialDrive | None) -> None:
-        self.spec = spec
-        self.wheels_command = isinstance(control_point, robots.WheelSpeeds)
+    Args:
+        control_point: what the commands are for (a :class:`WheelSpeeds` point sends wheel speeds).
+        drive: the robot's wheels (``None``: none known).
+        v_max, omega_max: the saturation of ``(v, ω)`` [m/s, rad/s].
+        quantized: round to the drive's wheel-speed unit.
+        motor_time_constant: the wheels' first-order lag [s] (``None``: none).
+
+    """
+
+    def __init__(
+        self,
+        control_point: object,
+        drive: DifferentialDrive | None,
+        *,
+        v_max: float,
+        omega_max: float,
+        quantized: bool = False,
+        motor_time_constant: float | None = None,
+    ) -> None:
+        self.wheels_command = isinstance(control_point, WheelSpeeds)
         self.drive = drive
+        self.v_max, self.omega_max = v_max, omega_max
+        self.quantized = quantized
+        self.motor_time_constant = motor_time_constant
 
     def initial(self, pose: Array) -> Array:
         """The state at the start, from the initial pose."""
@@ -76,12 +91,11 @@ class RobotModel:
 
 @register("unicycle")
 class UnicycleModel(RobotModel):
-    """Exact arcs at the saturated (and, with a preset's quantisation, rounded) ``(v, ω)``."""
+    """Exact arcs at the saturated (and, with a drive's quantisation, rounded) ``(v, ω)``."""
 
-    def __init__(self, spec: RobotSpec, control_point: object, drive: robots.DifferentialDrive | None) -> None:
-        super().__init__(spec, control_point, drive)
-        self.unicycle = robots.Unicycle(v_max=spec.v_max, omega_max=spec.omega_max)
-        self.quantized = drive is not None and spec.quantized
+    def __init__(self, control_point: object, drive: DifferentialDrive | None, **limits) -> None:
+        super().__init__(control_point, drive, **limits)
+        self.quantized = drive is not None and self.quantized
         self._last: tuple[Array | None, Array | None] = (None, None)  # the last command and what it gave
 
     def executed(self, state: Array, command: Array) -> Array:
@@ -98,7 +112,7 @@ class UnicycleModel(RobotModel):
         drive = self.drive
         if self.wheels_command:
             return drive.to_unicycle(drive.applied(command))
-        v_max, w_max = self.spec.v_max, self.spec.omega_max
+        v_max, w_max = self.v_max, self.omega_max
         v = max(-v_max, min(v_max, float(command[0])))
         w = max(-w_max, min(w_max, float(command[1])))
         if not self.quantized:
@@ -119,19 +133,19 @@ class UnicycleModel(RobotModel):
 
     def step(self, state: Array, command: Array, dt: float) -> Array:
         v, w = self.executed(state, command)
-        return robots.arc_step(state, v, w, dt)
+        return arc_step(state, v, w, dt)
 
 
 @register("differential_drive")
 class DriveModel(RobotModel):
-    """The preset's differential drive: wheel quantisation, wheel limit, motor lag, its own ``step``."""
+    """The drive itself: wheel quantisation, wheel limit, motor lag, its own ``step``."""
 
-    def __init__(self, spec: RobotSpec, control_point: object, drive: robots.DifferentialDrive | None) -> None:
-        super().__init__(spec, control_point, drive)
-        if spec.motor_time_constant is not None:
-            drive = dataclasses.replace(drive, motor_time_constant=spec.motor_time_constant)
+    def __init__(self, control_point: object, drive: DifferentialDrive | None, **limits) -> None:
+        super().__init__(control_point, drive, **limits)
+        if self.motor_time_constant is not None:
+            drive = dataclasses.replace(drive, motor_time_constant=self.motor_time_constant)
         self.drive = drive
-        self.unicycle = robots.Unicycle(v_max=spec.v_max, omega_max=spec.omega_max)
+        self.unicycle = Unicycle(v_max=self.v_max, omega_max=self.omega_max)
 
     def initial(self, pose: Array) -> Array:
         pose = np.array(pose, dtype=np.float64)
@@ -148,24 +162,3 @@ class DriveModel(RobotModel):
 
     def step(self, state: Array, command: Array, dt: float) -> Array:
         return self.drive.step(state, self.wheels(command), dt)
-
-
-def assemble(spec: RobotBase) -> tuple[object, RobotModel]:
-    """A robot of ``spec``: its control point (what ``u`` is) and the model the simulator integrates."""
-    drive = robots.khepera_ii(quantized=spec.quantized) if spec.preset else None
-    if drive is not None and spec.wheel_speed_max is not None:
-        drive = dataclasses.replace(drive, wheel_speed_max=spec.wheel_speed_max)
-    cp = spec.control_point
-    if cp.type == "holonomic":
-        point: object = robots.HolonomicPoint(
-            controller=robots.HeadingController(
-                gain=cp.heading_gain, v_max=spec.v_max, omega_max=spec.omega_max, v_dead=cp.dead_speed
-            )
-        )
-    elif cp.type == "offset":
-        point = robots.OffsetPoint(offset=cp.offset, v_max=spec.v_max, omega_max=spec.omega_max)
-    elif cp.type == "body_velocity":
-        point = robots.BodyVelocityPoint(offset=cp.offset, v_max=spec.v_max, omega_max=spec.omega_max)
-    else:
-        point = robots.WheelSpeeds(drive=drive, offset=cp.offset)
-    return point, ROBOT_MODELS[spec.model](spec, point, drive)

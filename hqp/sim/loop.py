@@ -1,0 +1,144 @@
+"""The simulation loop: one for every mission, over a world (:mod:`hqp.worlds`) and a control (:mod:`hqp.sim.control`).
+
+Each control step ``t = k dt``: the world says what the robots sense, the control turns
+it into commands (timed: the controller's step), the world's flags (arrived, collided)
+are recorded, the commands are sent, the world's true row goes into the trace — whole,
+so a run stopped at any moment leaves lists of one length — and the world moves on to
+``t + dt``. A step whose stack cannot be solved follows ``coordination.on_solver_failure``:
+``stop`` raises :class:`~hqp.sim.trace.RunFailed`, ``hold`` repeats the last commands,
+``zero`` stops the robots; both record the failure.
+
+A world and a seed give the same run, byte for byte: everything random is the world's,
+drawn from one generator seeded by the run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from ..errors import HQPError
+from ..worlds import World, check_engine, world_for
+from .control import Control, control_for, run_settings
+from .trace import RunFailed, Trace
+
+
+class Simulation:
+    """A mission ready to run (any mission: one robot, a team, an IR-SIM world); overrides of the file's settings.
+
+    Attributes:
+        m: the mission.
+        method, solver_name, seed: the run's coordination method, QP back-end (``None`` for
+            the closed forms, which use none) and seed.
+        control: the controller side (:mod:`hqp.sim.control`).
+        trace: what :meth:`run` recorded, filled step by step.
+
+    """
+
+    def __init__(
+        self,
+        mission: Any,
+        *,
+        seed: int | None = None,
+        coordination: str | None = None,
+        solver: str | None = None,
+    ) -> None:
+        self.m = mission
+        check_engine(mission)
+        self.method, self.solver_name, self.seed = run_settings(mission, seed, coordination, solver)
+        self.control: Control = control_for(mission, self.method, self.solver_name)
+        self.trace = Trace(names=[])
+
+    # what the tools and the tests read of a mission's control
+    @property
+    def coordinator(self) -> Any:
+        """The mission's :class:`~hqp.sim.coordination.Coordinator` (``use_solver`` swaps its back-end)."""
+        return self.control.coordinator  # type: ignore[attr-defined]
+
+    @property
+    def lb(self) -> Any:
+        return self.control.lb  # type: ignore[attr-defined]
+
+    @property
+    def ub(self) -> Any:
+        return self.control.ub  # type: ignore[attr-defined]
+
+    @property
+    def cp(self) -> Any:
+        """The first robot's control point."""
+        return self.control.control_points[0]  # type: ignore[attr-defined]
+
+    @property
+    def drive(self) -> Any:
+        """The first robot's wheels (its preset's; ``None`` without one)."""
+        return self.control.drives[0]  # type: ignore[attr-defined]
+
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        on_row: Callable[[Trace], None] | None = None,
+    ) -> Trace:
+        """Simulate the mission; ``self.trace`` holds every complete step, also after an exception.
+
+        ``on_row(trace)`` is called after each step's row is appended (to stream it),
+        ``progress`` with the share of the mission done.
+        """
+        world = world_for(self.m, self.seed)
+        try:
+            self.control.attach(world)
+            self.trace = Trace(names=list(world.names), radii=list(world.radii), judged=world.judges)
+            self._loop(world, progress, on_row)
+        finally:
+            world.close()
+        return self.trace
+
+    def _loop(self, world: World, progress: Callable | None, on_row: Callable | None) -> None:
+        control, trace = self.control, self.trace
+        policy = getattr(self.m.coordination, "on_solver_failure", "stop")
+        duration = world.steps * world.dt
+        commands = control.zeros()
+        start = time.perf_counter()
+        try:
+            for k in range(world.steps + 1):
+                t = k * world.dt
+                sensed = world.sense(t)
+                tick = time.perf_counter()
+                try:
+                    step = control.step(sensed, world.truth())
+                except HQPError as exc:
+                    if policy == "stop":
+                        raise RunFailed(t, str(exc), trace) from exc
+                    trace.failures.append((t, str(exc)))
+                    active = f"({policy}: solver failed)"
+                    commands = control.zeros() if policy == "zero" else commands
+                else:
+                    commands, active = step.commands, step.active
+                    trace.note(t, step)
+                step_time = time.perf_counter() - tick
+                arrived, collided = world.flags()
+                trace.flag(t, arrived, collided)
+                last = k == world.steps
+                if control.finished(len(trace.arrived), len(trace.names)):
+                    commands, last = control.zeros(), True
+                world.send(t, commands, last=last)
+                trace.append(world.row(t), control.state, active, step_time)
+                trace.goals.append(control.goals(sensed))
+                trace.kicks = world.kicks()
+                if on_row is not None:
+                    on_row(trace)
+                if progress is not None:
+                    progress(t / duration)
+                if last:
+                    break
+                self._advance(world, t)
+        finally:
+            trace.wall_time = time.perf_counter() - start
+
+    def _advance(self, world: World, t: float) -> None:
+        if not world.timed:
+            world.advance(t)
+            return
+        tick = time.perf_counter()
+        world.advance(t)
+        self.trace.world_step_times.append(time.perf_counter() - tick)
