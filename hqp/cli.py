@@ -638,9 +638,3 @@ def threads(sizes, load) -> None:
         default = blas.default_threads()
     rows = bench.run(team, load=load, progress=lambda what: click.echo(what + " ...", err=True))
     click.echo(bench.format_report(rows, load, default))
-
-
-if __name__ == "__main__":  # pragma: no cover - python -m hqp.cli: the installed command's entry point
-    from .entry import main as entry
-
-    entry()

@@ -397,18 +397,10 @@ def _idle(n: int, solver: HierarchySolver) -> Solution:
     return Solution._closed_form(np.zeros(n), solver.method, (), [], 0.0, solver="none", status=Status.NO_TASK)
 
 
-def solve_tasks(
-    point: PointState,
-    stack: Sequence[Sequence[Task] | Task],
-    *,
-    method: str = "hqp",
-    solver: str | Backend | None = None,
-    limits: Sequence[Limit] = (),
-    lb: ArrayLike | None = None,
-    ub: ArrayLike | None = None,
-    **options: Any,
-) -> Solution:
+def solve_tasks(point: PointState, stack: Sequence[Sequence[Task] | Task], **options: Any) -> Solution:
     """One step of a :class:`Controller` made for it: tasks and limits in, ``solution.u`` out.
+
+    ``options`` are the controller's (``method``, ``solver``, ``limits``, ``lb``, ``ub``, ...).
 
     Example::
 
@@ -419,5 +411,4 @@ def solve_tasks(
     In a control loop make one :class:`Controller` instead: it keeps the back-end's
     workspace and the activations' hysteresis.
     """
-    ctrl = Controller(stack, method=method, solver=solver, limits=limits, lb=lb, ub=ub, **options)
-    return ctrl.solve(point)
+    return Controller(stack, **options).solve(point)

@@ -253,15 +253,12 @@ def _alpha(value: object, label: str) -> float:
 def _row_weights(value: ArrayLike | None, rows: int, label: str) -> Array | None:
     if value is None:
         return None
-    try:
-        w = np.array(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise InputError(f"{label}: row_weights must be numbers, got {type(value).__name__}") from None
+    w = _vector(value, "row_weights", label)
     if w.shape[0] != rows:
         raise InputError(
             f"{label}: row_weights has {w.shape[0]} entries, expected one per row "
             f"({rows}: equality rows then inequality rows)"
         )
-    if not np.isfinite(w).all() or (w < 0).any():
+    if (w < 0).any():
         raise InputError(f"{label}: every row weight must be finite and >= 0")
     return w

@@ -37,6 +37,26 @@ SPARSE_FROM = 100
 SPARSE_ROWS_UP_TO = 8.0
 
 
+def _check_options(method: str, solver: object, damping: object, rcond: object, saturation: str, structure: str):
+    """A :class:`HierarchySolver`'s arguments that do not fit, each an :class:`~hqp.InputError` naming it."""
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if not (isinstance(damping, (int, float)) and np.isfinite(damping) and damping >= 0):
+        raise InputError(f"damping must be a finite number >= 0, got {damping!r}")
+    if not (isinstance(rcond, (int, float)) and 0 <= rcond < 1):
+        raise InputError(f"rcond must be in [0, 1), got {rcond!r}")
+    if saturation not in ("scale", "error"):
+        raise InputError(f"saturation must be 'scale' or 'error', got {saturation!r}")
+    if structure not in ("auto", "dense", "sparse"):
+        raise InputError(f"structure must be 'auto', 'dense' or 'sparse', got {structure!r}")
+    if structure == "sparse" and method != "hqp":
+        raise InputError(f"structure='sparse' is a path of method 'hqp', got method {method!r}")
+    if method in ("nsb", "strict") and solver is not None:
+        raise InputError(f"method {method!r} is closed-form and takes no solver (got solver={solver!r})")
+    if solver == HIERARCHICAL and method != "hqp":
+        raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
+
+
 class HierarchySolver:
     r"""Solves hierarchies again and again with the same method and back-end.
 
@@ -107,28 +127,13 @@ class HierarchySolver:
         **solver_settings: Any,
     ) -> None:
         self.blas_threads = threads.default_threads() if blas_threads == "default" else threads.checked(blas_threads)
-        if method not in METHODS:
-            raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-        if not (isinstance(damping, (int, float)) and np.isfinite(damping) and damping >= 0):
-            raise InputError(f"damping must be a finite number >= 0, got {damping!r}")
-        if not (isinstance(rcond, (int, float)) and 0 <= rcond < 1):
-            raise InputError(f"rcond must be in [0, 1), got {rcond!r}")
-        if saturation not in ("scale", "error"):
-            raise InputError(f"saturation must be 'scale' or 'error', got {saturation!r}")
-        if structure not in ("auto", "dense", "sparse"):
-            raise InputError(f"structure must be 'auto', 'dense' or 'sparse', got {structure!r}")
-        if structure == "sparse" and method != "hqp":
-            raise InputError(f"structure='sparse' is a path of method 'hqp', got method {method!r}")
+        _check_options(method, solver, damping, rcond, saturation, structure)
         self.method = method
         self.damping = float(damping)
         self.rcond = float(rcond)
         self.saturation = saturation
         self.epsilon = self.damping**2 + EPSILON
         closed = method in ("nsb", "strict")
-        if closed and solver is not None:
-            raise InputError(f"method {method!r} is closed-form and takes no solver (got solver={solver!r})")
-        if solver == HIERARCHICAL and method != "hqp":
-            raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
         self._explicit_solver = solver is not None
         self.structure = structure
         #: the sparse back-ends the sparse cascade tries, in order (empty: it is never taken)
@@ -385,15 +390,13 @@ def solve(
     ub: ArrayLike | None = None,
     G: ArrayLike | None = None,
     h: ArrayLike | None = None,
-    accuracy: str = "high",
-    damping: float = 0.0,
-    rcond: float = RCOND,
-    saturation: str = "scale",
-    recover: bool = True,
-    fallbacks: Sequence[str | Backend] | None = None,
-    **solver_settings: Any,
+    **options: Any,
 ) -> Solution:
-    """Solve a task hierarchy once. See :class:`HierarchySolver` for every argument.
+    """Solve a task hierarchy once: a :class:`HierarchySolver` made for it.
+
+    ``options`` are the solver's (``accuracy``, ``damping``, ``rcond``, ``saturation``,
+    ``recover``, ``fallbacks``, ``structure``, ``blas_threads``, the back-end's settings);
+    ``lb``, ``ub``, ``G``, ``h`` those of :meth:`HierarchySolver.solve`.
 
     Example::
 
@@ -401,14 +404,4 @@ def solve(
         sol = hqp.solve(levels, method="hqp", solver="proxqp", lb=lb, ub=ub)
         sol.u
     """
-    return HierarchySolver(
-        method,
-        solver,
-        accuracy=accuracy,
-        damping=damping,
-        rcond=rcond,
-        saturation=saturation,
-        recover=recover,
-        fallbacks=fallbacks,
-        **solver_settings,
-    ).solve(levels, lb=lb, ub=ub, G=G, h=h)
+    return HierarchySolver(method, solver, **options).solve(levels, lb=lb, ub=ub, G=G, h=h)

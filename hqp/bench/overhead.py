@@ -320,18 +320,7 @@ def run(
     say = progress or (lambda what: None)
     levels = paper_levels()
     lb, ub = np.full(2, -BOUND), np.full(2, BOUND)
-    rows = []
-    # the whole step, per step of a 400-step episode (each episode timed as one call)
-    episodes = max(2, number // 50)
-    for method in ("nsb", "hqp"):
-        say(f"whole step, {method}")
-        hand, lib = interleaved_batches(
-            [episode(hand_written_step()), episode(library_step(method))], repeat=repeat, number=episodes
-        )
-        solver = "daqp" if method == "hqp" else "numpy"
-        lib_step, hand_step = statistics.median(lib) / 400, statistics.median(hand) / 400
-        paired = paired_ratio(lib, hand)
-        rows.append(Row(f"step/{method}", solver, lib_step, float("nan"), hand_step, "by hand", paired))
+    rows = _whole_steps(repeat, number, say)
     t_numpy = median_time(bare_nsb(levels), repeat=repeat, number=number)
     for method in ("nsb", "strict"):
         say(method)
@@ -340,29 +329,7 @@ def run(
         one = median_time(lambda m=method: solve(levels, method=m), repeat=repeat, number=number)
         rows.append(Row(method, "numpy", lib, one, t_numpy, "numpy Eq. (6)"))
     say("hqp on daqp against two bare daqp.solve calls")
-    persistent = HierarchySolver("hqp", "daqp")
-    bare, loop, one = interleaved_batches(
-        [
-            two_daqp_calls(levels, lb, ub),
-            lambda: persistent.solve(levels, lb=lb, ub=ub),
-            lambda: solve(levels, solver="daqp", lb=lb, ub=ub),
-        ],
-        repeat=repeat,
-        number=number,
-    )
-    t_bare = statistics.median(bare)
-    rows.append(
-        Row(
-            "hqp",
-            "daqp (2 calls, H f)",
-            statistics.median(loop),
-            statistics.median(one),
-            t_bare,
-            "2 daqp.solve, H, f built",
-            paired_ratio(loop, bare),
-            paired_ratio(one, bare),
-        )
-    )
+    rows.append(_against_two_daqp_calls(levels, lb, ub, repeat, number))
     installed = installed_solvers()
     for solver in solvers or [s for s in installed if not s.startswith("qpsolvers:")]:
         say(f"hqp on {solver}")
@@ -377,6 +344,46 @@ def run(
             what = f"{len(qps)} bare {solver} calls"
         rows.append(Row("hqp", solver, lib, one, bare, what))
     return rows
+
+
+def _whole_steps(repeat: int, number: int, say: Callable[[str], None]) -> list[Row]:
+    """The whole step, per step of a 400-step episode (each episode timed as one call), paired with the hand loop."""
+    rows = []
+    episodes = max(2, number // 50)
+    for method in ("nsb", "hqp"):
+        say(f"whole step, {method}")
+        hand, lib = interleaved_batches(
+            [episode(hand_written_step()), episode(library_step(method))], repeat=repeat, number=episodes
+        )
+        solver = "daqp" if method == "hqp" else "numpy"
+        lib_step, hand_step = statistics.median(lib) / 400, statistics.median(hand) / 400
+        paired = paired_ratio(lib, hand)
+        rows.append(Row(f"step/{method}", solver, lib_step, float("nan"), hand_step, "by hand", paired))
+    return rows
+
+
+def _against_two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray, repeat: int, number: int) -> Row:
+    """``hqp`` on DAQP, persistent and one-shot, paired with two bare ``daqp.solve`` calls on the same data."""
+    persistent = HierarchySolver("hqp", "daqp")
+    bare, loop, one = interleaved_batches(
+        [
+            two_daqp_calls(levels, lb, ub),
+            lambda: persistent.solve(levels, lb=lb, ub=ub),
+            lambda: solve(levels, solver="daqp", lb=lb, ub=ub),
+        ],
+        repeat=repeat,
+        number=number,
+    )
+    return Row(
+        "hqp",
+        "daqp (2 calls, H f)",
+        statistics.median(loop),
+        statistics.median(one),
+        statistics.median(bare),
+        "2 daqp.solve, H, f built",
+        paired_ratio(loop, bare),
+        paired_ratio(one, bare),
+    )
 
 
 def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> float:

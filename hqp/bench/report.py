@@ -125,7 +125,15 @@ def answers(rows: list[dict]) -> list[str]:
     for team in ("teams/N20", "teams/N100"):
         if any(r["problem"] == team for r in rows):
             out.append(f"- **{team}** ({team[7:]} robots): {_fastest(rows, team)}.")
-    out += [
+    by: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        if r["method"] == "hqp":
+            by[r["solver"]][r["preset"]].append(r)
+    return out + _default_accuracy(by) + _warm_start(by) + _growth(by)
+
+
+def _default_accuracy(by: dict[str, dict[str, list[dict]]]) -> list[str]:
+    out = [
         "",
         "**Default accuracy against the lexicographic optimum** (preset `default`: each back-end's own "
         "settings; hqp cascade):",
@@ -133,10 +141,6 @@ def answers(rows: list[dict]) -> list[str]:
         "| back-end | success at default | median worst level error | success at high |",
         "| --- | --- | --- | --- |",
     ]
-    by: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
-    for r in rows:
-        if r["method"] == "hqp":
-            by[r["solver"]][r["preset"]].append(r)
     for solver in sorted(by):
         d, h = by[solver].get("default", []), by[solver].get("high", [])
         if not d:
@@ -146,7 +150,11 @@ def answers(rows: list[dict]) -> list[str]:
             f"{np.median([_f(r, 'max_level_error') for r in d]):.1e} | "
             f"{100 * np.mean([_f(r, 'success_rate') for r in h]) if h else math.nan:.0f} % |"
         )
-    out += [
+    return out
+
+
+def _warm_start(by: dict[str, dict[str, list[dict]]]) -> list[str]:
+    out = [
         "",
         "**What warm start saves** (a persistent solver over a sequence against a new solver per "
         "hierarchy; missions set, preset high): ",
@@ -160,7 +168,11 @@ def answers(rows: list[dict]) -> list[str]:
             w = np.median([_f(r, "warm_total") for r in ms])
             c = np.median([_f(r, "cold_total") for r in ms])
             out.append(f"| {solver} | {1e6 * w:.0f} | {1e6 * c:.0f} | {c / w:.2f} |")
-    out += [
+    return out
+
+
+def _growth(by: dict[str, dict[str, list[dict]]]) -> list[str]:
+    out = [
         "",
         "**How time grows** (random set, preset high; fitted exponent k of time ∝ x^k):",
         "",

@@ -110,14 +110,44 @@ CHECK_BUDGET = 30.0
 
 def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2.0) -> dict:
     """Solve, check and time one cell; never raises for a failing back-end (it is counted)."""
-    tol = TOLERANCE.get(cell.preset, TOLERANCE["high"])  # closed forms: judged at the high tolerance
     hiers = problem.hierarchies
-    solved = successes = recovered = 0
-    worst = hard = 0.0
     warm_solver = _make(cell)
-    _times, builds, solves = [], [], []
-    t_warm = 0.0
-    checked = 0
+    checks = _check(cell, warm_solver, hiers, reference)
+    # timing: the first hierarchy (or, for sequences, a sample of them), repeated after a warm-up
+    sample = hiers if len(hiers) == 1 else hiers[:: max(1, len(hiers) // 20)]
+    per_call = _warm_times(warm_solver, sample, budget)
+    # cold: a new solver for every hierarchy of the sample (what a one-shot hqp.solve pays)
+    t_cold = 0.0
+    cold_n = 0
+    for hr in sample[: max(1, len(per_call))]:
+        t0 = time.perf_counter()
+        with contextlib.suppress(Exception):
+            _make(cell).solve(hr.as_levels(), **hr.bounds())
+        t_cold += time.perf_counter() - t0
+        cold_n += 1
+    nan = float("nan")
+    builds, solves = checks.pop("builds"), checks.pop("solves")
+    return {
+        **_identity(cell, problem),
+        **checks,
+        "success_rate": checks["success_rate"] / len(hiers),
+        "time_median": statistics.median(per_call) if per_call else nan,
+        "build_median": statistics.median(builds) if builds else nan,
+        "solve_median": statistics.median(solves) if solves else nan,
+        "cold_total": t_cold / cold_n if cold_n else nan,
+        "note": "",
+    }
+
+
+def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
+    """Every hierarchy solved once by the cell's solver (within :data:`CHECK_BUDGET`) and judged against its reference.
+
+    ``success_rate`` here counts the successes (the caller divides by the hierarchies).
+    """
+    tol = TOLERANCE.get(cell.preset, TOLERANCE["high"])  # closed forms: judged at the high tolerance
+    solved = successes = recovered = checked = 0
+    worst = hard = t_warm = 0.0
+    builds, solves = [], []
     for hr, ref in zip(hiers, reference):
         if t_warm > CHECK_BUDGET:
             break
@@ -139,8 +169,20 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
             worst = max(worst, err)
         builds.append(sol.build_time)
         solves.append(sol.solve_time)
-    # timing: the first hierarchy (or, for sequences, a sample of them), repeated after a warm-up
-    sample = hiers if len(hiers) == 1 else hiers[:: max(1, len(hiers) // 20)]
+    return {
+        "solved": solved,
+        "recovered": recovered,
+        "success_rate": successes,
+        "max_level_error": worst,
+        "hard_violation": hard,
+        "warm_total": t_warm / max(checked, 1),
+        "builds": builds,
+        "solves": solves,
+    }
+
+
+def _warm_times(warm_solver, sample: list, budget: float) -> list[float]:
+    """Per hierarchy of ``sample``, the median of up to 7 solves after a warm-up, within ``budget`` [s] in all."""
     per_call = []
     start = time.perf_counter()
     for hr in sample:
@@ -163,30 +205,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
             per_call.append(statistics.median(reps))
         if time.perf_counter() - start > budget:
             break
-    # cold: a new solver for every hierarchy of the sample (what a one-shot hqp.solve pays)
-    t_cold = 0.0
-    cold_n = 0
-    for hr in sample[: max(1, len(per_call))]:
-        t0 = time.perf_counter()
-        with contextlib.suppress(Exception):
-            _make(cell).solve(hr.as_levels(), **hr.bounds())
-        t_cold += time.perf_counter() - t0
-        cold_n += 1
-    nan = float("nan")
-    return {
-        **_identity(cell, problem),
-        "solved": solved,
-        "recovered": recovered,
-        "success_rate": successes / len(hiers),
-        "max_level_error": worst,
-        "hard_violation": hard,
-        "time_median": statistics.median(per_call) if per_call else nan,
-        "build_median": statistics.median(builds) if builds else nan,
-        "solve_median": statistics.median(solves) if solves else nan,
-        "warm_total": t_warm / max(checked, 1),
-        "cold_total": t_cold / cold_n if cold_n else nan,
-        "note": "",
-    }
+    return per_call
 
 
 def _identity(cell: Cell, problem: Problem) -> dict:

@@ -87,6 +87,18 @@ class _Rows(NamedTuple):
     h: Array
 
 
+def _unsolved(name: str, k: int, failed: list[str], solver: str) -> SolverError:
+    """The error of a level no attempt answered (``failed``: each attempt, ``"what: why"``)."""
+    return SolverError(
+        f"level {k} ({name!r}): no back-end solved it (tried: {'; '.join(failed)}); no u is returned",
+        level=k,
+        level_name=name,
+        solver=solver,
+        status=failed[0].split(": ", 1)[-1],
+        attempts=tuple(failed),
+    )
+
+
 def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, rcond: float) -> CascadeResult:
     """Run the cascade of the module docstring on a validated hierarchy.
 
@@ -120,15 +132,7 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
         iterations += outcome.iterations
         answer = outcome.answer
         if answer is None:
-            name = hierarchy.names[k]
-            raise SolverError(
-                f"level {k} ({name!r}): no back-end solved it (tried: {'; '.join(outcome.failed)}); no u is returned",
-                level=k,
-                level_name=name,
-                solver=attempts.backend.name,
-                status=outcome.failed[0].split(": ", 1)[-1],
-                attempts=tuple(outcome.failed),
-            )
+            raise _unsolved(hierarchy.names[k], k, outcome.failed, attempts.backend.name)
         if answer.failed:
             recovered.append(Recovery(k, hierarchy.names[k], tuple(answer.failed), answer.label))
         if answer.relaxed is not None:
@@ -195,9 +199,23 @@ class _LevelQP:
         *,
         first: bool,
     ) -> None:
+        nz = u.shape[0] if Z is None else Z.shape[1]
+        self._objective(level, u, Z, nz, epsilon, first)
+        G, h, g = self._rows(u, Z, nz, held, hard, hierarchy, first)
+        if Z is not None and G.shape[0]:
+            # a unit row whose projection on Z vanished cannot move any more: it was met at the
+            # level that fixed it, and kept it would hand the back-end a row 0 <= margin
+            keep = _row_norms_squared(G) > PRUNE * PRUNE
+            if not keep.all():
+                self.n_held = int(keep[: self.n_held].sum())
+                G, h = G[keep], h[keep]
+                g = None if g is None else g[keep]
+        self.G, self.h, self.g = G, h, g
+
+    def _objective(self, level: Level, u: Array, Z: Array | None, nz: int, epsilon: float, first: bool) -> None:
+        """``P``, ``q``, ``c`` over ``z`` (and the level's own slacks ``w``, with its rows ``own``)."""
         A, b = weighted_equality_rows(level)
         p = level.p
-        nz = u.shape[0] if Z is None else Z.shape[1]
         M = A if Z is None else A.dot(Z)
         r = b if first else b - A.dot(u)
         if p:
@@ -218,6 +236,17 @@ class _LevelQP:
         self.P, self.q, self.nz, self.p, self.first = P, q, nz, p, first
         self.c = 0.5 * float(r.dot(r))
 
+    def _rows(
+        self,
+        u: Array,
+        Z: Array | None,
+        nz: int,
+        held: _Rows | None,
+        hard: _Rows | None,
+        hierarchy: Hierarchy,
+        first: bool,
+    ) -> tuple[Array, Array, Array | None]:
+        """``G z <= h`` (``g <= G z`` where two-sided): the rows held from above, the hard rows, the bounds."""
         G: list[Array] = []
         h: list[Array] = []
         for rows in (held, hard):
@@ -240,20 +269,10 @@ class _LevelQP:
                 if one_sided:
                     g = np.concatenate((_infinite(one_sided, -1.0), g))
         if len(G) > 1:
-            G, h = np.concatenate(G), np.concatenate(h)
-        elif G:
-            G, h = G[0], h[0]
-        else:
-            G, h = _no_rows(nz), _NO_RHS
-        if Z is not None and G.shape[0]:
-            # a unit row whose projection on Z vanished cannot move any more: it was met at the
-            # level that fixed it, and kept it would hand the back-end a row 0 <= margin
-            keep = _row_norms_squared(G) > PRUNE * PRUNE
-            if not keep.all():
-                self.n_held = int(keep[: self.n_held].sum())
-                G, h = G[keep], h[keep]
-                g = None if g is None else g[keep]
-        self.G, self.h, self.g = G, h, g
+            return np.concatenate(G), np.concatenate(h), g
+        if G:
+            return G[0], h[0], g
+        return _no_rows(nz), _NO_RHS, g
 
     def __call__(self, margin: float | None) -> QP:
         nz, p = self.nz, self.p

@@ -92,48 +92,18 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
 
     ``solvers``: sparse back-ends tried in order at each level (names of qpsolvers).
     """
-    import qpsolvers
-
     n = hierarchy.n
     lb = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
     ub = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
     hard_G = sparse.csr_matrix(hierarchy.G) if hierarchy.G is not None else None
-    held_A: list[sparse.csr_matrix] = []
-    held_b: list[Array] = []
-    held_G: list[sparse.csr_matrix] = []
-    held_h: list[Array] = []
+    held = _Held()
     used: list[str | None] = [None] * len(hierarchy.levels)
     optimised = [False] * len(hierarchy.levels)
     u = np.zeros(n)
     start = time.perf_counter()
     for k, level in enumerate(hierarchy.levels):
         A, G = level.sparse()
-        m, p = level.m, level.p
-        wa, wg = level.weights()
-        diag = np.concatenate(
-            (np.full(n, epsilon), np.ones(p) if wg is None else wg + epsilon, np.ones(m) if wa is None else wa)
-        )
-        P = sparse.diags(diag, format="csc")
-        N = n + p + m
-        eq, ineq = _Rows(N), _Rows(N)
-        if m:
-            eq.add(A, level.b, identity=(n + p, -1.0))  # A u - r = b
-        for Aj, bj in zip(held_A, held_b):
-            eq.add(Aj, bj)
-        if p:
-            ineq.add(G, level.h, identity=(n, -1.0))  # G u - w <= h
-        for Gj, hj in zip(held_G, held_h):
-            ineq.add(Gj, hj)
-        if hard_G is not None:
-            ineq.add(hard_G, hierarchy.h)
-        problem = qpsolvers.Problem(
-            P,
-            np.zeros(N),
-            *ineq.matrix(),
-            *eq.matrix(),
-            np.concatenate((lb, np.full(p + m, -np.inf))),
-            np.concatenate((ub, np.full(p + m, np.inf))),
-        )
+        problem = _level_problem(level, A, G, hierarchy, hard_G, lb, ub, held, epsilon)
         x, name, misses = _solve_qp(problem, solvers)
         if x is None:
             raise SolverError(
@@ -145,7 +115,7 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
                 attempts=tuple(misses),
             )
         u = x[:n]
-        viol = _violation(u, lb, ub, hard_G, hierarchy.h, held_A, held_b, held_G, held_h)
+        viol = max(_bounds_violation(u, lb, ub, hard_G, hierarchy.h), held.violation(u))
         if viol > 100 * TOLERANCE * (1.0 + float(np.abs(u).max(initial=0.0))):
             raise SolverError(
                 f"level {k} ({hierarchy.names[k]!r}): {name} (sparse) left the constraints violated by {viol:.3g}",
@@ -156,15 +126,67 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
             )
         used[k], optimised[k] = f"{name} (sparse)", True
         if k + 1 < len(hierarchy.levels):
-            if m:
-                held_A.append(A)
-                held_b.append(A @ u)
-            if p:
-                g = G @ u
-                held_G.append(G)
-                # met rows stay met; a violated row may not get worse; tau keeps u* feasible
-                held_h.append(np.maximum(level.h, g) + 10 * TOLERANCE * (1.0 + np.abs(level.h)))
+            held.hold(level, A, G, u)
     return CascadeResult(u, optimised, tuple(used), (), time.perf_counter() - start, 0, 10 * TOLERANCE)
+
+
+class _Held:
+    """The rows of the levels above, held at what they reached: equalities ``A u = A u*``, inequalities widened."""
+
+    def __init__(self) -> None:
+        self.A: list[sparse.csr_matrix] = []
+        self.b: list[Array] = []
+        self.G: list[sparse.csr_matrix] = []
+        self.h: list[Array] = []
+
+    def hold(self, level: Any, A: sparse.csr_matrix, G: sparse.csr_matrix, u: Array) -> None:
+        if level.m:
+            self.A.append(A)
+            self.b.append(A @ u)
+        if level.p:
+            self.G.append(G)
+            # met rows stay met; a violated row may not get worse; tau keeps u* feasible
+            self.h.append(np.maximum(level.h, G @ u) + 10 * TOLERANCE * (1.0 + np.abs(level.h)))
+
+    def violation(self, u: Array) -> float:
+        """The largest violation of the held rows at ``u``."""
+        v = 0.0
+        for Aj, bj in zip(self.A, self.b):
+            v = max(v, float(np.max(np.abs(Aj @ u - bj), initial=0.0)))
+        for Gj, hj in zip(self.G, self.h):
+            v = max(v, float(np.max(Gj @ u - hj, initial=0.0)))
+        return v
+
+
+def _level_problem(level: Any, A, G, hierarchy: Hierarchy, hard_G, lb: Array, ub: Array, held: _Held, epsilon: float):
+    """A level's QP over ``x = (u, w, r)``: its rows with their slacks, the rows held from above, the hard rows."""
+    import qpsolvers
+
+    n, m, p = hierarchy.n, level.m, level.p
+    wa, wg = level.weights()
+    diag = np.concatenate(
+        (np.full(n, epsilon), np.ones(p) if wg is None else wg + epsilon, np.ones(m) if wa is None else wa)
+    )
+    N = n + p + m
+    eq, ineq = _Rows(N), _Rows(N)
+    if m:
+        eq.add(A, level.b, identity=(n + p, -1.0))  # A u - r = b
+    for Aj, bj in zip(held.A, held.b):
+        eq.add(Aj, bj)
+    if p:
+        ineq.add(G, level.h, identity=(n, -1.0))  # G u - w <= h
+    for Gj, hj in zip(held.G, held.h):
+        ineq.add(Gj, hj)
+    if hard_G is not None:
+        ineq.add(hard_G, hierarchy.h)
+    return qpsolvers.Problem(
+        sparse.diags(diag, format="csc"),
+        np.zeros(N),
+        *ineq.matrix(),
+        *eq.matrix(),
+        np.concatenate((lb, np.full(p + m, -np.inf))),
+        np.concatenate((ub, np.full(p + m, np.inf))),
+    )
 
 
 class _Rows:
@@ -200,13 +222,9 @@ class _Rows:
         return sparse.csc_matrix(data, shape=(self.count, self.columns)), np.concatenate(self.rhs)
 
 
-def _violation(u, lb, ub, hard_G, hard_h, held_A, held_b, held_G, held_h) -> float:
-    """The largest violation at ``u`` of the bounds, the hard rows and the rows held from above."""
+def _bounds_violation(u: Array, lb: Array, ub: Array, hard_G, hard_h) -> float:
+    """The largest violation at ``u`` of the bounds and the hard rows."""
     v = max(float(np.max(lb - u, initial=0.0)), float(np.max(u - ub, initial=0.0)))
     if hard_G is not None:
         v = max(v, float(np.max(hard_G @ u - hard_h, initial=0.0)))
-    for Aj, bj in zip(held_A, held_b):
-        v = max(v, float(np.max(np.abs(Aj @ u - bj), initial=0.0)))
-    for Gj, hj in zip(held_G, held_h):
-        v = max(v, float(np.max(Gj @ u - hj, initial=0.0)))
     return v

@@ -75,46 +75,51 @@ class Timer(Kind):
 
 
 @dataclass
-class BallInGoal(Kind):
-    """The (true) ball in the goal's mouth, or (``value`` false) not."""
+class _OfTheBall(Kind):
+    """A condition on the (true) ball: it needs ``world.ball`` and the parts of the world in ``needs``."""
 
     value: bool
+    key: ClassVar[str] = ""
+    needs: ClassVar[tuple[str, ...]] = ("ball",)
+
+    def problems(self, mission):
+        w = mission.world
+        met = all(getattr(w, part) is not None for part in self.needs)
+        yield (self.key,), met, "needs " + " and ".join(f"world.{part}" for part in self.needs)
+
+
+@dataclass
+class BallInGoal(_OfTheBall):
+    """The ball in the goal's mouth, or (``value`` false) not."""
+
+    key: ClassVar[str] = "ball_in_goal"
+    needs: ClassVar[tuple[str, ...]] = ("ball", "goal")
 
     def holds(self, ctx: Context) -> bool:
         return ctx.ball.in_goal == self.value
 
-    def problems(self, mission):
-        w = mission.world
-        yield ("ball_in_goal",), w.ball is not None and w.goal is not None, "needs world.ball and world.goal"
-
 
 @dataclass
-class BallOutOfField(Kind):
-    """The (true) ball outside the field, or (``value`` false) inside it."""
+class BallOutOfField(_OfTheBall):
+    """The ball outside the field, or (``value`` false) inside it."""
 
-    value: bool
+    key: ClassVar[str] = "ball_out_of_field"
+    needs: ClassVar[tuple[str, ...]] = ("ball", "field")
 
     def holds(self, ctx: Context) -> bool:
         f = ctx.mission.world.field
         x, y = ctx.ball.position
         return (not (f.x_min <= x <= f.x_max and f.y_min <= y <= f.y_max)) == self.value
 
-    def problems(self, mission):
-        w = mission.world
-        yield ("ball_out_of_field",), w.ball is not None and w.field is not None, "needs world.ball and world.field"
-
 
 @dataclass
-class BallStopped(Kind):
-    """The (true) ball slower than ``world.ball.stopped_speed``, or (``value`` false) not."""
+class BallStopped(_OfTheBall):
+    """The ball slower than ``world.ball.stopped_speed``, or (``value`` false) not."""
 
-    value: bool
+    key: ClassVar[str] = "ball_stopped"
 
     def holds(self, ctx: Context) -> bool:
         return (ctx.ball.speed < ctx.mission.world.ball.stopped_speed) == self.value
-
-    def problems(self, mission):
-        yield ("ball_stopped",), mission.world.ball is not None, "needs world.ball"
 
 
 @dataclass

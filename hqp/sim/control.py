@@ -206,19 +206,9 @@ class BuiltinIrsimControl(Control):
     def attach(self, world: World) -> None:
         from ..integrations.irsim import IrsimController
 
-        c = self.mission.controller
-        self.controller = IrsimController.from_env(
-            world.env,  # type: ignore[attr-defined]
-            sensing=c.sensing,
-            offset=c.offset,
-            margin=c.margin,
-            gain=c.gain,
-            goal_gain=c.goal_gain,
-            cluster_gap=c.cluster_gap,
-            activation_passes=c.activation_passes,
-            method=self.method,
-            solver=self.solver if self.method == "hqp" else None,
-        )
+        options = self.mission.controller.model_dump()  # its keys are the controller's arguments
+        env = world.env  # type: ignore[attr-defined]
+        self.controller = IrsimController.from_env(env, **options, method=self.method, solver=self.solver)
         self._count = len(world.names)
 
     def step(self, sensed: Sensed, truth: Any) -> Step:

@@ -9,7 +9,7 @@ obstacle, :class:`hqp.tasks.Avoidance`) or a set-based clearance (for hqp,
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -28,13 +28,36 @@ class _ObstacleTask(TaskType):
     safe_distance: Positive = Field(description="d [m], from the obstacle (a point's centre, a shape's edges)")
     gain: Positive = Field(description="lambda [1/s]")
 
+    #: the detection distance must be beyond the safe distance (``>``), not only at it (``>=``)
+    detection_beyond: ClassVar[bool] = False
+
     def check(self, mission):
+        out = []
         if self.obstacle == "ball":
-            return [] if mission.world.ball is not None else [(("obstacle",), "obstacle 'ball' needs world.ball")]
-        names = [o.name for o in mission.world.obstacles]
-        if self.obstacle in names:
-            return []
-        return [(("obstacle",), f"no obstacle named {self.obstacle!r} in world.obstacles{near(self.obstacle, names)}")]
+            if mission.world.ball is None:
+                out.append((("obstacle",), "obstacle 'ball' needs world.ball"))
+        else:
+            names = [o.name for o in mission.world.obstacles]
+            if self.obstacle not in names:
+                out.append(
+                    (
+                        ("obstacle",),
+                        f"no obstacle named {self.obstacle!r} in world.obstacles{near(self.obstacle, names)}",
+                    )
+                )
+        detect = getattr(self, "detection_distance", None)
+        if detect is not None and (
+            detect <= self.safe_distance if self.detection_beyond else detect < self.safe_distance
+        ):
+            bound = ">" if self.detection_beyond else ">="
+            found = f"found {detect}"
+            out.append(
+                (
+                    ("detection_distance",),
+                    f"expected detection_distance {bound} safe_distance ({self.safe_distance}), {found}",
+                )
+            )
+        return out
 
     def geometry(self, mission) -> Geometry:
         """The named obstacle's geometry (the ball: a point, moved every step)."""
@@ -71,18 +94,6 @@ class ObstacleAvoidanceSpec(_ObstacleTask):
     type: Literal["obstacle_avoidance"]
     detection_distance: Positive = Field(description="activation distance [m]")
 
-    def check(self, mission):
-        out = super().check(mission)
-        if self.detection_distance < self.safe_distance:
-            out.append(
-                (
-                    ("detection_distance",),
-                    f"expected detection_distance >= safe_distance ({self.safe_distance}), "
-                    f"found {self.detection_distance}",
-                )
-            )
-        return out
-
     def build(self, mission, *, name, gain):
         return Avoidance(
             geometry=self.geometry(mission),
@@ -108,17 +119,8 @@ class ObstacleClearanceSpec(_ObstacleTask):
         "safe_distance) >= the point's top speed: the row is slack when it appears",
     )
 
-    def check(self, mission):
-        out = super().check(mission)
-        if self.detection_distance is not None and self.detection_distance <= self.safe_distance:
-            out.append(
-                (
-                    ("detection_distance",),
-                    f"expected detection_distance > safe_distance ({self.safe_distance}), found "
-                    f"{self.detection_distance}",
-                )
-            )
-        return out
+    #: its row comes in only beyond the bound: a detection distance at it would never be slack
+    detection_beyond = True
 
     def build(self, mission, *, name, gain):
         within = self.detection_distance
