@@ -438,14 +438,15 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
 
 @main.command()
 @click.argument("missions", nargs=-1, required=True, type=click.Path(dir_okay=False))
-def validate(missions) -> None:
-    """Check mission files; report every problem with file, line and key path."""
+@click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE", help=_SET_HELP)
+def validate(missions, sets) -> None:
+    """Check mission files (with --set as hqp run takes them); report every problem with file, line and key path."""
     from .mission import MissionError, load_mission
 
     bad = 0
     for path in missions:
         try:
-            spec = load_mission(path)
+            spec = load_mission(path, sets)
             _warn(spec, path)
             click.echo(f"ok: {path}")
         except MissionError as exc:

@@ -276,7 +276,7 @@ class Controller:
         """The limits' rows stacked, ``(None, None)`` without limits."""
         if not self.limits:
             return None, None
-        parts = [limit.rows(point) for limit in self.limits]
+        parts = [limit.constraint(point) for limit in self.limits]
         if len(parts) == 1:
             return parts[0]
         return np.vstack([G for G, _ in parts]), np.concatenate([h for _, h in parts])

@@ -92,7 +92,7 @@ class Circle(Geometry):
 
     @property
     def center(self) -> Array:
-        """[m], read-only: move the circle by assigning a new centre."""
+        """The centre (read-only: move the circle by assigning a new centre)."""
         return self._center
 
     @center.setter

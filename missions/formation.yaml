@@ -32,7 +32,7 @@ tasks:
 
 coordination:
   method: nsb
-  weights: {obstacle_avoidance: 1.2, robot_avoidance: 1.2, square: 0.6, barycenter: 0.4}   # motor_schema
+  alphas: {obstacle_avoidance: 1.2, robot_avoidance: 1.2, square: 0.6, barycenter: 0.4}    # motor_schema
 
 supervisor:
   initial: go

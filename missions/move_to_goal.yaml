@@ -2,7 +2,7 @@
 # obstacle, Khepera II as a unicycle, 50 ms sampling. SI units throughout.
 # The paper's numbers: goal, obstacle, safe and detection distances, gains, sampling time,
 # saturations, quantisation. Ours (the paper does not give them): the start pose, the
-# heading controller's gain, the motor-schema weights (those of the paper's Fig. 7).
+# heading controller's gain, the motor-schema alphas (those of the paper's Fig. 7).
 name: move_to_goal
 description: Move to the goal [0.40, -0.03] m past an obstacle at [0.20, -0.05] m (paper, Sect. 5.1).
 
@@ -36,7 +36,7 @@ tasks:
 
 coordination:
   method: nsb                  # nsb | strict | hqp | weighted | layered | motor_schema
-  weights:                     # alpha_i for motor_schema and weighted (paper, Fig. 7)
+  alphas:                      # alpha_i for motor_schema and weighted (paper, Fig. 7)
     obstacle_avoidance: 1.2
     move_to_goal: 0.4
 

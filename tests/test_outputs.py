@@ -23,7 +23,7 @@ def renamed(mission: str, old: str, new: str, **overrides) -> dict:
     """``mission`` with task ``old`` renamed ``new`` everywhere the file names it."""
     m = yaml.safe_load((ROOT / "missions" / mission).read_text())
     m["tasks"][new] = m["tasks"].pop(old)
-    weights = m.get("coordination", {}).get("weights")
+    weights = m.get("coordination", {}).get("alphas")
     if weights and old in weights:
         weights[new] = weights.pop(old)
     for state in m["supervisor"]["states"].values():

@@ -81,8 +81,9 @@ def _transitions(m: MissionSpec) -> Found:
 def _coordination(m: MissionSpec) -> Found:
     """The weights name tasks; a back-end only for the methods that solve QPs."""
     need, tasks, c = _Need(), list(m.tasks), m.coordination
-    for tname in c.weights:
-        need(tname in tasks, ("coordination", "weights", tname), f"no task named {tname!r}{near(tname, tasks)}")
+    key = "weights" if c.renamed else "alphas"  # the file's own key
+    for tname in c.alphas:
+        need(tname in tasks, ("coordination", key, tname), f"no task named {tname!r}{near(tname, tasks)}")
     need(
         c.solver is None or c.method in QP_METHODS,
         ("coordination", "solver"),
@@ -157,7 +158,11 @@ def warnings_of(mission: MissionSpec) -> list[str]:
     """
     if isinstance(mission, IrsimMissionSpec):
         return []  # the world's robots and obstacles are IR-SIM's to check
-    out = _overlapping_circles(mission) + _starts_inside(mission) + _rows_that_jolt(mission)
+    out = [
+        f"coordination.{old}: now coordination.{new} (the old name is read for one release)"
+        for old, new in mission.coordination.renamed
+    ]
+    out += _overlapping_circles(mission) + _starts_inside(mission) + _rows_that_jolt(mission)
     return out + _robots_too_close(mission, MAX_PROBLEMS - len(out))
 
 

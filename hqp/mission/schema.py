@@ -10,7 +10,15 @@ import math
 from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from ..geometry import Circle, Geometry, edges
 from ..robots.models import ROBOT_MODELS
@@ -228,8 +236,10 @@ class CoordinationSpec(Spec):
 
     method: Literal[COORDINATION_METHODS] = "nsb"  # type: ignore[valid-type]
     solver: str | None = Field(None, description="QP back-end (qpsolvers name) for hqp and weighted")
-    weights: dict[str, NonNegative] = Field(
-        default_factory=dict, description="alpha per task for motor_schema and weighted (default 1)"
+    alphas: dict[str, NonNegative] = Field(
+        default_factory=dict,
+        description="the paper's alpha per task for motor_schema and weighted (default 1); weights, its old name, "
+        "is read for one release (with a warning)",
     )
     scheme: Literal["motor_schema", "layered"] = Field(
         "motor_schema", description="for weighted: the weights of Eq. (9) each step, the alphas or one-hot"
@@ -254,6 +264,33 @@ class CoordinationSpec(Spec):
         "so far is written, exit 1), hold the previous command, or command zero; hold and zero are counted "
         "in summary.json",
     )
+
+    #: keys read under their new names, ``(old, new)``: the loader warns about them
+    _renamed: tuple[tuple[str, str], ...] = PrivateAttr(())
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _old_name(cls, data: object, handler) -> CoordinationSpec:
+        """``weights`` (the old name of ``alphas``) is read as ``alphas``, and remembered for the warning."""
+        renamed = isinstance(data, dict) and "weights" in data
+        if renamed:
+            if "alphas" in data:
+                raise ValueError("expected alphas or weights (its old name), found both")
+            data = {("alphas" if k == "weights" else k): v for k, v in data.items()}
+        spec = handler(data)
+        if renamed:
+            spec._renamed = (("weights", "alphas"),)
+        return spec
+
+    @property
+    def renamed(self) -> tuple[tuple[str, str], ...]:
+        """The keys of the file read under their new names, ``(old, new)``."""
+        return self._renamed
+
+    @property
+    def weights(self) -> dict[str, float]:
+        """Deprecated name of :attr:`alphas`."""
+        return self.alphas
 
 
 # -- supervisor ---------------------------------------------------------------------------------
@@ -338,12 +375,48 @@ class LinkSpec(Spec):
 class SimulationSpec(Spec):
     """Fixed control step, duration, seed."""
 
-    engine: Literal["hqp"] = Field("hqp", description="hqp: our simulator (irsim: an IR-SIM mission, docs/irsim.md)")
+    engine: str = Field(
+        "hqp",
+        description="the world that steps the robots: hqp (our kinematic simulator), irsim (an IR-SIM mission, "
+        "docs/irsim.md), or a world a plug-in adds (docs/architecture.md)",
+    )
     dt: Positive = Field(description="control step [s]")
     duration: Positive = Field(description="a whole number of control steps [s]")
     seed: Annotated[int, Field(ge=0)] = 0
     sensors: SensorSpec = Field(default_factory=SensorSpec)
     link: LinkSpec = Field(default_factory=LinkSpec)
+    options: dict[str, object] = Field(
+        default_factory=dict, description="the settings of the engine's world, as its Options model reads them"
+    )
+
+    @model_validator(mode="after")
+    def _world_options(self) -> SimulationSpec:
+        from ..worlds.base import world_class
+
+        model = getattr(world_class(self.engine), "Options", None)
+        if model is None:
+            if self.options:
+                raise ValueError(f"engine {self.engine} takes no options, found {sorted(self.options)}")
+            return self
+        try:
+            model.model_validate(self.options)
+        except ValidationError as err:
+            first = err.errors()[0]
+            where = ".".join(str(p) for p in first["loc"])
+            raise ValueError(f"options.{where}: {first['msg']}") from None
+        return self
+
+    @field_validator("engine")
+    @classmethod
+    def _known_engine(cls, engine: str) -> str:
+        from ..worlds.base import engines
+
+        if engine == "irsim":
+            raise ValueError("an IR-SIM mission names its world file: simulation: {engine: irsim, world: FILE}")
+        known = [e for e in engines() if e != "irsim"]
+        if engine not in known:
+            raise ValueError(f"expected one of {', '.join(known)} (or irsim, with its world file), found {engine!r}")
+        return engine
 
     @field_validator("duration")
     @classmethod

@@ -125,7 +125,7 @@ class MissionControl(Control):
             stacks,
             method,
             solver,
-            dict(c.weights),
+            dict(c.alphas),
             c.scheme,
             c.fulfilled_tolerance,
             lb=self.lb,

@@ -14,7 +14,7 @@ from .field import StayInField
 from .goal import MoveToGoal
 from .heading import HeadingAlignment
 from .kick import ExecuteKick, kick_velocity
-from .limits import Limit, SpeedPolygon, WheelSpeedLimit
+from .limits import Constraint, Limit, SpeedPolygon, WheelSpeedLimit
 from .obstacle import Avoidance, Clearance, ObstacleAvoidance, ObstacleClearance, ShapeAvoidance, ShapeClearance
 from .team import (
     Barycenter,
@@ -36,6 +36,7 @@ __all__ = [
     "Avoidance",
     "Barycenter",
     "Clearance",
+    "Constraint",
     "EachRobot",
     "EdgeFormation",
     "ExecuteKick",

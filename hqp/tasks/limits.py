@@ -1,7 +1,7 @@
 r"""Actuator limits: hard rows of the hierarchy, never traded against a task.
 
-A limit is an object whose :meth:`Limit.rows` gives ``(G, h)`` with ``G u <= h`` at a
-point; a :class:`hqp.Controller` puts them under every level. Box limits on ``u`` are
+A limit is an object whose :meth:`Limit.constraint` gives a :class:`Constraint`
+``(G, h)``, ``G u <= h``, at a point; a :class:`hqp.Controller` puts them under every level. Box limits on ``u`` are
 bounds instead (``lb``/``ub``, a control point's ``bounds()``): back-ends handle them
 natively.
 
@@ -16,9 +16,11 @@ The wheel speeds of a differential drive driven through ``u = (v, ω)`` are rows
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+import warnings
+from abc import ABC
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,12 +30,35 @@ from .base import PointState
 Array = NDArray[np.float64]
 
 
-class Limit(ABC):
-    """Hard rows ``G u <= h`` at a point."""
+class Constraint(NamedTuple):
+    """Hard rows ``G u <= h`` [the units of ``u``] (a task's are :class:`~hqp.tasks.Rows`: ``A, b, G, h``)."""
 
-    @abstractmethod
-    def rows(self, point: PointState) -> tuple[Array, Array]:
-        """``(G, h)`` [the units of ``u``]."""
+    G: Array
+    h: Array
+
+
+class Limit(ABC):  # noqa: B024 (constraint() is the one to give; rows() the old name, read for a release)
+    """Hard rows ``G u <= h`` at a point: a subclass gives :meth:`constraint`.
+
+    ``rows``, the old name of :meth:`constraint`, still works for one release, with a
+    deprecation warning: a subclass that gives ``rows`` is read through it.
+    """
+
+    def constraint(self, point: PointState) -> Constraint:
+        """:class:`Constraint` ``(G, h)`` at ``point``."""
+        if type(self).rows is Limit.rows:
+            raise NotImplementedError(f"{type(self).__name__} gives no constraint(point)")
+        warnings.warn(
+            f"{type(self).__name__}.rows(point) is now constraint(point) -> Constraint(G, h)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return Constraint(*self.rows(point))
+
+    def rows(self, point: PointState) -> Constraint:
+        """Deprecated name of :meth:`constraint`."""
+        warnings.warn("Limit.rows(point) is now Limit.constraint(point)", DeprecationWarning, stacklevel=2)
+        return self.constraint(point)
 
 
 @dataclass(frozen=True)
@@ -43,14 +68,14 @@ class WheelSpeedLimit(Limit):
     wheel_radius: float
     wheelbase: float
     wheel_speed_max: float
-    _rows: tuple[Array, Array] = field(init=False, repr=False, compare=False)
+    _rows: Constraint = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         half = self.wheelbase / 2
         G = np.array([[1.0, half], [-1.0, -half], [1.0, -half], [-1.0, half]]) / self.wheel_radius
-        object.__setattr__(self, "_rows", (G, np.full(4, float(self.wheel_speed_max))))
+        object.__setattr__(self, "_rows", Constraint(G, np.full(4, float(self.wheel_speed_max))))
 
-    def rows(self, point: PointState) -> tuple[Array, Array]:
+    def constraint(self, point: PointState) -> Constraint:
         return self._rows
 
 
@@ -62,10 +87,10 @@ class SpeedPolygon(Limit):
     sides: int = 16
 
     @cached_property
-    def _rows(self) -> tuple[Array, Array]:
+    def _rows(self) -> Constraint:
         angles = np.arange(self.sides) * (2 * np.pi / self.sides)
         G = np.column_stack((np.cos(angles), np.sin(angles)))
-        return G, np.full(self.sides, self.v_max * np.cos(np.pi / self.sides))
+        return Constraint(G, np.full(self.sides, self.v_max * np.cos(np.pi / self.sides)))
 
-    def rows(self, point: PointState) -> tuple[Array, Array]:
+    def constraint(self, point: PointState) -> Constraint:
         return self._rows

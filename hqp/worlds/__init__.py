@@ -9,6 +9,30 @@ A new world is a :class:`World` subclass decorated with :func:`register` (in thi
 package or in your own code); ``docs/architecture.md`` shows one written outside it.
 """
 
-from .base import BUILT_IN, WORLDS, Row, Sensed, World, check_engine, engine_of, register, world_for
+from .base import (
+    BUILT_IN,
+    WORLDS,
+    Row,
+    Sensed,
+    World,
+    check_engine,
+    engine_of,
+    engines,
+    register,
+    world_class,
+    world_for,
+)
 
-__all__ = ["BUILT_IN", "WORLDS", "Row", "Sensed", "World", "check_engine", "engine_of", "register", "world_for"]
+__all__ = [
+    "BUILT_IN",
+    "WORLDS",
+    "Row",
+    "Sensed",
+    "World",
+    "check_engine",
+    "engine_of",
+    "engines",
+    "register",
+    "world_class",
+    "world_for",
+]

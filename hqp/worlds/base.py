@@ -69,6 +69,8 @@ class World(ABC):
             a world whose own step is worth comparing with the controller's).
         judges: whether :meth:`flags` is the world's verdict on arrivals and collisions
             (the summary then reports it); a world without contacts says nothing.
+        Options: a pydantic model of the world's own settings, ``simulation.options`` in a
+            mission file (checked when the file is loaded), or ``None``.
 
     """
 
@@ -78,6 +80,7 @@ class World(ABC):
     steps: int
     timed: bool = False
     judges: bool = False
+    Options: Any = None
 
     @abstractmethod
     def sense(self, t: float) -> Sensed:
@@ -124,6 +127,13 @@ BUILT_IN = {"hqp": "kinematic", "irsim": "irsim"}
 NEEDS = {"irsim": ("irsim", "irsim")}
 
 
+def engines() -> list[str]:
+    """Every engine a mission may name: the shipped worlds', the registered ones, the plug-ins' (:mod:`hqp.plugins`)."""
+    from .. import plugins
+
+    return sorted({*BUILT_IN, *WORLDS, *plugins.names("hqp.worlds")})
+
+
 def check_engine(mission: Any) -> None:
     """An :class:`~hqp.InputError` when the mission's world is unknown or needs an extra that is not installed."""
     from importlib.util import find_spec
@@ -131,18 +141,26 @@ def check_engine(mission: Any) -> None:
     from ..errors import InputError
 
     engine = engine_of(mission)
-    if engine not in WORLDS and engine not in BUILT_IN:
-        raise InputError(f"simulation.engine: no world {engine!r}; known: {', '.join(sorted({*WORLDS, *BUILT_IN}))}")
+    if engine not in engines():
+        raise InputError(f"simulation.engine: no world {engine!r}; known: {', '.join(engines())}")
     if engine in NEEDS and find_spec(NEEDS[engine][0]) is None:
         extra = NEEDS[engine][1]
         raise InputError(f"an {engine} mission needs the {extra!r} extra: pip install 'hqp-control[{extra}]'")
 
 
-def world_for(mission: Any, seed: int) -> World:
-    """The world of ``mission``'s engine (:func:`engine_of`), seeded."""
+def world_class(engine: str) -> Callable[[Any, int], World]:
+    """The world registered for ``engine``: a shipped one's module or the plug-ins imported when first asked."""
     from importlib import import_module
 
-    engine = engine_of(mission)
+    from .. import plugins
+
     if engine not in WORLDS and engine in BUILT_IN:
         import_module(f"hqp.worlds.{BUILT_IN[engine]}")
-    return WORLDS[engine](mission, seed)
+    if engine not in WORLDS:
+        plugins.load("hqp.worlds")
+    return WORLDS[engine]
+
+
+def world_for(mission: Any, seed: int) -> World:
+    """The world of ``mission``'s engine (:func:`engine_of`), seeded."""
+    return world_class(engine_of(mission))(mission, seed)
