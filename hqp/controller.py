@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import threads
 from .backends import Backend
-from .errors import InputError
+from .errors import InputError, not_finite
 from .level import Level
 from .linalg import RCOND, pinv_solve, pinv_step, weighted_equality_rows
 from .problem import Bounds, Hierarchy, _hard_rows, check_bounds
@@ -374,6 +374,7 @@ class Controller:
             u = np.zeros(n)
         elif not math.isfinite(sum(u.tolist())):  # a NaN or an infinity in a row reaches u (an overflow: re-checked)
             self.levels(point)  # raises the message naming the level with NaN or inf
+            raise not_finite("nsb", "numpy")  # finite rows whose products overflowed
         levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
         bounds = self._bounds_for(n)
         scale = 1.0 if bounds is None else solver.saturation_scale(u, bounds.lb, bounds.ub)

@@ -86,3 +86,14 @@ class AccuracyWarning(UserWarning):
     soft-constraint hierarchy is not the lexicographic least squares wherever a level's
     inequality rows conflict (docs/engine.md measures how often and by how much).
     """
+
+
+def not_finite(method: str, solver: str) -> SolverError:
+    """The error of an answer with a NaN or an infinity in it: such a ``u`` is never handed on."""
+    return SolverError(
+        f"method {method!r}: u is not finite (rows so large or small that their products overflow); no u is returned",
+        level=None,
+        level_name=None,
+        solver=solver,
+        status="not finite",
+    )

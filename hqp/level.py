@@ -57,6 +57,7 @@ def _matrix(value: ArrayLike | None, what: str, label: str) -> Array | None:
         if value.ndim != 2:
             raise InputError(f"{label}: {what} must be 2-D (rows x n), got shape {value.shape}")
         return np.ascontiguousarray(value.toarray(), dtype=np.float64)
+    _numeric(value, what, label)
     try:
         arr = np.array(value, dtype=np.float64, order="C")  # one memory layout: the same bits for any input
     except (TypeError, ValueError) as exc:
@@ -70,13 +71,26 @@ def _matrix(value: ArrayLike | None, what: str, label: str) -> Array | None:
     return arr
 
 
+def _numeric(value: ArrayLike, what: str, label: str) -> None:
+    """Refuse what would turn into numbers silently: a masked array (its mask dropped), dates, text, objects."""
+    if isinstance(value, np.ma.MaskedArray):
+        raise InputError(f"{label}: {what} is a masked array: fill its masked entries (or drop their rows) first")
+    kind = np.asarray(value).dtype.kind if isinstance(value, np.ndarray) else None
+    if kind is not None and kind not in "biuf":
+        raise InputError(f"{label}: {what} must be numbers, got an array of dtype {np.asarray(value).dtype}")
+
+
 def _vector(value: ArrayLike | None, what: str, label: str) -> Array | None:
     if value is None:
         return None
+    _numeric(value, what, label)
     try:
-        arr = np.array(value, dtype=np.float64).reshape(-1)
+        arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{label}: {what} must be a numeric vector, got {type(value).__name__}") from exc
+    if arr.ndim > 2 or (arr.ndim == 2 and arr.shape[1] != 1):
+        raise InputError(f"{label}: {what} must be a vector (or a column), got shape {arr.shape}")
+    arr = arr.reshape(-1)
     if not np.isfinite(arr).all():
         raise InputError(f"{label}: {what} contains NaN or inf")
     return arr
@@ -138,6 +152,8 @@ class Level:
         n = A.shape[1] if A is not None else G.shape[1]
         if n == 0:
             raise InputError(f"{label}: matrices have zero columns")
+        for what, arr in (("A", A), ("b", b), ("G", G), ("h", h)):
+            _within_range(arr, what, label)
         m = 0 if A is None else A.shape[0]
         p = 0 if G is None else G.shape[0]
         set_ = object.__setattr__
@@ -219,6 +235,28 @@ class Level:
             self.__dict__["_nonzeros"] = count
         return count
 
+    @property
+    def row_size(self) -> float:
+        """The largest magnitude of the rows' entries, the equality rows' weights applied (counted once).
+
+        A sparse input's stored entries are read, not its dense copy.
+        """
+        size = self.__dict__.get("_row_size")
+        if size is None:
+            given = self.__dict__.get("_sparse", (None, None))
+            wa, _ = self.weights()
+            size = 0.0
+            for rows, stored, w in ((self.A, given[0], wa), (self.G, given[1], None)):
+                if not rows.size:
+                    continue
+                magnitude = abs(stored) if stored is not None else np.abs(rows)
+                per_row = (
+                    np.asarray(magnitude.max(axis=1).todense()).ravel() if stored is not None else magnitude.max(axis=1)
+                )
+                size = max(size, float(np.max(per_row if w is None else per_row * np.sqrt(w))))
+            self.__dict__["_row_size"] = size
+        return size
+
     def weights(self) -> tuple[Array | None, Array | None]:
         """Per-row weights ``(w_A, w_G)``, or ``None`` where every row weighs 1."""
         if self.row_weights is None:
@@ -238,6 +276,29 @@ class Level:
         res = self.A @ u - self.b  # type: ignore[operator]
         viol = np.maximum(self.G @ u - self.h, 0.0)  # type: ignore[operator]
         return res, viol
+
+
+#: the largest magnitude of a level's entries: their squares (the QPs' Hessians) stay far from overflow
+MAX_ENTRY = 1e50
+#: the smallest magnitude of a matrix's largest entry: below, its squares underflow toward zero
+MIN_ENTRY = 1e-50
+
+
+def _within_range(arr: Array | None, what: str, label: str) -> None:
+    """Refuse entries whose products would overflow or vanish (``u`` would come out as zeros or NaN)."""
+    if arr is None or not arr.size:
+        return
+    top = float(np.max(np.abs(arr)))
+    if top > MAX_ENTRY:
+        raise InputError(
+            f"{label}: {what} has entries up to {top:.3g}, beyond {MAX_ENTRY:g}: scale the level's rows (A with b, "
+            "G with h): its answer does not change, and their products stay within floating point"
+        )
+    if what in ("A", "G") and 0.0 < top < MIN_ENTRY:
+        raise InputError(
+            f"{label}: {what} has entries of at most {top:.3g}, below {MIN_ENTRY:g}: scale the level's rows up "
+            "(A with b, G with h): its answer does not change, and their products do not vanish"
+        )
 
 
 def _alpha(value: object, label: str) -> float:

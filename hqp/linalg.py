@@ -189,6 +189,18 @@ def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
     return (Vt[:k].T * inv) @ U[:, :k].T
 
 
+def finite(u: Array) -> bool:
+    """Whether every entry of ``u`` is finite (a sum of Python floats for a small ``u``: cheaper there)."""
+    return math.isfinite(sum(u.tolist())) if u.shape[0] <= 16 else bool(np.isfinite(u).all())
+
+
 def frobenius(A: Array) -> float:
-    """Frobenius norm, an upper bound of the largest singular value (cheaper than ``norm(A, 2)``)."""
-    return math.sqrt(float(np.vdot(A, A)))
+    """Frobenius norm, an upper bound of the largest singular value (cheaper than ``norm(A, 2)``).
+
+    Entries so large (or small) that their squares overflow (or underflow) are scaled first.
+    """
+    square = float(np.vdot(A, A))
+    if 1e-280 < square < 1e280:
+        return math.sqrt(square)
+    top = float(np.max(np.abs(A), initial=0.0))
+    return 0.0 if top == 0.0 else top * math.sqrt(float(np.vdot(A / top, A / top)))

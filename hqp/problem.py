@@ -31,6 +31,21 @@ class Bounds(NamedTuple):
     finite: tuple[Array | None, Array | None]
 
 
+#: a level whose largest row entry (its weights applied) is within these is solved as it is
+WELL_SCALED = (0.25, 4.0)
+
+
+def row_scale(level: Level) -> float:
+    """``2^-e``, with ``2^e`` about the level's largest row entry (weighted), when that is outside :data:`WELL_SCALED`.
+
+    1 for a level of rows about one in size, as the tasks' Jacobians are (its QP then stays as it is).
+    """
+    top = level.row_size
+    if top == 0.0 or WELL_SCALED[0] <= top <= WELL_SCALED[1]:
+        return 1.0
+    return math.ldexp(1.0, -math.frexp(top)[1])
+
+
 class Hierarchy:
     """Levels (highest priority first) and the hard constraints that hold under all of them.
 
@@ -50,6 +65,34 @@ class Hierarchy:
     def names(self) -> tuple[str, ...]:
         """Each level's name, ``"level k"`` where it has none (for reports and messages)."""
         return tuple(level.name or f"level {k}" for k, level in enumerate(self.levels))
+
+    def well_scaled(self) -> Hierarchy:
+        """The hierarchy with each badly scaled level's rows multiplied by a power of two (:func:`row_scale`).
+
+        A level's answer does not change when its rows (``A`` with ``b``, ``G`` with ``h``)
+        are multiplied by one positive number; the QPs' regularisation and their back-ends'
+        tolerances are absolute, so they mean the same at every level only when the rows
+        are of about one size. A power of two changes no digit. Itself when no level needs it.
+        """
+        scales = [row_scale(level) for level in self.levels]
+        if all(s == 1.0 for s in scales):
+            return self
+        levels = tuple(
+            level
+            if s == 1.0
+            else Level.from_arrays(
+                level.A * s,
+                level.b * s,
+                level.G * s,
+                level.h * s,
+                alpha=level.alpha,
+                row_weights=level.row_weights,
+                name=level.name,
+                check=False,
+            )
+            for level, s in zip(self.levels, scales)
+        )
+        return Hierarchy(levels, self.n, self.bounds, self.G, self.h)
 
     @property
     def has_inequality_rows(self) -> bool:

@@ -12,9 +12,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import threads
 from .backends import DEFAULT_SOLVER, HIERARCHICAL, Backend, make_backend, resolve
-from .errors import AccuracyWarning, InputError, SolverError
+from .errors import AccuracyWarning, InputError, SolverError, not_finite
 from .level import Level
-from .linalg import RCOND
+from .linalg import RCOND, finite
 from .methods.attempts import Attempts
 from .methods.cascade import solve_cascade
 from .methods.closed_form import saturate, solve_nsb, solve_strict
@@ -237,9 +237,9 @@ class HierarchySolver:
             u, fields = self._weighted(hierarchy)
             optimised = [True] * len(hierarchy.levels)
         elif self._path == "hierarchical":
-            u, optimised, fields = self._daqp_hierarchy(hierarchy)
-        else:
-            res = self._sparse_or_dense(hierarchy)
+            u, optimised, fields = self._daqp_hierarchy(hierarchy.well_scaled())
+        else:  # each level's rows of about one size: the QPs' regularisation and tolerances are absolute
+            res = self._sparse_or_dense(hierarchy.well_scaled())
             u, optimised = res.u, res.optimised
             fields.update(
                 solve_time=res.solve_time,
@@ -265,6 +265,8 @@ class HierarchySolver:
             "refined": (),
         }
         base.update(fields)
+        if not finite(u):
+            raise not_finite(method, base["solver"])
         return Solution._of(
             u=u,
             method=method,

@@ -107,11 +107,18 @@ def test_with_recovery_the_same_failure_is_answered_by_another_backend():
 
 
 def test_a_backend_that_raises_becomes_a_solver_error_naming_level_and_backend():
-    # an option the back-end does not know makes qpsolvers' proxqp raise a TypeError inside
+    from hqp.backends import Backend
+
+    class Raising(Backend):
+        name = "raising"
+
+        def solve(self, qp, slot=0):
+            raise RuntimeError("the solver's own failure")
+
     with pytest.raises(hqp.SolverError) as info:
-        hqp.solve(two_levels(), solver="qpsolvers:proxqp", no_such_option=1.0, recover=False)
+        hqp.solve(two_levels(), solver=Raising(), recover=False)
     assert "level 0 ('top')" in str(info.value)
-    assert "qpsolvers:proxqp: TypeError" in str(info.value)
+    assert "raising: RuntimeError: the solver's own failure" in str(info.value)
 
 
 def test_every_backend_accepts_every_preset_on_both_paths():
@@ -123,21 +130,15 @@ def test_every_backend_accepts_every_preset_on_both_paths():
 
 
 @pytest.mark.parametrize("solver", ["daqp", "daqp_hierarchical", "quadprog", "proxqp", "osqp", "qpsolvers:daqp"])
-def test_a_setting_the_backend_does_not_know_is_named_when_it_fails(solver):
-    with pytest.raises(hqp.SolverError) as info:
-        hqp.solve(two_levels(), solver=solver, no_such_setting=1.0, recover=False)
-    assert solver in str(info.value)
-    assert "no u is returned" in str(info.value)
-    # with recovery, another back-end answers and the solution says why
-    sol = hqp.solve(two_levels(), solver=solver, no_such_setting=1.0)
-    np.testing.assert_allclose(sol.u, [1.0, 0.0], atol=1e-7)
-    assert sol.recovered
-    assert "no_such_setting" in str(sol.recovered[0])
+def test_a_setting_the_backend_does_not_know_is_refused_before_any_solve(solver):
+    # before, it was a miss at every level that recovery answered with another back-end
+    with pytest.raises(hqp.InputError, match=r"solver settings \['no_such_setting'\]: back-end .* refused them"):
+        hqp.solve(two_levels(), solver=solver, no_such_setting=1.0)
 
 
-def test_a_setting_of_the_wrong_type_is_named_too():
-    with pytest.raises(hqp.SolverError, match="daqp: TypeError"):
-        hqp.solve(two_levels(), solver="daqp", iter_limit="many", recover=False)
+def test_a_setting_of_the_wrong_type_is_refused_too():
+    with pytest.raises(hqp.InputError, match=r"iter_limit.*daqp.*TypeError"):
+        hqp.solve(two_levels(), solver="daqp", iter_limit="many")
 
 
 def test_a_closed_form_method_takes_no_fallbacks():

@@ -250,7 +250,7 @@ def test_bad_irsim_missions_with_tasks_are_named(tmp_path):
     msg = problems(text.replace("  offset: 0.05", "  offset: 0.05\n  gain: 3.0"))
     assert "controller.gain: applies to the built-in hierarchy; with tasks only controller.offset does" in msg
     msg = problems(text.replace("world: irsim/platoon.yaml", "world: irsim/obstacles.yaml"))  # one robot
-    assert "tasks.square.offsets: expected 1 offsets, one per robot of the team, found 4" in msg
+    assert "tasks.square.robots: a formation needs 2 robots or more, found 1" in msg
     cut = text.index("supervisor:")
     assert "supervisor: missing key" in problems(text[:cut] + text[text.index("outputs:") :])
     msg = problems(text.replace("method: hqp", "method: nsb"))

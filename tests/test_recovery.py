@@ -268,17 +268,17 @@ def test_weighted_recovers_too_and_says_so():
 
 
 def test_daqp_hierarchical_falls_back_to_the_cascade_when_it_misses():
-    # a setting DAQP refuses makes its hierarchical call fail; the cascade answers (its levels
-    # by quadprog, DAQP being refused the same setting there)
-    sol = hqp.solve(two_levels(), solver="daqp_hierarchical", lb=[-5, -5], ub=[5, 5], iter_limit="many")
+    # one iteration is not enough for DAQP's hierarchical call (exit flag 3, its point (0, 0) far
+    # off); the cascade answers, each of its level QPs solved by DAQP within that one iteration
+    sol = hqp.solve(two_levels(), solver="daqp_hierarchical", lb=[-5, -5], ub=[5, 5], iter_limit=1)
     ref = hqp.solve(two_levels(), solver="quadprog", lb=[-5, -5], ub=[5, 5])
     np.testing.assert_allclose(sol.u, ref.u, atol=1e-9)
     assert sol.solver == "daqp_hierarchical"
     first = sol.recovered[0]
     assert first.level is None
-    assert first.failed[0].startswith("daqp_hierarchical: its settings were refused")
+    assert first.failed[0] == "daqp_hierarchical: exit flag 3"
     assert first.answered == "the cascade (daqp)"
-    assert sol.level_solvers == ("quadprog", "quadprog")
+    assert sol.level_solvers == ("daqp", "daqp")
 
 
 def test_daqp_hierarchical_warns_that_it_is_not_held_to_the_guarantee():

@@ -13,6 +13,8 @@ import importlib.util
 from functools import cache
 from typing import Any
 
+import numpy as np
+
 from ..errors import InputError, SolverNotFound
 from .base import QP, Backend, Preset, QPResult
 from .direct import DaqpBackend, OsqpBackend, ProxqpBackend, QuadprogBackend
@@ -105,7 +107,36 @@ def make_backend(solver: str | Backend, accuracy: str, settings: dict[str, Any])
     preset = preset_for(name, accuracy, path=path)
     merged = {**preset.settings, **settings}
     if path == "qpsolvers":
-        return QpsolversBackend(name, merged), preset
-    if path == "hierarchical":
-        return DaqpBackend(merged), preset
-    return _DIRECT[name][0](merged), preset
+        backend: Backend = QpsolversBackend(name, merged)
+    elif path == "hierarchical":
+        backend = DaqpBackend(merged)
+    else:
+        backend = _DIRECT[name][0](merged)
+    if settings:
+        _check_settings(backend, settings)
+    return backend, preset
+
+
+#: a one-variable QP a back-end must solve with the settings it was given (min x^2/2, x <= 1)
+_PROBE = QP(P=np.eye(1), q=np.zeros(1), G=np.ones((1, 1)), h=np.ones(1))
+
+
+def _check_settings(backend: Backend, settings: dict[str, Any]) -> None:
+    """The user's ``settings`` refused where the back-end refuses them (asked on a one-variable QP, once).
+
+    A back-end raises on a setting it does not know (DAQP a ``TypeError``, OSQP a
+    ``ValueError``, Clarabel through qpsolvers an ``AttributeError`` that qpsolvers reports
+    as a miss); left to the solve, that would be a miss the recovery answers with another
+    back-end. A back-end that ignores what it does not know (PIQP and HiGHS through
+    qpsolvers) cannot be asked: its settings pass as given.
+    """
+    try:
+        result = backend.solve(_PROBE)
+    except (TypeError, ValueError, AttributeError) as exc:
+        result = None
+        why = f"{type(exc).__name__}: {exc}"
+    else:
+        why = result.status
+    if result is None or not result.found:
+        raise InputError(f"solver settings {sorted(settings)}: back-end {backend.name!r} refused them ({why})")
+

@@ -102,7 +102,7 @@ def solve_daqp_hierarchy(
     except (TypeError, ValueError) as exc:  # a setting DAQP does not know or cannot take
         return HierarchyOutcome(None, f"its settings were refused ({exc})", time.perf_counter() - t0)
     dt = time.perf_counter() - t0
-    if flag <= 0:
+    if flag not in (1, 2):  # optimal, optimal with soft rows; 3 comes at its iteration limit, with any point
         return HierarchyOutcome(None, f"exit flag {flag}", dt)
     u = np.asarray(x)[:n]
     if not np.isfinite(u).all():

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .conditions import condition
+from .fields import same_names
 from .irsim_schema import IrsimMissionSpec
 from .names import near
 from .problems import MAX_PROBLEMS
@@ -37,7 +38,7 @@ class _Need:
 
 def cross_references(m: MissionSpec) -> Found:
     """Names that must exist elsewhere in the file, and combinations that cannot work."""
-    out = _states(m) + _transitions(m) + _coordination(m) + _robot(m) + team_references(m)
+    out = _states(m) + _transitions(m) + _obstacles(m) + _coordination(m) + _robot(m) + team_references(m)
     for tname, t in m.tasks.items():
         out += [(("tasks", tname, *loc), msg) for loc, msg in t.check(m)]
     return out
@@ -51,6 +52,15 @@ def _states(m: MissionSpec) -> Found:
     method = m.coordination.method
     for sname, state in m.supervisor.states.items():
         where = ("supervisor", "states", sname)
+        seen: dict[str, tuple[int, int]] = {}
+        for k, level in enumerate(state.stack):
+            for j, tname in enumerate(level):
+                need(
+                    tname not in seen,
+                    (*where, "stack", k, j),
+                    f"task {tname!r} is in this stack already, at {seen.get(tname)}",
+                )
+                seen.setdefault(tname, (k, j))
         for k, level in enumerate(state.stack):
             need(bool(level), (*where, "stack", k), "expected at least one task name")
             for j, tname in enumerate(level):
@@ -76,6 +86,15 @@ def _transitions(m: MissionSpec) -> Found:
         for path, ok, message in condition(tr.when).problems(m):
             need(ok, (*where, "when", *path), message)
     return need.found
+
+
+def _obstacles(m: MissionSpec) -> Found:
+    """Every obstacle a name of its own (a task names one)."""
+    names = [o.name for o in m.world.obstacles]
+    return [
+        (("world", "obstacles", i, "name"), f"duplicate obstacle name {names[i]!r}, first at world.obstacles[{j}]")
+        for i, j in same_names(names)
+    ]
 
 
 def _coordination(m: MissionSpec) -> Found:
@@ -127,13 +146,10 @@ def team_references(m: MissionSpec) -> Found:
         return out
     names = m.team.names()
     if m.team.robots is not None:
-        first: dict[str, int] = {}
-        for i, name in enumerate(names):
-            if name in first:
-                out.append(
-                    (("team", "robots", i, "name"), f"duplicate robot name {name!r}, first at robots[{first[name]}]")
-                )
-            first.setdefault(name, i)
+        out += [
+            (("team", "robots", i, "name"), f"duplicate robot name {names[i]!r}, first at robots[{j}]")
+            for i, j in same_names(names)
+        ]
     if m.world.ball is not None:
         out.append((("world", "ball"), "a team mission has no ball (the kick missions are single-robot)"))
     for tname, t in m.tasks.items():

@@ -17,7 +17,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from .fields import NonNegative, Positive, Spec
+from .fields import Name, NonNegative, Positive, Spec, Text
 from .schema import MAX_ROBOTS, MissionSpec, OutputSpec, TeamSpec
 
 
@@ -58,8 +58,8 @@ class IrsimCoordinationSpec(Spec):
 class IrsimMissionSpec(Spec):
     """A mission in an IR-SIM world."""
 
-    name: str = Field(description="the mission's name, used in outputs")
-    description: str = Field("", description="free text")
+    name: Name = Field(description="the mission's name, used in outputs")
+    description: Text = Field("", description="free text")
     simulation: IrsimSimulationSpec
     controller: IrsimControllerSpec = Field(
         default_factory=IrsimControllerSpec,

@@ -67,6 +67,9 @@ def _yaml(text: str, file: str) -> tuple[yaml.Node | None, Any]:
         raise MissionError(file, [Problem("", None, f"not valid YAML: {found(str(exc))}")]) from None
     except RecursionError:
         raise MissionError(file, [Problem("", None, "not valid YAML: nested too deeply")]) from None
+    except ValueError as exc:  # a constructor's own limit, e.g. an integer of more than 4300 digits
+        what = str(exc).split(";")[0][:150]
+        raise MissionError(file, [Problem("", None, f"not valid YAML data: {what}")]) from None
     return root, data
 
 

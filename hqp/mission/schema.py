@@ -24,7 +24,7 @@ from ..geometry import Circle, Geometry, edges
 from ..robots.models import ROBOT_MODELS
 from ..solver import METHODS
 from ..tasks.team import pattern
-from .fields import NonNegative, Positive, Real, Spec, Vec2
+from .fields import Name, Names, NonNegative, Positive, Real, Spec, Text, Vec2
 from .task_types import TASK_TYPES
 
 #: coordination methods: the engine's (hqp.solver.METHODS) and the paper's literal schemes
@@ -32,6 +32,8 @@ COORDINATION_METHODS = (*METHODS, "layered", "motor_schema")
 
 #: the longest run a mission file may ask for, in control steps
 MAX_STEPS = 1e6
+#: most vision frames in one control step (a shorter sensors.period is refused: the frames cost work)
+MAX_FRAMES_PER_STEP = 100
 
 
 # -- robot --------------------------------------------------------------------------------------
@@ -87,7 +89,7 @@ MAX_ROBOTS = 1000
 class MemberSpec(Spec):
     """One robot of a team, by name."""
 
-    name: str = Field(description="the name tasks and outputs use")
+    name: Name = Field(description="the name tasks and outputs use")
     pose: tuple[Real, Real, Real] = Field(description="initial pose (x [m], y [m], theta [rad])")
 
 
@@ -138,7 +140,7 @@ class TeamSpec(Spec):
 class ObstacleSpec(Spec):
     """An obstacle: a point (its tasks keep their distance from its centre), or a polygon or polyline (its edges)."""
 
-    name: str = Field(description="name the tasks refer to")
+    name: Name = Field(description="name the tasks refer to")
     center: Vec2 | None = Field(None, description="a point obstacle's position [m]")
     vertices: list[Vec2] | None = Field(
         None, description="or a polygon's vertices (3 or more), or a polyline's (closed: false; 2 vertices: a wall) [m]"
@@ -236,7 +238,7 @@ class CoordinationSpec(Spec):
 
     method: Literal[COORDINATION_METHODS] = "nsb"  # type: ignore[valid-type]
     solver: str | None = Field(None, description="QP back-end (qpsolvers name) for hqp and weighted")
-    alphas: dict[str, NonNegative] = Field(
+    alphas: Annotated[dict[Name, NonNegative], Names] = Field(
         default_factory=dict,
         description="the paper's alpha per task for motor_schema and weighted (default 1); weights, its old name, "
         "is read for one release (with a warning)",
@@ -297,7 +299,7 @@ class CoordinationSpec(Spec):
 class ReachedSpec(Spec):
     """The controlled point is within tolerance of a move_to_goal task's target."""
 
-    task: str
+    task: Name
     tolerance: Positive = Field(description="[m]")
 
 
@@ -333,15 +335,17 @@ class Condition(Spec):
 class StateSpec(Spec):
     """A supervisor state: its stack of task names per priority level, gains overriding the tasks'."""
 
-    stack: list[list[str]] = Field(description="task names per priority level, highest first")
-    gains: dict[str, Positive] = Field(default_factory=dict, description="per-state gains by task name")
+    stack: list[list[Name]] = Field(description="task names per priority level, highest first")
+    gains: Annotated[dict[Name, Positive], Names] = Field(
+        default_factory=dict, description="per-state gains by task name"
+    )
 
 
 class TransitionSpec(Spec):
     """Go from one state to another when the condition holds."""
 
-    from_: str = Field(alias="from")
-    to: str
+    from_: Name = Field(alias="from")
+    to: Name
     when: Condition
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
@@ -350,8 +354,8 @@ class TransitionSpec(Spec):
 class SupervisorSpec(Spec):
     """A finite-state machine over stacks."""
 
-    initial: str
-    states: dict[str, StateSpec]
+    initial: Name
+    states: Annotated[dict[Name, StateSpec], Names]
     transitions: list[TransitionSpec] = Field(default_factory=list)
 
 
@@ -388,6 +392,25 @@ class SimulationSpec(Spec):
     options: dict[str, object] = Field(
         default_factory=dict, description="the settings of the engine's world, as its Options model reads them"
     )
+
+    @model_validator(mode="after")
+    def _within_the_run(self) -> SimulationSpec:
+        """A vision period and a link delay the run can see: frames at most MAX_FRAMES_PER_STEP a step."""
+        period = self.sensors.period
+        if period is not None and period < self.dt / MAX_FRAMES_PER_STEP:
+            raise ValueError(
+                f"sensors.period: expected at least dt / {MAX_FRAMES_PER_STEP} = {self.dt / MAX_FRAMES_PER_STEP:g} s "
+                f"(at most {MAX_FRAMES_PER_STEP} vision frames a control step), found {period:g} s"
+            )
+        if period is not None and period > self.duration:
+            raise ValueError(f"sensors.period: expected at most the duration, {self.duration:g} s, found {period:g} s")
+        longest = self.link.delay + self.link.late_delay
+        if longest > self.duration:
+            raise ValueError(
+                f"link: a packet may take delay + late_delay = {longest:g} s, longer than the mission "
+                f"({self.duration:g} s): no command would arrive"
+            )
+        return self
 
     @model_validator(mode="after")
     def _world_options(self) -> SimulationSpec:
@@ -454,12 +477,14 @@ class OutputSpec(Spec):
 class MissionSpec(Spec):
     """A mission file."""
 
-    name: str = Field(description="the mission's name, used in outputs")
-    description: str = Field("", description="free text")
+    name: Name = Field(description="the mission's name, used in outputs")
+    description: Text = Field("", description="free text")
     robot: RobotSpec | None = Field(None, description="the robot (or: team)")
     team: TeamSpec | None = Field(None, description="a team of robots instead of one (see docs/teams.md)")
     world: WorldSpec = Field(default_factory=WorldSpec, description="obstacles, field, goal, ball")
-    tasks: dict[str, TaskSpec] = Field(description="the tasks by name; the supervisor's stacks refer to them")
+    tasks: Annotated[dict[Name, TaskSpec], Names] = Field(
+        description="the tasks by name; the supervisor's stacks refer to them"
+    )
     coordination: CoordinationSpec = Field(default_factory=CoordinationSpec, description="how tasks are composed")
     supervisor: SupervisorSpec = Field(description="the finite-state machine over stacks")
     simulation: SimulationSpec = Field(description="step, duration, seed, sensors, link")

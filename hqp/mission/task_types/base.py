@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from ..fields import Spec
+from ..fields import Name, Spec
 
 if TYPE_CHECKING:
     from ...tasks import Task
@@ -38,7 +38,7 @@ class TaskType(Spec):
     #: how many moving bodies close the distance it keeps (two robots of a pair close at twice the speed)
     closing_bodies: ClassVar[int] = 1
 
-    robots: list[str] | None = Field(
+    robots: list[Name] | None = Field(
         None, description="team missions: the robots it applies to, by name (default: the whole team)"
     )
 

@@ -16,7 +16,7 @@ from pydantic import Field
 
 from ...geometry import Circle, Geometry
 from ...tasks import Activation, Avoidance, Clearance
-from ..fields import Positive
+from ..fields import Name, Positive
 from ..names import near
 from .base import TaskType, register
 
@@ -24,7 +24,7 @@ from .base import TaskType, register
 class _ObstacleTask(TaskType):
     """What both obstacle task types share: the obstacle they name, its geometry, the ball that moves."""
 
-    obstacle: str = Field(description="an obstacle's name, or 'ball'")
+    obstacle: Name = Field(description="an obstacle's name, or 'ball'")
     safe_distance: Positive = Field(description="d [m], from the obstacle (a point's centre, a shape's edges)")
     gain: Positive = Field(description="lambda [1/s]")
 

@@ -90,9 +90,13 @@ class FormationSpec(TaskType):
         return self
 
     def check(self, mission):
-        if mission.team is None or self.offsets is None:
+        if mission.team is None:
             return []
         n = _team_size(mission, self.robots)
+        if n < 2:
+            return [(("robots",), f"a formation needs 2 robots or more, found {n}")]
+        if self.offsets is None:
+            return []
         if len(self.offsets) != n:
             whose = "robots" if self.robots is not None else "team"
             return [(("offsets",), f"expected {n} offsets, one per robot of the {whose}, found {len(self.offsets)}")]
@@ -141,15 +145,19 @@ class _PairSpec(TaskType):
     gain: Positive = Field(description="lambda [1/s]")
 
     def check(self, mission):
+        out = []
+        n = _team_size(mission, self.robots) if mission.team is not None else 0
+        if mission.team is not None and n < 2:
+            out.append((("robots",), f"a task between robots needs 2 robots or more, found {n}"))
         if self.detection_distance < self.safe_distance:
-            return [
+            out.append(
                 (
                     ("detection_distance",),
                     f"expected detection_distance >= safe_distance ({self.safe_distance}), found "
                     f"{self.detection_distance}",
                 )
-            ]
-        return []
+            )
+        return out
 
     def robot_distance(self):
         return float(self.safe_distance)
