@@ -6,17 +6,17 @@ naming the file, the key path and the line; never a traceback.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 
 import click
 
 from . import __version__, stopping
 from .bench.sets import SETS
-from .errors import HQPError
+from .errors import HQPError, InputError
 
 
 def _methods() -> list[str]:
@@ -28,7 +28,7 @@ def _methods() -> list[str]:
 METHODS = _methods()
 
 
-@contextmanager
+@contextlib.contextmanager
 def _bad_input_exits_2():
     try:
         yield
@@ -98,49 +98,80 @@ def main() -> None:
     """
 
 
-def _simulate(sim, path: str, quiet: bool, on_row=None):
+def _simulate(sim, path: str, quiet: bool, on_row=None, request: stopping.Deferred | None = None):
     """Run ``sim`` (progress bar on a terminal); returns ``(trace, stopped, exit code)``.
 
     A stop signal (Ctrl-C, SIGTERM, SIGHUP) and a step no back-end could solve (policy
     ``stop``) end the run, not the program: the trace up to the last complete step comes
-    back with why it stopped. The signal is taken between steps, after a step's row is in
-    the trace and in the file: one landing inside a step would leave the trace's lists,
-    or the file, a row apart (a second signal stops at once).
+    back with why it stopped. A signal stops the run at once, in the middle of a step's
+    computation too, except while a step's row goes into the trace and the file (the run's
+    guard): that it waits for, so that both end on a whole step (a second signal stops at
+    once). A file that cannot be written any more (a full disk) stops the run the same way.
     """
     from .sim import RunFailed
 
     stopped, code = None, 0
-    written = on_row
-
-    with stopping.deferred() as request:
-
-        def on_row(trace) -> None:
-            if written is not None:
-                written(trace)
-            request.check()
-
+    with contextlib.nullcontext(request) if request is not None else stopping.deferred() as request:
         try:
-            if quiet:
-                sim.run(on_row=on_row)
-            elif not sys.stderr.isatty():  # a log, not a terminal: a line every LOG_EVERY seconds of wall time
-                label = f"{Path(path).name} [{sim.method}]"
-                sim.run(progress=_log_progress(label, sim.m.simulation.duration), on_row=on_row)
-            else:
-                with click.progressbar(length=1000, label=f"{Path(path).name} [{sim.method}]", file=sys.stderr) as bar:
-                    done = [0]
-
-                    def tick(fraction: float) -> None:
-                        n = int(1000 * fraction)
-                        bar.update(n - done[0])
-                        done[0] = n
-
-                    sim.run(progress=tick, on_row=on_row)
+            sim.run(progress=_progress(sim, path, quiet), on_row=on_row, guard=request.critical)
         except KeyboardInterrupt as exc:
             stop = stopping.stopped_by(exc)
             stopped, code = stop.reason, stop.exit_code
         except RunFailed as exc:
             stopped, code = str(exc), 1
+        except OSError as exc:  # trajectory.csv could not be written on (a full disk, a device gone)
+            stopped, code = f"failed writing {getattr(exc, 'filename', None) or 'an output'}: {exc.strerror or exc}", 2
     return sim.trace, stopped, code
+
+
+def _progress(sim, path: str, quiet: bool):
+    """The run's progress callback: a line per :data:`LOG_EVERY` s (a log), or a bar (a terminal), or (quiet) none.
+
+    Whichever, a run whose pace says it will take longer than :data:`LONG_RUN` is told so once,
+    with the estimate, after its first :data:`PACE_AFTER` seconds.
+    """
+    label = f"{Path(path).name} [{sim.method}]"
+    show = (
+        None if quiet else (_log_progress(label, sim.m.simulation.duration) if not sys.stderr.isatty() else _bar(label))
+    )
+    start, told = time.monotonic(), [False]
+
+    def tick(fraction: float) -> None:
+        if show is not None:
+            show(fraction)
+        elapsed = time.monotonic() - start
+        if not told[0] and elapsed > PACE_AFTER and fraction > 0:
+            told[0] = True
+            total = elapsed / fraction
+            if total > LONG_RUN:
+                click.echo(
+                    f"note: {label}: at this pace the run takes about {total / 3600:.1f} h "
+                    "(a stop signal, Ctrl-C, ends it and keeps every step run)",
+                    err=True,
+                )
+
+    return tick
+
+
+#: a run expected to take longer than this [s] says so
+LONG_RUN = 3600.0
+#: after this much wall time [s] the pace is judged
+PACE_AFTER = 5.0
+
+
+def _bar(label: str):
+    """A progress bar on stderr, drawn as the run goes (a share of 1000)."""
+    done = [0]
+
+    def tick(fraction: float) -> None:
+        n = int(1000 * fraction)
+        if n > done[0]:
+            click.echo(f"\r{label} {n / 10:5.1f} %", err=True, nl=False)
+            done[0] = n
+        if n >= 1000:
+            click.echo("", err=True)
+
+    return tick
 
 
 def _write_outputs(stages, summary: dict, summary_path: Path, *, quiet: bool) -> tuple[list[str], int]:
@@ -260,26 +291,66 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     written, summary.json says why it stopped, and the exit status is 130 or 1.
     """
     from .mission import load_mission
-    from .sim import outputs_for, simulation_for
-    from .sim.files import write_summary
-    from .sim.summary import summarize
+    from .sim import simulation_for
+    from .sim.folder import held
 
     with _bad_input_exits_2():
         spec = load_mission(mission, sets)
         sim = simulation_for(spec, seed=seed, coordination=coordination, solver=solver)
     _warn(spec, mission)
     _refuse_unused_solver(solver, sim, coordination, mission)
-    drawn = outputs_for(spec)
     folder = _out_folder(out, mission)
-    folder.mkdir(parents=True, exist_ok=True)
-    writer = drawn.trajectory_writer(spec, folder / "trajectory.csv")
+    with _bad_input_exits_2(), held(folder) as cleared:
+        if cleared and not quiet:
+            click.echo(f"note: {folder}: the previous run's {', '.join(cleared)} replaced", err=True)
+        code = _run_into(folder, spec, sim, mission, quiet=quiet, sets=sets, animation=animation, logs=logs)
+    if code:
+        sys.exit(code)
+
+
+def _run_into(folder: Path, spec, sim, mission: str, *, quiet: bool, sets, animation, logs) -> int:
+    """The run, its trajectory streamed, its summary and figures written to ``folder``; the exit code."""
+    from .sim import outputs_for
+    from .sim.summary import summarize
+
+    drawn = outputs_for(spec)
     try:
-        trace, stopped, code = _simulate(sim, mission, quiet, on_row=writer)
-    finally:
+        writer = drawn.trajectory_writer(spec, folder / "trajectory.csv")
+    except OSError as exc:
+        raise InputError(f"--out {folder}: cannot write trajectory.csv ({exc.strerror or exc})") from None
+    # one stop request from the first step to the summary: a signal waits for a step's row, and for
+    # the file's last rows and the summary, so that both are whole and the summary says where it stopped
+    with stopping.deferred() as request:
+        try:
+            trace, stopped, code = _simulate(sim, mission, quiet, on_row=writer, request=request)
+        finally:
+            with request.critical():
+                stopped, code = _closed(writer, sim.trace, stopped, code)
+        summary = summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
+        summary["overrides"] = list(sets)  # what the run changed from the file
+        code = _summary_written(summary, folder, len(trace.t), request) or code
+    written = ["trajectory.csv"] + (["summary.json"] if code != 2 else [])
+    if code < 128 and code != 2:  # not stopped by a signal, the disk not full: the figures and logs
+        stages = _stages(spec, drawn, trace, sim, folder, animation=animation, logs=logs)
+        more, stop = _write_outputs(stages, summary, folder / "summary.json", quiet=quiet)
+        written += more
+        code = code or stop
+    click.echo(_report(summary))
+    click.echo(f"wrote {', '.join(written)} to {folder}")
+    return code
+
+
+def _closed(writer, trace, stopped: str | None, code: int) -> tuple[str | None, int]:
+    """``writer`` closed (its last whole steps written); a disk that refuses them stops the run (exit 2)."""
+    try:
         writer.close()
-    summary = summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
-    summary["overrides"] = list(sets)  # what the run changed from the file
-    write_summary(summary, folder / "summary.json")
+    except OSError as exc:
+        return stopped or f"failed writing trajectory.csv: {exc.strerror or exc}", code or 2
+    return stopped, code
+
+
+def _stages(spec, drawn, trace, sim, folder: Path, *, animation, logs) -> list:
+    """``(file name, make)`` of each figure and log the run writes after its summary."""
     stages = []
     if trace.t and spec.outputs.figures:
         stages.append(("figure.png", lambda: drawn.figure(spec, {sim.method: trace}, folder / "figure.png")))
@@ -288,12 +359,36 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     for kind, name in (("mcap", "run.mcap"), ("rerun", "run.rrd")):
         if kind in logs:
             stages.append((name, lambda kind=kind, name=name: _write_log(kind, spec, trace, folder / name)))
-    written, stop = _write_outputs(stages, summary, folder / "summary.json", quiet=quiet)
-    code = code or stop
-    click.echo(_report(summary))
-    click.echo(f"wrote {', '.join(['trajectory.csv', 'summary.json', *written])} to {folder}")
-    if code:
-        sys.exit(code)
+    return stages
+
+
+def _summary_written(summary: dict, folder: Path, steps: int, request: stopping.Deferred) -> int:
+    """``summary.json`` written whole (a stop signal waits for it, then is recorded in it); the exit code it adds.
+
+    A disk that refuses it (full, gone) is said with what was kept; exit 2.
+    """
+    from .sim.files import write_summary
+
+    path = folder / "summary.json"
+    try:
+        try:
+            with request.critical():
+                write_summary(summary, path)
+        except KeyboardInterrupt as exc:  # raised once the summary was whole: say so in it
+            stop = stopping.stopped_by(exc)
+            summary["stopped"] = summary["stopped"] or stop.reason
+            summary["interrupted_in"] = "summary.json"
+            with request.critical():
+                write_summary(summary, path)
+            return stop.exit_code
+    except OSError as exc:
+        click.echo(
+            f"error: --out {folder}: cannot write summary.json ({exc.strerror or exc}); kept: trajectory.csv, "
+            f"{steps} steps",
+            err=True,
+        )
+        return 2
+    return 0
 
 
 @main.command()
@@ -314,9 +409,8 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
 def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
     """Run MISSION under several coordination schemes; one figure with them side by side."""
     from .mission import load_mission
-    from .sim import outputs_for, simulation_for
-    from .sim.files import strict_json, write_atomically
-    from .sim.summary import summarize
+    from .sim import simulation_for
+    from .sim.folder import held
 
     methods = [m.strip() for m in coordination.split(",") if m.strip()]
     unknown = [m for m in methods if m not in METHODS]
@@ -333,6 +427,19 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
             _no_qp(solver, ", ".join(methods), "--coordination")
         if len(using) < len(methods):
             click.echo(f"note: --solver {solver} applies to {', '.join(using)}; the others are closed forms", err=True)
+    folder = _out_folder(out, mission)
+    with _bad_input_exits_2(), held(folder):
+        code = _compare_into(folder, spec, sims, mission, quiet=quiet)
+    if code:
+        sys.exit(code)
+
+
+def _compare_into(folder: Path, spec, sims: dict, mission: str, *, quiet: bool) -> int:
+    """Every method's run, compare.json and compare.png in ``folder``; the exit code."""
+    from .sim import outputs_for
+    from .sim.files import strict_json, write_atomically
+    from .sim.summary import summarize
+
     runs, code = {}, 0
     for m, sim in sims.items():
         trace, stopped, c = _simulate(sim, mission, quiet)
@@ -340,8 +447,6 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
         code = code or c
         if c > 128:
             break  # a stop signal stops the whole comparison
-    folder = _out_folder(out, mission)
-    folder.mkdir(parents=True, exist_ok=True)
     summaries = {
         m: summarize(spec, tr, sim.method, sim.solver_name, sim.seed, stopped=stopped)
         for m, (sim, tr, stopped) in runs.items()
@@ -364,8 +469,7 @@ def compare(mission, coordination, out, seed, solver, sets, quiet) -> None:
                 write_atomically(folder / "compare.json", strict_json(summaries))
                 code = code or stop.exit_code
     click.echo(f"wrote {', '.join(written)} to {folder}")
-    if code:
-        sys.exit(code)
+    return code
 
 
 @main.command()
@@ -390,26 +494,58 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
     the same file, overrides, method and back-end: sweep.json records them). Ctrl-C
     stops the sweep: the runs that ended are written, the exit status is 130.
     """
+    from .sim import sweep as sweeps
+    from .sim.folder import held
+
+    with _bad_input_exits_2():
+        grid, spec, probe, jobs = _sweep_plan(mission, seeds, grids, sets, coordination, solver)
+    _refuse_unused_solver(solver, probe, coordination, mission)
+    workers = _workers(workers)
+    folder = _out_folder(out, mission)
+    table, grid_keys = folder / "sweep.csv", [k for k, _ in grid]
+    with _bad_input_exits_2(), held(folder, clear=("report.md", "sweep.png")):
+        settings = sweeps.settings_of(
+            mission, sets, coordination, solver, grid_keys=grid_keys, reads=sweeps.files_read(spec)
+        )
+        todo, writer = sweeps.resume(table, jobs, grid_keys, settings)
+        code = _sweep_runs(mission, table, jobs, todo, writer, workers=workers, dask_address=dask_address, quiet=quiet)
+        _sweep_report(mission, folder, table, jobs, grid_keys, probe, code)
+
+
+def _sweep_plan(mission: str, seeds: str, grids, sets, coordination, solver):
+    """The grid (every value checked against the schema), the mission, a probe run and the jobs of every seed."""
     from .mission import load_mission
     from .sim import simulation_for
     from .sim import sweep as sweeps
 
-    with _bad_input_exits_2():
-        seed_list = sweeps.parse_seeds(seeds)
-        grid = [sweeps.parse_grid(g) for g in grids]
-        for key, values in grid:  # every value checked against the schema before anything runs
-            for value in values:
-                load_mission(mission, [*sets, f"{key}={value}"])
-        spec = load_mission(mission, sets)
-        probe = simulation_for(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
-        jobs = sweeps.jobs_of(mission, seed_list, grid, overrides=sets, coordination=coordination, solver=solver)
-    _refuse_unused_solver(solver, probe, coordination, mission)
-    folder = _out_folder(out, mission)
-    folder.mkdir(parents=True, exist_ok=True)
-    table, grid_keys = folder / "sweep.csv", [k for k, _ in grid]
-    with _bad_input_exits_2():
-        settings = sweeps.settings_of(mission, sets, coordination, solver)
-        todo, writer = sweeps.resume(table, jobs, grid_keys, settings)
+    seed_list = sweeps.parse_seeds(seeds)
+    grid = [sweeps.parse_grid(g) for g in grids]
+    for key, values in grid:
+        if key == "simulation.seed":
+            raise InputError("--grid simulation.seed: the seeds are --seeds' (the grid would be overridden)")
+        for value in values:  # every value checked against the schema before anything runs
+            load_mission(mission, [*sets, f"{key}={value}"])
+    spec = load_mission(mission, sets)
+    probe = simulation_for(spec, coordination=coordination, solver=solver)  # the method and back-end, checked
+    jobs = sweeps.jobs_of(mission, seed_list, grid, overrides=sets, coordination=coordination, solver=solver)
+    return grid, spec, probe, jobs
+
+
+def _workers(asked: int) -> int:
+    """``--workers``, at most one per core: more would only share the cores and multiply the memory."""
+    import os
+
+    cores = os.cpu_count() or 1
+    if asked > cores:
+        click.echo(f"note: --workers {asked}: this machine has {cores} cores; {cores} workers run", err=True)
+        return cores
+    return asked
+
+
+def _sweep_runs(mission: str, table: Path, jobs, todo, writer, *, workers: int, dask_address, quiet: bool) -> int:
+    """The runs not yet in ``table``, each row appended as it ends; the exit code (a stop signal's, else 0)."""
+    from .sim import sweep as sweeps
+
     if len(todo) < len(jobs):
         click.echo(f"resuming: {len(jobs) - len(todo)} of {len(jobs)} runs already in {table}", err=True)
     code, last = 0, time.monotonic()
@@ -424,6 +560,13 @@ def sweep(mission, seeds, grids, out, coordination, solver, sets, workers, dask_
         code = stopping.stopped_by(exc).exit_code  # the runs that ended are in sweep.csv
     finally:
         writer.close()
+    return code
+
+
+def _sweep_report(mission: str, folder: Path, table: Path, jobs, grid_keys, probe, code: int) -> None:
+    """report.md (and, for one grid key, sweep.png) of the rows that are this sweep's runs."""
+    from .sim import sweep as sweeps
+
     rows = sweeps.finished_rows(table, jobs, grid_keys)
     (folder / "report.md").write_text(sweeps.report(rows, grid_keys, Path(mission).name), encoding="utf-8")
     written = ["sweep.csv", "report.md"]

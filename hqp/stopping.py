@@ -1,8 +1,9 @@
 """Stopping a command by a signal: Ctrl-C (SIGINT), SIGTERM and SIGHUP end it the same way, at any moment.
 
-A run takes a stop request between two control steps, so that its trace and its file end
-on a whole step (:func:`deferred`); anywhere else (loading, figures, the GIF, logs) the
-request interrupts at once (:func:`immediate`). Either way the command says where it
+A stop interrupts at once (:func:`immediate`), in a step's computation too, except inside
+a critical section — a step's row going into the trace and its file, a summary being
+written (:meth:`Deferred.critical`) — which it waits for, so that the trace and the file
+end on a whole step; a second signal stops at once. Either way the command says where it
 stopped and exits with ``128 + signal number`` (130 for Ctrl-C), the shells' convention.
 """
 
@@ -65,15 +66,27 @@ def immediate() -> Iterator[None]:
 
 
 class Deferred:
-    """A stop signal recorded, to be taken where the code checks (:meth:`check`); a second one stops at once."""
+    """Stop signals: at once outside :meth:`critical` sections, at their end inside; a second one stops at once."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.depth = 0
 
     def __call__(self, signum: int, frame: object) -> None:
-        if self.signum is not None:  # asked twice before the code checked: stop now
+        if self.depth == 0 or self.signum is not None:  # outside a critical section, or asked twice: stop now
             raise Stopped(signum)
         self.signum = signum
+
+    @contextmanager
+    def critical(self) -> Iterator[None]:
+        """A section a stop signal waits for (the request is raised when the outermost one ends)."""
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1
+        if self.depth == 0:
+            self.check()
 
     def check(self) -> None:
         """Raise :class:`Stopped` if a stop signal arrived since the last check."""
@@ -84,7 +97,7 @@ class Deferred:
 
 @contextmanager
 def deferred() -> Iterator[Deferred]:
-    """Inside, a stop signal is recorded; the code raises it at a safe point with ``.check()``."""
+    """Inside, a stop signal raises at once except in the request's :meth:`Deferred.critical` sections."""
     request = Deferred()
     with _handlers(request):
         yield request

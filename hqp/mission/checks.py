@@ -52,6 +52,7 @@ def _states(m: MissionSpec) -> Found:
     method = m.coordination.method
     for sname, state in m.supervisor.states.items():
         where = ("supervisor", "states", sname)
+        need(bool(state.stack), (*where, "stack"), "expected at least one level (a list of task names)")
         seen: dict[str, tuple[int, int]] = {}
         for k, level in enumerate(state.stack):
             for j, tname in enumerate(level):

@@ -1,9 +1,18 @@
-"""An IR-SIM mission file (``simulation.engine: irsim``): its world found and read, or its tasks made a team mission.
+"""An IR-SIM mission file (``simulation.engine: irsim``): its world found, checked and read; its tasks a team mission.
 
-The world's path is relative to the mission file and must exist. A file with ``tasks``
-and a ``supervisor`` becomes an :class:`~hqp.mission.irsim_schema.IrsimTeamMissionSpec`:
-the team and obstacles are read from the world (by IR-SIM, :func:`hqp.integrations.irsim.read_world`),
-so that a task naming a robot or an obstacle the world lacks is named.
+The world is checked as a mission file is, before IR-SIM reads it: a relative path must
+stay inside the mission file's folder (an absolute one is the user's own choice); the
+file at most 1 MB of safe YAML, with IR-SIM's sections only; at most
+:data:`~hqp.mission.schema.MAX_ROBOTS` robots and :data:`MAX_OBSTACLES` obstacles; a
+step time > 0 of which the duration is a whole number of steps. IR-SIM then reads it
+(:func:`hqp.integrations.irsim.read_world`); whatever IR-SIM raises is said as a problem
+of ``simulation.world``, never a traceback. The world must have a robot, and a robot with
+a ``lidar2d`` where the controller senses by LiDAR. ``hqp validate`` runs every one of
+these checks, so it says what ``hqp run`` would.
+
+A file with ``tasks`` and a ``supervisor`` becomes an
+:class:`~hqp.mission.irsim_schema.IrsimTeamMissionSpec`: the team and obstacles are
+read from the world, so that a task naming a robot or an obstacle the world lacks is named.
 """
 
 from __future__ import annotations
@@ -19,21 +28,101 @@ TEAM_SECTIONS = ("tasks", "supervisor", "coordination")
 WORLD = ("simulation", "world")
 
 
+#: most obstacles an IR-SIM world may have (its shipped examples have a few dozen)
+MAX_OBSTACLES = 2000
+#: IR-SIM's top-level sections (its env_config)
+SECTIONS = ("world", "gui", "robot", "obstacle", "custom")
+
+
 def irsim_mission(data: dict, where: Where) -> IrsimMissionSpec | IrsimTeamMissionSpec:
     """The IR-SIM mission of the file's ``data``: the built-in hierarchy's, or (with tasks) a team mission."""
     if "tasks" in data or "supervisor" in data:
         return _with_tasks(data, where)
-    return _world_found(where.validated(IrsimMissionSpec, data), where)
+    mission = _world_found(where.validated(IrsimMissionSpec, data), where)
+    robots, _, _ = _contents(mission, where)
+    if not robots:
+        raise where.error([(WORLD, "the world has no robot to drive")])
+    if mission.controller.sensing == "lidar" and not any(r["lidar"] for r in robots):
+        raise where.error([(("controller", "sensing"), "lidar: no robot of the world carries a lidar2d sensor")])
+    return mission
 
 
 def _world_found(mission: IrsimMissionSpec, where: Where) -> IrsimMissionSpec:
     """The mission with its world's path made absolute (relative to the mission file); the file must exist."""
-    world = Path(mission.simulation.world)
-    if not world.is_absolute():
-        world = (Path(where.file).parent if where.file not in ("<mission>", "--set") else Path.cwd()) / world
+    given = Path(mission.simulation.world)
+    base = Path(where.file).parent if where.file not in ("<mission>", "--set") else Path.cwd()
+    world = given if given.is_absolute() else base / given
+    if not given.is_absolute() and not world.resolve().is_relative_to(base.resolve()):
+        raise where.error([(WORLD, f"{given}: a relative world path must stay inside the mission's folder, {base}")])
     if not world.is_file():
-        raise MissionError(where.file, [where.problem(WORLD, f"no IR-SIM world file at {world}")])
+        raise where.error([(WORLD, f"no IR-SIM world file at {world}")])
     return mission.model_copy(update={"simulation": mission.simulation.model_copy(update={"world": str(world)})})
+
+
+def _world_file_checked(mission: IrsimMissionSpec, where: Where) -> None:
+    """The world file as data (module docstring), before IR-SIM reads it."""
+    from .safe_yaml import read_text, read_yaml
+
+    path = Path(mission.simulation.world)
+    try:
+        _, data = read_yaml(read_text(path), str(path))
+    except MissionError as exc:
+        raise where.error([(WORLD, f"{path}: {p.message}") for p in exc.problems]) from None
+    if isinstance(data, dict) and isinstance(data.get("irsim"), dict):
+        data = data["irsim"]  # IR-SIM's blocks may sit under 'irsim' in a file shared with another simulator
+    if not isinstance(data, dict):
+        raise where.error([(WORLD, f"{path}: not an IR-SIM world (expected a mapping of {', '.join(SECTIONS)})")])
+    unknown = [key for key in data if key not in SECTIONS]
+    if unknown:
+        raise where.error(
+            [(WORLD, f"{path}: not an IR-SIM world: sections {unknown} (IR-SIM's: {', '.join(SECTIONS)})")]
+        )
+    problems = _counts(data, path) + _step(data, path, mission.simulation.duration)
+    if problems:
+        raise where.error([(WORLD, message) for message in problems])
+
+
+def _counts(data: dict, path: Path) -> list[str]:
+    from .schema import MAX_ROBOTS
+
+    out = []
+    for section, most in (("robot", MAX_ROBOTS), ("obstacle", MAX_OBSTACLES)):
+        groups = data.get(section) or []
+        groups = [groups] if isinstance(groups, dict) else groups
+        if not isinstance(groups, list) or not all(isinstance(g, dict) for g in groups):
+            out.append(f"{path}: {section}: expected a list of {section} groups")
+            continue
+        count = 0
+        for g in groups:
+            number = g.get("number", 1)
+            if isinstance(number, bool) or not isinstance(number, int) or number < 0:
+                out.append(f"{path}: {section}: number: expected a whole number >= 0, found {number!r}")
+                number = 0
+            count += number
+        if count > most:
+            out.append(f"{path}: {count} {section}s, more than the {most} a world may have here")
+    return out
+
+
+def _step(data: dict, path: Path, duration: float) -> list[str]:
+    import math
+
+    from .schema import MAX_STEPS
+
+    world = data.get("world") or {}
+    step = world.get("step_time", 0.1) if isinstance(world, dict) else 0.1
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not math.isfinite(step) or step <= 0:
+        return [f"{path}: world.step_time: expected a number > 0 [s], found {step!r}"]
+    steps = duration / step
+    if steps > MAX_STEPS:
+        return [f"{path}: {steps:.3g} steps of {step} s in {duration} s, more than {MAX_STEPS:.0e}"]
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        lower, upper = math.floor(steps) * step, math.ceil(steps) * step
+        return [
+            f"simulation.duration: {duration} s is not a whole number of the world's {step} s steps; "
+            f"use {lower:.6g} or {upper:.6g}"
+        ]
+    return []
 
 
 def _with_tasks(data: dict, where: Where) -> IrsimTeamMissionSpec:
@@ -128,5 +217,9 @@ def _contents(mission: IrsimMissionSpec, where: Where) -> tuple[list[dict], list
     except ModuleNotFoundError:
         why = "an IR-SIM mission needs the 'irsim' extra: pip install 'hqp-control[irsim]'"
         raise MissionError(where.file, [where.problem(("simulation", "engine"), why)]) from None
+    _world_file_checked(mission, where)
     sim = mission.simulation  # the run's seed: the same robots where the world draws them at random
-    return read_world(sim.world, sim.seed)
+    try:
+        return read_world(sim.world, sim.seed)
+    except Exception as exc:  # IR-SIM's own errors, whatever they are: the world file's problem
+        raise where.error([(WORLD, f"IR-SIM could not read {sim.world}: {type(exc).__name__}: {exc}")]) from None

@@ -13,6 +13,7 @@ a :class:`hqp.worlds.Sensed` and sends its commands.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
+from ..errors import InputError, SolverError
 from ..mission.robots import assemble
 from ..mission.task_types import member_indices
 from ..solution import Recovery
@@ -72,6 +73,23 @@ class Control(ABC):
         return {}
 
 
+def finite_commands(commands: list[Array], names: list[str]) -> list[Array]:
+    """``commands`` when every one is finite; else a :class:`~hqp.SolverError` (the step fails, by its policy).
+
+    A NaN sent to a robot is full speed to some drivers: it never leaves the controller.
+    """
+    for name, command in zip(names, commands):
+        if not math.isfinite(sum(np.asarray(command, dtype=np.float64).tolist())):
+            raise SolverError(
+                f"robot {name!r}: its command {np.asarray(command).tolist()} is not finite; none is sent",
+                level=None,
+                level_name=None,
+                solver="control point",
+                status="not finite",
+            )
+    return commands
+
+
 def run_settings(
     mission: Any, seed: int | None, coordination: str | None, solver: str | None
 ) -> tuple[str, str | None, int]:
@@ -119,6 +137,7 @@ class MissionControl(Control):
         self._sizes = [b[0].size for b in bounds]
         self._splits = np.cumsum(self._sizes)[:-1]
         self.team = mission.team is not None
+        self.names = [name for name, _ in members]
         stacks, self._moving = self._stacks()
         c = mission.coordination
         self.coordinator = Coordinator(
@@ -186,7 +205,13 @@ class MissionControl(Control):
                 u = scale * u
         parts = [u] if not self.team else np.split(u, self._splits)
         commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.control_points, sensed.poses, parts)]
-        return Step(commands, ">".join(decision.active), decision.recovered, decision.unsettled, scale)
+        return Step(
+            finite_commands(commands, self.names),
+            ">".join(decision.active),
+            decision.recovered,
+            decision.unsettled,
+            scale,
+        )
 
     def zeros(self) -> list[Array]:
         return [np.zeros(size) for size in self._sizes]
@@ -209,11 +234,12 @@ class BuiltinIrsimControl(Control):
         options = self.mission.controller.model_dump()  # its keys are the controller's arguments
         env = world.env  # type: ignore[attr-defined]
         self.controller = IrsimController.from_env(env, **options, method=self.method, solver=self.solver)
+        self.names = list(world.names)
         self._count = len(world.names)
 
     def step(self, sensed: Sensed, truth: Any) -> Step:
         controller = self.controller
-        commands = controller.commands(sensed.poses, sensed.goals, sensed.scans)
+        commands = finite_commands(controller.commands(sensed.poses, sensed.goals, sensed.scans), self.names)
         top = controller.controller.active[0] if controller.controller.active else []
         solution = controller.solution
         return Step(commands, ">".join(top), solution.recovered, solution.activation_unsettled)

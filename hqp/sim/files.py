@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -12,32 +13,60 @@ from pathlib import Path
 
 
 class StreamingCsv:
-    """A CSV file written row by row as a run goes, flushed at least every ``flush_every`` s of wall time.
+    """A CSV file written as a run goes, whole steps at a time, at least every ``flush_every`` s of wall time.
 
     UTF-8, through the csv module: a field with a comma, a quote or a line break (a task
-    or a state named so) is quoted, so every row has the header's fields. A run that is
-    stopped or killed leaves every row written until then; subclasses write their rows
-    (:meth:`_row`) in ``__call__(trace)``, then call :meth:`_written_up_to`.
+    or a state named so) is quoted, so that every row has the header's fields. The rows
+    gather in memory and go to the file in one system call per flush, after a step's last
+    row: a run stopped, or killed (``kill -9``), leaves a file of whole steps. A write
+    that fails part way (a full disk) is cut back to the last whole step, and the error
+    raised. Subclasses write their rows (:meth:`_row`) in ``__call__(trace)``, then call
+    :meth:`_written_up_to`.
     """
 
     def __init__(self, path: Path, header: Sequence[str], *, flush_every: float = 1.0) -> None:
-        self._file = path.open("w", encoding="utf-8", newline="")
-        self._csv = csv.writer(self._file, lineterminator="\n")
+        self.path = path
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._kept = 0  # bytes in the file, every one of them whole steps
+        self._buffer = io.StringIO()
+        self._csv = csv.writer(self._buffer, lineterminator="\n")
         self._row = self._csv.writerow
         self._written = 0
         self._flush_every = flush_every
         self._last_flush = time.monotonic()
         self._row(header)
+        self.flush()
 
     def _written_up_to(self, rows: int) -> None:
         self._written = rows
         now = time.monotonic()
         if now - self._last_flush >= self._flush_every:
-            self._file.flush()
+            self.flush()
             self._last_flush = now
 
+    def flush(self) -> None:
+        """The rows gathered so far to the file (whole steps); on a failed write the file is cut back to them."""
+        data = self._buffer.getvalue().encode("utf-8")
+        self._buffer.seek(0)
+        self._buffer.truncate()
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[os.write(self._fd, view) :]
+        except OSError as exc:
+            os.ftruncate(self._fd, self._kept)  # the file ends on the last whole step it had
+            exc.filename = exc.filename or str(self.path)
+            raise
+        self._kept += len(data)
+
     def close(self) -> None:
-        self._file.close()
+        if self._fd < 0:
+            return
+        try:
+            self.flush()
+        finally:
+            os.close(self._fd)
+            self._fd = -1
 
 
 def write_summary(summary: dict, path: Path) -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any
 
 from ..errors import HQPError
@@ -78,22 +79,26 @@ class Simulation:
         self,
         progress: Callable[[float], None] | None = None,
         on_row: Callable[[Trace], None] | None = None,
+        guard: Callable[[], AbstractContextManager] | None = None,
     ) -> Trace:
         """Simulate the mission; ``self.trace`` holds every complete step, also after an exception.
 
         ``on_row(trace)`` is called after each step's row is appended (to stream it),
-        ``progress`` with the share of the mission done.
+        ``progress`` with the share of the mission done. ``guard()`` makes the context a
+        step's row is appended and handed on in (a stop signal waits for it:
+        :meth:`hqp.stopping.Deferred.critical`), so that the trace and what ``on_row``
+        wrote end on a whole step whenever the run is stopped.
         """
         world = world_for(self.m, self.seed)
         try:
             self.control.attach(world)
             self.trace = Trace(names=list(world.names), radii=list(world.radii), judged=world.judges)
-            self._loop(world, progress, on_row)
+            self._loop(world, progress, on_row, guard or nullcontext)
         finally:
             world.close()
         return self.trace
 
-    def _loop(self, world: World, progress: Callable | None, on_row: Callable | None) -> None:
+    def _loop(self, world: World, progress: Callable | None, on_row: Callable | None, guard: Callable) -> None:
         control, trace = self.control, self.trace
         policy = getattr(self.m.coordination, "on_solver_failure", "stop")
         duration = world.steps * world.dt
@@ -122,11 +127,13 @@ class Simulation:
                 if control.finished(len(trace.arrived), len(trace.names)):
                     commands, last = control.zeros(), True
                 world.send(t, commands, last=last)
-                trace.append(world.row(t), control.state, active, step_time)
-                trace.goals.append(control.goals(sensed))
-                trace.kicks = world.kicks()
-                if on_row is not None:
-                    on_row(trace)
+                row, goals = world.row(t), control.goals(sensed)
+                with guard():  # the row whole, in the trace and in what on_row writes
+                    trace.append(row, control.state, active, step_time)
+                    trace.goals.append(goals)
+                    trace.kicks = world.kicks()
+                    if on_row is not None:
+                        on_row(trace)
                 if progress is not None:
                     progress(t / duration)
                 if last:

@@ -23,7 +23,9 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import re
+import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -130,19 +132,35 @@ def key_of(row: dict[str, object], grid_keys: Sequence[str]) -> tuple[str, ...]:
 
 
 def run_one(job: Job) -> dict[str, object]:
-    """One run's row."""
+    """One run's row; a run that cannot even start (its grid value's mission fails) is a row that says why."""
     from ..mission import load_mission
 
     path, overrides, seed, coordination, solver, values = job
-    mission = load_mission(path, overrides)
-    sim = simulation_for(mission, seed=seed, coordination=coordination, solver=solver)
-    stopped = None
     try:
-        sim.run()
-    except RunFailed as exc:
-        stopped = str(exc)
-    summary = summarize(mission, sim.trace, sim.method, sim.solver_name, seed, stopped=stopped)
+        mission = load_mission(path, overrides)
+        sim = simulation_for(mission, seed=seed, coordination=coordination, solver=solver)
+        stopped = None
+        try:
+            sim.run()
+        except RunFailed as exc:
+            stopped = str(exc)
+        summary = summarize(mission, sim.trace, sim.method, sim.solver_name, seed, stopped=stopped)
+    except Exception as exc:  # the sweep goes on, and the report counts it failed
+        summary = {"stopped": f"failed: {type(exc).__name__}: {exc}", "result": {}, "timing": {"mean_step_time": ""}}
     return row_of(seed, summary, dict(values))
+
+
+def _end_with_parent(parent: int) -> None:
+    """A pool worker's start: it ends itself once its parent is gone (a killed sweep leaves none running)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="hqp-parent-watch").start()
 
 
 def run(jobs: Sequence[Job], *, workers: int = 1, dask: Any = None) -> Iterator[dict[str, object]]:
@@ -165,7 +183,7 @@ def run(jobs: Sequence[Job], *, workers: int = 1, dask: Any = None) -> Iterator[
     elif workers <= 1:
         yield from map(run_one, jobs)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_end_with_parent, initargs=(os.getpid(),)) as pool:
             futures = [pool.submit(run_one, job) for job in jobs]
             try:
                 for fut in as_completed(futures):
@@ -190,45 +208,94 @@ def read_rows(path: Path) -> tuple[list[str], list[dict[str, str]]]:
 
 
 class CsvAppender:
-    """``sweep.csv`` written as runs end: the header once, a whole line per row, flushed."""
+    """``sweep.csv`` written as runs end: the header once, a whole line per row, flushed.
+
+    A row of a run that failed before it ran has no result columns: its missing fields are
+    written empty (and if it comes first, it waits for a run's row to give the columns).
+    """
 
     def __init__(self, path: Path, columns: list[str] | None) -> None:
         self.path, self.columns = path, columns
         self._file = None
         self._writer: csv.DictWriter | None = None
+        self._waiting: list[dict[str, object]] = []
 
     def write(self, row: dict[str, object]) -> None:
+        if self._writer is None and self.columns is None and _failed(row):
+            self._waiting.append(row)  # no columns yet: a run's row gives them
+            return
         if self._writer is None:
-            if self.columns is None:  # a new file
-                self.columns = list(row)
-                self._file = self.path.open("w", newline="", encoding="utf-8")
-                self._writer = csv.DictWriter(self._file, fieldnames=self.columns, lineterminator="\n")
-                self._writer.writeheader()
-            else:
-                if set(row) != set(self.columns):
-                    raise InputError(
-                        f"{self.path}: its columns are another sweep's ({', '.join(self.columns)}); use another --out"
-                    )
-                self._file = self.path.open("a", newline="", encoding="utf-8")
-                self._writer = csv.DictWriter(self._file, fieldnames=self.columns, lineterminator="\n")
+            self._open(list(row))
+        missing = set(row) - set(self.columns)
+        if missing:
+            raise InputError(
+                f"{self.path}: its columns are another sweep's ({', '.join(self.columns)}); use another --out"
+            )
+        for waiting in self._waiting:
+            self._writer.writerow(waiting)
+        self._waiting = []
         self._writer.writerow(row)
         self._file.flush()
 
+    def _open(self, columns: list[str]) -> None:
+        if self.columns is None:  # a new file
+            self.columns = columns
+            self._file = self.path.open("w", newline="", encoding="utf-8")
+            self._writer = csv.DictWriter(self._file, fieldnames=self.columns, lineterminator="\n", restval="")
+            self._writer.writeheader()
+        else:
+            self._file = self.path.open("a", newline="", encoding="utf-8")
+            self._writer = csv.DictWriter(self._file, fieldnames=self.columns, lineterminator="\n", restval="")
+
     def close(self) -> None:
+        if self._waiting:  # only failed runs: their own columns
+            self._open(list(dict.fromkeys(k for row in self._waiting for k in row)))
+            self._writer.writerows(self._waiting)
+            self._waiting = []
         if self._file is not None:
             self._file.close()
 
 
-def settings_of(mission: str | Path, overrides: Sequence[str], coordination: str | None, solver: str | None) -> dict:
-    """What, besides the seeds and the grid values, makes a run: recorded beside ``sweep.csv``."""
-    text = Path(mission).read_text(encoding="utf-8")
+def _failed(row: dict[str, object]) -> bool:
+    return str(row.get("stopped", "")).startswith("failed: ")
+
+
+def settings_of(
+    mission: str | Path,
+    overrides: Sequence[str],
+    coordination: str | None,
+    solver: str | None,
+    *,
+    grid_keys: Sequence[str] = (),
+    reads: Sequence[str | Path] = (),
+) -> dict:
+    """Everything that makes the sweep's runs: recorded beside ``sweep.csv`` (``sweep.json``), compared on resume.
+
+    The mission file's bytes and those of every other file it reads (``reads``: an IR-SIM
+    world), the overrides, the method, the back-end and the keys the grid sweeps. A run is
+    its seed and grid values (the rows' key): a resume may add seeds and values, and runs
+    only those not yet in ``sweep.csv``.
+    """
     return {
         "mission": Path(mission).name,
-        "mission_sha256": hashlib.sha256(text.encode()).hexdigest(),
+        "mission_sha256": _sha256(mission),
+        "reads_sha256": {Path(p).name: _sha256(p) for p in reads},
         "overrides": list(overrides),
         "coordination": coordination,
         "solver": solver,
+        "grid_keys": list(grid_keys),
     }
+
+
+def _sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def files_read(mission: Any) -> list[str]:
+    """The files a loaded mission reads besides itself: an IR-SIM world."""
+    own = getattr(mission, "irsim", None) or mission
+    world = getattr(own.simulation, "world", None)
+    return [world] if isinstance(world, str) else []
 
 
 def resume(
@@ -268,10 +335,15 @@ def resume(
 
 
 def finished_rows(path: Path, jobs: Sequence[Job], grid_keys: Sequence[str]) -> list[dict[str, str]]:
-    """The rows of ``path`` in the order of ``jobs`` (however the runs finished)."""
+    """The rows of ``path`` that are runs of ``jobs``, one per run, in the order of ``jobs``."""
     order = {(str(job[2]), *(v for _, v in job[5])): n for n, job in enumerate(jobs)}
     _, rows = read_rows(path)
-    return sorted(rows, key=lambda r: order.get(key_of(r, grid_keys), len(order)))
+    mine: dict[tuple[str, ...], dict[str, str]] = {}
+    for row in rows:
+        key = key_of(row, grid_keys)
+        if key in order:
+            mine.setdefault(key, row)
+    return sorted(mine.values(), key=lambda r: order[key_of(r, grid_keys)])
 
 
 def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
