@@ -177,17 +177,24 @@ def _bar(label: str):
 def _write_outputs(stages, summary: dict, summary_path: Path, *, quiet: bool) -> tuple[list[str], int]:
     """Each ``(file name, make)`` of ``stages`` in turn; a stop signal ends them and is written in the summary.
 
-    Returns the files written and the exit code of a stop (0 if none).
+    Returns the files written and the exit code of a stop (0 if none). A file the disk
+    refuses (full, gone) is said, the next ones are still tried, and the exit code is 2.
     """
     from .sim.files import write_summary
 
-    written = []
+    written, code = [], 0
     with stopping.immediate():
         try:
             for name, make in stages:
                 if not quiet:
                     click.echo(f"writing {name} ...", err=True)
-                make()
+                try:
+                    make()
+                except OSError as exc:
+                    why = exc.strerror or exc
+                    click.echo(f"error: {summary_path.parent / name}: cannot write it ({why})", err=True)
+                    code = 2
+                    continue
                 written.append(name)
         except KeyboardInterrupt as exc:
             stop = stopping.stopped_by(exc)
@@ -195,7 +202,7 @@ def _write_outputs(stages, summary: dict, summary_path: Path, *, quiet: bool) ->
             summary["interrupted_in"] = name  # the simulation had ended: every step is in trajectory.csv
             write_summary(summary, summary_path)
             return written, stop.exit_code
-    return written, 0
+    return written, code
 
 
 #: seconds of wall time between two progress lines written to a log

@@ -588,3 +588,37 @@ def test_pool_workers_end_with_a_killed_sweep(tmp_path):
         for p in workers:
             if alive(p):
                 os.kill(p, signal.SIGKILL)
+
+
+def test_a_figure_the_disk_refuses_is_said_and_the_rest_is_kept(tmp_path):
+    # a figure larger than the file-size limit fails as on a full disk; trajectory and summary are small
+    def small_files():
+        import signal
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
+
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "hqp", "run", str(MOVE), "--out", str(out), "--quiet", "--set", "simulation.duration=2"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        preexec_fn=small_files,
+    )
+    assert done.returncode == 2, done.stderr
+    assert "figure.png: cannot write it" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert json.loads((out / "summary.json").read_text())["stopped"] is None  # the run itself was whole
+
+
+def test_a_changed_irsim_world_changes_what_a_sweep_resumes_with(tmp_path):
+    from hqp.sim import sweep as sweeps
+
+    world = tmp_path / "world.yaml"
+    world.write_text(OBSTACLES_WORLD)
+    before = sweeps.settings_of(MOVE, (), None, None, reads=[world])
+    world.write_text(OBSTACLES_WORLD.replace("radius: 0.5", "radius: 0.6"))
+    after = sweeps.settings_of(MOVE, (), None, None, reads=[world])
+    assert before["reads_sha256"] != after["reads_sha256"]
+    assert before["mission_sha256"] == after["mission_sha256"]
