@@ -15,9 +15,10 @@ inequality ``g_i u <= h_i + w_i`` instead makes a set with no interior, on which
 interior-point reference itself stalls.
 
 The QPs go to Clarabel (interior point; "almost solved" is taken when the point's
-constraints hold), then quadprog, then ProxQP, at tight tolerances; when none meets
-the constraints to 1e-10, the same QP with the equalities eliminated (``u = u_0 + N y``,
-``N`` a scipy null-space basis) goes to Clarabel and quadprog.
+constraints hold), then quadprog, PIQP and ProxQP, at tight tolerances; when none meets
+the constraints to FEASIBLE, the same QP with the equalities eliminated (``u = u_0 + N y``,
+``N`` a scipy null-space basis) goes down the same chain. A QP none of them solves is an
+error that lists each one's miss (never a silent pass).
 """
 
 from __future__ import annotations
@@ -80,15 +81,26 @@ def _eliminated(problem):
     return qpsolvers.Problem(0.5 * (P + P.T), q, G, h), (x0, N)
 
 
+#: the reference chain, tried in order on the QP and then on its equality-eliminated form:
+#: two interior-point methods, an active-set method and a proximal method, so a QP one of
+#: them stalls on (a CPU's kernels change where an ill-conditioned one stops) goes to another
+REFERENCE = ["clarabel", "quadprog", "piqp", "proxqp"]
+
+
 def _solve_accurately(problem):
-    x = _first_accurate(problem, ["clarabel", "quadprog", "proxqp"])
+    misses = []
+    x = _first_accurate(problem, REFERENCE, misses)
     if x is None and problem.A is not None:
         reduced, (x0, N) = _eliminated(problem)
-        y = _first_accurate(reduced, ["clarabel", "quadprog"])
-        if y is not None and _violation(problem, x0 + N @ y) <= FEASIBLE * _scale(problem):
-            x = x0 + N @ y
+        y = _first_accurate(reduced, REFERENCE, misses, tag="eliminated ")
+        if y is not None:
+            v = _violation(problem, x0 + N @ y)
+            if v <= FEASIBLE * _scale(problem):
+                x = x0 + N @ y
+            else:
+                misses.append(f"eliminated answer violates the QP by {v:.1e}")
     if x is None:
-        raise AssertionError("reference QP not solved by any reference solver")
+        raise AssertionError("reference QP not solved by any reference solver: " + "; ".join(misses))
     return x
 
 
@@ -100,27 +112,31 @@ def _scale(problem):
     )
 
 
-def _first_accurate(problem, solvers):
-    attempts = [
-        ("clarabel", dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=500)),
-        ("quadprog", {}),
-        ("proxqp", dict(eps_abs=1e-11, eps_rel=0.0, max_iter=100_000, check_duality_gap=True)),
-    ]
+def _first_accurate(problem, solvers, misses, tag=""):
+    """The first answer among ``solvers`` that meets the QP's constraints to FEASIBLE; misses are noted."""
+    attempts = {
+        "clarabel": dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=500),
+        "quadprog": {},
+        "piqp": dict(eps_abs=1e-10, eps_rel=0.0, check_duality_gap=True, max_iter=1000),
+        "proxqp": dict(eps_abs=1e-11, eps_rel=0.0, max_iter=100_000, check_duality_gap=True),
+    }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for solver, settings in attempts:
-            if solver not in solvers:
-                continue
+        for solver in solvers:
             try:
-                sol = qpsolvers.solve_problem(problem, solver=solver, **settings)
-            except Exception:
+                sol = qpsolvers.solve_problem(problem, solver=solver, **attempts[solver])
+            except Exception as error:  # a reference that raises is one more miss, said below
+                misses.append(f"{tag}{solver} raised {type(error).__name__}")
                 continue
             x = sol.x
             if x is None or not np.all(np.isfinite(x)):
+                misses.append(f"{tag}{solver} gave no finite x")
                 continue
             almost = solver == "clarabel" and str(sol.extras.get("status")) == "AlmostSolved"
-            if (sol.found or almost) and _violation(problem, x) <= FEASIBLE * _scale(problem):
+            v = _violation(problem, x)
+            if (sol.found or almost) and v <= FEASIBLE * _scale(problem):
                 return x
+            misses.append(f"{tag}{solver} found={sol.found} violation {v:.1e}")
     return None
 
 
