@@ -113,6 +113,15 @@ class Controller:
         self._kept: list[Sequence[Task]] = []  # the tasks that were in at the last solve, per level
         self._was_active: dict[int, bool] = {}
 
+    def set_bounds(self, lb: ArrayLike | None, ub: ArrayLike | None) -> None:
+        """New bounds ``lb <= u <= ub`` from the next solve on (a robot held still: its bounds 0)."""
+        lb = None if lb is None else np.asarray(lb, dtype=np.float64)
+        ub = None if ub is None else np.asarray(ub, dtype=np.float64)
+        if _same(lb, self.lb) and _same(ub, self.ub):
+            return  # the usual step: nothing changed, the checked bounds stay
+        self.lb, self.ub = lb, ub
+        self._bounds.clear()
+
     def reset(self) -> None:
         """Forget the activations' hysteresis and the back-ends' workspaces."""
         self._was_active.clear()
@@ -381,6 +390,10 @@ class Controller:
         if scale != 1.0:
             u = u * scale
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
+
+
+def _same(a: Array | None, b: Array | None) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
 
 
 def _rows_read_below(active: list[tuple[int, Sequence[Task], list[Rows]]]) -> tuple[bytes, ...]:

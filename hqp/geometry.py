@@ -128,6 +128,16 @@ class _Edges(Geometry):
     closed: bool = True
 
     def __init__(self, vertices: ArrayLike, velocity: ArrayLike | None = None) -> None:
+        self.vertices = vertices
+        self.moving(velocity)
+
+    @property
+    def vertices(self) -> Array:
+        """The vertices [m] (read-only: move the shape by assigning new ones, as IR-SIM's moving polygons)."""
+        return self._vertices
+
+    @vertices.setter
+    def vertices(self, vertices: ArrayLike) -> None:
         v = np.array(vertices, dtype=np.float64)
         least = 3 if self.closed else 2
         if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < least or not np.isfinite(v).all():
@@ -136,12 +146,11 @@ class _Edges(Geometry):
                 f"found shape {v.shape}"
             )
         v.setflags(write=False)
-        self.vertices = v
+        self._vertices = v
         self._a = v if self.closed else v[:-1]
         self._e = (np.roll(v, -1, axis=0) if self.closed else v[1:]) - self._a
         self._length2 = np.einsum("ij,ij->i", self._e, self._e)
         self._right_outward = not self.closed or _area(v) > 0  # counter-clockwise: outside is right of an edge
-        self.moving(velocity)
 
     def signed_distance(self, p: Array) -> tuple[float, Array]:
         p = np.asarray(p, dtype=np.float64)
@@ -157,6 +166,18 @@ class _Edges(Geometry):
             ex, ey = e[k] / max(np.sqrt(length2[k]), 1e-300)
             n = np.array([ey, -ex]) if self._right_outward else np.array([-ey, ex])
         return (-dist, -n) if self.closed and _inside(p, self.vertices) else (dist, n)
+
+    def distances(self, points: ArrayLike) -> Array:
+        """σ at each of ``points`` ``(..., 2)`` [m], every edge at once (a grid of cells in one pass)."""
+        p = np.asarray(points, dtype=np.float64)
+        flat = p.reshape(-1, 2)
+        best = np.full(flat.shape[0], np.inf)
+        for a, e, length2 in zip(self._a, self._e, self._length2):
+            t = np.clip(((flat - a) @ e) / (length2 if length2 > 0 else 1.0), 0.0, 1.0)
+            best = np.minimum(best, np.hypot(*(flat - a - t[:, None] * e).T))
+        if self.closed:
+            best = np.where(_inside_many(flat, self.vertices), -best, best)
+        return best.reshape(p.shape[:-1])
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(vertices={self.vertices.tolist()})"
@@ -229,6 +250,18 @@ def _inside(p: Array, v: Array) -> bool:
     for (x1, y1), (x2, y2) in zip(v, np.roll(v, -1, axis=0)):
         if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
             inside = not inside
+    return inside
+
+
+def _inside_many(points: Array, v: Array) -> Array:
+    """Ray casting for each of ``points`` ``(k, 2)``: inside the closed polygon ``v``."""
+    x, y = points[:, 0], points[:, 1]
+    inside = np.zeros(points.shape[0], dtype=bool)
+    for (x1, y1), (x2, y2) in zip(v, np.roll(v, -1, axis=0)):
+        if y1 == y2:
+            continue  # a horizontal edge: a ray along it crosses nothing (as in _inside)
+        crosses = ((y1 > y) != (y2 > y)) & (x < x1 + (y - y1) * (x2 - x1) / (y2 - y1))
+        inside ^= crosses
     return inside
 
 

@@ -9,7 +9,7 @@ that realises the hierarchy's ``u``.
 array([0.5, 0. , 0. ])
 """
 
-from .control_points import BodyVelocityPoint, HolonomicPoint, OffsetPoint, WheelSpeeds
+from .control_points import BodyVelocityPoint, HolonomicPoint, OffsetPoint, OmniPoint, WheelSpeeds
 from .differential_drive import DifferentialDrive
 from .heading import HeadingController
 from .presets import SATURATION, khepera_ii
@@ -22,6 +22,7 @@ __all__ = [
     "HeadingController",
     "HolonomicPoint",
     "OffsetPoint",
+    "OmniPoint",
     "Unicycle",
     "WheelSpeeds",
     "arc_step",

@@ -25,6 +25,10 @@ limits as bounds and rows, and the robot input that realises ``u``.
   and a minimum-norm or projected ``u`` (Eq. 6) is the plane's. In ``(v, ω)`` a turn
   costs :math:`\ell` times less than its effect on the point: projected on an
   obstacle row's null space, a goal head-on becomes almost a pure turn.
+* :class:`OmniPoint` — an omnidirectional robot's centre, ``u = (f, l)`` [m/s], its
+  velocity along the heading and across it (IR-SIM's ``omni`` command): :math:`J_p` is
+  the rotation by :math:`\theta`, the heading is not driven (IR-SIM's ``omni_angular``
+  takes a third command, ω = 0).
 * :class:`WheelSpeeds` — the same offset point, ``u = (ω_R, ω_L)`` [rad/s] of a
   :class:`~robots.differential_drive.DifferentialDrive`: :math:`J_p T` with
   :math:`T` the wheel matrix; the wheel-speed limits are the bounds.
@@ -174,6 +178,47 @@ class BodyVelocityPoint:
     def command(self, state: ArrayLike, u: ArrayLike) -> Array:
         """``(v, omega)`` [m/s, rad/s]."""
         return np.array([float(u[0]), float(u[1]) / self.offset])
+
+
+@dataclass(frozen=True, kw_only=True)
+class OmniPoint:
+    r"""``u = (f, l)`` [m/s]: an omnidirectional robot's centre, its velocity in the robot's frame.
+
+    :math:`J_p = \begin{bmatrix}\cos\theta & -\sin\theta\\ \sin\theta & \cos\theta\end{bmatrix}`;
+    the command is ``(f, l)``, or ``(f, l, 0)`` with ``angular`` (a robot that also takes
+    ω, which the point does not use).
+
+    Args:
+        forward_max, lateral_max: input limits [m/s] as bounds of the hierarchy.
+        angular: whether the command carries a third component, ω = 0 [rad/s].
+
+    """
+
+    forward_max: float | None = None
+    lateral_max: float | None = None
+    angular: bool = False
+    n: int = 2
+
+    def position(self, state: ArrayLike) -> Array:
+        return np.array([float(state[0]), float(state[1])])
+
+    def jacobian(self, state: ArrayLike) -> Array:
+        theta = float(state[2])
+        c, s = math.cos(theta), math.sin(theta)
+        return np.array([[c, -s], [s, c]])
+
+    def heading_jacobian(self, state: ArrayLike) -> Array:
+        """The heading is not driven: zero."""
+        return _ZERO
+
+    def bounds(self) -> tuple[Array, Array]:
+        hi = np.array([_limit(self.forward_max), _limit(self.lateral_max)])
+        return -hi, hi
+
+    def command(self, state: ArrayLike, u: ArrayLike) -> Array:
+        """``(f, l)`` [m/s], or ``(f, l, 0)`` with ``angular``."""
+        f, lateral = float(u[0]), float(u[1])
+        return np.array([f, lateral, 0.0]) if self.angular else np.array([f, lateral])
 
 
 @dataclass(frozen=True, kw_only=True)

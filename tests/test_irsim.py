@@ -88,10 +88,11 @@ def test_a_robot_gets_round_a_circle_and_a_polygon_to_its_goal(sensing, method, 
 @pytest.mark.parametrize("method", ["hqp", "nsb"])
 def test_alone_the_point_ahead_goes_for_its_goal_within_the_robot_s_range(method, make_env):
     """Out of every obstacle's reach: nsb moves the point ahead along gain (target - point), scaled into the
-    robot's range; hqp gives the (v, w) of that range whose point velocity is nearest to it (a grid search)."""
+    robot's range; hqp gives the (v, w) of that range whose point velocity is nearest to it (a grid search).
+    Straight at the goal (guidance none): the pull itself is under test, not the path."""
     env = make_env(WORLDS / "obstacles.yaml")
     robot = env.robot_list[0]
-    controller = bridge.IrsimController.from_env(env, method=method, offset=0.05, goal_gain=1.0)
+    controller = bridge.IrsimController.from_env(env, method=method, offset=0.05, goal_gain=1.0, guidance="none")
     x, y, th = 1.0, 5.0, 0.4  # the robot's pose, turned away from the goal, the circle 3 m off
     robot.set_state(np.array([[x], [y], [th]]))
     v, w = controller.step(env)[robot.name]

@@ -13,6 +13,7 @@ from hqp.tasks import MoveToGoal, PointState, ShapeAvoidance, ShapeClearance, re
 def signed_distance(p, vertices, closed):
     return edges(vertices, closed).signed_distance(np.asarray(p, dtype=float))
 
+
 # the independent distance: shapely, which the irsim extra brings (in dev)
 shapely = pytest.importorskip("shapely", reason="needs shapely, from the irsim extra: pip install 'hqp-control[irsim]'")
 

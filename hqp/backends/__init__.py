@@ -139,4 +139,3 @@ def _check_settings(backend: Backend, settings: dict[str, Any]) -> None:
         why = result.status
     if result is None or not result.found:
         raise InputError(f"solver settings {sorted(settings)}: back-end {backend.name!r} refused them ({why})")
-

@@ -49,12 +49,13 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .. import robots as models
 from ..controller import Controller
 from ..errors import InputError
-from ..geometry import Circle, Geometry, PointSet, edges
+from ..geometry import Circle, Geometry, PointSet
+from ..guidance import NavigationGrid
 from ..solution import Solution
 from ..tasks import (
     Avoidance,
@@ -68,6 +69,7 @@ from ..tasks import (
     RobotClearance,
     TeamState,
 )
+from .irsim_obstacles import Obstacles, nearest_per_sector, vertices_of
 
 Array = NDArray[np.float64]
 
@@ -157,14 +159,61 @@ def lidar_points(robot: Any, pose: Array, offset: float, cluster_gap: float = 0.
     return returns.nearest_per_cluster(controlled_point(pose, offset), cluster_gap).points
 
 
+#: the IR-SIM kinematics hqp drives, and the control point of each (:func:`control_point`)
+KINDS = ("diff", "omni", "omni_angular")
+
+
+def kind_of(robot: Any) -> str:
+    """An IR-SIM robot's kinematics name (``diff`` where it names none)."""
+    return str(getattr(robot, "kinematics", None) or "diff")
+
+
+def unsupported_kind(name: str, kind: str) -> str:
+    """The message for a robot of a kinematics hqp does not drive."""
+    if kind == "acker":
+        return (
+            f"robot {name!r} is an Ackermann robot (kinematics 'acker', command (v, steering)): hqp's IR-SIM "
+            f"controller drives {', '.join(KINDS)} robots; give it kinematics diff, or drive it with IR-SIM's "
+            "own behaviour"
+        )
+    return f"robot {name!r}: kinematics {kind!r} is not one hqp drives ({', '.join(KINDS)})"
+
+
+def control_point(robot: Any, offset: float) -> tuple[Any, Array, Array, float]:
+    r"""A robot's control point, its bounds on ``u`` and its offset :math:`\ell` [m], by its kinematics.
+
+    ``diff``: :class:`hqp.robots.BodyVelocityPoint` ``offset`` ahead, ``u = (v, ℓω)``;
+    ``omni`` and ``omni_angular``: :class:`hqp.robots.OmniPoint` at the centre, ``u`` the
+    body-frame velocity (ℓ = 0). Else an :class:`~hqp.InputError` naming the kind.
+    """
+    kind = kind_of(robot)
+    lo, hi = (np.asarray(v, dtype=np.float64).reshape(-1) for v in robot.get_vel_range())
+    if kind == "diff":
+        v_max, w_max = float(max(-lo[0], hi[0])), float(max(-lo[1], hi[1]))
+        scale = np.array([1.0, offset])  # the world's (v, w) range in u
+        return (
+            models.BodyVelocityPoint(offset=offset, v_max=v_max, omega_max=w_max),
+            lo[:2] * scale,
+            hi[:2] * scale,
+            offset,
+        )
+    if kind in ("omni", "omni_angular"):
+        point = models.OmniPoint(
+            forward_max=float(max(-lo[0], hi[0])), lateral_max=float(max(-lo[1], hi[1])), angular=kind == "omni_angular"
+        )
+        return point, lo[:2].copy(), hi[:2].copy(), 0.0
+    raise InputError(unsupported_kind(str(robot.name), kind))
+
+
 def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
     """What a mission's tasks may use of an IR-SIM world: its robots and its obstacles, as plain data.
 
-    Robots: ``name``, ``pose`` (x, y, θ) [m, rad], ``radius`` [m], ``v_max`` [m/s] and
-    ``omega_max`` [rad/s] (the larger magnitude of each end of ``get_vel_range()``).
-    Obstacles: ``name``, ``shape`` (IR-SIM's), ``center`` [m] and ``radius`` [m] (a
-    polygon's: of its bounding circle); other than a circle, also ``vertices`` [m] (the
-    world frame) and ``closed`` (``False`` for IR-SIM's ``linestring``).
+    Robots: ``name``, ``kinematics``, ``pose`` (x, y, θ) [m, rad], ``radius`` [m],
+    ``v_max`` [m/s] and ``omega_max`` [rad/s] (the larger magnitude of each end of
+    ``get_vel_range()``), ``lidar``. Obstacles in the way (not ``unobstructed``,
+    :mod:`hqp.integrations.irsim_obstacles`): ``name``, ``shape`` (IR-SIM's),
+    ``moves`` (not ``static``), ``center`` [m] (a circle's centroid, where IR-SIM places
+    it) and ``radius`` [m]; a polygon or a line also ``vertices`` [m] and ``closed``.
     """
     robots = []
     for r in env.robot_list:
@@ -172,6 +221,7 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
         robots.append(
             {
                 "name": str(r.name),
+                "kinematics": kind_of(r),
                 "pose": robot_poses([r])[0].tolist(),
                 "radius": float(r.radius),
                 "v_max": float(max(-low[0], high[0])),
@@ -181,37 +231,22 @@ def world_contents(env: Any) -> tuple[list[dict], list[dict]]:
         )
     obstacles = []
     for o in env.obstacle_list:
-        entry = {
-            "name": str(o.name),
-            "shape": str(getattr(o, "shape", "circle")),
-            "center": [float(c) for c in _xy(o.state)],
-            "radius": float(o.radius),
-        }
-        vertices = _polygon_of(o)
-        if vertices is not None:
-            entry.update(vertices=vertices.tolist(), closed=entry["shape"] != "linestring")
+        shape = str(getattr(o, "shape", "circle"))
+        if getattr(o, "unobstructed", False):
+            continue
+        entry = {"name": str(o.name), "shape": shape, "moves": not bool(getattr(o, "static", True))}
+        if shape != "map":
+            entry.update(center=[float(c) for c in _xy(o.centroid)], radius=float(o.radius))
+        if shape not in ("circle", "map"):
+            entry.update(vertices=vertices_of(o).tolist(), closed=shape != "linestring")
         obstacles.append(entry)
     return robots, obstacles
 
 
-def obstacle_geometry(obstacle: Any) -> tuple[Geometry, float]:
-    """An IR-SIM obstacle as ``(geometry, radius)``: a circle's centre and radius, a shape's edges and 0 [m].
-
-    A circle is kept as its centre with the radius added to the safe distance (the
-    distance is then from the centre, as for the paper's point obstacles).
-    """
-    vertices = _polygon_of(obstacle)
-    if vertices is None:
-        return Circle(_xy(obstacle.state)), float(obstacle.radius)
-    return edges(vertices, closed=getattr(obstacle, "shape", "polygon") != "linestring"), 0.0
-
-
-def _polygon_of(obstacle: Any) -> Array | None:
-    """The obstacle's vertices [m], ``(k, 2)``; ``None`` for a circle."""
-    if getattr(obstacle, "shape", "circle") == "circle":
-        return None
-    v = np.asarray(obstacle.vertices, dtype=np.float64)  # IR-SIM: (2, k), in the world's frame
-    return v.T if v.shape[0] == 2 else v
+def world_area(env: Any) -> tuple[Array, Array]:
+    """The world's rectangle: its lower-left corner and its size [m] (from IR-SIM's ``get_map``)."""
+    area = env.get_map()
+    return np.asarray(area.world_offset, dtype=np.float64).reshape(2), np.array([float(area.width), float(area.height)])
 
 
 class IrsimController:
@@ -221,13 +256,21 @@ class IrsimController:
 
     Args:
         robots, obstacles: IR-SIM's robot and obstacle objects (:meth:`from_env` takes the world's).
-        offset: :math:`\ell`, the controlled point ahead of each centre [m].
+        offset: :math:`\ell`, the controlled point ahead of each diff robot's centre [m].
         margin: :math:`m`, the gap kept between bodies [m].
         gain: :math:`\lambda` of the pair and obstacle rows [1/s]; goal_gain: of each goal [1/s].
         method: ``"hqp"`` (set-based rows), ``"nsb"`` or ``"strict"`` (avoidance rows); solver: hqp's back-end.
         sensing: ``"world"`` (the obstacle list) or ``"lidar"`` (each robot's scan); cluster_gap: of the scan [m].
         step_time: the world's step [s] (:meth:`from_env`: ``env.step_time``), the avoidance rows' band.
         activation_passes: :class:`hqp.Controller`'s; default 8 for nsb and strict, 1 for hqp.
+        guidance: ``"grid"`` (each goal followed down a navigation function of the static
+            obstacles, :mod:`hqp.guidance`) or ``"none"`` (straight at the goal).
+        lookahead: how far down the path the goal task steers [m].
+        resolution: the guidance grid's cell [m] (``None``: half the smallest robot radius,
+            coarser where the world would need over 250 000 cells).
+        grid: IR-SIM's map of the world (``env.get_map()``): its grid maps' occupied cells.
+        area: the world's rectangle ``(corner, size)`` [m] for the guidance grid
+            (``None``: the robots', goals' and obstacles' bounding box, 1 m around).
 
     """
 
@@ -246,23 +289,21 @@ class IrsimController:
         cluster_gap: float = 0.1,
         step_time: float = 0.1,
         activation_passes: int | None = None,
+        guidance: str = "grid",
+        lookahead: float = 0.5,
+        resolution: float | None = None,
+        grid: Any = None,
+        area: tuple[ArrayLike, ArrayLike] | None = None,
     ) -> None:
         _check_options(robots, offset, margin, gain, goal_gain, step_time, sensing)
         self.sensing, self.cluster_gap, self.offset, self.margin, self.gain = sensing, cluster_gap, offset, margin, gain
         self.robots = list(robots)
         self.names = [r.name for r in self.robots]
-        ranges = [tuple(np.asarray(v, dtype=np.float64).reshape(-1)[:2] for v in r.get_vel_range()) for r in robots]
-        # u_i = (v_i, l w_i): J_p is a rotation, so Eq. (6)'s projections in u are the plane's (with
-        # (v, w) an obstacle head-on left the goal's turn, cheap in that norm, and the robot rocked in place)
-        self.points = [
-            models.BodyVelocityPoint(
-                offset=offset, v_max=float(max(-lo[0], hi[0])), omega_max=float(max(-lo[1], hi[1]))
-            )
-            for lo, hi in ranges
-        ]
-        scale = np.tile(np.array([1.0, offset]), len(ranges))  # the world's (v, w) range in u
-        lb, ub = np.concatenate([lo for lo, _ in ranges]) * scale, np.concatenate([hi for _, hi in ranges]) * scale
-        v_top = max(math.hypot(float(max(-lo[0], hi[0])), offset * float(max(-lo[1], hi[1]))) for lo, hi in ranges)
+        parts = [control_point(r, offset) for r in self.robots]
+        self.points = [point for point, *_ in parts]
+        self.ells = np.array([ell for *_, ell in parts])  # each robot's controlled point ahead of its centre [m]
+        self.lb, self.ub = np.concatenate([lo for _, lo, _, _ in parts]), np.concatenate([hi for _, _, hi, _ in parts])
+        v_top = float(np.max(np.hypot(np.maximum(-self.lb, self.ub)[0::2], np.maximum(-self.lb, self.ub)[1::2])))
         self.radii = np.array([float(r.radius) for r in self.robots])
         # set-based rows for the cascade; for nsb and strict, the equality forms with the paper's rule (in only
         # closer than the detection distance while the motion below closes in), which Eq. (6) composes
@@ -271,7 +312,8 @@ class IrsimController:
         # sigma -> d, so it pulls in from d to its detection distance: that band is the distance of one step
         # at full speed (a pair closes at twice a point's speed), no wider, so that no step jumps it
         self.ahead = v_top * step_time if self.equality else v_top / gain
-        top = [self._between(), *self._sensed(obstacles)]
+        self.obstacles = Obstacles([] if sensing == "lidar" else obstacles, grid)
+        top = [self._between(), *self._sensed()]
         self.goals = [
             EachRobot(task=MoveToGoal(goal=_xy(r.goal), gain=goal_gain), robots=[i], name=f"goal:{r.name}")
             for i, r in enumerate(self.robots)
@@ -280,54 +322,81 @@ class IrsimController:
         # crowd: the rows are decided again on the solved motion (Controller's activation_passes)
         passes = activation_passes if activation_passes is not None else (8 if self.equality else 1)
         self.controller = Controller(
-            [top, self.goals], method=method, solver=solver, lb=lb, ub=ub, activation_passes=passes
+            [top, self.goals], method=method, solver=solver, lb=self.lb, ub=self.ub, activation_passes=passes
         )
+        self.lookahead = float(lookahead)
+        self.guide = self._guidance(guidance, resolution, area) if guidance == "grid" else None
         self.solution: Solution | None = None  # the last step's
 
     def _between(self) -> RobotAvoidance | RobotClearance:
         """Every pair's row: the bodies ``margin`` apart, in from one band ahead (a pair closes at twice the speed)."""
-        pair = 2.0 * float(self.radii.max()) + 2.0 * self.offset + self.margin
+        pair = 2.0 * float(self.radii.max()) + 2.0 * float(self.ells.max()) + self.margin
         kind = RobotAvoidance if self.equality else RobotClearance
         return kind(safe_distance=pair, detection_distance=pair + 2.0 * self.ahead, gain=self.gain, name="robots")
 
-    def _sensed(self, obstacles: Sequence[Any]) -> list:
-        """The obstacles' rows per robot (the world's list), or the scan's (``sensing="lidar"``)."""
-        #: the LiDAR's nearest returns per cluster, as rows (sensing='lidar'; world obstacles are then unknown)
-        self.scan = (PointsAvoidance if self.equality else PointsClearance)(
-            safe_distances=self.radii + self.offset + self.margin,
-            within=float(self.radii.max()) + self.offset + self.margin + self.ahead,
+    def _points_task(self, name: str) -> PointsAvoidance | PointsClearance:
+        """Per robot, rows to points it is given every step (a scan's returns, a grid map's cells)."""
+        return (PointsAvoidance if self.equality else PointsClearance)(
+            safe_distances=self.radii + self.ells + self.margin,
+            within=float(self.radii.max()) + float(self.ells.max()) + self.margin + self.ahead,
             gain=self.gain,
-            name="scan",
+            name=name,
         )
+
+    def _sensed(self) -> list:
+        """The obstacles' rows per robot (the world's list, its grid maps), or the scan's (``sensing="lidar"``)."""
+        #: the LiDAR's nearest returns per cluster, as rows (sensing='lidar'; world obstacles are then unknown)
+        self.scan = self._points_task("scan")
+        #: a grid map's occupied cells near each robot, nearest per bearing, as rows
+        self.map = self._points_task("map")
         if self.sensing == "lidar":
             return [self.scan]
-        rows = []
-        for k, obstacle in enumerate(obstacles):
-            name = getattr(obstacle, "name", str(k))
-            geometry, radius = obstacle_geometry(obstacle)
+        rows: list = [self.map] if self.obstacles.map_points.shape[0] else []
+        for seen in self.obstacles.seen:
             for i, r in enumerate(self.robots):
-                d = radius + float(r.radius) + self.offset + self.margin
+                d = seen.radius + float(r.radius) + float(self.ells[i]) + self.margin
                 if self.equality:
                     task = Avoidance(
-                        geometry=geometry, safe_distance=d, detection_distance=d + self.ahead, gain=self.gain
+                        geometry=seen.geometry, safe_distance=d, detection_distance=d + self.ahead, gain=self.gain
                     )
                 else:
-                    task = Clearance(geometry=geometry, safe_distance=d, gain=self.gain)
+                    task = Clearance(geometry=seen.geometry, safe_distance=d, gain=self.gain)
                 rows.append(
                     EachRobot(
-                        task=task, robots=[i], within=d + self.ahead, approaching=self.equality, name=f"{name}:{r.name}"
+                        task=task,
+                        robots=[i],
+                        within=d + self.ahead,
+                        approaching=self.equality,
+                        name=f"{seen.name}:{r.name}",
                     )
                 )
         return rows
 
+    def _guidance(self, guidance: str, resolution: float | None, area: tuple[ArrayLike, ArrayLike] | None):
+        """The navigation grid of the static obstacles and the grid maps, each inflated by the bodies' reach."""
+        static = self.obstacles.static
+        if not static and not self.obstacles.map_points.shape[0]:
+            return None  # nothing fixed in the way: straight at the goal is the shortest path
+        if area is None:
+            corner, size = _bounding_area(self.robots, static, self.obstacles.map_points)
+        else:
+            corner, size = (np.asarray(a, dtype=np.float64).reshape(2) for a in area)
+        cell = float(resolution) if resolution is not None else 0.5 * float(self.radii.min())
+        cell = max(cell, math.sqrt(float(size[0] * size[1]) / 250_000.0))
+        reach = float(self.radii.max()) + float(self.ells.max()) + self.margin
+        return NavigationGrid(corner, size, cell, static, inflation=reach, occupied=self.obstacles.map_points)
+
     @classmethod
     def from_env(cls, env: Any, **options: Any) -> IrsimController:
-        """Every robot of ``env`` (an ``irsim`` environment), every obstacle of it, its step time."""
+        """Every robot of ``env`` (an ``irsim`` environment), every obstacle of it, its step time, its map."""
         options.setdefault("step_time", float(env.step_time))
+        if any(str(getattr(o, "shape", "")) == "map" for o in env.obstacle_list):
+            options.setdefault("grid", env.get_map())
+        options.setdefault("area", world_area(env))
         return cls(env.robot_list, env.obstacle_list, **options)
 
     def step(self, env: Any = None) -> dict[str, list[float]]:
-        """Each robot's command ``[v, omega]`` [m/s, rad/s] for this step, by name (``env.step`` takes it).
+        """Each robot's command (``[v, ω]``; an omni robot's ``[f, l]``) for this step, by name (``env.step`` takes it).
 
         Reads the robots' poses, goals and (``sensing="lidar"``) scans from their IR-SIM objects.
         """
@@ -337,21 +406,63 @@ class IrsimController:
         return {name: [float(c) for c in command] for name, command in zip(self.names, commands)}
 
     def commands(self, poses: Array, goals: Array, scans: Sequence[Array] | None = None) -> list[Array]:
-        """Each robot's ``(v, ω)`` [m/s, rad/s] from the poses ``(N, 3)``, goals ``(N, 2)`` and scans (world frame)."""
-        for task, goal, pose in zip(self.goals, goals, poses):
-            # the point ahead goes where it is when the centre is at the goal (IR-SIM judges arrival by the
+        """Each robot's command from the poses ``(N, 3)``, goals ``(N, 2)`` and scans (world frame).
+
+        Every step the moving obstacles are read again, a robot IR-SIM has stopped (its
+        ``stop_flag``: ``collision_mode: stop``) is held still in the hierarchy (the others
+        plan around it), and each goal task steers along its guidance.
+        """
+        self.obstacles.refresh()
+        self._hold_stopped()
+        points = [point.position(pose) for point, pose in zip(self.points, poses)]
+        for i, (task, goal, pose) in enumerate(zip(self.goals, goals, poses)):
+            # the controlled point goes where it is when the centre is at the goal (IR-SIM judges arrival by the
             # centre); read every step: a robot's goal may change (IR-SIM goal lists)
             heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
-            task.task.goal = goal + self.offset * heading
+            task.task.goal = self._target(points[i], goal + self.ells[i] * heading)
         if self.sensing == "lidar":
             self.scan.points = [
-                PointSet(scan).nearest_per_cluster(controlled_point(pose, self.offset), self.cluster_gap).points
-                for scan, pose in zip(scans or [np.zeros((0, 2))] * len(poses), poses)
+                PointSet(scan).nearest_per_cluster(p, self.cluster_gap).points
+                for scan, p in zip(scans or [np.zeros((0, 2))] * len(poses), points)
             ]
+        elif self.obstacles.map_points.shape[0]:
+            self.map.points = [nearest_per_sector(self.obstacles.map_points, p, self.map.within) for p in points]
         team = TeamState.from_points([PointState.of(point, pose) for point, pose in zip(self.points, poses)])
         self.solution = self.controller.solve(team)  # solution.activation_unsettled, solution.saturated
         u = self.solution.u.reshape(-1, 2)
         return [point.command(pose, ui) for point, pose, ui in zip(self.points, poses, u)]
+
+    def _target(self, p: Array, goal: Array) -> Array:
+        """Where the goal task pulls the point ``p``: the goal, or along its path the path's length away."""
+        if self.guide is None or float(np.hypot(*(goal - p))) <= self.lookahead:
+            return goal
+        field = self.guide.field(goal)
+        ahead = field.lookahead(p, self.lookahead)
+        direction = ahead - p
+        norm = float(np.hypot(*direction))
+        if norm < 1e-9:
+            return goal
+        # the pull of the goal task is gain x distance: the path's length keeps it, the lookahead turns it
+        return p + direction / norm * max(field.to_goal(p), norm)
+
+    def _hold_stopped(self) -> None:
+        """A robot IR-SIM stopped gets ``u = 0`` as its bounds: the pair rows then see it as it is, still."""
+        stopped = np.repeat([bool(getattr(r, "stop_flag", False)) for r in self.robots], 2)
+        lb, ub = np.where(stopped, 0.0, self.lb), np.where(stopped, 0.0, self.ub)
+        self.controller.set_bounds(lb, ub)
+
+
+def _bounding_area(robots: Sequence[Any], static: Sequence[Geometry], extra: Array) -> tuple[Array, Array]:
+    """The box of the robots, their goals, the obstacles and ``extra`` points, 1 m around [m]."""
+    points = [robot_poses(robots)[:, :2], robot_goals(robots), extra.reshape(-1, 2)]
+    for g in static:
+        if isinstance(g, Circle):
+            points.append(np.array([g.center - g.radius, g.center + g.radius]))
+        else:
+            points.append(g.vertices)
+    every = np.vstack(points)
+    low, high = every.min(axis=0) - 1.0, every.max(axis=0) + 1.0
+    return low, high - low
 
 
 def _check_options(robots, offset, margin, gain, goal_gain, step_time, sensing) -> None:

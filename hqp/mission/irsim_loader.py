@@ -42,6 +42,7 @@ def irsim_mission(data: dict, where: Where) -> IrsimMissionSpec | IrsimTeamMissi
     robots, _, _ = _contents(mission, where)
     if not robots:
         raise where.error([(WORLD, "the world has no robot to drive")])
+    _kinds_driven(robots, None, where)
     if mission.controller.sensing == "lidar" and not any(r["lidar"] for r in robots):
         raise where.error([(("controller", "sensing"), "lidar: no robot of the world carries a lidar2d sensor")])
     return mission
@@ -142,6 +143,8 @@ def _with_tasks(data: dict, where: Where) -> IrsimTeamMissionSpec:
         raise MissionError(
             where.file, [where.problem(WORLD, "a mission with tasks drives the world's robots: the world has none")]
         )
+    _kinds_driven(robots, ("diff",), where, "a mission with tasks drives diff robots (unicycles)")
+    _obstacles_as_tasks_see_them(obstacles, where)
     limits = {(r["v_max"], r["omega_max"]) for r in robots}
     if len(limits) > 1:
         why = f"a mission with tasks takes one velocity range for every robot, the world's have {sorted(limits)}"
@@ -158,6 +161,51 @@ def _with_tasks(data: dict, where: Where) -> IrsimTeamMissionSpec:
             refs = [(loc, msg.replace(ours, world)) for loc, msg in refs]
         raise where.error(refs)
     return mission
+
+
+def _kinds_driven(robots: list[dict], kinds: tuple[str, ...] | None, where: Where, why: str = "") -> None:
+    """Every robot of a kinematics in ``kinds`` (the built-in hierarchy's: None), or a problem naming each other one."""
+    from ..integrations.irsim import KINDS, unsupported_kind
+
+    kinds = KINDS if kinds is None else kinds
+
+    problems = []
+    for r in robots:
+        if r["kinematics"] not in kinds:
+            problems.append(
+                (
+                    WORLD,
+                    f"{why}: robot {r['name']!r} is {r['kinematics']!r}"
+                    if why
+                    else unsupported_kind(r["name"], r["kinematics"]),
+                )
+            )
+    if problems:
+        raise where.error(problems)
+
+
+def _obstacles_as_tasks_see_them(obstacles: list[dict], where: Where) -> None:
+    """No grid map and no moving obstacle: a mission's tasks read ``world.obstacles`` once (the built-in takes both)."""
+    problems = []
+    for o in obstacles:
+        if o["shape"] == "map":
+            problems.append(
+                (
+                    WORLD,
+                    f"obstacle {o['name']!r} is a grid map: a mission with tasks takes circles, "
+                    "polygons and lines; the built-in hierarchy (no tasks) takes grid maps",
+                )
+            )
+        elif o["moves"]:
+            problems.append(
+                (
+                    WORLD,
+                    f"obstacle {o['name']!r} moves: a mission's obstacle tasks hold still; the "
+                    "built-in hierarchy (no tasks) reads moving obstacles every step",
+                )
+            )
+    if problems:
+        raise where.error(problems)
 
 
 def _only_what_applies(data: dict, where: Where) -> None:

@@ -145,8 +145,6 @@ def from_override(problem: Problem, changed: list[str]) -> Problem:
     return problem
 
 
-
-
 @dataclass
 class Where:
     """What locates a problem: the file, its YAML node graph, the key paths ``--set`` replaced."""

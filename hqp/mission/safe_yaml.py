@@ -115,8 +115,6 @@ def _check_graph(root: yaml.Node | None, file: str) -> None:
         )
 
 
-
-
 def read_text(path: Path, label: str | None = None) -> str:
     """The UTF-8 text of the file at ``path``, at most :data:`MAX_BYTES`; a :class:`MissionError` else.
 

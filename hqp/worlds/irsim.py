@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import HQPError
-from ..integrations.irsim import lidar_returns, open_world, robot_goals, robot_poses
+from ..integrations.irsim import kind_of, lidar_returns, open_world, robot_goals, robot_poses
 from .base import Row, Sensed, World, register
 
 Array = NDArray[np.float64]
@@ -47,10 +47,11 @@ class IrsimWorld(World):
             )
         self.dt = float(self.env.step_time)
         self.steps = round(own.simulation.duration / self.dt)
-        self.offset = own.controller.offset  # the controlled point ahead of each centre [m]
+        # the controlled point ahead of each centre [m]: a diff robot's offset, an omni robot's centre
+        self.ells = [own.controller.offset if kind_of(r) == "diff" else 0.0 for r in self.robots]
         self.scanning = any(getattr(r, "lidar", None) is not None for r in self.robots)
         self._poses = robot_poses(self.robots)
-        self._commands = np.zeros((len(self.robots), 2))
+        self._commands = [np.zeros(2) for _ in self.robots]
 
     def sense(self, t: float) -> Sensed:
         poses = self._poses = robot_poses(self.robots)
@@ -58,12 +59,19 @@ class IrsimWorld(World):
         return Sensed(t, poses, scans=scans, goals=robot_goals(self.robots))
 
     def send(self, t: float, commands: list[Array], *, last: bool) -> None:
-        self._commands = np.array([np.asarray(c, dtype=np.float64) for c in commands]).reshape(-1, 2)
+        # a diff robot's (v, ω); an omni robot's (f, l), an omni_angular's (f, l, 0)
+        self._commands = [np.asarray(c, dtype=np.float64).reshape(-1) for c in commands]
 
     def row(self, t: float) -> Row:
-        ell = self.offset
-        point = np.array([[x + ell * math.cos(th), y + ell * math.sin(th)] for x, y, th in self._poses.tolist()])
-        return Row(t, self._poses, point.reshape(-1, 2), self._commands)
+        point = np.array(
+            [
+                [x + ell * math.cos(th), y + ell * math.sin(th)]
+                for (x, y, th), ell in zip(self._poses.tolist(), self.ells)
+            ]
+        )
+        # the trace's two command columns: (v, ω), or an omni robot's (f, l) (docs/irsim.md)
+        executed = np.array([c[:2] for c in self._commands]).reshape(-1, 2)
+        return Row(t, self._poses, point.reshape(-1, 2), executed)
 
     def advance(self, t: float) -> None:
         self.env.step({r.name: [float(c) for c in command] for r, command in zip(self.robots, self._commands)})
