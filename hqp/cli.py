@@ -270,6 +270,8 @@ def _report(summary: dict) -> str:
         lines.append(f"  solver: {solver['failed_steps']} steps not solved; first: {solver['failure_examples'][0]}")
     if summary["stopped"]:
         lines.append(f"  stopped after {summary['steps']} steps: {summary['stopped']}")
+    for breach in summary["safety"]["breaches"]:
+        lines.append(f"  SAFETY: {breach}")
     return "\n".join(lines)
 
 
@@ -295,7 +297,8 @@ def run(mission, out, seed, coordination, solver, animation, logs, sets, quiet) 
     """Run MISSION; write trajectory.csv (as it goes), summary.json and figures to --out.
 
     Ctrl-C or a step no back-end can solve stops the run: what was simulated is
-    written, summary.json says why it stopped, and the exit status is 130 or 1.
+    written, summary.json says why it stopped, and the exit status is 130 or 1. Robots that collide (the
+    world's judgement) fail the run too (exit 1); a safe distance entered is said (summary.json's safety).
     """
     from .mission import load_mission
     from .sim import simulation_for
@@ -344,6 +347,9 @@ def _run_into(folder: Path, spec, sim, mission: str, *, quiet: bool, sets, anima
         code = code or stop
     click.echo(_report(summary))
     click.echo(f"wrote {', '.join(written)} to {folder}")
+    if summary["safety"]["collided"] and not code:
+        click.echo("failed: robots collided (exit 1)", err=True)
+        code = 1
     return code
 
 

@@ -147,7 +147,7 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
         if k < last:
             reached.append(u)
             Z, held = _hold(level, u, Z, held, answer.tolerance, rcond)
-    _check_hard(hierarchy, u, tolerance, attempts.backend.name, optimised, accepted)
+    _check_hard(hierarchy, u, tolerance, attempts.backend.name, optimised, accepted, hard)
     return CascadeResult(
         u, optimised, tuple(solvers), tuple(recovered), solve_time, iterations, hold_margin, tuple(refined)
     )
@@ -373,32 +373,45 @@ def _raise_if_infeasible(hierarchy: Hierarchy):
     return check
 
 
-def hard_violation(hierarchy: Hierarchy, u: Array) -> float:
-    """Largest violation of the bounds and hard rows at ``u`` (0 when they hold)."""
+def hard_violation(hierarchy: Hierarchy, u: Array, rows: _Rows | None = None) -> float:
+    """Largest violation of the bounds and hard rows at ``u`` (0 when they hold).
+
+    With ``rows`` (the hard rows scaled to unit norm, as the levels' QPs hold them) a
+    row's violation is a distance in ``u``, the unit the QPs' answers were accepted in.
+    """
     v = 0.0
     if hierarchy.lb is not None:
         v = max(v, float((hierarchy.lb - u).max()))
     if hierarchy.ub is not None:
         v = max(v, float((u - hierarchy.ub).max()))
-    if hierarchy.G is not None:
-        v = max(v, float((hierarchy.G.dot(u) - hierarchy.h).max(initial=0.0)))
+    G, h = (hierarchy.G, hierarchy.h) if rows is None else rows
+    if G is not None:
+        v = max(v, float((G.dot(u) - h).max(initial=0.0)))
     return v
 
 
 def _check_hard(
-    hierarchy: Hierarchy, u: Array, tolerance: float, solver: str, optimised: list[bool], accepted: float = 0.0
+    hierarchy: Hierarchy,
+    u: Array,
+    tolerance: float,
+    solver: str,
+    optimised: list[bool],
+    accepted: float = 0.0,
+    hard: _Rows | None = None,
 ) -> None:
     """The safety net: every level's QP held the hard rows, so the final ``u`` must too.
 
     Within what the levels' QP points were accepted at (``accepted``: the tolerance
     relative to the sizes of each QP's rows, which the hard rows are among), or the
-    tolerance relative to the hard rows' own sizes, whichever is larger.
+    tolerance relative to the hard rows' own sizes, whichever is larger. The rows are
+    measured as the QPs hold them, ``hard`` (unit rows): a row of norm 4 accepted 1e-7
+    away from its side is 4e-7 off in its own units, and no less met.
     """
-    viol = hard_violation(hierarchy, u)
+    viol = hard_violation(hierarchy, u, hard)
     if viol <= tolerance:
         return
     scale = 1.0
-    for arr in (hierarchy.lb, hierarchy.ub, hierarchy.h):
+    for arr in (hierarchy.lb, hierarchy.ub, None if hard is None else hard.h):
         if arr is not None and arr.size:
             fin = arr[np.isfinite(arr)]
             scale = max(scale, 1.0 + float(np.max(np.abs(fin), initial=0.0)))

@@ -41,6 +41,15 @@ class IrsimControllerSpec(Spec):
     gain: Positive = Field(2.0, description="lambda of the clearance rows [1/s]")
     goal_gain: Positive = Field(1.0, description="Lambda of each robot's goal [1/s]")
     cluster_gap: Positive = Field(0.1, description="lidar: neighbouring returns closer than this are one cluster [m]")
+    guidance: Literal["grid", "none"] = Field(
+        "grid",
+        description="grid: each goal followed down a navigation function of the static obstacles and grid maps "
+        "(hqp.guidance; no local minima); none: straight at the goal",
+    )
+    lookahead: Positive = Field(0.5, description="grid guidance: how far down the path the goal task steers [m]")
+    resolution: Positive | None = Field(
+        None, description="grid guidance: the cell [m]; default half the smallest robot radius (at most 250 000 cells)"
+    )
     activation_passes: Annotated[int, Field(ge=1, le=100)] | None = Field(
         None,
         description="how often a step may decide the pair and point rows (Controller's activation_passes); "

@@ -31,7 +31,8 @@ def summarize(
         "duration": mission.simulation.duration,
         "steps": steps,
         "stopped": stopped,
-        "result": outputs_for(mission).results(mission, trace) if steps else {},
+        "result": (result := outputs_for(mission).results(mission, trace) if steps else {}),
+        "safety": safety(result),
         "solver_report": solver_report(trace),
         "timing": {
             "mean_step_time": float(np.mean(trace.step_times)) if steps else None,
@@ -44,6 +45,23 @@ def summarize(
         summary["timing"]["mean_world_step_time"] = float(np.mean(trace.world_step_times))
         summary["timing"]["controller_time_per_robot"] = float(np.mean(trace.step_times)) / len(trace.names)
     return summary
+
+
+def safety(result: dict) -> dict:
+    """Whether the run kept its promises of safety: ``ok``, ``collided`` and each ``breach`` in words.
+
+    A collision (the world's judgement: bodies touched) fails the run (``hqp run`` exits
+    1); a safe distance entered is a breach said in the summary and the exit line: the
+    controller promised the margin and did not keep it, by the amount given.
+    """
+    breaches = []
+    if result.get("collisions"):
+        breaches.append(f"{result['collisions']} of {result['robots']} robots collided (the world's flags)")
+    for name, depth in result.get("inside_safe_distance", {}).items():
+        breaches.append(f"{1000 * depth:.1f} mm inside the safe distance of {name}")
+    if result.get("inside_robot_distance"):
+        breaches.append(f"robots {1000 * result['inside_robot_distance']:.1f} mm inside their safe distance")
+    return {"ok": not breaches, "collided": bool(result.get("collisions")), "breaches": breaches}
 
 
 def step_time_quantiles(step_times) -> dict:
