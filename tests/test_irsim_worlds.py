@@ -237,3 +237,30 @@ def test_world_contents_place_circles_at_their_centroid_and_leave_out_what_is_un
     assert len(seen) == 1
     assert math.isclose(seen[0]["center"][1], 5.0, abs_tol=1e-9)
     assert not seen[0]["moves"]
+
+
+CROWD_AT_SPEED = """
+world: {height: 10, width: 10, step_time: 0.1, collision_mode: stop}
+robot:
+  - number: 10
+    distribution: {name: circle, radius: 4.0, center: [5, 5]}
+    kinematics: {name: diff}
+    shape: [{name: circle, radius: 0.2}]
+    vel_min: [-3, -3.0]
+    vel_max: [3, 3.0]
+    arrive_mode: position
+    goal_threshold: 0.2
+"""
+
+
+@pytest.mark.parametrize("method", ["hqp", "nsb", "strict"])
+def test_ten_robots_swap_a_circle_at_3_m_s_without_a_collision(tmp_path, drive, method):
+    """IR-SIM's collision_avoidance world (usage/11): 10 robots across a 4 m circle at 3 m/s, a step of 0.1 s."""
+    path = tmp_path / "crowd.yaml"
+    path.write_text(CROWD_AT_SPEED)
+    env, controller, xy, arrived, collided = drive(path, steps=300, method=method)
+    assert arrived
+    assert not collided
+    centres = xy[:, :, :2]
+    gaps = np.linalg.norm(centres[:, :, None] - centres[:, None], axis=-1) - 0.4 + 10 * np.eye(10)
+    assert gaps.min() >= 0.05 - 1e-6  # the margin between bodies, kept at every step

@@ -278,3 +278,45 @@ def test_more_activation_passes_take_the_pairs_a_neighbour_s_avoidance_pushes_to
             assert rates[i] == pytest.approx(pair_row(i)[1], abs=1e-12)  # each row in holds
     with pytest.raises(hqp.InputError, match="activation_passes must be an integer >= 1"):
         hqp.Controller([avoid], activation_passes=0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(positions, arrays(np.float64, 4, elements=st.floats(0.0, 0.3)))
+def test_with_radii_a_pair_s_distance_is_its_bodies_gap(p, radii):
+    """σ_ij = |p_i - p_j| - r_i - r_j for every pair within reach, by brute force over the pairs."""
+    task = RobotAvoidance(safe_distance=0.05, detection_distance=0.6, radii=radii, approaching=False)
+    pairs, sig, _ = task.pairs(TeamState.holonomic(p))
+    expected = {}
+    for i in range(4):
+        for j in range(i + 1, 4):
+            gap = math.hypot(*(p[i] - p[j])) - radii[i] - radii[j]
+            if gap < 0.6:
+                expected[(i, j)] = gap
+    assert dict(zip(pairs, sig.tolist())) == pytest.approx(expected, abs=1e-12)
+
+
+def test_beyond_splits_the_pairs_between_two_tasks_by_distance():
+    p = np.array([[0.0, 0.0], [0.1, 0.0], [1.0, 0.0], [1.3, 0.0]])
+    near = RobotAvoidance(safe_distance=0.05, detection_distance=0.2, approaching=False)
+    far = RobotAvoidance(safe_distance=0.05, detection_distance=0.5, beyond=0.2, approaching=False)
+    team = TeamState.holonomic(p)
+    assert near.pairs(team)[0] == [(0, 1)]
+    assert far.pairs(team)[0] == [(2, 3)]  # 0.3 apart: the far task's, not the near one's
+
+
+def test_passing_rows_turn_each_robot_to_its_right_while_the_pair_closes():
+    """Head-on along x: robot 0 (going +x) is asked to veer to -y, robot 1 (going -x) to +y, at the speed."""
+    from hqp.tasks import RobotPassing
+
+    p = np.array([[0.0, 0.0], [0.4, 0.0]])
+    passing = RobotPassing(safe_distance=0.05, detection_distance=1.0, speed=0.3)
+    team = TeamState.holonomic(p)
+    closing_in = np.array([1.0, 0.0, -1.0, 0.0])
+    rows = passing.rows_below(team, closing_in)
+    # r_01 = (p0 - p1)/|.| = (-1, 0); t = r turned by +90 deg = (0, -1): t^T (u0 - u1) = 0.3
+    np.testing.assert_allclose(rows.A, [[0.0, -1.0, 0.0, 1.0]], atol=1e-15)
+    np.testing.assert_allclose(rows.b, [0.3])
+    u = np.linalg.pinv(rows.A) @ rows.b  # what the row alone asks, least norm
+    assert u[1] == pytest.approx(-0.15)  # robot 0, heading +x toward robot 1: its right is -y
+    assert u[3] == pytest.approx(0.15)  # robot 1, heading -x: its right is +y
+    assert passing.rows_below(team, -closing_in).A.shape[0] == 0  # moving apart: no row

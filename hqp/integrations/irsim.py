@@ -67,6 +67,7 @@ from ..tasks import (
     PointState,
     RobotAvoidance,
     RobotClearance,
+    RobotPassing,
     TeamState,
 )
 from .irsim_obstacles import Obstacles, nearest_per_sector, vertices_of
@@ -271,6 +272,11 @@ class IrsimController:
         grid: IR-SIM's map of the world (``env.get_map()``): its grid maps' occupied cells.
         area: the world's rectangle ``(corner, size)`` [m] for the guidance grid
             (``None``: the robots', goals' and obstacles' bounding box, 1 m around).
+        pair_levels: the pair rows in this many levels by distance, closest first
+            (default 3 for nsb and strict, 1 for hqp, whose set-based rows need none).
+        passing: [m/s] close pairs pass on the right at this relative speed, at the level
+            above the goals (:class:`hqp.tasks.RobotPassing`); default half the
+            top speed for nsb and strict, 0 (none) for hqp.
 
     """
 
@@ -294,6 +300,8 @@ class IrsimController:
         resolution: float | None = None,
         grid: Any = None,
         area: tuple[ArrayLike, ArrayLike] | None = None,
+        pair_levels: int | None = None,
+        passing: float | None = None,
     ) -> None:
         _check_options(robots, offset, margin, gain, goal_gain, step_time, sensing)
         self.sensing, self.cluster_gap, self.offset, self.margin, self.gain = sensing, cluster_gap, offset, margin, gain
@@ -313,7 +321,15 @@ class IrsimController:
         # at full speed (a pair closes at twice a point's speed), no wider, so that no step jumps it
         self.ahead = v_top * step_time if self.equality else v_top / gain
         self.obstacles = Obstacles([] if sensing == "lidar" else obstacles, grid)
-        top = [self._between(), *self._sensed()]
+        pairs = self._between(pair_levels if pair_levels is not None else (3 if self.equality else 1))
+        top = [pairs[0], *self._sensed()]
+        # under nsb and strict, pairs on their way in at the levels after the closest, then the rule of the road
+        # (a projection alone jams a head-on crowd: every avoidance row cancels every goal)
+        if passing is None:
+            passing = 0.5 * v_top if self.equality else 0.0
+        below = [[band] for band in pairs[1:]]
+        if passing > 0:
+            below.append([self._passing(passing)])
         self.goals = [
             EachRobot(task=MoveToGoal(goal=_xy(r.goal), gain=goal_gain), robots=[i], name=f"goal:{r.name}")
             for i, r in enumerate(self.robots)
@@ -322,17 +338,42 @@ class IrsimController:
         # crowd: the rows are decided again on the solved motion (Controller's activation_passes)
         passes = activation_passes if activation_passes is not None else (8 if self.equality else 1)
         self.controller = Controller(
-            [top, self.goals], method=method, solver=solver, lb=self.lb, ub=self.ub, activation_passes=passes
+            [top, *below, self.goals], method=method, solver=solver, lb=self.lb, ub=self.ub, activation_passes=passes
         )
         self.lookahead = float(lookahead)
         self.guide = self._guidance(guidance, resolution, area) if guidance == "grid" else None
         self.solution: Solution | None = None  # the last step's
 
-    def _between(self) -> RobotAvoidance | RobotClearance:
-        """Every pair's row: the bodies ``margin`` apart, in from one band ahead (a pair closes at twice the speed)."""
-        pair = 2.0 * float(self.radii.max()) + 2.0 * float(self.ells.max()) + self.margin
+    def _between(self, levels: int) -> list[RobotAvoidance | RobotClearance]:
+        """Every pair's rows: the bodies ``margin`` apart, in from one band ahead (a pair closes at twice the speed).
+
+        A pair's distance is its bodies' (each robot's radius, ``RobotAvoidance.radii``). In
+        ``levels`` tasks by distance, the closest first: under nsb a level's rows that
+        cannot all be met share the miss, so the pairs nearest contact come before those
+        still on their way in.
+        """
+        gap = 2.0 * float(self.ells.max()) + self.margin
+        detection = gap + 2.0 * self.ahead
         kind = RobotAvoidance if self.equality else RobotClearance
-        return kind(safe_distance=pair, detection_distance=pair + 2.0 * self.ahead, gain=self.gain, name="robots")
+        edges = [-math.inf, *(gap + (detection - gap) * k / levels for k in range(1, levels))]
+        return [
+            kind(
+                safe_distance=gap,
+                detection_distance=detection if k == levels - 1 else edges[k + 1],
+                beyond=edges[k],
+                radii=self.radii,
+                gain=self.gain,
+                name="robots" if levels == 1 else f"robots {k + 1}/{levels}",
+            )
+            for k in range(levels)
+        ]
+
+    def _passing(self, speed: float) -> RobotPassing:
+        """Close pairs closing in pass on the right at ``speed`` [m/s] (:class:`hqp.tasks.RobotPassing`)."""
+        gap = 2.0 * float(self.ells.max()) + self.margin
+        return RobotPassing(
+            safe_distance=gap, detection_distance=gap + 2.0 * self.ahead, radii=self.radii, speed=speed, name="passing"
+        )
 
     def _points_task(self, name: str) -> PointsAvoidance | PointsClearance:
         """Per robot, rows to points it is given every step (a scan's returns, a grid map's cells)."""

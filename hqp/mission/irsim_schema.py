@@ -50,6 +50,16 @@ class IrsimControllerSpec(Spec):
     resolution: Positive | None = Field(
         None, description="grid guidance: the cell [m]; default half the smallest robot radius (at most 250 000 cells)"
     )
+    pair_levels: Annotated[int, Field(ge=1, le=10)] | None = Field(
+        None,
+        description="the pair rows in this many levels by distance, closest first; default 3 for nsb and strict, "
+        "1 for hqp",
+    )
+    passing: NonNegative | None = Field(
+        None,
+        description="close pairs pass on the right at this relative speed [m/s] (hqp.tasks.RobotPassing); "
+        "default half the top speed for nsb and strict, 0 (none) for hqp",
+    )
     activation_passes: Annotated[int, Field(ge=1, le=100)] | None = Field(
         None,
         description="how often a step may decide the pair and point rows (Controller's activation_passes); "

@@ -41,6 +41,7 @@ rows within the detection distance are in.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, NamedTuple
@@ -308,7 +309,15 @@ def closing(rows: Array, motions: Array) -> Array:
 
 @dataclass
 class _PairTask(TeamTask):
-    """The pairs of :math:`S` closer than ``detection_distance``, with the per-row rule of the module docstring."""
+    r"""The pairs of :math:`S` closer than ``detection_distance``, with the per-row rule of the module docstring.
+
+    With ``radii`` (per robot [m]) a pair's distance is that of its bodies,
+    :math:`\sigma_{ij} = \|p_i - p_j\| - r_i - r_j`: one safe and one detection
+    distance then fit robots of every size (without, a team of mixed sizes takes the
+    largest pair's distance for every pair, and small robots are kept apart as if large).
+    With ``beyond`` [m] only the pairs at :math:`\sigma_{ij} \ge` ``beyond`` are this
+    task's: the closer ones are another's, at a higher priority (the closest first).
+    """
 
     #: rows read the level below (a Controller passes v_below to rows_below)
     reads_below: ClassVar[bool] = True
@@ -316,6 +325,8 @@ class _PairTask(TeamTask):
     safe_distance: float = 0.06
     detection_distance: float = 0.10
     approaching: bool = True
+    radii: ArrayLike | None = None
+    beyond: float = -math.inf
 
     positive_fields = ("safe_distance", "detection_distance")
 
@@ -327,6 +338,11 @@ class _PairTask(TeamTask):
                 f"task {self.label!r}: needs 0 < safe_distance <= detection_distance, got "
                 f"{self.safe_distance} and {self.detection_distance}"
             )
+        if self.radii is not None:
+            r = np.asarray(self.radii, dtype=np.float64).reshape(-1)
+            if not (np.isfinite(r).all() and (r >= 0).all()):
+                raise InputError(f"task {self.label!r}: radii must be finite numbers >= 0 [m], got {r.tolist()}")
+            self.radii = r
 
     def _close(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
         r"""``(pairs, distances, directions)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}` (k x 2)."""
@@ -334,10 +350,12 @@ class _PairTask(TeamTask):
         p = team.positions[S]
         diff = p[:, None, :] - p[None, :, :]
         dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-        a, b = np.nonzero(np.triu(dist < self.detection_distance, k=1))
-        sig = dist[a, b]
-        rhat = diff[a, b] / np.maximum(sig, 1e-300)[:, None]
-        rhat[sig <= 1e-12] = (1.0, 0.0)  # coincident: push along x
+        gap = dist if self.radii is None else dist - self.radii[S][:, None] - self.radii[S][None, :]
+        a, b = np.nonzero(np.triu((gap < self.detection_distance) & (gap >= self.beyond), k=1))
+        sig = gap[a, b]
+        centres = dist[a, b]
+        rhat = diff[a, b] / np.maximum(centres, 1e-300)[:, None]
+        rhat[centres <= 1e-12] = (1.0, 0.0)  # coincident: push along x
         return [(int(S[i]), int(S[j])) for i, j in zip(a, b)], sig, rhat
 
     def pairs(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
@@ -388,6 +406,46 @@ class RobotAvoidance(_PairTask):
         """Every close pair outside the safe distance less ``tolerance`` [m]."""
         _, distances, _ = self.pairs(team)
         return bool(np.all(distances >= self.safe_distance - tolerance))
+
+
+@dataclass
+class RobotPassing(_PairTask):
+    r"""Close pairs pass each other on the right: :math:`\hat t_{ij}^T(\dot p_i - \dot p_j) = s`.
+
+    :math:`\hat t_{ij}` is :math:`\hat r_{ij}` turned by +90° (:math:`\hat r_{ij}` points
+    from :math:`j` to :math:`i`), so each robot of the pair veers to its own right, as
+    seen going toward the other, at a relative speed ``speed`` :math:`s` [m/s] — the
+    rule of the road. Under a pair-avoidance level and over the goals, it breaks the symmetric
+    jams a pure projection cannot (robots of a circle swap meet head-on at the centre,
+    every avoidance row cancels every goal, and all stop): the pairs circulate like a
+    roundabout. Its rows are in for the pairs the motion below brings closer (the
+    goals'), as the avoidance rows are.
+    """
+
+    speed: float = 0.3
+
+    def _close(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
+        pairs, sig, rhat = super()._close(team)
+        return pairs, sig, np.column_stack([-rhat[:, 1], rhat[:, 0]])  # r turned by +90 deg
+
+    def _rows_of(self, team: TeamState, sig: Array, rows: Array) -> Rows:
+        return Rows(rows, np.full(sig.shape[0], float(self.speed)), _no_rows(team.n), _NO_RHS)
+
+    def rows_below(self, team: TeamState, below: Array | None) -> Rows:
+        r"""The rows of the pairs the motion below closes (judged along :math:`\hat r`, not along :math:`\hat t`)."""
+        pairs, sig, tangent_rows = self.pairs(team)
+        if self.approaching and below is not None and tangent_rows.shape[0]:
+            keep = closing(self._radial_rows(team, pairs), below)
+            sig, tangent_rows = sig[keep], tangent_rows[keep]
+        return self._rows_of(team, sig, tangent_rows)
+
+    def _radial_rows(self, team: TeamState, pairs: list[tuple[int, int]]) -> Array:
+        r"""Each pair's :math:`\hat r_{ij}^T(E_i - E_j)J_p`: whether the motion below closes it."""
+        _, _, rhat = _PairTask._close(self, team)
+        rows = np.empty((len(pairs), team.n))
+        for k, (i, j) in enumerate(pairs):
+            rows[k] = rhat[k] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
+        return rows
 
 
 @dataclass
