@@ -258,7 +258,7 @@ def test_ten_robots_swap_a_circle_at_3_m_s_without_a_collision(tmp_path, drive, 
     """IR-SIM's collision_avoidance world (usage/11): 10 robots across a 4 m circle at 3 m/s, a step of 0.1 s."""
     path = tmp_path / "crowd.yaml"
     path.write_text(CROWD_AT_SPEED)
-    env, controller, xy, arrived, collided = drive(path, steps=300, method=method)
+    _env, _controller, xy, arrived, collided = drive(path, steps=300, method=method)
     assert arrived
     assert not collided
     centres = xy[:, :, :2]
