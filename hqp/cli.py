@@ -760,6 +760,52 @@ def scaling(sizes: str, repeat: int, dense_up_to: int, out: str | None, density:
         click.echo(f"wrote scaling.csv, scaling.png to {folder}")
 
 
+@main.command()
+@click.option("--seeds", default="1,2,3", show_default=True, help="World seeds, comma-separated (one world each).")
+@click.option("--family", "families", multiple=True, help="Only these families (repeatable; default: all).")
+@click.option("--driver", "drivers", multiple=True, help="Only these drivers (repeatable; default: all).")
+@click.option("--out", default="worlds_bench", show_default=True, type=click.Path(file_okay=False), help="Folder.")
+def worlds(seeds: str, families: tuple[str, ...], drivers: tuple[str, ...], out: str) -> None:
+    """Generated IR-SIM worlds under hqp, nsb, strict and IR-SIM's own behaviours (docs/irsim.md).
+
+    Writes the worlds' files, worlds.csv (a line per run), worlds.md (the table) and
+    worlds.png to --out.
+    """
+    from importlib.util import find_spec
+
+    from .bench import worlds as wb
+
+    if find_spec("irsim") is None:
+        click.echo("error: hqp worlds needs the 'irsim' extra: pip install 'hqp-control[irsim]'", err=True)
+        sys.exit(2)
+    try:
+        picked = [int(x) for x in seeds.split(",") if x.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected whole numbers, found {seeds!r}", param_hint="--seeds") from None
+    for given, known, hint in ((families, wb.FAMILIES, "--family"), (drivers, wb.DRIVERS, "--driver")):
+        unknown = [g for g in given if g not in known]
+        if unknown:
+            raise click.BadParameter(f"{unknown[0]!r}: expected one of {', '.join(known)}", param_hint=hint)
+    if not picked:
+        raise click.BadParameter("expected at least one seed", param_hint="--seeds")
+    folder = Path(out)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows = wb.run_benchmark(
+            picked,
+            families or wb.FAMILIES,
+            drivers or wb.DRIVERS,
+            folder=folder,
+            progress=lambda m: click.echo(m, err=True),
+        )
+    table = wb.summary_table(rows)
+    wb.write_csv(rows, folder / "worlds.csv")
+    (folder / "worlds.md").write_text(table + "\n", encoding="utf-8")
+    wb.plot(rows, folder / "worlds.png")
+    click.echo(table)
+    click.echo(f"wrote worlds.csv, worlds.md, worlds.png and the worlds' files to {folder}")
+
+
 @main.command("first-use")
 @click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1), help="Fresh processes per row.")
 @click.option("--solver", "solvers", multiple=True, help="Only these back-ends (repeatable; default: installed).")

@@ -174,7 +174,7 @@ class Controller:
                     if act.approaching:  # the rate only when the distance lets it matter
                         if below is None:
                             below, ahead = self._motion_without(k, point, out)
-                        on = float(row.dot(below)) < 0.0  # .dot: cheaper than @ on 2-vectors
+                        on = float(row.dot(below)) + task.drift(point) < 0.0  # .dot: cheaper than @ on 2-vectors
                     was[key] = on
                     if not on:
                         continue
@@ -277,7 +277,7 @@ class Controller:
         sigma, row = task.signal(point)
         if not act.within_reach(sigma, self._was_active.get(id(task), False)):
             return None
-        if act.approaching and (motion is None or float(row.dot(motion)) >= 0.0):
+        if act.approaching and (0.0 if motion is None else float(row.dot(motion))) + task.drift(point) >= 0.0:
             return None
         return task.rows_given(point, sigma, row)
 
@@ -342,7 +342,7 @@ class Controller:
         G, h = self.hard_rows(point)
         if G is not None:
             G, h = _hard_rows(G, h, n)
-        hierarchy = Hierarchy(tuple(levels), n, self._bounds_for(n), G, h)
+        hierarchy = Hierarchy(tuple(levels), n, self._bounds_for(n), G, h, input_groups(point))
         return self.solver.solve_hierarchy(hierarchy, t0=t0)
 
     def _solve_nsb(self, active, point: PointState, t0: float) -> Solution:
@@ -386,10 +386,28 @@ class Controller:
             raise not_finite("nsb", "numpy")  # finite rows whose products overflowed
         levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
         bounds = self._bounds_for(n)
-        scale = 1.0 if bounds is None else solver.saturation_scale(u, bounds.lb, bounds.ub)
-        if scale != 1.0:
-            u = u * scale
+        scale = 1.0
+        if bounds is not None:  # each block of inputs no row ties to another scaled alone (the robots apart)
+            rows = [r.A for _, _, level in active for r in level]
+            u, scale = solver.saturated(u, bounds.lb, bounds.ub, rows, input_groups(point))
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
+
+
+def input_groups(point: Any) -> Array | None:
+    """Each input's robot (a team's: the robot whose rows of :math:`J_p` move it), ``None`` for one robot."""
+    positions = getattr(point, "positions", None)
+    if positions is None or positions.shape[0] < 2:
+        return None
+    J = point.jacobian
+    moved = np.abs(J) > 0
+    owner = np.repeat(np.arange(positions.shape[0]), 2)
+    first = np.argmax(moved, axis=0)  # each input's first row that it moves
+    groups = owner[first]
+    still = ~moved.any(axis=0)  # an input that moves no point: a robot of its own (nothing couples it)
+    if still.any():
+        groups = groups.copy()
+        groups[still] = positions.shape[0] + np.arange(int(still.sum()))
+    return groups
 
 
 def _same(a: Array | None, b: Array | None) -> bool:

@@ -53,13 +53,22 @@ class Hierarchy:
     ``G u <= h``; they are never relaxed. Made by :func:`build_hierarchy`, which checks them.
     """
 
-    __slots__ = ("G", "bounds", "h", "lb", "levels", "n", "ub")
+    __slots__ = ("G", "bounds", "groups", "h", "lb", "levels", "n", "ub")
 
     def __init__(
-        self, levels: tuple[Level, ...], n: int, bounds: Bounds | None, G: Array | None, h: Array | None
+        self,
+        levels: tuple[Level, ...],
+        n: int,
+        bounds: Bounds | None,
+        G: Array | None,
+        h: Array | None,
+        groups: Array | None = None,
     ) -> None:
         self.levels, self.n, self.bounds, self.G, self.h = levels, n, bounds, G, h
         self.lb, self.ub = (None, None) if bounds is None else (bounds.lb, bounds.ub)
+        #: a label per input: the inputs of one robot (always scaled together by nsb and strict's saturation);
+        #: ``None``: all inputs one robot's
+        self.groups = groups
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -92,7 +101,7 @@ class Hierarchy:
             )
             for level, s in zip(self.levels, scales)
         )
-        return Hierarchy(levels, self.n, self.bounds, self.G, self.h)
+        return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
 
     @property
     def has_inequality_rows(self) -> bool:

@@ -17,7 +17,7 @@ from .level import Level
 from .linalg import RCOND, finite
 from .methods.attempts import Attempts
 from .methods.cascade import solve_cascade
-from .methods.closed_form import saturate, solve_nsb, solve_strict
+from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
 from .problem import Hierarchy, build_hierarchy
@@ -298,6 +298,18 @@ class HierarchySolver:
             raise InputError(f"method {self.method!r} with saturation='error' takes no bounds")
         return saturate(u, lb, ub)  # raises InputError unless lb <= 0 <= ub
 
+    def saturated(
+        self, u: Array, lb: Array | None, ub: Array | None, rows: Sequence[Any], groups: Array | None
+    ) -> tuple[Array, float]:
+        """The closed forms' ``u`` in its bounds, each block of robots the ``rows`` tie together scaled alone.
+
+        Returns ``u`` and the least factor (:func:`hqp.methods.closed_form.saturate_blocks`;
+        ``rows``: every level's ``A``; ``groups``: each input's robot, ``None`` for one).
+        """
+        if self.saturation == "error":
+            raise InputError(f"method {self.method!r} with saturation='error' takes no bounds")
+        return saturate_blocks(u, lb, ub, coupled_blocks(rows, groups))
+
     def _closed_form(self, hierarchy: Hierarchy) -> tuple[Array, list[bool], float]:
         for k, level in enumerate(hierarchy.levels):
             if level.p:
@@ -311,8 +323,8 @@ class HierarchySolver:
         u, optimised = fn(hierarchy, damping=self.damping, rcond=self.rcond)
         scale = 1.0
         if hierarchy.has_bounds:
-            scale = self.saturation_scale(u, hierarchy.lb, hierarchy.ub)
-            u = u * scale
+            rows = [level.A for level in hierarchy.levels]
+            u, scale = self.saturated(u, hierarchy.lb, hierarchy.ub, rows, hierarchy.groups)
         return u, optimised, scale
 
     def _weighted(self, hierarchy: Hierarchy) -> tuple[Array, dict[str, Any]]:

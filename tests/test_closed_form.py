@@ -211,3 +211,30 @@ def test_saturation_refuses_bounds_that_exclude_zero_on_both_paths(n):
         saturate(np.zeros(n), np.full(n, 0.1), np.full(n, 1.0))
     with pytest.raises(hqp.InputError, match="needs lb <= 0 <= ub"):
         saturate(np.zeros(n), None, np.full(n, -0.1))
+
+
+def test_blocks_no_row_ties_are_saturated_alone_each_as_one_robot_would_be():
+    """Two robots far apart, each to its goal: nsb scales each robot's Eq. (6) into its own bounds."""
+    import hqp
+    from hqp.methods.closed_form import coupled_blocks, saturate
+    from hqp.tasks import EachRobot, MoveToGoal, RobotAvoidance, TeamState
+
+    team = TeamState.holonomic(np.array([[0.0, 0.0], [10.0, 0.0]]))
+    goals = [
+        EachRobot(task=MoveToGoal(goal=[5.0, 0.0]), robots=[0]),  # 5 m/s asked of robot 0
+        EachRobot(task=MoveToGoal(goal=[10.3, 0.4]), robots=[1]),  # (0.3, 0.4) of robot 1
+    ]
+    lb, ub = -np.ones(4), np.ones(4)
+    sol = hqp.Controller([goals], method="nsb", lb=lb, ub=ub).solve(team)
+    # each alone (closed form): robot 0 scaled by 1/5 along its own direction, robot 1 as it asks
+    np.testing.assert_allclose(sol.u, [1.0, 0.0, 0.3, 0.4], atol=1e-12)
+    assert sol.saturation_scale == pytest.approx(saturate(np.array([5.0, 0.0]), lb[:2], ub[:2]))
+    # one robot's inputs are never split, even when no row ties its x to its y
+    assert coupled_blocks([np.eye(4)], np.array([0, 0, 1, 1])).tolist() == [0, 0, 1, 1]
+    # a row between the two makes them one block: the team is scaled as one, as the paper's saturation
+    assert coupled_blocks([np.eye(4), np.array([[1.0, 0.0, -1.0, 0.0]])], np.array([0, 0, 1, 1])) is None
+    near = TeamState.holonomic(np.array([[0.0, 0.0], [0.05, 0.0]]))
+    pair = RobotAvoidance(safe_distance=0.1, detection_distance=0.2, approaching=False)
+    tied = hqp.Controller([[pair], goals], method="nsb", lb=lb, ub=ub).solve(near).u
+    free = hqp.Controller([[pair], goals], method="nsb").solve(near).u
+    np.testing.assert_allclose(tied, free * saturate(free, lb, ub), atol=1e-12)

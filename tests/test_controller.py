@@ -290,3 +290,25 @@ def test_an_avoidance_task_says_what_acts():
     mine = ObstacleAvoidance(activation=Activation(within=0.2, release=0.25))
     assert mine.detection_distance == 0.2
     assert ObstacleAvoidance(detection_distance=0.2).activation == Activation(within=0.2, approaching=True)
+
+
+def test_a_still_robot_is_closing_on_an_obstacle_that_comes_at_it():
+    """The approaching rule reads the obstacle's own motion: rate = row @ v_below + drift (-n^T v_o)."""
+    import numpy as np
+
+    from hqp.geometry import Circle
+    from hqp.tasks import Avoidance, EachRobot, MoveToGoal, TeamState
+
+    obstacle = Circle([0.6, 0.0], velocity=[-0.5, 0.0])  # comes at the robot at 0.5 m/s
+    avoid = EachRobot(task=Avoidance(geometry=obstacle, safe_distance=0.3, detection_distance=0.9), robots=[0])
+    still = EachRobot(task=MoveToGoal(goal=[0.0, 0.0]), robots=[0])  # the goal below holds the robot where it is
+    team = TeamState.holonomic(np.array([[0.0, 0.0]]))
+    ctrl = hqp.Controller([[avoid], [still]], method="nsb")
+    sol = ctrl.solve(team)
+    assert avoid.label in ctrl.active[0]
+    # sigma' = n^T (u - v_o) = lambda (d - sigma): n = (-1, 0), sigma = 0.6 -> -u_x - 0.5 = 1 * (0.3 - 0.6)
+    assert sol.u[0] == pytest.approx(-0.2)
+    # the same obstacle moving away: not closing, no row
+    obstacle.moving([0.5, 0.0])
+    ctrl.solve(team)
+    assert avoid.label not in [name for level in ctrl.active for name in level]

@@ -264,3 +264,35 @@ def test_ten_robots_swap_a_circle_at_3_m_s_without_a_collision(tmp_path, drive, 
     centres = xy[:, :, :2]
     gaps = np.linalg.norm(centres[:, :, None] - centres[:, None], axis=-1) - 0.4 + 10 * np.eye(10)
     assert gaps.min() >= 0.05 - 1e-6  # the margin between bodies, kept at every step
+
+
+def test_a_run_whose_robot_collides_exits_1_and_says_so(tmp_path):
+    # the robot starts inside a circle: IR-SIM flags the collision at once
+    world(tmp_path, "- shape: {name: circle, radius: 0.5}\n  state: [1.2, 5, 0]")
+    mission = tmp_path / "m.yaml"
+    mission.write_text("name: hit\nsimulation: {engine: irsim, world: w.yaml, duration: 2}\n")
+    res = CliRunner().invoke(main, ["run", str(mission), "--quiet", "--no-animation", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1
+    assert "SAFETY: 1 of 1 robots collided" in res.output
+    import json
+
+    safety = json.loads((tmp_path / "o" / "summary.json").read_text())["safety"]
+    assert safety["ok"] is False
+    assert safety["collided"] is True
+
+
+def test_hqp_worlds_runs_a_family_under_hqp_and_irsim_s_dash_and_writes_its_table(tmp_path):
+    out = tmp_path / "wb"
+    args = ["worlds", "--seeds", "5", "--family", "crowd", "--driver", "hqp", "--driver", "dash", "--out", str(out)]
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    rows = {r["driver"]: r for r in __import__("csv").DictReader((out / "worlds.csv").open())}
+    assert rows["hqp"]["arrived"] == "12"
+    assert rows["hqp"]["collided"] == "0"
+    assert float(rows["hqp"]["min_gap"]) > 0.05 - 1e-6
+    assert int(rows["dash"]["collided"]) > 0  # straight at the goal through a crowd: the baseline collides
+    assert (out / "worlds.png").stat().st_size > 0
+    assert "| crowd | hqp | 12/12 | 0/12 | 1/1 |" in (out / "worlds.md").read_text()
+    bad = CliRunner().invoke(main, ["worlds", "--family", "maze", "--out", str(out)])
+    assert bad.exit_code == 2
+    assert "'maze': expected one of circles_swap" in bad.output

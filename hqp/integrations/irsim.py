@@ -320,6 +320,7 @@ class IrsimController:
         # sigma -> d, so it pulls in from d to its detection distance: that band is the distance of one step
         # at full speed (a pair closes at twice a point's speed), no wider, so that no step jumps it
         self.ahead = v_top * step_time if self.equality else v_top / gain
+        self.v_top = v_top
         self.obstacles = Obstacles([] if sensing == "lidar" else obstacles, grid)
         pairs = self._between(pair_levels if pair_levels is not None else (3 if self.equality else 1))
         top = [pairs[0], *self._sensed()]
@@ -341,6 +342,7 @@ class IrsimController:
             [top, *below, self.goals], method=method, solver=solver, lb=self.lb, ub=self.ub, activation_passes=passes
         )
         self.lookahead = float(lookahead)
+        self.goal_gain = goal_gain
         self.guide = self._guidance(guidance, resolution, area) if guidance == "grid" else None
         self.solution: Solution | None = None  # the last step's
 
@@ -394,19 +396,24 @@ class IrsimController:
             return [self.scan]
         rows: list = [self.map] if self.obstacles.map_points.shape[0] else []
         for seen in self.obstacles.seen:
+            # a moving obstacle closes at its own speed too: its band is as much wider (a robot that cannot
+            # back up must start turning while the obstacle is still that far)
+            # and a set-based row's gain is as much lower: the robot keeps away from it by the distance it covers,
+            # not by a still obstacle's (a rate of gain (sigma - d) the obstacle's speed would eat up). An equality
+            # row keeps its gain: sigma -> d is a pull as well as a push, slower only lets it pull longer
+            reach = 1.0 + seen.speed / self.v_top
+            ahead, gain = self.ahead * reach, self.gain if self.equality else self.gain / reach
             for i, r in enumerate(self.robots):
                 d = seen.radius + float(r.radius) + float(self.ells[i]) + self.margin
                 if self.equality:
-                    task = Avoidance(
-                        geometry=seen.geometry, safe_distance=d, detection_distance=d + self.ahead, gain=self.gain
-                    )
+                    task = Avoidance(geometry=seen.geometry, safe_distance=d, detection_distance=d + ahead, gain=gain)
                 else:
-                    task = Clearance(geometry=seen.geometry, safe_distance=d, gain=self.gain)
+                    task = Clearance(geometry=seen.geometry, safe_distance=d, gain=gain)
                 rows.append(
                     EachRobot(
                         task=task,
                         robots=[i],
-                        within=d + self.ahead,
+                        within=d + ahead,
                         approaching=self.equality,
                         name=f"{seen.name}:{r.name}",
                     )
@@ -483,8 +490,13 @@ class IrsimController:
         norm = float(np.hypot(*direction))
         if norm < 1e-9:
             return goal
-        # the pull of the goal task is gain x distance: the path's length keeps it, the lookahead turns it
-        return p + direction / norm * max(field.to_goal(p), norm)
+        # the pull of the goal task is gain x distance: the path's length keeps it, the lookahead turns it. Under
+        # nsb and strict no further than the top speed asks: their saturation scales a robot's whole u (its
+        # avoidance with it) by what its goal over-asks, and a 16 m/s pull left the avoidance 3 % of itself
+        pull = max(field.to_goal(p), norm)
+        if self.equality:
+            pull = min(pull, max(self.v_top / self.goal_gain, norm))
+        return p + direction / norm * pull
 
     def _hold_stopped(self) -> None:
         """A robot IR-SIM stopped gets ``u = 0`` as its bounds: the pair rows then see it as it is, still."""

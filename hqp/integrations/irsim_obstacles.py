@@ -52,6 +52,7 @@ class Seen:
     geometry: Geometry
     radius: float  #: [m] a circle's, added to the safe distance (0 for edges: σ is to the boundary)
     moves: bool  #: read again every step (not ``static``)
+    speed: float = 0.0  #: [m/s] the most it moves at (its velocity range; 0 when static)
 
     def refresh(self) -> None:
         """Its place and velocity now (a moving obstacle's)."""
@@ -81,7 +82,7 @@ class Obstacles:
             else:
                 geometry = (Polyline if shape == "linestring" else Polygon)(vertices_of(o))
                 radius = 0.0
-            self.seen.append(Seen(o, name, geometry, radius, moves))
+            self.seen.append(Seen(o, name, geometry, radius, moves, _top_speed(o) if moves else 0.0))
             if moves:
                 self.seen[-1].refresh()
         #: the grid maps' occupied cells that border a free one [m], ``(k, 2)`` (none without a map)
@@ -101,6 +102,12 @@ class Obstacles:
         for s in self.seen:
             if s.moves:
                 s.refresh()
+
+
+def _top_speed(obstacle: Any) -> float:
+    """The most a moving obstacle moves at [m/s]: the norm of its velocity range's larger end (x, y)."""
+    low, high = (np.asarray(v, dtype=np.float64).reshape(-1)[:2] for v in obstacle.get_vel_range())
+    return float(np.hypot(*np.maximum(np.abs(low), np.abs(high))))
 
 
 def occupied_border(grid: Any) -> Array:

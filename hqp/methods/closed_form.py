@@ -24,6 +24,9 @@ move-to-goal) and differ otherwise.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -68,6 +71,55 @@ def solve_strict(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple
             Z = Z.dot(null)
         optimised.append(True)
     return u, optimised
+
+
+def coupled_blocks(matrices: Sequence[Any], groups: Array | None) -> Array | None:
+    """A block label per input: the robots (``groups``, a label per input) a row of ``matrices`` joins are one block.
+
+    A robot's inputs are always one block (its direction is kept); robots joined by a
+    row, directly or in a chain, share one. ``None`` when there is one block (or no
+    ``groups``: every input one robot's, the paper's one scale). Rows that decouple
+    (robots far apart, no row between them) make the hierarchy a product of independent
+    ones, and Eq. (6) is block-wise.
+    """
+    if groups is None:
+        return None
+    count = int(groups.max()) + 1 if groups.size else 0
+    if count <= 1:
+        return None
+    from scipy.sparse import csr_matrix, vstack
+    from scipy.sparse.csgraph import connected_components
+
+    parts = [csr_matrix(A) for A in matrices if A.shape[0]]
+    if not parts:
+        labels = groups
+    else:
+        touch = vstack(parts).tocsr()
+        touch.data = np.ones_like(touch.data)
+        member = csr_matrix((np.ones(groups.size), (np.arange(groups.size), groups)), shape=(groups.size, count))
+        by_robot = touch @ member  # rows x robots: which robots each row touches
+        found, robot_block = connected_components(by_robot.T @ by_robot, directed=False)
+        if found == 1:
+            return None
+        labels = robot_block[groups]
+    return labels
+
+
+def saturate_blocks(u: Array, lb: Array | None, ub: Array | None, labels: Array | None) -> tuple[Array, float]:
+    r"""``u`` scaled into its bounds block by block (:func:`coupled_blocks`), and the smallest factor.
+
+    Each independent block keeps its own direction (the paper's saturation, per block):
+    a robot that must turn hard is slowed, not the team's robots that no row ties to it.
+    One block (``labels`` ``None``) is :func:`saturate`.
+    """
+    if labels is None:
+        s = saturate(u, lb, ub)
+        return (u if s == 1.0 else u * s), s
+    scale = np.ones_like(u)
+    for block in np.unique(labels):
+        idx = np.flatnonzero(labels == block)
+        scale[idx] = saturate(u[idx], None if lb is None else lb[idx], None if ub is None else ub[idx])
+    return u * scale, float(scale.min())
 
 
 def saturate(u: Array, lb: Array | None, ub: Array | None) -> float:

@@ -294,6 +294,14 @@ class Task(ABC, Generic[S]):
         """σ of :meth:`signal` alone, what the distance half of an activation reads (a task may make it cheaper)."""
         return self.signal(point)[0]
 
+    def drift(self, point: S) -> float:
+        """The rate of σ at ``u = 0``: what the world alone does to it (a moving obstacle's); 0 by default.
+
+        The approaching rule judges the rate ``row @ v_below + drift``: a robot still,
+        or moving off slower than an obstacle comes at it, is closing all the same.
+        """
+        return 0.0
+
     def rows_given(self, point: S, sigma: float, row: Array) -> Rows:
         """:meth:`rows`, when :meth:`signal` was just asked at ``point`` (a task may reuse its answer)."""
         return self.rows(point)

@@ -83,6 +83,10 @@ class _Obstacle(Task[PointState]):
             return 0.0
         return _feed_forward(self.geometry, self.geometry.signed_distance(point.position)[1])
 
+    def drift(self, point: PointState) -> float:
+        r""":math:`-\hat n^T v_o` [m/s]: how fast a moving obstacle closes on a still point."""
+        return -self._moving(point)
+
     def evaluate(self, point: PointState) -> TaskValue:
         sigma, n = self.geometry.signed_distance(point.position)
         return TaskValue(

@@ -514,8 +514,10 @@ class EachRobot(TeamTask):
             if self.within is not None:
                 if self.task.signal_value(point) >= self.within:  # out of reach: no rate needed
                     continue
-                if self.approaching and below is not None and not closing(self.task.signal(point)[1], below):
-                    continue
+                if self.approaching and below is not None:
+                    rate = self.task.signal(point)[1] @ np.asarray(below).T + self.task.drift(point)
+                    if not (np.asarray(rate) < 0.0).any():  # neither the motion below nor the world closes it
+                        continue
             parts.append(self.task.rows(point))
         if not parts:
             no = _no_rows(team.n)
