@@ -33,3 +33,34 @@ def test_a_claim_rewrites_only_its_numbers(tmp_path, monkeypatch):
     assert claim.write(claim.values())
     assert page.read_text(encoding="utf-8") == "Before. The robot stops 7.0 cm short, 5 mm wide. After.\n"
     assert not claim.write(claim.values())  # nothing left to change
+
+
+def test_the_worlds_table_in_the_docs_is_the_stored_run_s():
+    """docs/irsim.md's worlds table is summary_table of the CSV it cites, line for line (no hand-copied figure)."""
+    import csv
+
+    from hqp.bench.worlds import WorldRun, summary_table
+
+    def value(text, kind):
+        return None if text == "" else kind(text)
+
+    rows = []
+    with (ROOT / "docs" / "bench" / "worlds" / "seeds_1-3.csv").open() as f:
+        for r in csv.DictReader(f):
+            rows.append(
+                WorldRun(
+                    r["family"],
+                    int(r["seed"]),
+                    r["driver"],
+                    int(r["robots"]),
+                    value(r["arrived"], int),
+                    value(r["collided"], int),
+                    value(r["all_arrived_at"], float),
+                    value(r["min_gap"], float),
+                    value(r["step_time"], float),
+                    r["note"],
+                )
+            )
+    page = (ROOT / "docs" / "irsim.md").read_text()
+    for line in summary_table(rows).splitlines():
+        assert line in page, line
