@@ -18,7 +18,11 @@ extensions = [
 myst_enable_extensions = ["dollarmath", "amsmath"]
 myst_heading_anchors = 3
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
-exclude_patterns = ["_build", "examples/**/README.md", "bench/worlds/*.md"]  # the worlds tables: docs/irsim.md quotes them
+exclude_patterns = [
+    "_build",
+    "examples/**/README.md",
+    "bench/worlds/*.md",
+]  # the worlds tables: docs/irsim.md quotes them
 html_theme = "furo"
 html_title = "hqp — task-priority control of robots"
 autodoc_member_order = "bysource"
