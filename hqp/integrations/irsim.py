@@ -276,7 +276,7 @@ class IrsimController:
             (default 3 for nsb and strict, 1 for hqp, whose set-based rows need none).
         passing: [m/s] close pairs pass on the right at this relative speed, at the level
             above the goals (:class:`hqp.tasks.RobotPassing`); default half the
-            top speed for nsb and strict, 0 (none) for hqp.
+            top speed; 0: none.
 
     """
 
@@ -320,17 +320,8 @@ class IrsimController:
         # sigma -> d, so it pulls in from d to its detection distance: that band is the distance of one step
         # at full speed (a pair closes at twice a point's speed), no wider, so that no step jumps it
         self.ahead = v_top * step_time if self.equality else v_top / gain
-        self.v_top = v_top
+        self.v_top, self.step_time = v_top, step_time
         self.obstacles = Obstacles([] if sensing == "lidar" else obstacles, grid)
-        pairs = self._between(pair_levels if pair_levels is not None else (3 if self.equality else 1))
-        top = [pairs[0], *self._sensed()]
-        # under nsb and strict, pairs on their way in at the levels after the closest, then the rule of the road
-        # (a projection alone jams a head-on crowd: every avoidance row cancels every goal)
-        if passing is None:
-            passing = 0.5 * v_top if self.equality else 0.0
-        below = [[band] for band in pairs[1:]]
-        if passing > 0:
-            below.append([self._passing(passing)])
         self.goals = [
             EachRobot(task=MoveToGoal(goal=_xy(r.goal), gain=goal_gain), robots=[i], name=f"goal:{r.name}")
             for i, r in enumerate(self.robots)
@@ -339,12 +330,31 @@ class IrsimController:
         # crowd: the rows are decided again on the solved motion (Controller's activation_passes)
         passes = activation_passes if activation_passes is not None else (8 if self.equality else 1)
         self.controller = Controller(
-            [top, *below, self.goals], method=method, solver=solver, lb=self.lb, ub=self.ub, activation_passes=passes
+            self._stack(pair_levels, passing),
+            method=method,
+            solver=solver,
+            lb=self.lb,
+            ub=self.ub,
+            activation_passes=passes,
         )
-        self.lookahead = float(lookahead)
-        self.goal_gain = goal_gain
+        self.lookahead, self.goal_gain = float(lookahead), goal_gain
         self.guide = self._guidance(guidance, resolution, area) if guidance == "grid" else None
         self.solution: Solution | None = None  # the last step's
+
+    def _stack(self, pair_levels: int | None, passing: float | None) -> list[list]:
+        """The levels: nobody touches, the pairs on their way in (nsb, strict), the rule of the road, the goals.
+
+        Nobody touches: the closest pairs and the obstacles. Under nsb and strict the pairs on
+        their way in come at the levels after the closest; then, for every method, the rule of
+        the road: a projection alone jams a head-on crowd (every avoidance row cancels every
+        goal), the cascade two-way traffic through a gap.
+        """
+        pairs = self._between(pair_levels if pair_levels is not None else (3 if self.equality else 1))
+        stack = [[pairs[0], *self._sensed()], *([band] for band in pairs[1:])]
+        speed = 0.5 * self.v_top if passing is None else passing
+        if speed > 0:
+            stack.append([self._passing(speed)])
+        return [*stack, self.goals]
 
     def _between(self, levels: int) -> list[RobotAvoidance | RobotClearance]:
         """Every pair's rows: the bodies ``margin`` apart, in from one band ahead (a pair closes at twice the speed).
@@ -371,10 +381,15 @@ class IrsimController:
         ]
 
     def _passing(self, speed: float) -> RobotPassing:
-        """Close pairs closing in pass on the right at ``speed`` [m/s] (:class:`hqp.tasks.RobotPassing`)."""
+        """Close pairs closing in pass on the right at ``speed`` [m/s] (:class:`hqp.tasks.RobotPassing`).
+
+        Within one step at full speed of each other (a pair closes at twice a point's speed), whatever the
+        method: a wider band (the set-based rows' is 2 v_max / gain) keeps fast pairs circling each other.
+        """
         gap = 2.0 * float(self.ells.max()) + self.margin
+        band = 2.0 * self.v_top * self.step_time
         return RobotPassing(
-            safe_distance=gap, detection_distance=gap + 2.0 * self.ahead, radii=self.radii, speed=speed, name="passing"
+            safe_distance=gap, detection_distance=gap + band, radii=self.radii, speed=speed, name="passing"
         )
 
     def _points_task(self, name: str) -> PointsAvoidance | PointsClearance:

@@ -58,7 +58,7 @@ class IrsimControllerSpec(Spec):
     passing: NonNegative | None = Field(
         None,
         description="close pairs pass on the right at this relative speed [m/s] (hqp.tasks.RobotPassing); "
-        "default half the top speed for nsb and strict, 0 (none) for hqp",
+        "default half the top speed; 0: none",
     )
     activation_passes: Annotated[int, Field(ge=1, le=100)] | None = Field(
         None,
