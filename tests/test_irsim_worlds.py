@@ -296,3 +296,28 @@ def test_hqp_worlds_runs_a_family_under_hqp_and_irsim_s_dash_and_writes_its_tabl
     bad = CliRunner().invoke(main, ["worlds", "--family", "maze", "--out", str(out)])
     assert bad.exit_code == 2
     assert "'maze': expected one of circles_swap" in bad.output
+
+
+def test_the_figure_draws_the_world_s_obstacles_where_irsim_places_them(tmp_path):
+    from hqp.mission import parse_mission
+    from hqp.sim import Simulation, outputs_for
+
+    world(
+        tmp_path,
+        "- shape: {name: circle, radius: 0.6, center: [0, 1.0]}\n  state: [5, 4, 0]\n"
+        "- shape: {name: rectangle, length: 1, width: 1}\n  state: [7, 7, 0]",
+    )
+    text = f"name: fig\nsimulation: {{engine: irsim, world: {tmp_path / 'w.yaml'}, duration: 1}}\n"
+    mission = parse_mission(text, str(tmp_path / "m.yaml"))
+    fig = outputs_for(mission).make_figure(mission, {"hqp": Simulation(mission).run()})
+    try:
+        patches = fig.axes[0].patches
+        assert len(fig.axes) == 1  # one robot: no panel of pair gaps
+        disc, square = patches
+        assert np.allclose(disc.center, [5.0, 5.0], atol=1e-9)  # the centroid, not the state
+        assert disc.radius == pytest.approx(0.6)
+        assert np.allclose(np.sort(square.get_xy()[:4, 0]), [6.5, 6.5, 7.5, 7.5], atol=1e-9)
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)

@@ -71,7 +71,7 @@ class Obstacles:
         self.seen: list[Seen] = []
         self.maps = [o for o in obstacles if str(getattr(o, "shape", "")) == "map"]
         for k, o in enumerate(obstacles):
-            if getattr(o, "unobstructed", False) or o in self.maps:
+            if getattr(o, "unobstructed", False) or any(o is m for m in self.maps):
                 continue
             name = str(getattr(o, "name", k))
             moves = not bool(getattr(o, "static", True))

@@ -37,14 +37,44 @@ def results(mission, trace: Trace) -> dict:
     return result
 
 
+def _draw_world(ax, mission) -> None:
+    """The world's obstacles as IR-SIM placed them at the start (grey; a moving one dashed), its grid maps' cells."""
+    from matplotlib.patches import Circle as Disc
+    from matplotlib.patches import Polygon as Shape
+
+    from ..geometry import Circle
+    from ..integrations.irsim import open_world
+    from ..integrations.irsim_obstacles import Obstacles
+
+    own = getattr(mission, "irsim", None) or mission
+    env = open_world(own.simulation.world, own.simulation.seed)
+    try:
+        maps = any(str(getattr(o, "shape", "")) == "map" for o in env.obstacle_list)
+        seen = Obstacles(env.obstacle_list, env.get_map() if maps else None)
+    finally:
+        env.end(0)
+    for o in seen.seen:
+        style = {"fc": "0.85", "ec": "0.4", "ls": "--" if o.moves else "-", "lw": 0.8}
+        if isinstance(o.geometry, Circle):
+            ax.add_patch(Disc(o.geometry.center, o.radius, **style))
+        else:
+            ax.add_patch(Shape(o.geometry.vertices, closed=o.geometry.closed, fill=o.geometry.closed, **style))
+    if seen.map_points.shape[0]:
+        ax.plot(*seen.map_points.T, ",", color="0.5")
+
+
 def make_figure(mission, traces: dict[str, Trace]):
-    """Every robot's path (m) and the closest two bodies' gap over time, per run."""
+    """Every robot's path (m) over the world's obstacles and, for a team, the closest two bodies' gap over time."""
     plt = agg()
-    fig, axes = plt.subplots(2, len(traces), figsize=(6 * len(traces), 8.5), squeeze=False)
+    team = any(len(tr.names) > 1 for tr in traces.values())
+    fig, axes = plt.subplots(
+        2 if team else 1, len(traces), figsize=(6 * len(traces), 8.5 if team else 5.5), squeeze=False
+    )
     for j, (label, tr) in enumerate(traces.items()):
         centres = np.array(tr.pose)[:, :, :2]
         radii = np.array(tr.radii)
         ax = axes[0, j]
+        _draw_world(ax, mission)
         for i, name in enumerate(tr.names):
             ax.plot(centres[:, i, 0], centres[:, i, 1], lw=0.8, color="C3" if name in tr.collided else None)
         ax.set(
