@@ -51,6 +51,8 @@ Array = NDArray[np.float64]
 _STEPS = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
 #: the most cells a grid may have (a 1000 x 1000 grid solves in about a second)
 MAX_CELLS = 1_000_000
+#: the most navigation functions kept (each is two arrays of the grid's size)
+MAX_FIELDS = 64
 
 
 @dataclass(frozen=True)
@@ -160,6 +162,8 @@ class NavigationGrid:
         if cell not in self._fields:
             # from the goal over the reversed graph: the predecessor of a cell is its next step toward the goal
             cost, previous = dijkstra(self._graph.T, directed=True, indices=cell, return_predecessors=True)
+            if len(self._fields) >= MAX_FIELDS:  # goals met long ago (a goal list): the oldest goes
+                self._fields.pop(next(iter(self._fields)))
             self._fields[cell] = Field(self, goal, cost, previous)
         field = self._fields[cell]
         return field if np.array_equal(field.goal, goal) else Field(self, goal, field.cost, field.next_cell)

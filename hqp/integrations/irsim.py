@@ -482,7 +482,7 @@ class IrsimController:
             # the controlled point goes where it is when the centre is at the goal (IR-SIM judges arrival by the
             # centre); read every step: a robot's goal may change (IR-SIM goal lists)
             heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
-            task.task.goal = self._target(points[i], goal + self.ells[i] * heading)
+            task.task.goal = self._target(points[i], goal, self.ells[i] * heading)
         if self.sensing == "lidar":
             self.scan.points = [
                 PointSet(scan).nearest_per_cluster(p, self.cluster_gap).points
@@ -495,16 +495,21 @@ class IrsimController:
         u = self.solution.u.reshape(-1, 2)
         return [point.command(pose, ui) for point, pose, ui in zip(self.points, poses, u)]
 
-    def _target(self, p: Array, goal: Array) -> Array:
-        """Where the goal task pulls the point ``p``: the goal, or along its path the path's length away."""
-        if self.guide is None or float(np.hypot(*(goal - p))) <= self.lookahead:
-            return goal
+    def _target(self, p: Array, goal: Array, shift: Array) -> Array:
+        """Where the goal task pulls the point ``p``: ``goal + shift``, or along its path the path's length away.
+
+        The path is the one to the robot's own goal (one navigation function per goal, whatever
+        the heading does to the point's target ``goal + shift``).
+        """
+        final = goal + shift
+        if self.guide is None or float(np.hypot(*(final - p))) <= self.lookahead:
+            return final
         field = self.guide.field(goal)
         ahead = field.lookahead(p, self.lookahead)
         direction = ahead - p
         norm = float(np.hypot(*direction))
         if norm < 1e-9:
-            return goal
+            return final
         # the pull of the goal task is gain x distance: the path's length keeps it, the lookahead turns it. Under
         # nsb and strict no further than the top speed asks: their saturation scales a robot's whole u (its
         # avoidance with it) by what its goal over-asks, and a 16 m/s pull left the avoidance 3 % of itself
