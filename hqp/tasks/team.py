@@ -419,10 +419,14 @@ class RobotPassing(_PairTask):
     jams a pure projection cannot (robots of a circle swap meet head-on at the centre,
     every avoidance row cancels every goal, and all stop): the pairs circulate like a
     roundabout. Its rows are in for the pairs the motion below brings closer (the
-    goals'), as the avoidance rows are.
+    goals'), as the avoidance rows are, and only head-on: their relative motion below
+    within ``head_on`` (the tangent of its angle) of straight at each other. Pairs that
+    already pass (a dense crowd's neighbours, side by side) are left to the rows above,
+    where a rule for every close pair turned a 100-robot swap into gridlock.
     """
 
     speed: float = 0.3
+    head_on: float = 1.0
 
     def _close(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
         pairs, sig, rhat = super()._close(team)
@@ -435,7 +439,10 @@ class RobotPassing(_PairTask):
         r"""The rows of the pairs the motion below closes (judged along :math:`\hat r`, not along :math:`\hat t`)."""
         pairs, sig, tangent_rows = self.pairs(team)
         if self.approaching and below is not None and tangent_rows.shape[0]:
-            keep = closing(self._radial_rows(team, pairs), below)
+            motions = np.atleast_2d(below)
+            radial = self._radial_rows(team, pairs) @ motions.T  # (pairs, motions): < 0 closes
+            across = np.abs(tangent_rows @ motions.T)
+            keep = ((radial < 0.0) & (across <= self.head_on * -radial)).any(axis=1)
             sig, tangent_rows = sig[keep], tangent_rows[keep]
         return self._rows_of(team, sig, tangent_rows)
 
