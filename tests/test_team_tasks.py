@@ -320,3 +320,16 @@ def test_passing_rows_turn_each_robot_to_its_right_while_the_pair_closes():
     assert u[1] == pytest.approx(-0.15)  # robot 0, heading +x toward robot 1: its right is -y
     assert u[3] == pytest.approx(0.15)  # robot 1, heading -x: its right is +y
     assert passing.rows_below(team, -closing_in).A.shape[0] == 0  # moving apart: no row
+
+
+def test_passing_is_for_pairs_that_meet_head_on_not_for_neighbours_side_by_side():
+    from hqp.tasks import RobotPassing
+
+    team = TeamState.holonomic(np.array([[0.0, 0.0], [0.4, 0.0]]))
+    passing = RobotPassing(safe_distance=0.05, detection_distance=1.0, speed=0.3)
+    head_on = np.array([1.0, 0.1, -1.0, 0.0])  # closing along r, a little across: within 45 deg
+    alongside = np.array([0.2, 1.0, 0.0, 1.0])  # both +y at 1 m/s, one 0.2 toward the other: relative (0.2, 0)
+    grazing = np.array([0.3, 1.0, 0.0, 0.0])  # closing at 0.3 m/s but passing across at 1 m/s: over 45 deg
+    assert passing.rows_below(team, head_on).A.shape[0] == 1
+    assert passing.rows_below(team, alongside).A.shape[0] == 1  # what counts is the relative motion
+    assert passing.rows_below(team, grazing).A.shape[0] == 0
