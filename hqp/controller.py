@@ -387,14 +387,21 @@ class Controller:
         levels = LazyLevels(lambda: [_level(tasks, point, rows=rows, check=False) for _, tasks, rows in active])
         bounds = self._bounds_for(n)
         scale = 1.0
-        if bounds is not None:  # each block of inputs no row ties to another scaled alone (the robots apart)
-            rows = [r.A for _, _, level in active for r in level]
-            u, scale = solver.saturated(u, bounds.lb, bounds.ub, rows, input_groups(point))
+        if bounds is not None:
+            groups = input_groups(point)
+            if groups is None:  # one robot: the paper's one scale (the hot path of a single robot's step)
+                scale = solver.saturation_scale(u, bounds.lb, bounds.ub)
+                u = u if scale == 1.0 else u * scale
+            else:  # each block of robots no row ties to another scaled alone
+                rows = [r.A for _, _, level in active for r in level]
+                u, scale = solver.saturated(u, bounds.lb, bounds.ub, rows, groups)
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
 
 
 def input_groups(point: Any) -> Array | None:
     """Each input's robot (a team's: the robot whose rows of :math:`J_p` move it), ``None`` for one robot."""
+    if type(point) is PointState:
+        return None
     positions = getattr(point, "positions", None)
     if positions is None or positions.shape[0] < 2:
         return None
