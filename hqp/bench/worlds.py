@@ -113,7 +113,6 @@ def _clutter(rng) -> tuple[float, list, list]:
     robots = [(c, corners[(k + 2) % 4]) for k, c in enumerate(corners)]
     keep_clear = [p for pair in robots for p in pair]
     obstacles: list[dict] = []
-    shapes: list = []
     while len(obstacles) < 48:
         center = rng.uniform(2.5, 17.5, 2)
         if len(obstacles) < 40:
@@ -128,7 +127,6 @@ def _clutter(rng) -> tuple[float, list, list]:
         if min(float(shape.distance(p)) for p in keep_clear) < 1.2:
             continue
         obstacles.append(entry)
-        shapes.append(shape)
     return 20.0, robots, obstacles
 
 
