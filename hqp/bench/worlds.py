@@ -185,8 +185,14 @@ def _behaviour(driver: str, v: float) -> tuple[dict | None, dict | None]:
     if driver == "sfm":
         return {"name": "sfm", "vmax": v, "neighbor_threshold": 5.0}, None
     if driver == "orca":
-        group = {"name": "orca", "neighborDist": 10.0, "maxNeighbors": 10, "timeHorizon": 5.0, "timeHorizonObst": 5.0}
-        return None, {**group, "safe_radius": 0.05}
+        return None, {
+            "name": "orca",
+            "neighborDist": 10.0,
+            "maxNeighbors": 10,
+            "timeHorizon": 5.0,
+            "timeHorizonObst": 5.0,
+            "safe_radius": 0.05,
+        }
     return None, None
 
 

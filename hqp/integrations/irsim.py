@@ -520,9 +520,13 @@ class IrsimController:
 
     def _hold_stopped(self) -> None:
         """A robot IR-SIM stopped gets ``u = 0`` as its bounds: the pair rows then see it as it is, still."""
-        stopped = np.repeat([bool(getattr(r, "stop_flag", False)) for r in self.robots], 2)
-        lb, ub = np.where(stopped, 0.0, self.lb), np.where(stopped, 0.0, self.ub)
-        self.controller.set_bounds(lb, ub)
+        stopped = [bool(getattr(r, "stop_flag", False)) for r in self.robots]
+        if not any(stopped):  # the usual step: the world's own bounds, already the controller's
+            if self.controller.lb is not self.lb:
+                self.controller.set_bounds(self.lb, self.ub)
+            return
+        held = np.repeat(stopped, 2)
+        self.controller.set_bounds(np.where(held, 0.0, self.lb), np.where(held, 0.0, self.ub))
 
 
 def _bounding_area(robots: Sequence[Any], static: Sequence[Geometry], extra: Array) -> tuple[Array, Array]:

@@ -296,6 +296,14 @@ class Spread(TeamTask):
         return TaskValue(sigma=[float(np.sum(r * r)) / S.size], jacobian=J, sigma_d=[self.variance])
 
 
+def _pair_rows(team: TeamState, pairs: list[tuple[int, int]], directions: Array) -> Array:
+    r"""Each pair's :math:`d_{ij}^T (E_i - E_j) J_p` for its direction :math:`d_{ij}` (k x 2): its rate under ``u``."""
+    rows = np.empty((len(pairs), team.n))
+    for k, (i, j) in enumerate(pairs):
+        rows[k] = directions[k] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
+    return rows
+
+
 def closing(rows: Array, motions: Array) -> Array:
     """Which of ``rows`` (rates ``row @ v``) a motion makes negative: one motion ``(n,)``, or any of ``(m, n)``.
 
@@ -361,10 +369,7 @@ class _PairTask(TeamTask):
     def pairs(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
         r"""``(pairs, distances, rows)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}^T (E_i-E_j) J_p`."""
         pairs, sig, rhat = self._close(team)
-        rows = np.empty((len(pairs), team.n))
-        for k, (i, j) in enumerate(pairs):
-            rows[k] = rhat[k] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
-        return pairs, sig, rows
+        return pairs, sig, _pair_rows(team, pairs, rhat)
 
     def evaluate(self, team: TeamState) -> TaskValue:
         pairs, sig, rhat = self._close(team)
@@ -428,31 +433,20 @@ class RobotPassing(_PairTask):
     speed: float = 0.3
     head_on: float = 1.0
 
-    def _close(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
-        pairs, sig, rhat = super()._close(team)
-        return pairs, sig, np.column_stack([-rhat[:, 1], rhat[:, 0]])  # r turned by +90 deg
-
     def _rows_of(self, team: TeamState, sig: Array, rows: Array) -> Rows:
         return Rows(rows, np.full(sig.shape[0], float(self.speed)), _no_rows(team.n), _NO_RHS)
 
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:
-        r"""The rows of the pairs the motion below closes (judged along :math:`\hat r`, not along :math:`\hat t`)."""
-        pairs, sig, tangent_rows = self.pairs(team)
-        if self.approaching and below is not None and tangent_rows.shape[0]:
+        r"""The :math:`\hat t` rows of the pairs the motion below brings head-on (judged on :math:`\hat r`)."""
+        pairs, sig, rhat = self._close(team)
+        tangent = _pair_rows(team, pairs, np.column_stack([-rhat[:, 1], rhat[:, 0]]))  # r turned by +90 deg
+        if self.approaching and below is not None and tangent.shape[0]:
             motions = np.atleast_2d(below)
-            radial = self._radial_rows(team, pairs) @ motions.T  # (pairs, motions): < 0 closes
-            across = np.abs(tangent_rows @ motions.T)
+            radial = _pair_rows(team, pairs, rhat) @ motions.T  # (pairs, motions): < 0 closes
+            across = np.abs(tangent @ motions.T)
             keep = ((radial < 0.0) & (across <= self.head_on * -radial)).any(axis=1)
-            sig, tangent_rows = sig[keep], tangent_rows[keep]
-        return self._rows_of(team, sig, tangent_rows)
-
-    def _radial_rows(self, team: TeamState, pairs: list[tuple[int, int]]) -> Array:
-        r"""Each pair's :math:`\hat r_{ij}^T(E_i - E_j)J_p`: whether the motion below closes it."""
-        _, _, rhat = _PairTask._close(self, team)
-        rows = np.empty((len(pairs), team.n))
-        for k, (i, j) in enumerate(pairs):
-            rows[k] = rhat[k] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
-        return rows
+            sig, tangent = sig[keep], tangent[keep]
+        return self._rows_of(team, sig, tangent)
 
 
 @dataclass
