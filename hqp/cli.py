@@ -256,7 +256,12 @@ def _report(summary: dict) -> str:
         parts.append(f"(p50 {p50:.0f}, p99 {p99:.0f}, max {top:.0f})")
     if "mean_world_step_time" in t:
         per_robot, world = 1e6 * t["controller_time_per_robot"], 1e6 * t["mean_world_step_time"]
-        parts.append(f"({per_robot:.0f} us per robot; IR-SIM's step {world:.0f} us)")
+        engine = {"irsim": "IR-SIM's", "mujoco": "MuJoCo's"}.get(summary.get("engine", ""), "the world's")
+        parts.append(f"({per_robot:.0f} us per robot; {engine} step {world:.0f} us)")
+    w = summary.get("world", {})
+    if "wheel_slip" in w:
+        slip = max(s["max"] for s in w["wheel_slip"].values())
+        parts.append(f"wheel slip up to {100 * slip:.1f} cm/s, {w['collisions']} collisions")
     if t["realtime_factor"] is not None:
         parts.append(f"{t['realtime_factor']:.0f}x real time")
     lines = ["  ".join(parts)]
@@ -331,6 +336,7 @@ def _run_into(folder: Path, spec, sim, mission: str, *, quiet: bool, sets, anima
     # one stop request from the first step to the summary: a signal waits for a step's row, and for
     # the file's last rows and the summary, so that both are whole and the summary says where it stopped
     with stopping.deferred() as request:
+        stopped, code = "an internal error", 1  # what the file is closed with if the run itself raises
         try:
             trace, stopped, code = _simulate(sim, mission, quiet, on_row=writer, request=request)
         finally:

@@ -9,6 +9,7 @@ from typing import Any, Literal
 from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
+from ..worlds.mujoco_model import MujocoOptions
 from . import irsim_schema, schema
 from .task_types import TASK_TYPES
 from .task_types.team import ShapeSpec
@@ -38,6 +39,7 @@ ORDER = [
     schema.SimulationSpec,
     schema.SensorSpec,
     schema.LinkSpec,
+    MujocoOptions,
     schema.OutputSpec,
     irsim_schema.IrsimMissionSpec,
     irsim_schema.IrsimSimulationSpec,
@@ -68,6 +70,7 @@ TITLES = {
     schema.SimulationSpec: "simulation",
     schema.SensorSpec: "simulation.sensors",
     schema.LinkSpec: "simulation.link",
+    MujocoOptions: "simulation.options (engine: mujoco)",
     schema.OutputSpec: "outputs",
     irsim_schema.IrsimMissionSpec: "an IR-SIM mission (simulation.engine: irsim): top level",
     irsim_schema.IrsimSimulationSpec: "IR-SIM mission: simulation",

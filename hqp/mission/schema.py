@@ -381,8 +381,9 @@ class SimulationSpec(Spec):
 
     engine: str = Field(
         "hqp",
-        description="the world that steps the robots: hqp (our kinematic simulator), irsim (an IR-SIM mission, "
-        "docs/irsim.md), or a world a plug-in adds (docs/architecture.md)",
+        description="the world that steps the robots: hqp (our kinematic simulator), mujoco (rigid-body physics, "
+        "the [mujoco] extra, docs/physics.md), irsim (an IR-SIM mission, docs/irsim.md), or a world a plug-in adds "
+        "(docs/architecture.md)",
     )
     dt: Positive = Field(description="control step [s]")
     duration: Positive = Field(description="a whole number of control steps [s]")
@@ -416,7 +417,8 @@ class SimulationSpec(Spec):
     def _world_options(self) -> SimulationSpec:
         from ..worlds.base import world_class
 
-        model = getattr(world_class(self.engine), "Options", None)
+        world = world_class(self.engine)
+        model = getattr(world, "Options", None)
         if model is None:
             if self.options:
                 raise ValueError(f"engine {self.engine} takes no options, found {sorted(self.options)}")
@@ -427,6 +429,9 @@ class SimulationSpec(Spec):
             first = err.errors()[0]
             where = ".".join(str(p) for p in first["loc"])
             raise ValueError(f"options.{where}: {first['msg']}") from None
+        check = getattr(world, "check", None)
+        if check is not None:
+            check(self)
         return self
 
     @field_validator("engine")

@@ -29,9 +29,25 @@ def outputs_for(mission: Any) -> Any:
 
         return irsim_outputs
     if mission.team is not None:
-        from . import team_outputs
+        from . import team_outputs as kind
+    else:
+        from . import outputs as kind
+    if engine_of(mission) == "mujoco":
+        return RenderedOutputs(kind)
+    return kind
 
-        return team_outputs
-    from . import outputs
 
-    return outputs
+class RenderedOutputs:
+    """A mission kind's outputs (``kind``) with the GIF rendered by MuJoCo (:mod:`hqp.sim.mujoco_animation`)."""
+
+    def __init__(self, kind: Any) -> None:
+        self.kind = kind
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.kind, name)
+
+    @staticmethod
+    def animation(mission: Any, trace: Trace, path: Any, fps: int = 5) -> None:
+        from .mujoco_animation import animation
+
+        animation(mission, trace, path, fps)

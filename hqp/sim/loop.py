@@ -95,6 +95,7 @@ class Simulation:
             self.trace = Trace(names=list(world.names), radii=list(world.radii), judged=world.judges)
             self._loop(world, progress, on_row, guard or nullcontext)
         finally:
+            self.trace.world_report = world.report()
             world.close()
         return self.trace
 

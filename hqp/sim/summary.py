@@ -19,11 +19,13 @@ def summarize(
     steps that were run. The ``result`` section is the mission kind's
     (:func:`hqp.sim.outputs_for`'s ``results``).
     """
+    from ..worlds import engine_of
     from . import outputs_for
 
     steps = len(trace.t)
     summary = {
         "mission": mission.name,
+        "engine": engine_of(mission),
         "method": method,
         "solver": solver,
         "seed": seed,
@@ -41,6 +43,8 @@ def summarize(
             "realtime_factor": trace.t[-1] / trace.wall_time if steps and trace.wall_time > 0 else None,
         },
     }
+    if trace.world_report:  # what the world alone could tell (a physics world's slip and contacts)
+        summary["world"] = trace.world_report
     if trace.world_step_times:  # a world that times its own step (IR-SIM's) beside the controller's
         summary["timing"]["mean_world_step_time"] = float(np.mean(trace.world_step_times))
         summary["timing"]["controller_time_per_robot"] = float(np.mean(trace.step_times)) / len(trace.names)

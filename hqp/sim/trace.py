@@ -50,6 +50,8 @@ class Trace:
     judged: bool = False
     collided: dict[str, float] = field(default_factory=dict)  #: robot -> the first time it was in a collision [s]
     arrived: dict[str, float] = field(default_factory=dict)  #: robot -> the time it arrived [s]
+    #: what the world alone could tell (:meth:`hqp.worlds.World.report`), summary.json's ``world``
+    world_report: dict[str, Any] = field(default_factory=dict)
 
     def append(self, row: Row, state: str, active: str, step_time: float) -> None:
         """One step, whole."""

@@ -110,6 +110,14 @@ class World(ABC):
         """The robots that have arrived and those in a collision, by the world's own judgement (none by default)."""
         return [], []
 
+    @staticmethod  # noqa: B027 (optional: most worlds take any simulation section)
+    def check(simulation: Any) -> None:
+        """Raise a ``ValueError`` where the mission's ``simulation`` section does not suit this world (at load)."""
+
+    def report(self) -> dict:
+        """What the world alone can tell of the run, for ``summary.json``'s ``world`` section (nothing by default)."""
+        return {}
+
     def close(self) -> None:  # noqa: B027 (optional: most worlds hold nothing to release)
         """Release what the world holds (an IR-SIM environment); nothing by default."""
 
@@ -122,9 +130,9 @@ def engine_of(mission: Any) -> str:
 
 
 #: the modules of the worlds shipped, imported when a mission first names their engine
-BUILT_IN = {"hqp": "kinematic", "irsim": "irsim"}
+BUILT_IN = {"hqp": "kinematic", "irsim": "irsim", "mujoco": "mujoco"}
 #: what a shipped world needs installed: ``(module, the extra that brings it)``
-NEEDS = {"irsim": ("irsim", "irsim")}
+NEEDS = {"irsim": ("irsim", "irsim"), "mujoco": ("mujoco", "mujoco")}
 
 
 def engines() -> list[str]:
@@ -136,16 +144,24 @@ def engines() -> list[str]:
 
 def check_engine(mission: Any) -> None:
     """An :class:`~hqp.InputError` when the mission's world is unknown or needs an extra that is not installed."""
-    from importlib.util import find_spec
-
     from ..errors import InputError
 
     engine = engine_of(mission)
     if engine not in engines():
         raise InputError(f"simulation.engine: no world {engine!r}; known: {', '.join(engines())}")
-    if engine in NEEDS and find_spec(NEEDS[engine][0]) is None:
+    if engine in NEEDS and not _installed(NEEDS[engine][0]):
         extra = NEEDS[engine][1]
         raise InputError(f"an {engine} mission needs the {extra!r} extra: pip install 'hqp-control[{extra}]'")
+
+
+def _installed(module: str) -> bool:
+    """Whether ``module`` can be imported (a finder that refuses it counts as not installed)."""
+    from importlib.util import find_spec
+
+    try:
+        return find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def world_class(engine: str) -> Callable[[Any, int], World]:

@@ -22,13 +22,12 @@ from numpy.typing import NDArray
 
 from .ball import Ball
 from .base import Row, Sensed, World, register
+from .channels import Link, Vision, advance
 
 Array = NDArray[np.float64]
 
 #: an impact faster than this [m/s] counts as a kick
 KICK_SPEED = 0.02
-#: two instants closer than this [s] are one
-EPS = 1e-12
 
 
 @register("hqp")
@@ -59,35 +58,15 @@ class KinematicWorld(World):
         self.mouth = (w.goal.center[1] - w.goal.width / 2, w.goal.center[1] + w.goal.width / 2) if w.goal else None
         self._kicks: list[float] = []
         self._last_kick = -np.inf
-        noise = sim.sensors
-        self.period = noise.period  # None: a frame at every control step
-        a = noise.position_noise
-        self._pose_error = np.array([a, a, noise.heading_noise])
-        self._ball_error = np.array([a, a])
-        self._exact = not self._pose_error.any()
-        self.link = sim.link
-        self._next_frame = 0.0
-        self._measured = (self.poses.copy(), None if self.ball is None else self.ball.position.copy())
-        N = len(members)
-        self._queues: list[list[tuple[float, Array]]] = [[] for _ in range(N)]
-        self._applied = [np.zeros(cp.bounds()[0].size) for cp in self.control_points]
+        self.vision = Vision(sim.sensors, self.rng, self._true)
+        self.link = Link(sim.link, self.rng, [np.zeros(cp.bounds()[0].size) for cp in self.control_points])
 
     # -- what the controller sees ---------------------------------------------------------------
-    def _frame(self) -> tuple[Array, Array | None]:
-        """A vision frame: the true poses (and ball) with bounded uniform errors, drawn in the module's order."""
-        ball = None if self.ball is None else self.ball.position
-        if self._exact:  # no noise: no draw (the link's late packets then see the seed's first numbers)
-            return self.poses.copy(), None if ball is None else ball.copy()
-        poses = self.poses + self.rng.uniform(-self._pose_error, self._pose_error, size=self.poses.shape)
-        return poses, None if ball is None else ball + self.rng.uniform(-self._ball_error, self._ball_error)
+    def _true(self) -> tuple[Array, Array | None]:
+        return self.poses, None if self.ball is None else self.ball.position
 
     def sense(self, t: float) -> Sensed:
-        if self.period is None:
-            self._measured = self._frame()
-        while self.period is not None and self._next_frame <= t + EPS:
-            self._measured = self._frame()
-            self._next_frame += self.period
-        poses, ball = self._measured
+        poses, ball = self.vision.sense(t)
         return Sensed(t, poses, ball)
 
     def truth(self) -> Ball | None:
@@ -98,40 +77,22 @@ class KinematicWorld(World):
 
     # -- the commands ---------------------------------------------------------------------------
     def send(self, t: float, commands: list[Array], *, last: bool) -> None:
-        link = self.link
-        for queue, command in zip(self._queues, commands):
-            delay = link.delay
-            if link.late_fraction and self.rng.random() < link.late_fraction:
-                delay += link.late_delay * (1.0 - self.rng.random())  # uniform in (0, late_delay]
-            queue.append((t + delay, command))
-        if not last:
-            self._applied = [_arrived(q, t, a) for q, a in zip(self._queues, self._applied)]
+        self.link.send(t, commands, last=last)
 
     def row(self, t: float) -> Row:
         point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
-        command = np.array([m.executed(s, a) for m, s, a in zip(self.models, self.states, self._applied)])
+        command = np.array([m.executed(s, a) for m, s, a in zip(self.models, self.states, self.link.applied)])
         return Row(t, self.poses.copy(), point, command, None if self.ball is None else self.ball.position.copy())
 
     # -- moving on ------------------------------------------------------------------------------
     def advance(self, t: float) -> None:
         """To ``t + dt``: every robot between command arrivals and vision frames (and the ball with them)."""
-        end = t + self.dt
-        tau = t
-        while tau < end - EPS:
-            self._applied = [_arrived(q, tau, a) for q, a in zip(self._queues, self._applied)]
-            frame = self.period is not None and tau + EPS < self._next_frame < end - EPS
-            stops = [a for q in self._queues for a, _ in q if a > tau + EPS]
-            nxt = min([*stops, *([self._next_frame] if frame else []), end])
-            self._move(tau, nxt - tau)
-            tau = nxt
-            if frame and abs(tau - self._next_frame) <= EPS:
-                self._measured = self._frame()
-                self._next_frame += self.period
+        advance(t, self.dt, self.vision, self.link, self._move)
 
     def _move(self, tau: float, h: float) -> None:
         """Every robot over ``h`` [s] with its command held, and the ball."""
         before = self.poses
-        self.states = [m.step(s, a, h) for m, s, a in zip(self.models, self.states, self._applied)]
+        self.states = [m.step(s, a, h) for m, s, a in zip(self.models, self.states, self.link.applied)]
         self.poses = np.array([m.pose(s) for m, s in zip(self.models, self.states)])
         ball = self.ball
         if ball is None:
@@ -146,16 +107,3 @@ class KinematicWorld(World):
         f = self.field
         if f is not None:
             ball.walls(f.x_min, f.x_max, f.y_min, f.y_max, self.mouth, bounce=self.bounce)
-
-
-def _arrived(queue: list[tuple[float, Array]], tau: float, current: Array) -> Array:
-    """The newest command that has arrived by ``tau`` (zero-order hold); older ones in flight are dropped."""
-    newest = -1
-    for i, (arrival, _) in enumerate(queue):
-        if arrival <= tau + EPS:
-            newest = i
-    if newest < 0:
-        return current
-    command = queue[newest][1]
-    del queue[: newest + 1]
-    return command

@@ -1,0 +1,318 @@
+"""The MuJoCo world (``simulation.engine: mujoco``): the robots, the ball and the field as rigid bodies.
+
+The mission's robots are differential drives on wheels that grip the floor
+(:mod:`hqp.worlds.mujoco_model`); the robot model a mission names turns each command into
+wheel speeds — the unicycle's saturated and quantised ``(v, ω)`` through the drive's
+wheel matrix, the differential drive's own wheel speeds (quantised, saturated) — and those
+are the wheel servos' set points. Poses are read from the physics: slip, inertia, the
+servos' lag and every contact are the physics', not a model's. A mission's vision frames
+and radio link are the kinematic world's (:mod:`hqp.worlds.channels`).
+
+What the kinematic world cannot show is reported in ``summary.json``'s ``world`` section
+(:meth:`MujocoWorld.report`): each robot's wheel slip (the rim speed less the ground
+speed under the wheel, longitudinal, and the body's sideways skid) and every contact
+that began between a robot and something other than the floor. The physics is sampled
+for them at every command arrival, vision frame and control step's end — and, in a
+mission with a ball, at every physics step, so that a kick lasting a few milliseconds is
+seen.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InputError
+from .ball import Ball
+from .base import Row, Sensed, World, register
+from .channels import Link, Vision, advance
+from .mujoco_model import MujocoOptions, import_mujoco, options_of, scene_xml
+
+Array = NDArray[np.float64]
+
+#: a robot-ball contact that begins by changing the ball's velocity by more than this [m/s] is a kick (the
+#: kinematic world's threshold on the impact speed)
+KICK_SPEED = 0.02
+#: contact events kept in the summary (the count is whole)
+MAX_EVENTS = 50
+#: a pair apart for less than this [s] is still in the same contact (a body resting on a wall flickers)
+REJOIN = 0.1
+
+
+@register("mujoco")
+class MujocoWorld(World):
+    """The module docstring's world for a mission (``robot:`` or ``team:``), seeded (the vision and link draws)."""
+
+    Options = MujocoOptions
+    timed = True  # the physics' own step beside the controller's
+
+    @staticmethod
+    def check(simulation: Any) -> None:
+        """A ``ValueError`` unless the control step is a whole number of physics steps (when the file is loaded)."""
+        timestep = MujocoOptions.model_validate(simulation.options).timestep
+        substeps = round(simulation.dt / timestep)
+        if substeps < 1 or abs(substeps * timestep - simulation.dt) > 1e-9 * simulation.dt:
+            raise ValueError(
+                f"options.timestep: expected dt ({simulation.dt:g} s) divided by a whole number, found {timestep:g} s"
+            )
+
+    def __init__(self, mission: Any, seed: int) -> None:
+        from ..mission.robots import assemble
+
+        mujoco = import_mujoco()
+        self._mj = mujoco
+        sim = mission.simulation
+        spec, members = mission.robot_members()
+        options = options_of(mission)
+        self.names = [name for name, _ in members]
+        self.radii = [spec.radius] * len(members)
+        self.dt, self.steps = sim.dt, sim.steps
+        self.rng = np.random.default_rng(seed)
+        parts = [assemble(spec) for _ in members]
+        self.control_points = [cp for cp, _ in parts]
+        self.models = [model for _, model in parts]
+        self.drive = self.models[0].drive
+        if self.drive is None:
+            where = "team.robot" if mission.team is not None else "robot"
+            raise InputError(f"{where}.preset: a MuJoCo robot is built on a preset's wheels (khepera_ii), found none")
+        self.timestep = options.timestep
+        poses = [tuple(float(v) for v in pose) for _, pose in members]
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(mission, self.drive, poses, options))
+        self.data = mujoco.MjData(self.model)
+        self._index(mujoco)
+        mujoco.mj_forward(self.model, self.data)
+        self._physics_steps = 0
+        self.poses = np.array(poses, dtype=np.float64)
+        self._read_poses()
+        self._ball_spec = mission.world.ball
+        self._mouth = _mouth(mission.world)
+        self._field = mission.world.field
+        self.ball: Ball | None = None
+        self.ball = None if self._ball_spec is None else self._ball_state()
+        self.slip = _Slip(len(members))
+        self.contacts = _Contacts(self)
+        self.vision = Vision(sim.sensors, self.rng, self._true)
+        self.link = Link(sim.link, self.rng, [np.zeros(cp.bounds()[0].size) for cp in self.control_points])
+        self._every_step = self._ball_spec is not None
+        self._lag_ignored = spec.motor_time_constant is not None
+
+    def _index(self, mujoco) -> None:
+        """Where each robot's body, free joint, wheels and servos are in the model's arrays."""
+        m, obj = self.model, mujoco.mjtObj
+        body = [mujoco.mj_name2id(m, obj.mjOBJ_BODY, name) for name in self.names]
+        self._body = np.array(body)
+        self._free_qvel = np.array([m.jnt_dofadr[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, n)] for n in self.names])
+        wheels = [[f"{n}_right", f"{n}_left"] for n in self.names]
+        self._wheel_qvel = np.array(
+            [[m.jnt_dofadr[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, w)] for w in pair] for pair in wheels]
+        )
+        self._servo = np.array([[mujoco.mj_name2id(m, obj.mjOBJ_ACTUATOR, w) for w in pair] for pair in wheels])
+        self._ball_body = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "ball")
+        self._ball_qvel = m.jnt_dofadr[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, "ball")] if self._ball_body >= 0 else -1
+
+    # -- the physics' state ---------------------------------------------------------------------
+    def _read_poses(self) -> None:
+        """The bodies' poses; the heading kept continuous (unwrapped) from the last one."""
+        d = self.data
+        xy = d.xpos[self._body, :2]
+        R = d.xmat[self._body]
+        yaw = np.arctan2(R[:, 3], R[:, 0])
+        previous = self.poses[:, 2]
+        heading = previous + (yaw - previous + np.pi) % (2 * np.pi) - np.pi
+        self.poses = np.column_stack((xy, heading))
+
+    def _body_velocity(self) -> tuple[Array, Array, Array]:
+        """Each robot's forward and sideways speed [m/s] and yaw rate [rad/s]."""
+        v = self.data.qvel
+        idx = self._free_qvel
+        vx, vy, wz = v[idx], v[idx + 1], v[idx + 5]  # a free joint: world linear, body angular
+        c, s = np.cos(self.poses[:, 2]), np.sin(self.poses[:, 2])
+        return vx * c + vy * s, -vx * s + vy * c, wz
+
+    def _ball_state(self) -> Ball:
+        """The ball as the supervisor's conditions read it (position, velocity, in the goal)."""
+        spec, d = self._ball_spec, self.data
+        position = d.xpos[self._ball_body, :2].copy()
+        velocity = d.qvel[self._ball_qvel : self._ball_qvel + 2].copy()
+        was_in = self.ball is not None and self.ball.in_goal
+        ball = Ball(position, spec.radius, spec.rolling_deceleration, spec.restitution, velocity)
+        f, mouth = self._field, self._mouth
+        ball.in_goal = was_in or (
+            f is not None
+            and mouth is not None
+            and position[0] - spec.radius > f.x_max
+            and mouth[0] <= position[1] <= mouth[1]
+        )
+        return ball
+
+    def _true(self) -> tuple[Array, Array | None]:
+        return self.poses, None if self.ball is None else self.ball.position
+
+    # -- the protocol ---------------------------------------------------------------------------
+    def sense(self, t: float) -> Sensed:
+        poses, ball = self.vision.sense(t)
+        return Sensed(t, poses, ball)
+
+    def truth(self) -> Ball | None:
+        return self.ball
+
+    def kicks(self) -> list[float]:
+        return self.contacts.kicks
+
+    def send(self, t: float, commands: list[Array], *, last: bool) -> None:
+        self.link.send(t, commands, last=last)
+
+    def row(self, t: float) -> Row:
+        point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
+        forward, _, yaw_rate = self._body_velocity()
+        return Row(
+            t,
+            self.poses.copy(),
+            point,
+            np.column_stack((forward, yaw_rate)),
+            None if self.ball is None else self.ball.position.copy(),
+        )
+
+    def advance(self, t: float) -> None:
+        advance(t, self.dt, self.vision, self.link, self._move)
+
+    def _move(self, tau: float, h: float) -> None:
+        """The physics over ``h`` [s] with each robot's command held: its wheel speeds the servos' set points."""
+        self.data.ctrl[self._servo] = self._set_points()
+        target = round((tau + h) / self.timestep)
+        mujoco, m, d = self._mj, self.model, self.data
+        if self._every_step:
+            while self._physics_steps < target:
+                mujoco.mj_step(m, d)
+                self._physics_steps += 1
+                self.contacts.sample(self._physics_steps * self.timestep)
+        elif target > self._physics_steps:
+            mujoco.mj_step(m, d, nstep=target - self._physics_steps)
+            self._physics_steps = target
+            self.contacts.sample(target * self.timestep)
+        self._read_poses()
+        if self.ball is not None:
+            self.ball = self._ball_state()
+        self.slip.sample(self)
+
+    def _set_points(self) -> Array:
+        """``(N, 2)`` the wheel speeds the robots' commands ask for [rad/s], after the drive's unit and limit."""
+        out = np.empty((len(self.models), 2))
+        drive = self.drive
+        for i, (model, command) in enumerate(zip(self.models, self.link.applied)):
+            wheels = (
+                model.wheels(command)
+                if hasattr(model, "wheels")
+                else drive.to_wheels(model.executed(self.poses[i], command))
+            )
+            out[i] = drive.applied(wheels)
+        return out
+
+    def report(self) -> dict:
+        """The physics' own outputs: wheel slip per robot, the contacts that began, the set-up."""
+        out = {
+            "engine": "mujoco",
+            "timestep": self.timestep,
+            "physics_steps": self._physics_steps,
+            "wheel_slip": self.slip.summary(self.names),
+            **self.contacts.summary(),
+        }
+        if self._lag_ignored:
+            out["motor_time_constant"] = "not used: the wheel servos' dynamics are the physics'"
+        return out
+
+
+def _mouth(world) -> tuple[float, float] | None:
+    g = world.goal
+    return None if g is None else (g.center[1] - g.width / 2, g.center[1] + g.width / 2)
+
+
+class _Slip:
+    """Each robot's wheel slip [m/s], sampled: the largest and the mean of the two wheels' and the sideways skid."""
+
+    def __init__(self, n: int) -> None:
+        self.peak = np.zeros(n)
+        self.total = np.zeros(n)
+        self.skid = np.zeros(n)
+        self.samples = 0
+
+    def sample(self, world: MujocoWorld) -> None:
+        forward, sideways, yaw_rate = world._body_velocity()
+        r, half = world.drive.wheel_radius, world.drive.wheelbase / 2
+        rates = world.data.qvel[world._wheel_qvel]  # (N, 2) right, left [rad/s]
+        ground = np.column_stack((forward + half * yaw_rate, forward - half * yaw_rate))
+        slip = np.abs(r * rates - ground).max(axis=1)
+        self.peak = np.maximum(self.peak, slip)
+        self.total += slip
+        self.skid = np.maximum(self.skid, np.abs(sideways))
+        self.samples += 1
+
+    def summary(self, names: list[str]) -> dict:
+        n = max(self.samples, 1)
+        return {
+            name: {"max": float(p), "mean": float(t / n), "max_sideways": float(s)}
+            for name, p, t, s in zip(names, self.peak, self.total, self.skid)
+        }
+
+
+class _Contacts:
+    """The contacts that began between a robot and anything but the floor, and the kicks among them."""
+
+    def __init__(self, world: MujocoWorld) -> None:
+        self.world = world
+        m = world.model
+        mujoco = world._mj
+        root = m.body_rootid
+        robots = {int(b): name for b, name in zip(world._body, world.names)}
+        names = []
+        for g in range(m.ngeom):
+            body = int(root[m.geom_bodyid[g]])
+            if body in robots:
+                names.append(robots[body])
+            elif body == world._ball_body:
+                names.append("ball")
+            else:
+                names.append(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}")
+        self.geom_owner = names
+        self.robots = set(world.names)
+        self.last_touch: dict[tuple[str, str], float] = {}  #: when each pair last touched [s]
+        self.events: list[dict] = []
+        self.count = 0
+        self.collisions = 0  #: contacts begun between a robot and a robot, an obstacle or a wall
+        self.kicks: list[float] = []
+        self.ball_velocity = np.zeros(2)  #: the ball's at the last sample [m/s]
+
+    def sample(self, t: float) -> None:
+        d, owner = self.world.data, self.geom_owner
+        now: set[tuple[str, str]] = set()
+        for i in range(d.ncon):
+            c = d.contact[i]
+            a, b = owner[c.geom1], owner[c.geom2]
+            if a == b or "floor" in (a, b) or not ({a, b} & self.robots):
+                continue
+            pair = (a, b) if a < b else (b, a)
+            if pair not in now and t - self.last_touch.get(pair, -np.inf) > REJOIN:
+                self._began(t, pair)
+            now.add(pair)
+        for pair in now:
+            self.last_touch[pair] = t
+        if self.world._ball_body >= 0:
+            self.ball_velocity = self._ball_velocity().copy()  # before the next step: a kick's change
+
+    def _began(self, t: float, pair: tuple[str, str]) -> None:
+        self.count += 1
+        self.collisions += "ball" not in pair
+        if len(self.events) < MAX_EVENTS:
+            self.events.append({"t": round(t, 6), "between": list(pair)})
+        if "ball" in pair and math.dist(self._ball_velocity(), self.ball_velocity) > KICK_SPEED:
+            self.kicks.append(t)
+
+    def _ball_velocity(self) -> Array:
+        w = self.world
+        return w.data.qvel[w._ball_qvel : w._ball_qvel + 2]
+
+    def summary(self) -> dict:
+        return {"contacts": self.count, "collisions": self.collisions, "contact_events": self.events}
