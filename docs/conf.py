@@ -22,7 +22,8 @@ exclude_patterns = [
     "_build",
     "examples/**/README.md",
     "bench/worlds/*.md",
-]  # the worlds tables: docs/irsim.md quotes them
+    "bench/physics.md",
+]  # the worlds tables (docs/irsim.md) and the physics one (docs/physics.md) are included where quoted
 html_theme = "furo"
 html_title = "hqp — task-priority control of robots"
 autodoc_member_order = "bysource"

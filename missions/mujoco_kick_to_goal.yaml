@@ -2,8 +2,8 @@
 # kicks by contact (no impact rule), the robot on servoed wheels that grip the floor. One number differs:
 # the kick's speed along the line, gain_along, is half the paper's. At the paper's 0.30 m/s the robot meets
 # the ball before its heading has settled on the ball-goal line (its inertia and the wheel servos' lag,
-# which the kinematic world has not), kicks it off the line and never scores with seed 0 (8 kicks); at
-# 0.15 m/s it scores with seeds 0-5 (docs/physics.md).
+# which the kinematic world has not) and kicks it off the line: it scored in 1 of seeds 0-5 within the
+# 40 s (8 kicks on average); at 0.15 m/s in all six (docs/physics.md, docs/physics_figures.py).
 # Case study 5.2 of Antonelli, Arrichiello, Chiaverini (2008): kick a ball into a goal.
 # The paper's numbers: the goal [1.20, 0.40] m, the rest position [0.80, 0.30] m, the safe and
 # detection distances, the gains (lambda_a = 1, Lambda_b = I, lambda_c1 = 3, lambda_c2 = 30 cm/s,

@@ -76,7 +76,7 @@ def results(mission, trace: Trace) -> dict:
         result["kicks"] = len(trace.kicks)
         result["kick_times"] = [round(k, 6) for k in trace.kicks]
         result["ball_final"] = [float(b) for b in ball[-1]]
-        result["scored"] = _ball_in_goal(mission, ball[-1])  # the run ended with the ball in the goal
+        result["scored"] = ball_in_goal(mission, ball[-1])  # the run ended with the ball in the goal
     cmd = robot.command
     result["max_v"] = float(np.max(np.abs(cmd[:, 0])))
     result["max_omega"] = float(np.max(np.abs(cmd[:, 1])))
@@ -96,7 +96,8 @@ def clearances(mission, points: np.ndarray) -> dict:
     return {"min_clearance": clearance, "inside_safe_distance": inside}
 
 
-def _ball_in_goal(mission: object, ball: np.ndarray) -> bool:
+def ball_in_goal(mission: object, ball: np.ndarray) -> bool:
+    """Whether the ball at ``ball`` [m] is in the goal: at the ``x_max`` line or past it, within the mouth."""
     g = mission.world.goal
     f = mission.world.field
     return bool(ball[0] >= f.x_max - mission.world.ball.radius - 1e-9 and abs(ball[1] - g.center[1]) <= g.width / 2)

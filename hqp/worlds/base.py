@@ -151,7 +151,9 @@ def check_engine(mission: Any) -> None:
         raise InputError(f"simulation.engine: no world {engine!r}; known: {', '.join(engines())}")
     if engine in NEEDS and not _installed(NEEDS[engine][0]):
         extra = NEEDS[engine][1]
-        raise InputError(f"an {engine} mission needs the {extra!r} extra: pip install 'hqp-control[{extra}]'")
+        raise InputError(
+            f"simulation.engine {engine}: the world needs the {extra!r} extra: pip install 'hqp-control[{extra}]'"
+        )
 
 
 def _installed(module: str) -> bool:

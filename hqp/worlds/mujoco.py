@@ -143,7 +143,7 @@ class MujocoWorld(World):
         ball.in_goal = was_in or (
             f is not None
             and mouth is not None
-            and position[0] - spec.radius > f.x_max
+            and position[0] > f.x_max
             and mouth[0] <= position[1] <= mouth[1]
         )
         return ball

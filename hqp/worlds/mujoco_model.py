@@ -105,7 +105,7 @@ def scene_xml(mission: Any, drive: Any, poses: list[tuple[float, float, float]],
     )
     visual = _sub(root, "visual")
     _sub(visual, "global", offwidth=800, offheight=600)
-    _sub(visual, "headlight", ambient=(0.45, 0.45, 0.45), diffuse=(0.5, 0.5, 0.5))
+    _sub(visual, "headlight", ambient=(0.3, 0.3, 0.3), diffuse=(0.3, 0.3, 0.3), specular=(0.0, 0.0, 0.0))
     assets = _sub(root, "asset")
     # 10 cm squares on the floor: the scale in a rendered frame
     _sub(
@@ -121,7 +121,7 @@ def scene_xml(mission: Any, drive: Any, poses: list[tuple[float, float, float]],
     )
     _sub(assets, "material", name="floor", texture="grid", texrepeat=(5, 5), texuniform="true", reflectance=0.0)
     world = _sub(root, "worldbody")
-    _sub(world, "light", pos=(0.5, 0.0, 3.0), dir=(0.0, 0.0, -1.0), directional="true")
+    _sub(world, "light", pos=(0.5, 0.0, 3.0), dir=(0.0, 0.0, -1.0), directional="true", diffuse=(0.5, 0.5, 0.5))
     _sub(
         world,
         "geom",
@@ -251,18 +251,31 @@ def _robot(world, actuators, name: str, pose, radius: float, drive, options: Muj
     for side, sy in (("right", -1.0), ("left", 1.0)):
         wheel = _sub(body, "body", name=f"{name}_wheel_{side}", pos=(0.0, sy * b / 2, 0.0))
         _sub(wheel, "joint", name=f"{name}_{side}", type="hinge", axis=(0.0, 1.0, 0.0), damping=0.0)
+        # the tyre touches the floor at one point (a sphere of the wheel's radius): a cylinder's contact is
+        # its two rim edges, which scrub when the robot turns (16 % of the yaw rate lost, measured)
         _sub(
             wheel,
             "geom",
             name=f"{name}_wheel_{side}",
-            type="cylinder",
-            size=(r, WHEEL_WIDTH / 2),
-            euler=(90.0, 0.0, 0.0),
+            type="sphere",
+            size=r,
             mass=wheel_mass,
             condim=3,
             priority=1,
             friction=(options.floor_friction, 0.005, 0.0001),
             solref=(2 * options.timestep, 1.0),
+            rgba=(0.1, 0.1, 0.1, 0.0),
+        )
+        _sub(
+            wheel,
+            "geom",
+            name=f"{name}_tyre_{side}",
+            type="cylinder",
+            size=(r, WHEEL_WIDTH / 2),
+            euler=(90.0, 0.0, 0.0),
+            mass=0.0,
+            contype=0,
+            conaffinity=0,
             rgba=(0.1, 0.1, 0.1, 1.0),
         )
         torque = options.wheel_torque_max
