@@ -254,3 +254,14 @@ def test_bad_options_are_refused_at_load_with_their_key(tmp_path, override, says
     assert done.returncode == 2
     assert says in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_wheel_speed_commands_drive_the_servos_directly():
+    """A differential drive commanded by wheel speeds (the wheels control point) reaches the goal in physics too."""
+    spec = load_mission(
+        MISSIONS / "mujoco_move_to_goal.yaml", ["robot.model=differential_drive", "robot.control_point.type=wheels"]
+    )
+    sim = simulation_for(spec)
+    trace = sim.run()
+    assert math.dist(trace.point[-1][0], (0.40, -0.03)) < 0.01  # the controlled point, ahead of the axle
+    assert min(math.dist(p[0], (0.20, -0.05)) for p in trace.point) >= 0.075
