@@ -48,6 +48,10 @@ class InfeasibleError(HQPError):
         super().__init__(message)
 
 
+class WorldError(HQPError):
+    """A world could not go on (a physics engine gone unstable): the run stops there, and says why."""
+
+
 class SolverError(HQPError):
     """Every attempt to solve one level failed, though its hard constraints are feasible; no ``u``.
 

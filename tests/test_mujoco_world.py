@@ -265,3 +265,29 @@ def test_wheel_speed_commands_drive_the_servos_directly():
     trace = sim.run()
     assert math.dist(trace.point[-1][0], (0.40, -0.03)) < 0.01  # the controlled point, ahead of the axle
     assert min(math.dist(p[0], (0.20, -0.05)) for p in trace.point) >= 0.075
+
+
+def test_a_physics_gone_unstable_stops_the_run_and_says_so(tmp_path):
+    """A 50 ms physics step with stiff servos blows up: MuJoCo would reset the state silently; the run fails, exit 1."""
+    unstable = "simulation.options={timestep: 0.05, wheel_gain: 10.0, wheel_torque_max: 100.0}"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hqp",
+            "run",
+            str(MISSIONS / "mujoco_move_to_goal.yaml"),
+            "--out",
+            str(tmp_path),
+            "--quiet",
+            "--set",
+            unstable,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 1
+    stopped = json.loads((tmp_path / "summary.json").read_text())["stopped"]
+    assert "MuJoCo: the simulation went unstable" in stopped
+    assert "Traceback" not in done.stderr

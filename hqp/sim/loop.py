@@ -19,7 +19,7 @@ from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
 from typing import Any
 
-from ..errors import HQPError
+from ..errors import HQPError, WorldError
 from ..worlds import World, check_engine, world_for
 from .control import Control, control_for, run_settings
 from .trace import RunFailed, Trace
@@ -144,9 +144,12 @@ class Simulation:
             trace.wall_time = time.perf_counter() - start
 
     def _advance(self, world: World, t: float) -> None:
-        if not world.timed:
+        try:
+            if not world.timed:
+                world.advance(t)
+                return
+            tick = time.perf_counter()
             world.advance(t)
-            return
-        tick = time.perf_counter()
-        world.advance(t)
-        self.trace.world_step_times.append(time.perf_counter() - tick)
+            self.trace.world_step_times.append(time.perf_counter() - tick)
+        except WorldError as exc:  # the trace ends on the last whole step, before the world failed
+            raise RunFailed(t, str(exc), self.trace) from exc

@@ -115,11 +115,11 @@ class RobotTrace:
 
 
 class RunFailed(HQPError):
-    """A step's stack could not be solved and the mission's policy is ``stop``.
+    """A step's stack could not be solved and the mission's policy is ``stop``, or the world could not go on.
 
     Attributes:
         t: simulated time of the step [s].
-        reason: the solver's message.
+        reason: the solver's (or the world's) message.
         trace: everything up to the last complete step.
 
     """

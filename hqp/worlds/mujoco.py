@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InputError
+from ..errors import InputError, WorldError
 from .ball import Ball
 from .base import Row, Sensed, World, register
 from .channels import Link, Vision, advance
@@ -141,10 +141,7 @@ class MujocoWorld(World):
         ball = Ball(position, spec.radius, spec.rolling_deceleration, spec.restitution, velocity)
         f, mouth = self._field, self._mouth
         ball.in_goal = was_in or (
-            f is not None
-            and mouth is not None
-            and position[0] > f.x_max
-            and mouth[0] <= position[1] <= mouth[1]
+            f is not None and mouth is not None and position[0] > f.x_max and mouth[0] <= position[1] <= mouth[1]
         )
         return ball
 
@@ -193,10 +190,27 @@ class MujocoWorld(World):
             mujoco.mj_step(m, d, nstep=target - self._physics_steps)
             self._physics_steps = target
             self.contacts.sample(target * self.timestep)
+        self._unstable()
         self._read_poses()
         if self.ball is not None:
             self.ball = self._ball_state()
         self.slip.sample(self)
+
+    def _unstable(self) -> None:
+        """A :class:`~hqp.WorldError` when MuJoCo met non-finite or huge values (it would reset the state, silently)."""
+        warning, kinds = self.data.warning, self._mj.mjtWarning
+        for kind, what in (
+            (kinds.mjWARN_BADQACC, "accelerations"),
+            (kinds.mjWARN_BADQVEL, "velocities"),
+            (kinds.mjWARN_BADQPOS, "positions"),
+        ):
+            if warning[kind].number:
+                by = self._physics_steps * self.timestep
+                raise WorldError(
+                    f"MuJoCo: the simulation went unstable (non-finite or huge {what} by t={by:.3f} s); "
+                    f"a smaller simulation.options.timestep ({self.timestep:g} s), a softer wheel_gain or a lower "
+                    "wheel_torque_max keeps it stable"
+                )
 
     def _set_points(self) -> Array:
         """``(N, 2)`` the wheel speeds the robots' commands ask for [rad/s], after the drive's unit and limit."""
