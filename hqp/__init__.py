@@ -12,7 +12,7 @@ array([1., 2.])
 
 from .backends import DEFAULT_SOLVER, installed_solvers
 from .controller import Controller, solve_tasks
-from .errors import AccuracyWarning, HQPError, InfeasibleError, InputError, SolverError, SolverNotFound
+from .errors import AccuracyWarning, HQPError, InfeasibleError, InputError, SolverError, SolverNotFound, WorldError
 from .level import Level
 from .solution import LevelReport, Recovery, Solution, Status
 from .solver import METHODS, HierarchySolver, solve
@@ -33,6 +33,7 @@ __all__ = [
     "SolverError",
     "SolverNotFound",
     "Status",
+    "WorldError",
     "installed_solvers",
     "solve",
     "solve_tasks",
