@@ -175,12 +175,14 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
         ("step/hqp", "daqp"),
         ("nsb", "numpy"),
         ("strict", "numpy"),
+        ("by hand", "daqp (the floor)"),
         ("hqp", "daqp (2 calls, H f)"),
         ("hqp", "daqp"),
         ("hqp", "quadprog"),
     ]
     assert all(r.library > 0 and r.bare > 0 for r in rows)
-    baseline = rows[4]  # issue 20's: both the loop and the one-shot, paired against two plain daqp.solve calls
+    assert rows[4].paired is not None  # the cascade by hand, paired against the same two calls
+    baseline = rows[5]  # issue 20's: both the loop and the one-shot, paired against two plain daqp.solve calls
     assert baseline.paired is not None
     assert baseline.paired_one_shot is not None
     report = overhead.format_report(rows)
@@ -188,6 +190,25 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     assert "2 daqp.solve, H, f built" in report
     assert "by hand" in report
     assert "ratio" in report
+
+
+def test_the_cascade_by_hand_gives_the_library_s_u():
+    """The overhead's floor row must do the cascade's work: the same u as hqp on DAQP and on Clarabel, 40 positions."""
+    from hqp.bench import overhead
+
+    rng = np.random.default_rng(20)
+    lb, ub = np.full(2, -overhead.BOUND), np.full(2, overhead.BOUND)
+    obstacle, goal = np.array(overhead.P_OBSTACLE), np.array(overhead.P_GOAL)
+    for _ in range(40):
+        p = obstacle + rng.uniform(-0.1, 0.1, 2)
+        dist = float(np.linalg.norm(p - obstacle))
+        levels = [
+            hqp.Level(A=(p - obstacle) / dist, b=[overhead.LAMBDA1 * (overhead.SAFE - dist)]),
+            hqp.Level(A=np.eye(2), b=goal - p),
+        ]
+        by_hand = overhead.cascade_by_hand(levels, lb, ub)()
+        np.testing.assert_allclose(by_hand, hqp.solve(levels, solver="daqp", lb=lb, ub=ub).u, atol=1e-9)
+        np.testing.assert_allclose(by_hand, hqp.solve(levels, solver="clarabel", lb=lb, ub=ub).u, atol=1e-6)
 
 
 def test_the_whole_step_through_the_library_is_the_hand_written_one():

@@ -295,6 +295,58 @@ def two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> Calla
     return calls
 
 
+def cascade_by_hand(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> Callable[[], np.ndarray]:
+    r"""The cascade's least work on equality levels and bounds, by hand: what any Python cascade costs at least.
+
+    Level :math:`k` solves :math:`\min_z \tfrac12\|A_k(u + Zz) - b_k\|^2 + \tfrac12\epsilon\|z\|^2` under
+    :math:`lb \le u + Zz \le ub` with one ``daqp.solve`` (the bounds as simple bounds while
+    :math:`Z = I`, as rows after), certifies its answer with the bound of
+    :mod:`hqp.methods.certificate` (the cheap form, one pass over box and rows), and passes on
+    :math:`Z` times the null space of :math:`A_k Z` (an SVD). No validation, no recovery,
+    no report: the floor under ``HierarchySolver("hqp", "daqp")``, which must give the same
+    ``u`` (``tests/test_overhead.py``).
+    """
+    import daqp
+
+    from ..solver import EPSILON
+
+    settings = make_backend("daqp", "high", {})[0].settings
+    gap = make_backend("daqp", "high", {})[1].gap
+    rows = [(level.A, level.b) for level in levels]
+    n = levels[0].n
+    eye = np.eye(n)
+
+    def cascade() -> np.ndarray:
+        u, Z = np.zeros(n), None
+        for k, (A, b) in enumerate(rows):
+            M = A if Z is None else A @ Z
+            r = b - A @ u
+            m = M.shape[1]
+            H = M.T @ M + EPSILON * eye[:m, :m]
+            f = -(M.T @ r)
+            C = np.zeros((0, m)) if Z is None else Z
+            bu, bl = ub - u, lb - u
+            x, _, flag, info = daqp.solve(H, f, C, bu.copy(), bl.copy(), np.zeros(n, dtype=np.intc), **settings)
+            if flag != 1:
+                raise RuntimeError(f"level {k}: daqp exit flag {flag}")
+            lam = info["lam"]
+            values = x if Z is None else C @ x
+            rho = H @ x + f + (lam if Z is None else C.T @ lam)
+            room_u, room_l = bu - values, values - bl
+            comp = np.maximum(lam, 0.0) @ room_u + np.maximum(-lam, 0.0) @ room_l
+            if comp + rho @ rho / (2 * EPSILON) > gap * (1.0 + 0.5 * float(r @ r)):
+                raise RuntimeError(f"level {k}: not certified")
+            u = u + (x if Z is None else Z @ x)
+            if k < len(rows) - 1:
+                _, sv, vt = np.linalg.svd(M)
+                rank = int((sv > 1e-9 * max(1.0, sv[0])).sum())
+                null = vt[rank:].T
+                Z = null if Z is None else Z @ null
+        return u
+
+    return cascade
+
+
 def bare_nsb(levels: list[Level]) -> Callable[[], np.ndarray]:
     """Eq. (6) in plain numpy on the same rows, the pseudo-inverses as :math:`J^T(JJ^T)^{-1}` (full row rank)."""
     J1, r1 = levels[0].A, levels[0].b
@@ -329,7 +381,7 @@ def run(
         one = median_time(lambda m=method: solve(levels, method=m), repeat=repeat, number=number)
         rows.append(Row(method, "numpy", lib, one, t_numpy, "numpy Eq. (6)"))
     say("hqp on daqp against two bare daqp.solve calls")
-    rows.append(_against_two_daqp_calls(levels, lb, ub, repeat, number))
+    rows += _against_two_daqp_calls(levels, lb, ub, repeat, number)
     installed = installed_solvers()
     for solver in solvers or [s for s in installed if not s.startswith("qpsolvers:")]:
         say(f"hqp on {solver}")
@@ -362,28 +414,41 @@ def _whole_steps(repeat: int, number: int, say: Callable[[str], None]) -> list[R
     return rows
 
 
-def _against_two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray, repeat: int, number: int) -> Row:
-    """``hqp`` on DAQP, persistent and one-shot, paired with two bare ``daqp.solve`` calls on the same data."""
+def _against_two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray, repeat: int, number: int) -> list[Row]:
+    """The cascade by hand, and ``hqp`` on DAQP persistent and one-shot, paired with two bare ``daqp.solve`` calls."""
     persistent = HierarchySolver("hqp", "daqp")
-    bare, loop, one = interleaved_batches(
+    bare, loop, one, floor = interleaved_batches(
         [
             two_daqp_calls(levels, lb, ub),
             lambda: persistent.solve(levels, lb=lb, ub=ub),
             lambda: solve(levels, solver="daqp", lb=lb, ub=ub),
+            cascade_by_hand(levels, lb, ub),
         ],
         repeat=repeat,
         number=number,
     )
-    return Row(
-        "hqp",
-        "daqp (2 calls, H f)",
-        statistics.median(loop),
-        statistics.median(one),
+    by_hand = Row(
+        "by hand",
+        "daqp (the floor)",
+        statistics.median(floor),
+        float("nan"),
         statistics.median(bare),
         "2 daqp.solve, H, f built",
-        paired_ratio(loop, bare),
-        paired_ratio(one, bare),
+        paired_ratio(floor, bare),
     )
+    return [
+        by_hand,
+        Row(
+            "hqp",
+            "daqp (2 calls, H f)",
+            statistics.median(loop),
+            statistics.median(one),
+            statistics.median(bare),
+            "2 daqp.solve, H, f built",
+            paired_ratio(loop, bare),
+            paired_ratio(one, bare),
+        ),
+    ]
 
 
 def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> float:
@@ -416,6 +481,10 @@ def format_report(rows: list[Row]) -> str:
     lines.append(
         "loop: HierarchySolver built once, solve() per step; one-shot: hqp.solve(); ratio = loop / bare, "
         "one-shot = one-shot / bare"
+    )
+    lines.append(
+        "by hand, daqp (the floor): the cascade's least work written by hand in numpy (a daqp.solve per level, "
+        "the certificate's bound, an SVD for the null space; no checks, no recovery, no report), batches interleaved"
     )
     lines.append(
         "daqp (2 calls, H f): against two daqp.solve calls with H = A'A + eps I and f = -A'b built from each "
