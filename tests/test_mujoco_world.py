@@ -291,3 +291,30 @@ def test_a_physics_gone_unstable_stops_the_run_and_says_so(tmp_path):
     stopped = json.loads((tmp_path / "summary.json").read_text())["stopped"]
     assert "MuJoCo: the simulation went unstable" in stopped
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("mission", "override", "says"),
+    [
+        ("mujoco_formation.yaml", "team.pattern.spacing=0.05", "team: robots 'r1' and 'r2' would start 30.0 mm inside"),
+        ("mujoco_move_to_goal.yaml", "robot.pose=[0.2,-0.05,0.0]", "obstacle 'obstacle' would start 60.0 mm inside"),
+        ("mujoco_kick_to_goal.yaml", "robot.pose=[0.6,0.3,0.0]", "world.ball: robot 'robot' and the ball"),
+        ("mujoco_kick_to_goal.yaml", "robot.pose=[0.01,0.3,0.0]", "world.field: robot 'robot' and a wall"),
+    ],
+)
+def test_bodies_starting_inside_each_other_are_refused_by_validate_as_by_run(tmp_path, mission, override, says):
+    """The physics would throw them apart (or go unstable): both commands exit 2 with the same message."""
+    said = []
+    for command in (["validate"], ["run", "--out", str(tmp_path / "out"), "--quiet"]):
+        done = subprocess.run(
+            [sys.executable, "-m", "hqp", command[0], str(MISSIONS / mission), *command[1:], "--set", override],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 2
+        assert "Traceback" not in done.stderr
+        first = next(line for line in done.stderr.splitlines() if says in line)
+        said.append(first.removeprefix("error: "))
+    assert said[0] == said[1]
+    assert said[0].startswith(f"{MISSIONS / mission}:")  # the file (and its line), then the key path

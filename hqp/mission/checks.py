@@ -39,9 +39,18 @@ class _Need:
 def cross_references(m: MissionSpec) -> Found:
     """Names that must exist elsewhere in the file, and combinations that cannot work."""
     out = _states(m) + _transitions(m) + _obstacles(m) + _coordination(m) + _robot(m) + team_references(m)
+    out += _world_start(m)
     for tname, t in m.tasks.items():
         out += [(("tasks", tname, *loc), msg) for loc, msg in t.check(m)]
     return out
+
+
+def _world_start(m: MissionSpec) -> Found:
+    """What the mission's world refuses of its start (a physics world: bodies inside each other)."""
+    from ..worlds.base import world_class
+
+    problems = getattr(world_class(m.simulation.engine), "start_problems", None)
+    return [] if problems is None else problems(m)
 
 
 def _states(m: MissionSpec) -> Found:

@@ -38,6 +38,8 @@ Array = NDArray[np.float64]
 KICK_SPEED = 0.02
 #: contact events kept in the summary (the count is whole)
 MAX_EVENTS = 50
+#: bodies overlapping by more than this at the start [m] are refused (a contact's resting depth is far less)
+OVERLAP = 1e-3
 #: a pair apart for less than this [s] is still in the same contact (a body resting on a wall flickers)
 REJOIN = 0.1
 
@@ -48,6 +50,49 @@ class MujocoWorld(World):
 
     Options = MujocoOptions
     timed = True  # the physics' own step beside the controller's
+
+    @staticmethod
+    def start_problems(mission: Any) -> list[tuple[tuple, str]]:
+        """Bodies that would start inside each other (robots, posts, walls, the field's sides, the ball), when loaded.
+
+        Geometry only (no MuJoCo needed): ``hqp validate`` says it as ``hqp run`` would.
+        A body cannot start overlapping another in physics, which would throw them apart.
+        """
+        options = MujocoOptions.model_validate(mission.simulation.options)
+        spec, members = mission.robot_members()
+        where = ("team",) if mission.team is not None else ("robot", "pose")
+        R = spec.radius
+        xy = np.array([pose[:2] for _, pose in members], dtype=np.float64)
+        names = [name for name, _ in members]
+        out = []
+
+        def inside(depth: float, a: str, b: str, at: tuple = where) -> None:
+            if depth > OVERLAP:
+                out.append(
+                    (
+                        at,
+                        f"{a} and {b} would start {1000 * depth:.1f} mm inside each other in the MuJoCo world "
+                        "(bodies cannot start overlapping: the physics would throw them apart)",
+                    )
+                )
+
+        for i in range(len(names)):
+            for j in range(i + 1, len(names)):
+                inside(2 * R - math.dist(xy[i], xy[j]), f"robots {names[i]!r}", repr(names[j]))
+        for k, obstacle in enumerate(mission.world.obstacles):
+            reach = R + (options.obstacle_radius if obstacle.center is not None else 0.005)
+            for name, d in zip(names, obstacle.distances(xy)):
+                inside(reach - float(d), f"robot {name!r}", f"obstacle {obstacle.name!r}", ("world", "obstacles", k))
+        f = mission.world.field
+        if f is not None:
+            for name, (x, y) in zip(names, xy):
+                gap = min(x - f.x_min, f.x_max - x, y - f.y_min, f.y_max - y)
+                inside(R - gap, f"robot {name!r}", "a wall of the field", ("world", "field"))
+        ball = mission.world.ball
+        if ball is not None:
+            for name, p in zip(names, xy):
+                inside(R + ball.radius - math.dist(p, ball.position), f"robot {name!r}", "the ball", ("world", "ball"))
+        return out
 
     @staticmethod
     def check(simulation: Any) -> None:
@@ -94,6 +139,7 @@ class MujocoWorld(World):
         self.ball = None if self._ball_spec is None else self._ball_state()
         self.slip = _Slip(len(members))
         self.contacts = _Contacts(self)
+        self._refuse_overlaps("team" if mission.team is not None else "robot.pose")
         self.vision = Vision(sim.sensors, self.rng, self._true)
         self.link = Link(sim.link, self.rng, [np.zeros(cp.bounds()[0].size) for cp in self.control_points])
         self._every_step = self._ball_spec is not None
@@ -112,6 +158,18 @@ class MujocoWorld(World):
         self._servo = np.array([[mujoco.mj_name2id(m, obj.mjOBJ_ACTUATOR, w) for w in pair] for pair in wheels])
         self._ball_body = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "ball")
         self._ball_qvel = m.jnt_dofadr[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, "ball")] if self._ball_body >= 0 else -1
+
+    def _refuse_overlaps(self, where: str) -> None:
+        """An :class:`~hqp.InputError` when bodies start inside each other (MuJoCo would throw them apart)."""
+        owner = self.contacts.geom_owner
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            a, b = owner[c.geom1], owner[c.geom2]
+            if a != b and "floor" not in (a, b) and c.dist < -OVERLAP:
+                raise InputError(
+                    f"{where}: {a!r} and {b!r} would start {1000 * -c.dist:.1f} mm inside each other in the MuJoCo "
+                    "world (bodies cannot start overlapping: the physics would throw them apart)"
+                )
 
     # -- the physics' state ---------------------------------------------------------------------
     def _read_poses(self) -> None:
