@@ -12,9 +12,9 @@ What the kinematic world cannot show is reported in ``summary.json``'s ``world``
 (:meth:`MujocoWorld.report`): each robot's wheel slip (the rim speed less the ground
 speed under the wheel, longitudinal, and the body's sideways skid) and every contact
 that began between a robot and something other than the floor. The physics is sampled
-for them at every command arrival, vision frame and control step's end — and, in a
-mission with a ball, at every physics step, so that a kick lasting a few milliseconds is
-seen.
+for them at every command arrival, vision frame and control step's end — and, while a robot is
+within reach of the ball, at every physics step, so that a kick lasting a few milliseconds
+is seen.
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ KICK_SPEED = 0.02
 MAX_EVENTS = 50
 #: bodies overlapping by more than this at the start [m] are refused (a contact's resting depth is far less)
 OVERLAP = 1e-3
-#: a pair apart for less than this [s] is still in the same contact (a body resting on a wall flickers)
+#: a pair apart for less than this [s] is still in the same contact (a body resting on a wall flickers), and
+#: never less than two control steps (the physics is sampled at least once a step)
 REJOIN = 0.1
 
 
@@ -142,7 +143,7 @@ class MujocoWorld(World):
         self._refuse_overlaps("team" if mission.team is not None else "robot.pose")
         self.vision = Vision(sim.sensors, self.rng, self._true)
         self.link = Link(sim.link, self.rng, [np.zeros(cp.bounds()[0].size) for cp in self.control_points])
-        self._every_step = self._ball_spec is not None
+        self._reach_speed = 2.0 * spec.v_max  # [m/s] a robot's speed, with room for the servos' overshoot
         self._lag_ignored = spec.motor_time_constant is not None
 
     def _index(self, mujoco) -> None:
@@ -239,7 +240,7 @@ class MujocoWorld(World):
         self.data.ctrl[self._servo] = self._set_points()
         target = round((tau + h) / self.timestep)
         mujoco, m, d = self._mj, self.model, self.data
-        if self._every_step:
+        if self._ball_within_reach(h):
             while self._physics_steps < target:
                 mujoco.mj_step(m, d)
                 self._physics_steps += 1
@@ -269,6 +270,18 @@ class MujocoWorld(World):
                     f"a smaller simulation.options.timestep ({self.timestep:g} s), a softer wheel_gain or a lower "
                     "wheel_torque_max keeps it stable"
                 )
+
+    def _ball_within_reach(self, h: float) -> bool:
+        """Whether a robot may touch the ball within ``h`` [s]: then the physics is sampled at every step.
+
+        A kick lasts a few milliseconds, less than a chunk of steps; elsewhere nothing needs
+        every step (a robot meeting a wall or a post stays in contact long enough to be seen).
+        """
+        if self.ball is None:
+            return False
+        speed = self._reach_speed + float(np.hypot(*self.ball.velocity))
+        reach = self.radii[0] + self._ball_spec.radius + speed * h + 0.01
+        return bool((np.hypot(*(self.poses[:, :2] - self.ball.position).T) < reach).any())
 
     def _set_points(self) -> Array:
         """``(N, 2)`` the wheel speeds the robots' commands ask for [rad/s], after the drive's unit and limit."""
@@ -349,8 +362,12 @@ class _Contacts:
             else:
                 names.append(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}")
         self.geom_owner = names
+        self.counts = np.array([n != "floor" for n in names])  #: a geom whose contacts count (not the floor)
+        self.robot_geom = np.array([n in robots.values() for n in names])  #: a geom of a robot
         self.robots = set(world.names)
         self.last_touch: dict[tuple[str, str], float] = {}  #: when each pair last touched [s]
+        self.touching: set[tuple[str, str]] = set()  #: the pairs in contact at the last sample
+        self.rejoin = max(REJOIN, 2 * world.dt)
         self.events: list[dict] = []
         self.count = 0
         self.collisions = 0  #: contacts begun between a robot and a robot, an obstacle or a wall
@@ -360,17 +377,25 @@ class _Contacts:
     def sample(self, t: float) -> None:
         d, owner = self.world.data, self.geom_owner
         now: set[tuple[str, str]] = set()
-        for i in range(d.ncon):
-            c = d.contact[i]
-            a, b = owner[c.geom1], owner[c.geom2]
-            if a == b or "floor" in (a, b) or not ({a, b} & self.robots):
-                continue
-            pair = (a, b) if a < b else (b, a)
-            if pair not in now and t - self.last_touch.get(pair, -np.inf) > REJOIN:
-                self._began(t, pair)
-            now.add(pair)
+        if d.ncon:
+            geoms = d.contact.geom  # (ncon, 2), all at once: most are the floor's, dropped in numpy
+            keep = self.counts[geoms[:, 0]] & self.counts[geoms[:, 1]] & (self.robot_geom[geoms].any(axis=1))
+            for g1, g2 in geoms[keep]:
+                a, b = owner[g1], owner[g2]
+                if a == b:
+                    continue
+                pair = (a, b) if a < b else (b, a)
+                # new: not touching at the last sample, and apart for longer than a flicker
+                if (
+                    pair not in now
+                    and pair not in self.touching
+                    and t - self.last_touch.get(pair, -np.inf) > self.rejoin
+                ):
+                    self._began(t, pair)
+                now.add(pair)
         for pair in now:
             self.last_touch[pair] = t
+        self.touching = now
         if self.world._ball_body >= 0:
             self.ball_velocity = self._ball_velocity().copy()  # before the next step: a kick's change
 
