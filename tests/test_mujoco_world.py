@@ -89,6 +89,7 @@ def test_a_robot_driven_into_a_post_stops_at_contact_and_the_contact_is_reported
     # the motors stall against it: the torque limit (1e-3 N m, 0.125 N at the rim) is below the wheels' grip
     rates, set_points = world.data.qvel[world._wheel_qvel[0]], world.data.ctrl[world._servo[0]]
     assert np.all(np.abs(rates) < 0.2 * np.abs(set_points))
+    assert report["wheel_slip"]["robot"]["torque_limited"] > 0.5  # at the limit most of the push
 
 
 def test_slip_is_small_on_grip_and_large_on_ice(tmp_path):
@@ -170,7 +171,9 @@ def test_move_to_goal_in_physics_keeps_its_margin_and_ends_where_the_kinematic_r
     assert result["min_clearance"]["obstacle"] >= 0.075
     assert summary["engine"] == "mujoco"
     assert summary["world"]["collisions"] == 0
-    assert set(summary["world"]["wheel_slip"]["robot"]) == {"max", "mean", "max_sideways"}
+    wheels = summary["world"]["wheel_slip"]["robot"]
+    assert set(wheels) == {"max", "mean", "max_sideways", "max_torque", "torque_limited"}
+    assert 0 < wheels["max_torque"] <= 1e-3 * (1 + 1e-9)  # the servos' limit (options.wheel_torque_max)
     _, kinematic = run(MISSIONS / "move_to_goal.yaml")
     end = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, usecols=(1, 2))[-1]
     assert math.dist(end, kinematic.pose[-1][0, :2]) <= 0.02

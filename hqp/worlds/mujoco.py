@@ -138,7 +138,7 @@ class MujocoWorld(World):
         self._field = mission.world.field
         self.ball: Ball | None = None
         self.ball = None if self._ball_spec is None else self._ball_state()
-        self.slip = _Slip(len(members))
+        self.slip = _Slip(len(members), options.wheel_torque_max)
         self.contacts = _Contacts(self)
         self._refuse_overlaps("team" if mission.team is not None else "robot.pose")
         self.vision = Vision(sim.sensors, self.rng, self._true)
@@ -316,12 +316,19 @@ def _mouth(world) -> tuple[float, float] | None:
 
 
 class _Slip:
-    """Each robot's wheel slip [m/s], sampled: the largest and the mean of the two wheels' and the sideways skid."""
+    """Each robot's wheels, sampled: slip [m/s] (largest, mean, the body's sideways skid) and motor torque.
 
-    def __init__(self, n: int) -> None:
+    ``torque_limited`` is the share of samples at which a wheel's servo was at its torque
+    limit: the motors, not the controller, set the motion then (a start, a push on a wall).
+    """
+
+    def __init__(self, n: int, torque_max: float) -> None:
         self.peak = np.zeros(n)
         self.total = np.zeros(n)
         self.skid = np.zeros(n)
+        self.torque = np.zeros(n)
+        self.limited = np.zeros(n)
+        self.torque_max = torque_max
         self.samples = 0
 
     def sample(self, world: MujocoWorld) -> None:
@@ -333,13 +340,22 @@ class _Slip:
         self.peak = np.maximum(self.peak, slip)
         self.total += slip
         self.skid = np.maximum(self.skid, np.abs(sideways))
+        torque = np.abs(world.data.actuator_force[world._servo]).max(axis=1)  # (N,) the harder-working wheel
+        self.torque = np.maximum(self.torque, torque)
+        self.limited += torque >= (1.0 - 1e-6) * self.torque_max
         self.samples += 1
 
     def summary(self, names: list[str]) -> dict:
         n = max(self.samples, 1)
         return {
-            name: {"max": float(p), "mean": float(t / n), "max_sideways": float(s)}
-            for name, p, t, s in zip(names, self.peak, self.total, self.skid)
+            name: {
+                "max": float(p),
+                "mean": float(t / n),
+                "max_sideways": float(s),
+                "max_torque": float(q),
+                "torque_limited": float(k / n),
+            }
+            for name, p, t, s, q, k in zip(names, self.peak, self.total, self.skid, self.torque, self.limited)
         }
 
 
