@@ -273,7 +273,7 @@ def test_wheel_speed_commands_drive_the_servos_directly():
 def test_a_physics_gone_unstable_stops_the_run_and_says_so(tmp_path):
     """A 50 ms physics step with stiff servos blows up: MuJoCo would reset the state silently; the run fails, exit 1."""
     unstable = "simulation.options={timestep: 0.05, wheel_gain: 10.0, wheel_torque_max: 100.0}"
-    done = subprocess.run(
+    done = subprocess.run(  # in tmp_path: MuJoCo writes its warning to MUJOCO_LOG.TXT in the working folder
         [
             sys.executable,
             "-m",
@@ -289,6 +289,7 @@ def test_a_physics_gone_unstable_stops_the_run_and_says_so(tmp_path):
         capture_output=True,
         text=True,
         timeout=300,
+        cwd=tmp_path,
     )
     assert done.returncode == 1
     stopped = json.loads((tmp_path / "summary.json").read_text())["stopped"]

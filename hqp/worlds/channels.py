@@ -10,7 +10,9 @@ mean the same in each:
   packets later by up to ``late_delay``; the robot holds the newest command that has
   arrived (older ones still in flight are dropped);
 * :func:`advance` — a control step cut at every command arrival and vision frame, the
-  world moved over each piece by its own ``move``.
+  world moved over each piece by its own ``move``;
+* :class:`OverChannels` — a world's side of the protocol that both give it (what it senses,
+  the truth, the commands sent).
 
 Both draw from the world's one generator in a fixed order (a frame's errors as an
 ``(N, 3)`` array, then the ball's two; each robot's link draws in turn), so a file and a
@@ -20,9 +22,12 @@ seed give the same run, byte for byte.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .base import Sensed
 
 Array = NDArray[np.float64]
 
@@ -97,6 +102,57 @@ class Link:
     def arrivals_after(self, tau: float) -> list[float]:
         """When the commands in flight arrive, after ``tau`` [s]."""
         return [a for q in self.queues for a, _ in q if a > tau + EPS]
+
+
+class OverChannels:
+    """A world whose robots are seen through :class:`Vision` and commanded over a :class:`Link`.
+
+    Mixed in before :class:`~hqp.worlds.World`: the world sets ``poses`` ``(N, 3)``, ``ball``
+    (its state, with a ``position``, or ``None``), ``vision`` and ``link``.
+    """
+
+    poses: Array
+    ball: Any
+    vision: Vision
+    link: Link
+
+    def _robots(self, mission: Any, seed: int) -> list[tuple[str, tuple[float, float, float]]]:
+        """The mission's robots made (names, radii, control points, models), the step and the generator.
+
+        Returns each robot's ``(name, pose)``.
+        """
+        from ..mission.robots import assemble
+
+        sim = mission.simulation
+        spec, members = mission.robot_members()
+        self.names = [name for name, _ in members]
+        self.radii = [spec.radius] * len(members)
+        self.dt, self.steps = sim.dt, sim.steps
+        self.rng = np.random.default_rng(seed)
+        parts = [assemble(spec) for _ in members]
+        self.control_points = [cp for cp, _ in parts]
+        self.models = [model for _, model in parts]
+        return members
+
+    def _channels(self, mission: Any) -> None:
+        """The vision frames and the radio link of ``mission.simulation`` (after the true state is set)."""
+        sim = mission.simulation
+        self.vision = Vision(sim.sensors, self.rng, self._true)
+        self.link = Link(sim.link, self.rng, [np.zeros(cp.bounds()[0].size) for cp in self.control_points])
+
+    def _true(self) -> tuple[Array, Array | None]:
+        """The true poses and ball position, what a vision frame measures."""
+        return self.poses, None if self.ball is None else self.ball.position
+
+    def sense(self, t: float) -> Sensed:
+        poses, ball = self.vision.sense(t)
+        return Sensed(t, poses, ball)
+
+    def truth(self) -> Any:
+        return self.ball
+
+    def send(self, t: float, commands: list[Array], *, last: bool) -> None:
+        self.link.send(t, commands, last=last)
 
 
 def advance(t: float, dt: float, vision: Vision, link: Link, move: Callable[[float, float], None]) -> None:

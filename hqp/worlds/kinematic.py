@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .ball import Ball
-from .base import Row, Sensed, World, register
-from .channels import Link, Vision, advance
+from .base import Row, World, register
+from .channels import OverChannels, advance
 
 Array = NDArray[np.float64]
 
@@ -31,21 +31,11 @@ KICK_SPEED = 0.02
 
 
 @register("hqp")
-class KinematicWorld(World):
+class KinematicWorld(OverChannels, World):
     """The module docstring's world for a mission (``robot:`` or ``team:``), seeded."""
 
     def __init__(self, mission, seed: int) -> None:
-        from ..mission.robots import assemble
-
-        sim = mission.simulation
-        spec, members = mission.robot_members()
-        self.names = [name for name, _ in members]
-        self.radii = [spec.radius] * len(members)
-        self.dt, self.steps = sim.dt, sim.steps
-        self.rng = np.random.default_rng(seed)
-        parts = [assemble(spec) for _ in members]
-        self.control_points = [cp for cp, _ in parts]
-        self.models = [model for _, model in parts]
+        members = self._robots(mission, seed)
         poses = [np.array(pose, dtype=np.float64) for _, pose in members]
         self.states = [model.initial(pose) for model, pose in zip(self.models, poses)]
         self.poses = np.array([model.pose(s) for model, s in zip(self.models, self.states)])
@@ -58,26 +48,11 @@ class KinematicWorld(World):
         self.mouth = (w.goal.center[1] - w.goal.width / 2, w.goal.center[1] + w.goal.width / 2) if w.goal else None
         self._kicks: list[float] = []
         self._last_kick = -np.inf
-        self.vision = Vision(sim.sensors, self.rng, self._true)
-        self.link = Link(sim.link, self.rng, [np.zeros(cp.bounds()[0].size) for cp in self.control_points])
+        self._channels(mission)
 
-    # -- what the controller sees ---------------------------------------------------------------
-    def _true(self) -> tuple[Array, Array | None]:
-        return self.poses, None if self.ball is None else self.ball.position
-
-    def sense(self, t: float) -> Sensed:
-        poses, ball = self.vision.sense(t)
-        return Sensed(t, poses, ball)
-
-    def truth(self) -> Ball | None:
-        return self.ball
-
+    # -- what the world shows (what the controller senses and the commands: hqp.worlds.channels) --------
     def kicks(self) -> list[float]:
         return self._kicks
-
-    # -- the commands ---------------------------------------------------------------------------
-    def send(self, t: float, commands: list[Array], *, last: bool) -> None:
-        self.link.send(t, commands, last=last)
 
     def row(self, t: float) -> Row:
         point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])

@@ -27,8 +27,8 @@ from numpy.typing import NDArray
 
 from ..errors import InputError, WorldError
 from .ball import Ball
-from .base import Row, Sensed, World, register
-from .channels import Link, Vision, advance
+from .base import Row, World, register
+from .channels import OverChannels, advance
 from .mujoco_model import MujocoOptions, import_mujoco, options_of, scene_xml
 
 Array = NDArray[np.float64]
@@ -46,7 +46,7 @@ REJOIN = 0.1
 
 
 @register("mujoco")
-class MujocoWorld(World):
+class MujocoWorld(OverChannels, World):
     """The module docstring's world for a mission (``robot:`` or ``team:``), seeded (the vision and link draws)."""
 
     Options = MujocoOptions
@@ -106,20 +106,11 @@ class MujocoWorld(World):
             )
 
     def __init__(self, mission: Any, seed: int) -> None:
-        from ..mission.robots import assemble
-
         mujoco = import_mujoco()
         self._mj = mujoco
-        sim = mission.simulation
-        spec, members = mission.robot_members()
+        spec, _ = mission.robot_members()
         options = options_of(mission)
-        self.names = [name for name, _ in members]
-        self.radii = [spec.radius] * len(members)
-        self.dt, self.steps = sim.dt, sim.steps
-        self.rng = np.random.default_rng(seed)
-        parts = [assemble(spec) for _ in members]
-        self.control_points = [cp for cp, _ in parts]
-        self.models = [model for _, model in parts]
+        members = self._robots(mission, seed)
         self.drive = self.models[0].drive
         if self.drive is None:
             where = "team.robot" if mission.team is not None else "robot"
@@ -141,8 +132,7 @@ class MujocoWorld(World):
         self.slip = _Slip(len(members), options.wheel_torque_max)
         self.contacts = _Contacts(self)
         self._refuse_overlaps("team" if mission.team is not None else "robot.pose")
-        self.vision = Vision(sim.sensors, self.rng, self._true)
-        self.link = Link(sim.link, self.rng, [np.zeros(cp.bounds()[0].size) for cp in self.control_points])
+        self._channels(mission)
         self._reach_speed = 2.0 * spec.v_max  # [m/s] a robot's speed, with room for the servos' overshoot
         self._lag_ignored = spec.motor_time_constant is not None
 
@@ -204,22 +194,9 @@ class MujocoWorld(World):
         )
         return ball
 
-    def _true(self) -> tuple[Array, Array | None]:
-        return self.poses, None if self.ball is None else self.ball.position
-
     # -- the protocol ---------------------------------------------------------------------------
-    def sense(self, t: float) -> Sensed:
-        poses, ball = self.vision.sense(t)
-        return Sensed(t, poses, ball)
-
-    def truth(self) -> Ball | None:
-        return self.ball
-
     def kicks(self) -> list[float]:
         return self.contacts.kicks
-
-    def send(self, t: float, commands: list[Array], *, last: bool) -> None:
-        self.link.send(t, commands, last=last)
 
     def row(self, t: float) -> Row:
         point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
