@@ -249,45 +249,56 @@ def _robot(world, actuators, name: str, pose, radius: float, drive, options: Muj
             rgba=(0.1, 0.1, 0.1, 1.0),
         )
     for side, sy in (("right", -1.0), ("left", 1.0)):
-        wheel = _sub(body, "body", name=f"{name}_wheel_{side}", pos=(0.0, sy * b / 2, 0.0))
-        _sub(wheel, "joint", name=f"{name}_{side}", type="hinge", axis=(0.0, 1.0, 0.0), damping=0.0)
-        # the tyre touches the floor at one point (a sphere of the wheel's radius): a cylinder's contact is
-        # its two rim edges, which scrub when the robot turns (16 % of the yaw rate lost, measured)
-        _sub(
-            wheel,
-            "geom",
-            name=f"{name}_wheel_{side}",
-            type="sphere",
-            size=r,
-            mass=wheel_mass,
-            condim=3,
-            priority=1,
-            friction=(options.floor_friction, 0.005, 0.0001),
-            solref=(2 * options.timestep, 1.0),
-            rgba=(0.1, 0.1, 0.1, 0.0),
-        )
-        _sub(
-            wheel,
-            "geom",
-            name=f"{name}_tyre_{side}",
-            type="cylinder",
-            size=(r, WHEEL_WIDTH / 2),
-            euler=(90.0, 0.0, 0.0),
-            mass=0.0,
-            contype=0,
-            conaffinity=0,
-            rgba=(0.1, 0.1, 0.1, 1.0),
-        )
-        torque = options.wheel_torque_max
-        _sub(
-            actuators,
-            "velocity",
-            name=f"{name}_{side}",
-            joint=f"{name}_{side}",
-            kv=options.wheel_gain,
-            forcelimited="true",
-            forcerange=(-torque, torque),
-        )
+        _wheel(body, actuators, f"{name}_{side}", (0.0, sy * b / 2, 0.0), r, wheel_mass, options)
+
+
+def _wheel(body, actuators, name: str, pos, r: float, mass: float, options: MujocoOptions) -> None:
+    """A wheel on a hinge about the body's ``y`` at ``pos``, and its velocity servo (joint and servo named ``name``).
+
+    The tyre touches the floor at one point (a sphere of the wheel's radius; the cylinder is
+    drawn): a cylinder's contact is its two rim edges, which scrub when the robot turns (16 %
+    of the yaw rate lost, measured). Its contact is stiff (two physics steps, critically
+    damped): with MuJoCo's default softness the wheel crept on the floor and the robot
+    overshot its speed by half at every start.
+    """
+    wheel = _sub(body, "body", name=f"{name}_wheel", pos=pos)
+    _sub(wheel, "joint", name=name, type="hinge", axis=(0.0, 1.0, 0.0), damping=0.0)
+    grip = (options.floor_friction, 0.005, 0.0001)
+    _sub(
+        wheel,
+        "geom",
+        name=f"{name}_tyre",
+        type="sphere",
+        size=r,
+        mass=mass,
+        condim=3,
+        priority=1,
+        friction=grip,
+        solref=(2 * options.timestep, 1.0),
+        rgba=(0.1, 0.1, 0.1, 0.0),
+    )
+    _sub(
+        wheel,
+        "geom",
+        name=f"{name}_drawn",
+        type="cylinder",
+        size=(r, WHEEL_WIDTH / 2),
+        euler=(90.0, 0.0, 0.0),
+        mass=0.0,
+        contype=0,
+        conaffinity=0,
+        rgba=(0.1, 0.1, 0.1, 1.0),
+    )
+    torque = options.wheel_torque_max
+    _sub(
+        actuators,
+        "velocity",
+        name=name,
+        joint=name,
+        kv=options.wheel_gain,
+        forcelimited="true",
+        forcerange=(-torque, torque),
+    )
 
 
 def _ball(world, ball, options: MujocoOptions) -> None:
