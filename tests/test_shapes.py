@@ -92,3 +92,59 @@ def test_a_circle_and_a_point_set_are_shapelys_too(p, c, r):
     cloud = np.array([c, (c[0] + 1.0, c[1]), (c[0], c[1] - 0.5)])
     nearest = min(shapely.distance(shapely.Point(p), shapely.Point(q)) for q in cloud)
     assert PointSet(cloud).signed_distance(np.array(p))[0] == pytest.approx(nearest, abs=1e-12)
+
+
+def _min_gap_over_horizon(rel: np.ndarray, x: np.ndarray, tau: float) -> float:
+    """min over t in (0, tau] of |rel t - x|: the closest the point comes to the obstacle, by brute force."""
+    t = np.linspace(0.0, tau, 4001)[1:]
+    return float(np.min(np.linalg.norm(rel[None, :] * t[:, None] - x[None, :], axis=1)))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.tuples(st.floats(-3, 3), st.floats(-3, 3)),
+    st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5)),
+    st.floats(0.2, 1.0),
+    st.floats(0.3, 3.0),
+    st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
+)
+def test_every_velocity_of_the_orca_half_plane_avoids_the_obstacle_over_the_horizon(x, v_o, R, tau, probe):
+    """The half-plane lies outside the velocity obstacle: any velocity in it keeps distance R for tau (brute force)."""
+    from hqp.tasks.obstacle import _orca_half_plane
+
+    x, v_o = np.array(x), np.array(v_o)
+    half = _orca_half_plane(x, v_o, R, tau)
+    if float(x @ x) <= R * R or not v_o.any():
+        assert half is None
+        return
+    m, offset = half
+    assert abs(np.linalg.norm(m) - 1.0) < 1e-12
+    # a velocity in the half-plane: the line's point plus any step along it and any step into the permitted side
+    along = np.array([m[1], -m[0]])
+    p_dot = offset * m + 2.0 * probe[0] * along + abs(probe[1]) * m
+    assert m @ p_dot >= offset - 1e-12
+    assert _min_gap_over_horizon(p_dot - v_o, x, tau) >= R * (1 - 1e-6) - 1e-9
+    # at rest the point would collide exactly when the half-plane leaves rest out
+    collides_at_rest = _min_gap_over_horizon(-v_o, x, tau) < R * (1 - 1e-6)
+    if collides_at_rest:
+        assert offset > -1e-12
+
+
+def test_a_velocity_clearance_row_asks_a_point_the_obstacle_comes_down_on_to_step_aside():
+    """The crossing that collided (seed 101): an obstacle above and to the right comes down at 0.86 m/s.
+
+    The distance row's normal points away from it, mostly down its course (the robot would have
+    to outrun it); the velocity-obstacle row's points out of its column, mostly sideways.
+    """
+    from hqp.tasks import VelocityClearance
+
+    obstacle = Circle([0.5, 0.67], velocity=[0.0, -0.86])
+    task = VelocityClearance(geometry=obstacle, safe_distance=0.65, horizon=1.0)
+    rows = task.rows(PointState(position=np.zeros(2), jacobian=np.eye(2)))
+    assert rows.G.shape == (2, 2)
+    distance_normal, orca_normal = -rows.G[0], -rows.G[1]
+    assert abs(distance_normal[1]) > abs(distance_normal[0])  # along the course
+    assert abs(orca_normal[0]) > 3 * abs(orca_normal[1])  # across it
+    assert orca_normal[0] < 0  # to the side away from the obstacle
+    still = VelocityClearance(geometry=Circle([0.5, 0.67]), safe_distance=0.65)
+    assert still.rows(PointState(position=np.zeros(2), jacobian=np.eye(2))).G.shape == (1, 2)

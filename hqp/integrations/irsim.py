@@ -69,6 +69,7 @@ from ..tasks import (
     RobotClearance,
     RobotPassing,
     TeamState,
+    VelocityClearance,
 )
 from .irsim_obstacles import Obstacles, nearest_per_sector, vertices_of
 
@@ -422,6 +423,8 @@ class IrsimController:
                 d = seen.radius + float(r.radius) + float(self.ells[i]) + self.margin
                 if self.equality:
                     task = Avoidance(geometry=seen.geometry, safe_distance=d, detection_distance=d + ahead, gain=gain)
+                elif seen.moves and isinstance(seen.geometry, Circle):  # out of its way, not ahead of it
+                    task = VelocityClearance(geometry=seen.geometry, safe_distance=d, gain=gain)
                 else:
                     task = Clearance(geometry=seen.geometry, safe_distance=d, gain=gain)
                 rows.append(

@@ -15,7 +15,15 @@ from .goal import MoveToGoal
 from .heading import HeadingAlignment
 from .kick import ExecuteKick, kick_velocity
 from .limits import Constraint, Limit, SpeedPolygon, WheelSpeedLimit
-from .obstacle import Avoidance, Clearance, ObstacleAvoidance, ObstacleClearance, ShapeAvoidance, ShapeClearance
+from .obstacle import (
+    Avoidance,
+    Clearance,
+    ObstacleAvoidance,
+    ObstacleClearance,
+    ShapeAvoidance,
+    ShapeClearance,
+    VelocityClearance,
+)
 from .team import (
     Barycenter,
     EachRobot,
@@ -64,6 +72,7 @@ __all__ = [
     "TaskValue",
     "TeamState",
     "TeamTask",
+    "VelocityClearance",
     "WheelSpeedLimit",
     "kick_velocity",
     "pattern",

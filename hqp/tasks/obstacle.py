@@ -22,6 +22,7 @@ move); :class:`ShapeAvoidance` and :class:`ShapeClearance` on a polygon or a pol
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -164,6 +165,69 @@ class Clearance(_Obstacle, SetTask):
         if self.geometry.velocity is not None:
             h -= self._moving(point)
         return Rows(_no_rows(point.n), _NO_RHS, -row.reshape(1, -1), np.array([h]))
+
+
+@dataclass
+class VelocityClearance(Clearance):
+    r""":class:`Clearance` of a moving circle, with a second row that keeps the point out of its velocity obstacle.
+
+    The obstacle (a :class:`~hqp.geometry.Circle` of radius 0 at :math:`c`, moving at
+    :math:`v_o`) and the point at :math:`p` collide within ``horizon`` :math:`\tau` [s] when the
+    relative velocity :math:`\dot p - v_o` lies in the truncated cone
+    :math:`\{v : \exists t \in (0, \tau],\ \|v t - (c - p)\| < d\}`. The second row is ORCA's
+    half-plane for a point that takes the whole avoidance on itself, from the point at rest: the
+    velocities on the side of the cone's nearest boundary, :math:`\hat m^T \dot p \ge \hat m^T q`
+    (:math:`q` that boundary's point nearest to rest, in absolute velocity; :math:`\hat m` its
+    outward normal). Where the obstacle comes down on the point along its course, the nearest
+    boundary is a leg of the cone: the row asks the point to get out of the way sideways, which
+    the distance row alone (its normal along the course) does not. Within the safe distance the
+    distance row is the only one.
+    """
+
+    horizon: float = 1.0
+
+    positive_fields = ("safe_distance", "horizon")
+
+    def rows(self, point: PointState) -> Rows:
+        rows = super().rows(point)
+        v = self.geometry.velocity
+        if v is None:
+            return rows
+        half = _orca_half_plane(self.geometry.center - point.position, v, self.safe_distance, self.horizon)
+        if half is None:
+            return rows
+        m, offset = half
+        G = np.vstack([rows.G, -(m @ point.jacobian)[None, :]])
+        return Rows(rows.A, rows.b, G, np.append(rows.h, -offset))
+
+
+def _orca_half_plane(x: Array, v_o: Array, R: float, tau: float) -> tuple[Array, float] | None:
+    r"""``(m, offset)``: the velocities :math:`\dot p` with :math:`m^T \dot p \ge` ``offset`` (the point at rest).
+
+    ``x`` is the obstacle's position relative to the point [m], ``v_o`` its velocity [m/s], ``R``
+    the distance to keep [m]; ``None`` within ``R`` (the cone is the whole plane) or when the
+    obstacle is still. RVO2's construction for one agent against another that does not react.
+    """
+    dist2 = float(x @ x)
+    if dist2 <= R * R or not (v_o[0] or v_o[1]):
+        return None
+    rel = -np.asarray(v_o, dtype=np.float64)  # the point at rest: its velocity relative to the obstacle
+    w = rel - x / tau
+    w2 = float(w @ w)
+    along = float(w @ x)
+    if along < 0.0 and along * along > R * R * w2:  # nearest to the cone's cut-off circle
+        unit = w / math.sqrt(w2)
+        u = (R / tau - math.sqrt(w2)) * unit
+        direction = np.array([unit[1], -unit[0]])
+    else:  # nearest to a leg
+        leg = math.sqrt(dist2 - R * R)
+        if x[0] * w[1] - x[1] * w[0] > 0.0:  # the left leg
+            direction = np.array([x[0] * leg - x[1] * R, x[0] * R + x[1] * leg]) / dist2
+        else:
+            direction = -np.array([x[0] * leg + x[1] * R, -x[0] * R + x[1] * leg]) / dist2
+        u = float(rel @ direction) * direction - rel
+    m = np.array([-direction[1], direction[0]])  # the permitted side: left of the line's direction
+    return m, float(m @ u)  # the line passes through the point's velocity (0) plus u
 
 
 class _OnPoint(_Obstacle):
