@@ -321,3 +321,31 @@ def test_the_figure_draws_the_world_s_obstacles_where_irsim_places_them(tmp_path
         import matplotlib.pyplot as plt
 
         plt.close(fig)
+
+
+def test_a_moving_obstacle_that_stops_is_planned_round_from_then_on(tmp_path, drive):
+    """A disc dashes onto the robot's line and stays: a second later the guidance plans round it, as clutter."""
+    settles = """
+    - shape: {name: circle, radius: 0.8}
+      state: [5, 8.5, 0]
+      kinematics: {name: omni}
+      behavior: {name: dash}
+      goal: [5, 5, 0]
+      vel_max: [1.0, 1.0]
+    """
+    env = irsim.make(str(world(tmp_path, settles)), headless=True, display=False, log_level="ERROR")
+    try:
+        controller = bridge.IrsimController.from_env(env)
+        assert controller.guide is None  # nothing still in the world: straight at the goal
+        for _ in range(60):  # 3.5 s to get there at 1 m/s, then standing
+            env.step(controller.step(env))
+        assert np.hypot(*env.obstacle_list[0].velocity_xy.ravel()[:2]) == 0.0
+        assert controller._settled == (controller.obstacles.seen[0].name,)  # its IR-SIM name
+        field = controller.guide.field(np.array([9.0, 5.0]))
+        start = np.array([1.5, 5.0])
+        assert field.to_goal(start) > 7.5 + 0.3  # round the disc, longer than the straight 7.5 m
+    finally:
+        env.end(0)
+    _env, _controller, _xy, arrived, collided = drive(world(tmp_path, settles, name="w2.yaml"), steps=600)
+    assert arrived
+    assert not collided

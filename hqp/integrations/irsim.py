@@ -339,6 +339,8 @@ class IrsimController:
             activation_passes=passes,
         )
         self.lookahead, self.goal_gain = float(lookahead), goal_gain
+        self._grid_options = (resolution, area) if guidance == "grid" else None
+        self._settled: tuple[str, ...] = ()  # the moving obstacles standing still that the guidance plans round
         self.guide = self._guidance(guidance, resolution, area) if guidance == "grid" else None
         self.solution: Solution | None = None  # the last step's
 
@@ -438,9 +440,11 @@ class IrsimController:
                 )
         return rows
 
-    def _guidance(self, guidance: str, resolution: float | None, area: tuple[ArrayLike, ArrayLike] | None):
-        """The navigation grid of the static obstacles and the grid maps, each inflated by the bodies' reach."""
-        static = self.obstacles.static
+    def _guidance(
+        self, guidance: str, resolution: float | None, area: tuple[ArrayLike, ArrayLike] | None, settled=()
+    ):
+        """The navigation grid of the static obstacles (and ``settled``) and the grid maps, inflated by the reach."""
+        static = self.obstacles.planned(settled)
         if not static and not self.obstacles.map_points.shape[0]:
             return None  # nothing fixed in the way: straight at the goal is the shortest path
         if area is None:
@@ -479,6 +483,7 @@ class IrsimController:
         plan around it), and each goal task steers along its guidance.
         """
         self.obstacles.refresh()
+        self._replan()
         self._hold_stopped()
         points = [point.position(pose) for point, pose in zip(self.points, poses)]
         for i, (task, goal, pose) in enumerate(zip(self.goals, goals, poses)):
@@ -521,6 +526,20 @@ class IrsimController:
             pull = min(pull, max(self.v_top / self.goal_gain, norm))
         return p + direction / norm * pull
 
+    def _replan(self) -> None:
+        """The guidance made again when the moving obstacles standing still (for a second) are not those it knows.
+
+        A moving obstacle that stops (a dash at its goal) is clutter from then on, with the
+        local minima of clutter: planned round like a static one, until it moves again.
+        """
+        if self._grid_options is None:
+            return
+        settled = self.obstacles.settled(max(1, round(SETTLED / self.step_time)))
+        names = tuple(s.name for s in settled)
+        if names != self._settled:
+            self._settled = names
+            self.guide = self._guidance("grid", *self._grid_options, settled)
+
     def _hold_stopped(self) -> None:
         """A robot IR-SIM stopped gets ``u = 0`` as its bounds: the pair rows then see it as it is, still."""
         stopped = [bool(getattr(r, "stop_flag", False)) for r in self.robots]
@@ -530,6 +549,10 @@ class IrsimController:
             return
         held = np.repeat(stopped, 2)
         self.controller.set_bounds(np.where(held, 0.0, self.lb), np.where(held, 0.0, self.ub))
+
+
+#: [s] a moving obstacle standing still this long is planned round by the guidance
+SETTLED = 1.0
 
 
 def _bounding_area(robots: Sequence[Any], static: Sequence[Geometry], extra: Array) -> tuple[Array, Array]:

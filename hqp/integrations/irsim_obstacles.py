@@ -53,6 +53,7 @@ class Seen:
     radius: float  #: [m] a circle's, added to the safe distance (0 for edges: σ is to the boundary)
     moves: bool  #: read again every step (not ``static``)
     speed: float = 0.0  #: [m/s] the most it moves at (its velocity range; 0 when static)
+    still_for: int = 0  #: a moving obstacle's refreshes in a row at which it stood still
 
     def refresh(self) -> None:
         """Its place and velocity now (a moving obstacle's)."""
@@ -61,7 +62,9 @@ class Seen:
             g.center = _xy(o.centroid)
         else:
             g.vertices = vertices_of(o)
-        g.moving(_xy(o.velocity_xy))
+        v = _xy(o.velocity_xy)
+        g.moving(v)
+        self.still_for = self.still_for + 1 if not (v[0] or v[1]) else 0
 
 
 class Obstacles:
@@ -91,7 +94,15 @@ class Obstacles:
     @property
     def static(self) -> list[Geometry]:
         """The geometries that never move (what guidance may plan around)."""
-        return [s.geometry if s.radius == 0 else Circle(s.geometry.center, s.radius) for s in self.seen if not s.moves]
+        return [_planned(s) for s in self.seen if not s.moves]
+
+    def settled(self, steps: int) -> list[Seen]:
+        """The moving obstacles that have stood still for ``steps`` refreshes or more (a dash that reached its goal)."""
+        return [s for s in self.seen if s.moves and s.still_for >= steps]
+
+    def planned(self, seen: Sequence[Seen]) -> list[Geometry]:
+        """The static geometries and those of ``seen``, each with its radius (what a guidance grid is made of)."""
+        return self.static + [_planned(s) for s in seen]
 
     @property
     def moving(self) -> list[Seen]:
@@ -102,6 +113,14 @@ class Obstacles:
         for s in self.seen:
             if s.moves:
                 s.refresh()
+
+
+def _planned(seen: Seen) -> Geometry:
+    """Its shape where it is now, a circle with its radius (a moving one: a still copy)."""
+    g = seen.geometry
+    if isinstance(g, Circle):
+        return Circle(g.center, seen.radius)
+    return type(g)(g.vertices.copy())
 
 
 def _top_speed(obstacle: Any) -> float:
