@@ -85,7 +85,7 @@ def test_a_robot_driven_into_a_post_stops_at_contact_and_the_contact_is_reported
     assert gap == pytest.approx(0.06, abs=3e-3)
     report = world.report()
     assert report["collisions"] >= 1
-    assert ["obstacle_post", "robot"] in [e["between"] for e in report["contact_events"]]
+    assert ["robot", "obstacle 'post'"] in [e["between"] for e in report["contact_events"]]
     # the motors stall against it: the torque limit (1e-3 N m, 0.125 N at the rim) is below the wheels' grip
     rates, set_points = world.data.qvel[world._wheel_qvel[0]], world.data.ctrl[world._servo[0]]
     assert np.all(np.abs(rates) < 0.2 * np.abs(set_points))
@@ -322,3 +322,34 @@ def test_bodies_starting_inside_each_other_are_refused_by_validate_as_by_run(tmp
         said.append(first.removeprefix("error: "))
     assert said[0] == said[1]
     assert said[0].startswith(f"{MISSIONS / mission}:")  # the file (and its line), then the key path
+
+
+TWO = """
+name: names
+team:
+  robot:
+    {model: unicycle, preset: khepera_ii, quantized: false, control_point: {type: holonomic}, v_max: 0.1, omega_max: 2}
+  robots:
+    - {name: a, pose: [0.0, 0.0, 0.0]}
+    - {name: a/right, pose: [DX, 0.0, 3.14159]}
+tasks:
+  meet: {type: formation, offsets: [[0.0, 0.0], [0.0, 0.0]], gain: 1.0}   # both to their barycenter: they meet
+supervisor: {initial: go, states: {go: {stack: [[meet]]}}}
+simulation: {engine: mujoco, dt: 0.05, duration: 2.0}
+"""
+
+
+def test_robots_named_like_the_model_s_parts_run_and_are_named_in_the_contacts(tmp_path):
+    """Robot 'a' and robot 'a/right' (a name the model could have given a's wheel): one model, each named apart."""
+    path = tmp_path / "names.yaml"
+    path.write_text(TWO.replace("DX", "0.2"))
+    _, trace = run(path)
+    touches = [e["between"] for e in trace.world_report["contact_events"]]
+    assert ["a", "a/right"] in touches  # driven at each other: the bodies met, each under its own name
+    assert trace.world_report["collisions"] >= 1
+    path.write_text(TWO.replace("DX", "0.05"))
+    done = subprocess.run(
+        [sys.executable, "-m", "hqp", "validate", str(path)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 2
+    assert "robots 'a' and 'a/right' would start 30.0 mm inside each other" in done.stderr

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..worlds.mujoco_model import import_mujoco, options_of, scene_xml
+from ..worlds.mujoco_model import import_mujoco, options_of, robot_name, scene_xml
 
 #: the frames' size [px]
 WIDTH, HEIGHT = 480, 360
@@ -43,7 +43,10 @@ def frames(mission: Any, trace: Any, steps: list[int]) -> list[np.ndarray]:
     first = [tuple(float(v) for v in pose) for pose in trace.pose[0]]
     model = mujoco.MjModel.from_xml_string(scene_xml(mission, drive, first, options_of(mission)))
     data = mujoco.MjData(model)
-    joint = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)] for n, _ in members]
+    joint = [
+        model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, robot_name(k))]
+        for k in range(len(members))
+    ]
     ball = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "ball")
     camera = mujoco.MjvCamera()
     camera.lookat[:], camera.distance = camera_view(mission, trace)

@@ -29,7 +29,7 @@ from ..errors import InputError, WorldError
 from .ball import Ball
 from .base import Row, World, register
 from .channels import OverChannels, advance
-from .mujoco_model import MujocoOptions, import_mujoco, options_of, scene_xml
+from .mujoco_model import MujocoOptions, import_mujoco, label_of, options_of, robot_name, scene_xml
 
 Array = NDArray[np.float64]
 
@@ -130,7 +130,7 @@ class MujocoWorld(OverChannels, World):
         self.ball: Ball | None = None
         self.ball = None if self._ball_spec is None else self._ball_state()
         self.slip = _Slip(len(members), options.wheel_torque_max)
-        self.contacts = _Contacts(self)
+        self.contacts = _Contacts(self, mission)
         self._refuse_overlaps("team" if mission.team is not None else "robot.pose")
         self._channels(mission)
         self._reach_speed = 2.0 * spec.v_max  # [m/s] a robot's speed, with room for the servos' overshoot
@@ -139,10 +139,10 @@ class MujocoWorld(OverChannels, World):
     def _index(self, mujoco) -> None:
         """Where each robot's body, free joint, wheels and servos are in the model's arrays."""
         m, obj = self.model, mujoco.mjtObj
-        body = [mujoco.mj_name2id(m, obj.mjOBJ_BODY, name) for name in self.names]
-        self._body = np.array(body)
-        self._free_qvel = np.array([m.jnt_dofadr[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, n)] for n in self.names])
-        wheels = [[f"{n}_right", f"{n}_left"] for n in self.names]
+        models = [robot_name(k) for k in range(len(self.names))]
+        self._body = np.array([mujoco.mj_name2id(m, obj.mjOBJ_BODY, name) for name in models])
+        self._free_qvel = np.array([m.jnt_dofadr[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, n)] for n in models])
+        wheels = [[f"{n}/right", f"{n}/left"] for n in models]
         self._wheel_qvel = np.array(
             [[m.jnt_dofadr[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, w)] for w in pair] for pair in wheels]
         )
@@ -152,14 +152,15 @@ class MujocoWorld(OverChannels, World):
 
     def _refuse_overlaps(self, where: str) -> None:
         """An :class:`~hqp.InputError` when bodies start inside each other (MuJoCo would throw them apart)."""
-        owner = self.contacts.geom_owner
+        contacts = self.contacts
         for i in range(self.data.ncon):
             c = self.data.contact[i]
-            a, b = owner[c.geom1], owner[c.geom2]
-            if a != b and "floor" not in (a, b) and c.dist < -OVERLAP:
+            a, b = contacts.owner[c.geom1], contacts.owner[c.geom2]
+            if a != b and contacts.counts[c.geom1] and contacts.counts[c.geom2] and c.dist < -OVERLAP:
                 raise InputError(
-                    f"{where}: {a!r} and {b!r} would start {1000 * -c.dist:.1f} mm inside each other in the MuJoCo "
-                    "world (bodies cannot start overlapping: the physics would throw them apart)"
+                    f"{where}: {contacts.labels[a]!r} and {contacts.labels[b]!r} would start {1000 * -c.dist:.1f} mm "
+                    "inside each other in the MuJoCo world (bodies cannot start overlapping: the physics would throw "
+                    "them apart)"
                 )
 
     # -- the physics' state ---------------------------------------------------------------------
@@ -337,29 +338,43 @@ class _Slip:
 
 
 class _Contacts:
-    """The contacts that began between a robot and anything but the floor, and the kicks among them."""
+    """The contacts that began between a robot and anything but the floor, and the kicks among them.
 
-    def __init__(self, world: MujocoWorld) -> None:
+    Every geom has an owner: a robot (ids ``0..N-1``, labelled with its mission name), the
+    ball, or a static thing of the world (an obstacle, a wall); pairs are of owner ids, so
+    that no name a mission gives can be mistaken for another.
+    """
+
+    def __init__(self, world: MujocoWorld, mission: Any) -> None:
         self.world = world
-        m = world.model
-        mujoco = world._mj
+        m, mujoco = world.model, world._mj
         root = m.body_rootid
-        robots = {int(b): name for b, name in zip(world._body, world.names)}
-        names = []
+        robots = {int(b): k for k, b in enumerate(world._body)}
+        self.labels: list[str] = list(world.names)
+        self.ball = None
+        if world._ball_body >= 0:
+            self.ball = len(self.labels)
+            self.labels.append("ball")
+        owner = np.empty(m.ngeom, dtype=np.int64)
+        ids: dict[str, int] = {}
         for g in range(m.ngeom):
             body = int(root[m.geom_bodyid[g]])
             if body in robots:
-                names.append(robots[body])
+                owner[g] = robots[body]
             elif body == world._ball_body:
-                names.append("ball")
+                owner[g] = self.ball
             else:
-                names.append(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}")
-        self.geom_owner = names
-        self.counts = np.array([n != "floor" for n in names])  #: a geom whose contacts count (not the floor)
-        self.robot_geom = np.array([n in robots.values() for n in names])  #: a geom of a robot
-        self.robots = set(world.names)
-        self.last_touch: dict[tuple[str, str], float] = {}  #: when each pair last touched [s]
-        self.touching: set[tuple[str, str]] = set()  #: the pairs in contact at the last sample
+                label = label_of(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}", mission)
+                if label not in ids:
+                    ids[label] = len(self.labels)
+                    self.labels.append(label)
+                owner[g] = ids[label]
+        self.owner = owner
+        floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self.counts = np.arange(m.ngeom) != floor  #: a geom whose contacts count (not the floor)
+        self.robot_geom = owner < len(world.names)  #: a geom of a robot
+        self.last_touch: dict[tuple[int, int], float] = {}  #: when each pair last touched [s]
+        self.touching: set[tuple[int, int]] = set()  #: the pairs in contact at the last sample
         self.rejoin = max(REJOIN, 2 * world.dt)
         self.events: list[dict] = []
         self.count = 0
@@ -368,13 +383,13 @@ class _Contacts:
         self.ball_velocity = np.zeros(2)  #: the ball's at the last sample [m/s]
 
     def sample(self, t: float) -> None:
-        d, owner = self.world.data, self.geom_owner
-        now: set[tuple[str, str]] = set()
+        d, owner = self.world.data, self.owner
+        now: set[tuple[int, int]] = set()
         if d.ncon:
             geoms = d.contact.geom  # (ncon, 2), all at once: most are the floor's, dropped in numpy
             keep = self.counts[geoms[:, 0]] & self.counts[geoms[:, 1]] & (self.robot_geom[geoms].any(axis=1))
             for g1, g2 in geoms[keep]:
-                a, b = owner[g1], owner[g2]
+                a, b = int(owner[g1]), int(owner[g2])
                 if a == b:
                     continue
                 pair = (a, b) if a < b else (b, a)
@@ -389,15 +404,16 @@ class _Contacts:
         for pair in now:
             self.last_touch[pair] = t
         self.touching = now
-        if self.world._ball_body >= 0:
+        if self.ball is not None:
             self.ball_velocity = self._ball_velocity().copy()  # before the next step: a kick's change
 
-    def _began(self, t: float, pair: tuple[str, str]) -> None:
+    def _began(self, t: float, pair: tuple[int, int]) -> None:
         self.count += 1
-        self.collisions += "ball" not in pair
+        with_ball = self.ball in pair
+        self.collisions += not with_ball
         if len(self.events) < MAX_EVENTS:
-            self.events.append({"t": round(t, 6), "between": list(pair)})
-        if "ball" in pair and math.dist(self._ball_velocity(), self.ball_velocity) > KICK_SPEED:
+            self.events.append({"t": round(t, 6), "between": [self.labels[k] for k in pair]})
+        if with_ball and math.dist(self._ball_velocity(), self.ball_velocity) > KICK_SPEED:
             self.kicks.append(t)
 
     def _ball_velocity(self) -> Array:

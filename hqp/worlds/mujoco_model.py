@@ -134,12 +134,33 @@ def scene_xml(mission: Any, drive: Any, poses: list[tuple[float, float, float]],
     _field(world, mission, options)
     _obstacles(world, mission, options)
     actuators = _sub(root, "actuator")
-    spec, members = mission.robot_members()
-    for (name, _), pose in zip(members, poses):
-        _robot(world, actuators, name, pose, spec.radius, drive, options)
+    spec, _ = mission.robot_members()
+    for k, pose in enumerate(poses):
+        _robot(world, actuators, robot_name(k), pose, spec.radius, drive, options)
     if mission.world.ball is not None:
         _ball(world, mission.world.ball, options)
     return ET.tostring(root, encoding="unicode")
+
+
+def robot_name(k: int) -> str:
+    """The model's name of robot ``k``'s body and free joint (its wheel joints and servos: ``/right``, ``/left``).
+
+    By index, not by the mission's names: those may be anything printable, and two of them
+    (``a`` and ``a/right``) must not make one name twice in the model.
+    """
+    return f"robot{k}"
+
+
+def label_of(geom: str, mission: Any) -> str:
+    """What a static geom of the model is, for a contact event: ``obstacle 'NAME'``, a wall of the field, the goal."""
+    if geom.startswith("obstacle"):
+        k = int(geom.removeprefix("obstacle").split("/")[0])
+        return f"obstacle {mission.world.obstacles[k].name!r}"
+    if geom.startswith("wall_"):
+        return f"the field's {geom.removeprefix('wall_').replace('_', ' ')} wall"
+    if geom.startswith("goal_"):
+        return "the goal's pocket"
+    return geom
 
 
 def _field(world: ET.Element, mission: Any, options: MujocoOptions) -> None:
@@ -175,13 +196,13 @@ def _field(world: ET.Element, mission: Any, options: MujocoOptions) -> None:
 
 def _obstacles(world: ET.Element, mission: Any, options: MujocoOptions) -> None:
     h = options.wall_height
-    for obstacle in mission.world.obstacles:
+    for k, obstacle in enumerate(mission.world.obstacles):
         if obstacle.center is not None:
             x, y = obstacle.center
             _sub(
                 world,
                 "geom",
-                name=f"obstacle_{obstacle.name}",
+                name=f"obstacle{k}",
                 type="cylinder",
                 pos=(x, y, h / 2),
                 size=(options.obstacle_radius, h / 2),
@@ -196,7 +217,7 @@ def _obstacles(world: ET.Element, mission: Any, options: MujocoOptions) -> None:
             _sub(
                 world,
                 "geom",
-                name=f"obstacle_{obstacle.name}_{i}",
+                name=f"obstacle{k}/{i}",
                 type="box",
                 pos=((x0 + x1) / 2, (y0 + y1) / 2, h / 2),
                 size=(length / 2, 0.005, h / 2),
@@ -216,7 +237,7 @@ def _robot(world, actuators, name: str, pose, radius: float, drive, options: Muj
     _sub(
         body,
         "geom",
-        name=f"{name}_chassis",
+        name=f"{name}/chassis",
         type="cylinder",
         pos=(0.0, 0.0, bottom - r + CHASSIS_HEIGHT / 2),
         size=(radius, CHASSIS_HEIGHT / 2),
@@ -226,7 +247,7 @@ def _robot(world, actuators, name: str, pose, radius: float, drive, options: Muj
     _sub(
         body,
         "geom",
-        name=f"{name}_nose",
+        name=f"{name}/nose",
         type="box",
         pos=(0.7 * radius, 0.0, bottom - r + CHASSIS_HEIGHT + 0.001),
         size=(0.25 * radius, 0.004, 0.001),
@@ -239,7 +260,7 @@ def _robot(world, actuators, name: str, pose, radius: float, drive, options: Muj
         _sub(
             body,
             "geom",
-            name=f"{name}_caster_{side}",
+            name=f"{name}/caster_{side}",
             type="sphere",
             size=CASTER_RADIUS,
             mass=0.0,
@@ -249,7 +270,7 @@ def _robot(world, actuators, name: str, pose, radius: float, drive, options: Muj
             rgba=(0.1, 0.1, 0.1, 1.0),
         )
     for side, sy in (("right", -1.0), ("left", 1.0)):
-        _wheel(body, actuators, f"{name}_{side}", (0.0, sy * b / 2, 0.0), r, wheel_mass, options)
+        _wheel(body, actuators, f"{name}/{side}", (0.0, sy * b / 2, 0.0), r, wheel_mass, options)
 
 
 def _wheel(body, actuators, name: str, pos, r: float, mass: float, options: MujocoOptions) -> None:
@@ -261,13 +282,13 @@ def _wheel(body, actuators, name: str, pos, r: float, mass: float, options: Mujo
     damped): with MuJoCo's default softness the wheel crept on the floor and the robot
     overshot its speed by half at every start.
     """
-    wheel = _sub(body, "body", name=f"{name}_wheel", pos=pos)
+    wheel = _sub(body, "body", name=f"{name}/wheel", pos=pos)
     _sub(wheel, "joint", name=name, type="hinge", axis=(0.0, 1.0, 0.0), damping=0.0)
     grip = (options.floor_friction, 0.005, 0.0001)
     _sub(
         wheel,
         "geom",
-        name=f"{name}_tyre",
+        name=f"{name}/tyre",
         type="sphere",
         size=r,
         mass=mass,
@@ -280,7 +301,7 @@ def _wheel(body, actuators, name: str, pos, r: float, mass: float, options: Mujo
     _sub(
         wheel,
         "geom",
-        name=f"{name}_drawn",
+        name=f"{name}/drawn",
         type="cylinder",
         size=(r, WHEEL_WIDTH / 2),
         euler=(90.0, 0.0, 0.0),
