@@ -353,3 +353,50 @@ def test_robots_named_like_the_model_s_parts_run_and_are_named_in_the_contacts(t
     )
     assert done.returncode == 2
     assert "robots 'a' and 'a/right' would start 30.0 mm inside each other" in done.stderr
+
+
+def _run_with_gl(tmp_path, gl: str):
+    import os
+
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hqp",
+            "run",
+            str(MISSIONS / "mujoco_move_to_goal.yaml"),
+            "--out",
+            str(tmp_path),
+            "--quiet",
+            "--animation",
+            "--set",
+            "simulation.duration=0.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "MUJOCO_GL": gl},
+    )
+
+
+def test_an_unknown_gl_back_end_refuses_the_run_with_a_message(tmp_path):
+    done = _run_with_gl(tmp_path, "bogus")
+    assert done.returncode == 2
+    assert "MUJOCO_GL='bogus': MuJoCo takes egl, osmesa, glfw or disable" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_a_gl_library_that_is_missing_loses_the_gif_only_and_says_so(tmp_path):
+    """OSMesa: where its library is missing (this machine kind) only the GIF is lost, said; where present, drawn."""
+    from ctypes.util import find_library
+
+    done = _run_with_gl(tmp_path, "osmesa")
+    assert "Traceback" not in done.stderr
+    assert (tmp_path / "summary.json").exists()  # the run and its other files stand either way
+    if find_library("OSMesa") is None:
+        assert done.returncode == 2
+        assert "animation.gif: cannot write it (MuJoCo cannot render offscreen with MUJOCO_GL=osmesa" in done.stderr
+        assert not (tmp_path / "animation.gif").exists()
+    else:
+        assert done.returncode == 0
+        assert (tmp_path / "animation.gif").exists()

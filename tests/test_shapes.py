@@ -148,3 +148,10 @@ def test_a_velocity_clearance_row_asks_a_point_the_obstacle_comes_down_on_to_ste
     assert orca_normal[0] < 0  # to the side away from the obstacle
     still = VelocityClearance(geometry=Circle([0.5, 0.67]), safe_distance=0.65)
     assert still.rows(PointState(position=np.zeros(2), jacobian=np.eye(2))).G.shape == (1, 2)
+    # the same disc given its radius: the same rows (the distance is to its boundary)
+    wide = VelocityClearance(geometry=Circle([0.5, 0.67], 0.25, [0.0, -0.86]), safe_distance=0.4, horizon=1.0)
+    wide_rows = wide.rows(PointState(position=np.zeros(2), jacobian=np.eye(2)))
+    np.testing.assert_allclose(wide_rows.G, rows.G)
+    np.testing.assert_allclose(wide_rows.h, rows.h)
+    with pytest.raises(hqp.InputError, match="a velocity obstacle is a moving circle's"):
+        VelocityClearance(geometry=hqp.geometry.Polygon([[0, 0], [1, 0], [0, 1]]), safe_distance=0.1)

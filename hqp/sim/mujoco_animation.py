@@ -10,6 +10,7 @@ software renderer on a machine without a GPU), ``MUJOCO_GL`` chooses otherwise.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +53,7 @@ def frames(mission: Any, trace: Any, steps: list[int]) -> list[np.ndarray]:
     camera.lookat[:], camera.distance = camera_view(mission, trace)
     camera.elevation, camera.azimuth = -60.0, 90.0
     out = []
-    with mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
+    with _renderer(mujoco, model) as renderer:
         for k in steps:
             for adr, (x, y, theta) in zip(joint, trace.pose[k]):
                 data.qpos[adr : adr + 7] = (
@@ -71,6 +72,19 @@ def frames(mission: Any, trace: Any, steps: list[int]) -> list[np.ndarray]:
             renderer.update_scene(data, camera)
             out.append(renderer.render().copy())
     return out
+
+
+def _renderer(mujoco: Any, model: Any) -> Any:
+    """MuJoCo's offscreen renderer, or an ``OSError`` saying why there is none (the run's GIF is then not written)."""
+    try:
+        return mujoco.Renderer(model, HEIGHT, WIDTH)
+    except Exception as exc:  # a missing GL library shows as whatever PyOpenGL or MuJoCo raises
+        first = (str(exc).splitlines() or [""])[0][:200]
+        gl = os.environ.get("MUJOCO_GL", "unset")
+        raise OSError(
+            f"MuJoCo cannot render offscreen with MUJOCO_GL={gl} ({type(exc).__name__}: {first}); "
+            "EGL needs Mesa's libEGL (Debian: libegl1), osmesa libOSMesa"
+        ) from exc
 
 
 def animation(mission: Any, trace: Any, path: Path, fps: int = 5) -> None:

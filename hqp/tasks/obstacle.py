@@ -171,10 +171,10 @@ class Clearance(_Obstacle, SetTask):
 class VelocityClearance(Clearance):
     r""":class:`Clearance` of a moving circle, with a second row that keeps the point out of its velocity obstacle.
 
-    The obstacle (a :class:`~hqp.geometry.Circle` of radius 0 at :math:`c`, moving at
+    The obstacle (a :class:`~hqp.geometry.Circle` of radius :math:`r` at :math:`c`, moving at
     :math:`v_o`) and the point at :math:`p` collide within ``horizon`` :math:`\tau` [s] when the
     relative velocity :math:`\dot p - v_o` lies in the truncated cone
-    :math:`\{v : \exists t \in (0, \tau],\ \|v t - (c - p)\| < d\}`. The second row is ORCA's
+    :math:`\{v : \exists t \in (0, \tau],\ \|v t - (c - p)\| < d + r\}`. The second row is ORCA's
     half-plane for a point that takes the whole avoidance on itself, from the point at rest: the
     velocities on the side of the cone's nearest boundary, :math:`\hat m^T \dot p \ge \hat m^T q`
     (:math:`q` that boundary's point nearest to rest, in absolute velocity; :math:`\hat m` its
@@ -188,12 +188,22 @@ class VelocityClearance(Clearance):
 
     positive_fields = ("safe_distance", "horizon")
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.geometry, Circle):
+            raise InputError(
+                f"task {self.label!r}: geometry: a velocity obstacle is a moving circle's, found "
+                f"{type(self.geometry).__name__} (use Clearance)"
+            )
+
     def rows(self, point: PointState) -> Rows:
         rows = super().rows(point)
         v = self.geometry.velocity
         if v is None:
             return rows
-        half = _orca_half_plane(self.geometry.center - point.position, v, self.safe_distance, self.horizon)
+        # the centres kept d apart from the circle's boundary: d + its radius from its centre
+        reach = self.safe_distance + self.geometry.radius
+        half = _orca_half_plane(self.geometry.center - point.position, v, reach, self.horizon)
         if half is None:
             return rows
         m, offset = half

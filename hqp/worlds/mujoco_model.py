@@ -28,6 +28,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat
 
+from ..errors import InputError
+
 #: gravity [m/s^2]
 GRAVITY = 9.81
 #: the chassis' height [m] (the Khepera II is about 3 cm tall)
@@ -64,11 +66,20 @@ def options_of(mission: Any) -> MujocoOptions:
 
 
 def import_mujoco():
-    """``mujoco``, with offscreen rendering through EGL where no display is set (before its first import)."""
+    """``mujoco``, with offscreen rendering through EGL where no display is set (before its first import).
+
+    MuJoCo refuses an unknown ``MUJOCO_GL`` when it is imported: that is said as bad input.
+    """
     if "DISPLAY" not in os.environ:
         os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
-
+    try:
+        import mujoco
+    except RuntimeError as exc:
+        if "MUJOCO_GL" not in str(exc):
+            raise
+        raise InputError(
+            f"MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}: MuJoCo takes egl, osmesa, glfw or disable ({exc})"
+        ) from None
     return mujoco
 
 
