@@ -732,16 +732,39 @@ def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
 @click.option(
     "--density/--no-density", default=True, show_default=True, help="Also: both paths as the rows fill up (n = 200)."
 )
-def scaling(sizes: str, repeat: int, dense_up_to: int, out: str | None, density: bool) -> None:
-    """Time the dense and the sparse cascade on team hierarchies of N robots; growth exponents, crossover."""
+@click.option(
+    "--missions",
+    "missions",
+    default=None,
+    help="Instead: the flock mission's loop at these team sizes (comma-separated), central and decentralised.",
+)
+@click.option(
+    "--central-up-to", default=100, show_default=True, type=click.IntRange(min=0), help="--missions: largest central N."
+)
+@click.option(
+    "--duration", default=1.0, show_default=True, type=click.FloatRange(min=0.05), help="--missions: simulated [s]."
+)
+def scaling(
+    sizes: str,
+    repeat: int,
+    dense_up_to: int,
+    out: str | None,
+    density: bool,
+    missions: str | None,
+    central_up_to: int,
+    duration: float,
+) -> None:
+    """Time the dense and the sparse cascade on team hierarchies of N robots; growth exponents, crossover.
+
+    With --missions, the mission loop instead: missions/flock.yaml scaled to each N, run central (up to
+    --central-up-to robots) and decentralised, each in a process of its own.
+    """
     from .bench import scaling as sc
 
-    try:
-        team = sorted({int(x) for x in sizes.split(",") if x.strip()})
-    except ValueError:
-        raise click.BadParameter(f"expected whole numbers, found {sizes!r}", param_hint="--sizes") from None
-    if not team or team[0] < 2:
-        raise click.BadParameter(f"expected team sizes >= 2, found {sizes!r}", param_hint="--sizes")
+    if missions is not None:
+        _mission_scaling(_team_sizes(missions, "--missions"), central_up_to, duration)
+        return
+    team = _team_sizes(sizes, "--sizes")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rows = sc.measure(team, repeat=repeat, dense_up_to=dense_up_to, progress=lambda m: click.echo(m, err=True))
@@ -764,6 +787,32 @@ def scaling(sizes: str, repeat: int, dense_up_to: int, out: str | None, density:
             writer.writerows(dataclasses.asdict(r) for r in rows)
         sc.plot(rows, folder / "scaling.png")
         click.echo(f"wrote scaling.csv, scaling.png to {folder}")
+
+
+def _team_sizes(text: str, option: str) -> list[int]:
+    try:
+        team = sorted({int(x) for x in text.split(",") if x.strip()})
+    except ValueError:
+        raise click.BadParameter(f"expected whole numbers, found {text!r}", param_hint=option) from None
+    if not team or team[0] < 2:
+        raise click.BadParameter(f"expected team sizes >= 2, found {text!r}", param_hint=option)
+    return team
+
+
+def _mission_scaling(team: list[int], central_up_to: int, duration: float) -> None:
+    from .bench import mission_scaling as ms
+
+    mission = Path(__file__).resolve().parent.parent / "missions" / "flock.yaml"
+    if not mission.is_file():
+        raise click.ClickException(f"{mission}: not found (--missions runs the repository's flock mission)")
+    rows = []
+    for robots in team:
+        for solving in ("central", "decentralised"):
+            if solving == "central" and robots > central_up_to:
+                continue
+            click.echo(f"flock of {robots}, {solving} ...", err=True)
+            rows.append(ms.run_one(mission, robots, solving, duration))
+    click.echo(ms.format_missions(rows))
 
 
 @main.command()

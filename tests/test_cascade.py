@@ -164,3 +164,36 @@ def test_sparse_rows_in_any_format_solve_as_their_dense_copies():
     for fmt in (sp.csr_matrix, sp.csc_matrix, sp.coo_matrix, sp.lil_matrix, sp.csr_array):
         levels = [hqp.Level(A=fmt(A1), b=b1), hqp.Level(A=fmt(A2), b=b2, G=fmt(G), h=h)]
         np.testing.assert_array_equal(hqp.solve(levels, G=fmt(G), h=h + 1.0).u, dense.u)
+
+
+@pytest.mark.filterwarnings("ignore:Converted matrix")  # qpsolvers, making the reference's rows sparse for clarabel
+@pytest.mark.parametrize("structure", ["dense", "sparse"])
+@pytest.mark.parametrize("seed", range(6))
+def test_a_level_met_at_the_point_above_is_not_solved_and_changes_nothing(structure, seed):
+    """Rows all met at u = 0 (h > 0): no QP for them (level_solvers says so), u the direct QP's under them."""
+    import qpsolvers
+
+    from hqp.methods.cascade import MET
+
+    rng = np.random.default_rng(seed)
+    n = 6
+    G1, h1 = rng.normal(size=(5, n)), rng.uniform(0.05, 0.3, 5)
+    A2, b2 = rng.normal(size=(3, n)), rng.normal(size=3)
+    G3 = rng.normal(size=(2, n))
+    h3 = np.abs(G3).sum(axis=1) * 0.4 + 0.05  # met anywhere in the box: at level 2's point too
+    A4, b4 = rng.normal(size=(4, n)), 3 * rng.normal(size=4)
+    lb, ub = np.full(n, -0.4), np.full(n, 0.4)
+    levels = [hqp.Level(G=G1, h=h1), hqp.Level(A=A2, b=b2), hqp.Level(G=G3, h=h3), hqp.Level(A=A4, b=b4)]
+    sol = hqp.HierarchySolver("hqp", structure=structure).solve(levels, lb=lb, ub=ub)
+    assert sol.level_solvers[0] == MET
+    # the reference: level by level, the rows above as constraints, by other back-ends
+    eps = 1e-9
+    u2 = qpsolvers.solve_qp(A2.T @ A2 + eps * np.eye(n), -A2.T @ b2, G1, h1, lb=lb, ub=ub, solver="quadprog")
+    G13 = np.vstack([G1, G3])
+    h13 = np.concatenate([h1, h3])
+    u4 = qpsolvers.solve_qp(
+        A4.T @ A4 + eps * np.eye(n), -A4.T @ b4, G13, h13, A2, A2 @ u2, lb=lb, ub=ub, solver="clarabel"
+    )  # an interior point: quadprog refuses the equality rows when level 2 ends on a bound
+    assert sol.level_solvers[2] == MET
+    np.testing.assert_allclose(A2 @ sol.u, A2 @ u2, atol=1e-6)
+    assert 0.5 * np.sum((A4 @ sol.u - b4) ** 2) == pytest.approx(0.5 * np.sum((A4 @ u4 - b4) ** 2), abs=1e-5)

@@ -10,6 +10,7 @@ from strategies import hierarchies
 import hqp
 from hqp.bench.problems import team_hierarchy_levels
 from hqp.errors import InputError
+from hqp.methods.cascade import MET
 from hqp.solver import SPARSE_FROM
 
 TOL = 1e-6  # the guarantee of docs/engine.md for the exact back-ends
@@ -32,9 +33,10 @@ def test_the_sparse_cascade_is_the_lexicographic_optimum(case):
         case.levels(), lb=case.lb, ub=case.ub, G=case.G0, h=case.h0
     )
     assert_optimal(case.rows, case.n, sol, case.lb, case.ub, case.G0, case.h0)
-    # every level by a sparse back-end, or the fallback to the dense cascade is on record
+    # every level by a sparse back-end (or met at the point above: no QP), or the fallback to the dense
+    # cascade is on record
     sparse_levels = [s for s in sol.level_solvers if s is not None]
-    assert all(s.endswith("(sparse)") for s in sparse_levels) or sol.recovered
+    assert all(s.endswith("(sparse)") or s == MET for s in sparse_levels) or sol.recovered
 
 
 @pytest.mark.parametrize("robots", [3, 10, 30])
@@ -43,7 +45,7 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     n = 2 * robots
     dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
     sparse_ = hqp.HierarchySolver("hqp", structure="sparse").solve(levels, lb=lb, ub=ub)
-    assert all(s == "piqp (sparse)" for s in sparse_.level_solvers)
+    assert all(s in ("piqp (sparse)", MET) for s in sparse_.level_solvers)
     assert sparse_.solver == "piqp (sparse)"  # the report names the back-end that answered
     assert dense.solver == "daqp"
     assert not sparse_.recovered
@@ -59,7 +61,7 @@ def test_auto_takes_the_sparse_path_from_sparse_from_variables_and_a_named_dense
     large, lb_l, ub_l = team_hierarchy_levels(SPARSE_FROM // 2 + 10)
     auto = hqp.HierarchySolver("hqp")
     assert all("(sparse)" not in s for s in auto.solve(small, lb=lb_s, ub=ub_s).level_solvers)
-    assert all(s.endswith("(sparse)") for s in auto.solve(large, lb=lb_l, ub=ub_l).level_solvers)
+    assert all(s.endswith("(sparse)") or s == MET for s in auto.solve(large, lb=lb_l, ub=ub_l).level_solvers)
     named = hqp.HierarchySolver("hqp", solver="daqp")
     assert all("(sparse)" not in s for s in named.solve(large, lb=lb_l, ub=ub_l).level_solvers)
     with pytest.raises(InputError, match="structure='sparse' is a path of method 'hqp'"):

@@ -440,9 +440,7 @@ class IrsimController:
                 )
         return rows
 
-    def _guidance(
-        self, guidance: str, resolution: float | None, area: tuple[ArrayLike, ArrayLike] | None, settled=()
-    ):
+    def _guidance(self, guidance: str, resolution: float | None, area: tuple[ArrayLike, ArrayLike] | None, settled=()):
         """The navigation grid of the static obstacles (and ``settled``) and the grid maps, inflated by the reach."""
         static = self.obstacles.planned(settled)
         if not static and not self.obstacles.map_points.shape[0]:

@@ -121,6 +121,12 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
     for k, level in enumerate(levels):
         if Z is not None and Z.shape[1] == 0:
             break  # no freedom left: the levels below cannot move u
+        if _met_at(level, u, hierarchy, first=k == 0):  # its QP's optimum is z = 0: no back-end call
+            optimised[k], solvers[k] = True, MET
+            if k < last:
+                reached.append(u)
+                Z, held = _hold(level, u, Z, held, attempts.preset.tolerance, rcond)
+            continue
         build = _LevelQP(level, u, Z, held, hard, hierarchy, epsilon, first=k == 0)
         outcome = attempts.solve(
             build,
@@ -151,6 +157,31 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
     return CascadeResult(
         u, optimised, tuple(solvers), tuple(recovered), solve_time, iterations, hold_margin, tuple(refined)
     )
+
+
+#: ``level_solvers`` of a level whose rows all held at the point from above (no QP was solved)
+MET = "none (rows met)"
+
+
+def _met_at(level: Level, u: Array, hierarchy: Hierarchy, *, first: bool) -> bool:
+    r"""A level of inequality rows only, each met at ``u``: its QP's unique optimum is :math:`z = 0, w = 0`.
+
+    Its objective is :math:`\tfrac12 x^T P x` with :math:`P \succ 0` and no linear term (no
+    equality rows), so a feasible :math:`x = 0` is its one minimiser, of cost 0. Below the
+    first level :math:`z = 0` is feasible by construction (the sides are moved onto ``u``),
+    and the level's own rows are at :math:`w = 0` exactly when :math:`G_k u \le h_k`; at the
+    first, ``u = 0`` must also meet the bounds and the hard rows. The rows the level holds
+    for the levels below are the same as after a solve (:func:`_hold`).
+    """
+    if level.m or not level.p:
+        return False
+    v = level.G.dot(u) - level.h
+    _, wg = level.weights()
+    if wg is not None:
+        v = v[wg > 0]  # a row of weight 0 is off
+    if v.shape[0] and float(v.max()) > 0.0:
+        return False
+    return not first or hard_violation(hierarchy, u) == 0.0
 
 
 def _keeps_above(levels, reached: list[Array], u: Array, Z: Array | None, nz: int, gap: float):

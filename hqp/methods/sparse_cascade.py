@@ -42,7 +42,7 @@ from scipy import sparse
 
 from ..errors import SolverError
 from ..problem import Hierarchy
-from .cascade import CascadeResult
+from .cascade import MET, CascadeResult
 
 Array = NDArray[np.float64]
 
@@ -101,8 +101,15 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
     optimised = [False] * len(hierarchy.levels)
     u = np.zeros(n)
     start = time.perf_counter()
+    last = len(hierarchy.levels) - 1
     for k, level in enumerate(hierarchy.levels):
         A, G = level.sparse()
+        if k < last and _met(level, G, u, lb, ub, hard_G, hierarchy.h, first=k == 0):
+            # every row met at the point above: w = 0 is optimal, and what the level holds for the
+            # levels below (G u <= h, widened by tau) does not depend on the point; no QP is needed
+            used[k], optimised[k] = MET, True
+            held.hold(level, A, G, u)
+            continue
         problem = _level_problem(level, A, G, hierarchy, hard_G, lb, ub, held, epsilon)
         x, name, misses = _solve_qp(problem, solvers)
         if x is None:
@@ -128,6 +135,19 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
         if k + 1 < len(hierarchy.levels):
             held.hold(level, A, G, u)
     return CascadeResult(u, optimised, tuple(used), (), time.perf_counter() - start, 0, 10 * TOLERANCE)
+
+
+def _met(level: Any, G, u: Array, lb: Array, ub: Array, hard_G, hard_h, *, first: bool) -> bool:
+    """A level of inequality rows only, each met at ``u`` (``u = 0`` at the first level, which must meet the rest)."""
+    if level.m or not level.p:
+        return False
+    v = G @ u - level.h
+    _, wg = level.weights()
+    if wg is not None:
+        v = v[wg > 0]
+    if v.shape[0] and float(v.max()) > 0.0:
+        return False
+    return not first or _bounds_violation(u, lb, ub, hard_G, hard_h) == 0.0
 
 
 class _Held:

@@ -11,18 +11,22 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .conditions import condition
 from .fields import same_names
 from .irsim_schema import IrsimMissionSpec
 from .names import near
 from .problems import MAX_PROBLEMS
-from .schema import MissionSpec
+from .schema import MAX_CENTRAL, MissionSpec
 
 Found = list[tuple[tuple[Any, ...], str]]
 
 #: the coordination methods that take set-based rows (and a QP back-end)
 QP_METHODS = ("hqp", "weighted")
+#: what decentralised solving takes: the priority methods, and the team tasks it knows how to split
+DECENTRALISED_METHODS = ("hqp", "nsb", "strict")
+DECENTRALISED_TEAM_TASKS = ("barycenter", "spread", "formation", "robot_avoidance", "robot_clearance")
 
 
 class _Need:
@@ -118,6 +122,26 @@ def _coordination(m: MissionSpec) -> Found:
         ("coordination", "solver"),
         f"a solver applies to methods hqp and weighted, found method {c.method}",
     )
+    size = len(m.team.names()) if m.team is not None else 1
+    need(
+        c.solving == "decentralised" or size <= MAX_CENTRAL,
+        ("coordination", "solving"),
+        f"a central hierarchy takes at most {MAX_CENTRAL} robots (its team rows are dense), found {size}: "
+        "solving: decentralised takes up to 10 000",
+    )
+    if c.solving == "decentralised":
+        need(m.team is not None, ("coordination", "solving"), "decentralised solving needs a team, found one robot")
+        need(
+            c.method in DECENTRALISED_METHODS,
+            ("coordination", "solving"),
+            f"decentralised solving takes method {', '.join(DECENTRALISED_METHODS)}, found {c.method}",
+        )
+        for tname, spec in m.tasks.items():
+            need(
+                not spec.team_only or spec.type in DECENTRALISED_TEAM_TASKS,
+                ("tasks", tname, "type"),
+                f"decentralised solving splits the team tasks {', '.join(DECENTRALISED_TEAM_TASKS)}, found {spec.type}",
+            )
     return need.found
 
 
@@ -254,14 +278,16 @@ def _robots_too_close(mission: MissionSpec, room: int) -> list[str]:
     d_min = max(apart)
     xy = np.array([pose[:2] for _, pose in mission.team.members()])
     names = mission.team.names()
-    gaps = np.linalg.norm(xy[:, None] - xy[None], axis=2)
     out = []
-    for i, j in zip(*np.nonzero(np.triu(gaps < d_min, k=1))):
+    for i, j in sorted(cKDTree(xy).query_pairs(d_min)):  # a k-d tree: a team of 10 000 has 5e7 pairs
+        gap = float(np.hypot(*(xy[i] - xy[j])))
+        if gap >= d_min:
+            continue
         if len(out) >= max(room, 0):
             out.append("... and more robots start too close (the run pushes them apart)")
             break
         out.append(
-            f"team: robots {names[i]!r} and {names[j]!r} start {100 * gaps[i, j]:.1f} cm apart, inside the "
+            f"team: robots {names[i]!r} and {names[j]!r} start {100 * gap:.1f} cm apart, inside the "
             f"{100 * d_min:g} cm they keep from each other (the run pushes them apart)"
         )
     return out

@@ -3,7 +3,7 @@
 The world is checked as a mission file is, before IR-SIM reads it: a relative path must
 stay inside the mission file's folder (an absolute one is the user's own choice); the
 file at most 1 MB of safe YAML, with IR-SIM's sections only; at most
-:data:`~hqp.mission.schema.MAX_ROBOTS` robots and :data:`MAX_OBSTACLES` obstacles; a
+:data:`~hqp.mission.schema.MAX_CENTRAL` robots and :data:`MAX_OBSTACLES` obstacles; a
 step time > 0 of which the duration is a whole number of steps. IR-SIM then reads it
 (:func:`hqp.integrations.irsim.read_world`); whatever IR-SIM raises is said as a problem
 of ``simulation.world``, never a traceback. The world must have a robot, and a robot with
@@ -84,7 +84,7 @@ def _world_file_checked(mission: IrsimMissionSpec, where: Where) -> None:
 
 
 def _counts(data: dict, path: Path) -> list[str]:
-    from .schema import MAX_ROBOTS
+    from .schema import MAX_CENTRAL as MAX_ROBOTS
 
     out = []
     for section, most in (("robot", MAX_ROBOTS), ("obstacle", MAX_OBSTACLES)):

@@ -18,7 +18,8 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from .fields import Name, NonNegative, Positive, Spec, Text
-from .schema import MAX_ROBOTS, MissionSpec, OutputSpec, TeamSpec
+from .schema import MAX_CENTRAL as MAX_ROBOTS
+from .schema import MissionSpec, OutputSpec, TeamSpec
 
 
 class IrsimSimulationSpec(Spec):

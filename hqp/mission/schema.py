@@ -82,8 +82,10 @@ class RobotSpec(RobotBase):
 
 
 # -- team ---------------------------------------------------------------------------------------
-#: the most robots a team may have
-MAX_ROBOTS = 1000
+#: the most robots a team may have (decentralised solving; a central one takes MAX_CENTRAL)
+MAX_ROBOTS = 10_000
+#: the most robots one central hierarchy takes: its team rows are dense (2N x n), 3.2 GB at 10 000 robots
+MAX_CENTRAL = 1000
 
 
 class MemberSpec(Spec):
@@ -259,6 +261,12 @@ class CoordinationSpec(Spec):
         description="nsb, strict, hqp: how often a step may decide the rows kept against the motion below (a "
         "team's pairs): 1 is the paper's rule, more re-decides them on the solved motion until none comes in; "
         "steps still taking rows at the last pass are counted in summary.json",
+    )
+    solving: Literal["central", "decentralised"] = Field(
+        "central",
+        description="a team's hierarchy: central (one hierarchy over every robot's inputs) or decentralised (each "
+        "robot solves its own: its tasks, half of each pair row with the neighbours it senses, and its part of the "
+        "team-wide levels composed once; docs/teams.md)",
     )
     on_solver_failure: Literal["stop", "hold", "zero"] = Field(
         "stop",

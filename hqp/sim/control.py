@@ -116,28 +116,11 @@ def _seed(mission: Any, seed: int | None) -> int:
     return mission.simulation.seed if seed is None else seed
 
 
-def control_for(mission: Any, method: str, solver: str | None) -> Control:
-    """The control of ``mission``: its tasks and supervisor, or an IR-SIM mission's built-in hierarchy."""
-    if getattr(mission, "tasks", None) is None:
-        return BuiltinIrsimControl(mission, method, solver)
-    return MissionControl(mission, method, solver)
-
-
 class MissionControl(Control):
     """A mission file's supervisor, tasks and coordination, under ``method`` and back-end ``solver``."""
 
     def __init__(self, mission: Any, method: str, solver: str | None) -> None:
-        self.mission = mission
-        spec, members = mission.robot_members()
-        parts = [assemble(spec) for _ in members]
-        self.control_points = [point for point, _ in parts]
-        self.drives = [model.drive for _, model in parts]  # the presets' wheels (None without one)
-        bounds = [cp.bounds() for cp in self.control_points]
-        self.lb, self.ub = np.concatenate([b[0] for b in bounds]), np.concatenate([b[1] for b in bounds])
-        self._sizes = [b[0].size for b in bounds]
-        self._splits = np.cumsum(self._sizes)[:-1]
-        self.team = mission.team is not None
-        self.names = [name for name, _ in members]
+        spec = self._robots_of(mission)
         stacks, self._moving = self._stacks()
         c = mission.coordination
         self.coordinator = Coordinator(
@@ -152,13 +135,28 @@ class MissionControl(Control):
             recover=c.recover,
             activation_passes=c.activation_passes,
         )
-        self.supervisor = Supervisor(mission)
         # holonomic points have no bounds on u (lb, ub are infinite): a robot's speed limit would clip
         # its own desired velocity only, and the team's tasks would lose their directions; a team's u
         # is scaled instead, by the paper's saturation, so that the fastest robot is at v_max
         holonomic = self.team and spec.control_point.type == "holonomic"
         self._speed_limit = spec.v_max if holonomic else None
+
+    def _robots_of(self, mission: Any) -> Any:
+        """The robots' control points, bounds, names, supervisor and moving goals; returns the robot spec."""
+        self.mission = mission
+        spec, members = mission.robot_members()
+        parts = [assemble(spec) for _ in members]
+        self.control_points = [point for point, _ in parts]
+        self.drives = [model.drive for _, model in parts]  # the presets' wheels (None without one)
+        bounds = [cp.bounds() for cp in self.control_points]
+        self.lb, self.ub = np.concatenate([b[0] for b in bounds]), np.concatenate([b[1] for b in bounds])
+        self._sizes = [b[0].size for b in bounds]
+        self._splits = np.cumsum(self._sizes)[:-1]
+        self.team = mission.team is not None
+        self.names = [name for name, _ in members]
+        self.supervisor = Supervisor(mission)
         self._moving_goals = {n: s for n, s in mission.tasks.items() if s.moves and s.has_goal}
+        return spec
 
     @property
     def state(self) -> str:  # type: ignore[override]

@@ -21,8 +21,18 @@ from typing import Any
 
 from ..errors import HQPError, WorldError
 from ..worlds import World, check_engine, world_for
-from .control import Control, control_for, run_settings
+from .control import BuiltinIrsimControl, Control, MissionControl, run_settings
+from .decentralised import DecentralisedControl
 from .trace import RunFailed, Trace
+
+
+def control_for(mission: Any, method: str, solver: str | None) -> Control:
+    """The control of ``mission``: its tasks and supervisor (one hierarchy, or one per robot), or IR-SIM's built-in."""
+    if getattr(mission, "tasks", None) is None:
+        return BuiltinIrsimControl(mission, method, solver)
+    if mission.coordination.solving == "decentralised":
+        return DecentralisedControl(mission, method, solver)
+    return MissionControl(mission, method, solver)
 
 
 class Simulation:
@@ -93,6 +103,7 @@ class Simulation:
         try:
             self.control.attach(world)
             self.trace = Trace(names=list(world.names), radii=list(world.radii), judged=world.judges)
+            self.trace.solving = dict(getattr(self.control, "solving", {}))
             self._loop(world, progress, on_row, guard or nullcontext)
         finally:
             self.trace.world_report = world.report()

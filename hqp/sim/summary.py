@@ -43,6 +43,8 @@ def summarize(
             "realtime_factor": trace.t[-1] / trace.wall_time if steps and trace.wall_time > 0 else None,
         },
     }
+    if trace.solving:  # a decentralised team: per state, robot by robot or all at once
+        summary["solving"] = trace.solving
     if trace.world_report:  # what the world alone could tell (a physics world's slip and contacts)
         summary["world"] = trace.world_report
     if trace.world_step_times:  # a world that times its own step (IR-SIM's) beside the controller's

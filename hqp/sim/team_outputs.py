@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.distance import pdist
+from scipy.spatial import cKDTree
 
 from ..mission.task_types import TaskType
 from ..worlds import Sensed
@@ -95,7 +95,7 @@ def series(mission: object, trace: Trace) -> dict[str, Array]:
         g = _goal_task(mission, state)
         if g is not None:
             goal[k] = mission.tasks[g].goal_error(mission, points[k], _at(t))
-    closest = np.array([pdist(p).min() for p in points]) if points.shape[1] > 1 else np.full(T, np.nan)
+    closest = np.array([closest_pair(p) for p in points]) if points.shape[1] > 1 else np.full(T, np.nan)
     safe = mission.safe_distances()
     margin = np.full(T, np.nan)
     for o in mission.world.obstacles:
@@ -103,6 +103,11 @@ def series(mission: object, trace: Trace) -> dict[str, Array]:
             dist = o.distances(points).min(axis=1)
             margin = np.fmin(margin, dist - safe[o.name])
     return {"formation": form, "goal": goal, "robots": closest, "obstacle_margin": margin}
+
+
+def closest_pair(points: np.ndarray) -> float:
+    """The least distance between two of ``points`` ``(N, 2)`` [m]: each one's nearest other by a k-d tree (N log N)."""
+    return float(cKDTree(points).query(points, k=2)[0][:, 1].min())
 
 
 def results(mission, trace: Trace) -> dict:
@@ -119,7 +124,7 @@ def results(mission, trace: Trace) -> dict:
         result.update(formation_task=f, formation_error=mission.tasks[f].formation_error(mission, points[-1]))
     result.update(clearances(mission, points))
     if points.shape[1] > 1:  # one robot (an IR-SIM world's) has no closest pair
-        closest = min(float(pdist(p).min()) for p in points)
+        closest = min(closest_pair(p) for p in points)
         result["min_robot_distance"] = closest
         d = robot_distance(mission)
         if d is not None:

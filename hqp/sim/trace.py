@@ -52,6 +52,8 @@ class Trace:
     arrived: dict[str, float] = field(default_factory=dict)  #: robot -> the time it arrived [s]
     #: what the world alone could tell (:meth:`hqp.worlds.World.report`), summary.json's ``world``
     world_report: dict[str, Any] = field(default_factory=dict)
+    #: per supervisor state, how a decentralised team's hierarchies were solved (summary.json's ``solving``)
+    solving: dict[str, str] = field(default_factory=dict)
 
     def append(self, row: Row, state: str, active: str, step_time: float) -> None:
         """One step, whole."""

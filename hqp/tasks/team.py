@@ -48,6 +48,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from ..geometry import PointSet
@@ -296,6 +297,25 @@ class Spread(TeamTask):
         return TaskValue(sigma=[float(np.sum(r * r)) / S.size], jacobian=J, sigma_d=[self.variance])
 
 
+#: from this many robots, the close pairs are found by a k-d tree (below, all pairs are cheaper)
+TREE_FROM = 64
+
+
+def _candidate_pairs(p: Array, reach: float) -> tuple[Array, Array]:
+    """Index arrays ``(a, b)``, ``a < b``, in row-major order: every pair of ``p`` within ``reach`` [m], and maybe more.
+
+    A k-d tree (scipy's cKDTree) from :data:`TREE_FROM` points, all pairs below it.
+    """
+    N = p.shape[0]
+    if N < TREE_FROM:
+        return np.triu_indices(N, k=1)
+    pairs = cKDTree(p).query_pairs(reach * (1 + 1e-9) + 1e-12, output_type="ndarray")  # a hair wider: round-off
+    if not pairs.shape[0]:
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    return pairs[:, 0], pairs[:, 1]
+
+
 def _pair_rows(team: TeamState, pairs: list[tuple[int, int]], directions: Array) -> Array:
     r"""Each pair's :math:`d_{ij}^T (E_i - E_j) J_p` for its direction :math:`d_{ij}` (k x 2): its rate under ``u``."""
     rows = np.empty((len(pairs), team.n))
@@ -356,13 +376,13 @@ class _PairTask(TeamTask):
         r"""``(pairs, distances, directions)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}` (k x 2)."""
         S = self.members(team)
         p = team.positions[S]
-        diff = p[:, None, :] - p[None, :, :]
-        dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-        gap = dist if self.radii is None else dist - self.radii[S][:, None] - self.radii[S][None, :]
-        a, b = np.nonzero(np.triu((gap < self.detection_distance) & (gap >= self.beyond), k=1))
-        sig = gap[a, b]
-        centres = dist[a, b]
-        rhat = diff[a, b] / np.maximum(centres, 1e-300)[:, None]
+        a, b = _candidate_pairs(p, self.detection_distance + (0.0 if self.radii is None else 2 * self.radii[S].max()))
+        diff = p[a] - p[b]
+        centres = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        gap = centres if self.radii is None else centres - self.radii[S][a] - self.radii[S][b]
+        keep = (gap < self.detection_distance) & (gap >= self.beyond)
+        a, b, diff, centres, sig = a[keep], b[keep], diff[keep], centres[keep], gap[keep]
+        rhat = diff / np.maximum(centres, 1e-300)[:, None]
         rhat[centres <= 1e-12] = (1.0, 0.0)  # coincident: push along x
         return [(int(S[i]), int(S[j])) for i, j in zip(a, b)], sig, rhat
 
