@@ -71,6 +71,16 @@ def _matrix(value: ArrayLike | None, what: str, label: str) -> Array | None:
     return arr
 
 
+def _row_maxima(rows: sparse.csr_matrix) -> Array:
+    """Each row's largest stored magnitude (0 for a row with none), from the CSR arrays in one pass."""
+    out = np.zeros(rows.shape[0])
+    counts = np.diff(rows.indptr)
+    filled = counts > 0
+    if filled.any():
+        out[filled] = np.maximum.reduceat(np.abs(rows.data), rows.indptr[:-1][filled])
+    return out
+
+
 def _numeric(value: ArrayLike, what: str, label: str) -> None:
     """Refuse what would turn into numbers silently: a masked array (its mask dropped), dates, text, objects."""
     if isinstance(value, np.ma.MaskedArray):
@@ -249,10 +259,7 @@ class Level:
             for rows, stored, w in ((self.A, given[0], wa), (self.G, given[1], None)):
                 if not rows.size:
                     continue
-                magnitude = abs(stored) if stored is not None else np.abs(rows)
-                per_row = (
-                    np.asarray(magnitude.max(axis=1).todense()).ravel() if stored is not None else magnitude.max(axis=1)
-                )
+                per_row = _row_maxima(stored) if stored is not None else np.abs(rows).max(axis=1)
                 size = max(size, float(np.max(per_row if w is None else per_row * np.sqrt(w))))
             self.__dict__["_row_size"] = size
         return size

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 from reference import conditional_optima
 from scipy import sparse
 from strategies import hierarchies
@@ -100,3 +101,14 @@ def test_presets_and_settings_keep_the_dense_path_and_are_refused_by_the_sparse_
     assert all("(sparse)" not in s for s in low.solve(levels, lb=lb, ub=ub).level_solvers)
     with pytest.raises(InputError, match="apply to the dense path"):
         hqp.HierarchySolver("hqp", "piqp", structure="sparse", accuracy="low")
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(1, 25), st.integers(1, 25), st.floats(0.0, 1.0), st.integers(0, 2**31 - 1))
+def test_row_maxima_of_a_sparse_matrix_are_scipys(m, n, density, seed):
+    """The rows' largest magnitudes from the CSR arrays, against scipy's own |M|.max(axis=1) (empty rows: 0)."""
+    from hqp.level import _row_maxima
+
+    M = sparse.random(m, n, density=density, format="csr", random_state=seed)
+    M.data -= 0.5
+    np.testing.assert_array_equal(_row_maxima(M), np.asarray(abs(M).max(axis=1).todense()).ravel())

@@ -53,6 +53,7 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..geometry import PointSet
 from .base import _NO_RHS, PointState, Rows, Task, TaskValue, _no_rows, _per_row
+from .obstacle import _Obstacle
 
 Array = NDArray[np.float64]
 
@@ -318,10 +319,13 @@ def _candidate_pairs(p: Array, reach: float) -> tuple[Array, Array]:
 
 def _pair_rows(team: TeamState, pairs: list[tuple[int, int]], directions: Array) -> Array:
     r"""Each pair's :math:`d_{ij}^T (E_i - E_j) J_p` for its direction :math:`d_{ij}` (k x 2): its rate under ``u``."""
-    rows = np.empty((len(pairs), team.n))
-    for k, (i, j) in enumerate(pairs):
-        rows[k] = directions[k] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2])
-    return rows
+    if not pairs:
+        return np.empty((0, team.n))
+    a, b = np.array(pairs, dtype=np.intp).T
+    J = team.jacobian.reshape(team.size, 2, team.n)  # robot i's two rows of J_p: J[i]
+    d = np.asarray(directions, dtype=np.float64)
+    # one (1 x 2) @ (2 x n) product per pair, stacked: numpy's matmul, as the pair-by-pair loop did
+    return np.matmul(d[:, None, :], J[a] - J[b])[:, 0, :]
 
 
 def closing(rows: Array, motions: Array) -> Array:
@@ -527,10 +531,21 @@ class EachRobot(TeamTask):
         """The task fulfilled for every robot it is given to."""
         return all(self.task.fulfilled(team.robot(int(i)), tolerance) for i in self.members(team))
 
+    def _within_reach(self, team: TeamState) -> Array:
+        """The members the distance rule may keep: for an obstacle, those its geometry finds near, all at once.
+
+        A wide net (a nanometre over ``within``): each robot is then judged exactly, one by one.
+        """
+        members = self.members(team)
+        if self.within is None or not isinstance(self.task, _Obstacle) or members.shape[0] < 8:
+            return members
+        sigma = self.task.geometry.distances(team.positions[members])
+        return members[sigma < self.within + 1e-9 * (1.0 + abs(self.within))]
+
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:
         """Each robot's rows of ``task`` (those the rule keeps), stacked."""
         parts = []
-        for i in self.members(team):
+        for i in self._within_reach(team):
             point = team.robot(int(i))
             if self.within is not None:
                 if self.task.signal_value(point) >= self.within:  # out of reach: no rate needed
