@@ -197,8 +197,8 @@ def _no_activation(task: Task) -> None:
 def _selector_rows(members: Array, N: int, weight: float = 1.0) -> Array:
     r""":math:`w \sum_{i \in S} E_i`, shape ``(2, 2N)``."""
     J = np.zeros((2, 2 * N))
-    for i in members:
-        J[0, 2 * i] = J[1, 2 * i + 1] = weight
+    members = np.asarray(members, dtype=np.intp)
+    J[0, 2 * members] = J[1, 2 * members + 1] = weight
     return J
 
 
@@ -293,8 +293,7 @@ class Spread(TeamTask):
         S = self.members(team)
         r = team.positions[S] - team.positions[S].mean(axis=0)
         J = np.zeros((1, 2 * team.size))
-        for k, i in enumerate(S):
-            J[0, 2 * i : 2 * i + 2] = 2.0 * r[k] / S.size
+        J[0].reshape(-1, 2)[S] = 2.0 * r / S.size  # robot i's two columns: (p_i - sigma_b) 2 / N_S
         return TaskValue(sigma=[float(np.sum(r * r)) / S.size], jacobian=J, sigma_d=[self.variance])
 
 
