@@ -3,6 +3,7 @@
 import csv
 import math
 import statistics
+from pathlib import Path
 
 import distributed
 import numpy as np
@@ -296,3 +297,36 @@ def test_the_whole_step_ratio_pairs_batches_run_back_to_back():
     library, hand = [2.0, 2.2, 6.0], [1.0, 1.0, 3.0]
     assert paired_ratio(library, hand) == 2.0
     assert statistics.median(library) / statistics.median(hand) == pytest.approx(2.2)
+
+
+def test_the_scaled_flock_starts_clear_of_the_obstacles_with_its_own_spread():
+    from hqp.bench.mission_scaling import flock_overrides
+    from hqp.mission import load_mission
+    from hqp.tasks import pattern
+
+    for robots in (30, 1000, 10_000):
+        spec = load_mission(
+            Path(__file__).resolve().parent.parent / "missions" / "flock.yaml",
+            flock_overrides(robots, "decentralised", 1.0),
+        )
+        start = np.array([pose[:2] for _, pose in spec.team.members()])
+        assert start.shape == (robots, 2)
+        assert start[:, 0].max() <= 1.20 - 0.17  # o1's detection distance not reached at the start
+        grid = pattern("grid", robots, 0.12)
+        own = np.mean(np.sum((grid - grid.mean(axis=0)) ** 2, axis=1))
+        assert spec.tasks["compact"].variance == pytest.approx(own, rel=1e-5)
+
+
+def test_hqp_scaling_missions_runs_each_way_and_reports_the_growth():
+    res = CliRunner().invoke(main, ["scaling", "--missions", "8,16", "--central-up-to", "8", "--duration", "0.1"])
+    assert res.exit_code == 0, res.output
+    rows = [line.split() for line in res.output.splitlines() if line.split()[:1] in (["8"], ["16"])]
+    assert [(r[0], r[1], r[2]) for r in rows] == [
+        ("8", "central", "3"),
+        ("8", "decentralised", "3"),
+        ("16", "decentralised", "3"),
+    ]
+    assert all(float(r[4]) > 0 for r in rows)  # the mean step [ms]
+    assert "growth, decentralised: N^" in res.output
+    res = CliRunner().invoke(main, ["scaling", "--missions", "1,x"])
+    assert res.exit_code == 2 and "--missions" in res.output  # noqa: PT018

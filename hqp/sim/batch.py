@@ -103,6 +103,7 @@ class Batch:
         self.lb, self.ub = lb, ub
         self.solver = HierarchySolver("hqp", structure="sparse")
         import qpsolvers  # noqa: F401  (the sparse cascade's: imported with the control, not in the first step)
+
         self._members = {
             name: np.array([i for i, t in enumerate(tasks) if t is not None], dtype=np.intp)
             for level in levels

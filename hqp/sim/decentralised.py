@@ -152,28 +152,7 @@ class DecentralisedControl(MissionControl):
                 task_type = m.tasks[name]
                 if task_type.type in TEAM_WIDE:
                     continue
-                robots = member_indices(m, task_type.robots)
-                members = set(range(N)) if robots is None else set(robots)
-                gain = spec.gains.get(name)
-                if task_type.type in PAIRS:
-                    kind = PAIRS[task_type.type]
-                    tasks = [
-                        kind(
-                            safe_distance=task_type.safe_distance,
-                            detection_distance=task_type.detection_distance,
-                            gain=gain or task_type.gain,
-                            name=name,
-                        )
-                        if i in members
-                        else None
-                        for i in range(N)
-                    ]
-                    out.pairs.append(_Pairs(np.array(sorted(members)), task_type.detection_distance, tasks))
-                else:  # one robot's task, on each robot it names (a copy each: activations are per robot)
-                    built = task_type.build(m, name=name, gain=gain)
-                    tasks = [copy.deepcopy(built) if i in members else None for i in range(N)]
-                    if task_type.moves:
-                        out.moving.append((task_type, [t for t in tasks if t is not None]))
+                tasks = self._robot_tasks(out, name, task_type, spec.gains.get(name))
                 out.levels[-1].append((name, tasks))
                 for i, task in enumerate(tasks):
                     if task is not None:
@@ -184,6 +163,23 @@ class DecentralisedControl(MissionControl):
             lb, ub = bounds[i]
             out.controllers.append(Controller(levels, lb=lb, ub=ub, **make) if levels else None)
         return out
+
+    def _robot_tasks(self, out: _State, name: str, task_type: Any, gain: float | None) -> list[Task | None]:
+        """Each robot's object of a task that is not team-wide (``None`` for a robot it does not name)."""
+        m, N = self.mission, len(self.names)
+        robots = member_indices(m, task_type.robots)
+        members = set(range(N)) if robots is None else set(robots)
+        if task_type.type in PAIRS:  # its half of each pair row, for the neighbours it senses
+            kind = PAIRS[task_type.type]
+            kw = {"safe_distance": task_type.safe_distance, "detection_distance": task_type.detection_distance}
+            tasks = [kind(**kw, gain=gain or task_type.gain, name=name) if i in members else None for i in range(N)]
+            out.pairs.append(_Pairs(np.array(sorted(members)), task_type.detection_distance, tasks))
+            return tasks
+        built = task_type.build(m, name=name, gain=gain)  # a copy each: activations are per robot
+        tasks = [copy.deepcopy(built) if i in members else None for i in range(N)]
+        if task_type.moves:
+            out.moving.append((task_type, [t for t in tasks if t is not None]))
+        return tasks
 
     def step(self, sensed: Sensed, truth: Any) -> Step:
         points = [PointState.of(cp, pose) for cp, pose in zip(self.control_points, sensed.poses)]
