@@ -36,7 +36,13 @@ class Stopped(KeyboardInterrupt):
 
 
 def stopped_by(exc: BaseException) -> Stopped:
-    """``exc`` as a :class:`Stopped` (a plain :class:`KeyboardInterrupt` is Ctrl-C)."""
+    """``exc`` as a :class:`Stopped` (a plain :class:`KeyboardInterrupt` is Ctrl-C); the stop is then caught.
+
+    Every command that catches a stop calls it: the active :class:`Deferred` requests then
+    need not raise it again (:meth:`Deferred.check`).
+    """
+    for request in _ACTIVE:
+        request.raised = None
     return exc if isinstance(exc, Stopped) else Stopped(signal.SIGINT)
 
 
@@ -66,14 +72,22 @@ def immediate() -> Iterator[None]:
 
 
 class Deferred:
-    """Stop signals: at once outside :meth:`critical` sections, at their end inside; a second one stops at once."""
+    """Stop signals: at once outside :meth:`critical` sections, at their end inside; a second one stops at once.
+
+    A stop raised at once can land where Python swallows exceptions — a weakref callback,
+    an import lock's cleanup, a ``__del__``: it prints "Exception ignored" and goes on. So
+    the stop is remembered until a command catches it (:func:`stopped_by`), and the end of
+    the next critical section raises it again: the run still ends, on a whole step.
+    """
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.raised: int | None = None  #: a stop raised at once and not yet caught by a command
         self.depth = 0
 
     def __call__(self, signum: int, frame: object) -> None:
         if self.depth == 0 or self.signum is not None:  # outside a critical section, or asked twice: stop now
+            self.raised = signum
             raise Stopped(signum)
         self.signum = signum
 
@@ -89,9 +103,10 @@ class Deferred:
             self.check()
 
     def check(self) -> None:
-        """Raise :class:`Stopped` if a stop signal arrived since the last check."""
-        if self.signum is not None:
-            signum, self.signum = self.signum, None
+        """Raise :class:`Stopped` if a stop signal arrived since the last check (or one raised was swallowed)."""
+        signum = self.signum if self.signum is not None else self.raised
+        if signum is not None:
+            self.signum = self.raised = None
             raise Stopped(signum)
 
 
@@ -99,5 +114,13 @@ class Deferred:
 def deferred() -> Iterator[Deferred]:
     """Inside, a stop signal raises at once except in the request's :meth:`Deferred.critical` sections."""
     request = Deferred()
-    with _handlers(request):
-        yield request
+    _ACTIVE.append(request)
+    try:
+        with _handlers(request):
+            yield request
+    finally:
+        _ACTIVE.remove(request)
+
+
+#: the :func:`deferred` requests in force (one per command, nested in tests)
+_ACTIVE: list[Deferred] = []

@@ -220,3 +220,15 @@ def test_a_state_the_batch_cannot_build_is_solved_robot_by_robot_and_said(tmp_pa
     assert res.exit_code == 0, res.output
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["solving"] == {"cross": "all robots at once (one block-diagonal sparse hierarchy)"}
+
+
+def test_a_robot_state_with_nan_is_an_error_naming_the_robot_not_a_traceback():
+    spec = load_mission(FLOCK, ["coordination.solving=decentralised"])
+    control = DecentralisedControl(spec, "hqp", None, batch=True)
+    batch = control.batches["cross"]
+    points = [PointState(np.array([0.1 * i, 0.0]), np.eye(2)) for i in range(30)]
+    points[3] = PointState(np.array([np.nan, 0.0]), np.eye(2))
+    for tracker in control.states["cross"].trackers:
+        tracker.velocity = np.zeros(2)
+    with pytest.raises(hqp.InputError, match="robot 3: its control point or its Jacobian is not finite"):
+        batch.solve(points)

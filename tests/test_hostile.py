@@ -622,3 +622,28 @@ def test_a_changed_irsim_world_changes_what_a_sweep_resumes_with(tmp_path):
     after = sweeps.settings_of(MOVE, (), None, None, reads=[world])
     assert before["reads_sha256"] != after["reads_sha256"]
     assert before["mission_sha256"] == after["mission_sha256"]
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowing itself, on purpose
+def test_a_stop_swallowed_where_it_landed_is_raised_at_the_next_whole_step():
+    """A signal raised inside a weakref callback (an import's lock cleanup) is swallowed by Python; not the stop."""
+    import signal
+    import weakref
+
+    from hqp import stopping
+
+    class Thing:
+        pass
+
+    with stopping.deferred() as request:
+        thing = Thing()
+        weakref.finalize(thing, request, signal.SIGTERM, None)  # the handler runs in a callback: its raise is lost
+        del thing
+        with pytest.raises(stopping.Stopped) as stop, request.critical():  # the step's row is written whole, then
+            pass
+        assert stop.value.signum == signal.SIGTERM
+        with pytest.raises(KeyboardInterrupt) as caught:  # a stop a command catches is not raised a second time
+            request(signal.SIGINT, None)
+        assert stopping.stopped_by(caught.value).exit_code == 130
+        with request.critical():
+            pass

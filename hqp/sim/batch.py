@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from scipy import sparse
 from scipy.spatial import cKDTree
 
+from ..errors import InputError
 from ..geometry import Circle
 from ..level import Level
 from ..solution import Solution, Status
@@ -84,11 +85,13 @@ class _Rows:
             self.vectors.append(vectors)
             self.rhs.append(rhs)
 
-    def matrix(self, n: int) -> tuple[sparse.csr_matrix, Array]:
-        """The rows as a CSR matrix over the team's ``n`` inputs, and their right-hand side."""
+    def matrix(self, n: int, name: str) -> tuple[sparse.csr_matrix, Array]:
+        """The rows as a CSR matrix over the team's ``n`` inputs, and their right-hand side (checked finite)."""
         if not self.robots:
             return sparse.csr_matrix((0, n)), np.zeros(0)
         robots, vectors = np.concatenate(self.robots), np.concatenate(self.vectors)
+        if not (np.isfinite(vectors).all() and all(np.isfinite(r).all() for r in self.rhs)):
+            raise InputError(f"level {name!r}: its rows contain NaN or inf (a robot's state or a task's numbers)")
         k = robots.shape[0]
         cols = robots[:, None] * self.n_i + np.arange(self.n_i)[None, :]
         indptr = np.arange(0, k * self.n_i + 1, self.n_i)
@@ -101,7 +104,9 @@ class Batch:
     def __init__(self, levels: Tasks, lb: Array, ub: Array) -> None:
         self.levels = levels
         self.lb, self.ub = lb, ub
-        self.solver = HierarchySolver("hqp", structure="sparse")
+        # no dense fallback (recover=False): a level the sparse back-ends miss fails the step, which the mission's
+        # on_solver_failure then decides (stop, hold, zero: counted); the dense cascade of 2N variables is no rescue
+        self.solver = HierarchySolver("hqp", structure="sparse", recover=False)
         import qpsolvers  # noqa: F401  (the sparse cascade's: imported with the control, not in the first step)
 
         self._members = {
@@ -114,6 +119,7 @@ class Batch:
         """The team's ``u`` (each robot's inputs side by side) and the tasks that had rows."""
         P = np.array([p.position for p in points], dtype=np.float64).reshape(-1, 2)
         J = np.array([p.jacobian for p in points], dtype=np.float64)  # (N, 2, n_i): one robot kind in a team
+        _check_finite(P, J)
         n_i = J.shape[2]
         n = n_i * P.shape[0]
         out, active = [], set()
@@ -134,13 +140,21 @@ class Batch:
                 if (len(eq.robots), len(ineq.robots)) != before:
                     names.append(name)
             if names:
-                A, b = eq.matrix(n)
-                G, h = ineq.matrix(n)
-                out.append(Level.from_arrays(A, b, G, h, name=" + ".join(names)))
+                label = " + ".join(names)
+                A, b = eq.matrix(n, label)
+                G, h = ineq.matrix(n, label)
+                out.append(Level.from_arrays(A, b, G, h, name=label, check=False))
                 active.update(names)
         if not out:
             return Solution._closed_form(np.zeros(n), "hqp", (), [], 0.0, solver="none", status=Status.NO_TASK), active
         return self.solver.solve(out, lb=self.lb, ub=self.ub), active
+
+
+def _check_finite(P: Array, J: Array) -> None:
+    """Every robot's control point and its Jacobian finite, else an error naming the first robot that is not."""
+    bad = ~(np.isfinite(P).all(axis=1) & np.isfinite(J).all(axis=(1, 2)))
+    if bad.any():
+        raise InputError(f"robot {int(np.argmax(bad))}: its control point or its Jacobian is not finite (NaN or inf)")
 
 
 def _obstacle(task: Any, members: Array, P: Array, J: Array, rows: _Rows) -> None:

@@ -67,6 +67,9 @@ class _Pairs:
     def sense(self, positions: Array) -> None:
         """Give each robot the positions of its robots within the detection distance (the others' only)."""
         p = positions[self.members]
+        bad = ~np.isfinite(p).all(axis=1)
+        if bad.any():
+            raise InputError(f"robot {int(self.members[np.argmax(bad)])}: its control point is not finite (NaN or inf)")
         near = cKDTree(p).query_ball_point(p, r=self.detection)
         for k, i in enumerate(self.members):
             others = [j for j in near[k] if j != k]

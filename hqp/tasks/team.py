@@ -307,7 +307,7 @@ def _candidate_pairs(p: Array, reach: float) -> tuple[Array, Array]:
     A k-d tree (scipy's cKDTree) from :data:`TREE_FROM` points, all pairs below it.
     """
     N = p.shape[0]
-    if N < TREE_FROM:
+    if N < TREE_FROM or not np.isfinite(p).all():  # NaN: all pairs, so that the rows carry it to the level's check
         return np.triu_indices(N, k=1)
     pairs = cKDTree(p).query_pairs(reach * (1 + 1e-9) + 1e-12, output_type="ndarray")  # a hair wider: round-off
     if not pairs.shape[0]:
