@@ -179,7 +179,7 @@ def _met_at(level: Level, u: Array, hierarchy: Hierarchy, *, first: bool) -> boo
     _, wg = level.weights()
     if wg is not None:
         v = v[wg > 0]  # a row of weight 0 is off
-    if v.shape[0] and float(v.max()) > 0.0:
+    if not (v <= 0.0).all():  # a NaN is not met either: the QP path then names it
         return False
     return not first or hard_violation(hierarchy, u) == 0.0
 

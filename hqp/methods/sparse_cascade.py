@@ -145,7 +145,7 @@ def _met(level: Any, G, u: Array, lb: Array, ub: Array, hard_G, hard_h, *, first
     _, wg = level.weights()
     if wg is not None:
         v = v[wg > 0]
-    if v.shape[0] and float(v.max()) > 0.0:
+    if not (v <= 0.0).all():  # a NaN is not met either
         return False
     return not first or _bounds_violation(u, lb, ub, hard_G, hard_h) == 0.0
 

@@ -539,7 +539,8 @@ class EachRobot(TeamTask):
         if self.within is None or not isinstance(self.task, _Obstacle) or members.shape[0] < 8:
             return members
         sigma = self.task.geometry.distances(team.positions[members])
-        return members[sigma < self.within + 1e-9 * (1.0 + abs(self.within))]
+        # ~(>=): a robot whose distance is NaN stays in, to be judged (and its NaN named) one by one
+        return members[~(sigma >= self.within + 1e-9 * (1.0 + abs(self.within)))]
 
     def rows_below(self, team: TeamState, below: Array | None) -> Rows:
         """Each robot's rows of ``task`` (those the rule keeps), stacked."""
