@@ -232,3 +232,15 @@ def test_a_robot_state_with_nan_is_an_error_naming_the_robot_not_a_traceback():
         tracker.velocity = np.zeros(2)
     with pytest.raises(hqp.InputError, match="robot 3: its control point or its Jacobian is not finite"):
         batch.solve(points)
+
+
+def test_a_holonomic_robot_capped_at_its_speed_by_itself_is_said_in_the_trace():
+    """Each robot caps its own velocity at v_max (none knows the team's fastest); the step's least factor is kept."""
+    spec = load_mission(MISSIONS / "formation.yaml", ["coordination.solving=decentralised", "simulation.duration=2.0"])
+    trace = simulation_for(spec).run()
+    assert trace.saturated, "the formation's first steps ask more than v_max of some robot"
+    assert all(0.0 < scale < 1.0 for _, scale in trace.saturated)
+    v_max = spec.team.robot.v_max
+    pose = np.array(trace.pose)  # (steps, robots, 3): each robot's speed from its poses, dt apart
+    speed = np.hypot(*np.diff(pose[:, :, :2], axis=0).transpose(2, 0, 1)) / spec.simulation.dt
+    assert speed.max() <= v_max * (1 + 1e-6)

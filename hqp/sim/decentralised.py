@@ -208,7 +208,7 @@ class DecentralisedControl(MissionControl):
                 parts.append(np.zeros(point.n))
                 continue
             sol = ctrl.solve(point)
-            parts.append(_capped(sol.u, self._speed_limit))  # each its own cap: no robot knows the team's fastest
+            parts.append(sol.u)
             for level in ctrl.active:
                 active.update(level)
             recovered.extend(sol.recovered)
@@ -218,23 +218,25 @@ class DecentralisedControl(MissionControl):
     def _batch_step(self, batch: Batch, s: _State, points: list[PointState], sensed: Sensed) -> Step:
         """Every robot's hierarchy at once (module docstring)."""
         sol, active = batch.solve(points)
-        parts = [_capped(ui, self._speed_limit) for ui in np.split(sol.u, self._splits)]
-        return self._commands(s, sensed, parts, active, sol.recovered, False)
+        return self._commands(s, sensed, np.split(sol.u, self._splits), active, sol.recovered, False)
 
     def _commands(self, s: _State, sensed: Sensed, parts, active: set[str], recovered, unsettled: bool) -> Step:
+        """Each robot's command; a holonomic robot's ``u`` capped at ``v_max`` by itself (the least factor said)."""
+        scale = 1.0
+        if self._speed_limit is not None:  # each its own cap: no robot knows the team's fastest
+            parts, factors = zip(*(_capped(u, self._speed_limit) for u in parts))
+            scale = min(factors)
         if s.trackers and any(t is not None and t.label in active for t in s.trackers):
             active.update(n for level in s.team_levels for n in (t.label for t in level))
         commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.control_points, sensed.poses, parts)]
         names = ">".join(n for n in s.names if n in active)
-        return Step(finite_commands(commands, self.names), names, tuple(recovered), unsettled, 1.0)
+        return Step(finite_commands(commands, self.names), names, tuple(recovered), unsettled, scale)
 
 
-def _capped(u: Array, limit: float | None) -> Array:
-    """``u`` (a holonomic robot's velocity) scaled down to ``limit`` [m/s] when faster (``None``: as it is)."""
-    if limit is None:
-        return u
+def _capped(u: Array, limit: float) -> tuple[Array, float]:
+    """``u`` (a holonomic robot's velocity) scaled down to ``limit`` [m/s] when faster, and the factor (1: kept)."""
     speed = float(np.hypot(u[0], u[1]))
-    return u if speed <= limit else u * (limit / speed)
+    return (u, 1.0) if speed <= limit else (u * (limit / speed), limit / speed)
 
 
 def _members(mission: Any, specs: list[Any], N: int) -> set[int]:
