@@ -333,3 +333,19 @@ def test_passing_is_for_pairs_that_meet_head_on_not_for_neighbours_side_by_side(
     assert passing.rows_below(team, head_on).A.shape[0] == 1
     assert passing.rows_below(team, alongside).A.shape[0] == 1  # what counts is the relative motion
     assert passing.rows_below(team, grazing).A.shape[0] == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 40), st.integers(0, 200), st.integers(0, 2**31 - 1))
+def test_pair_rows_are_each_pairs_own_product_bit_for_bit(N, k, seed):
+    """The rows made in chunks of stacked products, against d_k (J_i - J_j) one pair at a time."""
+    from hqp.tasks.team import _pair_rows
+
+    rng = np.random.default_rng(seed)
+    team = TeamState(rng.uniform(size=(N, 2)), rng.normal(size=(2 * N, 2 * N)))
+    pairs = [tuple(int(x) for x in sorted(rng.choice(N, 2, replace=False))) for _ in range(k)]
+    d = rng.normal(size=(k, 2))
+    one_by_one = [
+        d[q] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2]) for q, (i, j) in enumerate(pairs)
+    ]
+    np.testing.assert_array_equal(_pair_rows(team, pairs, d), np.array(one_by_one).reshape(k, 2 * N))

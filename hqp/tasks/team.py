@@ -323,8 +323,17 @@ def _pair_rows(team: TeamState, pairs: list[tuple[int, int]], directions: Array)
     a, b = np.array(pairs, dtype=np.intp).T
     J = team.jacobian.reshape(team.size, 2, team.n)  # robot i's two rows of J_p: J[i]
     d = np.asarray(directions, dtype=np.float64)
-    # one (1 x 2) @ (2 x n) product per pair, stacked: numpy's matmul, as the pair-by-pair loop did
-    return np.matmul(d[:, None, :], J[a] - J[b])[:, 0, :]
+    rows = np.empty((len(pairs), team.n))
+    # one (1 x 2) @ (2 x n) product per pair, stacked: numpy's matmul, as the pair-by-pair loop did; PAIR_CHUNK
+    # pairs at a time, so that J_i - J_j stays in cache (1000 robots: 54 ms for 3700 pairs, 819 ms at once)
+    for s in range(0, len(pairs), PAIR_CHUNK):
+        e = s + PAIR_CHUNK
+        rows[s:e] = np.matmul(d[s:e, None, :], J[a[s:e]] - J[b[s:e]])[:, 0, :]
+    return rows
+
+
+#: pairs whose rows :func:`_pair_rows` makes in one product
+PAIR_CHUNK = 64
 
 
 def closing(rows: Array, motions: Array) -> Array:
