@@ -244,3 +244,10 @@ def test_a_holonomic_robot_capped_at_its_speed_by_itself_is_said_in_the_trace():
     pose = np.array(trace.pose)  # (steps, robots, 3): each robot's speed from its poses, dt apart
     speed = np.hypot(*np.diff(pose[:, :, :2], axis=0).transpose(2, 0, 1)) / spec.simulation.dt
     assert speed.max() <= v_max * (1 + 1e-6)
+
+
+def test_a_neighbour_task_with_its_distances_the_wrong_way_round_is_refused():
+    with pytest.raises(hqp.InputError, match="needs safe_distance <= detection_distance"):
+        NeighbourClearance(safe_distance=0.2, detection_distance=0.1)
+    with pytest.raises(hqp.InputError, match="share: expected a finite number > 0"):
+        NeighbourAvoidance(share=0.0)

@@ -29,6 +29,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InputError
 from ..linalg import pinv_solve, pinv_step
 from .base import _NO_RHS, PointState, Rows, Task, TaskValue, _no_rows, _per_row
 from .team import TeamState, TeamTask, closing
@@ -53,6 +54,14 @@ class _Neighbours(Task[PointState]):
     neighbours: Array = field(default_factory=lambda: np.zeros((0, 2)))
 
     positive_fields = ("safe_distance", "detection_distance", "share")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.safe_distance > self.detection_distance:
+            raise InputError(
+                f"task {self.label!r}: needs safe_distance <= detection_distance, got {self.safe_distance} and "
+                f"{self.detection_distance}"
+            )
 
     def _geometry(self, point: PointState) -> tuple[Array, Array]:
         r"""``(sigma, rhat)`` of the neighbours within the detection distance, ``(k,)`` [m] and ``(k, 2)``."""
