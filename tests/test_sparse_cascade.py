@@ -112,3 +112,21 @@ def test_row_maxima_of_a_sparse_matrix_are_scipys(m, n, density, seed):
     M = sparse.random(m, n, density=density, format="csr", random_state=seed)
     M.data -= 0.5
     np.testing.assert_array_equal(_row_maxima(M), np.asarray(abs(M).max(axis=1).todense()).ravel())
+
+
+def test_a_sparse_back_end_that_misses_a_level_is_on_record():
+    """The second back-end's answer is taken, and the first one's miss is a Recovery of that level, not silent."""
+    from hqp.methods.sparse_cascade import solve_sparse_cascade
+    from hqp.problem import build_hierarchy
+    from hqp.solver import EPSILON
+
+    levels, lb, ub = team_hierarchy_levels(10)
+    hierarchy = build_hierarchy(levels, lb=lb, ub=ub)
+    plain = solve_sparse_cascade(hierarchy, ("piqp",), epsilon=EPSILON)
+    missed = solve_sparse_cascade(hierarchy, ("nosuch", "piqp"), epsilon=EPSILON)
+    solved = [k for k, s in enumerate(missed.level_solvers) if s == "piqp (sparse)"]
+    assert solved
+    assert [r.level for r in missed.recovered] == solved
+    assert all("nosuch (sparse)" in r.failed[0] and r.answered == "piqp (sparse)" for r in missed.recovered)
+    assert not plain.recovered
+    np.testing.assert_array_equal(missed.u, plain.u)

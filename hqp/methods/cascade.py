@@ -173,15 +173,23 @@ def _met_at(level: Level, u: Array, hierarchy: Hierarchy, *, first: bool) -> boo
     first, ``u = 0`` must also meet the bounds and the hard rows. The rows the level holds
     for the levels below are the same as after a solve (:func:`_hold`).
     """
+    if not rows_met(level, level.G.dot(u)):
+        return False
+    return not first or hard_violation(hierarchy, u) == 0.0
+
+
+def rows_met(level: Level, Gu: Array) -> bool:
+    """The level has inequality rows only and each one that is on (weight > 0) holds: ``Gu <= h``.
+
+    A NaN is not met: the QP path then names it.
+    """
     if level.m or not level.p:
         return False
-    v = level.G.dot(u) - level.h
+    v = Gu - level.h
     _, wg = level.weights()
     if wg is not None:
         v = v[wg > 0]  # a row of weight 0 is off
-    if not (v <= 0.0).all():  # a NaN is not met either: the QP path then names it
-        return False
-    return not first or hard_violation(hierarchy, u) == 0.0
+    return bool((v <= 0.0).all())
 
 
 def _keeps_above(levels, reached: list[Array], u: Array, Z: Array | None, nz: int, gap: float):

@@ -42,7 +42,8 @@ from scipy import sparse
 
 from ..errors import SolverError
 from ..problem import Hierarchy
-from .cascade import MET, CascadeResult
+from ..solution import Recovery
+from .cascade import MET, CascadeResult, rows_met
 
 Array = NDArray[np.float64]
 
@@ -102,6 +103,7 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
     u = np.zeros(n)
     start = time.perf_counter()
     last = len(hierarchy.levels) - 1
+    recovered: list[Recovery] = []
     for k, level in enumerate(hierarchy.levels):
         A, G = level.sparse()
         if k < last and _met(level, G, u, lb, ub, hard_G, hierarchy.h, first=k == 0):
@@ -132,20 +134,16 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
                 status="constraints violated",
             )
         used[k], optimised[k] = f"{name} (sparse)", True
+        if misses:  # a back-end before it missed this level: said, as the dense cascade's recovery is
+            recovered.append(Recovery(k, hierarchy.names[k], tuple(misses), f"{name} (sparse)"))
         if k + 1 < len(hierarchy.levels):
             held.hold(level, A, G, u)
-    return CascadeResult(u, optimised, tuple(used), (), time.perf_counter() - start, 0, 10 * TOLERANCE)
+    return CascadeResult(u, optimised, tuple(used), tuple(recovered), time.perf_counter() - start, 0, 10 * TOLERANCE)
 
 
 def _met(level: Any, G, u: Array, lb: Array, ub: Array, hard_G, hard_h, *, first: bool) -> bool:
     """A level of inequality rows only, each met at ``u`` (``u = 0`` at the first level, which must meet the rest)."""
-    if level.m or not level.p:
-        return False
-    v = G @ u - level.h
-    _, wg = level.weights()
-    if wg is not None:
-        v = v[wg > 0]
-    if not (v <= 0.0).all():  # a NaN is not met either
+    if not rows_met(level, G @ u):
         return False
     return not first or _bounds_violation(u, lb, ub, hard_G, hard_h) == 0.0
 

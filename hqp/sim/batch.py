@@ -31,6 +31,7 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..geometry import Circle
 from ..level import Level
+from ..problem import Hierarchy, check_bounds
 from ..solution import Solution, Status
 from ..solver import HierarchySolver
 from ..tasks import Clearance, ObstacleClearance, PointState, Task
@@ -103,7 +104,7 @@ class Batch:
 
     def __init__(self, levels: Tasks, lb: Array, ub: Array) -> None:
         self.levels = levels
-        self.lb, self.ub = lb, ub
+        self.bounds = check_bounds(lb, ub, lb.shape[0])  # once: the step only makes the levels
         # no dense fallback (recover=False): a level the sparse back-ends miss fails the step, which the mission's
         # on_solver_failure then decides (stop, hold, zero: counted); the dense cascade of 2N variables is no rescue
         self.solver = HierarchySolver("hqp", structure="sparse", recover=False)
@@ -147,7 +148,7 @@ class Batch:
                 active.update(names)
         if not out:
             return Solution._closed_form(np.zeros(n), "hqp", (), [], 0.0, solver="none", status=Status.NO_TASK), active
-        return self.solver.solve(out, lb=self.lb, ub=self.ub), active
+        return self.solver.solve_hierarchy(Hierarchy(tuple(out), n, self.bounds, None, None, None)), active
 
 
 def _check_finite(P: Array, J: Array) -> None:
