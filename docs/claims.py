@@ -9,7 +9,9 @@ A claim is a page, a regular expression matching the sentence that states the nu
 page writes them. Every run is deterministic (fixed seeds). A run whose trajectory
 depends on the last bits of the CPU's floating-point kernels (crowds of robots: a
 different rounding, a different pass of two robots) is quoted by what does not change
-(arrived, no collision, a margin kept), with a claim that checks exactly that.
+(arrived, no collision, a margin kept), with a claim that checks exactly that, or by a
+number with the spread measured between CPUs, which the page states and the claim allows
+(``tolerance``).
 """
 
 from __future__ import annotations
@@ -39,6 +41,16 @@ class Claim:
     pattern: str
     values: Callable[[], tuple[str, ...]]
     slow: bool = False
+    #: how far each fresh number may be from the page's (the spread between CPUs the page states); exact if empty
+    tolerance: tuple[float, ...] = ()
+
+    def agrees(self, stated: tuple[str, ...], fresh: tuple[str, ...]) -> bool:
+        """``True`` if the fresh numbers are the page's, each to within its tolerance."""
+        if not self.tolerance:
+            return stated == fresh
+        return len(stated) == len(fresh) and all(
+            abs(float(a) - float(b)) <= tol + 1e-9 for a, b, tol in zip(stated, fresh, self.tolerance, strict=True)
+        )
 
     def stated(self) -> tuple[str, ...]:
         """The numbers the page states (the pattern's groups); an error if the page lacks the sentence."""
@@ -258,6 +270,7 @@ CLAIMS = [
         r"The closest pair comes to (\d\.\d\d) cm, (\d\.\d) mm inside its 7 cm",
         _flock,
         slow=True,
+        tolerance=(0.02, 0.2),
     ),
     Claim(
         "teams: the 100-robot flock's closest pair",
@@ -265,6 +278,7 @@ CLAIMS = [
         r"\(the closest pair at (\d\.\d\d) cm, (\d\.\d) mm inside its 7 cm",
         lambda: _flock("team.pattern.size=100", "tasks.compact.variance=0.24", "simulation.duration=20"),
         slow=True,
+        tolerance=(0.02, 0.2),
     ),
     *(
         Claim(
@@ -308,7 +322,7 @@ def check(claims: list[Claim] = CLAIMS) -> list[str]:
     out = []
     for claim in claims:
         stated, fresh = claim.stated(), claim.values()
-        if stated != fresh:
+        if not claim.agrees(stated, fresh):
             out.append(f"{claim.page}: {claim.name}: the page states {stated}, a fresh run gives {fresh}")
     return out
 
@@ -320,7 +334,7 @@ def main() -> int:
     args = parser.parse_args()
     claims = [c for c in CLAIMS if not (args.fast and c.slow)]
     if args.write:
-        changed = [c for c in claims if c.write(c.values())]
+        changed = [c for c in claims if not c.agrees(c.stated(), fresh := c.values()) and c.write(fresh)]
         for c in changed:
             print(f"updated {c.page}: {c.name}")
         return 0

@@ -10,12 +10,24 @@ schemes are recovered through level weights.
 array([1., 2.])
 """
 
-from .backends import DEFAULT_SOLVER, installed_solvers
-from .controller import Controller, solve_tasks
-from .errors import AccuracyWarning, HQPError, InfeasibleError, InputError, SolverError, SolverNotFound, WorldError
-from .level import Level
-from .solution import LevelReport, Recovery, Solution, Status
-from .solver import METHODS, HierarchySolver, solve
+from importlib import import_module
+
+#: each public name and the module it lives in, imported on first use (PEP 562): ``python -m hqp``
+#: installs its stop-signal handlers before numpy and scipy load, and ``import hqp.stopping``
+#: costs nothing
+_PUBLIC = {
+    "DEFAULT_SOLVER": "backends",
+    "installed_solvers": "backends",
+    "Controller": "controller",
+    "solve_tasks": "controller",
+    **dict.fromkeys(
+        ("AccuracyWarning", "HQPError", "InfeasibleError", "InputError", "SolverError", "SolverNotFound", "WorldError"),
+        "errors",
+    ),
+    "Level": "level",
+    **dict.fromkeys(("LevelReport", "Recovery", "Solution", "Status"), "solution"),
+    **dict.fromkeys(("METHODS", "HierarchySolver", "solve"), "solver"),
+}
 
 __all__ = [
     "DEFAULT_SOLVER",
@@ -42,9 +54,15 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str):
-    """``hqp.bench`` (the benchmarks) on first use: ``import hqp`` stays the engine's light import."""
+    """A public name's module on first use; ``hqp.bench`` (the benchmarks) too."""
+    if name in _PUBLIC:
+        value = getattr(import_module(f".{_PUBLIC[name]}", __name__), name)
+        globals()[name] = value  # found once
+        return value
     if name == "bench":
-        import importlib
-
-        return importlib.import_module(".bench", __name__)
+        return import_module(".bench", __name__)
     raise AttributeError(f"module 'hqp' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -33,21 +33,26 @@ def main() -> None:
             "pip install 'hqp-control[missions]'\n"
         )
         sys.exit(2)
-    import click
-
     from . import stopping
-    from .cli import main as cli
 
-    # click's own handling turns a Ctrl-C into "Aborted!" and exit 1; here every stop signal,
-    # wherever it lands (start-up included), says so and exits with 128 + its number
+    # every stop signal, wherever it lands (start-up and its imports included), says so and
+    # exits with 128 + its number; click's own handling would turn a Ctrl-C into "Aborted!", exit 1
     try:
         with stopping.immediate():
-            code = cli.main(prog_name="hqp", standalone_mode=False)
-    except click.exceptions.Abort as exc:  # click's wrapper of a KeyboardInterrupt
-        stop = stopping.stopped_by(exc.__cause__ or exc.__context__ or KeyboardInterrupt())
+            import click
+
+            from .cli import main as cli
+
+            stopping.check()  # a stop an import swallowed
+            try:
+                code = cli.main(prog_name="hqp", standalone_mode=False)
+            except click.exceptions.Abort as exc:  # click's wrapper of a KeyboardInterrupt
+                raise exc.__cause__ or exc.__context__ or KeyboardInterrupt() from None
+            except click.ClickException as exc:  # a usage error: click's message, its status (2)
+                exc.show()
+                sys.exit(exc.exit_code)
+    except KeyboardInterrupt as exc:
+        stop = stopping.stopped_by(exc)
         sys.stderr.write(f"{stop.reason}\n")
         sys.exit(stop.exit_code)
-    except click.ClickException as exc:  # a usage error: click's message, its status (2)
-        exc.show()
-        sys.exit(exc.exit_code)
     sys.exit(code if isinstance(code, int) else 0)

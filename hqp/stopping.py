@@ -41,13 +41,19 @@ def stopped_by(exc: BaseException) -> Stopped:
     Every command that catches a stop calls it: the active :class:`Deferred` requests then
     need not raise it again (:meth:`Deferred.check`).
     """
-    for request in _ACTIVE:
-        request.raised = None
+    _UNCAUGHT.clear()
     return exc if isinstance(exc, Stopped) else Stopped(signal.SIGINT)
 
 
 def _raise(signum: int, frame: object) -> None:
+    _UNCAUGHT[:] = [signum]
     raise Stopped(signum)
+
+
+def check() -> None:
+    """Raise :class:`Stopped` again if one raised at once was swallowed (no command has caught it yet)."""
+    if _UNCAUGHT:
+        raise Stopped(_UNCAUGHT.pop())
 
 
 @contextmanager
@@ -82,13 +88,11 @@ class Deferred:
 
     def __init__(self) -> None:
         self.signum: int | None = None
-        self.raised: int | None = None  #: a stop raised at once and not yet caught by a command
         self.depth = 0
 
     def __call__(self, signum: int, frame: object) -> None:
         if self.depth == 0 or self.signum is not None:  # outside a critical section, or asked twice: stop now
-            self.raised = signum
-            raise Stopped(signum)
+            _raise(signum, frame)
         self.signum = signum
 
     @contextmanager
@@ -104,23 +108,20 @@ class Deferred:
 
     def check(self) -> None:
         """Raise :class:`Stopped` if a stop signal arrived since the last check (or one raised was swallowed)."""
-        signum = self.signum if self.signum is not None else self.raised
-        if signum is not None:
-            self.signum = self.raised = None
+        if self.signum is not None:
+            signum, self.signum = self.signum, None
+            _UNCAUGHT.clear()
             raise Stopped(signum)
+        check()
 
 
 @contextmanager
 def deferred() -> Iterator[Deferred]:
     """Inside, a stop signal raises at once except in the request's :meth:`Deferred.critical` sections."""
     request = Deferred()
-    _ACTIVE.append(request)
-    try:
-        with _handlers(request):
-            yield request
-    finally:
-        _ACTIVE.remove(request)
+    with _handlers(request):
+        yield request
 
 
-#: the :func:`deferred` requests in force (one per command, nested in tests)
-_ACTIVE: list[Deferred] = []
+#: the stop raised at once and not yet caught by a command (:func:`stopped_by`), if any
+_UNCAUGHT: list[int] = []

@@ -21,7 +21,9 @@ def _params(slow: bool):
 
 @pytest.mark.parametrize("claim", _params(slow=False) + _params(slow=True))
 def test_the_page_states_what_a_fresh_run_gives(claim):
-    assert claim.stated() == claim.values(), f"{claim.page}: python docs/claims.py --write puts the fresh numbers in"
+    stated, fresh = claim.stated(), claim.values()
+    fix = "python docs/claims.py --write puts the fresh numbers in"
+    assert claim.agrees(stated, fresh), f"{claim.page}: states {stated}, a fresh run gives {fresh}: {fix}"
 
 
 def test_a_claim_rewrites_only_its_numbers(tmp_path, monkeypatch):
@@ -64,3 +66,11 @@ def test_the_worlds_table_in_the_docs_is_the_stored_run_s():
     page = (ROOT / "docs" / "irsim.md").read_text()
     for line in summary_table(rows).splitlines():
         assert line in page, line
+
+
+def test_a_tolerance_allows_the_stated_spread_and_no_more():
+    claim = claims.Claim("t", "page.md", "", lambda: (), tolerance=(0.02, 0.3))
+    assert claim.agrees(("6.95", "0.5"), ("6.93", "0.7"))
+    assert not claim.agrees(("6.95", "0.5"), ("6.92", "0.7"))
+    assert not claim.agrees(("6.95", "0.5"), ("6.95", "0.9"))
+    assert not claims.Claim("t", "page.md", "", lambda: ()).agrees(("6.95",), ("6.94",))  # exact without one
