@@ -57,6 +57,21 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     assert np.all(sparse_.u <= ub + 1e-8)
 
 
+@pytest.mark.parametrize("gain", [1e2, 1e4])
+def test_a_level_of_large_cost_is_solved_to_its_optimum_all_the_same(gain):
+    """The sparse cascade divides a level's objective by its cost from above (the back-ends' tolerances are
+    absolute); the optimum must not move: every level certified apart, and the dense cascade's costs."""
+    levels, lb, ub = team_hierarchy_levels(30)
+    last = levels[-1]
+    levels[-1] = hqp.Level(A=last.A, b=gain * last.b, name=last.name)  # cost ~ gain^2 / 2, bounds hold u
+    sol = hqp.HierarchySolver("hqp", structure="sparse").solve(levels, lb=lb, ub=ub)
+    dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
+    assert sol.costs[-1] > 0.1 * gain**2  # the level is far from met
+    assert_optimal(rows_of(levels), 60, sol, lb, ub)
+    for c, r in zip(sol.costs, dense.costs):
+        assert abs(c - r) <= TOL * (1 + abs(r))
+
+
 def test_auto_takes_the_sparse_path_from_sparse_from_variables_and_a_named_dense_backend_keeps_dense():
     small, lb_s, ub_s = team_hierarchy_levels(SPARSE_FROM // 2 - 10)
     large, lb_l, ub_l = team_hierarchy_levels(SPARSE_FROM // 2 + 10)

@@ -112,7 +112,7 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
             used[k], optimised[k] = MET, True
             held.hold(level, A, G, u)
             continue
-        problem = _level_problem(level, A, G, hierarchy, hard_G, lb, ub, held, epsilon)
+        problem = _level_problem(level, A, G, hierarchy, hard_G, lb, ub, held, epsilon, scale=_scale(level, A, G, u))
         x, name, misses = _solve_qp(problem, solvers)
         if x is None:
             raise SolverError(
@@ -176,8 +176,34 @@ class _Held:
         return v
 
 
-def _level_problem(level: Any, A, G, hierarchy: Hierarchy, hard_G, lb: Array, ub: Array, held: _Held, epsilon: float):
-    """A level's QP over ``x = (u, w, r)``: its rows with their slacks, the rows held from above, the hard rows."""
+def _scale(level: Any, A, G, u: Array) -> float:
+    r"""What the level's objective is divided by: its cost at the point from above, when that exceeds 1.
+
+    The back-ends stop on *absolute* residuals (:data:`TOLERANCE`): a level whose cost is
+    :math:`10^5` (a barycenter asked to move faster than the bounds let it) is then solved
+    to a relative :math:`10^{-14}`, which PIQP reaches in 51 interior-point iterations
+    instead of 10 (1000 robots: 300 ms instead of 70). Dividing the objective by a
+    positive number changes neither its minimiser nor the constraints; the cost at the
+    point above bounds the optimum, so the scaled optimum is at most 1.
+    """
+    wa, wg = level.weights()
+    cost = 0.0
+    if level.m:
+        r = A @ u - level.b
+        cost += float(r.dot(r) if wa is None else (wa * r).dot(r))
+    if level.p:
+        v = np.maximum(G @ u - level.h, 0.0)
+        cost += float(v.dot(v) if wg is None else (wg * v).dot(v))
+    return max(1.0, 0.5 * cost)
+
+
+def _level_problem(
+    level: Any, A, G, hierarchy: Hierarchy, hard_G, lb: Array, ub: Array, held: _Held, epsilon: float, scale: float
+):
+    """A level's QP over ``x = (u, w, r)``: its rows with their slacks, the rows held from above, the hard rows.
+
+    Its objective divided by ``scale`` (:func:`_scale`).
+    """
     import qpsolvers
 
     n, m, p = hierarchy.n, level.m, level.p
@@ -198,7 +224,7 @@ def _level_problem(level: Any, A, G, hierarchy: Hierarchy, hard_G, lb: Array, ub
     if hard_G is not None:
         ineq.add(hard_G, hierarchy.h)
     return qpsolvers.Problem(
-        sparse.diags(diag, format="csc"),
+        sparse.diags(diag / scale, format="csc"),
         np.zeros(N),
         *ineq.matrix(),
         *eq.matrix(),
