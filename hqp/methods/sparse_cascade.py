@@ -224,7 +224,7 @@ def _level_problem(
     if hard_G is not None:
         ineq.add(hard_G, hierarchy.h)
     return qpsolvers.Problem(
-        sparse.diags(diag / scale, format="csc"),
+        _diagonal(diag / scale),
         np.zeros(N),
         *ineq.matrix(),
         *eq.matrix(),
@@ -233,37 +233,54 @@ def _level_problem(
     )
 
 
+def _diagonal(values: Array) -> sparse.csc_matrix:
+    """``diag(values)`` in CSC, from its arrays (``scipy.sparse.diags`` goes through DIA and CSR)."""
+    k = values.shape[0]
+    return sparse.csc_matrix((values, np.arange(k), np.arange(k + 1)), shape=(k, k))
+
+
 class _Rows:
-    """Row blocks ``[M | 0 | s I]`` of a level's QP, gathered as triplets and made one CSC matrix."""
+    """Row blocks ``[M | 0 | s I]`` of a level's QP, stacked as CSR arrays and made one CSC matrix.
+
+    Built from the blocks' own CSR arrays (no triplets, no sort): scipy's constructors
+    checked and converted every block on each level of each solve (a third of the
+    sparse cascade's time at 100 robots).
+    """
 
     def __init__(self, columns: int) -> None:
         self.columns = columns
-        self.rows: list[Array] = []
-        self.cols: list[Array] = []
-        self.vals: list[Array] = []
+        self.data: list[Array] = []
+        self.indices: list[Array] = []
+        self.lengths: list[Array] = []  # entries per row
         self.rhs: list[Array] = []
         self.count = 0
 
     def add(self, M: sparse.csr_matrix, rhs: Array, identity: tuple[int, float] | None = None) -> None:
         """``M`` on the first columns (u), and ``sign * I`` from column ``start`` when ``identity = (start, sign)``."""
-        coo = M.tocoo()
-        self.rows.append(coo.row + self.count)
-        self.cols.append(coo.col)
-        self.vals.append(coo.data)
+        M = sparse.csr_matrix(M) if M.format != "csr" else M
+        if not M.has_sorted_indices:
+            M = M.sorted_indices()
         k = M.shape[0]
-        if identity is not None:
+        data, indices, lengths = M.data, M.indices, np.diff(M.indptr)
+        if identity is not None:  # each row's identity entry after its own (its column is past u's: still sorted)
             start, sign = identity
-            self.rows.append(np.arange(self.count, self.count + k))
-            self.cols.append(np.arange(start, start + k))
-            self.vals.append(np.full(k, sign))
+            data = np.insert(data, M.indptr[1:], sign)
+            indices = np.insert(indices, M.indptr[1:], np.arange(start, start + k))
+            lengths = lengths + 1
+        self.data.append(data)
+        self.indices.append(indices)
+        self.lengths.append(lengths)
         self.rhs.append(np.asarray(rhs, dtype=np.float64))
         self.count += k
 
     def matrix(self) -> tuple[sparse.csc_matrix | None, Array | None]:
         if not self.count:
             return None, None
-        data = (np.concatenate(self.vals), (np.concatenate(self.rows), np.concatenate(self.cols)))
-        return sparse.csc_matrix(data, shape=(self.count, self.columns)), np.concatenate(self.rhs)
+        indptr = np.zeros(self.count + 1, dtype=np.int64)
+        np.cumsum(np.concatenate(self.lengths), out=indptr[1:])
+        data, indices = np.concatenate(self.data), np.concatenate(self.indices).astype(np.int64, copy=False)
+        rows = sparse.csr_matrix((data, indices, indptr), shape=(self.count, self.columns))
+        return rows.tocsc(), np.concatenate(self.rhs)
 
 
 def _bounds_violation(u: Array, lb: Array, ub: Array, hard_G, hard_h) -> float:
