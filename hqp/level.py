@@ -219,6 +219,10 @@ class Level:
             m=A.shape[0],
             p=G.shape[0],
         )
+        if sparse.issparse(A) or sparse.issparse(G):  # read as they came (sparse(), row_size), not converted again
+            level.__dict__["_sparse"] = tuple(
+                (M if M.format == "csr" else M.tocsr()) if sparse.issparse(M) else None for M in (A, G)
+            )
         return level
 
     def sparse(self) -> tuple[sparse.csr_matrix, sparse.csr_matrix]:
