@@ -110,6 +110,8 @@ class Controller:
         self._reuse_below = self.solver.damping == 0.0 and self.solver.rcond == RCOND
         self._below: tuple[int, Array] | None = None  # the last velocity of a level below, by level
         self._composed: dict[int, tuple[Array | None, list[Rows | None]]] = {}  # per step: Eq. (6) below a level
+        #: per step, each composition's step of Eq. (6) by its rows: id(A) -> (A, b, input, output)
+        self._steps: dict[int, tuple[Array, Array, Array | None, Array]] = {}
         self._kept: list[Sequence[Task]] = []  # the tasks that were in at the last solve, per level
         self._was_active: dict[int, bool] = {}
 
@@ -144,6 +146,7 @@ class Controller:
         self._below = None
         if self._composed:  # this step's compositions below, made on demand
             self._composed.clear()
+            self._steps.clear()
         ahead: list[Rows | None] | None = None  # this level's rows, if the level above asked for them
         for k, tasks in enumerate(self.stack):
             known, ahead = ahead, None
@@ -262,7 +265,8 @@ class Controller:
                 A = parts[0].A if len(parts) == 1 else np.concatenate([r.A for r in parts])
                 if A.shape[0]:
                     b = parts[0].b if len(parts) == 1 else np.concatenate([r.b for r in parts])
-                    v = pinv_solve(A, b) if v is None else pinv_step(A, b, v)
+                    before, v = v, (pinv_solve(A, b) if v is None else pinv_step(A, b, v))
+                    self._steps[id(A)] = (A, b, before, v)
             done = (v, rows)
         self._composed[k] = done
         return done
@@ -357,6 +361,7 @@ class Controller:
         damping, rcond = solver.damping, solver.rcond
         u: Array | None = None  # None: zero, nothing composed yet
         below = self._below if self._reuse_below else None
+        steps = self._steps if self._reuse_below else {}
         for k, tasks, rows in reversed(active):
             first = rows[0]
             w = tasks[0].weight
@@ -374,7 +379,10 @@ class Controller:
                     )
                 A, b = weighted_equality_rows(level)
             if A.shape[0]:
-                if u is None:  # the lowest level: its own velocity, Eq. (5)
+                step = steps.get(id(A))
+                if step is not None and step[0] is A and step[1] is b and _same(step[2], u):
+                    u = step[3]  # composed for an activation above: the same rows on the same input
+                elif u is None:  # the lowest level: its own velocity, Eq. (5)
                     u = pinv_solve(A, b, damping=damping, rcond=rcond)
                 else:
                     u = pinv_step(A, b, u, damping=damping, rcond=rcond)
@@ -396,6 +404,13 @@ class Controller:
                 rows = [r.A for _, _, level in active for r in level]
                 u, scale = solver.saturated(u, bounds.lb, bounds.ub, rows, groups)
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
+
+
+def _same(a: Array | None, b: Array | None) -> bool:
+    """The same input to a step of Eq. (6): both zero (``None``), the same array, or equal entries."""
+    if a is None or b is None:
+        return a is b
+    return a is b or bool(np.array_equal(a, b))
 
 
 def input_groups(point: Any) -> Array | None:

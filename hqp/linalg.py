@@ -80,12 +80,48 @@ def solve_and_null_space(
         if m == 1:  # z = a r / (|a|^2 + lambda^2), null space of the row
             return v * (float(r[0]) * gain), null_space(M, rcond=0.0)
         return np.array([float(v @ r) * gain]), np.zeros((1, 0))  # z = m^T r / (...), no null space
+    if n >= BLOCKS_FROM and m * n * min(m, n) >= BLOCKS_FROM**3:  # a team's level whose SVD is dear
+        blocks = independent_blocks(M)
+        if blocks is not None:
+            return _solve_and_null_space_blocks(M, r, blocks, damping, rcond, scale)
     U, s, Vt = np.linalg.svd(M, full_matrices=True)
     k = rank_of(s, rcond, scale)
     sk = s[:k]
     inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
     z = Vt[:k].T @ ((U[:, :k].T @ r) * inv)
     return z, Vt[k:].T
+
+
+def _solve_and_null_space_blocks(
+    M: Array, r: Array, blocks: list[tuple[Array, Array]], damping: float, rcond: float, scale: float | None
+) -> tuple[Array, Array]:
+    """:func:`solve_and_null_space` block by block (:func:`independent_blocks`).
+
+    The null space is the blocks' together with the untouched columns' unit vectors; the
+    rank test is against the whole ``M``'s largest singular value (or ``scale``).
+    """
+    n = M.shape[1]
+    parts = [np.linalg.svd(M[np.ix_(rows, cols)], full_matrices=True) for rows, cols in blocks]
+    ref = max((float(s[0]) for _, s, _ in parts if s.size), default=0.0)  # M's largest singular value
+    ref = ref if scale is None else max(ref, scale)
+    z = np.zeros(n)
+    free = np.ones(n, dtype=bool)
+    null: list[tuple[Array, Array]] = []  # (columns, basis rows there)
+    for (rows, cols), (U, s, Vt) in zip(blocks, parts):
+        k = rank_of(s, rcond, ref)
+        sk = s[:k]
+        inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
+        z[cols] = Vt[:k].T @ ((U[:, :k].T @ r[rows]) * inv)
+        free[cols] = False
+        null.append((cols, Vt[k:].T))
+    untouched = np.flatnonzero(free)
+    Z = np.zeros((n, untouched.shape[0] + sum(basis.shape[1] for _, basis in null)))
+    Z[untouched, np.arange(untouched.shape[0])] = 1.0
+    at = untouched.shape[0]
+    for cols, basis in null:
+        Z[cols, at : at + basis.shape[1]] = basis
+        at += basis.shape[1]
+    return z, Z
 
 
 def null_space(M: Array, *, rcond: float = RCOND, scale: float | None = None) -> Array:
@@ -154,12 +190,77 @@ def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
         if s_max2 > 0.0 and s_min2 > (rcond * rcond) * s_max2:  # full rank by rank_of's test
             r0, r1 = r.tolist()
             return np.array([(d * r0 - b * r1) / det, (a * r1 - c * r0) / det])
+    if n >= BLOCKS_FROM and m * n * min(m, n) >= BLOCKS_FROM**3:  # a team's level whose SVD is dear
+        blocks = independent_blocks(M)
+        if blocks is not None:
+            return _pinv_solve_blocks(M, r, blocks, damping, rcond)
     # the SVD applied to r, the pseudo-inverse never formed (a team's level: hundreds of rows)
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
     k = rank_of(s, rcond)
     sk = s[:k]
     inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
     return Vt[:k].T @ (inv * (U[:, :k].T @ r))
+
+
+#: from this many columns, :func:`pinv_solve` looks for independent blocks of rows first
+BLOCKS_FROM = 32
+
+
+def independent_blocks(M: Array) -> list[tuple[Array, Array]] | None:
+    r"""``M``'s rows and columns split into blocks no entry joins: ``[(rows, columns), ...]``, or ``None``.
+
+    Two rows are in one block when they share a column with a nonzero entry, directly
+    or in a chain (connected components of the rows' and columns' bipartite graph);
+    columns no row touches are in none. After permuting rows and columns ``M`` is
+    block-diagonal, so its singular values are the blocks' together and
+    :math:`M^{\#} r` is each block's :math:`M_b^{\#} r_b` on its columns, zero on the
+    untouched ones. A team's level is often such: an obstacle's rows touch one robot
+    each, a pair's two, a formation's x rows only the robots' x inputs (for holonomic
+    points). ``None`` when one block holds every column (nothing to gain).
+
+    The components by label propagation on the nonzero pattern: every column starts
+    with its own index; each row takes the least label of its columns, each column the
+    least of its rows', and labels are followed to their roots (pointer jumping), until
+    nothing changes: a few passes over ``M`` (scipy's graph routines cost more here in
+    building the graph than in searching it).
+    """
+    m, n = M.shape
+    touched = M != 0
+    if 2 * int(np.count_nonzero(touched)) > m * n:
+        return None  # over half the entries filled: no split into two or more blocks (cheap to see)
+    far = n  # above every label
+    label = np.arange(n)
+    while True:
+        row_label = np.where(touched, label, far).min(axis=1)
+        new = np.minimum(label, np.where(touched, row_label[:, None], far).min(axis=0))
+        np.minimum.at(new, label, new)  # a root takes the least label of the columns that point to it
+        while True:  # follow the labels to their roots
+            root = new[new]
+            if np.array_equal(root, new):
+                break
+            new = root
+        if np.array_equal(new, label):
+            break
+        label = new
+    used = touched.any(axis=0)
+    found = np.unique(label[used]) if used.any() else np.zeros(0, dtype=label.dtype)
+    if found.shape[0] <= 1 and used.all():
+        return None
+    row_label = np.where(touched, label, far).min(axis=1)
+    return [(np.flatnonzero(row_label == b), np.flatnonzero(used & (label == b))) for b in found]
+
+
+def _pinv_solve_blocks(M: Array, r: Array, blocks: list[tuple[Array, Array]], damping: float, rcond: float) -> Array:
+    """:func:`pinv_solve` block by block (:func:`independent_blocks`), the rank test against the whole ``M``'s."""
+    parts = [np.linalg.svd(M[np.ix_(rows, cols)], full_matrices=False) for rows, cols in blocks]
+    ref = max((float(s[0]) for _, s, _ in parts if s.size), default=0.0)  # M's largest singular value
+    out = np.zeros(M.shape[1])
+    for (rows, cols), (U, s, Vt) in zip(blocks, parts):
+        k = rank_of(s, rcond, ref)
+        sk = s[:k]
+        inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
+        out[cols] = Vt[:k].T @ (inv * (U[:, :k].T @ r[rows]))
+    return out
 
 
 def pinv_step(M: Array, r: Array, u: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:

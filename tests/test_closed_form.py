@@ -238,3 +238,70 @@ def test_blocks_no_row_ties_are_saturated_alone_each_as_one_robot_would_be():
     tied = hqp.Controller([[pair], goals], method="nsb", lb=lb, ub=ub).solve(near).u
     free = hqp.Controller([[pair], goals], method="nsb").solve(near).u
     np.testing.assert_allclose(tied, free * saturate(free, lb, ub), atol=1e-12)
+
+
+@st.composite
+def block_matrices(draw):
+    """A matrix whose rows fall into blocks no column joins (shuffled), some columns untouched, some blocks
+    rank-deficient or tiny next to the others (the rank test is the whole matrix's): a team's level."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    blocks = draw(st.integers(1, 6))
+    n = draw(st.integers(32, 70))
+    cols = rng.permutation(n)
+    cuts = np.sort(rng.choice(np.arange(1, n), size=blocks, replace=False))
+    groups = np.split(cols, cuts)[:blocks]  # the last piece's columns stay untouched
+    rows = []
+    for g in groups:
+        k = int(rng.integers(1, 2 * len(g) + 2))
+        B = rng.standard_normal((k, len(g)))
+        if rng.random() < 0.3:  # rank-deficient: rows repeated
+            B = np.vstack([B[: max(1, k // 2)]] * 2)[:k]
+        B *= 10.0 ** rng.choice([0.0, -6.0, -11.0], p=[0.7, 0.2, 0.1])  # a block below rcond * s_max
+        block = np.zeros((B.shape[0], n))
+        block[:, g] = B
+        rows.append(block)
+    M = np.vstack(rows)[rng.permutation(sum(r.shape[0] for r in rows))]
+    return M, rng.standard_normal(M.shape[0])
+
+
+@given(case=block_matrices(), damping=st.sampled_from([0.0, 0.05]))
+def test_pinv_solve_by_independent_blocks_is_the_whole_svds_answer(case, damping):
+    from hqp.linalg import RCOND, independent_blocks, pinv_solve
+
+    M, r = case
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)  # the whole matrix at once, by hand
+    k = int(np.count_nonzero(s > RCOND * s[0])) if s.size and s[0] > 0 else 0
+    inv = s[:k] / (s[:k] ** 2 + damping**2)
+    ref = Vt[:k].T @ (inv * (U[:, :k].T @ r))
+    # the answers agree to the conditioning of what was inverted (a block's small singular values are
+    # computed to its own scale there, to the whole matrix's here): a rank decided otherwise is off by O(1)
+    kappa = s[0] / s[k - 1] if k else 1.0
+    tol = 1e-13 * kappa * max(1.0, float(np.abs(ref).max()))
+    np.testing.assert_allclose(pinv_solve(M, r, damping=damping), ref, rtol=0, atol=tol)
+    blocks = independent_blocks(M)
+    if blocks is not None:  # each row in one block, no entry of a row outside its block's columns
+        seen = np.concatenate([rows for rows, _ in blocks])
+        assert np.array_equal(np.sort(seen), np.arange(M.shape[0]))
+        for rows, cols in blocks:
+            outside = np.setdiff1d(np.arange(M.shape[1]), cols)
+            assert not M[np.ix_(rows, outside)].any()
+
+
+@given(case=block_matrices(), damping=st.sampled_from([0.0, 0.05]), scale=st.sampled_from([None, 1.0, 1e3]))
+def test_solve_and_null_space_by_independent_blocks_is_the_whole_svds_answer(case, damping, scale):
+    from hqp.linalg import RCOND, solve_and_null_space
+
+    M, r = case
+    U, s, Vt = np.linalg.svd(M, full_matrices=True)  # the whole matrix at once, by hand
+    ref_scale = s[0] if scale is None else max(scale, s[0])
+    k = int(np.count_nonzero(s > RCOND * ref_scale)) if ref_scale > 0 else 0
+    inv = s[:k] / (s[:k] ** 2 + damping**2)
+    ref = Vt[:k].T @ (inv * (U[:, :k].T @ r))
+    z, Z = solve_and_null_space(M, r, damping=damping, scale=scale)
+    kappa = s[0] / s[k - 1] if k else 1.0
+    np.testing.assert_allclose(z, ref, rtol=0, atol=1e-13 * kappa * max(1.0, float(np.abs(ref).max())))
+    N = Vt[k:].T
+    assert Z.shape == N.shape
+    np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-12)  # orthonormal
+    np.testing.assert_allclose(Z @ Z.T, N @ N.T, atol=1e-12 * kappa)  # the same subspace
