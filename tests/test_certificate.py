@@ -150,3 +150,41 @@ def test_a_relaxed_point_that_gives_a_level_above_away_is_judged_so():
     assert judge(np.array([1e-10, -1e-10])) == ""  # 1e-10 into the wall at weight 1e12: 5e-9 of cost, within 1e-7
     lost = judge(np.array([1e-6, -1e-6]))  # 1e-6 into the wall at weight 1e12: 0.5 of cost
     assert lost.startswith("it gives level 0 away 0.5 of its cost")
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    two_sided=st.booleans(),
+    rows=st.booleans(),
+    box=st.sampled_from(["both", "lb", "ub", None]),
+)
+def test_the_small_qps_bound_in_floats_is_numpys(seed, two_sided, rows, box):
+    """A control step's QPs are bounded in Python floats; the figures must be the numpy path's, to rounding."""
+    from hqp.methods.certificate import _bound, _small_bound
+
+    qp = random_qp(seed, two_sided=two_sided)
+    rng = np.random.default_rng(seed + 7)
+    h = np.where(rng.random(qp.h.shape[0]) < 0.2, np.inf, qp.h)  # some sides absent
+    g = None if qp.g is None else np.where(rng.random(qp.g.shape[0]) < 0.2, -np.inf, qp.g)
+    lb = qp.lb if box in ("both", "lb") else None
+    ub = np.where(rng.random(qp.n) < 0.2, np.inf, qp.ub) if box in ("both", "ub") else None
+    qp = QP(
+        qp.P,
+        qp.q,
+        qp.G if rows else None,
+        h if rows else None,
+        lb,
+        ub,
+        float(rng.standard_normal()),
+        g if rows else None,
+    )
+    x = rng.standard_normal(qp.n) * 0.3
+    z = rng.standard_normal(qp.rows) * (rng.random(qp.rows) < 0.6)
+    z_box = rng.standard_normal(qp.n) * (rng.random(qp.n) < 0.6)
+    small, full = _small_bound(qp, x, z, z_box, MU), _bound(qp, x, z, z_box, MU, exact=False)
+    assert small is not None
+    for a, b in zip(small, full):
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-12) or (a == b == np.inf)
+    x[0] = np.nan  # not finite: numpy's path, which the acceptance reads NaN from
+    assert _small_bound(qp, x, z, z_box, MU) is None

@@ -35,6 +35,7 @@ certifies it. What the certificate measures is in :class:`Certificate`.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -71,7 +72,9 @@ def certify(qp: QP, x: Array, z: Array | None, z_box: Array | None, mu: float, t
     """
     if z is None or z_box is None:
         z, z_box = estimate_multipliers(qp, x)
-    cert = _bound(qp, x, z, z_box, mu, exact=False)
+    cert = _small_bound(qp, x, z, z_box, mu) if qp.n <= SMALL and qp.rows <= SMALL else None
+    if cert is None:
+        cert = _bound(qp, x, z, z_box, mu, exact=False)
     if cert.holds(tolerance):
         return cert
     cert = min(cert, _bound(qp, x, z, z_box, mu, exact=True), key=_gap)
@@ -107,6 +110,68 @@ def _bound(qp: QP, x: Array, z: Array, z_box: Array, mu: float, *, exact: bool) 
         stationarity = float(rho.dot(rho)) / (2.0 * mu)
     gap = complementarity + stationarity
     return Certificate(max(violation, 0.0), max(gap, 0.0) if gap < np.inf else np.inf, 1.0 + abs(value))
+
+
+#: a QP of at most this many variables and rows is bounded in Python floats (a control step's: there
+#: numpy's cost per call, some twenty-five of them, is the whole of the bound's)
+SMALL = 8
+
+
+def _small_bound(qp: QP, x: Array, z: Array, z_box: Array, mu: float) -> Certificate | None:
+    """:func:`_bound`'s cheap form in Python floats, for a small QP; ``None`` when a number is not finite.
+
+    The same sums in another order: the figures agree to rounding (a test holds them to
+    :func:`_bound`'s). NaN and infinities in the point or the multipliers go to numpy's
+    path, whose propagation of them the acceptance relies on.
+    """
+    xs = x.tolist()
+    n = len(xs)
+    rows = qp.rows
+    box = qp.lb is not None or qp.ub is not None
+    zs = z.tolist() if rows else []
+    zb = z_box.tolist() if box else []
+    if not n or not math.isfinite(sum(xs) + sum(zs) + sum(zb)):
+        return None
+    P, q = qp.P.tolist(), qp.q.tolist()
+    Px = [sum([a * b for a, b in zip(row, xs)]) for row in P]
+    rho = [a + b for a, b in zip(Px, q)]
+    value = 0.5 * sum([a * b for a, b in zip(xs, Px)]) + sum([a * b for a, b in zip(q, xs)]) + qp.c
+    if not math.isfinite(value):
+        return None  # overflowed: numpy's path
+    violation = complementarity = 0.0
+    if rows:
+        if qp.g is None and min(zs) < 0.0:
+            zs = [v if v > 0.0 else 0.0 for v in zs]  # one-sided rows: a negative multiplier only loosens
+        G = qp.G.tolist()
+        for zk, row in zip(zs, G):
+            if zk:
+                rho = [r + zk * a for r, a in zip(rho, row)]
+        Gx = [sum([a * b for a, b in zip(row, xs)]) for row in G]
+        if not math.isfinite(sum(Gx)):
+            return None  # overflowed: numpy's path
+        violation, complementarity = _small_sides(Gx, None if qp.g is None else qp.g.tolist(), qp.h.tolist(), zs)
+    if box:
+        rho = [r + b for r, b in zip(rho, zb)]
+        v, c = _small_sides(
+            xs, None if qp.lb is None else qp.lb.tolist(), None if qp.ub is None else qp.ub.tolist(), zb
+        )
+        violation, complementarity = max(violation, v), complementarity + c
+    gap = complementarity + sum([r * r for r in rho]) / (2.0 * mu)
+    return Certificate(max(violation, 0.0), max(gap, 0.0) if gap < math.inf else math.inf, 1.0 + abs(value))
+
+
+def _small_sides(values: list, lower: list | None, upper: list | None, z: list) -> tuple[float, float]:
+    """:func:`_sides` in Python floats."""
+    violation = complementarity = 0.0
+    if upper is not None:
+        room = [a - b for a, b in zip(upper, values)]
+        violation = -min(room)
+        complementarity = sum([(zk if zk > 0.0 else 0.0) * (r if r < _FAR else _FAR) for zk, r in zip(z, room)])
+    if lower is not None:
+        room = [a - b for a, b in zip(values, lower)]
+        violation = max(violation, -min(room))
+        complementarity += sum([(-zk if zk < 0.0 else 0.0) * (r if r < _FAR else _FAR) for zk, r in zip(z, room)])
+    return violation, complementarity
 
 
 def _sides(values: Array, lower: Array | None, upper: Array | None, z: Array) -> tuple[float, float]:
