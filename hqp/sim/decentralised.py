@@ -218,7 +218,8 @@ class DecentralisedControl(MissionControl):
     def _batch_step(self, batch: Batch, s: _State, points: list[PointState], sensed: Sensed) -> Step:
         """Every robot's hierarchy at once (module docstring)."""
         sol, active = batch.solve(points)
-        return self._commands(s, sensed, np.split(sol.u, self._splits), active, sol.recovered, False)
+        parts = list(sol.u.reshape(len(points), -1))  # one robot kind in a batch: equal blocks (np.split: 0.4 ms)
+        return self._commands(s, sensed, parts, active, sol.recovered, False)
 
     def _commands(self, s: _State, sensed: Sensed, parts, active: set[str], recovered, unsettled: bool) -> Step:
         """Each robot's command; a holonomic robot's ``u`` capped at ``v_max`` by itself (the least factor said)."""
