@@ -11,6 +11,23 @@ array([1., 2.])
 """
 
 from importlib import import_module
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the names are, for type checkers and editors (at run time: on first use, below)
+    from .backends import DEFAULT_SOLVER, installed_solvers
+    from .controller import Controller, solve_tasks
+    from .errors import (
+        AccuracyWarning,
+        HQPError,
+        InfeasibleError,
+        InputError,
+        SolverError,
+        SolverNotFound,
+        WorldError,
+    )
+    from .level import Level
+    from .solution import LevelReport, Recovery, Solution, Status
+    from .solver import METHODS, HierarchySolver, solve
 
 #: each public name and the module it lives in, imported on first use (PEP 562): ``python -m hqp``
 #: installs its stop-signal handlers before numpy and scipy load, and ``import hqp.stopping``

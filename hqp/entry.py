@@ -46,8 +46,9 @@ def main() -> None:
             stopping.check()  # a stop an import swallowed
             try:
                 code = cli.main(prog_name="hqp", standalone_mode=False)
-            except click.exceptions.Abort as exc:  # click's wrapper of a KeyboardInterrupt
-                raise exc.__cause__ or exc.__context__ or KeyboardInterrupt() from None
+            except click.exceptions.Abort as exc:  # click's wrapper of a KeyboardInterrupt (or of a prompt's EOF)
+                cause = exc.__cause__ or exc.__context__
+                raise (cause if isinstance(cause, KeyboardInterrupt) else KeyboardInterrupt()) from None
             except click.ClickException as exc:  # a usage error: click's message, its status (2)
                 exc.show()
                 sys.exit(exc.exit_code)

@@ -216,7 +216,8 @@ def independent_blocks(M: Array) -> list[tuple[Array, Array]] | None:
     :math:`M^{\#} r` is each block's :math:`M_b^{\#} r_b` on its columns, zero on the
     untouched ones. A team's level is often such: an obstacle's rows touch one robot
     each, a pair's two, a formation's x rows only the robots' x inputs (for holonomic
-    points). ``None`` when one block holds every column (nothing to gain).
+    points). A row of zeros is in no block (it adds nothing to :math:`M^{\#} r`). ``None``
+    when one block holds every column (nothing to gain).
 
     The components by label propagation on the nonzero pattern: every column starts
     with its own index; each row takes the least label of its columns, each column the

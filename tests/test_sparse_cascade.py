@@ -145,3 +145,25 @@ def test_a_sparse_back_end_that_misses_a_level_is_on_record():
     assert all("nosuch (sparse)" in r.failed[0] and r.answered == "piqp (sparse)" for r in missed.recovered)
     assert not plain.recovered
     np.testing.assert_array_equal(missed.u, plain.u)
+
+
+def test_a_csr_that_repeats_an_entry_or_leaves_a_row_unsorted_is_read_as_its_sum():
+    """scipy allows a CSR matrix to hold an entry twice (it means their sum) and rows out of order."""
+    rng = np.random.default_rng(3)
+    n = 12
+    dense = rng.standard_normal((4, n)) * (rng.random((4, n)) < 0.4)
+    rows, cols = np.nonzero(dense)
+    vals = dense[rows, cols]
+    # each entry split in two halves, the second copy listed first: duplicates, unsorted within rows
+    data = np.concatenate([vals / 2, vals / 2])
+    r2, c2 = np.concatenate([rows, rows]), np.concatenate([cols, cols])
+    order = np.lexsort((-c2, r2))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(r2, minlength=4))])
+    messy = sparse.csr_matrix((data[order], c2[order], indptr), shape=(4, n))
+    assert not messy.has_canonical_format
+    b = rng.standard_normal(4)
+    goal = hqp.Level(A=np.eye(n), b=rng.standard_normal(n))
+    lb, ub = -np.ones(n), np.ones(n)
+    got = hqp.HierarchySolver("hqp", structure="sparse").solve([hqp.Level(A=messy, b=b), goal], lb=lb, ub=ub)
+    ref = hqp.HierarchySolver("hqp", structure="dense").solve([hqp.Level(A=dense, b=b), goal], lb=lb, ub=ub)
+    np.testing.assert_allclose(got.u, ref.u, atol=1e-6)

@@ -31,6 +31,7 @@ answers the caller falls back to the dense cascade, recording it.
 from __future__ import annotations
 
 import importlib.util
+import math
 import time
 from collections.abc import Sequence
 from functools import cache
@@ -194,7 +195,7 @@ def _scale(level: Any, A, G, u: Array) -> float:
     if level.p:
         v = np.maximum(G @ u - level.h, 0.0)
         cost += float(v.dot(v) if wg is None else (wg * v).dot(v))
-    return max(1.0, 0.5 * cost)
+    return max(1.0, 0.5 * cost) if math.isfinite(cost) else 1.0
 
 
 def _level_problem(
@@ -258,8 +259,9 @@ class _Rows:
     def add(self, M: sparse.csr_matrix, rhs: Array, identity: tuple[int, float] | None = None) -> None:
         """``M`` on the first columns (u), and ``sign * I`` from column ``start`` when ``identity = (start, sign)``."""
         M = sparse.csr_matrix(M) if M.format != "csr" else M
-        if not M.has_sorted_indices:
-            M = M.sorted_indices()
+        if not M.has_canonical_format:  # a caller's CSR may repeat an entry or leave a row unsorted
+            M = M.copy()
+            M.sum_duplicates()
         k = M.shape[0]
         data, indices, lengths = M.data, M.indices, np.diff(M.indptr)
         if identity is not None:  # each row's identity entry after its own (its column is past u's: still sorted)
