@@ -36,7 +36,7 @@ from .linalg import RCOND, pinv_solve, pinv_step, weighted_equality_rows
 from .problem import Bounds, Hierarchy, _hard_rows, check_bounds
 from .solution import LazyLevels, Solution, Status
 from .solver import HierarchySolver
-from .tasks.base import PointState, Rows, Task, _level
+from .tasks.base import PointState, Rows, Task, _level, issparse
 from .tasks.limits import Limit
 
 Array = NDArray[np.float64]
@@ -439,8 +439,15 @@ def _same(a: Array | None, b: Array | None) -> bool:
 def _rows_read_below(active: list[tuple[int, Sequence[Task], list[Rows]]]) -> tuple[bytes, ...]:
     """The rows of the tasks that read the motion below, as bytes (the same rows give the same bytes)."""
     return tuple(
-        r.A.tobytes() + r.G.tobytes() for _, tasks, rows in active for t, r in zip(tasks, rows) if t.reads_below
+        _bytes(r.A) + _bytes(r.G) for _, tasks, rows in active for t, r in zip(tasks, rows) if t.reads_below
     )
+
+
+def _bytes(M: Any) -> bytes:
+    """A matrix's entries as bytes; a CSR matrix's arrays (a large team's pair rows)."""
+    if issparse(M):
+        return M.indptr.tobytes() + M.indices.tobytes() + M.data.tobytes()
+    return M.tobytes()
 
 
 _SCALARS = (int, float)

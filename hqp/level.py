@@ -202,6 +202,7 @@ class Level:
         """
         if check:
             for what, arr in (("A", A), ("b", b), ("G", G), ("h", h)):
+                arr = arr.data if sparse.issparse(arr) else arr  # a sparse matrix's stored entries
                 # a finite sum means finite entries (one NaN or inf makes it NaN or inf): one cheap
                 # test first, the exact one only when it fails (or a sum overflowed)
                 if arr.size and not math.isfinite(float(arr.sum())) and not np.isfinite(arr).all():

@@ -9,6 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
 
 from .errors import InfeasibleError, InputError
 from .level import Level, _matrix, _vector
@@ -100,6 +101,25 @@ class Hierarchy:
                 check=False,
             )
             for level, s in zip(self.levels, scales)
+        )
+        return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
+
+    def dense(self) -> Hierarchy:
+        """The hierarchy with every sparse row matrix made dense (for the dense methods); itself when none is."""
+        if not any(sparse.issparse(level.A) or sparse.issparse(level.G) for level in self.levels):
+            return self
+        levels = tuple(
+            Level.from_arrays(
+                level.A.toarray() if sparse.issparse(level.A) else level.A,
+                level.b,
+                level.G.toarray() if sparse.issparse(level.G) else level.G,
+                level.h,
+                alpha=level.alpha,
+                row_weights=level.row_weights,
+                name=level.name,
+                check=False,
+            )
+            for level in self.levels
         )
         return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
 

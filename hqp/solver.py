@@ -229,6 +229,8 @@ class HierarchySolver:
 
     def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float) -> Solution:
         method = self.method
+        if not (method == "hqp" and self._path != "hierarchical" and self.uses_sparse(hierarchy)):
+            hierarchy = hierarchy.dense()  # sparse rows (a large team's pairs) for a dense method: made dense
         if method in ("nsb", "strict"):
             u, optimised, scale = self._closed_form(hierarchy)
             return Solution._closed_form(u, method, hierarchy.levels, optimised, time.perf_counter() - t0, scale)
@@ -286,7 +288,7 @@ class HierarchySolver:
             except SolverError as exc:
                 if not self._attempts.recover:
                     raise
-                dense = solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+                dense = solve_cascade(hierarchy.dense(), self._attempts, epsilon=self.epsilon, rcond=self.rcond)
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
                 return dense._replace(recovered=(miss, *dense.recovered))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from hqp.tasks import (
     ObstacleAvoidance,
     ObstacleClearance,
     PointsClearance,
+    PointState,
     RobotAvoidance,
     RobotClearance,
     Spread,
@@ -349,3 +351,56 @@ def test_pair_rows_are_each_pairs_own_product_bit_for_bit(N, k, seed):
         d[q] @ (team.jacobian[2 * i : 2 * i + 2] - team.jacobian[2 * j : 2 * j + 2]) for q, (i, j) in enumerate(pairs)
     ]
     np.testing.assert_array_equal(_pair_rows(team, pairs, d), np.array(one_by_one).reshape(k, 2 * N))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(50, 90), st.integers(1, 3), st.integers(0, 150), st.integers(0, 2**31 - 1))
+def test_a_large_teams_sparse_pair_rows_are_the_dense_ones(N, w, k, seed):
+    """From SPARSE_PAIRS_FROM inputs the clearance rows are CSR: entry for entry the dense rows, each robot's
+    block of J_p on its own inputs; a J_p that is not block-diagonal keeps the dense rows."""
+    from hqp.tasks.team import SPARSE_PAIRS_FROM, _pair_rows, _sparse_pair_rows, robot_blocks
+
+    rng = np.random.default_rng(seed)
+    points = [PointState(rng.uniform(size=2), rng.normal(size=(2, w)) * (rng.random((2, w)) < 0.8)) for _ in range(N)]
+    team = TeamState.from_points(points)
+    a = rng.integers(0, N, k)
+    b = (a + rng.integers(1, N, k)) % N  # a != b, either order
+    d = rng.normal(size=(k, 2))
+    rows = _sparse_pair_rows(team, a, b, d)
+    assert rows is not None
+    assert rows.has_canonical_format
+    dense = _pair_rows(team, list(zip(a.tolist(), b.tolist())), d)
+    np.testing.assert_allclose(rows.toarray(), dense, rtol=1e-15, atol=0)
+    assert robot_blocks(team) is not None
+    J = team.jacobian.copy()
+    J[0, w] = 1.0  # robot 0's point moved by robot 1's first input: not block-diagonal
+    coupled = TeamState(team.positions, J)
+    assert robot_blocks(coupled) is None
+    assert _sparse_pair_rows(coupled, a, b, d) is None
+    # the task: CSR rows on the team, dense below SPARSE_PAIRS_FROM inputs and for NSB's pair rows
+    task = RobotClearance(safe_distance=0.02, detection_distance=0.2)
+    G = task.rows(team).G
+    assert (team.n >= SPARSE_PAIRS_FROM) == (type(G).__module__.startswith("scipy.sparse"))
+    assert isinstance(RobotAvoidance(safe_distance=0.02, detection_distance=0.2).rows(team).A, np.ndarray)
+
+
+def test_a_large_flock_with_sparse_pair_rows_flies_as_with_dense_ones(monkeypatch):
+    """The central 60-robot flock, 1 s, pair rows CSR (the sparse cascade reads them as they are) or dense."""
+    import hqp.tasks.team as team_module
+    from hqp.bench.mission_scaling import flock_overrides
+    from hqp.mission import load_mission
+    from hqp.sim import simulation_for
+
+    spec = load_mission(Path(__file__).parent.parent / "missions" / "flock.yaml", flock_overrides(60, "central", 1.0))
+    poses = []
+    for sparse_from in (100, 10**9):
+        monkeypatch.setattr(team_module, "SPARSE_PAIRS_FROM", sparse_from)
+        poses.append(np.array(simulation_for(spec).run().pose))
+    np.testing.assert_allclose(poses[0], poses[1], atol=1e-9)
+    # and the same hierarchy under a dense method (weighted takes inequality rows): its levels made dense
+    monkeypatch.setattr(team_module, "SPARSE_PAIRS_FROM", 100)
+    weighted = load_mission(
+        Path(__file__).parent.parent / "missions" / "flock.yaml",
+        [*flock_overrides(60, "central", 0.2), "coordination.method=weighted"],
+    )
+    assert len(simulation_for(weighted).run().pose) == 5

@@ -395,9 +395,9 @@ def _level(
     if len(rows) == 1:
         A, b, G, h = rows[0]
     else:
-        A = np.concatenate([r.A for r in rows]) if any(r.A.shape[0] for r in rows) else _no_rows(n)
+        A = _stacked([r.A for r in rows], n)
         b = np.concatenate([r.b for r in rows]) if A.shape[0] else _NO_RHS
-        G = np.concatenate([r.G for r in rows]) if any(r.G.shape[0] for r in rows) else _no_rows(n)
+        G = _stacked([r.G for r in rows], n)
         h = np.concatenate([r.h for r in rows]) if G.shape[0] else _NO_RHS
     weights = [t.row_weights(r) for t, r in zip(tasks, rows)]
     row_weights = None
@@ -411,6 +411,23 @@ def _level(
             raise InputError(f"stack: the weights of {' + '.join(t.label for t in tasks)} must be finite and >= 0")
     name = tasks[0].label if len(tasks) == 1 else " + ".join(t.label for t in tasks)
     return Level.from_arrays(A, b, G, h, alpha=alpha, row_weights=row_weights, name=name, check=check)
+
+
+def _stacked(blocks: list[Any], n: int) -> Any:
+    """Row blocks one above the other: an array, or a CSR matrix when a block is sparse (a large team's pairs)."""
+    filled = [B for B in blocks if B.shape[0]]
+    if not filled:
+        return _no_rows(n)
+    if not any(issparse(B) for B in filled):
+        return np.concatenate(filled) if len(filled) > 1 else filled[0]
+    from scipy import sparse
+
+    return sparse.vstack([B if issparse(B) else sparse.csr_matrix(B) for B in filled], format="csr")
+
+
+def issparse(M: Any) -> bool:
+    """Whether ``M`` is a scipy.sparse matrix (without importing scipy for the dense rows of a small step)."""
+    return type(M).__module__.startswith("scipy.sparse")
 
 
 def stack(point: PointState, levels: Sequence[Sequence[Task] | Task]) -> list[Level]:

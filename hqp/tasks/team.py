@@ -335,6 +335,56 @@ def _pair_rows(team: TeamState, pairs: list[tuple[int, int]], directions: Array)
 #: pairs whose rows :func:`_pair_rows` makes in one product
 PAIR_CHUNK = 64
 
+#: from this many inputs a team's pair clearance rows are made sparse (the sparse cascade's
+#: size, ``hqp.solver.SPARSE_FROM``): each touches two robots' inputs of thousands
+SPARSE_PAIRS_FROM = 100
+
+
+def robot_blocks(team: TeamState) -> Array | None:
+    r"""Each robot's own block of :math:`J_p`, ``(N, 2, w)``, when :math:`J_p` is block-diagonal with equal blocks.
+
+    Robot :math:`i`'s points then move with its own :math:`w` inputs only, columns
+    :math:`i w \dots (i+1) w - 1` (a team made by :meth:`TeamState.from_points` of one
+    robot kind, or :meth:`TeamState.holonomic`). ``None`` otherwise.
+    """
+    N, n = team.size, team.n
+    if not N or n % N:
+        return None
+    w = n // N
+    J = team.jacobian.reshape(N, 2, N, w)
+    idx = np.arange(N)
+    blocks = J[idx, :, idx, :]  # (N, 2, w)
+    if np.count_nonzero(blocks) != np.count_nonzero(team.jacobian):
+        return None  # a robot's point moves with another's inputs
+    return blocks
+
+
+def _sparse_pair_rows(team: TeamState, a: Array, b: Array, directions: Array) -> Any | None:
+    r""":func:`_pair_rows` of the pairs ``(a[k], b[k])``, CSR: :math:`d^T J_a` and :math:`-d^T J_b` on their inputs.
+
+    ``None`` when :math:`J_p` is not block-diagonal (:func:`robot_blocks`). The entries are
+    the dense rows' nonzeros (elementwise products and a sum: no BLAS kernel of another shape).
+    """
+    from scipy import sparse
+
+    blocks = robot_blocks(team)
+    if blocks is None:
+        return None
+    w = blocks.shape[2]
+    k = a.shape[0]
+    d = np.asarray(directions, dtype=np.float64).reshape(k, 2)
+    ra = d[:, 0, None] * blocks[a, 0] + d[:, 1, None] * blocks[a, 1]  # (k, w): d^T J_a
+    rb = -(d[:, 0, None] * blocks[b, 0] + d[:, 1, None] * blocks[b, 1])
+    first = a < b  # each row's columns in increasing order: the lower robot's block first
+    lo, hi = np.where(first, a, b), np.where(first, b, a)
+    data = np.where(first[:, None], np.hstack((ra, rb)), np.hstack((rb, ra)))
+    span = np.arange(w)
+    cols = np.hstack((lo[:, None] * w + span, hi[:, None] * w + span))
+    indptr = np.arange(0, 2 * w * k + 1, 2 * w)
+    rows = sparse.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(k, team.n))
+    rows.eliminate_zeros()  # where a robot's point does not move with an input
+    return rows
+
 
 def closing(rows: Array, motions: Array) -> Array:
     """Which of ``rows`` (rates ``row @ v``) a motion makes negative: one motion ``(n,)``, or any of ``(m, n)``.
@@ -361,6 +411,9 @@ class _PairTask(TeamTask):
 
     #: rows read the level below (a Controller passes v_below to rows_below)
     reads_below: ClassVar[bool] = True
+    #: its rows may be a CSR matrix on a large team (:meth:`pairs`): the set-based task's, which only the
+    #: sparse cascade reads at that size (the NSB ones enter Eq. (6)'s dense pseudo-inverses)
+    sparse_rows: ClassVar[bool] = False
 
     safe_distance: float = 0.06
     detection_distance: float = 0.10
@@ -384,8 +437,8 @@ class _PairTask(TeamTask):
                 raise InputError(f"task {self.label!r}: radii must be finite numbers >= 0 [m], got {r.tolist()}")
             self.radii = r
 
-    def _close(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
-        r"""``(pairs, distances, directions)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}` (k x 2)."""
+    def _close_arrays(self, team: TeamState) -> tuple[Array, Array, Array, Array]:
+        r"""``(i, j, distances, directions)``: the close pairs' robots, :math:`\sigma_{ij}`, :math:`\hat r_{ij}`."""
         S = self.members(team)
         p = team.positions[S]
         a, b = _candidate_pairs(p, self.detection_distance + (0.0 if self.radii is None else 2 * self.radii[S].max()))
@@ -396,12 +449,30 @@ class _PairTask(TeamTask):
         a, b, diff, centres, sig = a[keep], b[keep], diff[keep], centres[keep], gap[keep]
         rhat = diff / np.maximum(centres, 1e-300)[:, None]
         rhat[centres <= 1e-12] = (1.0, 0.0)  # coincident: push along x
-        return [(int(S[i]), int(S[j])) for i, j in zip(a, b)], sig, rhat
+        return S[a], S[b], sig, rhat
+
+    def _close(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
+        r"""``(pairs, distances, directions)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}` (k x 2)."""
+        i, j, sig, rhat = self._close_arrays(team)
+        return list(zip(i.tolist(), j.tolist())), sig, rhat
 
     def pairs(self, team: TeamState) -> tuple[list[tuple[int, int]], Array, Array]:
-        r"""``(pairs, distances, rows)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}^T (E_i-E_j) J_p`."""
-        pairs, sig, rhat = self._close(team)
-        return pairs, sig, _pair_rows(team, pairs, rhat)
+        r"""``(pairs, distances, rows)``: the close pairs, :math:`\sigma_{ij}`, :math:`\hat r_{ij}^T (E_i-E_j) J_p`.
+
+        The rows are a CSR matrix for a task that takes them so (``sparse_rows``) on a team of
+        :data:`SPARSE_PAIRS_FROM` inputs or more whose robots move with their own inputs.
+        """
+        i, j, sig, rows = self._rows_and_distances(team)
+        return list(zip(i.tolist(), j.tolist())), sig, rows
+
+    def _rows_and_distances(self, team: TeamState) -> tuple[Array, Array, Array, Any]:
+        """:meth:`pairs` with the pairs as index arrays (no list of a large team's thousands of tuples)."""
+        i, j, sig, rhat = self._close_arrays(team)
+        if self.sparse_rows and team.n >= SPARSE_PAIRS_FROM:
+            rows = _sparse_pair_rows(team, i, j, rhat)
+            if rows is not None:
+                return i, j, sig, rows
+        return i, j, sig, _pair_rows(team, list(zip(i.tolist(), j.tolist())), rhat)
 
     def evaluate(self, team: TeamState) -> TaskValue:
         pairs, sig, rhat = self._close(team)
@@ -418,7 +489,7 @@ class _PairTask(TeamTask):
 
         ``below``: the motion below, ``(n,)``, or several, ``(m, n)``: a pair is in when any closes it.
         """
-        _, sig, rows = self.pairs(team)
+        _, _, sig, rows = self._rows_and_distances(team)
         if self.approaching and below is not None and rows.shape[0]:
             keep = closing(rows, below)
             sig, rows = sig[keep], rows[keep]
@@ -441,7 +512,7 @@ class RobotAvoidance(_PairTask):
 
     def fulfilled(self, team: TeamState, tolerance: float) -> bool:
         """Every close pair outside the safe distance less ``tolerance`` [m]."""
-        _, distances, _ = self.pairs(team)
+        _, _, distances, _ = self._close_arrays(team)
         return bool(np.all(distances >= self.safe_distance - tolerance))
 
 
@@ -489,6 +560,7 @@ class RobotClearance(_PairTask):
     """
 
     approaching: bool = False  # an inequality row does nothing until it binds: keep every close pair
+    sparse_rows: ClassVar[bool] = True
 
     def _rows_of(self, team: TeamState, sig: Array, rows: Array) -> Rows:
         lam = _per_row(self.gain, sig.shape[0], "gain", self.label)
