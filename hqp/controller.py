@@ -38,6 +38,7 @@ from .solution import LazyLevels, Solution, Status
 from .solver import HierarchySolver
 from .tasks.base import PointState, Rows, Task, _level, issparse
 from .tasks.limits import Limit
+from .tasks.team import TeamState, robot_blocks
 
 Array = NDArray[np.float64]
 
@@ -406,13 +407,6 @@ class Controller:
         return Solution._closed_form(u, "nsb", levels, [True] * len(active), time.perf_counter() - t0, scale)
 
 
-def _same(a: Array | None, b: Array | None) -> bool:
-    """The same input to a step of Eq. (6): both zero (``None``), the same array, or equal entries."""
-    if a is None or b is None:
-        return a is b
-    return a is b or bool(np.array_equal(a, b))
-
-
 def input_groups(point: Any) -> Array | None:
     """Each input's robot (a team's: the robot whose rows of :math:`J_p` move it), ``None`` for one robot."""
     if type(point) is PointState:
@@ -420,12 +414,18 @@ def input_groups(point: Any) -> Array | None:
     positions = getattr(point, "positions", None)
     if positions is None or positions.shape[0] < 2:
         return None
-    J = point.jacobian
-    moved = np.abs(J) > 0
-    owner = np.repeat(np.arange(positions.shape[0]), 2)
-    first = np.argmax(moved, axis=0)  # each input's first row that it moves
-    groups = owner[first]
-    still = ~moved.any(axis=0)  # an input that moves no point: a robot of its own (nothing couples it)
+    blocks = robot_blocks(point) if isinstance(point, TeamState) else None
+    if blocks is not None:  # each robot's point moves with its own inputs: robot i owns its w inputs
+        N, _, w = blocks.shape
+        groups = np.repeat(np.arange(N), w)
+        still = ~(blocks != 0).any(axis=1).reshape(-1)
+    else:
+        J = point.jacobian
+        moved = np.abs(J) > 0
+        owner = np.repeat(np.arange(positions.shape[0]), 2)
+        first = np.argmax(moved, axis=0)  # each input's first row that it moves
+        groups = owner[first]
+        still = ~moved.any(axis=0)  # an input that moves no point: a robot of its own (nothing couples it)
     if still.any():
         groups = groups.copy()
         groups[still] = positions.shape[0] + np.arange(int(still.sum()))
@@ -433,7 +433,10 @@ def input_groups(point: Any) -> Array | None:
 
 
 def _same(a: Array | None, b: Array | None) -> bool:
-    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+    """Both absent (``None``), or the same array, or arrays of equal entries."""
+    if a is None or b is None:
+        return a is b
+    return a is b or bool(np.array_equal(a, b))
 
 
 def _rows_read_below(active: list[tuple[int, Sequence[Task], list[Rows]]]) -> tuple[bytes, ...]:

@@ -404,3 +404,27 @@ def test_a_large_flock_with_sparse_pair_rows_flies_as_with_dense_ones(monkeypatc
         [*flock_overrides(60, "central", 0.2), "coordination.method=weighted"],
     )
     assert len(simulation_for(weighted).run().pose) == 5
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(2, 30), st.integers(1, 3), st.integers(0, 2**31 - 1), st.booleans())
+def test_each_inputs_robot_is_the_robot_whose_point_it_moves(N, w, seed, coupled):
+    """hqp.controller.input_groups, by blocks or by the whole J_p, against a loop over the inputs by hand."""
+    from hqp.controller import input_groups
+
+    rng = np.random.default_rng(seed)
+    points = [PointState(rng.uniform(size=2), rng.normal(size=(2, w)) * (rng.random((2, w)) < 0.7)) for _ in range(N)]
+    team = TeamState.from_points(points)
+    if coupled:
+        J = team.jacobian.copy()
+        J[2 * (N - 1), 0] = 1.0  # the last robot's point also moves with robot 0's first input
+        team = TeamState(team.positions, J)
+    expected, spare = [], N
+    for c in range(team.n):
+        movers = [i for i in range(N) if np.any(team.jacobian[2 * i : 2 * i + 2, c] != 0)]
+        if movers:
+            expected.append(movers[0])
+        else:  # an input that moves no point: a group of its own
+            expected.append(spare)
+            spare += 1
+    np.testing.assert_array_equal(input_groups(team), expected)
