@@ -428,3 +428,20 @@ def test_each_inputs_robot_is_the_robot_whose_point_it_moves(N, w, seed, coupled
             expected.append(spare)
             spare += 1
     np.testing.assert_array_equal(input_groups(team), expected)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(50, 90), st.integers(1, 3), st.integers(1, 40), st.integers(0, 2**31 - 1))
+def test_a_large_teams_task_jacobian_through_the_points_by_blocks_is_the_product(N, w, m, seed):
+    """J J_p robot by robot (each robot's block of J_p on its own inputs) against the whole product."""
+    from hqp.tasks.team import through_points
+
+    rng = np.random.default_rng(seed)
+    points = [PointState(rng.uniform(size=2), rng.normal(size=(2, w))) for _ in range(N)]
+    team = TeamState.from_points(points)
+    J = rng.normal(size=(m, 2 * N))
+    np.testing.assert_allclose(through_points(J, team), J @ team.jacobian, rtol=1e-13, atol=1e-13)
+    coupled = team.jacobian.copy()
+    coupled[1, -1] = 2.0  # robot 0's y moves with the last input: the whole product
+    other = TeamState(team.positions, coupled)
+    np.testing.assert_array_equal(through_points(J, other), J @ coupled)

@@ -143,7 +143,7 @@ class TeamTask(Task[TeamState]):
     def rows(self, team: TeamState) -> Rows:
         r""":math:`A = J_\sigma J_p`, :math:`b = \dot\sigma_d + \Lambda(\sigma_d - \sigma)` (Eq. 5)."""
         sigma, J, err, dot = self.evaluate(team).arrays(columns=2 * team.size)
-        A = J @ team.jacobian
+        A = through_points(J, team)
         b = dot + _per_row(self.gain, sigma.shape[0], "gain", self.label) * err
         return Rows(A, b, _no_rows(team.n), _NO_RHS)
 
@@ -153,7 +153,7 @@ class TeamTask(Task[TeamState]):
             raise InputError(
                 f"task {self.label!r}: an activation needs a scalar task variable, it has {sigma.shape[0]}"
             )
-        return float(sigma[0]), J[0] @ team.jacobian
+        return float(sigma[0]), through_points(J[:1], team)[0]
 
 
 def pattern(shape: str, size: int, spacing: float, center: ArrayLike = (0.0, 0.0)) -> Array:
@@ -357,6 +357,22 @@ def robot_blocks(team: TeamState) -> Array | None:
     if np.count_nonzero(blocks) != np.count_nonzero(team.jacobian):
         return None  # a robot's point moves with another's inputs (a count over J: ~2 ms at 1000 robots)
     return blocks
+
+
+def through_points(J: Array, team: TeamState) -> Array:
+    r""":math:`J J_p`, a task's Jacobian on the points ``(m, 2N)`` times the points' on the inputs.
+
+    On a team of :data:`SPARSE_PAIRS_FROM` inputs or more whose robots move with their own
+    inputs (:func:`robot_blocks`) by the blocks, robot by robot: :math:`(J J_p)_i = J_{:,i} J_i`,
+    one stacked product, the same numbers (a formation of 1000 robots: 120 ms instead of
+    720 ms; a barycenter's two rows 0.3 ms instead of 6.7 ms).
+    """
+    if team.n >= SPARSE_PAIRS_FROM:
+        blocks = robot_blocks(team)
+        if blocks is not None:
+            m, (N, _, w) = J.shape[0], blocks.shape
+            return np.matmul(J.reshape(m, N, 2).transpose(1, 0, 2), blocks).transpose(1, 0, 2).reshape(m, N * w)
+    return J @ team.jacobian
 
 
 def _sparse_pair_rows(team: TeamState, a: Array, b: Array, directions: Array) -> Any | None:
