@@ -364,8 +364,9 @@ def through_points(J: Array, team: TeamState) -> Array:
 
     On a team of :data:`SPARSE_PAIRS_FROM` inputs or more whose robots move with their own
     inputs (:func:`robot_blocks`) by the blocks, robot by robot: :math:`(J J_p)_i = J_{:,i} J_i`,
-    one stacked product, the same numbers (a formation of 1000 robots: 120 ms instead of
-    720 ms; a barycenter's two rows 0.3 ms instead of 6.7 ms).
+    one stacked product, the same numbers to rounding (the whole product adds only zeros
+    more; a formation of 1000 robots: 120 ms instead of 720 ms; a barycenter's two rows
+    0.3 ms instead of 6.7 ms).
     """
     if team.n >= SPARSE_PAIRS_FROM:
         blocks = robot_blocks(team)
