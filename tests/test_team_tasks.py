@@ -445,3 +445,31 @@ def test_a_large_teams_task_jacobian_through_the_points_by_blocks_is_the_product
     coupled[1, -1] = 2.0  # robot 0's y moves with the last input: the whole product
     other = TeamState(team.positions, coupled)
     np.testing.assert_array_equal(through_points(J, other), J @ coupled)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 3), st.integers(0, 2**31 - 1), st.booleans(), st.booleans())
+def test_a_teams_jacobians_are_its_robots_blocks_side_by_side(N, w, seed, mixed, no_heading):
+    """TeamState.from_points against the blocks placed one robot after the other by hand."""
+    rng = np.random.default_rng(seed)
+    sizes = rng.integers(1, 4, N) if mixed else np.full(N, w)
+    points = [
+        PointState(
+            rng.uniform(size=2),
+            rng.normal(size=(2, int(k))),
+            float(rng.uniform(-3, 3)),
+            None if (no_heading and i == N - 1) else rng.normal(size=int(k)),
+        )
+        for i, k in enumerate(sizes)
+    ]
+    team = TeamState.from_points(points)
+    n = int(sizes.sum())
+    J, Jt = np.zeros((2 * N, n)), np.zeros((N, n))
+    col = 0
+    for i, (p, k) in enumerate(zip(points, sizes)):
+        J[2 * i : 2 * i + 2, col : col + k] = p.jacobian
+        Jt[i, col : col + k] = 0.0 if p.heading_jacobian is None else p.heading_jacobian
+        col += k
+    np.testing.assert_array_equal(team.jacobian, J)
+    np.testing.assert_array_equal(team.heading_jacobian, Jt)
+    np.testing.assert_array_equal(team.positions, np.array([p.position for p in points]))

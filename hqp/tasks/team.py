@@ -90,12 +90,19 @@ class TeamState(NamedTuple):
         n, N = sum(sizes), len(points)
         J = np.zeros((2 * N, n))
         Jt = np.zeros((N, n))
-        col = 0
-        for i, (p, size) in enumerate(zip(points, sizes)):
-            J[2 * i : 2 * i + 2, col : col + size] = p.jacobian
-            if p.heading_jacobian is not None:
-                Jt[i, col : col + size] = p.heading_jacobian
-            col += size
+        headings = [p.heading_jacobian for p in points]
+        if N > 1 and min(sizes) == max(sizes) and all(h is not None for h in headings):
+            # one robot kind: every block written at once (a loop of 1000 robots was 10 ms a step)
+            w, idx = sizes[0], np.arange(N)
+            J.reshape(N, 2, N, w)[idx, :, idx, :] = np.array([p.jacobian for p in points], dtype=np.float64)
+            Jt.reshape(N, N, w)[idx, idx, :] = np.array(headings, dtype=np.float64).reshape(N, w)
+        else:
+            col = 0
+            for i, (p, size) in enumerate(zip(points, sizes)):
+                J[2 * i : 2 * i + 2, col : col + size] = p.jacobian
+                if p.heading_jacobian is not None:
+                    Jt[i, col : col + size] = p.heading_jacobian
+                col += size
         positions = np.array([p.position for p in points], dtype=np.float64).reshape(N, 2)
         return cls(positions, J, np.array([p.heading for p in points], dtype=np.float64), Jt)
 
