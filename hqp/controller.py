@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
 
 from . import threads
 from .backends import Backend
@@ -36,7 +37,7 @@ from .linalg import RCOND, pinv_solve, pinv_step, weighted_equality_rows
 from .problem import Bounds, Hierarchy, _hard_rows, check_bounds
 from .solution import LazyLevels, Solution, Status
 from .solver import HierarchySolver
-from .tasks.base import PointState, Rows, Task, _level, issparse
+from .tasks.base import PointState, Rows, Task, _level
 from .tasks.limits import Limit
 from .tasks.team import TeamState, robot_blocks
 
@@ -448,7 +449,7 @@ def _rows_read_below(active: list[tuple[int, Sequence[Task], list[Rows]]]) -> tu
 
 def _bytes(M: Any) -> bytes:
     """A matrix's entries as bytes; a CSR matrix's arrays (a large team's pair rows)."""
-    if issparse(M):
+    if sparse.issparse(M):
         return M.indptr.tobytes() + M.indices.tobytes() + M.data.tobytes()
     return M.tobytes()
 

@@ -83,7 +83,7 @@ def solve_and_null_space(
     if n >= BLOCKS_FROM and m * n * min(m, n) >= BLOCKS_FROM**3:  # a team's level whose SVD is dear
         blocks = independent_blocks(M)
         if blocks is not None:
-            return _solve_and_null_space_blocks(M, r, blocks, damping, rcond, scale)
+            return _by_blocks(M, r, blocks, damping, rcond, scale, null=True)  # type: ignore[return-value]
     U, s, Vt = np.linalg.svd(M, full_matrices=True)
     k = rank_of(s, rcond, scale)
     sk = s[:k]
@@ -92,33 +92,43 @@ def solve_and_null_space(
     return z, Vt[k:].T
 
 
-def _solve_and_null_space_blocks(
-    M: Array, r: Array, blocks: list[tuple[Array, Array]], damping: float, rcond: float, scale: float | None
-) -> tuple[Array, Array]:
-    """:func:`solve_and_null_space` block by block (:func:`independent_blocks`).
+def _by_blocks(
+    M: Array,
+    r: Array,
+    blocks: list[tuple[Array, Array]],
+    damping: float,
+    rcond: float,
+    scale: float | None,
+    *,
+    null: bool,
+) -> tuple[Array, Array | None]:
+    """:func:`solve_and_null_space` (``null``) or :func:`pinv_solve` block by block (:func:`independent_blocks`).
 
-    The null space is the blocks' together with the untouched columns' unit vectors; the
-    rank test is against the whole ``M``'s largest singular value (or ``scale``).
+    Each block's SVD, the rank test against the whole ``M``'s largest singular value (or
+    ``scale``); the null space is the blocks' together with the untouched columns' unit vectors.
     """
     n = M.shape[1]
-    parts = [np.linalg.svd(M[np.ix_(rows, cols)], full_matrices=True) for rows, cols in blocks]
+    parts = [np.linalg.svd(M[np.ix_(rows, cols)], full_matrices=null) for rows, cols in blocks]
     ref = max((float(s[0]) for _, s, _ in parts if s.size), default=0.0)  # M's largest singular value
     ref = ref if scale is None else max(ref, scale)
     z = np.zeros(n)
-    free = np.ones(n, dtype=bool)
-    null: list[tuple[Array, Array]] = []  # (columns, basis rows there)
+    bases: list[tuple[Array, Array]] = []  # (columns, the block's null-space basis there)
     for (rows, cols), (U, s, Vt) in zip(blocks, parts):
         k = rank_of(s, rcond, ref)
         sk = s[:k]
         inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
-        z[cols] = Vt[:k].T @ ((U[:, :k].T @ r[rows]) * inv)
+        z[cols] = Vt[:k].T @ (inv * (U[:, :k].T @ r[rows]))
+        bases.append((cols, Vt[k:].T))
+    if not null:
+        return z, None
+    free = np.ones(n, dtype=bool)
+    for cols, _ in bases:
         free[cols] = False
-        null.append((cols, Vt[k:].T))
     untouched = np.flatnonzero(free)
-    Z = np.zeros((n, untouched.shape[0] + sum(basis.shape[1] for _, basis in null)))
+    Z = np.zeros((n, untouched.shape[0] + sum(basis.shape[1] for _, basis in bases)))
     Z[untouched, np.arange(untouched.shape[0])] = 1.0
     at = untouched.shape[0]
-    for cols, basis in null:
+    for cols, basis in bases:
         Z[cols, at : at + basis.shape[1]] = basis
         at += basis.shape[1]
     return z, Z
@@ -193,7 +203,7 @@ def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND
     if n >= BLOCKS_FROM and m * n * min(m, n) >= BLOCKS_FROM**3:  # a team's level whose SVD is dear
         blocks = independent_blocks(M)
         if blocks is not None:
-            return _pinv_solve_blocks(M, r, blocks, damping, rcond)
+            return _by_blocks(M, r, blocks, damping, rcond, None, null=False)[0]
     # the SVD applied to r, the pseudo-inverse never formed (a team's level: hundreds of rows)
     U, s, Vt = np.linalg.svd(M, full_matrices=False)
     k = rank_of(s, rcond)
@@ -241,27 +251,13 @@ def independent_blocks(M: Array) -> list[tuple[Array, Array]] | None:
                 break
             new = root
         if np.array_equal(new, label):
-            break
+            break  # row_label is this labelling's
         label = new
     used = touched.any(axis=0)
     found = np.unique(label[used]) if used.any() else np.zeros(0, dtype=label.dtype)
     if found.shape[0] <= 1 and used.all():
         return None
-    row_label = np.where(touched, label, far).min(axis=1)
     return [(np.flatnonzero(row_label == b), np.flatnonzero(used & (label == b))) for b in found]
-
-
-def _pinv_solve_blocks(M: Array, r: Array, blocks: list[tuple[Array, Array]], damping: float, rcond: float) -> Array:
-    """:func:`pinv_solve` block by block (:func:`independent_blocks`), the rank test against the whole ``M``'s."""
-    parts = [np.linalg.svd(M[np.ix_(rows, cols)], full_matrices=False) for rows, cols in blocks]
-    ref = max((float(s[0]) for _, s, _ in parts if s.size), default=0.0)  # M's largest singular value
-    out = np.zeros(M.shape[1])
-    for (rows, cols), (U, s, Vt) in zip(blocks, parts):
-        k = rank_of(s, rcond, ref)
-        sk = s[:k]
-        inv = 1.0 / sk if damping == 0.0 else sk / (sk * sk + damping * damping)
-        out[cols] = Vt[:k].T @ (inv * (U[:, :k].T @ r[rows]))
-    return out
 
 
 def pinv_step(M: Array, r: Array, u: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:

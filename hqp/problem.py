@@ -88,18 +88,7 @@ class Hierarchy:
         if all(s == 1.0 for s in scales):
             return self
         levels = tuple(
-            level
-            if s == 1.0
-            else Level.from_arrays(
-                level.A * s,
-                level.b * s,
-                level.G * s,
-                level.h * s,
-                alpha=level.alpha,
-                row_weights=level.row_weights,
-                name=level.name,
-                check=False,
-            )
+            level if s == 1.0 else _with_rows(level, level.A * s, level.b * s, level.G * s, level.h * s)
             for level, s in zip(self.levels, scales)
         )
         return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
@@ -109,17 +98,7 @@ class Hierarchy:
         if not any(sparse.issparse(level.A) or sparse.issparse(level.G) for level in self.levels):
             return self
         levels = tuple(
-            Level.from_arrays(
-                level.A.toarray() if sparse.issparse(level.A) else level.A,
-                level.b,
-                level.G.toarray() if sparse.issparse(level.G) else level.G,
-                level.h,
-                alpha=level.alpha,
-                row_weights=level.row_weights,
-                name=level.name,
-                check=False,
-            )
-            for level in self.levels
+            _with_rows(level, _dense(level.A), level.b, _dense(level.G), level.h) for level in self.levels
         )
         return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
 
@@ -184,6 +163,15 @@ class Hierarchy:
             bounds=bounds_in,
             violation=float(res.fun),
         )
+
+
+def _with_rows(level: Level, A, b: Array, G, h: Array) -> Level:
+    """``level`` with other arrays for its rows (its weights, priority factor and name kept; nothing re-checked)."""
+    return Level.from_arrays(A, b, G, h, alpha=level.alpha, row_weights=level.row_weights, name=level.name, check=False)
+
+
+def _dense(M) -> Array:
+    return M.toarray() if sparse.issparse(M) else M
 
 
 def build_hierarchy(

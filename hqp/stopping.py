@@ -38,8 +38,8 @@ class Stopped(KeyboardInterrupt):
 def stopped_by(exc: BaseException) -> Stopped:
     """``exc`` as a :class:`Stopped` (a plain :class:`KeyboardInterrupt` is Ctrl-C); the stop is then caught.
 
-    Every command that catches a stop calls it: the active :class:`Deferred` requests then
-    need not raise it again (:meth:`Deferred.check`).
+    Every command that catches a stop calls it: the stop is then no longer remembered as
+    swallowed, and :func:`check` does not raise it again.
     """
     _UNCAUGHT.clear()
     return exc if isinstance(exc, Stopped) else Stopped(signal.SIGINT)

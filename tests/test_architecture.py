@@ -137,3 +137,11 @@ def test_worlds_know_nothing_of_tasks_stacks_or_solvers():
         if t.startswith(("hqp.tasks", "hqp.solver", "hqp.controller", "hqp.methods", "hqp.backends", "hqp.sim"))
     ]
     assert wrong == []
+
+
+def test_every_public_name_of_hqp_resolves():
+    """hqp's names are imported on first use: each one of __all__ must come (a name left out of the map would not)."""
+    import hqp
+
+    for name in hqp.__all__:
+        assert getattr(hqp, name) is not None, name

@@ -161,6 +161,13 @@ def test_a_csr_that_repeats_an_entry_or_leaves_a_row_unsorted_is_read_as_its_sum
     indptr = np.concatenate([[0], np.cumsum(np.bincount(r2, minlength=4))])
     messy = sparse.csr_matrix((data[order], c2[order], indptr), shape=(4, n))
     assert not messy.has_canonical_format
+    from hqp.methods.sparse_cascade import _Rows
+
+    rows = _Rows(n + 4)
+    rows.add(messy, np.zeros(4), identity=(n, -1.0))  # the level's own rows with their slacks, as the QP gets them
+    M, _ = rows.matrix()
+    assert M.has_canonical_format  # each entry once: what the back-ends are handed
+    np.testing.assert_array_equal(M.toarray(), np.hstack((dense, -np.eye(4))))
     b = rng.standard_normal(4)
     goal = hqp.Level(A=np.eye(n), b=rng.standard_normal(n))
     lb, ub = -np.ones(n), np.ones(n)

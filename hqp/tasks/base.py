@@ -39,6 +39,7 @@ from typing import Any, ClassVar, Generic, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
 
 from ..errors import InputError
 from ..level import Level
@@ -418,16 +419,9 @@ def _stacked(blocks: list[Any], n: int) -> Any:
     filled = [B for B in blocks if B.shape[0]]
     if not filled:
         return _no_rows(n)
-    if not any(issparse(B) for B in filled):
+    if not any(sparse.issparse(B) for B in filled):
         return np.concatenate(filled) if len(filled) > 1 else filled[0]
-    from scipy import sparse
-
-    return sparse.vstack([B if issparse(B) else sparse.csr_matrix(B) for B in filled], format="csr")
-
-
-def issparse(M: Any) -> bool:
-    """Whether ``M`` is a scipy.sparse matrix (without importing scipy for the dense rows of a small step)."""
-    return type(M).__module__.startswith("scipy.sparse")
+    return sparse.vstack([B if sparse.issparse(B) else sparse.csr_matrix(B) for B in filled], format="csr")
 
 
 def stack(point: PointState, levels: Sequence[Sequence[Task] | Task]) -> list[Level]:
