@@ -227,37 +227,38 @@ def independent_blocks(M: Array) -> list[tuple[Array, Array]] | None:
     untouched ones. A team's level is often such: an obstacle's rows touch one robot
     each, a pair's two, a formation's x rows only the robots' x inputs (for holonomic
     points). A row of zeros is in no block (it adds nothing to :math:`M^{\#} r`). ``None``
-    when one block holds every column (nothing to gain).
+    when one block holds every column, when there are more than :data:`MAX_BLOCKS`, or when
+    the blocks' SVDs would not halve the whole one's work (nothing to gain).
 
-    The components by label propagation on the nonzero pattern: every column starts
-    with its own index; each row takes the least label of its columns, each column the
-    least of its rows', and labels are followed to their roots (pointer jumping), until
-    nothing changes: a few passes over ``M`` (scipy's graph routines cost more here in
-    building the graph than in searching it).
+    The components are scipy's (``connected_components`` of the rows' and columns' graph):
+    their cost is the nonzeros', whatever the chains' length (label propagation, tried first,
+    took a pass over ``M`` per link of a crowd's chain of pairs and made IR-SIM's 100-robot
+    swap under ``nsb`` 20 % slower than the whole SVD).
     """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     m, n = M.shape
     touched = M != 0
-    if 2 * int(np.count_nonzero(touched)) > m * n:
+    nonzeros = int(np.count_nonzero(touched))
+    if 2 * nonzeros > m * n:
         return None  # over half the entries filled: no split into two or more blocks (cheap to see)
-    far = n  # above every label
-    label = np.arange(n)
-    while True:
-        row_label = np.where(touched, label, far).min(axis=1)
-        new = np.minimum(label, np.where(touched, row_label[:, None], far).min(axis=0))
-        np.minimum.at(new, label, new)  # a root takes the least label of the columns that point to it
-        while True:  # follow the labels to their roots
-            root = new[new]
-            if np.array_equal(root, new):
-                break
-            new = root
-        if np.array_equal(new, label):
-            break  # row_label is this labelling's
-        label = new
+    i, j = np.nonzero(touched)
+    graph = coo_matrix((np.ones(nonzeros, dtype=np.int8), (i, m + j)), shape=(m + n, m + n))
+    _, label = connected_components(graph, directed=False)
+    row_label, col_label = label[:m], label[m:]
+    found = np.unique(row_label[touched.any(axis=1)])  # a row of zeros is a component of its own, in no block
     used = touched.any(axis=0)
-    found = np.unique(label[used]) if used.any() else np.zeros(0, dtype=label.dtype)
-    if found.shape[0] <= 1 and used.all():
-        return None
-    return [(np.flatnonzero(row_label == b), np.flatnonzero(used & (label == b))) for b in found]
+    if (found.shape[0] <= 1 and used.all()) or found.shape[0] > MAX_BLOCKS:
+        return None  # one block; or many small ones (a crowd's pairs), whose SVDs one by one cost more in calls
+    blocks = [(np.flatnonzero(row_label == b), np.flatnonzero(col_label == b)) for b in found]
+    work = sum(r.shape[0] * c.shape[0] * min(r.shape[0], c.shape[0]) for r, c in blocks)
+    return blocks if 2 * work <= m * n * min(m, n) else None  # an SVD's work: blocks must halve it
+
+
+#: more independent blocks than this and :func:`independent_blocks` leaves the level whole (measured on
+#: IR-SIM's 100-robot swap under nsb: block by block was 12-20 % slower there, its pairs in many small groups)
+MAX_BLOCKS = 16
 
 
 def pinv_step(M: Array, r: Array, u: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
