@@ -442,9 +442,7 @@ def _same(a: Array | None, b: Array | None) -> bool:
 
 def _rows_read_below(active: list[tuple[int, Sequence[Task], list[Rows]]]) -> tuple[bytes, ...]:
     """The rows of the tasks that read the motion below, as bytes (the same rows give the same bytes)."""
-    return tuple(
-        _bytes(r.A) + _bytes(r.G) for _, tasks, rows in active for t, r in zip(tasks, rows) if t.reads_below
-    )
+    return tuple(_bytes(r.A) + _bytes(r.G) for _, tasks, rows in active for t, r in zip(tasks, rows) if t.reads_below)
 
 
 def _bytes(M: Any) -> bytes:

@@ -97,9 +97,7 @@ class Hierarchy:
         """The hierarchy with every sparse row matrix made dense (for the dense methods); itself when none is."""
         if not any(sparse.issparse(level.A) or sparse.issparse(level.G) for level in self.levels):
             return self
-        levels = tuple(
-            _with_rows(level, _dense(level.A), level.b, _dense(level.G), level.h) for level in self.levels
-        )
+        levels = tuple(_with_rows(level, _dense(level.A), level.b, _dense(level.G), level.h) for level in self.levels)
         return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
 
     @property

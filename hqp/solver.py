@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import threads
 from .backends import DEFAULT_SOLVER, HIERARCHICAL, Backend, make_backend, resolve
+from .backends.direct import DaqpBackend
 from .errors import AccuracyWarning, InputError, SolverError, not_finite
 from .level import Level
 from .linalg import RCOND, finite
@@ -19,6 +20,7 @@ from .methods.attempts import Attempts
 from .methods.cascade import solve_cascade
 from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
+from .methods.small_cascade import fits, solve_small_cascade
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
 from .problem import Hierarchy, build_hierarchy
 from .solution import Recovery, Solution, Status
@@ -149,6 +151,7 @@ class HierarchySolver:
         self.solver = None if closed else (DEFAULT_SOLVER if solver is None else solver)
         self.accuracy = accuracy
         self._attempts: Attempts | None = None
+        self._small: Any = None
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
             if self._path == "hierarchical":
@@ -161,6 +164,8 @@ class HierarchySolver:
                 )
             backend, preset = make_backend(self.solver, accuracy, solver_settings)
             self._attempts = Attempts(backend, preset, accuracy, recover=recover, fallbacks=fallbacks, mu=self.epsilon)
+            #: DAQP's call for the small cascade (:mod:`hqp.methods.small_cascade`): the plain DAQP back-end only
+            self._small = backend.daqp_solve if type(backend) is DaqpBackend and self._path != "hierarchical" else None
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -292,6 +297,15 @@ class HierarchySolver:
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
                 return dense._replace(recovered=(miss, *dense.recovered))
+        if self._small is not None and fits(hierarchy):
+            att = self._attempts
+            res = solve_small_cascade(
+                hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
+            )
+            if res is not None:
+                return res
+            # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
+            # recovers (a polish, a margin, another back-end) and records what it did
         return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
 
     def saturation_scale(self, u: Array, lb: Array | None, ub: Array | None) -> float:

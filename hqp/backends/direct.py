@@ -176,12 +176,13 @@ class DaqpBackend(Backend):
         super().__init__(settings)
         import daqp
 
-        self._solve = daqp.solve
+        #: ``daqp.solve`` itself (the small cascade calls it too: :mod:`hqp.methods.small_cascade`)
+        self.daqp_solve = daqp.solve
 
     def solve(self, qp: QP, slot: int = 0) -> QPResult:
         H, f, A, bu, bl, sense = daqp_arguments(qp)
         t0 = time.perf_counter()
-        x, _, flag, info = self._solve(H, f, A, bu, bl, sense, **self.settings)
+        x, _, flag, info = self.daqp_solve(H, f, A, bu, bl, sense, **self.settings)
         dt = time.perf_counter() - t0
         if flag == 1 or flag == INEXACT:  # inexact: the certificate judges x
             z, z_box = _split_multipliers(info["lam"], qp, qp.lb is not None or qp.ub is not None)

@@ -1,0 +1,137 @@
+"""The small cascade (Python floats, a daqp.solve a level) against the general cascade and an independent reference."""
+
+import daqp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from reference import conditional_optima
+from strategies import hierarchies, make_case
+
+import hqp
+from hqp.backends import make_backend
+from hqp.backends.base import Preset
+from hqp.methods.attempts import Attempts
+from hqp.methods.cascade import solve_cascade
+from hqp.methods.small_cascade import SMALL, fits, solve_small_cascade
+from hqp.problem import build_hierarchy
+from hqp.solver import EPSILON
+
+BACKEND, PRESET = make_backend("daqp", "high", {})
+
+
+def _hierarchy(case):
+    return build_hierarchy(case.levels(), lb=case.lb, ub=case.ub, G=case.G0, h=case.h0).well_scaled()
+
+
+def _small(hierarchy, preset=PRESET, epsilon=EPSILON):
+    return solve_small_cascade(hierarchy, daqp.solve, BACKEND.settings, preset, epsilon=epsilon, rcond=1e-10)
+
+
+def _general(hierarchy, epsilon=EPSILON):
+    attempts = Attempts(BACKEND, PRESET, "high", mu=epsilon)
+    return solve_cascade(hierarchy, attempts, epsilon=epsilon, rcond=1e-10)
+
+
+@settings(max_examples=150)
+@given(case=hierarchies(inequalities=False, hard_rows=False))
+def test_the_small_cascade_is_the_lexicographic_optimum_and_the_general_cascades_answer(case):
+    h = _hierarchy(case)
+    assert fits(h)
+    small = _small(h)
+    if small is None:  # declined: the general cascade answers (counted by the next test)
+        return
+    general = _general(h)
+    assert small.optimised == general.optimised
+    best = conditional_optima(case.rows, case.n, small.u, case.lb, case.ub)
+    for k, level in enumerate(case.levels()):
+        cost, reachable = level.cost(small.u), best[k]
+        assert cost <= reachable + 1e-6 * (1 + abs(reachable)), f"level {k}: {cost:.10g} > {reachable:.10g}"
+        # the same levels' costs as the general cascade's (the residuals of a level are unique)
+        other = level.cost(general.u)
+        assert abs(cost - other) <= 1e-6 * (1 + abs(other)), f"level {k}: {cost:.10g} against {other:.10g}"
+    if case.lb is not None:
+        assert np.all(small.u >= case.lb - 1e-9)
+        assert np.all(small.u <= case.ub + 1e-9)
+
+
+def test_the_small_cascade_answers_nearly_every_tiny_equality_hierarchy():
+    """Its speed is worth something only if it is taken: declines are the general cascade's recoveries."""
+    rng = np.random.default_rng(20261220)
+    cases = [make_case(rng, inequalities=False, hard_rows=False) for _ in range(300)]
+    answered = sum(_small(_hierarchy(c)) is not None for c in cases)
+    assert answered >= 0.95 * len(cases), answered
+
+
+def test_the_paper_case_takes_the_small_cascade_through_the_solver():
+    from hqp.bench.overhead import BOUND, paper_levels
+
+    levels, lb, ub = paper_levels(), np.full(2, -BOUND), np.full(2, BOUND)
+    sol = hqp.HierarchySolver("hqp", "daqp").solve(levels, lb=lb, ub=ub)
+    reference = _general(build_hierarchy(levels, lb=lb, ub=ub))
+    np.testing.assert_allclose(sol.u, reference.u, atol=1e-12)
+    assert sol.level_solvers == ("daqp", "daqp")
+    assert sol.recovered == ()
+    # by hand: the obstacle row asks 10 (0.08 - d) = 0.098 m/s along rhat, more than the box of 0.05 m/s gives;
+    # the nearest is the box's vertex sign(rhat) 0.05, unique (both entries of rhat nonzero): the goal moves nothing
+    p, po = np.array([0.13, -0.045]), np.array([0.20, -0.05])
+    rhat = (p - po) / np.linalg.norm(p - po)
+    assert 10.0 * (0.08 - np.linalg.norm(p - po)) > BOUND * np.abs(rhat).sum()
+    np.testing.assert_allclose(sol.u, np.sign(rhat) * BOUND, atol=1e-9)
+
+
+def test_a_point_it_cannot_certify_is_declined_and_the_general_cascade_answers():
+    case = make_case(np.random.default_rng(3), inequalities=False, hard_rows=False)
+    h = _hierarchy(case)
+    assert _small(h) is not None
+    # no gap at all: no point is certified, so the small cascade gives none
+    assert _small(h, preset=Preset(PRESET.settings, PRESET.tolerance, 0.0)) is None
+    # the solver then answers through the general cascade, with the same u
+    sol = hqp.HierarchySolver("hqp", "daqp").solve(case.levels(), lb=case.lb, ub=case.ub)
+    np.testing.assert_allclose(sol.u, _general(h).u, atol=1e-7)
+
+
+def test_what_it_does_not_take():
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((2, 3))
+    assert fits(build_hierarchy([hqp.Level(A=A, b=[1.0, 2.0])], lb=-np.ones(3), ub=np.ones(3)))
+    assert not fits(build_hierarchy([hqp.Level(G=A, h=[1.0, 2.0])]))  # inequality rows
+    assert not fits(build_hierarchy([hqp.Level(A=A, b=[1.0, 2.0])], G=A[:1], h=[1.0]))  # hard rows
+    wide = rng.standard_normal((1, SMALL + 1))
+    assert not fits(build_hierarchy([hqp.Level(A=wide, b=[1.0])]))  # more inputs than SMALL
+
+
+def test_a_nan_in_the_rows_is_not_answered():
+    """A NaN (rows a caller built unchecked) is not the small cascade's to judge: it declines, the general path's
+    error is raised, as it was before the small cascade."""
+    from hqp.problem import Hierarchy
+
+    level = hqp.Level.from_arrays(np.array([[np.nan, 1.0]]), np.zeros(1), np.zeros((0, 2)), np.zeros(0), check=False)
+    h = Hierarchy((level,), 2, None, None, None)
+    assert fits(h)
+    assert _small(h) is None
+    with pytest.raises(Exception) as general:  # noqa: PT011 (whatever the general path raises)
+        _general(h)
+    with pytest.raises(type(general.value)):
+        hqp.HierarchySolver("hqp", "daqp").solve_hierarchy(h)
+
+
+def test_damping_is_the_regularisation_of_every_level():
+    """With damping, each level's QP adds lambda^2 |z|^2: the same answer as the general cascade."""
+    case = make_case(np.random.default_rng(11), inequalities=False, hard_rows=False)
+    h = _hierarchy(case)
+    eps = 0.1**2 + EPSILON
+    small, general = _small(h, epsilon=eps), _general(h, epsilon=eps)
+    assert small is not None
+    np.testing.assert_allclose(small.u, general.u, atol=1e-7)
+
+
+def test_a_level_without_rows_leaves_u_as_it_is():
+    """A level whose task gave no rows this step (m = 0): its QP is the regularisation alone, z = 0."""
+    empty = hqp.Level(A=np.zeros((0, 2)), b=np.zeros(0), name="off")
+    goal = hqp.Level(A=np.eye(2), b=[0.3, -0.2], name="goal")
+    for levels in ([empty, goal], [goal, empty]):
+        h = build_hierarchy(levels, lb=-np.ones(2), ub=np.ones(2))
+        small, general = _small(h), _general(h)
+        assert small is not None
+        assert small.optimised == general.optimised
+        np.testing.assert_allclose(small.u, [0.3, -0.2], atol=1e-9)
