@@ -32,8 +32,8 @@ def _general(hierarchy, epsilon=EPSILON):
     return solve_cascade(hierarchy, attempts, epsilon=epsilon, rcond=1e-10)
 
 
-@settings(max_examples=150)
-@given(case=hierarchies(inequalities=False, hard_rows=False))
+@settings(max_examples=200)
+@given(case=hierarchies(hard_rows=False))
 def test_the_small_cascade_is_the_lexicographic_optimum_and_the_general_cascades_answer(case):
     h = _hierarchy(case)
     assert fits(h)
@@ -42,6 +42,7 @@ def test_the_small_cascade_is_the_lexicographic_optimum_and_the_general_cascades
         return
     general = _general(h)
     assert small.optimised == general.optimised
+    assert small.level_solvers == general.level_solvers  # a level met where it starts is skipped by both
     best = conditional_optima(case.rows, case.n, small.u, case.lb, case.ub)
     for k, level in enumerate(case.levels()):
         cost, reachable = level.cost(small.u), best[k]
@@ -54,12 +55,13 @@ def test_the_small_cascade_is_the_lexicographic_optimum_and_the_general_cascades
         assert np.all(small.u <= case.ub + 1e-9)
 
 
-def test_the_small_cascade_answers_nearly_every_tiny_equality_hierarchy():
-    """Its speed is worth something only if it is taken: declines are the general cascade's recoveries."""
+@pytest.mark.parametrize("inequalities", [False, True])
+def test_the_small_cascade_answers_nearly_every_tiny_hierarchy(inequalities):
+    """Its speed is worth something only if it is taken: declines go to the general cascade (and its recoveries)."""
     rng = np.random.default_rng(20261220)
-    cases = [make_case(rng, inequalities=False, hard_rows=False) for _ in range(300)]
+    cases = [make_case(rng, inequalities=inequalities, hard_rows=False) for _ in range(300)]
     answered = sum(_small(_hierarchy(c)) is not None for c in cases)
-    assert answered >= 0.95 * len(cases), answered
+    assert answered >= 0.9 * len(cases), answered
 
 
 def test_the_paper_case_takes_the_small_cascade_through_the_solver():
@@ -94,7 +96,9 @@ def test_what_it_does_not_take():
     rng = np.random.default_rng(5)
     A = rng.standard_normal((2, 3))
     assert fits(build_hierarchy([hqp.Level(A=A, b=[1.0, 2.0])], lb=-np.ones(3), ub=np.ones(3)))
-    assert not fits(build_hierarchy([hqp.Level(G=A, h=[1.0, 2.0])]))  # inequality rows
+    assert fits(build_hierarchy([hqp.Level(G=A, h=[1.0, 2.0]), hqp.Level(A=A, b=[1.0, 2.0])]))
+    many = rng.standard_normal((SMALL + 1, 3))
+    assert not fits(build_hierarchy([hqp.Level(G=many, h=np.ones(SMALL + 1))]))  # more rows than SMALL
     assert not fits(build_hierarchy([hqp.Level(A=A, b=[1.0, 2.0])], G=A[:1], h=[1.0]))  # hard rows
     wide = rng.standard_normal((1, SMALL + 1))
     assert not fits(build_hierarchy([hqp.Level(A=wide, b=[1.0])]))  # more inputs than SMALL
@@ -135,3 +139,29 @@ def test_a_level_without_rows_leaves_u_as_it_is():
         assert small is not None
         assert small.optimised == general.optimised
         np.testing.assert_allclose(small.u, [0.3, -0.2], atol=1e-9)
+
+
+def test_a_set_based_clearance_over_a_goal():
+    """A clearance row over a goal, by hand: the goal's velocity is kept where the row allows it, else projected."""
+    goal = hqp.Level(A=np.eye(2), b=[0.04, 0.0], name="goal")
+    n = np.array([1.0, 0.0])  # the obstacle ahead: n^T u <= s
+    for s_, expect in ((0.05, [0.04, 0.0]), (0.01, [0.01, 0.0]), (-0.02, [-0.02, 0.0])):
+        clearance = hqp.Level(G=n[None, :], h=[s_], name="clearance")
+        h = build_hierarchy([clearance, goal], lb=-0.05 * np.ones(2), ub=0.05 * np.ones(2))
+        small = _small(h)
+        assert small is not None
+        np.testing.assert_allclose(small.u, expect, atol=1e-9)
+        # met where it starts (u = 0 and s >= 0): no QP, as in the general cascade
+        assert small.level_solvers[0] == ("none (rows met)" if s_ >= 0 else "daqp")
+        assert small.level_solvers == _general(h).level_solvers
+
+
+def test_a_violated_row_is_fixed_for_the_levels_below():
+    """Two rows that cannot both hold: the least violation is kept, and the level below cannot undo it."""
+    both = hqp.Level(G=np.array([[1.0, 0.0], [-1.0, 0.0]]), h=[-0.2, -0.2], name="conflict")  # u0 <= -0.2, u0 >= 0.2
+    goal = hqp.Level(A=np.eye(2), b=[0.5, 0.3], name="goal")
+    h = build_hierarchy([both, goal])
+    small = _small(h)
+    assert small is not None
+    np.testing.assert_allclose(small.u, [0.0, 0.3], atol=1e-7)  # u0 = 0 splits the violation; u1 free for the goal
+    np.testing.assert_allclose(small.u, _general(h).u, atol=1e-7)

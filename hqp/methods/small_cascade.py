@@ -1,38 +1,40 @@
 r"""The cascade of :mod:`hqp.methods.cascade` for a control step's tiny hierarchies, on DAQP, in Python floats.
 
-A robot's hierarchy is often a few equality levels over two or three inputs under
-bounds (the paper's case study: an obstacle row over move-to-goal, two velocities).
-There numpy's cost per call (1-3 µs on 2-vectors), some hundred of them a solve
-through the general cascade's objects, is several times DAQP's own: the engine cost
-7x two bare ``daqp.solve`` calls. This module runs the same cascade for such a
-hierarchy with the arithmetic in Python floats and one ``daqp.solve`` per level
-(DAQP's public call, with the settings of the solver's back-end):
-
-level :math:`k`, over :math:`z` (``Z`` the null space of the levels above, ``u`` their point),
+A robot's hierarchy is often a few levels over two or three inputs under bounds (the
+paper's case study: an obstacle row over move-to-goal, two velocities; a set-based
+clearance row over a goal). There numpy's cost per call (1-3 µs on 2-vectors), some
+hundred of them a solve through the general cascade's objects, is several times DAQP's
+own: the engine cost 7x two bare ``daqp.solve`` calls. This module runs the same cascade
+for such a hierarchy with the arithmetic in Python floats and one ``daqp.solve`` per
+level (DAQP's public call, with the settings of the solver's back-end). Level :math:`k`,
+over :math:`x = (z, w)` (``Z`` the null space of the levels above, ``u`` their point,
+``w`` the slacks of the level's own inequality rows),
 
 .. math::
 
-    \min_z\; \tfrac12\|W^{1/2}(A_k(u + Zz) - b_k)\|^2 + \tfrac12\epsilon\|z\|^2
-    \quad\text{s.t.}\quad lb \le u + Zz \le ub,
+    \min_{z,w}\; \tfrac12\|W_A^{1/2}(A_k(u + Zz) - b_k)\|^2 + \tfrac12\|W_G^{1/2}w\|^2 + \tfrac12\epsilon\|x\|^2
 
-the bounds DAQP's simple bounds at the first level (``Z = I``, ``u = 0``) and two-sided
-rows ``lb - u <= Z z <= ub - u`` after, each side moved onto ``u`` where ``u`` meets it
-only within the tolerance (``z = 0`` feasible), a row whose projection on ``Z``
-vanished left out; then ``Z`` times the null space of the level's unit rows projected
-on ``Z`` (:func:`hqp.linalg.null_space`, the general cascade's). Exactly the QPs of
-:class:`~hqp.methods.cascade._LevelQP` for a level of equality rows, summed in another
-order.
+    \text{s.t.}\quad G_k(u + Zz) - w \le h_k,\quad \hat g_j^T(u + Zz) \le \hat h_j\ (\text{held}),
+    \quad lb \le u + Zz \le ub,
+
+the bounds DAQP's simple bounds while ``Z = I`` and two-sided rows after; each held or
+bound side moved onto ``u`` where ``u`` meets it only within the tolerance (``z = 0``
+feasible); a held or bound row whose projection on ``Z`` vanished left out. Then the
+level's equality rows and the inequality rows it had to violate shrink ``Z`` (the null
+space of their unit rows projected on ``Z``, :func:`hqp.linalg.null_space`), and the rows
+it met are held as unit rows. A level of inequality rows all met where it starts takes
+no QP. Exactly :mod:`hqp.methods.cascade`'s steps, summed in another order.
 
 **What it takes** (:func:`fits`): method ``hqp`` on the plain DAQP back-end, at most
-:data:`SMALL` inputs, equality levels only of at most :data:`SMALL` rows each, dense,
-no hard rows ``G u <= h``. **What it accepts**: a level's point only when DAQP found
-it (exit flag 1 or 4), it holds the bounds within :data:`~hqp.methods.attempts.EXACT`
-and the bound of :mod:`hqp.methods.certificate` certifies it within the preset's gap,
-the general cascade's first-attempt acceptance. Anything else (a miss, a point to
-polish, a NaN) returns ``None``: the general cascade then solves the hierarchy from its
-start, with its recovery, and records whatever it did. The answers agree with the
-general cascade's (``tests/test_small_cascade.py``, random tiny hierarchies, and
-against a brute-force lexicographic solve).
+:data:`SMALL` inputs and :data:`SMALL` rows of each kind a level, dense, no hard rows
+``G u <= h``. **What it accepts**: a level's point only when DAQP found it (exit flag 1
+or 4), it holds the QP's rows and bounds within :data:`~hqp.methods.attempts.EXACT`
+(relative to the rows' sides) and the bound of :mod:`hqp.methods.certificate` certifies it
+within the preset's gap: the general cascade's acceptance of a first attempt. Anything
+else (a miss, a point to polish, a NaN) returns ``None``: the general cascade then solves
+the hierarchy from its start, with its recovery, and records whatever it did. The answers
+agree with the general cascade's and with an independent lexicographic reference on
+random tiny hierarchies (``tests/test_small_cascade.py``).
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ from ..backends.direct import INEXACT
 from ..linalg import null_space, weighted_equality_rows
 from ..problem import Hierarchy
 from .attempts import EXACT
-from .cascade import PRUNE, CascadeResult
+from .cascade import MET, PRUNE, VIOLATED, CascadeResult
 
 Array = NDArray[np.float64]
 
@@ -62,10 +64,13 @@ _FAR = 1e150
 
 
 def fits(hierarchy: Hierarchy) -> bool:
-    """The hierarchy is one this module solves: few inputs, equality levels of few dense rows, no hard rows."""
+    """The hierarchy is one this module solves: few inputs, levels of few dense rows, no hard rows."""
     if hierarchy.n > SMALL or hierarchy.G is not None:
         return False
-    return all(not (level.p or level.m > SMALL or sparse.issparse(level.A)) for level in hierarchy.levels)
+    return all(
+        level.m <= SMALL and level.p <= SMALL and not (sparse.issparse(level.A) or sparse.issparse(level.G))
+        for level in hierarchy.levels
+    )
 
 
 def solve_small_cascade(
@@ -83,94 +88,178 @@ def solve_small_cascade(
     ub = hierarchy.ub.tolist() if bounded else []
     u = [0.0] * n
     Z: Array | None = None  # None: the identity
+    held: list[tuple[list[float], float]] = []  # unit rows g^T u <= h the levels above met
     levels = hierarchy.levels
-    optimised = [False] * len(levels)
+    used: list[str | None] = [None] * len(levels)
     solve_time, iterations = 0.0, 0
     for k, level in enumerate(levels):
         if Z is not None and Z.shape[1] == 0:
             break  # no freedom left: the levels below cannot move u
         A, b = weighted_equality_rows(level)
-        if Z is None:  # u = 0; the bounds as DAQP's simple bounds on z = u
-            M, r = A.tolist(), b.tolist()
-            G, hi, lo = [], ub, lb
-        else:  # the bounds as rows lb - u <= Z z <= ub - u, met at z = 0, those that vanished on Z left out
-            M = (A @ Z).tolist()
-            r = [bi - _dot(row, u) for row, bi in zip(A.tolist(), b.tolist())]
-            G, hi, lo = [], [], []
-            for row, l_i, u_i, v in zip(Z.tolist() if bounded else (), lb, ub, u):
-                if _dot(row, row) > PRUNE * PRUNE:
-                    G.append(row)
-                    hi.append(u_i - v if u_i > v else 0.0)
-                    lo.append(l_i - v if l_i < v else 0.0)
-        P, q = _normal_equations(M, r, n if Z is None else Z.shape[1], epsilon)
-        t0 = time.perf_counter()
-        x, _, flag, info = daqp_solve(
-            np.array(P),
-            np.array(q),
-            np.array(G) if G else _no_rows(len(q)),
-            np.array(hi),
-            np.array(lo),
-            np.zeros(len(hi), dtype=np.intc),  # DAQP writes its active set here: one each call
-            **settings,
-        )
-        solve_time += time.perf_counter() - t0
-        if flag != 1 and flag != INEXACT:
-            return None
-        iterations += info["iterations"]
-        xs = x.tolist()
-        if not _certified(P, q, 0.5 * _dot(r, r), G, hi, lo, xs, info["lam"].tolist(), Z is None, epsilon, preset):
-            return None
-        u = xs if Z is None else [v + d for v, d in zip(u, (Z @ x).tolist())]
-        optimised[k] = True
+        _, wg = level.weights()
+        G, h = level.G.tolist(), level.h.tolist()
+        on = [True] * level.p if wg is None else [w > 0.0 for w in wg.tolist()]  # weight 0: the row is off
+        Gu = [_dot(g, u) for g in G]
+        if (
+            not level.m
+            and level.p
+            and all(v <= hi for v, hi, o in zip(Gu, h, on) if o)
+            and (k or not bounded or all(lo <= 0.0 <= hi for lo, hi in zip(lb, ub)))
+        ):  # every row met where the level starts: its QP's optimum is x = 0 (hqp.methods.cascade._met_at)
+            used[k] = MET
+        else:
+            qp = _LevelQP(A, b, G, h, Gu, wg, u, Z, held, lb, ub, bounded, epsilon, first=k == 0)
+            t0 = time.perf_counter()
+            x, _, flag, info = daqp_solve(*qp.arguments(), **settings)
+            solve_time += time.perf_counter() - t0
+            if flag != 1 and flag != INEXACT:
+                return None
+            iterations += info["iterations"]
+            xs = x.tolist()
+            if not qp.certified(xs, info["lam"].tolist(), epsilon, preset):
+                return None
+            step = xs[: qp.nz] if Z is None else (Z @ x[: qp.nz]).tolist()
+            u = [v + d for v, d in zip(u, step)]
+            used[k] = "daqp"
         if k < len(levels) - 1:
-            Z = _fixed(A, Z, rcond)
+            Z, held = _hold(A, G, h, on, u, Z, held, preset.tolerance, rcond)
     if not math.isfinite(sum(u)):
         return None
     if bounded and max(max(l_i - v, v - u_i) for v, l_i, u_i in zip(u, lb, ub)) > preset.tolerance:
         return None  # the bounds at the end: the general cascade's check names it
-    names = tuple("daqp" if done else None for done in optimised)
-    return CascadeResult(np.array(u), optimised, names, (), solve_time, iterations, 0.0, ())
+    optimised = [name is not None for name in used]
+    return CascadeResult(np.array(u), optimised, tuple(used), (), solve_time, iterations, 0.0, ())
 
 
-def _certified(P, q, c, G, hi, lo, x, lam, box: bool, mu: float, preset: Preset) -> bool:
-    r"""The certificate's cheap bound (:mod:`hqp.methods.certificate`) holds and the sides are met within EXACT.
+class _LevelQP:
+    """One level's QP in ``x = (z, w)`` as lists: ``P``, ``q``, ``c``, the rows ``R`` with their sides, the box."""
 
-    ``lam`` is DAQP's: one signed multiplier per simple bound (``box``) or per row of
-    ``G``, positive where the upper side acts. :math:`\rho = Px + q + G^T\lambda` (or
-    :math:`+\lambda` on the box), the gap :math:`\sum \lambda^+ (hi - v) + \lambda^- (v - lo) + \|\rho\|^2/2\mu`
-    with :math:`v` the rows' (or the box's) values, against the gap relative to
-    :math:`1 + |f(x)|`. Plain loops: on two or three numbers a comprehension's frame costs more than its sums.
-    """
-    n = len(x)
-    rho = list(q)
-    value = c
-    for i in range(n):
-        row, xi = P[i], x[i]
-        Px_i = 0.0
-        for j in range(n):
-            Px_i += row[j] * x[j]
-        rho[i] += Px_i
-        value += (0.5 * Px_i + q[i]) * xi
-    values = x if box else [_dot(row, x) for row in G]
-    violation = complementarity = 0.0
-    size = 1.0
-    for k in range(len(lam)):
-        v, h, g, z = values[k], hi[k], lo[k], lam[k]
-        if z:
-            if box:
-                rho[k] += z
+    __slots__ = ("P", "R", "box", "c", "hi", "lo", "nz", "q")
+
+    def __init__(self, A, b, G, h, Gu, wg, u, Z, held, lb, ub, bounded: bool, epsilon: float, *, first: bool):
+        inf = math.inf
+        Zl = None if Z is None else Z.tolist()
+        nz = len(u) if Z is None else Z.shape[1]
+        p = len(G)
+        M = A.tolist()
+        r = [bi - _dot(row, u) for row, bi in zip(M, b.tolist())]
+        if Zl is not None:
+            M = [_project(row, Zl) for row in M]
+        self.nz, self.c = nz, 0.5 * _dot(r, r)
+        self.P, self.q = _normal_equations(M, r, nz, p, epsilon, wg)
+        # the level's own rows over (z, w): G_k (u + Z z) - w <= h_k
+        pad = [0.0] * p
+        R, hi, lo = [], [], []
+        for i, (g, hk, gu) in enumerate(zip(G, h, Gu)):
+            row = (g if Zl is None else _project(g, Zl)) + pad
+            row[nz + i] = -1.0
+            R.append(row)
+            hi.append(hk - gu)
+            lo.append(-inf)
+        # held rows, met at u within the tolerance above: their sides moved onto u (z = 0 feasible)
+        for g, hj in held:
+            gz = g if Zl is None else _project(g, Zl)
+            if Zl is not None and _dot(gz, gz) <= PRUNE * PRUNE:
+                continue  # it cannot move any more
+            side = hj - _dot(g, u)
+            R.append(gz + pad)
+            hi.append(side if side > 0.0 else 0.0)
+            lo.append(-inf)
+        self.box: tuple[list[float], list[float]] | None = None
+        if bounded and Zl is None:  # DAQP's simple bounds on z, the slacks free
+            if first:
+                bl, bu = lb, ub
             else:
-                row = G[k]
-                for j in range(n):
+                bl = [lo_i - v if lo_i < v else 0.0 for lo_i, v in zip(lb, u)]
+                bu = [hi_i - v if hi_i > v else 0.0 for hi_i, v in zip(ub, u)]
+            self.box = (bl + [-inf] * p, bu + [inf] * p)
+        elif bounded:  # two-sided rows lb - u <= Z z <= ub - u
+            for row, l_i, u_i, v in zip(Zl, lb, ub, u):
+                if _dot(row, row) > PRUNE * PRUNE:
+                    R.append(row + pad)
+                    hi.append(u_i - v if u_i > v else 0.0)
+                    lo.append(l_i - v if l_i < v else 0.0)
+        self.R, self.hi, self.lo = R, hi, lo
+
+    def arguments(self) -> tuple[Array, ...]:
+        """``(H, f, A, bupper, blower, sense)`` for ``daqp.solve``: the box first, as DAQP's simple bounds."""
+        nx = len(self.q)
+        bu, bl = self.hi, self.lo
+        if self.box is not None:
+            bl, bu = self.box[0] + bl, self.box[1] + bu
+        return (
+            np.array(self.P),
+            np.array(self.q),
+            np.array(self.R) if self.R else _no_rows(nx),
+            np.array(bu),
+            np.array(bl),
+            np.zeros(len(bu), dtype=np.intc),  # DAQP writes its active set here: one each call
+        )
+
+    def certified(self, x: list[float], lam: list[float], mu: float, preset: Preset) -> bool:
+        r"""The certificate's cheap bound (:mod:`hqp.methods.certificate`) holds and every side is met within EXACT.
+
+        ``lam`` is DAQP's: one signed multiplier per simple bound, then one per row,
+        positive where the upper side acts. :math:`\rho = Px + q + R^T\lambda_R + \lambda_{box}`,
+        the gap :math:`\sum \lambda^+ (hi - v) + \lambda^- (v - lo) + \|\rho\|^2/2\mu` over rows and box
+        (an infinite side's room taken as 1e150), against the gap relative to :math:`1 + |f(x)|`.
+        A negative multiplier of a one-sided row is taken as 0 (any multipliers of the right
+        signs give a valid bound). Plain loops: on two or three numbers a comprehension's
+        frame costs more than its sums.
+        """
+        P, q, nx = self.P, self.q, len(x)
+        rho = list(q)
+        value = self.c
+        for i in range(nx):
+            row, Px_i = P[i], 0.0
+            for j in range(nx):
+                Px_i += row[j] * x[j]
+            rho[i] += Px_i
+            value += (0.5 * Px_i + q[i]) * x[i]
+        violation = complementarity = 0.0
+        if self.box is not None:
+            for i in range(nx):
+                v, z = x[i], lam[i]
+                lo, hi = self.box[0][i], self.box[1][i]
+                violation = max(violation, v - hi, lo - v)
+                if z:
+                    rho[i] += z
+                    complementarity += z * min(hi - v, _FAR) if z > 0.0 else -z * min(v - lo, _FAR)
+            lam = lam[nx:]
+        size = 1.0
+        for row, hi, lo, z in zip(self.R, self.hi, self.lo, lam):
+            v = _dot(row, x)
+            violation = max(violation, v - hi, lo - v)
+            size = max(size, 1.0 + abs(hi), 1.0 + (abs(lo) if lo > -math.inf else 0.0))
+            if z < 0.0 and lo == -math.inf:
+                z = 0.0  # a one-sided row: a negative multiplier only loosens the bound
+            if z:
+                for j in range(nx):
                     rho[j] += z * row[j]
-            complementarity += z * min(h - v, _FAR) if z > 0.0 else -z * min(v - g, _FAR)
-        violation = max(violation, v - h, g - v)
-        if not box:  # a violation is relative to the rows' finite sides
-            size = max(size, 1.0 + (abs(h) if h < math.inf else 0.0), 1.0 + (abs(g) if g > -math.inf else 0.0))
-    if not violation <= EXACT * size:  # NaN too: the general cascade's polish, or its error, then
-        return False
-    gap = complementarity + _dot(rho, rho) / (2.0 * mu)
-    return gap <= preset.gap * (1.0 + abs(value))
+                complementarity += z * min(hi - v, _FAR) if z > 0.0 else -z * min(v - lo, _FAR)
+        if not violation <= EXACT * size:  # NaN too: the general cascade's polish, or its error, then
+            return False
+        gap = complementarity + _dot(rho, rho) / (2.0 * mu)
+        return gap <= preset.gap * (1.0 + abs(value))
+
+
+def _hold(A, G, h, on, u, Z, held, tolerance: float, rcond: float):
+    """What the level fixes for the levels below (``hqp.methods.cascade._hold``): a smaller ``Z``, more held rows."""
+    fixed = A.tolist()
+    if G:
+        held = list(held)
+        for g, hk, o in zip(G, h, on):
+            if not o:
+                continue
+            v = _dot(g, u) - hk
+            if v > VIOLATED * tolerance * (1.0 + abs(hk)):
+                fixed.append(g)  # violated: its value is fixed, as an equality, for the levels below
+            else:
+                norm = math.sqrt(_dot(g, g)) or 1.0
+                held.append(([a / norm for a in g], (hk + (v if v > 0.0 else 0.0)) / norm))
+    if fixed:
+        Z = _fixed(np.array(fixed), Z, rcond)
+    return Z, held
 
 
 def _fixed(A: Array, Z: Array | None, rcond: float) -> Array | None:
@@ -196,10 +285,11 @@ def _fixed(A: Array, Z: Array | None, rcond: float) -> Array | None:
     return null if Z is None else Z @ null
 
 
-def _normal_equations(M: list[list[float]], r: list[float], nz: int, epsilon: float) -> tuple[list, list[float]]:
-    """``P = M^T M + epsilon I`` and ``q = -M^T r`` over ``nz`` variables, in Python floats."""
-    P = [[0.0] * nz for _ in range(nz)]
-    q = [0.0] * nz
+def _normal_equations(M: list[list[float]], r: list[float], nz: int, p: int, epsilon: float, wg) -> tuple:
+    """``P = diag(M^T M, W_G) + epsilon I`` and ``q = (-M^T r, 0)`` over ``nz`` variables and ``p`` slacks."""
+    nx = nz + p
+    P = [[0.0] * nx for _ in range(nx)]
+    q = [0.0] * nx
     for row, ri in zip(M, r):
         for i in range(nz):
             a = row[i]
@@ -208,9 +298,22 @@ def _normal_equations(M: list[list[float]], r: list[float], nz: int, epsilon: fl
                 for j in range(nz):
                     Pi[j] += a * row[j]
                 q[i] -= a * ri
-    for i in range(nz):
+    weights = [1.0] * p if wg is None else wg.tolist()
+    for i in range(p):
+        P[nz + i][nz + i] = weights[i]
+    for i in range(nx):
         P[i][i] += epsilon
     return P, q
+
+
+def _project(row: list[float], Z: list[list[float]]) -> list[float]:
+    """``row Z``: a row over ``u`` as a row over ``z``."""
+    out = [0.0] * len(Z[0])
+    for a, zrow in zip(row, Z):
+        if a:
+            for j, zj in enumerate(zrow):
+                out[j] += a * zj
+    return out
 
 
 def _dot(a: list[float], b: list[float]) -> float:
