@@ -165,3 +165,13 @@ def test_a_violated_row_is_fixed_for_the_levels_below():
     assert small is not None
     np.testing.assert_allclose(small.u, [0.0, 0.3], atol=1e-7)  # u0 = 0 splits the violation; u1 free for the goal
     np.testing.assert_allclose(small.u, _general(h).u, atol=1e-7)
+
+
+def test_an_exception_inside_daqp_is_the_general_cascades_to_report():
+    """The small cascade gives no answer; the general path's call catches it and names the level (its own test)."""
+
+    def raising(*args, **kwargs):
+        raise ValueError("a buffer DAQP did not like")
+
+    h = build_hierarchy([hqp.Level(A=np.eye(2), b=[0.1, 0.2])], lb=-np.ones(2), ub=np.ones(2))
+    assert solve_small_cascade(h, raising, {}, PRESET, epsilon=EPSILON, rcond=1e-10) is None

@@ -110,7 +110,10 @@ def solve_small_cascade(
         else:
             qp = _LevelQP(A, b, G, h, Gu, wg, u, Z, held, lb, ub, bounded, epsilon, first=k == 0)
             t0 = time.perf_counter()
-            x, _, flag, info = daqp_solve(*qp.arguments(), **settings)
+            try:
+                x, _, flag, info = daqp_solve(*qp.arguments(), **settings)
+            except Exception:  # whatever DAQP raises: the general cascade's call reports it, naming the level
+                return None
             solve_time += time.perf_counter() - t0
             if flag != 1 and flag != INEXACT:
                 return None
