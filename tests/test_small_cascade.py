@@ -4,6 +4,7 @@ import daqp
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 from reference import conditional_optima
 from strategies import hierarchies, make_case
 
@@ -175,3 +176,23 @@ def test_an_exception_inside_daqp_is_the_general_cascades_to_report():
 
     h = build_hierarchy([hqp.Level(A=np.eye(2), b=[0.1, 0.2])], lb=-np.ones(2), ub=np.ones(2))
     assert solve_small_cascade(h, raising, {}, PRESET, epsilon=EPSILON, rcond=1e-10) is None
+
+
+@settings(max_examples=100)
+@given(case=hierarchies(hard_rows=False), free=st.lists(st.booleans(), min_size=6, max_size=6))
+def test_bounds_with_infinite_sides(case, free):
+    """Some inputs unbounded (a side of inf): the rows those bounds give are as the general cascade's."""
+    if case.lb is None:
+        return
+    mask = np.array(free[: case.n])
+    case.lb, case.ub = np.where(mask, -np.inf, case.lb), np.where(mask[::-1], np.inf, case.ub)
+    h = _hierarchy(case)
+    small = _small(h)
+    if small is None:
+        return
+    general = _general(h)
+    for k, level in enumerate(case.levels()):
+        cost, other = level.cost(small.u), level.cost(general.u)
+        assert abs(cost - other) <= 1e-6 * (1 + abs(other)), f"level {k}: {cost:.10g} against {other:.10g}"
+    assert np.all(small.u >= case.lb - 1e-9)
+    assert np.all(small.u <= case.ub + 1e-9)

@@ -233,7 +233,7 @@ class _LevelQP:
         for row, hi, lo, z in zip(self.R, self.hi, self.lo, lam):
             v = _dot(row, x)
             violation = max(violation, v - hi, lo - v)
-            size = max(size, 1.0 + abs(hi), 1.0 + (abs(lo) if lo > -math.inf else 0.0))
+            size = max(size, 1.0 + (abs(hi) if hi < math.inf else 0.0), 1.0 + (abs(lo) if lo > -math.inf else 0.0))
             if z < 0.0 and lo == -math.inf:
                 z = 0.0  # a one-sided row: a negative multiplier only loosens the bound
             if z:
