@@ -87,6 +87,10 @@ class HolonomicPoint:
     def jacobian(self, state: ArrayLike) -> Array:
         return _IDENTITY  # read-only, shared: the same every step
 
+    def team(self, states: Array) -> tuple[Array, Array]:
+        """Every robot's point (N, 2) [m] and Jacobian (N, 2, 2) at once, from their states (N, 3)."""
+        return states[:, :2].copy(), np.broadcast_to(_IDENTITY, (states.shape[0], 2, 2)).copy()
+
     def heading_jacobian(self, state: ArrayLike) -> Array:
         """The heading does not depend on ``v_d`` at this level: zero."""
         return _ZERO
@@ -124,6 +128,21 @@ class OffsetPoint:
         theta = float(state[2])
         c, s, ell = math.cos(theta), math.sin(theta), self.offset
         return np.array([[c, -ell * s], [s, ell * c]])
+
+    def team(self, states: Array) -> tuple[Array, Array]:
+        """Every robot's point (N, 2) [m] and Jacobian (N, 2, 2) at once, from their states (N, 3).
+
+        The same numbers as :meth:`position` and :meth:`jacobian` robot by robot (numpy's
+        cosine and sine against ``math``'s: the same where numpy calls the C library's).
+        """
+        theta = states[:, 2]
+        c, s, ell = np.cos(theta), np.sin(theta), self.offset
+        P = np.empty((states.shape[0], 2))
+        P[:, 0] = states[:, 0] + ell * c
+        P[:, 1] = states[:, 1] + ell * s
+        J = np.empty((states.shape[0], 2, 2))
+        J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1] = c, -ell * s, s, ell * c
+        return P, J
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         return _TURN

@@ -226,12 +226,18 @@ def test_a_robot_state_with_nan_is_an_error_naming_the_robot_not_a_traceback():
     spec = load_mission(FLOCK, ["coordination.solving=decentralised"])
     control = DecentralisedControl(spec, "hqp", None, batch=True)
     batch = control.batches["cross"]
-    points = [PointState(np.array([0.1 * i, 0.0]), np.eye(2)) for i in range(30)]
-    points[3] = PointState(np.array([np.nan, 0.0]), np.eye(2))
+    P = np.array([[0.1 * i, 0.0] for i in range(30)])
+    P[3, 0] = np.nan
+    J = np.tile(np.eye(2), (30, 1, 1))
     for tracker in control.states["cross"].trackers:
         tracker.velocity = np.zeros(2)
     with pytest.raises(hqp.InputError, match="robot 3: its control point or its Jacobian is not finite"):
-        batch.solve(points)
+        batch.solve(P, J)
+    # and from the robots' poses, through the step: a NaN heading gives a NaN Jacobian
+    poses = np.array([[0.1 * i, 0.0, 0.0] for i in range(30)])
+    poses[5, 2] = np.nan
+    with pytest.raises(hqp.InputError, match="robot 5: its control point or its Jacobian is not finite"):
+        control._batch_step(batch, control.states["cross"], *control._team_points(poses), None)
 
 
 def test_a_holonomic_robot_capped_at_its_speed_by_itself_is_said_in_the_trace():

@@ -34,7 +34,7 @@ from ..level import Level
 from ..problem import Hierarchy, check_bounds
 from ..solution import Solution, Status
 from ..solver import HierarchySolver
-from ..tasks import Clearance, ObstacleClearance, PointState, Task
+from ..tasks import Clearance, ObstacleClearance, Task
 from ..tasks.obstacle import _scalar_gain
 from ..tasks.shares import NeighbourClearance, TrackVelocity
 
@@ -116,10 +116,11 @@ class Batch:
             for name, tasks in level
         }
 
-    def solve(self, points: list[PointState]) -> tuple[Solution, set[str]]:
-        """The team's ``u`` (each robot's inputs side by side) and the tasks that had rows."""
-        P = np.array([p.position for p in points], dtype=np.float64).reshape(-1, 2)
-        J = np.array([p.jacobian for p in points], dtype=np.float64)  # (N, 2, n_i): one robot kind in a team
+    def solve(self, P: Array, J: Array) -> tuple[Solution, set[str]]:
+        """The team's ``u`` (each robot's inputs side by side) and the tasks that had rows.
+
+        ``P``: the robots' control points (N, 2) [m]; ``J``: their Jacobians (N, 2, n_i), one robot kind.
+        """
         _check_finite(P, J)
         n_i = J.shape[2]
         n = n_i * P.shape[0]

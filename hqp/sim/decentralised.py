@@ -185,8 +185,12 @@ class DecentralisedControl(MissionControl):
         return tasks
 
     def step(self, sensed: Sensed, truth: Any) -> Step:
-        points = [PointState.of(cp, pose) for cp, pose in zip(self.control_points, sensed.poses)]
-        positions = np.array([p.position for p in points], dtype=np.float64).reshape(-1, 2)
+        team = self._team_points(sensed.poses)
+        if team is None:
+            points = [PointState.of(cp, pose) for cp, pose in zip(self.control_points, sensed.poses)]
+            positions = np.array([p.position for p in points], dtype=np.float64).reshape(-1, 2)
+        else:  # one robot kind: every point and Jacobian at once (a PointState each was 7 us a robot)
+            positions = team[0]
         state = self.supervisor.step(sensed.t, positions, sensed, truth)
         s = self.states[state]
         for task_type, tasks in s.moving:
@@ -199,7 +203,11 @@ class DecentralisedControl(MissionControl):
                     tracker.velocity = v[i]
         batch = self.batches[state]
         if batch is not None:
-            return self._batch_step(batch, s, points, sensed)
+            if team is None:
+                team = _stacked(points)
+            return self._batch_step(batch, s, *team, sensed)
+        if team is not None:  # robot by robot: each its PointState
+            points = [PointState.of(cp, pose) for cp, pose in zip(self.control_points, sensed.poses)]
         for pairs in s.pairs:
             pairs.sense(positions)
         parts, active, recovered, unsettled = [], set(), [], False
@@ -215,10 +223,27 @@ class DecentralisedControl(MissionControl):
             unsettled = unsettled or sol.activation_unsettled
         return self._commands(s, sensed, parts, active, tuple(recovered), unsettled)
 
-    def _batch_step(self, batch: Batch, s: _State, points: list[PointState], sensed: Sensed) -> Step:
-        """Every robot's hierarchy at once (module docstring)."""
-        sol, active = batch.solve(points)
-        parts = list(sol.u.reshape(len(points), -1))  # one robot kind in a batch: equal blocks (np.split: 0.4 ms)
+    def _team_points(self, poses: Array) -> tuple[Array, Array] | None:
+        """Every robot's control point (N, 2) and Jacobian (N, 2, n) at once, when the robots are of one kind."""
+        cp = self.control_points[0]
+        if not self._one_kind or not hasattr(cp, "team"):
+            return None
+        return cp.team(np.asarray(poses, dtype=np.float64))
+
+    @property
+    def _one_kind(self) -> bool:
+        """Every robot has the same control point (equal parameters), found once."""
+        if self._kind is None:
+            first = self.control_points[0]
+            self._kind = all(type(cp) is type(first) and cp == first for cp in self.control_points)
+        return self._kind
+
+    _kind: bool | None = None
+
+    def _batch_step(self, batch: Batch, s: _State, P: Array, J: Array, sensed: Sensed) -> Step:
+        """Every robot's hierarchy at once (module docstring), from their points ``P`` and Jacobians ``J``."""
+        sol, active = batch.solve(P, J)
+        parts = list(sol.u.reshape(P.shape[0], -1))  # one robot kind in a batch: equal blocks (np.split: 0.4 ms)
         return self._commands(s, sensed, parts, active, sol.recovered, False)
 
     def _commands(self, s: _State, sensed: Sensed, parts, active: set[str], recovered, unsettled: bool) -> Step:
@@ -232,6 +257,12 @@ class DecentralisedControl(MissionControl):
         commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.control_points, sensed.poses, parts)]
         names = ">".join(n for n in s.names if n in active)
         return Step(finite_commands(commands, self.names), names, tuple(recovered), unsettled, scale)
+
+
+def _stacked(points: list[PointState]) -> tuple[Array, Array]:
+    """The points (N, 2) and Jacobians (N, 2, n) of a list of PointStates (one robot kind: one ``n``)."""
+    P = np.array([p.position for p in points], dtype=np.float64).reshape(-1, 2)
+    return P, np.array([p.jacobian for p in points], dtype=np.float64)
 
 
 def _capped(u: Array, limit: float) -> tuple[Array, float]:
