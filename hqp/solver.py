@@ -227,7 +227,9 @@ class HierarchySolver:
         """
         if t0 is None:
             t0 = time.perf_counter()
-        if hierarchy.n >= threads.LIMIT_FROM:  # BLAS threads limited (hqp.threads)
+        # BLAS threads limited (hqp.threads) for the dense paths; the sparse cascade's products are scipy's
+        # sparse kernels and PIQP's own, no BLAS (the limit cost 0.1-0.2 ms a solve); its dense fallback limits them
+        if hierarchy.n >= threads.LIMIT_FROM and not (self.method == "hqp" and self.uses_sparse(hierarchy)):
             with threads.limit(hierarchy.n, self.blas_threads):
                 return self._solve_hierarchy(hierarchy, t0)
         return self._solve_hierarchy(hierarchy, t0)
@@ -293,7 +295,8 @@ class HierarchySolver:
             except SolverError as exc:
                 if not self._attempts.recover:
                     raise
-                dense = solve_cascade(hierarchy.dense(), self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+                with threads.limit(hierarchy.n, self.blas_threads):
+                    dense = solve_cascade(hierarchy.dense(), self._attempts, epsilon=self.epsilon, rcond=self.rcond)
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
                 return dense._replace(recovered=(miss, *dense.recovered))
