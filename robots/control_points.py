@@ -87,9 +87,10 @@ class HolonomicPoint:
     def jacobian(self, state: ArrayLike) -> Array:
         return _IDENTITY  # read-only, shared: the same every step
 
-    def team(self, states: Array) -> tuple[Array, Array]:
-        """Every robot's point (N, 2) [m] and Jacobian (N, 2, 2) at once, from their states (N, 3)."""
-        return states[:, :2].copy(), np.broadcast_to(_IDENTITY, (states.shape[0], 2, 2)).copy()
+    def team(self, states: Array) -> tuple[Array, Array, Array]:
+        """Every robot's point (N, 2) [m], Jacobian (N, 2, 2) and heading Jacobian (N, 2) at once, from (N, 3)."""
+        N = states.shape[0]
+        return states[:, :2].copy(), np.broadcast_to(_IDENTITY, (N, 2, 2)).copy(), np.zeros((N, 2))
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         """The heading does not depend on ``v_d`` at this level: zero."""
@@ -129,11 +130,12 @@ class OffsetPoint:
         c, s, ell = math.cos(theta), math.sin(theta), self.offset
         return np.array([[c, -ell * s], [s, ell * c]])
 
-    def team(self, states: Array) -> tuple[Array, Array]:
-        """Every robot's point (N, 2) [m] and Jacobian (N, 2, 2) at once, from their states (N, 3).
+    def team(self, states: Array) -> tuple[Array, Array, Array]:
+        """Every robot's point (N, 2) [m], Jacobian (N, 2, 2) and heading Jacobian (N, 2) at once, from (N, 3).
 
-        The same numbers as :meth:`position` and :meth:`jacobian` robot by robot (numpy's
-        cosine and sine against ``math``'s: the same where numpy calls the C library's).
+        The same numbers as :meth:`position`, :meth:`jacobian` and :meth:`heading_jacobian`
+        robot by robot (numpy's cosine and sine against ``math``'s: the same where numpy calls
+        the C library's).
         """
         theta = states[:, 2]
         c, s, ell = np.cos(theta), np.sin(theta), self.offset
@@ -142,7 +144,7 @@ class OffsetPoint:
         P[:, 1] = states[:, 1] + ell * s
         J = np.empty((states.shape[0], 2, 2))
         J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1] = c, -ell * s, s, ell * c
-        return P, J
+        return P, J, np.broadcast_to(_TURN, (states.shape[0], 2)).copy()
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         return _TURN

@@ -237,7 +237,7 @@ def test_a_robot_state_with_nan_is_an_error_naming_the_robot_not_a_traceback():
     poses = np.array([[0.1 * i, 0.0, 0.0] for i in range(30)])
     poses[5, 2] = np.nan
     with pytest.raises(hqp.InputError, match="robot 5: its control point or its Jacobian is not finite"):
-        control._batch_step(batch, control.states["cross"], *control._team_points(poses), None)
+        control._batch_step(batch, control.states["cross"], *control._team_points(poses)[:2], None)
 
 
 def test_a_holonomic_robot_capped_at_its_speed_by_itself_is_said_in_the_trace():

@@ -115,12 +115,14 @@ def test_motor_lag_against_a_fine_reference_integration():
 
 @given(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-20, 20)), min_size=1, max_size=12))
 def test_a_teams_points_at_once_are_each_robots_own(states):
-    """``team(states)`` (the decentralised batch's) gives what ``position`` and ``jacobian`` give robot by robot."""
+    """``team(states)`` (a team of one kind's) gives what ``position`` and the Jacobians give robot by robot."""
     poses = np.array(states, dtype=np.float64)
     for cp in (robots.OffsetPoint(offset=0.02), robots.HolonomicPoint(controller=robots.HeadingController(gain=10.0))):
-        P, J = cp.team(poses)
+        P, J, Jt = cp.team(poses)
         assert P.shape == (len(states), 2)
         assert J.shape == (len(states), 2, cp.n)
+        assert Jt.shape == (len(states), cp.n)
         for i, pose in enumerate(poses):
             np.testing.assert_allclose(P[i], cp.position(pose), rtol=0, atol=1e-15)
             np.testing.assert_allclose(J[i], cp.jacobian(pose), rtol=0, atol=1e-15)
+            np.testing.assert_array_equal(Jt[i], cp.heading_jacobian(pose))

@@ -473,3 +473,18 @@ def test_a_teams_jacobians_are_its_robots_blocks_side_by_side(N, w, seed, mixed,
     np.testing.assert_array_equal(team.jacobian, J)
     np.testing.assert_array_equal(team.heading_jacobian, Jt)
     np.testing.assert_array_equal(team.positions, np.array([p.position for p in points]))
+
+
+def test_a_team_from_arrays_is_the_team_from_its_points():
+    """TeamState.from_arrays (a team of one robot kind, at once) against from_points' loop over mixed kinds' path."""
+    rng = np.random.default_rng(4)
+    poses = np.column_stack([rng.uniform(-1, 1, (7, 2)), rng.uniform(-3, 3, 7)])
+    cp = robots.OffsetPoint(offset=0.05)
+    at_once = TeamState.from_arrays(*cp.team(poses)[:2], poses[:, 2].copy(), cp.team(poses)[2])
+    by_hand = np.zeros((14, 14))
+    for i, pose in enumerate(poses):  # the block-diagonal J_p written block by block
+        by_hand[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = cp.jacobian(pose)
+    np.testing.assert_array_equal(at_once.jacobian, by_hand)
+    from_points = TeamState.from_points([PointState.of(cp, pose) for pose in poses])
+    for field in ("positions", "jacobian", "headings", "heading_jacobian"):
+        np.testing.assert_array_equal(getattr(at_once, field), getattr(from_points, field))

@@ -186,8 +186,27 @@ class MissionControl(Control):
         if not self.team:
             point = PointState.of(self.control_points[0], poses[0])
             return point, point.position.reshape(1, 2)
+        arrays = self._team_points(poses)
+        if arrays is not None:  # one robot kind: every point at once (a PointState a robot was 7 ms at 1000)
+            P, J, Jt = arrays
+            return TeamState.from_arrays(P, J, np.asarray(poses, dtype=np.float64)[:, 2].copy(), Jt), P
         team = TeamState.from_points([PointState.of(cp, pose) for cp, pose in zip(self.control_points, poses)])
         return team, team.positions
+
+    def _team_points(self, poses: Array) -> tuple[Array, Array, Array] | None:
+        """Every robot's control point (N, 2), Jacobian (N, 2, n) and heading Jacobian (N, n) at once.
+
+        For a team whose robots all have the same control point (equal parameters, found
+        once) of a kind that computes them at once (``team``); ``None`` otherwise.
+        """
+        if self._one_kind is None:
+            first = self.control_points[0]
+            self._one_kind = hasattr(first, "team") and all(
+                type(cp) is type(first) and cp == first for cp in self.control_points
+            )
+        return self.control_points[0].team(np.asarray(poses, dtype=np.float64)) if self._one_kind else None
+
+    _one_kind: bool | None = None
 
     def step(self, sensed: Sensed, truth: Any) -> Step:
         robots, points = self._robots(sensed.poses)

@@ -204,8 +204,8 @@ class DecentralisedControl(MissionControl):
         batch = self.batches[state]
         if batch is not None:
             if team is None:
-                team = _stacked(points)
-            return self._batch_step(batch, s, *team, sensed)
+                team = (*_stacked(points), None)
+            return self._batch_step(batch, s, team[0], team[1], sensed)
         if team is not None:  # robot by robot: each its PointState
             points = [PointState.of(cp, pose) for cp, pose in zip(self.control_points, sensed.poses)]
         for pairs in s.pairs:
@@ -222,23 +222,6 @@ class DecentralisedControl(MissionControl):
             recovered.extend(sol.recovered)
             unsettled = unsettled or sol.activation_unsettled
         return self._commands(s, sensed, parts, active, tuple(recovered), unsettled)
-
-    def _team_points(self, poses: Array) -> tuple[Array, Array] | None:
-        """Every robot's control point (N, 2) and Jacobian (N, 2, n) at once, when the robots are of one kind."""
-        cp = self.control_points[0]
-        if not self._one_kind or not hasattr(cp, "team"):
-            return None
-        return cp.team(np.asarray(poses, dtype=np.float64))
-
-    @property
-    def _one_kind(self) -> bool:
-        """Every robot has the same control point (equal parameters), found once."""
-        if self._kind is None:
-            first = self.control_points[0]
-            self._kind = all(type(cp) is type(first) and cp == first for cp in self.control_points)
-        return self._kind
-
-    _kind: bool | None = None
 
     def _batch_step(self, batch: Batch, s: _State, P: Array, J: Array, sensed: Sensed) -> Step:
         """Every robot's hierarchy at once (module docstring), from their points ``P`` and Jacobians ``J``."""

@@ -87,24 +87,35 @@ class TeamState(NamedTuple):
     def from_points(cls, points: Sequence[PointState]) -> TeamState:
         """Robots' :class:`PointState` s, each with its own inputs: a block-diagonal :math:`J_p`."""
         sizes = [p.n for p in points]
-        n, N = sum(sizes), len(points)
-        J = np.zeros((2 * N, n))
-        Jt = np.zeros((N, n))
         headings = [p.heading_jacobian for p in points]
-        if N > 1 and min(sizes) == max(sizes) and all(h is not None for h in headings):
-            # one robot kind: every block written at once (a loop of 1000 robots was 10 ms a step)
-            w, idx = sizes[0], np.arange(N)
-            J.reshape(N, 2, N, w)[idx, :, idx, :] = np.array([p.jacobian for p in points], dtype=np.float64)
-            Jt.reshape(N, N, w)[idx, idx, :] = np.array(headings, dtype=np.float64).reshape(N, w)
-        else:
-            col = 0
-            for i, (p, size) in enumerate(zip(points, sizes)):
-                J[2 * i : 2 * i + 2, col : col + size] = p.jacobian
-                if p.heading_jacobian is not None:
-                    Jt[i, col : col + size] = p.heading_jacobian
-                col += size
-        positions = np.array([p.position for p in points], dtype=np.float64).reshape(N, 2)
-        return cls(positions, J, np.array([p.heading for p in points], dtype=np.float64), Jt)
+        positions = np.array([p.position for p in points], dtype=np.float64).reshape(len(points), 2)
+        angles = np.array([p.heading for p in points], dtype=np.float64)
+        if len(points) > 1 and min(sizes) == max(sizes) and all(h is not None for h in headings):
+            jacobians = np.array([p.jacobian for p in points], dtype=np.float64)
+            return cls.from_arrays(positions, jacobians, angles, np.array(headings, dtype=np.float64))
+        n, N = sum(sizes), len(points)
+        J, Jt, col = np.zeros((2 * N, n)), np.zeros((N, n)), 0
+        for i, (p, size) in enumerate(zip(points, sizes)):
+            J[2 * i : 2 * i + 2, col : col + size] = p.jacobian
+            if p.heading_jacobian is not None:
+                Jt[i, col : col + size] = p.heading_jacobian
+            col += size
+        return cls(positions, J, angles, Jt)
+
+    @classmethod
+    def from_arrays(cls, positions: Array, jacobians: Array, headings: Array, heading_jacobians: Array) -> TeamState:
+        """Robots of one kind, from arrays: a block-diagonal :math:`J_p`, every block written at once.
+
+        ``positions`` (N, 2) [m], ``jacobians`` (N, 2, w), ``headings`` (N,) [rad],
+        ``heading_jacobians`` (N, w). (A loop over 1000 robots was 10 ms a step.)
+        """
+        N, _, w = jacobians.shape
+        idx = np.arange(N)
+        J = np.zeros((2 * N, N * w))
+        Jt = np.zeros((N, N * w))
+        J.reshape(N, 2, N, w)[idx, :, idx, :] = jacobians
+        Jt.reshape(N, N, w)[idx, idx, :] = heading_jacobians.reshape(N, w)
+        return cls(positions, J, headings, Jt)
 
     @classmethod
     def holonomic(cls, positions: ArrayLike) -> TeamState:
