@@ -488,7 +488,8 @@ def format_report(rows: list[Row]) -> str:
     )
     lines.append(
         "daqp (2 calls, H f): against two daqp.solve calls with H = A'A + eps I and f = -A'b built from each "
-        "level's rows, no cascade around them (issue 20's baseline), batches interleaved"
+        "level's rows, no cascade around them (issue 20's baseline), batches interleaved; hqp on daqp runs the "
+        "small cascade here (hqp.methods.small_cascade: 2 inputs, Python floats), the other back-ends the general one"
     )
     lines.append("step/* ratio: the median of the ratios of batches run back to back (the load's drift cancels)")
     lines.append(
