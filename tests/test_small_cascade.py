@@ -106,17 +106,17 @@ def test_what_it_does_not_take():
 
 
 def test_a_nan_in_the_rows_is_not_answered():
-    """A NaN (rows a caller built unchecked) is not the small cascade's to judge: it declines, the general path's
-    error is raised, as it was before the small cascade."""
+    """A NaN (rows a caller built unchecked) is not the small cascade's to judge: it declines, and the general path
+    raises a SolverError listing its attempts (its polish met the NaN as LAPACK's LinAlgError, a traceback, before)."""
     from hqp.problem import Hierarchy
 
     level = hqp.Level.from_arrays(np.array([[np.nan, 1.0]]), np.zeros(1), np.zeros((0, 2)), np.zeros(0), check=False)
     h = Hierarchy((level,), 2, None, None, None)
     assert fits(h)
     assert _small(h) is None
-    with pytest.raises(Exception) as general:  # noqa: PT011 (whatever the general path raises)
+    with pytest.raises(hqp.SolverError, match="no back-end solved it"):
         _general(h)
-    with pytest.raises(type(general.value)):
+    with pytest.raises(hqp.SolverError, match="no back-end solved it"):
         hqp.HierarchySolver("hqp", "daqp").solve_hierarchy(h)
 
 

@@ -273,6 +273,8 @@ def polish(
         K[:n, n:] = C.T
         K[n:, :n] = C
         rhs = np.concatenate((-qp.q, d))
+        if not (np.isfinite(K).all() and np.isfinite(rhs).all()):
+            return None  # a QP with NaN or inf in it (rows a caller built unchecked): LAPACK's SVD would not converge
         sol = np.linalg.lstsq(K, rhs, rcond=None)[0]  # least squares: dependent rows, flat directions
         sol += np.linalg.lstsq(K, rhs - K.dot(sol), rcond=None)[0]  # one step of iterative refinement
         if not np.isfinite(sol).all():
