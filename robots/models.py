@@ -162,3 +162,19 @@ class DriveModel(RobotModel):
 
     def step(self, state: Array, command: Array, dt: float) -> Array:
         return self.drive.step(state, self.wheels(command), dt)
+
+
+def plain_unicycles(models: list) -> tuple[float, float] | None:
+    """``(v_max, omega_max)`` when every model is a :class:`UnicycleModel` that only clips ``(v, ω)``.
+
+    No wheel-speed commands, no quantisation, every robot with the same limits: a team a
+    world may step at once (:func:`robots.unicycle.arc_steps`); ``None`` otherwise.
+    """
+    first = models[0] if models else None
+    if not isinstance(first, UnicycleModel):
+        return None
+    limits = (first.v_max, first.omega_max)
+    for m in models:
+        if type(m) is not UnicycleModel or m.wheels_command or m.quantized or (m.v_max, m.omega_max) != limits:
+            return None
+    return limits

@@ -40,6 +40,26 @@ def arc_step(state: ArrayLike, v: float, omega: float, dt: float) -> Array:
     return np.array([x + chord * math.cos(mid), y + chord * math.sin(mid), theta + 2.0 * half])
 
 
+def arc_steps(states: Array, v: Array, omega: Array, dt: float) -> Array:
+    """:func:`arc_step` for N robots at once: poses ``(N, 3)`` after ``dt`` [s] at ``v``, ``omega`` ``(N,)``.
+
+    The same operations in the same order, element by element (numpy's sine and cosine are
+    the C library's where numpy does not vectorise them: then the same numbers).
+    """
+    theta = states[:, 2]
+    half = 0.5 * omega * dt
+    small = np.abs(half) <= 1e-8
+    safe = np.where(small, 1.0, half)  # no 0/0 where the small-angle series is taken
+    sinc = np.where(small, 1.0 - half * half / 6.0, np.sin(safe) / safe)
+    chord = v * dt * sinc
+    mid = theta + half
+    out = np.empty((states.shape[0], 3))
+    out[:, 0] = states[:, 0] + chord * np.cos(mid)
+    out[:, 1] = states[:, 1] + chord * np.sin(mid)
+    out[:, 2] = theta + 2.0 * half
+    return out
+
+
 def wrap_angle(angle: float) -> float:
     """Angle in ``[-pi, pi)`` [rad]."""
     return float((angle + np.pi) % (2.0 * np.pi) - np.pi)

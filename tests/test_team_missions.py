@@ -293,3 +293,30 @@ def test_a_step_whose_activation_did_not_settle_reaches_the_run_s_record():
         ]
         coordinator = Coordinator({"go": stack}, "nsb", None, {}, "motor_schema", activation_passes=passes)
         assert coordinator.decide("go", TeamState.holonomic(p)).unsettled is unsettled
+
+
+@pytest.mark.parametrize("overrides", [[], ["simulation.link.delay=0.02", "simulation.link.late_fraction=0.3"]])
+def test_a_team_of_plain_unicycles_is_stepped_at_once_as_robot_by_robot(overrides):
+    """The kinematic world steps a team of one plain unicycle model at once (robots.unicycle.arc_steps): the same
+    poses and rows as each robot's own model and control point, over random commands beyond the limits (to 1e-12:
+    bit for bit where numpy's sine and cosine are the C library's, as on the machine this was written on)."""
+    from hqp.worlds import world_for
+
+    mission = load_mission(MISSIONS / "flock.yaml", ["simulation.duration=1.0", *overrides])
+    at_once, one_by_one = world_for(mission, 7), world_for(mission, 7)
+    assert at_once._fleet is not None
+    one_by_one._fleet, one_by_one._points_at_once = None, False  # each robot's model and control point
+    rng = np.random.default_rng(11)
+    for k in range(20):
+        t = k * mission.simulation.dt
+        commands = list(rng.uniform(-4.0, 4.0, (len(at_once.names), 2)))  # past v_max and omega_max
+        commands[0] = np.zeros(2)  # omega = 0: the straight line's series
+        for w in (at_once, one_by_one):
+            w.send(t, commands, last=False)
+        a, b = at_once.row(t), one_by_one.row(t)
+        np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.point, b.point, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(a.command, b.command)  # clipped, no transcendental
+        for w in (at_once, one_by_one):
+            w.advance(t)
+    assert np.abs(at_once.poses - one_by_one.poses).max() <= 1e-12

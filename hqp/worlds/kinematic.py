@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..robots.models import plain_unicycles
+from ..robots.unicycle import arc_steps
 from .ball import Ball
 from .base import Row, World, register
 from .channels import OverChannels, advance
@@ -39,6 +41,11 @@ class KinematicWorld(OverChannels, World):
         poses = [np.array(pose, dtype=np.float64) for _, pose in members]
         self.states = [model.initial(pose) for model, pose in zip(self.models, poses)]
         self.poses = np.array([model.pose(s) for model, s in zip(self.models, self.states)])
+        #: a team of plain unicycles of one set of limits is stepped at once (robots.models.plain_unicycles)
+        self._fleet = plain_unicycles(self.models) if len(self.models) > 1 else None
+        cp = self.control_points[0]
+        one_kind = all(type(c) is type(cp) and c == cp for c in self.control_points)
+        self._points_at_once = one_kind and hasattr(cp, "team")
         wb, w = mission.world.ball, mission.world
         self.ball = None
         if wb is not None:
@@ -55,9 +62,24 @@ class KinematicWorld(OverChannels, World):
         return self._kicks
 
     def row(self, t: float) -> Row:
-        point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
-        command = np.array([m.executed(s, a) for m, s, a in zip(self.models, self.states, self.link.applied)])
+        if self._points_at_once:
+            point = self.control_points[0].team(self.poses)[0]
+        else:
+            point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
+        if self._fleet is not None:
+            command = self._executed()
+        else:
+            command = np.array([m.executed(s, a) for m, s, a in zip(self.models, self.states, self.link.applied)])
         return Row(t, self.poses.copy(), point, command, None if self.ball is None else self.ball.position.copy())
+
+    def _executed(self) -> Array:
+        """The fleet's ``(v, ω)`` (N, 2): the commands held, each clipped to the limits (``UnicycleModel``'s)."""
+        v_max, w_max = self._fleet
+        applied = np.array(self.link.applied, dtype=np.float64)
+        out = np.empty_like(applied)
+        out[:, 0] = np.clip(applied[:, 0], -v_max, v_max)
+        out[:, 1] = np.clip(applied[:, 1], -w_max, w_max)
+        return out
 
     # -- moving on ------------------------------------------------------------------------------
     def advance(self, t: float) -> None:
@@ -67,8 +89,13 @@ class KinematicWorld(OverChannels, World):
     def _move(self, tau: float, h: float) -> None:
         """Every robot over ``h`` [s] with its command held, and the ball."""
         before = self.poses
-        self.states = [m.step(s, a, h) for m, s, a in zip(self.models, self.states, self.link.applied)]
-        self.poses = np.array([m.pose(s) for m, s in zip(self.models, self.states)])
+        if self._fleet is not None:  # every robot at once (a model's step a robot was 10 us here)
+            vw = self._executed()
+            self.poses = arc_steps(self.poses, vw[:, 0], vw[:, 1], h)
+            self.states = list(self.poses)  # a unicycle's state is its pose
+        else:
+            self.states = [m.step(s, a, h) for m, s, a in zip(self.models, self.states, self.link.applied)]
+            self.poses = np.array([m.pose(s) for m, s in zip(self.models, self.states)])
         ball = self.ball
         if ball is None:
             return
