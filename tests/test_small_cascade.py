@@ -34,7 +34,7 @@ def _general(hierarchy, epsilon=EPSILON):
 
 
 @settings(max_examples=200)
-@given(case=hierarchies(hard_rows=False))
+@given(case=hierarchies(hard_rows=False, max_n=SMALL))
 def test_the_small_cascade_is_the_lexicographic_optimum_and_the_general_cascades_answer(case):
     h = _hierarchy(case)
     assert fits(h)

@@ -57,8 +57,10 @@ from .cascade import MET, PRUNE, VIOLATED, CascadeResult
 
 Array = NDArray[np.float64]
 
-#: the most inputs, and the most rows a level, taken here (a control step's; beyond, numpy's calls pay)
-SMALL = 6
+#: the most inputs, and the most rows of each kind a level, taken here: the measured crossover. On random
+#: hierarchies the small cascade was 1.77x faster than the general one at 2 inputs (median), 1.38x at 6, 1.22x
+#: at 8, 0.99x at 10, 0.65x at 16 (AMD EPYC, 2026-12-20, hierarchies of tests/strategies.make_case, 40 a size)
+SMALL = 8
 #: the room to an infinite side in the complementarity (as :mod:`hqp.methods.certificate` takes it)
 _FAR = 1e150
 
