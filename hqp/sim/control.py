@@ -187,7 +187,7 @@ class MissionControl(Control):
             point = PointState.of(self.control_points[0], poses[0])
             return point, point.position.reshape(1, 2)
         arrays = self._team_points(poses)
-        if arrays is not None:  # one robot kind: every point at once (a PointState a robot was 7 ms at 1000)
+        if arrays is not None:  # one robot kind: every point at once (a PointState a robot: 7 ms a step at 1000)
             P, J, Jt = arrays
             return TeamState.from_arrays(P, J, np.asarray(poses, dtype=np.float64)[:, 2].copy(), Jt), P
         team = TeamState.from_points([PointState.of(cp, pose) for cp, pose in zip(self.control_points, poses)])
