@@ -274,3 +274,15 @@ class WheelSpeeds:
 
     def command(self, state: ArrayLike, u: ArrayLike) -> Array:
         return np.asarray(u, dtype=np.float64)
+
+
+def shared_point(control_points: list) -> object | None:
+    """The control point every robot of a team has (one kind, equal parameters), when it has ``team``; else ``None``.
+
+    Such a team's points and Jacobians are computed at once (``team(states)``): the controller's
+    and the kinematic world's per-robot loops are then one numpy pass.
+    """
+    first = control_points[0] if control_points else None
+    if first is None or not hasattr(first, "team"):
+        return None
+    return first if all(type(cp) is type(first) and cp == first for cp in control_points) else None

@@ -305,7 +305,7 @@ def test_a_team_of_plain_unicycles_is_stepped_at_once_as_robot_by_robot(override
     mission = load_mission(MISSIONS / "flock.yaml", ["simulation.duration=1.0", *overrides])
     at_once, one_by_one = world_for(mission, 7), world_for(mission, 7)
     assert at_once._fleet is not None
-    one_by_one._fleet, one_by_one._points_at_once = None, False  # each robot's model and control point
+    one_by_one._fleet, one_by_one._shared_point = None, None  # each robot's model and control point
     rng = np.random.default_rng(11)
     for k in range(20):
         t = k * mission.simulation.dt

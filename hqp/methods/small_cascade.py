@@ -263,30 +263,24 @@ def _hold(A, G, h, on, u, Z, held, tolerance: float, rcond: float):
                 norm = math.sqrt(_dot(g, g)) or 1.0
                 held.append(([a / norm for a in g], (hk + (v if v > 0.0 else 0.0)) / norm))
     if fixed:
-        Z = _fixed(np.array(fixed), Z, rcond)
+        Z = _fixed(fixed, Z, rcond)
     return Z, held
 
 
-def _fixed(A: Array, Z: Array | None, rcond: float) -> Array | None:
-    """``Z`` times the null space of the level's unit rows projected on ``Z`` (the general cascade's ``_hold``).
+def _fixed(rows: list[list[float]], Z: Array | None, rcond: float) -> Array | None:
+    """``Z`` times the null space of ``rows`` made unit rows, projected on ``Z`` (the general cascade's ``_hold``).
 
-    One row in the plane (the paper's obstacle row, before any level fixed a direction)
-    is the perpendicular, as :func:`hqp.linalg.null_space` gives it, without its numpy calls.
+    A row of norm 0 (weight 0) fixes nothing; ``None`` stays the identity when nothing is fixed.
     """
-    if Z is None and A.shape == (1, 2):
-        a0, a1 = A[0].tolist()
-        norm = math.hypot(a0, a1)
-        if norm == 0.0:  # weight 0: fixes nothing
-            return None
-        # unit row: rank 0 only below rcond (null_space's test with scale 1)
-        return np.array([[-a1 / norm], [a0 / norm]]) if rcond < 1.0 else np.eye(2)
-    norms = np.sqrt(np.add.reduce(A * A, axis=1))
-    if not norms.all():  # rows of weight 0 fix nothing
-        A, norms = A[norms > 0], norms[norms > 0]
-    if not A.shape[0]:
+    unit = []
+    for row in rows:
+        norm = math.sqrt(_dot(row, row))
+        if norm != 0.0:  # NaN kept, as the general cascade keeps it
+            unit.append([a / norm for a in row])
+    if not unit:
         return Z
-    F = A / norms[:, None] if Z is None else (A / norms[:, None]) @ Z
-    null = null_space(F, rcond=rcond, scale=1.0)
+    F = np.array(unit) if Z is None else np.array(unit) @ Z
+    null = null_space(F, rcond=rcond, scale=1.0)  # one row in the plane: its perpendicular, in Python floats
     return null if Z is None else Z @ null
 
 

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from ..errors import InputError, SolverError
 from ..mission.robots import assemble
 from ..mission.task_types import member_indices
+from ..robots.control_points import shared_point
 from ..solution import Recovery
 from ..tasks import EachRobot, PointState, Task, TeamState
 from ..worlds import Sensed, World
@@ -196,17 +197,15 @@ class MissionControl(Control):
     def _team_points(self, poses: Array) -> tuple[Array, Array, Array] | None:
         """Every robot's control point (N, 2), Jacobian (N, 2, n) and heading Jacobian (N, n) at once.
 
-        For a team whose robots all have the same control point (equal parameters, found
-        once) of a kind that computes them at once (``team``); ``None`` otherwise.
+        For a team whose robots all have the same control point of a kind that computes them
+        at once (:func:`hqp.robots.control_points.shared_point`, found once); ``None`` otherwise.
         """
-        if self._one_kind is None:
-            first = self.control_points[0]
-            self._one_kind = hasattr(first, "team") and all(
-                type(cp) is type(first) and cp == first for cp in self.control_points
-            )
-        return self.control_points[0].team(np.asarray(poses, dtype=np.float64)) if self._one_kind else None
+        if self._shared is None:
+            self._shared = (shared_point(self.control_points),)
+        cp = self._shared[0]
+        return None if cp is None else cp.team(np.asarray(poses, dtype=np.float64))
 
-    _one_kind: bool | None = None
+    _shared: tuple[object | None] | None = None  # (the shared control point or None,), once found
 
     def step(self, sensed: Sensed, truth: Any) -> Step:
         robots, points = self._robots(sensed.poses)

@@ -203,9 +203,8 @@ class DecentralisedControl(MissionControl):
                     tracker.velocity = v[i]
         batch = self.batches[state]
         if batch is not None:
-            if team is None:
-                team = (*_stacked(points), None)
-            return self._batch_step(batch, s, team[0], team[1], sensed)
+            P, J = _stacked(points) if team is None else team[:2]
+            return self._batch_step(batch, s, P, J, sensed)
         if team is not None:  # robot by robot: each its PointState
             points = [PointState.of(cp, pose) for cp, pose in zip(self.control_points, sensed.poses)]
         for pairs in s.pairs:

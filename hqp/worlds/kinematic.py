@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ..robots.control_points import shared_point
 from ..robots.models import plain_unicycles
 from ..robots.unicycle import arc_steps
 from .ball import Ball
@@ -43,9 +44,7 @@ class KinematicWorld(OverChannels, World):
         self.poses = np.array([model.pose(s) for model, s in zip(self.models, self.states)])
         #: a team of plain unicycles of one set of limits is stepped at once (robots.models.plain_unicycles)
         self._fleet = plain_unicycles(self.models) if len(self.models) > 1 else None
-        cp = self.control_points[0]
-        one_kind = all(type(c) is type(cp) and c == cp for c in self.control_points)
-        self._points_at_once = one_kind and hasattr(cp, "team")
+        self._shared_point = shared_point(self.control_points)  # a team of one kind: its points at once
         wb, w = mission.world.ball, mission.world
         self.ball = None
         if wb is not None:
@@ -62,8 +61,8 @@ class KinematicWorld(OverChannels, World):
         return self._kicks
 
     def row(self, t: float) -> Row:
-        if self._points_at_once:
-            point = self.control_points[0].team(self.poses)[0]
+        if self._shared_point is not None:
+            point = self._shared_point.team(self.poses)[0]
         else:
             point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
         if self._fleet is not None:
