@@ -50,10 +50,13 @@ class HeadingController:
         if speed < self.v_dead:
             return np.zeros(2)
         e = (math.atan2(y, x) - float(theta) + math.pi) % (2.0 * math.pi) - math.pi
-        v = speed * max(math.cos(e), 0.0)
+        c = math.cos(e)
+        v = speed * (0.0 if c < 0.0 else c)  # max(cos e, 0) as max() gives it
         omega = self.gain * e
-        if self.v_max is not None:
-            v = min(v, self.v_max)
-        if self.omega_max is not None:
-            omega = max(-self.omega_max, min(self.omega_max, omega))
+        top, turn = self.v_max, self.omega_max
+        if top is not None and v > top:
+            v = top
+        if turn is not None:
+            omega = omega if omega < turn else turn  # max(-turn, min(turn, omega)), NaN to the limit as min() does
+            omega = omega if omega > -turn else -turn
         return np.array([v, omega])

@@ -113,22 +113,29 @@ class UnicycleModel(RobotModel):
         if self.wheels_command:
             return drive.to_unicycle(drive.applied(command))
         v_max, w_max = self.v_max, self.omega_max
-        v = max(-v_max, min(v_max, float(command[0])))
-        w = max(-w_max, min(w_max, float(command[1])))
+        v, w = command.tolist() if type(command) is np.ndarray else (float(command[0]), float(command[1]))
+        # clip(x) as min() and max() give it (NaN to the upper limit), as conditionals: every step of every robot
+        v = v if v < v_max else v_max
+        v = v if v > -v_max else -v_max
+        w = w if w < w_max else w_max
+        w = w if w > -w_max else -w_max
         if not self.quantized:
             return np.array([v, w])
         # the wheels' speed unit, in scalar math (every step): to wheels, round, saturate, back
         r, b, q = drive.wheel_radius, drive.wheelbase, drive.quantization
         top = drive.wheel_speed_max if drive.wheel_speed_max is not None else math.inf
-        wheels = [q * round((v + 0.5 * b * w) / r / q), q * round((v - 0.5 * b * w) / r / q)]
-        wheels = [max(-top, min(top, x)) for x in wheels]
-        v, w = 0.5 * r * (wheels[0] + wheels[1]), r * (wheels[0] - wheels[1]) / b
+        left, right = q * round((v + 0.5 * b * w) / r / q), q * round((v - 0.5 * b * w) / r / q)
+        left = -top if left < -top else (top if left > top else left)
+        right = -top if right < -top else (top if right > top else right)
+        v, w = 0.5 * r * (left + right), r * (left - right) / b
         # rounding to the speed unit can step past a saturation: step the faster wheel back
         # one unit toward zero until (v, omega) is within the limits again
         while abs(v) > v_max * (1 + 1e-12) or abs(w) > w_max * (1 + 1e-12):
-            i = 0 if abs(wheels[0]) >= abs(wheels[1]) else 1
-            wheels[i] -= math.copysign(q, wheels[i])
-            v, w = 0.5 * r * (wheels[0] + wheels[1]), r * (wheels[0] - wheels[1]) / b
+            if abs(left) >= abs(right):
+                left -= math.copysign(q, left)
+            else:
+                right -= math.copysign(q, right)
+            v, w = 0.5 * r * (left + right), r * (left - right) / b
         return np.array([v, w])
 
     def step(self, state: Array, command: Array, dt: float) -> Array:

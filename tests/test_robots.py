@@ -126,3 +126,42 @@ def test_a_teams_points_at_once_are_each_robots_own(states):
             np.testing.assert_allclose(P[i], cp.position(pose), rtol=0, atol=1e-15)
             np.testing.assert_allclose(J[i], cp.jacobian(pose), rtol=0, atol=1e-15)
             np.testing.assert_array_equal(Jt[i], cp.heading_jacobian(pose))
+
+
+KHEPERA = robots.khepera_ii()
+V_MAX, OMEGA_MAX = 0.05, np.radians(130.0)
+
+
+@given(v=st.floats(-0.3, 0.3), omega=st.floats(-8.0, 8.0))
+def test_a_quantised_unicycle_executes_whole_wheel_units_within_its_limits(v, omega):
+    from hqp.robots.models import UnicycleModel
+
+    point = robots.HolonomicPoint(controller=robots.HeadingController())
+    model = UnicycleModel(point, KHEPERA, v_max=V_MAX, omega_max=OMEGA_MAX, quantized=True)
+    vw = model.executed(np.zeros(3), np.array([v, omega]))
+    assert abs(vw[0]) <= V_MAX * (1 + 1e-12)
+    assert abs(vw[1]) <= OMEGA_MAX * (1 + 1e-12)
+    units = np.asarray(KHEPERA.to_wheels(vw)) / KHEPERA.quantization  # each wheel a whole number of speed units
+    np.testing.assert_allclose(units, np.round(units), atol=1e-9)
+    # the nearest units to the saturated command's wheel speeds, or a unit back toward zero (past a limit)
+    saturated = [np.clip(v, -V_MAX, V_MAX), np.clip(omega, -OMEGA_MAX, OMEGA_MAX)]
+    nearest = np.round(np.asarray(KHEPERA.to_wheels(saturated)) / KHEPERA.quantization)
+    assert np.all(np.abs(units - nearest) <= 1 + 1e-9)
+    assert np.all(np.abs(units) <= np.abs(nearest) + 1e-9)
+
+
+@given(x=st.floats(-0.5, 0.5), y=st.floats(-0.5, 0.5), theta=st.floats(-10.0, 10.0), gain=st.floats(0.1, 20.0))
+def test_the_heading_controller_is_its_docstrings_law(x, y, theta, gain):
+    ctrl = robots.HeadingController(gain=gain, v_max=0.05, omega_max=2.0)
+    v, omega = ctrl.command(theta, np.array([x, y]))
+    speed = np.hypot(x, y)
+    if speed < ctrl.v_dead:
+        assert (v, omega) == (0.0, 0.0)
+        return
+    e = np.angle(np.exp(1j * (np.arctan2(y, x) - theta)))  # the heading error wrapped to (-pi, pi]
+    assert v == pytest.approx(min(speed * max(np.cos(e), 0.0), 0.05), abs=1e-12)
+    expected = np.clip(gain * e, -2.0, 2.0)
+    if abs(abs(e) - np.pi) > 1e-9:  # at e = +-pi the wrap may land on either side
+        assert omega == pytest.approx(expected, abs=1e-9)
+    else:
+        assert abs(omega) == pytest.approx(abs(expected), abs=1e-9)

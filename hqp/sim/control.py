@@ -80,7 +80,8 @@ def finite_commands(commands: list[Array], names: list[str]) -> list[Array]:
     A NaN sent to a robot is full speed to some drivers: it never leaves the controller.
     """
     for name, command in zip(names, commands):
-        if not math.isfinite(sum(np.asarray(command, dtype=np.float64).tolist())):
+        values = command.tolist() if type(command) is np.ndarray else np.asarray(command, dtype=np.float64).tolist()
+        if not math.isfinite(sum(values)):
             raise SolverError(
                 f"robot {name!r}: its command {np.asarray(command).tolist()} is not finite; none is sent",
                 level=None,
@@ -219,8 +220,11 @@ class MissionControl(Control):
             if fastest > self._speed_limit:
                 scale = self._speed_limit / fastest
                 u = scale * u
-        parts = [u] if not self.team else np.split(u, self._splits)
-        commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.control_points, sensed.poses, parts)]
+        if self.team:
+            parts = np.split(u, self._splits)
+            commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.control_points, sensed.poses, parts)]
+        else:
+            commands = [self.control_points[0].command(sensed.poses[0], u)]
         return Step(
             finite_commands(commands, self.names),
             ">".join(decision.active),

@@ -35,6 +35,14 @@ def control_for(mission: Any, method: str, solver: str | None) -> Control:
     return MissionControl(mission, method, solver)
 
 
+_NO_GUARD = nullcontext()
+
+
+def _unguarded() -> AbstractContextManager:
+    """The context of a step's row without a guard: one nullcontext for the whole run, not one a step."""
+    return _NO_GUARD
+
+
 class Simulation:
     """A mission ready to run (any mission: one robot, a team, an IR-SIM world); overrides of the file's settings.
 
@@ -104,7 +112,7 @@ class Simulation:
             self.control.attach(world)
             self.trace = Trace(names=list(world.names), radii=list(world.radii), judged=world.judges)
             self.trace.solving = dict(getattr(self.control, "solving", {}))
-            self._loop(world, progress, on_row, guard or nullcontext)
+            self._loop(world, progress, on_row, guard or _unguarded)
         finally:
             self.trace.world_report = world.report()
             world.close()

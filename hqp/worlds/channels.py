@@ -87,6 +87,9 @@ class Link:
     def send(self, t: float, commands: list[Array], *, last: bool) -> None:
         """The commands of the step at ``t`` into the link; those with no delay applied at once (unless ``last``)."""
         link = self.spec
+        if not (last or link.delay or link.late_fraction or any(self.queues)):
+            self.applied = list(commands)  # no delay: each arrives as it is sent (a queue would hold it for no time)
+            return
         for queue, command in zip(self.queues, commands):
             delay = link.delay
             if link.late_fraction and self.rng.random() < link.late_fraction:
@@ -97,11 +100,14 @@ class Link:
 
     def update(self, tau: float) -> None:
         """Each robot's newest command arrived by ``tau`` (zero-order hold)."""
-        self.applied = [_arrived(q, tau, a) for q, a in zip(self.queues, self.applied)]
+        if any(self.queues):  # else nothing is in flight (the usual link, without delays)
+            self.applied = [_arrived(q, tau, a) for q, a in zip(self.queues, self.applied)]
 
-    def arrivals_after(self, tau: float) -> list[float]:
-        """When the commands in flight arrive, after ``tau`` [s]."""
-        return [a for q in self.queues for a, _ in q if a > tau + EPS]
+    def next_arrival(self, tau: float, end: float) -> float:
+        """The first arrival of a command in flight after ``tau`` [s], ``end`` when none comes before it."""
+        if not any(self.queues):
+            return end
+        return min([end, *(a for q in self.queues for a, _ in q if a > tau + EPS)])
 
 
 class OverChannels:
@@ -162,7 +168,9 @@ def advance(t: float, dt: float, vision: Vision, link: Link, move: Callable[[flo
     while tau < end - EPS:
         link.update(tau)
         frame = vision.due(tau, end)
-        nxt = min([*link.arrivals_after(tau), *([vision.next_frame] if frame else []), end])
+        nxt = link.next_arrival(tau, end)
+        if frame and vision.next_frame < nxt:
+            nxt = vision.next_frame
         move(tau, nxt - tau)
         tau = nxt
         if frame and abs(tau - vision.next_frame) <= EPS:

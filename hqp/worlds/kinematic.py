@@ -61,14 +61,19 @@ class KinematicWorld(OverChannels, World):
         return self._kicks
 
     def row(self, t: float) -> Row:
-        if self._shared_point is not None:
-            point = self._shared_point.team(self.poses)[0]
+        models, states, applied = self.models, self.states, self.link.applied
+        if len(models) == 1:  # one robot: its point and command straight (a team's arrays cost more)
+            point = self.control_points[0].position(self.poses[0]).reshape(1, 2)
+            command = models[0].executed(states[0], applied[0]).reshape(1, 2)
         else:
-            point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
-        if self._fleet is not None:
-            command = self._executed()
-        else:
-            command = np.array([m.executed(s, a) for m, s, a in zip(self.models, self.states, self.link.applied)])
+            if self._shared_point is not None:
+                point = self._shared_point.team(self.poses)[0]
+            else:
+                point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
+            if self._fleet is not None:
+                command = self._executed()
+            else:
+                command = np.array([m.executed(s, a) for m, s, a in zip(models, states, applied)])
         return Row(t, self.poses.copy(), point, command, None if self.ball is None else self.ball.position.copy())
 
     def _executed(self) -> Array:
@@ -92,6 +97,10 @@ class KinematicWorld(OverChannels, World):
             vw = self._executed()
             self.poses = arc_steps(self.poses, vw[:, 0], vw[:, 1], h)
             self.states = list(self.poses)  # a unicycle's state is its pose
+        elif len(self.models) == 1:
+            model = self.models[0]
+            self.states = [model.step(self.states[0], self.link.applied[0], h)]
+            self.poses = model.pose(self.states[0]).reshape(1, 3)
         else:
             self.states = [m.step(s, a, h) for m, s, a in zip(self.models, self.states, self.link.applied)]
             self.poses = np.array([m.pose(s) for m, s in zip(self.models, self.states)])
