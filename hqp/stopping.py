@@ -12,7 +12,7 @@ from __future__ import annotations
 import signal
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 
 #: the signals that stop a command like Ctrl-C (SIGHUP: the terminal closed; absent on Windows)
 STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -89,22 +89,20 @@ class Deferred:
     def __init__(self) -> None:
         self.signum: int | None = None
         self.depth = 0
+        self._section = _Critical(self)
 
     def __call__(self, signum: int, frame: object) -> None:
         if self.depth == 0 or self.signum is not None:  # outside a critical section, or asked twice: stop now
             _raise(signum, frame)
         self.signum = signum
 
-    @contextmanager
-    def critical(self) -> Iterator[None]:
-        """A section a stop signal waits for (the request is raised when the outermost one ends)."""
-        self.depth += 1
-        try:
-            yield
-        finally:
-            self.depth -= 1
-        if self.depth == 0:
-            self.check()
+    def critical(self) -> AbstractContextManager[None]:
+        """A section a stop signal waits for (the request is raised when the outermost one ends).
+
+        The same reentrant object every time (a run enters one a step: a generator-made
+        context each time cost more than the step's row).
+        """
+        return self._section
 
     def check(self) -> None:
         """Raise :class:`Stopped` if a stop signal arrived since the last check (or one raised was swallowed)."""
@@ -113,6 +111,25 @@ class Deferred:
             _UNCAUGHT.clear()
             raise Stopped(signum)
         check()
+
+
+class _Critical:
+    """:meth:`Deferred.critical`'s section: the depth counted, the request checked when the outermost one ends."""
+
+    __slots__ = ("request",)
+
+    def __init__(self, request: Deferred) -> None:
+        self.request = request
+
+    def __enter__(self) -> None:
+        self.request.depth += 1
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> bool:
+        request = self.request
+        request.depth -= 1
+        if exc_type is None and request.depth == 0:  # an exception goes on as it is (as a finally: would)
+            request.check()
+        return False
 
 
 @contextmanager
