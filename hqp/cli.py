@@ -800,6 +800,8 @@ def _team_sizes(text: str, option: str) -> list[int]:
 
 
 def _mission_scaling(team: list[int], central_up_to: int, duration: float) -> None:
+    from importlib.util import find_spec
+
     from .bench import mission_scaling as ms
 
     mission = Path(__file__).resolve().parent.parent / "missions" / "flock.yaml"
@@ -812,6 +814,12 @@ def _mission_scaling(team: list[int], central_up_to: int, duration: float) -> No
                 continue
             click.echo(f"flock of {robots}, {solving} ...", err=True)
             rows.append(ms.run_one(mission, robots, solving, duration))
+    if find_spec("irsim") is None:
+        click.echo("IR-SIM is not installed: no IR-SIM step to compare (pip install 'hqp-control[irsim]')", err=True)
+    else:
+        for robots in (r for r in team if r <= ms.IRSIM_UP_TO):
+            click.echo(f"IR-SIM's own step, {robots} robots ...", err=True)
+            rows.append(ms.run_irsim(robots, duration))
     click.echo(ms.format_missions(rows))
 
 

@@ -325,8 +325,25 @@ def test_hqp_scaling_missions_runs_each_way_and_reports_the_growth():
         ("8", "central", "3"),
         ("8", "decentralised", "3"),
         ("16", "decentralised", "3"),
+        ("8", "IR-SIM", "step"),  # IR-SIM's own step ("IR-SIM step", two words), 0.1 s at 0.05 s: 2 steps
+        ("16", "IR-SIM", "step"),
     ]
-    assert all(float(r[4]) > 0 for r in rows)  # the mean step [ms]
+    assert [r[3] for r in rows[3:]] == ["2", "2"]
+    assert all(float(r[-4]) > 0 for r in rows)  # the mean step [ms]
     assert "growth, decentralised: N^" in res.output
+    assert "growth, IR-SIM step: N^" in res.output
+
+
+def test_irsims_own_step_is_timed_on_a_world_of_that_many_moving_robots():
+    from hqp.bench.mission_scaling import irsim_world, run_irsim
+
+    world = irsim_world(250, 0.05)
+    assert world["robot"][0]["number"] == 250
+    radius = world["robot"][0]["distribution"]["radius"]
+    assert 2 * np.pi * radius / 250 == pytest.approx(0.628, rel=1e-3)  # the 100-robot swap's arc a robot
+    assert world["world"]["width"] / 2 > radius + 0.2  # the circle and the bodies inside the world
+    row = run_irsim(12, 0.25)  # the child checks it made 12 robots; every one must have moved
+    assert (row.robots, row.solving, row.steps) == (12, "IR-SIM step", 5)
+    assert 0 < row.p50 <= row.p99
     res = CliRunner().invoke(main, ["scaling", "--missions", "1,x"])
     assert res.exit_code == 2 and "--missions" in res.output  # noqa: PT018
