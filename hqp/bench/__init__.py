@@ -10,13 +10,27 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from .metrics import lexicographic_success, shifted_geometric_mean
-from .problems import problem_set
-from .runner import Cell, ResultsFile, reference_costs, run_cells
 from .sets import SETS
 
+if TYPE_CHECKING:
+    from .runner import Cell
+
 __all__ = ["Cell", "lexicographic_success", "run_benchmark", "shifted_geometric_mean"]
+
+#: the names this package exports from its modules, imported when first asked for: the CLI imports the
+#: package for SETS on every command (``hqp run`` too), and the runner and problems cost it 0.3 s
+_LAZY = {"Cell": "runner", "lexicographic_success": "metrics", "shifted_geometric_mean": "metrics"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 QUICK_SOLVERS = ["daqp", "quadprog", "proxqp", "osqp", "clarabel"]
 FULL_SOLVERS = [
@@ -37,6 +51,7 @@ FULL_SOLVERS = [
 def cells_for(problems, solvers: list[str], presets: list[str]) -> list[Cell]:
     """Every (method, back-end, preset) that applies to each problem."""
     from ..backends import installed_solvers
+    from .runner import Cell
 
     have = set(installed_solvers())
     out = []
@@ -70,7 +85,9 @@ def run_benchmark(
     command: str = "hqp bench",
 ) -> Path:
     """Run (or resume) the benchmark into ``out``; returns the report's path."""
+    from .problems import problem_set
     from .report import write_report
+    from .runner import ResultsFile, reference_costs, run_cells
 
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .conditions import condition
 from .fields import same_names
@@ -279,6 +278,8 @@ def _robots_too_close(mission: MissionSpec, room: int) -> list[str]:
     xy = np.array([pose[:2] for _, pose in mission.team.members()])
     names = mission.team.names()
     out = []
+    from scipy.spatial import cKDTree  # here, not at import: a run without a team never loads scipy.spatial
+
     for i, j in sorted(cKDTree(xy).query_pairs(d_min)):  # a k-d tree: a team of 10 000 has 5e7 pairs
         gap = float(np.hypot(*(xy[i] - xy[j])))
         if gap >= d_min:

@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
-from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from ..geometry import Circle
@@ -178,6 +177,8 @@ def _pairs(task: NeighbourClearance, members: Array, P: Array, J: Array, rows: _
     r"""Each close pair's two halves (:class:`~hqp.tasks.shares.NeighbourClearance`), one for each of its robots."""
     if members.shape[0] < 2:
         return
+    from scipy.spatial import cKDTree  # here, not at import: a run without a team never loads scipy.spatial
+
     pairs = cKDTree(P[members]).query_pairs(task.detection_distance, output_type="ndarray")
     if not pairs.shape[0]:
         return

@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from ..controller import Controller
 from ..errors import InputError
@@ -70,6 +69,8 @@ class _Pairs:
         bad = ~np.isfinite(p).all(axis=1)
         if bad.any():
             raise InputError(f"robot {int(self.members[np.argmax(bad)])}: its control point is not finite (NaN or inf)")
+        from scipy.spatial import cKDTree  # here, not at import: a run without a team never loads scipy.spatial
+
         near = cKDTree(p).query_ball_point(p, r=self.detection)
         for k, i in enumerate(self.members):
             others = [j for j in near[k] if j != k]

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from ..mission.task_types import TaskType
 from ..worlds import Sensed
@@ -107,6 +106,8 @@ def series(mission: object, trace: Trace) -> dict[str, Array]:
 
 def closest_pair(points: np.ndarray) -> float:
     """The least distance between two of ``points`` ``(N, 2)`` [m]: each one's nearest other by a k-d tree (N log N)."""
+    from scipy.spatial import cKDTree  # here, not at import: a run without a team never loads scipy.spatial
+
     return float(cKDTree(points).query(points, k=2)[0][:, 1].min())
 
 

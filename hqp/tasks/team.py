@@ -48,7 +48,6 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from ..geometry import PointSet
@@ -327,6 +326,8 @@ def _candidate_pairs(p: Array, reach: float) -> tuple[Array, Array]:
     N = p.shape[0]
     if N < TREE_FROM or not np.isfinite(p).all():  # NaN: all pairs, so that the rows carry it to the level's check
         return np.triu_indices(N, k=1)
+    from scipy.spatial import cKDTree  # here, not at import: a run without a team never loads scipy.spatial
+
     pairs = cKDTree(p).query_pairs(reach * (1 + 1e-9) + 1e-12, output_type="ndarray")  # a hair wider: round-off
     if not pairs.shape[0]:
         return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
