@@ -100,6 +100,16 @@ class LazyLevels(Sequence):
         return len(self._get())
 
 
+#: :attr:`Solution.cascade`: the cascade of method ``hqp`` that gave ``u``
+SMALL = "small"  #: the small cascade (hqp.methods.small_cascade): Python floats, a DAQP call a level
+DENSE = "dense"  #: the general dense cascade (hqp.methods.cascade)
+SPARSE = "sparse"  #: the sparse cascade (hqp.methods.sparse_cascade)
+#: the small cascade did not accept a level's point as DAQP gave it: the general one solved from the start
+DENSE_AFTER_SMALL = "dense (the small cascade declined)"
+#: a sparse back-end missed a level: the dense cascade solved it (also in ``recovered``)
+DENSE_AFTER_SPARSE = "dense (the sparse cascade missed)"
+
+
 @dataclass(frozen=True)
 class Solution:
     """Outcome of one hierarchical solve.
@@ -134,6 +144,11 @@ class Solution:
         refined: the levels whose back-end point met the rows only within the back-end's
             tolerance, polished by the engine onto its active set (certified, held exactly):
             a refinement, not a miss.
+        cascade: method ``hqp``: which cascade gave ``u`` — ``"small"``, ``"dense"``,
+            ``"sparse"``, ``"dense (the small cascade declined)"`` (the small cascade's speed
+            path was not taken: the general cascade solved the hierarchy from its start),
+            ``"dense (the sparse cascade missed)"``; empty for the other methods and for
+            DAQP's own hierarchical solver.
 
     """
 
@@ -152,6 +167,7 @@ class Solution:
     level_solvers: tuple[str | None, ...] = ()
     refined: tuple[int, ...] = ()
     activation_unsettled: bool = False
+    cascade: str = ""
 
     @property
     def saturated(self) -> bool:

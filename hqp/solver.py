@@ -23,7 +23,7 @@ from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.small_cascade import fits, solve_small_cascade
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
 from .problem import Hierarchy, build_hierarchy
-from .solution import Recovery, Solution, Status
+from .solution import DENSE, DENSE_AFTER_SMALL, DENSE_AFTER_SPARSE, SMALL, SPARSE, Recovery, Solution, Status
 
 Array = NDArray[np.float64]
 
@@ -248,9 +248,10 @@ class HierarchySolver:
         elif self._path == "hierarchical":
             u, optimised, fields = self._daqp_hierarchy(hierarchy.well_scaled())
         else:  # each level's rows of about one size: the QPs' regularisation and tolerances are absolute
-            res = self._sparse_or_dense(hierarchy.well_scaled())
+            res, cascade = self._sparse_or_dense(hierarchy.well_scaled())
             u, optimised = res.u, res.optimised
             fields.update(
+                cascade=cascade,
                 solve_time=res.solve_time,
                 iterations=res.iterations,
                 recovered=res.recovered,
@@ -285,13 +286,16 @@ class HierarchySolver:
             **base,
         )
 
-    def _sparse_or_dense(self, hierarchy: Hierarchy):
-        """The sparse cascade when :meth:`uses_sparse`; the dense one otherwise, or when it misses (recorded)."""
+    def _sparse_or_dense(self, hierarchy: Hierarchy) -> tuple[Any, str]:
+        """The sparse cascade when :meth:`uses_sparse`; the dense one otherwise, or when it misses (recorded).
+
+        Returns the result and which cascade gave it (:attr:`hqp.Solution.cascade`).
+        """
         if self.uses_sparse(hierarchy):
             from .methods.sparse_cascade import solve_sparse_cascade
 
             try:
-                return solve_sparse_cascade(hierarchy, self.sparse_solvers, epsilon=self.epsilon)
+                return solve_sparse_cascade(hierarchy, self.sparse_solvers, epsilon=self.epsilon), SPARSE
             except SolverError as exc:
                 if not self._attempts.recover:
                     raise
@@ -299,17 +303,19 @@ class HierarchySolver:
                     dense = solve_cascade(hierarchy.dense(), self._attempts, epsilon=self.epsilon, rcond=self.rcond)
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
-                return dense._replace(recovered=(miss, *dense.recovered))
+                return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE
+        path = DENSE
         if self._small is not None and fits(hierarchy):
             att = self._attempts
             res = solve_small_cascade(
                 hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
             )
             if res is not None:
-                return res
+                return res, SMALL
             # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
             # recovers (a polish, a margin, another back-end) and records what it did
-        return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+            path = DENSE_AFTER_SMALL
+        return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond), path
 
     def saturation_scale(self, u: Array, lb: Array | None, ub: Array | None) -> float:
         """The factor that brings the closed forms' ``u`` into the bounds (``saturation="scale"``)."""

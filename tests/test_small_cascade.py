@@ -15,6 +15,8 @@ from hqp.methods.attempts import Attempts
 from hqp.methods.cascade import solve_cascade
 from hqp.methods.small_cascade import SMALL, fits, solve_small_cascade
 from hqp.problem import build_hierarchy
+from hqp.solution import DENSE_AFTER_SMALL
+from hqp.solution import SMALL as SMALL_CASCADE
 from hqp.solver import EPSILON
 
 BACKEND, PRESET = make_backend("daqp", "high", {})
@@ -61,8 +63,12 @@ def test_the_small_cascade_answers_nearly_every_tiny_hierarchy(inequalities):
     """Its speed is worth something only if it is taken: declines go to the general cascade (and its recoveries)."""
     rng = np.random.default_rng(20261220)
     cases = [make_case(rng, inequalities=inequalities, hard_rows=False) for _ in range(300)]
-    answered = sum(_small(_hierarchy(c)) is not None for c in cases)
-    assert answered >= 0.9 * len(cases), answered
+    taken = [_small(_hierarchy(c)) is not None for c in cases]
+    assert sum(taken) >= 0.9 * len(cases), sum(taken)
+    # and the solution says which cascade answered: the small one, or the general one after it declined
+    solver = hqp.HierarchySolver("hqp", "daqp", accuracy="high")
+    said = [solver.solve(c.levels(), lb=c.lb, ub=c.ub).cascade for c in cases]
+    assert said == [SMALL_CASCADE if took else DENSE_AFTER_SMALL for took in taken]
 
 
 def test_the_paper_case_takes_the_small_cascade_through_the_solver():

@@ -49,6 +49,8 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     assert all(s in ("piqp (sparse)", MET) for s in sparse_.level_solvers)
     assert sparse_.solver == "piqp (sparse)"  # the report names the back-end that answered
     assert dense.solver == "daqp"
+    assert sparse_.cascade == "sparse"  # and the cascade that ran (3 robots: 6 inputs, the small cascade's)
+    assert dense.cascade == ("small" if n <= 8 else "dense")
     assert not sparse_.recovered
     for c, r in zip(sparse_.costs, dense.costs):
         assert abs(c - r) <= TOL * (1 + abs(r))
@@ -102,6 +104,7 @@ def test_a_level_the_sparse_backends_miss_falls_back_to_the_dense_cascade_on_rec
     sol = solver.solve(levels, lb=lb, ub=ub)
     assert sol.recovered
     assert sol.recovered[0].answered.startswith("dense cascade")
+    assert sol.cascade == "dense (the sparse cascade missed)"
     dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
     assert np.allclose(sol.costs, dense.costs, atol=1e-9)
     strict = hqp.HierarchySolver("hqp", structure="sparse", recover=False)
