@@ -120,10 +120,13 @@ def test_a_nan_in_the_rows_is_not_answered():
     h = Hierarchy((level,), 2, None, None, None)
     assert fits(h)
     assert _small(h) is None
-    with pytest.raises(hqp.SolverError, match="no back-end solved it"):
+    said = r"level 0 \('level 0'\): its rows contain NaN or inf \(a level built unchecked\); no back-end solved it"
+    with pytest.raises(hqp.SolverError, match=said):
         _general(h)
-    with pytest.raises(hqp.SolverError, match="no back-end solved it"):
+    with pytest.raises(hqp.SolverError, match=said):
         hqp.HierarchySolver("hqp", "daqp").solve_hierarchy(h)
+    finite = hqp.Level.from_arrays(np.array([[1.0, 1.0]]), np.zeros(1), np.zeros((0, 2)), np.zeros(0), check=False)
+    assert _general(Hierarchy((finite,), 2, None, None, None)).u.tolist() == [0.0, 0.0]  # finite rows: no such word
 
 
 def test_damping_is_the_regularisation_of_every_level():

@@ -87,10 +87,17 @@ class _Rows(NamedTuple):
     h: Array
 
 
-def _unsolved(name: str, k: int, failed: list[str], solver: str) -> SolverError:
-    """The error of a level no attempt answered (``failed``: each attempt, ``"what: why"``)."""
+def _unsolved(name: str, k: int, failed: list[str], solver: str, level: Level | None = None) -> SolverError:
+    """The error of a level no attempt answered (``failed``: each attempt, ``"what: why"``).
+
+    A level whose rows hold a NaN or an infinity (built unchecked: ``Level.from_arrays(...,
+    check=False)``) is said to, first: that, not the back-ends, is why.
+    """
+    cause = ""
+    if level is not None and not all(np.isfinite(x).all() for x in (level.A, level.b, level.G, level.h)):
+        cause = "its rows contain NaN or inf (a level built unchecked); "
     return SolverError(
-        f"level {k} ({name!r}): no back-end solved it (tried: {'; '.join(failed)}); no u is returned",
+        f"level {k} ({name!r}): {cause}no back-end solved it (tried: {'; '.join(failed)}); no u is returned",
         level=k,
         level_name=name,
         solver=solver,
@@ -138,7 +145,7 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
         iterations += outcome.iterations
         answer = outcome.answer
         if answer is None:
-            raise _unsolved(hierarchy.names[k], k, outcome.failed, attempts.backend.name)
+            raise _unsolved(hierarchy.names[k], k, outcome.failed, attempts.backend.name, level)
         if answer.failed:
             recovered.append(Recovery(k, hierarchy.names[k], tuple(answer.failed), answer.label))
         if answer.relaxed is not None:
