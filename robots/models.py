@@ -30,6 +30,7 @@ from .differential_drive import DifferentialDrive
 from .unicycle import Unicycle, arc_step
 
 Array = NDArray[np.float64]
+_FLOAT64 = np.dtype(np.float64)
 
 #: the robot models by name, as ``robot.model`` names them
 ROBOT_MODELS: dict[str, type[RobotModel]] = {}
@@ -113,7 +114,9 @@ class UnicycleModel(RobotModel):
         if self.wheels_command:
             return drive.to_unicycle(drive.applied(command))
         v_max, w_max = self.v_max, self.omega_max
-        v, w = command.tolist() if type(command) is np.ndarray else (float(command[0]), float(command[1]))
+        # a float64 array (every controller's) by tolist(): cheaper than indexing it and float() on each
+        f64 = type(command) is np.ndarray and command.dtype is _FLOAT64
+        v, w = command.tolist() if f64 else (float(command[0]), float(command[1]))
         # clip(x) as min() and max() give it (NaN to the upper limit), as conditionals: every step of every robot
         v = v if v < v_max else v_max
         v = v if v > -v_max else -v_max
