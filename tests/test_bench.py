@@ -174,6 +174,7 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     assert names == [
         ("step/nsb", "numpy"),
         ("step/hqp", "daqp"),
+        ("run/nsb", "numpy"),  # the whole mission through hqp.sim
         ("nsb", "numpy"),
         ("strict", "numpy"),
         ("by hand", "daqp (the floor)"),
@@ -182,8 +183,10 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
         ("hqp", "quadprog"),
     ]
     assert all(r.library > 0 and r.bare > 0 for r in rows)
-    assert rows[4].paired is not None  # the cascade by hand, paired against the same two calls
-    baseline = rows[5]  # issue 20's: both the loop and the one-shot, paired against two plain daqp.solve calls
+    assert rows[2].paired is not None
+    assert rows[2].realtime == pytest.approx(0.05 / rows[2].library)  # the mission's dt over its step
+    assert rows[5].paired is not None  # the cascade by hand, paired against the same two calls
+    baseline = rows[6]  # issue 20's: both the loop and the one-shot, paired against two plain daqp.solve calls
     assert baseline.paired is not None
     assert baseline.paired_one_shot is not None
     report = overhead.format_report(rows)
@@ -191,6 +194,7 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     assert "2 daqp.solve, H, f built" in report
     assert "by hand" in report
     assert "ratio" in report
+    assert f"{rows[2].realtime:.0f}x real time" in report
 
 
 def test_the_cascade_by_hand_gives_the_library_s_u():

@@ -29,6 +29,7 @@ import statistics
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -256,6 +257,7 @@ class Row:
     bare_what: str
     paired: float | None = None  # the batch-by-batch ratio (paired_ratio), where the batches were interleaved
     paired_one_shot: float | None = None  # the same for the one-shot call, where measured so
+    realtime: float | None = None  # a whole run's simulated time over its wall time, where one was timed
 
     @property
     def ratio(self) -> float:
@@ -411,7 +413,48 @@ def _whole_steps(repeat: int, number: int, say: Callable[[str], None]) -> list[R
         lib_step, hand_step = statistics.median(lib) / 400, statistics.median(hand) / 400
         paired = paired_ratio(lib, hand)
         rows.append(Row(f"step/{method}", solver, lib_step, float("nan"), hand_step, "by hand", paired))
+    if MISSION.is_file():
+        say("whole run of move_to_goal.yaml")
+        rows.append(_whole_run(MISSION, repeat))
     return rows
+
+
+#: the paper's mission, in the repository (``hqp overhead`` times its whole run when it is there)
+MISSION = Path(__file__).resolve().parents[2] / "missions" / "move_to_goal.yaml"
+
+
+def _whole_run(path: Path, repeat: int) -> Row:
+    """``hqp.sim``'s run of the mission per step (supervisor, vision and link, quantised wheels, the trace).
+
+    Paired with the hand-written loop's 400 steps run just before each run: the run's own
+    clock (``Trace.wall_time``, the loop without building the simulation) over its steps.
+    """
+    from ..mission import load_mission
+    from ..sim import simulation_for
+
+    mission = load_mission(path)
+    hand = episode(hand_written_step())
+    simulation_for(mission).run()  # warm-up
+    runs, hands = [], []
+    for _ in range(max(repeat, 5)):
+        t0 = time.perf_counter()
+        hand()
+        hands.append((time.perf_counter() - t0) / 400)
+        trace = simulation_for(mission).run()
+        runs.append(trace.wall_time / len(trace.t))
+    step = statistics.median(runs)
+    nan = float("nan")
+    paired = paired_ratio(runs, hands)
+    return Row(
+        "run/nsb",
+        "numpy",
+        step,
+        nan,
+        statistics.median(hands),
+        "by hand",
+        paired,
+        realtime=mission.simulation.dt / step,
+    )
 
 
 def _against_two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray, repeat: int, number: int) -> list[Row]:
@@ -492,6 +535,13 @@ def format_report(rows: list[Row]) -> str:
         "small cascade here (hqp.methods.small_cascade: 2 inputs, Python floats), the other back-ends the general one"
     )
     lines.append("step/* ratio: the median of the ratios of batches run back to back (the load's drift cancels)")
+    for r in rows:
+        if r.realtime is not None:
+            lines.append(
+                f"{r.method}: missions/move_to_goal.yaml through hqp.sim (supervisor, vision and link, the Khepera's "
+                f"quantised wheels, the trace) per step, each run paired with the hand loop's: {r.realtime:.0f}x "
+                "real time (the median run's)"
+            )
     lines.append(
         "step/*: the whole control step (point, tasks, activation, hierarchy, solve, heading controller, "
         "saturation, exact arc) through hqp.Controller, against the same step written by hand in numpy"
