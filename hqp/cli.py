@@ -807,19 +807,29 @@ def _mission_scaling(team: list[int], central_up_to: int, duration: float) -> No
     mission = Path(__file__).resolve().parent.parent / "missions" / "flock.yaml"
     if not mission.is_file():
         raise click.ClickException(f"{mission}: not found (--missions runs the repository's flock mission)")
-    rows = []
-    for robots in team:
-        for solving in ("central", "decentralised"):
-            if solving == "central" and robots > central_up_to:
-                continue
-            click.echo(f"flock of {robots}, {solving} ...", err=True)
-            rows.append(ms.run_one(mission, robots, solving, duration))
+    runs = [
+        (f"flock of {robots}, {solving}", lambda r=robots, s=solving: ms.run_one(mission, r, s, duration))
+        for robots in team
+        for solving in ("central", "decentralised")
+        if not (solving == "central" and robots > central_up_to)
+    ]
     if find_spec("irsim") is None:
         click.echo("IR-SIM is not installed: no IR-SIM step to compare (pip install 'hqp-control[irsim]')", err=True)
     else:
-        for robots in (r for r in team if r <= ms.IRSIM_UP_TO):
-            click.echo(f"IR-SIM's own step, {robots} robots ...", err=True)
-            rows.append(ms.run_irsim(robots, duration))
+        runs += [
+            (f"IR-SIM's own step, {r} robots", lambda r=r: ms.run_irsim(r, duration))
+            for r in team
+            if r <= ms.IRSIM_UP_TO
+        ]
+    rows = []
+    for what, measure in runs:
+        click.echo(f"{what} ...", err=True)
+        try:
+            rows.append(measure())
+        except RuntimeError as exc:  # a child run that failed: the rows before it, its last line of error (exit 1)
+            if rows:
+                click.echo(ms.format_missions(rows))
+            raise click.ClickException(str(exc)) from None
     click.echo(ms.format_missions(rows))
 
 

@@ -338,6 +338,20 @@ def test_hqp_scaling_missions_runs_each_way_and_reports_the_growth():
     assert "growth, IR-SIM step: N^" in res.output
 
 
+def test_a_scaling_run_that_fails_is_said_after_the_rows_before_it(monkeypatch):
+    from hqp.bench import mission_scaling
+
+    def fails(robots, duration, dt=0.05):
+        raise RuntimeError(f"IR-SIM world of {robots}: MemoryError")
+
+    monkeypatch.setattr(mission_scaling, "run_irsim", fails)
+    res = CliRunner().invoke(main, ["scaling", "--missions", "8", "--central-up-to", "0", "--duration", "0.1"])
+    assert res.exit_code == 1
+    assert "8 decentralised" in " ".join(res.output.split())  # the row measured before the failure
+    assert "Error: IR-SIM world of 8: MemoryError" in res.output
+    assert "Traceback" not in res.output
+
+
 def test_irsims_own_step_is_timed_on_a_world_of_that_many_moving_robots():
     from hqp.bench.mission_scaling import irsim_world, run_irsim
 
