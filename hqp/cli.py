@@ -663,12 +663,14 @@ def bench(out, quick, sets, solvers, presets, workers, dask_address, compare_wit
     """Compare QP back-ends and methods on hierarchical control problems; write results.csv and report.md."""
     from .backends import installed_solvers
     from .bench import run_benchmark
+    from .bench.runner import check_resumable
     from .errors import SolverNotFound
 
     with _bad_input_exits_2():
         for s in solvers:
             if s not in installed_solvers():
                 raise SolverNotFound(s, installed_solvers())
+        check_resumable(Path(out) / "results.csv")  # a file of another version's columns is not resumed
     command = "hqp bench " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["bench"] else "hqp bench"
     bar = None
 

@@ -99,8 +99,15 @@ def test_quick_bench_writes_results_and_report(tmp_path):
     rows = read_results(out / "results.csv")
     assert len(rows) > 20
     report = (out / "report.md").read_text()
-    for part in ("## Machine", "## Answers", "shifted", "time_vs_n.png", "cold / warm"):
+    for part in ("## Machine", "## Answers", "shifted", "time_vs_n.png", "cold / warm", "| small cascade |"):
         assert part in report
+    # the small cascade answers tiny hierarchies on DAQP only; its count is of the hierarchies solved
+    for r in rows:
+        small, solved = int(r["small_cascade"]), int(r["solved"])
+        assert 0 <= small <= solved
+        if r["method"] != "hqp" or r["solver"] != "daqp" or int(r["n"]) > 8:
+            assert small == 0, r
+    assert any(int(r["small_cascade"]) > 0 for r in rows if r["solver"] == "daqp" and int(r["n"]) <= 8)
     # rerunning resumes: nothing is redone, the report is rewritten, and --compare works
     res = CliRunner().invoke(
         main,
@@ -120,6 +127,21 @@ def test_quick_bench_writes_results_and_report(tmp_path):
     assert res.exit_code == 0, res.output
     assert len(read_results(out / "results.csv")) == len(rows)
     assert "## Compared with results.csv" in (out / "report.md").read_text()
+
+
+def test_a_results_file_of_other_columns_is_not_resumed(tmp_path):
+    from hqp.bench.runner import check_resumable
+
+    out = tmp_path / "bench"
+    out.mkdir()
+    older = [c for c in COLUMNS if c != "small_cascade"]
+    (out / "results.csv").write_text(",".join(older) + "\n")
+    with pytest.raises(hqp.InputError, match=r"missing: \['small_cascade'\], extra: \[\]"):
+        check_resumable(out / "results.csv")
+    res = CliRunner().invoke(main, ["bench", "--quick", "--out", str(out), "--set", "random"])
+    assert res.exit_code == 2
+    assert "cannot be resumed; give another --out" in res.output
+    assert (out / "results.csv").read_text() == ",".join(older) + "\n"  # left as it was
 
 
 def test_bench_rejects_an_unknown_solver(tmp_path):

@@ -233,10 +233,11 @@ def framework_share(rows: list[dict], solver: str = "daqp") -> list[str]:
         "",
         f"Time per hierarchy over the time spent inside `{solver}`'s own calls, per problem, "
         "and their geometric mean per set: what the engine adds around the back-end (the level QPs, the "
-        "certificate of each answer, what a level fixes for the next).",
+        'certificate of each answer, what a level fixes for the next). "Small cascade": the share of the '
+        "hierarchies solved that the small cascade answered (`Solution.cascade`: up to eight inputs, DAQP only).",
         "",
-        "| set | problems | time per hierarchy | inside the back-end | time / back-end |",
-        "| --- | --- | --- | --- | --- |",
+        "| set | problems | time per hierarchy | inside the back-end | time / back-end | small cascade |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     any_row = False
     for s in SETS:
@@ -256,8 +257,11 @@ def framework_share(rows: list[dict], solver: str = "daqp") -> list[str]:
         t = np.array([_f(r, "time_median") for r in cells])
         b = np.array([_f(r, "solve_median") for r in cells])
         ratio = float(np.exp(np.mean(np.log(t / b))))
+        solved = sum(_f(r, "solved") for r in cells)
+        small = f"{100 * sum(_f(r, 'small_cascade') for r in cells) / solved:.0f} %" if solved else "-"
         out.append(
-            f"| `{s}` | {len(cells)} | {1e6 * np.median(t):.0f} µs | {1e6 * np.median(b):.0f} µs | {ratio:.1f} |"
+            f"| `{s}` | {len(cells)} | {1e6 * np.median(t):.0f} µs | {1e6 * np.median(b):.0f} µs | {ratio:.1f} "
+            f"| {small} |"
         )
     return out if any_row else []
 

@@ -26,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import HQPError
+from ..errors import HQPError, InputError
+from ..solution import SMALL
 from ..solver import HierarchySolver
 from .metrics import TOLERANCE, lexicographic_success
 from .problems import Hier, Problem
@@ -42,6 +43,7 @@ COLUMNS = [
     "preset",
     "solved",
     "recovered",
+    "small_cascade",
     "success_rate",
     "max_level_error",
     "hard_violation",
@@ -145,7 +147,7 @@ def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
     ``success_rate`` here counts the successes (the caller divides by the hierarchies).
     """
     tol = TOLERANCE.get(cell.preset, TOLERANCE["high"])  # closed forms: judged at the high tolerance
-    solved = successes = recovered = checked = 0
+    solved = successes = recovered = small = checked = 0
     worst = hard = t_warm = 0.0
     builds, solves = [], []
     for hr, ref in zip(hiers, reference):
@@ -162,6 +164,7 @@ def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
         t_warm += time.perf_counter() - t0
         solved += 1
         recovered += bool(sol.recovered)
+        small += sol.cascade == SMALL  # hqp on DAQP: the small cascade's answer (Solution.cascade)
         hard = max(hard, _hard_violation(hr, sol.u))
         if ref is not None:
             ok, err = lexicographic_success(sol.costs, ref, tol)
@@ -172,6 +175,7 @@ def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
     return {
         "solved": solved,
         "recovered": recovered,
+        "small_cascade": small,
         "success_rate": successes,
         "max_level_error": worst,
         "hard_violation": hard,
@@ -229,6 +233,7 @@ def crashed_row(cell: Cell, problem: Problem) -> dict:
         **_identity(cell, problem),
         "solved": 0,
         "recovered": 0,
+        "small_cascade": 0,
         "success_rate": 0.0,
         "max_level_error": nan,
         "hard_violation": nan,
@@ -254,11 +259,26 @@ def read_results(path: Path) -> list[dict]:
     return [r for r in rows if None not in r.values() and len(r) == len(COLUMNS)]
 
 
+def check_resumable(path: Path) -> None:
+    """An existing results file is resumed only with this version's columns (rows of others would mix in)."""
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with path.open(encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    if header != COLUMNS:
+        raise InputError(
+            f"{path}: written with other columns than this version's (missing: {sorted(set(COLUMNS) - set(header))}, "
+            f"extra: {sorted(set(header) - set(COLUMNS))}): it cannot be resumed; give another --out, or pass "
+            "it as --compare"
+        )
+
+
 class ResultsFile:
     """Append-only CSV: one row per finished cell, flushed and synced, so a crash loses at most one row."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        check_resumable(path)
         existing = read_results(path)
         self.done = {(r["problem"], r["method"], r["solver"], r["preset"]) for r in existing}
         new = not path.exists() or path.stat().st_size == 0
