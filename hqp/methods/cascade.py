@@ -49,6 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
 from ..backends import QP
 from ..errors import SolverError
@@ -94,7 +95,8 @@ def _unsolved(name: str, k: int, failed: list[str], solver: str, level: Level | 
     check=False)``) is said to, first: that, not the back-ends, is why.
     """
     cause = ""
-    if level is not None and not all(np.isfinite(x).all() for x in (level.A, level.b, level.G, level.h)):
+    entries = () if level is None else (level.A, level.b, level.G, level.h)
+    if not all(np.isfinite(x.data if sparse.issparse(x) else x).all() for x in entries):
         cause = "its rows contain NaN or inf (a level built unchecked); "
     return SolverError(
         f"level {k} ({name!r}): {cause}no back-end solved it (tried: {'; '.join(failed)}); no u is returned",
