@@ -5,9 +5,9 @@ decompositions of a control step are small, so the threads bring nothing on a qu
 machine and, on a loaded one (a robot's computer, a shared CI runner), wait for a core:
 a 60-robot team hierarchy took 52 ms with OpenBLAS's two threads under load against
 17 ms with one, a 100-robot swap's step 9.4 s against 0.1 s (docs/benchmark.md). So the
-engine runs its dense solves of :data:`LIMIT_FROM` inputs or more (the sparse cascade calls no BLAS)
-with ``blas_threads`` BLAS
-threads (1 unless told otherwise), through threadpoolctl, and gives the threads back
+engine runs its dense solves of :data:`LIMIT_FROM` inputs or more (the sparse cascade calls
+no BLAS) with ``blas_threads`` BLAS threads (1 unless told otherwise), through
+threadpoolctl, and gives the threads back
 after; smaller solves are left alone (their calls are single-threaded anyway, and the
 limit costs a few microseconds).
 

@@ -90,7 +90,9 @@ class HolonomicPoint:
     def team(self, states: Array) -> tuple[Array, Array, Array]:
         """Every robot's point (N, 2) [m], Jacobian (N, 2, 2) and heading Jacobian (N, 2) at once, from (N, 3)."""
         N = states.shape[0]
-        return states[:, :2].copy(), np.broadcast_to(_IDENTITY, (N, 2, 2)).copy(), np.zeros((N, 2))
+        J = np.zeros((N, 2, 2))
+        J[:, 0, 0] = J[:, 1, 1] = 1.0  # each robot's I (np.broadcast_to's copy cost more, every step)
+        return states[:, :2].copy(), J, np.zeros((N, 2))
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         """The heading does not depend on ``v_d`` at this level: zero."""
@@ -144,7 +146,9 @@ class OffsetPoint:
         P[:, 1] = states[:, 1] + ell * s
         J = np.empty((states.shape[0], 2, 2))
         J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1] = c, -ell * s, s, ell * c
-        return P, J, np.broadcast_to(_TURN, (states.shape[0], 2)).copy()
+        turn = np.zeros((states.shape[0], 2))
+        turn[:, 1] = 1.0  # each robot's (0, 1): omega turns the heading
+        return P, J, turn
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         return _TURN

@@ -69,7 +69,7 @@ def daqp_arguments(qp: QP) -> tuple[np.ndarray, ...]:
     else:
         bu = qp.h.copy() if mg else np.zeros(0)
         bl = g.copy() if mg else np.zeros(0)
-    A = qp.G if mg else _no_rows(n)
+    A = qp.G if mg else no_rows(n)
     return qp.P, qp.q, A, bu, bl, np.zeros(bu.shape[0], dtype=np.intc)
 
 
@@ -81,8 +81,9 @@ def _minus_inf(m: int) -> np.ndarray:
 
 
 @cache
-def _no_rows(n: int) -> np.ndarray:
-    return np.zeros((0, n))  # empty: nothing for DAQP to write into
+def no_rows(n: int) -> np.ndarray:
+    """DAQP's row matrix of a QP without rows, ``(0, n)``: one per size (empty: nothing for DAQP to write into)."""
+    return np.zeros((0, n))
 
 
 def quadprog_arguments(

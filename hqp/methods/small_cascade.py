@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import math
 import time
-from functools import cache
 from typing import Any
 
 import numpy as np
@@ -49,7 +48,7 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from ..backends.base import Preset
-from ..backends.direct import INEXACT
+from ..backends.direct import INEXACT, no_rows
 from ..linalg import null_space, weighted_equality_rows
 from ..problem import Hierarchy
 from .attempts import EXACT
@@ -195,7 +194,7 @@ class _LevelQP:
         return (
             np.array(self.P),
             np.array(self.q),
-            np.array(self.R) if self.R else _no_rows(nx),
+            np.array(self.R) if self.R else no_rows(nx),
             np.array(bu),
             np.array(bl),
             np.zeros(len(bu), dtype=np.intc),  # DAQP writes its active set here: one each call
@@ -317,8 +316,3 @@ def _project(row: list[float], Z: list[list[float]]) -> list[float]:
 
 def _dot(a: list[float], b: list[float]) -> float:
     return sum([x * y for x, y in zip(a, b)])
-
-
-@cache
-def _no_rows(n: int) -> Array:
-    return np.zeros((0, n))  # empty: nothing for DAQP to write into

@@ -149,6 +149,8 @@ class MissionControl(Control):
         spec, members = mission.robot_members()
         parts = [assemble(spec) for _ in members]
         self.control_points = [point for point, _ in parts]
+        #: the control point every robot has, when a team's points can be made at once (None: robot by robot)
+        self._shared = shared_point(self.control_points) if mission.team is not None else None
         self.drives = [model.drive for _, model in parts]  # the presets' wheels (None without one)
         bounds = [cp.bounds() for cp in self.control_points]
         self.lb, self.ub = np.concatenate([b[0] for b in bounds]), np.concatenate([b[1] for b in bounds])
@@ -201,12 +203,8 @@ class MissionControl(Control):
         For a team whose robots all have the same control point of a kind that computes them
         at once (:func:`hqp.robots.control_points.shared_point`, found once); ``None`` otherwise.
         """
-        if self._shared is None:
-            self._shared = (shared_point(self.control_points),)
-        cp = self._shared[0]
+        cp = self._shared
         return None if cp is None else cp.team(np.asarray(poses, dtype=np.float64))
-
-    _shared: tuple[object | None] | None = None  # (the shared control point or None,), once found
 
     def step(self, sensed: Sensed, truth: Any) -> Step:
         robots, points = self._robots(sensed.poses)

@@ -206,8 +206,10 @@ class DecentralisedControl(MissionControl):
         if batch is not None:
             P, J = _stacked(points) if team is None else team[:2]
             return self._batch_step(batch, s, P, J, sensed)
-        if team is not None:  # robot by robot: each its PointState
-            points = [PointState.of(cp, pose) for cp, pose in zip(self.control_points, sensed.poses)]
+        if team is not None:  # robot by robot: each its PointState, from the arrays made at once
+            P, J, Jt = team
+            headings = np.asarray(sensed.poses, dtype=np.float64)[:, 2].tolist()
+            points = [PointState(p, j, h, jt) for p, j, h, jt in zip(P, J, headings, Jt)]
         for pairs in s.pairs:
             pairs.sense(positions)
         parts, active, recovered, unsettled = [], set(), [], False
