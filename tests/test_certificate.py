@@ -73,6 +73,43 @@ def test_the_optimum_is_certified_with_fitted_multipliers_and_after_a_polish(see
         assert objective(qp, polished[0]) <= objective(qp, best) + 1e-9 * (1 + abs(objective(qp, best)))
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), two_sided=st.booleans(), t=st.floats(0.0, 0.5))
+def test_fitted_multipliers_are_the_sign_constrained_least_squares_fit_on_the_sides_held(seed, two_sided, t):
+    """The fit against scipy's bounded least squares (BVLS) on the sides the point holds, found here apart."""
+    from scipy.optimize import lsq_linear
+
+    qp = random_qp(seed, two_sided=two_sided)
+    x = (1.0 - t) * reference_optimum(qp)  # the optimum, or a point on the way to it (holding fewer sides)
+    z, z_box = estimate_multipliers(qp, x)
+    Gx, g = qp.G @ x, qp.P @ x + qp.q
+
+    def held(side, room):
+        return np.abs(room) <= 1e-7 * (1.0 + np.abs(side))
+
+    up, down = held(qp.h, qp.h - Gx), (held(qp.g, Gx - qp.g) if two_sided else np.zeros(qp.rows, dtype=bool))
+    box_up, box_down = held(qp.ub, qp.ub - x), held(qp.lb, x - qp.lb)
+    # every multiplier of its side's sign, zero where no side is held
+    assert np.all(z[up & ~down] >= 0.0)
+    assert np.all(z[down & ~up] <= 0.0)
+    assert np.all(z[~(up | down)] == 0.0)
+    assert np.all(z_box[box_up] >= 0.0)
+    assert np.all(z_box[box_down] <= 0.0)
+    assert np.all(z_box[~(box_up | box_down)] == 0.0)
+    eye = np.eye(qp.n)
+    columns = [*qp.G[up], *qp.G[down], *eye[box_up], *eye[box_down]]
+    residual = np.linalg.norm(g + qp.G.T @ z + z_box)
+    if not columns:
+        assert residual == pytest.approx(np.linalg.norm(g))
+        return
+    signs = [1.0] * int(up.sum()) + [-1.0] * int(down.sum()) + [1.0] * int(box_up.sum()) + [-1.0] * int(box_down.sum())
+    low = [0.0 if s > 0 else -np.inf for s in signs]
+    high = [np.inf if s > 0 else 0.0 for s in signs]
+    ref = lsq_linear(np.array(columns).T, -g, bounds=(low, high), method="bvls")
+    best = np.linalg.norm(np.array(columns).T @ ref.x + g)
+    assert residual <= best + 1e-9 * (1.0 + np.linalg.norm(g))
+
+
 class Lazy(Backend):
     """DAQP, except that at one level its point is pulled halfway to the level's start (feasible, not optimal)."""
 

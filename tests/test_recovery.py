@@ -284,3 +284,72 @@ def test_daqp_hierarchical_falls_back_to_the_cascade_when_it_misses():
 def test_daqp_hierarchical_warns_that_it_is_not_held_to_the_guarantee():
     with pytest.warns(hqp.AccuracyWarning, match="not the lexicographic least squares"):
         hqp.HierarchySolver("hqp", "daqp_hierarchical")
+
+
+class RefusesUntilRetried(Backend):
+    """quadprog behind a refusal, except when asked again with its retry setting (as DAQP's proximal retry)."""
+
+    name = "refuses-once"
+    retry_settings = ({"again": 1},)
+
+    def solve(self, qp: QP, slot: int = 0) -> QPResult:
+        if not self.settings.get("again"):
+            return QPResult(None, False, "infeasible")
+        return make_backend("quadprog", "high", {})[0].solve(qp, slot)
+
+
+def _attempts(backend: Backend, fallbacks):
+    from hqp.methods.attempts import Attempts
+
+    backend, preset = make_backend(backend, "high", {})
+    return Attempts(backend, preset, "high", fallbacks=fallbacks, mu=1e-10)
+
+
+def _box_qp() -> QP:
+    """min 1/2 |x|^2 - (3, 0) x in [-1, 1]^2 with x1 + x2 <= 0.5: x = (1, -0.5)."""
+    return QP(np.eye(2), np.array([-3.0, 0.0]), np.array([[1.0, 1.0]]), np.array([0.5]), -np.ones(2), np.ones(2), 0.0)
+
+
+def test_the_feasibility_check_waits_for_the_first_backends_own_retries():
+    """A miss the back-end's retry answers costs no feasibility LP; past the retries the check runs once, first."""
+    calls = []
+    out = _attempts(RefusesUntilRetried(), ["quadprog"]).solve(
+        lambda m: _box_qp(), slot=0, check_feasible=lambda: calls.append(1)
+    )
+    assert out.answer.label == "refuses-once with again=1"
+    np.testing.assert_allclose(out.answer.x, [1.0, -0.5], atol=1e-9)
+    assert calls == []  # not run: the retry answered
+
+    out = _attempts(Refusing(), ["quadprog"]).solve(lambda m: _box_qp(), slot=0, check_feasible=lambda: calls.append(1))
+    assert out.answer.path == "quadprog"
+    assert calls == [1]  # once, before the next back-end
+
+    calls.clear()
+    out = _attempts(Refusing(), []).solve(lambda m: _box_qp(), slot=0, check_feasible=lambda: calls.append(1))
+    assert out.answer is None
+    assert calls == [1]  # no other back-end: at the end, so that an infeasible problem is still said so
+
+    class Infeasible(Exception):
+        pass
+
+    def infeasible():
+        raise Infeasible
+
+    tried = []
+
+    class Counting(Backend):
+        name = "counting"
+
+        def solve(self, qp: QP, slot: int = 0) -> QPResult:
+            tried.append(1)
+            return QPResult(None, False, "infeasible")
+
+    with pytest.raises(Infeasible):
+        _attempts(Refusing(), [Counting()]).solve(lambda m: _box_qp(), slot=0, check_feasible=infeasible)
+    assert tried == []  # no fallback tried on a problem the check finds without an answer
+
+
+def test_infeasible_hard_rows_are_said_so_by_a_backend_that_refuses_with_no_fallback():
+    G, h = [[1.0, 1.0]], [-1.0]
+    with pytest.raises(hqp.InfeasibleError):
+        hqp.solve(two_levels(), solver=Refusing(), lb=[0, 0], ub=[1, 1], G=G, h=h, fallbacks=[])

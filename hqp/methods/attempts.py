@@ -142,9 +142,12 @@ class Attempts:
         ``keeps_above`` is given for a QP with held rows, which may then be relaxed: it
         judges a point found with relaxed rows, returning why it gives away what a level
         above achieved (beyond that level's certified gap), or ``""``.
-        ``check_feasible`` is called once after the first miss; it raises when the
-        hard constraints themselves are infeasible (level 0), so no fallback is tried
-        on a problem that has no answer.
+        ``check_feasible`` is called once, before the first attempt on another back-end or
+        with a margin (and at the end, when there was none): it raises when the hard
+        constraints themselves are infeasible (level 0), so no fallback is tried on a
+        problem that has no answer. Not before the first back-end's own retries: DAQP's
+        "infeasible" on a feasible QP with a nearly singular Hessian is answered by its
+        proximal retry, and the feasibility LP (HiGHS, 1-2 ms) cost more than both calls.
         """
         # the common case in a few calls: the first back-end on the QP as built
         qp = build(None)
@@ -166,8 +169,6 @@ class Attempts:
         solve_time, iterations = res.solve_time, res.iterations
         if not self.recover:
             return Outcome(None, tuple(failed), solve_time, iterations)
-        if check_feasible is not None:
-            check_feasible()
         built: dict[float | None, QP] = {None: qp}
         plan = self._plan(keeps_above is not None)
         next(plan)  # the first back-end on the QP as built: the miss that brought us here
@@ -177,6 +178,9 @@ class Attempts:
         for backend, preset, margin, label, variant in plan:
             if margin is not None and feasible:
                 continue
+            if check_feasible is not None and (backend is not self.backend or margin is not None):
+                check_feasible()  # past the first back-end's own retries: a problem without an answer stops here
+                check_feasible = None
             qp = built.get(margin)
             if qp is None:
                 qp = built[margin] = build(margin)
@@ -203,6 +207,8 @@ class Attempts:
                 answer = Answer(x, backend.name, label, preset.tolerance, tuple(failed), margin, violation, refined)
                 return Outcome(answer, tuple(failed), solve_time, iterations)
             failed.append(f"{label}: {why}")
+        if check_feasible is not None:
+            check_feasible()
         return Outcome(None, tuple(failed), solve_time, iterations)
 
     def _plan(self, relaxable: bool):

@@ -209,21 +209,24 @@ def estimate_multipliers(qp: QP, x: Array, *, near: float = 1e-7) -> tuple[Array
 
     A row or finite bound within ``near`` (relative to ``1 + |bound|``) of its limit counts as
     held; :math:`\min_\lambda \|P x + q + C_{\text{held}}^T \lambda\|` over multipliers >= 0 at upper
-    sides and <= 0 at lower ones (scipy's bounded least squares) gives them. Used for a back-end
-    that returns none, and where a back-end's own are off.
+    sides and <= 0 at lower ones (scipy's non-negative least squares, the lower sides' columns
+    negated) gives them. Used for a back-end that returns none, and where a back-end's own are off.
     """
     held = _Active.near(qp, x, near)
     C, _ = held.rows(qp)
     if not C.shape[0]:
         return held.scatter(np.zeros(0), qp)
-    from scipy.optimize import lsq_linear
+    from scipy.optimize import lsq_linear, nnls
 
-    # the signs a side allows: >= 0 at an upper side, <= 0 at a lower one
-    upper_side = np.concatenate([np.full(idx.shape[0], side) for idx, side in zip(held, (1.0, 0.0, 1.0, 0.0))])
-    low = np.where(upper_side > 0, 0.0, -np.inf)
-    high = np.where(upper_side > 0, np.inf, 0.0)
-    lam = lsq_linear(C.T, -(qp.P.dot(x) + qp.q), bounds=(low, high), method="bvls").x
-    return held.scatter(lam, qp)
+    # the sign a side allows, +1 at an upper side (lambda >= 0) and -1 at a lower one (lambda <= 0):
+    # with a lower side's column negated every multiplier is >= 0, a non-negative least squares
+    sign = np.concatenate([np.full(count, side) for count, side in zip(held.counts(), (1.0, -1.0, 1.0, -1.0))])
+    M, rhs = C.T * sign, -(qp.P.dot(x) + qp.q)
+    try:  # Lawson-Hanson, compiled: 10x faster than the bounded least squares below on these sizes
+        lam = nnls(M, rhs, maxiter=10 * M.shape[1] + 10)[0]
+    except RuntimeError:  # its iteration limit (older scipy raise it): the same problem by BVLS
+        lam = lsq_linear(M, rhs, bounds=(0.0, np.inf), method="bvls").x
+    return held.scatter(sign * lam, qp)
 
 
 def onto_active(qp: QP, x: Array, *, near: float = 1e-9) -> Array:
@@ -275,8 +278,8 @@ def polish(
         rhs = np.concatenate((-qp.q, d))
         if not (np.isfinite(K).all() and np.isfinite(rhs).all()):
             return None  # a QP with NaN or inf in it (rows a caller built unchecked): LAPACK's SVD would not converge
-        sol = np.linalg.lstsq(K, rhs, rcond=None)[0]  # least squares: dependent rows, flat directions
-        sol += np.linalg.lstsq(K, rhs - K.dot(sol), rcond=None)[0]  # one step of iterative refinement
+        sol = _least_squares(K, rhs)  # least squares: dependent rows, flat directions
+        sol += _least_squares(K, rhs - K.dot(sol))  # one step of iterative refinement
         if not np.isfinite(sol).all():
             return None
         x = sol[:n]
@@ -288,12 +291,24 @@ def polish(
     return x, z, z_box
 
 
-def _where(present: object, mask) -> Array:
-    """``flatnonzero(mask())`` where the constraints are ``present``, else no index."""
+def _least_squares(K: Array, rhs: Array) -> Array:
+    """The least-norm least-squares solution of ``K s = rhs`` (finite ``K``).
+
+    LAPACK's complete orthogonal factorisation (``gelsy``, QR with column pivoting): the
+    same least-norm answer as an SVD where ``K`` is rank deficient, 3-4x faster on a
+    polish's KKT systems (tens of rows).
+    """
+    from scipy.linalg import lstsq
+
+    return lstsq(K, rhs, lapack_driver="gelsy", check_finite=False)[0]
+
+
+def _mask(present: object, size: int, mask) -> Array:
+    """``mask()`` where the constraints are ``present``, else ``size`` times False."""
     if not present:
-        return np.zeros(0, dtype=np.intp)
+        return np.zeros(size, dtype=bool)
     with np.errstate(invalid="ignore"):  # comparisons with an infinite side are False (masked anyway)
-        return np.flatnonzero(mask())
+        return mask()
 
 
 def _near(side: Array, room: Array, near: float) -> Array:
@@ -302,7 +317,11 @@ def _near(side: Array, room: Array, near: float) -> Array:
 
 
 class _Active(NamedTuple):
-    """Constraints held as equalities: rows of ``G`` at their upper and lower sides, bounds at theirs (indices)."""
+    """Constraints held as equalities: rows of ``G`` at their upper and lower sides, bounds at theirs (masks).
+
+    Boolean masks, not index sets: set unions and differences are ``|`` and ``&`` (a polish
+    round revises the set four times), and a mask indexes in the same ascending order.
+    """
 
     row_up: Array
     row_down: Array
@@ -313,11 +332,12 @@ class _Active(NamedTuple):
     def near(cls, qp: QP, x: Array, near: float) -> _Active:
         """What ``x`` holds within ``near`` (relative to ``1 + |side|``)."""
         Gx = qp.G.dot(x) if qp.rows else None
+        m, n = qp.rows, qp.n
         return cls(
-            _where(qp.rows, lambda: _near(qp.h, qp.h - Gx, near)),
-            _where(qp.rows and qp.g is not None, lambda: _near(qp.g, Gx - qp.g, near)),
-            _where(qp.ub is not None, lambda: _near(qp.ub, qp.ub - x, near)),
-            _where(qp.lb is not None, lambda: _near(qp.lb, x - qp.lb, near)),
+            _mask(qp.rows, m, lambda: _near(qp.h, qp.h - Gx, near)),
+            _mask(qp.rows and qp.g is not None, m, lambda: _near(qp.g, Gx - qp.g, near)),
+            _mask(qp.ub is not None, n, lambda: _near(qp.ub, qp.ub - x, near)),
+            _mask(qp.lb is not None, n, lambda: _near(qp.lb, x - qp.lb, near)),
         )
 
     @classmethod
@@ -325,47 +345,49 @@ class _Active(NamedTuple):
         """What ``x`` holds within ``near``, and where a multiplier exceeds its side's slack."""
         held = cls.near(qp, x, near)
         Gx = qp.G.dot(x) if qp.rows else None
+        m, n = qp.rows, qp.n
         return cls(
-            np.union1d(held.row_up, _where(qp.rows, lambda: np.isfinite(qp.h) & (z > qp.h - Gx))),
-            np.union1d(
-                held.row_down, _where(qp.rows and qp.g is not None, lambda: np.isfinite(qp.g) & (-z > Gx - qp.g))
-            ),
-            np.union1d(held.box_up, _where(qp.ub is not None, lambda: np.isfinite(qp.ub) & (z_box > qp.ub - x))),
-            np.union1d(held.box_down, _where(qp.lb is not None, lambda: np.isfinite(qp.lb) & (-z_box > x - qp.lb))),
+            held.row_up | _mask(qp.rows, m, lambda: np.isfinite(qp.h) & (z > qp.h - Gx)),
+            held.row_down | _mask(qp.rows and qp.g is not None, m, lambda: np.isfinite(qp.g) & (-z > Gx - qp.g)),
+            held.box_up | _mask(qp.ub is not None, n, lambda: np.isfinite(qp.ub) & (z_box > qp.ub - x)),
+            held.box_down | _mask(qp.lb is not None, n, lambda: np.isfinite(qp.lb) & (-z_box > x - qp.lb)),
         )
 
     def revised(self, qp: QP, x: Array, z: Array, z_box: Array, near: float) -> _Active | None:
         """The set after one polish round: violated sides in, wrong-signed multipliers out; ``None`` if unchanged."""
         tiny = 1e-12 * (1.0 + float(np.max(np.abs(z), initial=0.0)) + float(np.max(np.abs(z_box), initial=0.0)))
         Gx = qp.G.dot(x) if qp.rows else None
-        kept = (
-            self.row_up[z[self.row_up] >= -tiny],
-            self.row_down[z[self.row_down] <= tiny],
-            self.box_up[z_box[self.box_up] >= -tiny],
-            self.box_down[z_box[self.box_down] <= tiny],
+        m, n = qp.rows, qp.n
+        new = _Active(
+            (self.row_up & (z >= -tiny)) | _mask(qp.rows, m, lambda: Gx - qp.h > near * (1.0 + np.abs(qp.h))),
+            (self.row_down & (z <= tiny))
+            | _mask(qp.rows and qp.g is not None, m, lambda: qp.g - Gx > near * (1.0 + np.abs(qp.g))),
+            (self.box_up & (z_box >= -tiny))
+            | _mask(qp.ub is not None, n, lambda: x - qp.ub > near * (1.0 + np.abs(qp.ub))),
+            (self.box_down & (z_box <= tiny))
+            | _mask(qp.lb is not None, n, lambda: qp.lb - x > near * (1.0 + np.abs(qp.lb))),
         )
-        over = (
-            _where(qp.rows, lambda: Gx - qp.h > near * (1.0 + np.abs(qp.h))),
-            _where(qp.rows and qp.g is not None, lambda: qp.g - Gx > near * (1.0 + np.abs(qp.g))),
-            _where(qp.ub is not None, lambda: x - qp.ub > near * (1.0 + np.abs(qp.ub))),
-            _where(qp.lb is not None, lambda: qp.lb - x > near * (1.0 + np.abs(qp.lb))),
-        )
-        new = _Active(*(np.union1d(a, b) for a, b in zip(kept, over)))
         if all(np.array_equal(a, b) for a, b in zip(new, self)):
             return None
         return new
 
+    def counts(self) -> tuple[int, int, int, int]:
+        """How many constraints of each kind are held, in :meth:`rows`' order."""
+        return tuple(int(np.count_nonzero(mask)) for mask in self)  # type: ignore[return-value]
+
     def rows(self, qp: QP) -> tuple[Array, Array]:
         """``(C, d)``: the held constraints as ``C x = d`` (a row of ``G`` as it is, a bound as a unit row)."""
         n = qp.n
+        up, down, box_up, box_down = self.counts()
         parts = [
-            (qp.G[self.row_up], qp.h[self.row_up]) if self.row_up.shape[0] else None,
-            (qp.G[self.row_down], qp.g[self.row_down]) if self.row_down.shape[0] else None,
+            (qp.G[self.row_up], qp.h[self.row_up]) if up else None,
+            (qp.G[self.row_down], qp.g[self.row_down]) if down else None,
         ]
-        for idx, side in ((self.box_up, qp.ub), (self.box_down, qp.lb)):
-            if idx.shape[0]:
-                unit = np.zeros((idx.shape[0], n))
-                unit[np.arange(idx.shape[0]), idx] = 1.0
+        for mask, count, side in ((self.box_up, box_up, qp.ub), (self.box_down, box_down, qp.lb)):
+            if count:
+                idx = np.flatnonzero(mask)
+                unit = np.zeros((count, n))
+                unit[np.arange(count), idx] = 1.0
                 parts.append((unit, side[idx]))
         parts = [part for part in parts if part is not None]
         if not parts:
@@ -376,7 +398,8 @@ class _Active(NamedTuple):
         """The multipliers ``lam`` of :meth:`rows`, back as signed ``(z, z_box)`` (the engine's convention)."""
         z, z_box = np.zeros(qp.rows), np.zeros(qp.n)
         k = 0
-        for target, idx in ((z, self.row_up), (z, self.row_down), (z_box, self.box_up), (z_box, self.box_down)):
-            np.add.at(target, idx, lam[k : k + idx.shape[0]])
-            k += idx.shape[0]
+        for target, mask, count in zip((z, z, z_box, z_box), self, self.counts()):
+            if count:  # one mask names each constraint once: a masked add (a row at both sides gets both)
+                target[mask] += lam[k : k + count]
+                k += count
         return z, z_box
