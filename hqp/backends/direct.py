@@ -154,11 +154,14 @@ class DaqpBackend(Backend):
     (``eps_prox = 1e-4``, DAQP's remedy for singular Hessians), which solve all but
     one in 200 of those; the first call stays without them, because their point is
     accurate in the level's cost but not in its flat directions (the commands of a
-    mission moved by up to 2e-4 rad/s).
+    mission moved by up to 2e-4 rad/s). The retry's proximal iterations stop at
+    ``eta_prox = 1e-10``: at DAQP's default, 1e-6, 19 of its 125 points on 200 random
+    feasible hierarchies fell short of the certificate and needed a polish (none now; the
+    150 of another seed range solved in 0.6 of the time, the same worst level error).
     """
 
     name = "daqp"
-    retry_settings = ({"eps_prox": 1e-4},)
+    retry_settings = ({"eps_prox": 1e-4, "eta_prox": 1e-10},)
     _STATUS: ClassVar[dict[int, str]] = {
         1: "optimal",
         2: "optimal (soft)",
