@@ -86,3 +86,26 @@ def test_a_small_hqp_solve_imports_no_sparse_machinery():
     )
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[]"
+
+
+def test_a_teams_neighbour_search_is_imported_with_its_control_not_in_its_first_step():
+    # scipy.spatial takes 170 ms to import: in the first step it was a 100-robot flock's whole first step
+    code = (
+        "import sys\n"
+        "from hqp.mission import load_mission\n"
+        "from hqp.sim import simulation_for\n"
+        "sim = simulation_for(load_mission(sys.argv[1], sys.argv[2:]))\n"
+        "before = 'scipy.spatial' in sys.modules\n"
+        "sim.run()\n"
+        "print(before, 'scipy.spatial' in sys.modules)"
+    )
+
+    def loaded(*args: str) -> str:
+        res = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+        return res.stdout.strip()
+
+    decentralised = ("coordination.solving=decentralised", "simulation.duration=0.1")
+    assert loaded("missions/flock.yaml", *decentralised) == "True True"  # made with the control
+    assert loaded("missions/flock.yaml", "simulation.duration=0.1") == "False False"  # central, 10 robots: all pairs
+    assert loaded("missions/move_to_goal.yaml", "simulation.duration=0.1") == "False False"  # one robot

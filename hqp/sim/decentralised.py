@@ -47,7 +47,7 @@ from ..tasks import PointState, Task
 from ..tasks.shares import NeighbourAvoidance, NeighbourClearance, TrackVelocity, team_velocity
 from ..worlds import Sensed
 from .batch import BATCH_FROM, Batch, batch_refusal
-from .control import MissionControl, Step, finite_commands
+from .control import MissionControl, Step, finite_commands, import_neighbour_search
 
 Array = NDArray[np.float64]
 
@@ -107,6 +107,7 @@ class DecentralisedControl(MissionControl):
         spec = self._robots_of(mission)
         if not self.team:
             raise InputError("coordination.solving: decentralised solving needs a team, found one robot")
+        import_neighbour_search()  # each robot finds its neighbours by a k-d tree, whatever the team's size
         self._speed_limit = spec.v_max if spec.control_point.type == "holonomic" else None
         c = mission.coordination
         make: dict[str, Any] = {"method": method, "activation_passes": c.activation_passes}
