@@ -202,6 +202,22 @@ class HierarchySolver:
         rows = sum(level.m + level.p for level in hierarchy.levels)
         return rows > 0 and sum(level.nonzeros for level in hierarchy.levels) <= SPARSE_ROWS_UP_TO * rows
 
+    def prepare(self, n: int) -> None:
+        """Load now what solving a hierarchy of ``n`` inputs would load at its first solve.
+
+        From :data:`SPARSE_FROM` inputs (or ``structure="sparse"``) the sparse back-ends
+        (qpsolvers imports every one it finds: 100-200 ms), from
+        :data:`hqp.threads.LIMIT_FROM` the BLAS thread limit's view of the libraries (15 ms).
+        A control loop calls it before its first step, so that the first step's time is a
+        step's (:class:`hqp.Controller` does, for its bounds' size). Answers are the same.
+        """
+        threads.prepare(n, self.blas_threads)
+        sparse = self.structure == "sparse" or (self.structure == "auto" and n >= SPARSE_FROM)
+        if sparse and self.sparse_solvers and self._path != "hierarchical":
+            from .methods import sparse_cascade
+
+            sparse_cascade.prepare()
+
     def reset(self) -> None:
         """Drop the back-ends' workspaces: the next solve starts cold."""
         if self._attempts is not None:

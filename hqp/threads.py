@@ -74,6 +74,16 @@ def _limited(threads: int) -> Iterator[None]:
         _inside.on = False
 
 
+def prepare(n: int, threads: int | None) -> None:
+    """Make now what :func:`limit` makes at its first limited solve of ``n`` inputs: threadpoolctl's view of BLAS.
+
+    15 ms here (threadpoolctl's import and its scan of the loaded libraries): a control loop
+    pays it at set-up, not in its first step (:meth:`hqp.HierarchySolver.prepare`).
+    """
+    if threads is not None and n >= LIMIT_FROM:
+        _controller()
+
+
 def limit(n: int, threads: int | None):
     """The context a solve of ``n`` inputs runs in: ``threads`` BLAS threads from :data:`LIMIT_FROM` on."""
     if threads is None or n < LIMIT_FROM or getattr(_inside, "on", False):

@@ -109,3 +109,27 @@ def test_a_teams_neighbour_search_is_imported_with_its_control_not_in_its_first_
     assert loaded("missions/flock.yaml", *decentralised) == "True True"  # made with the control
     assert loaded("missions/flock.yaml", "simulation.duration=0.1") == "False False"  # central, 10 robots: all pairs
     assert loaded("missions/move_to_goal.yaml", "simulation.duration=0.1") == "False False"  # one robot
+
+
+def test_a_controller_loads_at_construction_what_its_first_solve_would_load():
+    # a 100-robot team's controller: the sparse back-ends (qpsolvers, 100-200 ms) and the BLAS thread
+    # limit's view of the libraries were imported in the first step; a 2-input controller loads neither
+    res = run(
+        "import sys, numpy as np\n"
+        "import hqp\n"
+        "from hqp.tasks import Barycenter, RobotClearance, TeamState\n"
+        "loaded = lambda: sorted(m for m in ('qpsolvers', 'threadpoolctl') if m in sys.modules)\n"
+        "small = hqp.Controller([hqp.tasks.MoveToGoal(goal=[1.0, 0.0])], lb=-np.ones(2), ub=np.ones(2))\n"
+        "print(loaded())\n"
+        "N = 100\n"
+        "stack = [RobotClearance(safe_distance=0.1, detection_distance=0.3), Barycenter(goal=[0.0, 0.0])]\n"
+        "team = hqp.Controller(stack, lb=-np.ones(2 * N), ub=np.ones(2 * N))\n"
+        "print(loaded())\n"
+        "before = set(sys.modules)\n"
+        "grid = 0.2 * np.stack(np.meshgrid(np.arange(10.0), np.arange(10.0)), -1).reshape(-1, 2)\n"
+        "sol = team.solve(TeamState.holonomic(grid))\n"
+        "print(sorted(m for m in set(sys.modules) - before if m.split('.')[0] in ('qpsolvers', 'threadpoolctl')))\n"
+        "print(sol.cascade)"
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split("\n")[:4] == ["[]", "['qpsolvers', 'threadpoolctl']", "[]", "sparse"]

@@ -64,6 +64,11 @@ def _available() -> tuple[str, ...]:
     return tuple(s for s in SPARSE_SOLVERS if importlib.util.find_spec(s) is not None)
 
 
+def prepare() -> None:
+    """Import now what the first sparse solve imports: qpsolvers (100-200 ms: it imports every back-end it finds)."""
+    import qpsolvers  # noqa: F401
+
+
 def _settings(solver: str) -> dict:
     if solver == "piqp":
         return {"eps_abs": TOLERANCE, "eps_rel": 0.0}

@@ -107,7 +107,7 @@ class Batch:
         # no dense fallback (recover=False): a level the sparse back-ends miss fails the step, which the mission's
         # on_solver_failure then decides (stop, hold, zero: counted); the dense cascade of 2N variables is no rescue
         self.solver = HierarchySolver("hqp", structure="sparse", recover=False)
-        import qpsolvers  # noqa: F401  (the sparse cascade's: imported with the control, not in the first step)
+        self.solver.prepare(lb.shape[0])  # the sparse back-ends loaded with the control, not in the first step
 
         self._members = {
             name: np.array([i for i, t in enumerate(tasks) if t is not None], dtype=np.intp)
