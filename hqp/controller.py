@@ -104,7 +104,7 @@ class Controller:
         self.lb = None if lb is None else np.asarray(lb, dtype=np.float64)
         self.ub = None if ub is None else np.asarray(ub, dtype=np.float64)
         self.solver = HierarchySolver(method, solver, **options)
-        if self.lb is not None or self.ub is not None:  # a team's: its sparse back-ends loaded now, not in step 1
+        if self.lb is not None or self.ub is not None:  # what its first solve would load (a team's sparse back-ends)
             self.solver.prepare((self.lb if self.lb is not None else self.ub).shape[0])
         self._bounds: dict[int, Bounds | None] = {}  # checked once per input size
         # Eq. (6) straight on the rows (Controller._solve_nsb), while the solver is this nsb one: a solver

@@ -211,6 +211,8 @@ class HierarchySolver:
         A control loop calls it before its first step, so that the first step's time is a
         step's (:class:`hqp.Controller` does, for its bounds' size). Answers are the same.
         """
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise InputError(f"HierarchySolver.prepare: n must be an integer >= 0 (the inputs), got {n!r}")
         threads.prepare(n, self.blas_threads)
         sparse = self.structure == "sparse" or (self.structure == "auto" and n >= SPARSE_FROM)
         if sparse and self.sparse_solvers and self._path != "hierarchical":

@@ -152,3 +152,9 @@ def test_a_backend_instance_takes_no_settings():
     backend = make_backend("daqp", "high", {})[0]
     with pytest.raises(hqp.InputError, match="given with a back-end instance"):
         hqp.solve(two_levels(), solver=backend, primal_tol=1e-9)
+
+
+@pytest.mark.parametrize("n", [-1, 2.5, "100", True, None])
+def test_prepare_takes_a_number_of_inputs(n):
+    with pytest.raises(hqp.InputError, match=r"HierarchySolver.prepare: n must be an integer >= 0 \(the inputs\), got"):
+        hqp.HierarchySolver("hqp").prepare(n)

@@ -123,7 +123,7 @@ def import_neighbour_search() -> None:
     """scipy.spatial (its k-d tree finds a team's close pairs), imported with the control, not in its first step.
 
     The import takes 170 ms (AMD EPYC): in the first step it was the whole of a 100-robot
-    flock's first step and, over a 3 s run, half its mean step. A run without a team, or with
+    flock's first step and, over a 3 s run, a third of its mean step. A run without a team, or with
     a central one below :data:`~hqp.tasks.team.TREE_FROM` robots (all pairs), never loads it.
     """
     import scipy.spatial  # noqa: F401
