@@ -647,3 +647,20 @@ def test_a_stop_swallowed_where_it_landed_is_raised_at_the_next_whole_step():
         assert stopping.stopped_by(caught.value).exit_code == 130
         with request.critical():
             pass
+
+
+def test_a_teams_command_that_is_not_finite_names_its_robot_whatever_the_others():
+    names = [f"r{i}" for i in range(20)]
+    commands = [np.array([0.1 * i, -0.2]) for i in range(20)]
+    assert finite_commands(commands, names) is commands
+    for bad in ([np.inf, 0.0], [np.nan, 1.0], [-np.inf, 0.0]):
+        broken = list(commands)
+        broken[13] = np.array(bad)
+        with pytest.raises(hqp.SolverError, match=r"robot 'r13': its command \[.*\] is not finite"):
+            finite_commands(broken, names)
+    both = list(commands)
+    both[4], both[9] = np.array([np.inf, 0.0]), np.array([-np.inf, 0.0])  # their sum is NaN: the first named
+    with pytest.raises(hqp.SolverError, match="robot 'r4'"):
+        finite_commands(both, names)
+    huge = [np.array([1e308, 1e308]) for _ in range(20)]  # each finite, their sum overflows: still sent
+    assert finite_commands(huge, names) is huge

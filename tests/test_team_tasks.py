@@ -488,3 +488,19 @@ def test_a_team_from_arrays_is_the_team_from_its_points():
     from_points = TeamState.from_points([PointState.of(cp, pose) for pose in poses])
     for field in ("positions", "jacobian", "headings", "heading_jacobian"):
         np.testing.assert_array_equal(getattr(at_once, field), getattr(from_points, field))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 60), st.integers(1, 3), st.integers(0, 2**31 - 1))
+def test_a_teams_blocks_given_by_its_constructor_are_the_ones_a_scan_of_its_jacobian_finds(N, w, seed):
+    """from_arrays and holonomic hand robot_blocks the blocks they built J_p from: the scan's, bit for bit."""
+    from hqp.tasks.team import robot_blocks
+
+    rng = np.random.default_rng(seed)
+    jacobians = rng.normal(size=(N, 2, w)) * (rng.random((N, 2, w)) < 0.8)
+    built = TeamState.from_arrays(rng.uniform(size=(N, 2)), jacobians, rng.uniform(size=N), rng.normal(size=(N, w)))
+    for team in (built, TeamState.holonomic(rng.uniform(size=(N, 2)))):
+        scanned = robot_blocks(TeamState(team.positions, team.jacobian))  # no blocks given: found by the scan
+        assert scanned is not None
+        np.testing.assert_array_equal(robot_blocks(team), scanned)
+    np.testing.assert_array_equal(built.blocks, jacobians)

@@ -80,9 +80,12 @@ def finite_commands(commands: list[Array], names: list[str]) -> list[Array]:
 
     A NaN sent to a robot is full speed to some drivers: it never leaves the controller.
     """
+    team = len(commands) > 8 and all(type(c) is np.ndarray and c.dtype.kind == "f" for c in commands)
+    if team and np.isfinite(np.concatenate(commands)).all():  # one check, not one a robot (1000 robots: 2 ms)
+        return commands
     for name, command in zip(names, commands):
         values = command.tolist() if type(command) is np.ndarray else np.asarray(command, dtype=np.float64).tolist()
-        if not math.isfinite(sum(values)):
+        if not all(map(math.isfinite, values)):  # each value (a sum of finite ones may overflow)
             raise SolverError(
                 f"robot {name!r}: its command {np.asarray(command).tolist()} is not finite; none is sent",
                 level=None,
@@ -167,6 +170,7 @@ class MissionControl(Control):
         self.lb, self.ub = np.concatenate([b[0] for b in bounds]), np.concatenate([b[1] for b in bounds])
         self._sizes = [b[0].size for b in bounds]
         self._splits = np.cumsum(self._sizes)[:-1]
+        self._equal = min(self._sizes) == max(self._sizes)
         self.team = mission.team is not None
         if self.team and len(members) >= TREE_FROM:
             import_neighbour_search()
@@ -232,7 +236,8 @@ class MissionControl(Control):
                 scale = self._speed_limit / fastest
                 u = scale * u
         if self.team:
-            parts = np.split(u, self._splits)
+            # one robot kind: equal blocks, each a row of u reshaped (np.split: 4 ms at 1000 robots)
+            parts = u.reshape(len(self._sizes), -1) if self._equal else np.split(u, self._splits)
             commands = [cp.command(pose, ui) for cp, pose, ui in zip(self.control_points, sensed.poses, parts)]
         else:
             commands = [self.control_points[0].command(sensed.poses[0], u)]

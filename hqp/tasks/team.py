@@ -66,13 +66,18 @@ class TeamState(NamedTuple):
     - ``jacobian``: :math:`J_p` with :math:`\dot p = J_p u` for the stacked
       :math:`p = (p_1, \dots, p_N)`, shape ``(2N, n)``;
     - ``headings``: :math:`\theta_i` [rad], shape ``(N,)`` (zeros when not given);
-    - ``heading_jacobian``: :math:`\dot\theta = J_\theta u`, shape ``(N, n)`` or ``None``.
+    - ``heading_jacobian``: :math:`\dot\theta = J_\theta u`, shape ``(N, n)`` or ``None``;
+    - ``blocks``: each robot's own block of :math:`J_p`, ``(N, 2, w)``, where the constructor
+      made :math:`J_p` block-diagonal from them (:meth:`from_arrays`, :meth:`holonomic`), else
+      ``None``: :func:`robot_blocks` then need not scan :math:`J_p` for them (a count over
+      4 million entries at 1000 robots, six times a step).
     """
 
     positions: Array
     jacobian: Array
     headings: Array | None = None
     heading_jacobian: Array | None = None
+    blocks: Array | None = None
 
     @classmethod
     def of(cls, control_points: Sequence[Any], states: Sequence[ArrayLike]) -> TeamState:
@@ -114,7 +119,7 @@ class TeamState(NamedTuple):
         Jt = np.zeros((N, N * w))
         J.reshape(N, 2, N, w)[idx, :, idx, :] = jacobians
         Jt.reshape(N, N, w)[idx, idx, :] = heading_jacobians.reshape(N, w)
-        return cls(positions, J, headings, Jt)
+        return cls(positions, J, headings, Jt, J.reshape(N, 2, N, w)[idx, :, idx, :])
 
     @classmethod
     def holonomic(cls, positions: ArrayLike) -> TeamState:
@@ -122,7 +127,8 @@ class TeamState(NamedTuple):
         p = np.asarray(positions, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 2:
             raise InputError(f"team: positions must have shape (N, 2), got {p.shape}")
-        return cls(p, np.eye(2 * p.shape[0]))
+        N = p.shape[0]
+        return cls(p, np.eye(2 * N), blocks=np.broadcast_to(np.eye(2), (N, 2, 2)).copy())
 
     @property
     def n(self) -> int:
@@ -366,6 +372,8 @@ def robot_blocks(team: TeamState) -> Array | None:
     :math:`i w \dots (i+1) w - 1` (a team made by :meth:`TeamState.from_points` of one
     robot kind, or :meth:`TeamState.holonomic`). ``None`` otherwise.
     """
+    if team.blocks is not None:  # made block-diagonal from them: nothing to scan
+        return team.blocks
     N, n = team.size, team.n
     if not N or n % N:
         return None
