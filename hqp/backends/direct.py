@@ -149,12 +149,13 @@ class DaqpBackend(Backend):
 
     DAQP works on the dual, through a Cholesky factor of ``P``. The cascade's
     Hessians are ``M'M + 1e-10 I``, singular but for the regularisation, and on them
-    DAQP may declare a feasible QP infeasible (7 % of the random feasible
-    hierarchies here). It is then asked again with proximal iterations
-    (``eps_prox = 1e-4``, DAQP's remedy for singular Hessians), which solve all but
-    one in 200 of those; the first call stays without them, because their point is
-    accurate in the level's cost but not in its flat directions (the commands of a
-    mission moved by up to 2e-4 rad/s). The retry's proximal iterations stop at
+    DAQP may declare a feasible QP infeasible: 80 of the 538 levels of 150 random
+    feasible hierarchies (``hqp.bench.problems.feasible_problem``, seeds 7000-7149; 68 of
+    the hierarchies), 2026-12-21. It is then asked again with proximal iterations
+    (``eps_prox = 1e-4``, DAQP's remedy for singular Hessians), which answer nearly all of
+    them (the rest with a margin on the held rows); the first call stays without them,
+    because their point is accurate in the level's cost but not in its flat directions
+    (the commands of a mission moved by up to 2e-4 rad/s). The retry's proximal iterations stop at
     ``eta_prox = 1e-10``: at DAQP's default, 1e-6, 19 of its 125 points on 200 random
     feasible hierarchies fell short of the certificate and needed a polish (none now; the
     150 of another seed range solved in 0.6 of the time, the same worst level error).
