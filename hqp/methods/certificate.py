@@ -277,7 +277,7 @@ def polish(
         K[n:, :n] = C
         rhs = np.concatenate((-qp.q, d))
         if not (np.isfinite(K).all() and np.isfinite(rhs).all()):
-            return None  # a QP with NaN or inf in it (rows a caller built unchecked): LAPACK's SVD would not converge
+            return None  # a QP with NaN or inf (rows built unchecked): LAPACK is called unchecked below
         sol = _least_squares(K, rhs)  # least squares: dependent rows, flat directions
         sol += _least_squares(K, rhs - K.dot(sol))  # one step of iterative refinement
         if not np.isfinite(sol).all():

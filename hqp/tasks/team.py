@@ -372,7 +372,7 @@ def robot_blocks(team: TeamState) -> Array | None:
     :math:`i w \dots (i+1) w - 1` (a team made by :meth:`TeamState.from_points` of one
     robot kind, or :meth:`TeamState.holonomic`). ``None`` otherwise.
     """
-    if team.blocks is not None:  # made block-diagonal from them: nothing to scan
+    if team.blocks is not None and team.size:  # made block-diagonal from them: nothing to scan
         return team.blocks
     N, n = team.size, team.n
     if not N or n % N:
