@@ -39,7 +39,7 @@ from .solution import LazyLevels, Solution, Status
 from .solver import HierarchySolver
 from .tasks.base import PointState, Rows, Task, _level
 from .tasks.limits import Limit
-from .tasks.team import TeamState, robot_blocks
+from .tasks.team import TeamState, prepare_pair_search, robot_blocks
 
 Array = NDArray[np.float64]
 
@@ -104,8 +104,10 @@ class Controller:
         self.lb = None if lb is None else np.asarray(lb, dtype=np.float64)
         self.ub = None if ub is None else np.asarray(ub, dtype=np.float64)
         self.solver = HierarchySolver(method, solver, **options)
-        if self.lb is not None or self.ub is not None:  # what its first solve would load (a team's sparse back-ends)
-            self.solver.prepare((self.lb if self.lb is not None else self.ub).shape[0])
+        if self.lb is not None or self.ub is not None:  # what its first step would import, imported now
+            n = (self.lb if self.lb is not None else self.ub).shape[0]
+            self.solver.prepare(n)  # a team's sparse back-ends
+            prepare_pair_search([task for tasks in self.stack for task in tasks], n)
         self._bounds: dict[int, Bounds | None] = {}  # checked once per input size
         # Eq. (6) straight on the rows (Controller._solve_nsb), while the solver is this nsb one: a solver
         # assigned later (Coordinator.use_solver, a recorder) is called as it is

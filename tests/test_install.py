@@ -108,6 +108,8 @@ def test_a_teams_neighbour_search_is_imported_with_its_control_not_in_its_first_
     decentralised = ("coordination.solving=decentralised", "simulation.duration=0.1")
     assert loaded("missions/flock.yaml", *decentralised) == "True True"  # made with the control
     assert loaded("missions/flock.yaml", "simulation.duration=0.1") == "False False"  # central, 10 robots: all pairs
+    central = ("team.pattern.size=100", "tasks.compact.variance=0.2", "simulation.duration=0.1")
+    assert loaded("missions/flock.yaml", *central) == "True True"  # central, 100 robots: its controller's
     assert loaded("missions/move_to_goal.yaml", "simulation.duration=0.1") == "False False"  # one robot
 
 
@@ -118,7 +120,7 @@ def test_a_controller_loads_at_construction_what_its_first_solve_would_load():
         "import sys, numpy as np\n"
         "import hqp\n"
         "from hqp.tasks import Barycenter, RobotClearance, TeamState\n"
-        "loaded = lambda: sorted(m for m in ('qpsolvers', 'threadpoolctl') if m in sys.modules)\n"
+        "loaded = lambda: sorted(m for m in ('qpsolvers', 'scipy.spatial', 'threadpoolctl') if m in sys.modules)\n"
         "small = hqp.Controller([hqp.tasks.MoveToGoal(goal=[1.0, 0.0])], lb=-np.ones(2), ub=np.ones(2))\n"
         "print(loaded())\n"
         "N = 100\n"
@@ -128,8 +130,9 @@ def test_a_controller_loads_at_construction_what_its_first_solve_would_load():
         "before = set(sys.modules)\n"
         "grid = 0.2 * np.stack(np.meshgrid(np.arange(10.0), np.arange(10.0)), -1).reshape(-1, 2)\n"
         "sol = team.solve(TeamState.holonomic(grid))\n"
-        "print(sorted(m for m in set(sys.modules) - before if m.split('.')[0] in ('qpsolvers', 'threadpoolctl')))\n"
+        "print(sorted(m for m in set(sys.modules) - before if m.split('.')[0] in ('qpsolvers', 'threadpoolctl')\n"
+        "             or m.startswith('scipy.spatial')))\n"
         "print(sol.cascade)"
     )
     assert res.returncode == 0, res.stderr
-    assert res.stdout.split("\n")[:4] == ["[]", "['qpsolvers', 'threadpoolctl']", "[]", "sparse"]
+    assert res.stdout.split("\n")[:4] == ["[]", "['qpsolvers', 'scipy.spatial', 'threadpoolctl']", "[]", "sparse"]

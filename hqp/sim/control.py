@@ -27,7 +27,6 @@ from ..mission.task_types import member_indices
 from ..robots.control_points import shared_point
 from ..solution import Recovery
 from ..tasks import EachRobot, PointState, Task, TeamState
-from ..tasks.team import TREE_FROM
 from ..worlds import Sensed, World
 from .coordination import Coordinator
 from .supervisor import Supervisor
@@ -122,16 +121,6 @@ def _seed(mission: Any, seed: int | None) -> int:
     return mission.simulation.seed if seed is None else seed
 
 
-def import_neighbour_search() -> None:
-    """scipy.spatial (its k-d tree finds a team's close pairs), imported with the control, not in its first step.
-
-    The import takes 170 ms (AMD EPYC): in the first step it was the whole of a 100-robot
-    flock's first step and, over a 3 s run, a third of its mean step. A run without a team, or with
-    a central one below :data:`~hqp.tasks.team.TREE_FROM` robots (all pairs), never loads it.
-    """
-    import scipy.spatial  # noqa: F401
-
-
 class MissionControl(Control):
     """A mission file's supervisor, tasks and coordination, under ``method`` and back-end ``solver``."""
 
@@ -172,8 +161,6 @@ class MissionControl(Control):
         self._splits = np.cumsum(self._sizes)[:-1]
         self._equal = min(self._sizes) == max(self._sizes)
         self.team = mission.team is not None
-        if self.team and len(members) >= TREE_FROM:
-            import_neighbour_search()
         self.names = [name for name, _ in members]
         self.supervisor = Supervisor(mission)
         self._moving_goals = {n: s for n, s in mission.tasks.items() if s.moves and s.has_goal}

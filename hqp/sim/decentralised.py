@@ -47,7 +47,7 @@ from ..tasks import PointState, Task
 from ..tasks.shares import NeighbourAvoidance, NeighbourClearance, TrackVelocity, team_velocity
 from ..worlds import Sensed
 from .batch import BATCH_FROM, Batch, batch_refusal
-from .control import MissionControl, Step, finite_commands, import_neighbour_search
+from .control import MissionControl, Step, finite_commands
 
 Array = NDArray[np.float64]
 
@@ -107,7 +107,10 @@ class DecentralisedControl(MissionControl):
         spec = self._robots_of(mission)
         if not self.team:
             raise InputError("coordination.solving: decentralised solving needs a team, found one robot")
-        import_neighbour_search()  # each robot finds its neighbours by a k-d tree, whatever the team's size
+        # each robot finds its neighbours by a k-d tree, whatever the team's size: scipy.spatial (170 ms to
+        # import) with the control, not in its first step (there it was a 100-robot flock's whole first step)
+        import scipy.spatial  # noqa: F401
+
         self._speed_limit = spec.v_max if spec.control_point.type == "holonomic" else None
         c = mission.coordination
         make: dict[str, Any] = {"method": method, "activation_passes": c.activation_passes}

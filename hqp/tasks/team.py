@@ -324,6 +324,17 @@ class Spread(TeamTask):
 TREE_FROM = 64
 
 
+def prepare_pair_search(tasks: Sequence[Task], n: int) -> None:
+    """Import now the k-d tree (scipy.spatial, 170 ms) ``tasks``' pair tasks search with from :data:`TREE_FROM` robots.
+
+    For a controller of ``n`` inputs, at its construction: the first step then pays no
+    import. ``n >= TREE_FROM`` is the test (a robot has at least one input): a team of
+    fewer robots imports it too early, never too late.
+    """
+    if n >= TREE_FROM and any(isinstance(task, _PairTask) for task in tasks):
+        import scipy.spatial  # noqa: F401
+
+
 def _candidate_pairs(p: Array, reach: float) -> tuple[Array, Array]:
     """Index arrays ``(a, b)``, ``a < b``, in row-major order: every pair of ``p`` within ``reach`` [m], and maybe more.
 
