@@ -140,7 +140,9 @@ class Solution:
         recovered: one :class:`Recovery` per QP the first back-end missed (empty
             when none was): what failed and what answered instead.
         level_solvers: per level, the back-end whose point was taken (``None`` for a
-            level not optimised).
+            level not optimised; ``"none (rows met)"``: its rows held at the point from above,
+            ``"none (rows met below)"``: held as constraints of the level below, whose point met
+            them; no QP of its own either way, docs/engine.md).
         refined: the levels whose back-end point met the rows only within the back-end's
             tolerance, polished by the engine onto its active set (certified, held exactly):
             a refinement, not a miss.

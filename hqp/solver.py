@@ -152,6 +152,7 @@ class HierarchySolver:
         self.accuracy = accuracy
         self._attempts: Attempts | None = None
         self._small: Any = None
+        self._speculation: Any = None  # what the sparse cascade learnt of this solver's hierarchies (made on first use)
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
             if self._path == "hierarchical":
@@ -310,10 +311,15 @@ class HierarchySolver:
         Returns the result and which cascade gave it (:attr:`hqp.Solution.cascade`).
         """
         if self.uses_sparse(hierarchy):
-            from .methods.sparse_cascade import solve_sparse_cascade
+            from .methods.sparse_cascade import Speculation, solve_sparse_cascade
 
+            if self._speculation is None:
+                self._speculation = Speculation()
             try:
-                return solve_sparse_cascade(hierarchy, self.sparse_solvers, epsilon=self.epsilon), SPARSE
+                cascade = solve_sparse_cascade(
+                    hierarchy, self.sparse_solvers, epsilon=self.epsilon, speculation=self._speculation
+                )
+                return cascade, SPARSE
             except SolverError as exc:
                 if not self._attempts.recover:
                     raise

@@ -11,7 +11,8 @@ from strategies import hierarchies
 import hqp
 from hqp.bench.problems import team_hierarchy_levels
 from hqp.errors import InputError
-from hqp.methods.cascade import MET
+from hqp.methods.cascade import MET, MET_BELOW
+from hqp.methods.sparse_cascade import Speculation
 from hqp.solver import SPARSE_FROM
 
 TOL = 1e-6  # the guarantee of docs/engine.md for the exact back-ends
@@ -37,7 +38,7 @@ def test_the_sparse_cascade_is_the_lexicographic_optimum(case):
     # every level by a sparse back-end (or met at the point above: no QP), or the fallback to the dense
     # cascade is on record
     sparse_levels = [s for s in sol.level_solvers if s is not None]
-    assert all(s.endswith("(sparse)") or s == MET for s in sparse_levels) or sol.recovered
+    assert all(s.endswith("(sparse)") or s in (MET, MET_BELOW) for s in sparse_levels) or sol.recovered
 
 
 @pytest.mark.parametrize("robots", [3, 10, 30])
@@ -46,7 +47,7 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     n = 2 * robots
     dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
     sparse_ = hqp.HierarchySolver("hqp", structure="sparse").solve(levels, lb=lb, ub=ub)
-    assert all(s in ("piqp (sparse)", MET) for s in sparse_.level_solvers)
+    assert all(s in ("piqp (sparse)", MET, MET_BELOW) for s in sparse_.level_solvers)
     assert sparse_.solver == "piqp (sparse)"  # the report names the back-end that answered
     assert dense.solver == "daqp"
     assert sparse_.cascade == "sparse"  # and the cascade that ran (3 robots: 6 inputs, the small cascade's)
@@ -79,7 +80,8 @@ def test_auto_takes_the_sparse_path_from_sparse_from_variables_and_a_named_dense
     large, lb_l, ub_l = team_hierarchy_levels(SPARSE_FROM // 2 + 10)
     auto = hqp.HierarchySolver("hqp")
     assert all("(sparse)" not in s for s in auto.solve(small, lb=lb_s, ub=ub_s).level_solvers)
-    assert all(s.endswith("(sparse)") or s == MET for s in auto.solve(large, lb=lb_l, ub=ub_l).level_solvers)
+    large_solvers = auto.solve(large, lb=lb_l, ub=ub_l).level_solvers
+    assert all(s.endswith("(sparse)") or s in (MET, MET_BELOW) for s in large_solvers)
     named = hqp.HierarchySolver("hqp", solver="daqp")
     assert all("(sparse)" not in s for s in named.solve(large, lb=lb_l, ub=ub_l).level_solvers)
     with pytest.raises(InputError, match="structure='sparse' is a path of method 'hqp'"):
@@ -140,8 +142,9 @@ def test_a_sparse_back_end_that_misses_a_level_is_on_record():
 
     levels, lb, ub = team_hierarchy_levels(10)
     hierarchy = build_hierarchy(levels, lb=lb, ub=ub)
-    plain = solve_sparse_cascade(hierarchy, ("piqp",), epsilon=EPSILON)
-    missed = solve_sparse_cascade(hierarchy, ("nosuch", "piqp"), epsilon=EPSILON)
+    # each level solved on its own in both (a level held as met goes to the first back-end only)
+    plain = solve_sparse_cascade(hierarchy, ("piqp",), epsilon=EPSILON, speculation=_Never())
+    missed = solve_sparse_cascade(hierarchy, ("nosuch", "piqp"), epsilon=EPSILON, speculation=_Never())
     solved = [k for k, s in enumerate(missed.level_solvers) if s == "piqp (sparse)"]
     assert solved
     assert [r.level for r in missed.recovered] == solved
@@ -177,3 +180,87 @@ def test_a_csr_that_repeats_an_entry_or_leaves_a_row_unsorted_is_read_as_its_sum
     got = hqp.HierarchySolver("hqp", structure="sparse").solve([hqp.Level(A=messy, b=b), goal], lb=lb, ub=ub)
     ref = hqp.HierarchySolver("hqp", structure="dense").solve([hqp.Level(A=dense, b=b), goal], lb=lb, ub=ub)
     np.testing.assert_allclose(got.u, ref.u, atol=1e-6)
+
+
+class _Never(Speculation):
+    """No level held as met: each solved on its own (the cascade before levels were held as met)."""
+
+    def allowed(self, level: int) -> bool:
+        return False
+
+
+def _counting_qps(monkeypatch) -> list[int]:
+    """Every level QP the sparse cascade hands a back-end, counted."""
+    import hqp.methods.sparse_cascade as sc
+
+    calls, solve = [], sc._solve_qp
+    monkeypatch.setattr(sc, "_solve_qp", lambda problem, solvers: (calls.append(1), solve(problem, solvers))[1])
+    return calls
+
+
+def test_a_clearance_level_met_by_the_level_below_takes_no_qp_and_changes_no_optimum(monkeypatch):
+    """30 robots: pairs closer than the clearance at u = 0, so the top level is not met where it starts; the formation
+    level's point meets it. Two QPs instead of three, each level's cost the dense cascade's and the brute-force
+    reference's, the point that of the cascade solving every level (within the back-end's tolerance)."""
+    from hqp.methods.sparse_cascade import solve_sparse_cascade
+    from hqp.problem import build_hierarchy
+    from hqp.solver import EPSILON
+
+    levels, lb, ub = team_hierarchy_levels(30)
+    hierarchy = build_hierarchy(levels, lb=lb, ub=ub)
+    assert (levels[0].G @ np.zeros(60) > levels[0].h).any()  # not met at the start
+    calls = _counting_qps(monkeypatch)
+    held = solve_sparse_cascade(hierarchy, ("piqp",), epsilon=EPSILON)
+    assert held.level_solvers == (MET_BELOW, "piqp (sparse)", "piqp (sparse)")
+    assert len(calls) == 2
+    each = solve_sparse_cascade(hierarchy, ("piqp",), epsilon=EPSILON, speculation=_Never())
+    assert each.level_solvers == ("piqp (sparse)",) * 3
+    assert len(calls) == 5
+    np.testing.assert_allclose(held.u, each.u, atol=1e-6)
+    sol = hqp.HierarchySolver("hqp", structure="sparse").solve(levels, lb=lb, ub=ub)
+    dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
+    assert sol.level_solvers[0] == MET_BELOW
+    for c, r in zip(sol.costs, dense.costs):
+        assert abs(c - r) <= TOL * (1 + abs(r))
+    assert_optimal(rows_of(levels), 60, sol, lb, ub)
+    assert (levels[0].G @ sol.u <= levels[0].h + 1e-7).all()  # the rows held as met are met
+
+
+def test_a_level_the_level_below_cannot_meet_is_solved_on_its_own_and_the_solver_remembers(monkeypatch):
+    """|u| <= 1 mm/s: the close pairs cannot all part (the level's optimum costs > 0), so the formation level's QP
+    with the clearance rows held finds no point; the level is then solved on its own, to the dense cascade's optimum,
+    and a persistent solver solves it on its own in its next two solves without trying again (one QP fewer each)."""
+    levels, lb, ub = team_hierarchy_levels(30)
+    lb, ub = lb / 50, ub / 50
+    dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
+    assert dense.costs[0] > 1e-6
+    calls = _counting_qps(monkeypatch)
+    solver = hqp.HierarchySolver("hqp", structure="sparse")
+    sol = solver.solve(levels, lb=lb, ub=ub)
+    assert sol.level_solvers == ("piqp (sparse)",) * 3
+    assert not sol.recovered  # a guess that failed is not a back-end's miss
+    assert len(calls) == 4  # the failed guess, then the three levels
+    for c, r in zip(sol.costs, dense.costs):
+        assert abs(c - r) <= TOL * (1 + abs(r))
+    assert_optimal(rows_of(levels), 60, sol, lb, ub)
+    for expected in (7, 10, 14):  # two solves without a guess, then one again
+        solver.solve(levels, lb=lb, ub=ub)
+        assert len(calls) == expected
+
+
+def test_a_speculation_waits_twice_as_long_after_each_miss_in_a_row_up_to_its_longest():
+    s = Speculation()
+    assert s.allowed(0)
+    assert s.allowed(1)
+    waits = []
+    for _ in range(8):
+        s.missed(0)
+        n = 0
+        while not s.allowed(0):
+            n += 1
+        waits.append(n)
+    assert waits == [2, 4, 8, 16, 32, 64, 64, 64]
+    assert s.allowed(1)  # another level's guesses are its own
+    s.met(0)
+    s.missed(0)
+    assert [s.allowed(0) for _ in range(3)] == [False, False, True]  # a met guess starts the doubling again

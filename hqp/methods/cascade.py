@@ -170,6 +170,9 @@ def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, r
 
 #: ``level_solvers`` of a level whose rows all held at the point from above (no QP was solved)
 MET = "none (rows met)"
+#: ``level_solvers`` of a level of inequality rows held as constraints of the level below, whose solve met them
+#: (the sparse cascade: no QP of its own was solved)
+MET_BELOW = "none (rows met below)"
 
 
 def _met_at(level: Level, u: Array, hierarchy: Hierarchy, *, first: bool) -> bool:

@@ -26,6 +26,14 @@ sparse interior-point back-end through qpsolvers (PIQP, else Clarabel), in CSC.
 Each level's answer is checked (bounds, hard rows, held rows within the tolerance);
 a level the back-end misses is solved by the next sparse back-end, and when none
 answers the caller falls back to the dense cascade, recording it.
+
+A level of inequality rows only that is not met at the point from above is first *held
+as met*: its rows go to the next level's QP as constraints :math:`G_k u \le h_k + \tau`.
+When that QP's point meets them, the level's optimum is :math:`w = 0` (no point costs it
+less) and what it holds below is what its own solve would hold: one QP fewer
+(:data:`~hqp.methods.cascade.MET_BELOW`). When the next level's first back-end finds no
+such point, they are dropped and the level is solved on its own; :class:`Speculation`
+remembers it for the solver's next solves.
 """
 
 from __future__ import annotations
@@ -44,7 +52,7 @@ from scipy import sparse
 from ..errors import SolverError
 from ..problem import Hierarchy
 from ..solution import Recovery
-from .cascade import MET, CascadeResult, rows_met
+from .cascade import MET, MET_BELOW, CascadeResult, rows_met
 
 Array = NDArray[np.float64]
 
@@ -94,11 +102,15 @@ def _solve_qp(problem: Any, solvers: Sequence[str]) -> tuple[Array | None, str, 
     return None, "", misses
 
 
-def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilon: float) -> CascadeResult:
+def solve_sparse_cascade(
+    hierarchy: Hierarchy, solvers: Sequence[str], *, epsilon: float, speculation: Speculation | None = None
+) -> CascadeResult:
     """Every level of ``hierarchy`` in turn (module docstring); raises :class:`SolverError` when one is missed.
 
-    ``solvers``: sparse back-ends tried in order at each level (names of qpsolvers).
+    ``solvers``: sparse back-ends tried in order at each level (names of qpsolvers); ``speculation``: which
+    levels to hold as met, learnt over earlier solves (a persistent solver's; ``None``: every one that may be).
     """
+    speculation = Speculation() if speculation is None else speculation
     n = hierarchy.n
     lb = hierarchy.lb if hierarchy.lb is not None else np.full(n, -np.inf)
     ub = hierarchy.ub if hierarchy.ub is not None else np.full(n, np.inf)
@@ -110,16 +122,39 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
     start = time.perf_counter()
     last = len(hierarchy.levels) - 1
     recovered: list[Recovery] = []
-    for k, level in enumerate(hierarchy.levels):
+    pending: list[int] = []  # inequality levels held as met, to be confirmed by the next solve (module docstring)
+    mark = held.mark()
+    plain = -1  # a level whose speculation failed: solved on its own
+    k = 0
+    while k <= last:
+        level = hierarchy.levels[k]
         A, G = level.sparse()
-        if k < last and _met(level, G, u, lb, ub, hard_G, hierarchy.h, first=k == 0):
+        if not pending and k < last and _met(level, G, u, lb, ub, hard_G, hierarchy.h, first=k == 0):
             # every row met at the point above: w = 0 is optimal, and what the level holds for the
             # levels below (G u <= h, widened by tau) does not depend on the point; no QP is needed
             used[k], optimised[k] = MET, True
             held.hold(level, A, G, u)
+            k += 1
+            continue
+        if k < last and k != plain and _speculable(level) and (pending or speculation.allowed(k)):
+            if not pending:
+                mark = held.mark()
+            pending.append(k)
+            held.hold_met(level, G)
+            k += 1
             continue
         problem = _level_problem(level, A, G, hierarchy, hard_G, lb, ub, held, epsilon, scale=_scale(level, A, G, u))
-        x, name, misses = _solve_qp(problem, solvers)
+        x, name, misses = _solve_qp(problem, solvers[:1] if pending else solvers)
+        if x is not None and pending:
+            viol = max(_bounds_violation(x[:n], lb, ub, hard_G, hierarchy.h), held.violation(x[:n]))
+            if viol > _allowed(x[:n]):
+                x = None
+        if x is None and pending:  # the levels held as met may not be: each solved in turn, from the first
+            speculation.missed(pending[0])
+            held.restore(mark)
+            k = plain = pending[0]
+            pending = []
+            continue
         if x is None:
             raise SolverError(
                 f"level {k} ({hierarchy.names[k]!r}): no sparse back-end solved it (tried: {'; '.join(misses)})",
@@ -131,7 +166,7 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
             )
         u = x[:n]
         viol = max(_bounds_violation(u, lb, ub, hard_G, hierarchy.h), held.violation(u))
-        if viol > 100 * TOLERANCE * (1.0 + float(np.abs(u).max(initial=0.0))):
+        if viol > _allowed(u):
             raise SolverError(
                 f"level {k} ({hierarchy.names[k]!r}): {name} (sparse) left the constraints violated by {viol:.3g}",
                 level=k,
@@ -139,12 +174,63 @@ def solve_sparse_cascade(hierarchy: Hierarchy, solvers: Sequence[str], *, epsilo
                 solver=name,
                 status="constraints violated",
             )
+        for j in pending:  # the point met their rows (within the held margin): w = 0 was their optimum
+            used[j], optimised[j] = MET_BELOW, True
+        if pending:
+            speculation.met(pending[0])
+        pending = []
         used[k], optimised[k] = f"{name} (sparse)", True
         if misses:  # a back-end before it missed this level: said, as the dense cascade's recovery is
             recovered.append(Recovery(k, hierarchy.names[k], tuple(misses), f"{name} (sparse)"))
-        if k + 1 < len(hierarchy.levels):
+        if k < last:
             held.hold(level, A, G, u)
+        k += 1
     return CascadeResult(u, optimised, tuple(used), tuple(recovered), time.perf_counter() - start, 0, 10 * TOLERANCE)
+
+
+class Speculation:
+    """Which levels the sparse cascade holds as met (module docstring), learnt over a solver's solves.
+
+    A control loop's hierarchy changes little from one step to the next: a level whose rows
+    the level below could not meet is solved on its own for the next 2, 4, ... 64 solves
+    (doubling with each miss in a row), then held as met again. A wrong guess costs time,
+    never the answer.
+    """
+
+    LONGEST = 64
+
+    def __init__(self) -> None:
+        self._left: dict[int, int] = {}  # level -> solves it is still solved on its own
+        self._misses: dict[int, int] = {}  # level -> misses in a row
+
+    def allowed(self, level: int) -> bool:
+        """Whether to hold ``level`` as met in this solve (counts one solve of its wait down)."""
+        left = self._left.get(level, 0)
+        if left:
+            self._left[level] = left - 1
+            return False
+        return True
+
+    def missed(self, level: int) -> None:
+        misses = self._misses.get(level, 0) + 1
+        self._misses[level] = misses
+        self._left[level] = min(self.LONGEST, 2**misses)
+
+    def met(self, level: int) -> None:
+        self._misses.pop(level, None)
+
+
+def _allowed(u: Array) -> float:
+    """The largest violation of the bounds, hard and held rows an answer ``u`` may show."""
+    return 100 * TOLERANCE * (1.0 + float(np.abs(u).max(initial=0.0)))
+
+
+def _speculable(level: Any) -> bool:
+    """A level of inequality rows only, each on (weight > 0): held as met, it holds ``G u <= h`` (module docstring)."""
+    if level.m or not level.p:
+        return False
+    _, wg = level.weights()
+    return wg is None or bool((wg > 0).all())
 
 
 def _met(level: Any, G, u: Array, lb: Array, ub: Array, hard_G, hard_h, *, first: bool) -> bool:
@@ -171,6 +257,18 @@ class _Held:
             self.G.append(G)
             # met rows stay met; a violated row may not get worse; tau keeps u* feasible
             self.h.append(np.maximum(level.h, G @ u) + 10 * TOLERANCE * (1.0 + np.abs(level.h)))
+
+    def hold_met(self, level: Any, G: sparse.csr_matrix) -> None:
+        """A level's inequality rows held as met: ``G u <= h`` widened by tau, what :meth:`hold` holds at ``w = 0``."""
+        self.G.append(G)
+        self.h.append(level.h + 10 * TOLERANCE * (1.0 + np.abs(level.h)))
+
+    def mark(self) -> tuple[int, int]:
+        return len(self.A), len(self.G)
+
+    def restore(self, mark: tuple[int, int]) -> None:
+        """The rows held before :meth:`mark` was taken, and no others."""
+        del self.A[mark[0] :], self.b[mark[0] :], self.G[mark[1] :], self.h[mark[1] :]
 
     def violation(self, u: Array) -> float:
         """The largest violation of the held rows at ``u``."""
