@@ -264,3 +264,22 @@ def test_a_speculation_waits_twice_as_long_after_each_miss_in_a_row_up_to_its_lo
     s.met(0)
     s.missed(0)
     assert [s.allowed(0) for _ in range(3)] == [False, False, True]  # a met guess starts the doubling again
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 12), st.integers(1, 12), st.floats(0.0, 1.0), st.integers(0, 3), st.integers(0, 2**31 - 1))
+def test_a_levels_rows_with_their_slack_columns_are_scipys_hstack(m, n, density, gap, seed):
+    """[M | 0 | -I]: the level's rows, ``gap`` zero columns, then one slack column a row, against scipy's hstack."""
+    from hqp.methods.sparse_cascade import _Rows
+
+    M = sparse.random(m, n, density=density, format="csr", random_state=seed)
+    rows = _Rows(n + gap + m)
+    rows.add(M, np.arange(m, dtype=float), identity=(n + gap, -1.0))
+    got, rhs = rows.matrix()
+    if not m:
+        assert got is None
+        return
+    expected = sparse.hstack([M, sparse.csr_matrix((m, gap)), -sparse.eye(m)]).toarray()
+    np.testing.assert_array_equal(got.toarray(), expected)
+    assert got.has_canonical_format
+    np.testing.assert_array_equal(rhs, np.arange(m))

@@ -369,8 +369,12 @@ class _Rows:
         data, indices, lengths = M.data, M.indices, np.diff(M.indptr)
         if identity is not None:  # each row's identity entry after its own (its column is past u's: still sorted)
             start, sign = identity
-            data = np.insert(data, M.indptr[1:], sign)
-            indices = np.insert(indices, M.indptr[1:], np.arange(start, start + k))
+            at = M.indptr[1:] + np.arange(k)  # row i's entry: after its own, and after the i entries put before it
+            own = np.ones(M.nnz + k, dtype=bool)
+            own[at] = False
+            data, indices = np.empty(M.nnz + k), np.empty(M.nnz + k, dtype=M.indices.dtype)
+            data[own], data[at] = M.data, sign
+            indices[own], indices[at] = M.indices, np.arange(start, start + k)
             lengths = lengths + 1
         self.data.append(data)
         self.indices.append(indices)

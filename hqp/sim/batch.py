@@ -85,10 +85,13 @@ class _Rows:
             self.vectors.append(vectors)
             self.rhs.append(rhs)
 
-    def matrix(self, n: int, name: str) -> tuple[sparse.csr_matrix, Array]:
-        """The rows as a CSR matrix over the team's ``n`` inputs, and their right-hand side (checked finite)."""
+    def matrix(self, n: int, name: str, empty: sparse.csr_matrix) -> tuple[sparse.csr_matrix, Array]:
+        """The rows as a CSR matrix over the team's ``n`` inputs, and their right-hand side (checked finite).
+
+        ``empty``: the ``(0, n)`` matrix, made once (scipy's constructor is some 40 us).
+        """
         if not self.robots:
-            return sparse.csr_matrix((0, n)), np.zeros(0)
+            return empty, np.zeros(0)
         robots, vectors = np.concatenate(self.robots), np.concatenate(self.vectors)
         if not (np.isfinite(vectors).all() and all(np.isfinite(r).all() for r in self.rhs)):
             raise InputError(f"level {name!r}: its rows contain NaN or inf (a robot's state or a task's numbers)")
@@ -108,6 +111,7 @@ class Batch:
         # on_solver_failure then decides (stop, hold, zero: counted); the dense cascade of 2N variables is no rescue
         self.solver = HierarchySolver("hqp", structure="sparse", recover=False)
         self.solver.prepare(lb.shape[0])  # the sparse back-ends loaded with the control, not in the first step
+        self._empty = sparse.csr_matrix((0, lb.shape[0]))  # a level without rows of one kind: never written to
 
         self._members = {
             name: np.array([i for i, t in enumerate(tasks) if t is not None], dtype=np.intp)
@@ -142,8 +146,8 @@ class Batch:
                     names.append(name)
             if names:
                 label = " + ".join(names)
-                A, b = eq.matrix(n, label)
-                G, h = ineq.matrix(n, label)
+                A, b = eq.matrix(n, label, self._empty)
+                G, h = ineq.matrix(n, label, self._empty)
                 out.append(Level.from_arrays(A, b, G, h, name=label, check=False))
                 active.update(names)
         if not out:
