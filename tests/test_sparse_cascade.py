@@ -283,3 +283,22 @@ def test_a_levels_rows_with_their_slack_columns_are_scipys_hstack(m, n, density,
     np.testing.assert_array_equal(got.toarray(), expected)
     assert got.has_canonical_format
     np.testing.assert_array_equal(rhs, np.arange(m))
+
+
+def test_a_nan_in_a_row_is_never_taken_as_met():
+    """Python's max() drops a NaN it meets second (``max(0.0, nan)`` is 0.0): the checks of a level's answer keep it."""
+    from hqp.methods.sparse_cascade import _bounds_violation, _Held
+    from hqp.problem import build_hierarchy
+
+    held = _Held()
+    held.hold_met(hqp.Level(G=np.array([[1.0, 0.0]]), h=np.array([0.0])), sparse.csr_matrix([[np.nan, 0.0]]))
+    assert np.isnan(held.violation(np.array([0.1, 0.0])))
+    inf = np.full(2, np.inf)
+    assert np.isnan(_bounds_violation(np.zeros(2), -inf, inf, sparse.csr_matrix([[np.nan, 1.0]]), np.zeros(1)))
+    # a level built unchecked with a NaN, held as met by the level below: an error that names it, not an answer
+    G = sparse.csr_matrix(np.array([[1.0, np.nan], [1.0, 1.0]]))
+    no_rows = sparse.csr_matrix((0, 2))
+    bad = hqp.Level.from_arrays(no_rows, np.zeros(0), G, np.array([-1.0, 0.5]), name="bad", check=False)
+    good = hqp.Level(A=np.eye(2), b=np.array([1.0, 2.0]), name="go")
+    with pytest.raises(hqp.SolverError, match=r"'bad'.*NaN or inf"):
+        hqp.HierarchySolver("hqp", structure="sparse", recover=False).solve_hierarchy(build_hierarchy([bad, good]))

@@ -94,10 +94,7 @@ def _unsolved(name: str, k: int, failed: list[str], solver: str, level: Level | 
     A level whose rows hold a NaN or an infinity (built unchecked: ``Level.from_arrays(...,
     check=False)``) is said to, first: that, not the back-ends, is why.
     """
-    cause = ""
-    entries = () if level is None else (level.A, level.b, level.G, level.h)
-    if not all(np.isfinite(x.data if sparse.issparse(x) else x).all() for x in entries):
-        cause = "its rows contain NaN or inf (a level built unchecked); "
+    cause = "" if level is None else not_finite_cause(level)
     return SolverError(
         f"level {k} ({name!r}): {cause}no back-end solved it (tried: {'; '.join(failed)}); no u is returned",
         level=k,
@@ -106,6 +103,14 @@ def _unsolved(name: str, k: int, failed: list[str], solver: str, level: Level | 
         status=failed[0].split(": ", 1)[-1],
         attempts=tuple(failed),
     )
+
+
+def not_finite_cause(level: Level) -> str:
+    """``"its rows contain NaN or inf ...; "`` when they do (a level built unchecked), else ``""``."""
+    entries = (level.A, level.b, level.G, level.h)
+    if all(np.isfinite(x.data if sparse.issparse(x) else x).all() for x in entries):
+        return ""
+    return "its rows contain NaN or inf (a level built unchecked); "
 
 
 def solve_cascade(hierarchy: Hierarchy, attempts: Attempts, *, epsilon: float, rcond: float) -> CascadeResult:

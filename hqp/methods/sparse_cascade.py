@@ -52,7 +52,7 @@ from scipy import sparse
 from ..errors import SolverError
 from ..problem import Hierarchy
 from ..solution import Recovery
-from .cascade import MET, MET_BELOW, CascadeResult, rows_met
+from .cascade import MET, MET_BELOW, CascadeResult, not_finite_cause, rows_met
 
 Array = NDArray[np.float64]
 
@@ -146,8 +146,8 @@ def solve_sparse_cascade(
         problem = _level_problem(level, A, G, hierarchy, hard_G, lb, ub, held, epsilon, scale=_scale(level, A, G, u))
         x, name, misses = _solve_qp(problem, solvers[:1] if pending else solvers)
         if x is not None and pending:
-            viol = max(_bounds_violation(x[:n], lb, ub, hard_G, hierarchy.h), held.violation(x[:n]))
-            if viol > _allowed(x[:n]):
+            viol = float(np.max([_bounds_violation(x[:n], lb, ub, hard_G, hierarchy.h), held.violation(x[:n])]))
+            if not viol <= _allowed(x[:n]):
                 x = None
         if x is None and pending:  # the levels held as met may not be: each solved in turn, from the first
             speculation.missed(pending[0])
@@ -157,7 +157,8 @@ def solve_sparse_cascade(
             continue
         if x is None:
             raise SolverError(
-                f"level {k} ({hierarchy.names[k]!r}): no sparse back-end solved it (tried: {'; '.join(misses)})",
+                f"level {k} ({hierarchy.names[k]!r}): {not_finite_cause(level)}no sparse back-end solved it "
+                f"(tried: {'; '.join(misses)})",
                 level=k,
                 level_name=hierarchy.names[k],
                 solver=",".join(solvers),
@@ -165,8 +166,8 @@ def solve_sparse_cascade(
                 attempts=tuple(misses),
             )
         u = x[:n]
-        viol = max(_bounds_violation(u, lb, ub, hard_G, hierarchy.h), held.violation(u))
-        if viol > _allowed(u):
+        viol = float(np.max([_bounds_violation(u, lb, ub, hard_G, hierarchy.h), held.violation(u)]))
+        if not viol <= _allowed(u):  # a NaN is not met
             raise SolverError(
                 f"level {k} ({hierarchy.names[k]!r}): {name} (sparse) left the constraints violated by {viol:.3g}",
                 level=k,
@@ -271,13 +272,11 @@ class _Held:
         del self.A[mark[0] :], self.b[mark[0] :], self.G[mark[1] :], self.h[mark[1] :]
 
     def violation(self, u: Array) -> float:
-        """The largest violation of the held rows at ``u``."""
-        v = 0.0
-        for Aj, bj in zip(self.A, self.b):
-            v = max(v, float(np.max(np.abs(Aj @ u - bj), initial=0.0)))
-        for Gj, hj in zip(self.G, self.h):
-            v = max(v, float(np.max(Gj @ u - hj, initial=0.0)))
-        return v
+        """The largest violation of the held rows at ``u`` (NaN when a row holds one: never taken as met)."""
+        worst = [0.0]
+        worst += [np.max(np.abs(Aj @ u - bj), initial=0.0) for Aj, bj in zip(self.A, self.b)]
+        worst += [np.max(Gj @ u - hj, initial=0.0) for Gj, hj in zip(self.G, self.h)]
+        return float(np.max(worst))  # numpy's max keeps a NaN, Python's max() may drop it
 
 
 def _scale(level: Any, A, G, u: Array) -> float:
@@ -393,8 +392,8 @@ class _Rows:
 
 
 def _bounds_violation(u: Array, lb: Array, ub: Array, hard_G, hard_h) -> float:
-    """The largest violation at ``u`` of the bounds and the hard rows."""
-    v = max(float(np.max(lb - u, initial=0.0)), float(np.max(u - ub, initial=0.0)))
+    """The largest violation at ``u`` of the bounds and the hard rows (NaN kept, as :meth:`_Held.violation`)."""
+    worst = [np.max(lb - u, initial=0.0), np.max(u - ub, initial=0.0)]
     if hard_G is not None:
-        v = max(v, float(np.max(hard_G @ u - hard_h, initial=0.0)))
-    return v
+        worst.append(np.max(hard_G @ u - hard_h, initial=0.0))
+    return float(np.max(worst))
