@@ -145,11 +145,13 @@ def solve_sparse_cascade(
             continue
         problem = _level_problem(level, A, G, hierarchy, hard_G, lb, ub, held, epsilon, scale=_scale(level, A, G, u))
         x, name, misses = _solve_qp(problem, solvers[:1] if pending else solvers)
-        if x is not None and pending:
-            viol = float(np.max([_bounds_violation(x[:n], lb, ub, hard_G, hierarchy.h), held.violation(x[:n])]))
-            if not viol <= _allowed(x[:n]):
-                x = None
-        if x is None and pending:  # the levels held as met may not be: each solved in turn, from the first
+        viol = (
+            math.nan
+            if x is None
+            else float(np.max([_bounds_violation(x[:n], lb, ub, hard_G, hierarchy.h), held.violation(x[:n])]))
+        )
+        held_met = x is not None and viol <= _allowed(x[:n])  # every bound, hard and held row met (a NaN is not)
+        if pending and not held_met:  # the levels held as met may not be: each solved in turn, from the first
             speculation.missed(pending[0])
             held.restore(mark)
             k = plain = pending[0]
@@ -166,8 +168,7 @@ def solve_sparse_cascade(
                 attempts=tuple(misses),
             )
         u = x[:n]
-        viol = float(np.max([_bounds_violation(u, lb, ub, hard_G, hierarchy.h), held.violation(u)]))
-        if not viol <= _allowed(u):  # a NaN is not met
+        if not held_met:
             raise SolverError(
                 f"level {k} ({hierarchy.names[k]!r}): {name} (sparse) left the constraints violated by {viol:.3g}",
                 level=k,
