@@ -146,6 +146,9 @@ class Solution:
         refined: the levels whose back-end point met the rows only within the back-end's
             tolerance, polished by the engine onto its active set (certified, held exactly):
             a refinement, not a miss.
+        not_met_below: the sparse cascade's levels of inequality rows held as met whose rows the
+            level below could not meet: each then solved on its own (the answer the same, a QP
+            spent on the guess; docs/engine.md).
         cascade: method ``hqp``: which cascade gave ``u`` — ``"small"``, ``"dense"``,
             ``"sparse"``, ``"dense (the small cascade declined)"`` (the small cascade's speed
             path was not taken: the general cascade solved the hierarchy from its start),
@@ -168,6 +171,7 @@ class Solution:
     recovered: tuple[Recovery, ...] = ()
     level_solvers: tuple[str | None, ...] = ()
     refined: tuple[int, ...] = ()
+    not_met_below: tuple[int, ...] = ()
     activation_unsettled: bool = False
     cascade: str = ""
 

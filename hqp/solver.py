@@ -277,6 +277,7 @@ class HierarchySolver:
                 level_solvers=res.level_solvers,
                 hold_tolerance=res.hold_margin,
                 refined=res.refined,
+                not_met_below=res.not_met_below,
             )
             sparse_path = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), None)
             if sparse_path is not None:  # the back-end that answered, not the dense one the solver was made with
@@ -292,6 +293,7 @@ class HierarchySolver:
             "level_solvers": (),
             "solve_time": 0.0,
             "refined": (),
+            "not_met_below": (),
         }
         base.update(fields)
         if not finite(u):

@@ -220,6 +220,7 @@ def test_a_clearance_level_met_by_the_level_below_takes_no_qp_and_changes_no_opt
     sol = hqp.HierarchySolver("hqp", structure="sparse").solve(levels, lb=lb, ub=ub)
     dense = hqp.HierarchySolver("hqp", structure="dense").solve(levels, lb=lb, ub=ub)
     assert sol.level_solvers[0] == MET_BELOW
+    assert sol.not_met_below == ()
     for c, r in zip(sol.costs, dense.costs):
         assert abs(c - r) <= TOL * (1 + abs(r))
     assert_optimal(rows_of(levels), 60, sol, lb, ub)
@@ -239,12 +240,13 @@ def test_a_level_the_level_below_cannot_meet_is_solved_on_its_own_and_the_solver
     sol = solver.solve(levels, lb=lb, ub=ub)
     assert sol.level_solvers == ("piqp (sparse)",) * 3
     assert not sol.recovered  # a guess that failed is not a back-end's miss
+    assert sol.not_met_below == (0,)  # but it is said
     assert len(calls) == 4  # the failed guess, then the three levels
     for c, r in zip(sol.costs, dense.costs):
         assert abs(c - r) <= TOL * (1 + abs(r))
     assert_optimal(rows_of(levels), 60, sol, lb, ub)
-    for expected in (7, 10, 14):  # two solves without a guess, then one again
-        solver.solve(levels, lb=lb, ub=ub)
+    for expected, guessed in ((7, ()), (10, ()), (14, (0,))):  # two solves without a guess, then one again
+        assert solver.solve(levels, lb=lb, ub=ub).not_met_below == guessed
         assert len(calls) == expected
 
 

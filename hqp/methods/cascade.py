@@ -79,6 +79,8 @@ class CascadeResult(NamedTuple):
     iterations: int
     hold_margin: float  #: the largest margin kept in an answer (0 when every answer holds the rows as they are)
     refined: tuple[int, ...] = ()  #: the levels whose back-end point was polished to hold the rows exactly
+    #: the levels held as met that the level below could not meet (the sparse cascade): then solved on their own
+    not_met_below: tuple[int, ...] = ()
 
 
 class _Rows(NamedTuple):

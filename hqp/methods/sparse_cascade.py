@@ -125,6 +125,7 @@ def solve_sparse_cascade(
     pending: list[int] = []  # inequality levels held as met, to be confirmed by the next solve (module docstring)
     mark = held.mark()
     plain = -1  # a level whose speculation failed: solved on its own
+    not_met_below: list[int] = []  # each such level, said in the result
     k = 0
     while k <= last:
         level = hierarchy.levels[k]
@@ -153,6 +154,7 @@ def solve_sparse_cascade(
         held_met = x is not None and viol <= _allowed(x[:n])  # every bound, hard and held row met (a NaN is not)
         if pending and not held_met:  # the levels held as met may not be: each solved in turn, from the first
             speculation.missed(pending[0])
+            not_met_below.append(pending[0])
             held.restore(mark)
             k = plain = pending[0]
             pending = []
@@ -187,7 +189,10 @@ def solve_sparse_cascade(
         if k < last:
             held.hold(level, A, G, u)
         k += 1
-    return CascadeResult(u, optimised, tuple(used), tuple(recovered), time.perf_counter() - start, 0, 10 * TOLERANCE)
+    elapsed = time.perf_counter() - start
+    return CascadeResult(
+        u, optimised, tuple(used), tuple(recovered), elapsed, 0, 10 * TOLERANCE, (), tuple(not_met_below)
+    )
 
 
 class Speculation:
