@@ -1,6 +1,7 @@
 """The solver benchmark: its success metric, its mean, resuming, the Dask path, the quick run."""
 
 import csv
+import datetime
 import math
 import statistics
 from pathlib import Path
@@ -101,6 +102,8 @@ def test_quick_bench_writes_results_and_report(tmp_path):
     report = (out / "report.md").read_text()
     for part in ("## Machine", "## Answers", "shifted", "time_vs_n.png", "cold / warm", "| small cascade |"):
         assert part in report
+    day = datetime.datetime.now(datetime.UTC).date()  # the report says its day (a run may span midnight)
+    assert any(f"- made: {d:%Y-%m-%d} (UTC)" in report for d in (day, day - datetime.timedelta(days=1)))
     # the small cascade answers tiny hierarchies on DAQP only; its count is of the hierarchies solved
     for r in rows:
         small, solved = int(r["small_cascade"]), int(r["solved"])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import datetime
 import importlib.metadata
 import math
 import os
@@ -42,8 +43,9 @@ def _label(row: dict) -> str:
 
 
 def machine() -> list[str]:
-    """The machine and the versions of every package that matters, as Markdown bullets."""
+    """The machine, the day (UTC) and the versions of every package that matters, as Markdown bullets."""
     lines = [
+        f"- made: {datetime.datetime.now(datetime.UTC):%Y-%m-%d} (UTC)",
         f"- platform: {platform.platform()}",
         f"- processor: {platform.processor() or platform.machine()}",
         f"- cores: {os.cpu_count()}",
