@@ -261,14 +261,17 @@ class _Held:
             self.A.append(A)
             self.b.append(A @ u)
         if level.p:
-            self.G.append(G)
-            # met rows stay met; a violated row may not get worse; tau keeps u* feasible
-            self.h.append(np.maximum(level.h, G @ u) + 10 * TOLERANCE * (1.0 + np.abs(level.h)))
+            # met rows stay met; a violated row may not get worse
+            self._hold_rows(G, level.h, np.maximum(level.h, G @ u))
 
     def hold_met(self, level: Any, G: sparse.csr_matrix) -> None:
-        """A level's inequality rows held as met: ``G u <= h`` widened by tau, what :meth:`hold` holds at ``w = 0``."""
+        """A level's inequality rows held as met: ``G u <= h``, what :meth:`hold` holds at ``w = 0``."""
+        self._hold_rows(G, level.h, level.h)
+
+    def _hold_rows(self, G: sparse.csr_matrix, h: Array, reached: Array) -> None:
+        """``G u <= reached`` widened by tau (of ``h``'s size), which keeps the point that reached it feasible."""
         self.G.append(G)
-        self.h.append(level.h + 10 * TOLERANCE * (1.0 + np.abs(level.h)))
+        self.h.append(reached + 10 * TOLERANCE * (1.0 + np.abs(h)))
 
     def mark(self) -> tuple[int, int]:
         return len(self.A), len(self.G)
