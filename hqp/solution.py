@@ -102,6 +102,8 @@ class LazyLevels(Sequence):
 
 #: :attr:`Solution.cascade`: the cascade of method ``hqp`` that gave ``u``
 SMALL = "small"  #: the small cascade (hqp.methods.small_cascade): Python floats, a DAQP call a level
+#: the same small cascade compiled (hqp.methods.compiled_cascade): C, DAQP's C API
+SMALL_COMPILED = "small (compiled)"
 DENSE = "dense"  #: the general dense cascade (hqp.methods.cascade)
 SPARSE = "sparse"  #: the sparse cascade (hqp.methods.sparse_cascade)
 #: the small cascade did not accept a level's point as DAQP gave it: the general one solved from the start
@@ -149,7 +151,9 @@ class Solution:
         not_met_below: the sparse cascade's levels of inequality rows held as met whose rows the
             level below could not meet: each then solved on its own (the answer the same, a QP
             spent on the guess; docs/engine.md).
-        cascade: method ``hqp``: which cascade gave ``u`` — ``"small"``, ``"dense"``,
+        cascade: method ``hqp``: which cascade gave ``u`` — ``"small (compiled)"`` (the small
+            cascade in C, :mod:`hqp.methods.compiled_cascade`), ``"small"`` (the same in Python:
+            the extension not built, or rows not C-contiguous float64), ``"dense"``,
             ``"sparse"``, ``"dense (the small cascade declined)"`` (the small cascade's speed
             path was not taken: the general cascade solved the hierarchy from its start),
             ``"dense (the sparse cascade missed)"``; empty for the other methods and for

@@ -19,11 +19,22 @@ from .linalg import RCOND, finite
 from .methods.attempts import Attempts
 from .methods.cascade import solve_cascade
 from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
+from .methods.compiled_cascade import UNREADABLE, compiled_settings, solve_compiled_cascade
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.small_cascade import fits, solve_small_cascade
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
 from .problem import Hierarchy, build_hierarchy
-from .solution import DENSE, DENSE_AFTER_SMALL, DENSE_AFTER_SPARSE, SMALL, SPARSE, Recovery, Solution, Status
+from .solution import (
+    DENSE,
+    DENSE_AFTER_SMALL,
+    DENSE_AFTER_SPARSE,
+    SMALL,
+    SMALL_COMPILED,
+    SPARSE,
+    Recovery,
+    Solution,
+    Status,
+)
 
 Array = NDArray[np.float64]
 
@@ -152,6 +163,7 @@ class HierarchySolver:
         self.accuracy = accuracy
         self._attempts: Attempts | None = None
         self._small: Any = None
+        self._compiled: Any = None
         self._speculation: Any = None  # what the sparse cascade learnt of this solver's hierarchies (made on first use)
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
@@ -167,6 +179,8 @@ class HierarchySolver:
             self._attempts = Attempts(backend, preset, accuracy, recover=recover, fallbacks=fallbacks, mu=self.epsilon)
             #: DAQP's call for the small cascade (:mod:`hqp.methods.small_cascade`): the plain DAQP back-end only
             self._small = backend.daqp_solve if type(backend) is DaqpBackend and self._path != "hierarchical" else None
+            #: its DAQP settings for the compiled small cascade (:mod:`hqp.methods.compiled_cascade`), when built
+            self._compiled = compiled_settings(backend.settings) if self._small is not None else None
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -333,11 +347,21 @@ class HierarchySolver:
         path = DENSE
         if self._small is not None and fits(hierarchy):
             att = self._attempts
-            res = solve_small_cascade(
-                hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
-            )
+            res, path = UNREADABLE, SMALL_COMPILED
+            if self._compiled is not None:
+                preset = att.preset
+                res = solve_compiled_cascade(
+                    hierarchy, self._compiled, preset.tolerance, preset.gap, epsilon=self.epsilon, rcond=self.rcond
+                )
+            if res is UNREADABLE:  # not built, or rows it cannot read in place: the same cascade in Python
+                res, path = (
+                    solve_small_cascade(
+                        hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
+                    ),
+                    SMALL,
+                )
             if res is not None:
-                return res, SMALL
+                return res, path
             # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
             # recovers (a polish, a margin, another back-end) and records what it did
             path = DENSE_AFTER_SMALL

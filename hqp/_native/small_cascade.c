@@ -1,0 +1,688 @@
+/* The small cascade of hqp.methods.small_cascade in C, on DAQP's C API (daqp_quadprog).
+ *
+ * The same steps as the Python module, in the same order, for a hierarchy of a few dense
+ * levels over at most a few inputs: level k over x = (z, w), z the step in the null space
+ * Z of the levels above, w the slacks of the level's own inequality rows,
+ *
+ *     min 1/2 |A_k (u + Z z) - b_k|^2 + 1/2 sum_i wg_i w_i^2 + 1/2 eps |x|^2
+ *     s.t. G_k (u + Z z) - w <= h_k,  g_j^T (u + Z z) <= h_j (held),  lb <= u + Z z <= ub,
+ *
+ * the bounds DAQP's simple bounds while Z = I and two-sided rows after. A level's point is
+ * accepted only when DAQP found it (exit flag 1 or 4), it holds the QP's sides within EXACT
+ * and the certificate's bound (hqp.methods.certificate) is within the preset's gap;
+ * anything else (a miss, a NaN, a point to polish) declines, and the Python caller then
+ * solves the hierarchy with the general cascade, which recovers and records. The module
+ * docstring of hqp/methods/small_cascade.py states the math; the functions below are named
+ * after its functions.
+ *
+ * Python interface (hqp.methods.compiled_cascade calls it):
+ *   settings(dict) -> capsule            DAQP's settings, made once per back-end
+ *   solve(out, lb, ub, levels, settings, tolerance, gap, epsilon, rcond)
+ *       -> None (declined) or (used, solve_time, iterations)
+ *   out: float64[n], written with u; lb, ub: float64[n] or None; levels: a tuple of
+ *   (A, b, wa, G, h, wg) with A (m, n), G (p, n) C-contiguous float64, wa, wg float64 or None;
+ *   used: one code a level: 0 not reached (no freedom left), 1 met where it starts, 2 DAQP.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "api.h"
+
+/* hqp.methods.attempts.EXACT, hqp.methods.cascade.PRUNE and VIOLATED, the certificate's _FAR:
+   the Python module passes its own values to check_constants() at import */
+#define EXACT 1e-12
+#define PRUNE 1e-10
+#define VIOLATED 10.0
+#define FAR 1e150
+#define DAQP_EXIT_INEXACT 4
+#define MAX_SWEEPS 60
+
+enum { NOT_REACHED = 0, MET_AT_START = 1, SOLVED = 2 };
+
+static double dot(const double *a, const double *b, int n) {
+    double s = 0.0;
+    for (int i = 0; i < n; i++) s += a[i] * b[i];
+    return s;
+}
+
+/* Python's max(a, b) for floats: b only when b > a (a NaN b is ignored, a NaN a kept). */
+static double py_max(double a, double b) { return b > a ? b : a; }
+/* Python's min(a, b): b only when b < a. */
+static double py_min(double a, double b) { return b < a ? b : a; }
+
+/* row Z: a row over u (n) as a row over z (nz); Z row-major n x nz, NULL the identity */
+static void project(const double *row, const double *Z, int n, int nz, double *out) {
+    if (!Z) {
+        memcpy(out, row, sizeof(double) * n);
+        return;
+    }
+    for (int j = 0; j < nz; j++) out[j] = 0.0;
+    for (int i = 0; i < n; i++) {
+        double a = row[i];
+        if (a != 0.0)
+            for (int j = 0; j < nz; j++) out[j] += a * Z[i * nz + j];
+    }
+}
+
+/* One level's QP in DAQP's layout: the box (ms = nx simple bounds, or none) first in bu/bl,
+   then the rows of R (rows x nx). */
+typedef struct {
+    int nz, nx, ms, rows;
+    double c;           /* the constant 1/2 |r|^2 of the cost */
+    double *P, *q;      /* nx x nx, nx */
+    double *R;          /* rows x nx */
+    double *bu, *bl;    /* ms + rows */
+    double *x, *lam;    /* nx, ms + rows */
+    int *sense;         /* ms + rows */
+    /* DAQP's copies: what it is given may be scaled or factored in place; the certificate reads the originals */
+    double *H_d, *f_d, *A_d, *bu_d, *bl_d;
+} LevelQP;
+
+/* The buffers of one solve, sized from the hierarchy (one allocation). */
+typedef struct {
+    int n, held_count;
+    double *u, *Z, *Znew, *Gu, *held_g, *held_h, *fixed, *svd_U, *svd_V, *svd_s, *null_basis, *rowbuf, *rho;
+    LevelQP qp;
+    void *block;
+} Work;
+
+static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total) {
+    int nx = n + p_max;
+    int rows = p_max + p_total + n;
+    int fixed_rows = m_max + p_max;
+    size_t doubles = (size_t)n                      /* u */
+                     + 2 * (size_t)n * n            /* Z, Znew */
+                     + p_max                        /* Gu */
+                     + (size_t)(p_total + 1) * n + p_total + 1 /* held */
+                     + (size_t)fixed_rows * n       /* fixed */
+                     + (size_t)fixed_rows * n + (size_t)n * n + n /* svd U, V, s */
+                     + (size_t)n * n                /* null basis */
+                     + nx + nx                      /* rowbuf, rho */
+                     + (size_t)nx * nx + nx         /* P, q */
+                     + (size_t)rows * nx            /* R */
+                     + 2 * (size_t)(nx + rows)      /* bu, bl */
+                     + nx + (nx + rows)             /* x, lam */
+                     + (size_t)nx * nx + nx + (size_t)rows * nx + 2 * (size_t)(nx + rows); /* DAQP's copies */
+    size_t ints = (size_t)(nx + rows);
+    w->block = calloc(doubles * sizeof(double) + ints * sizeof(int), 1);
+    if (!w->block) return -1;
+    double *d = (double *)w->block;
+#define TAKE(ptr, count) (ptr) = d; d += (count)
+    TAKE(w->u, n);
+    TAKE(w->Z, (size_t)n * n);
+    TAKE(w->Znew, (size_t)n * n);
+    TAKE(w->Gu, p_max);
+    TAKE(w->held_g, (size_t)(p_total + 1) * n);
+    TAKE(w->held_h, p_total + 1);
+    TAKE(w->fixed, (size_t)fixed_rows * n);
+    TAKE(w->svd_U, (size_t)fixed_rows * n);
+    TAKE(w->svd_V, (size_t)n * n);
+    TAKE(w->svd_s, n);
+    TAKE(w->null_basis, (size_t)n * n);
+    TAKE(w->rowbuf, nx);
+    TAKE(w->rho, nx);
+    TAKE(w->qp.P, (size_t)nx * nx);
+    TAKE(w->qp.q, nx);
+    TAKE(w->qp.R, (size_t)rows * nx);
+    TAKE(w->qp.bu, nx + rows);
+    TAKE(w->qp.bl, nx + rows);
+    TAKE(w->qp.x, nx);
+    TAKE(w->qp.lam, nx + rows);
+    TAKE(w->qp.H_d, (size_t)nx * nx);
+    TAKE(w->qp.f_d, nx);
+    TAKE(w->qp.A_d, (size_t)rows * nx);
+    TAKE(w->qp.bu_d, nx + rows);
+    TAKE(w->qp.bl_d, nx + rows);
+#undef TAKE
+    w->qp.sense = (int *)d;
+    w->n = n;
+    w->held_count = 0;
+    return 0;
+}
+
+/* One level as the caller gave it (borrowed from its buffers). */
+typedef struct {
+    int m, p;
+    const double *A, *b, *wa, *G, *h, *wg;
+} LevelData;
+
+/* _LevelQP.__init__ of the Python module: P, q, c, the rows and the box. */
+static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int bounded, const double *lb,
+                     const double *ub, double epsilon, int first) {
+    int n = w->n, p = L->p;
+    LevelQP *qp = &w->qp;
+    int nx = nz + p;
+    qp->nz = nz;
+    qp->nx = nx;
+    double *P = qp->P, *q = qp->q, *M = w->rowbuf;
+    memset(P, 0, sizeof(double) * nx * nx);
+    memset(q, 0, sizeof(double) * nx);
+    qp->c = 0.0;
+    /* the equality rows weighted by sqrt(wa) (hqp.linalg.weighted_equality_rows), r = b - A u */
+    for (int j = 0; j < L->m; j++) {
+        double s = L->wa ? sqrt(L->wa[j]) : 1.0;
+        double arow[64];
+        const double *src = L->A + (size_t)j * n;
+        for (int i = 0; i < n; i++) arow[i] = L->wa ? src[i] * s : src[i];
+        double r = (L->wa ? L->b[j] * s : L->b[j]) - dot(arow, w->u, n);
+        qp->c += 0.5 * r * r;
+        project(arow, Z, n, nz, M);
+        for (int i = 0; i < nz; i++) {
+            double a = M[i];
+            if (a != 0.0) {
+                for (int k = 0; k < nz; k++) P[i * nx + k] += a * M[k];
+                q[i] -= a * r;
+            }
+        }
+    }
+    for (int i = 0; i < p; i++) P[(nz + i) * nx + nz + i] = L->wg ? L->wg[i] : 1.0;
+    for (int i = 0; i < nx; i++) P[i * nx + i] += epsilon;
+
+    int box = bounded && !Z;
+    qp->ms = box ? nx : 0;
+    int ms = qp->ms, rows = 0;
+    double *bu = qp->bu, *bl = qp->bl;
+    /* the level's own rows over (z, w): G_k (u + Z z) - w <= h_k */
+    for (int i = 0; i < p; i++) {
+        double *row = qp->R + (size_t)rows * nx;
+        memset(row, 0, sizeof(double) * nx);
+        project(L->G + (size_t)i * n, Z, n, nz, row);
+        row[nz + i] = -1.0;
+        bu[ms + rows] = L->h[i] - w->Gu[i];
+        bl[ms + rows] = -INFINITY;
+        rows++;
+    }
+    /* held rows, met at u within the tolerance above: their sides moved onto u (z = 0 feasible) */
+    for (int j = 0; j < w->held_count; j++) {
+        const double *g = w->held_g + (size_t)j * n;
+        double *row = qp->R + (size_t)rows * nx;
+        memset(row, 0, sizeof(double) * nx);
+        project(g, Z, n, nz, row);
+        if (Z && dot(row, row, nz) <= PRUNE * PRUNE) continue; /* it cannot move any more */
+        double side = w->held_h[j] - dot(g, w->u, n);
+        bu[ms + rows] = side > 0.0 ? side : 0.0;
+        bl[ms + rows] = -INFINITY;
+        rows++;
+    }
+    if (box) { /* DAQP's simple bounds on z, the slacks free */
+        for (int i = 0; i < n; i++) {
+            double v = w->u[i];
+            bl[i] = first ? lb[i] : (lb[i] < v ? lb[i] - v : 0.0);
+            bu[i] = first ? ub[i] : (ub[i] > v ? ub[i] - v : 0.0);
+        }
+        for (int i = n; i < nx; i++) {
+            bl[i] = -INFINITY;
+            bu[i] = INFINITY;
+        }
+    } else if (bounded) { /* two-sided rows lb - u <= Z z <= ub - u */
+        for (int i = 0; i < n; i++) {
+            const double *zrow = Z + (size_t)i * nz;
+            if (dot(zrow, zrow, nz) > PRUNE * PRUNE) {
+                double *row = qp->R + (size_t)rows * nx;
+                memset(row, 0, sizeof(double) * nx);
+                memcpy(row, zrow, sizeof(double) * nz);
+                double v = w->u[i];
+                bu[ms + rows] = ub[i] > v ? ub[i] - v : 0.0;
+                bl[ms + rows] = lb[i] < v ? lb[i] - v : 0.0;
+                rows++;
+            }
+        }
+    }
+    qp->rows = rows;
+    memset(qp->sense, 0, sizeof(int) * (ms + rows));
+}
+
+/* _LevelQP.certified: the certificate's cheap bound holds and every side is met within EXACT. */
+static int certified(Work *w, double mu, double gap) {
+    LevelQP *qp = &w->qp;
+    int nx = qp->nx;
+    const double *x = qp->x, *lam = qp->lam;
+    double *rho = w->rho;
+    double value = qp->c;
+    for (int i = 0; i < nx; i++) {
+        double Px = 0.0;
+        for (int j = 0; j < nx; j++) Px += qp->P[i * nx + j] * x[j];
+        rho[i] = qp->q[i] + Px;
+        value += (0.5 * Px + qp->q[i]) * x[i];
+    }
+    double violation = 0.0, complementarity = 0.0;
+    if (qp->ms) {
+        for (int i = 0; i < nx; i++) {
+            double v = x[i], z = lam[i], lo = qp->bl[i], hi = qp->bu[i];
+            violation = py_max(py_max(violation, v - hi), lo - v);
+            if (z != 0.0) {
+                rho[i] += z;
+                complementarity += z > 0.0 ? z * py_min(hi - v, FAR) : -z * py_min(v - lo, FAR);
+            }
+        }
+        lam += nx;
+    }
+    double size = 1.0;
+    for (int r = 0; r < qp->rows; r++) {
+        const double *row = qp->R + (size_t)r * nx;
+        double hi = qp->bu[qp->ms + r], lo = qp->bl[qp->ms + r], z = lam[r];
+        double v = dot(row, x, nx);
+        violation = py_max(py_max(violation, v - hi), lo - v);
+        size = py_max(py_max(size, 1.0 + (hi < INFINITY ? fabs(hi) : 0.0)), 1.0 + (lo > -INFINITY ? fabs(lo) : 0.0));
+        if (z < 0.0 && lo == -INFINITY) z = 0.0; /* a one-sided row: a negative multiplier only loosens the bound */
+        if (z != 0.0) {
+            for (int j = 0; j < nx; j++) rho[j] += z * row[j];
+            complementarity += z > 0.0 ? z * py_min(hi - v, FAR) : -z * py_min(v - lo, FAR);
+        }
+    }
+    if (!(violation <= EXACT * size)) return 0; /* NaN too */
+    double bound = complementarity + dot(rho, rho, nx) / (2.0 * mu);
+    return bound <= gap * (1.0 + fabs(value));
+}
+
+/* The right singular vectors of F (r x c, row-major; overwritten) by one-sided Jacobi
+   (Hestenes): V (c x c) and the singular values s, sorted decreasing. Accurate to a few
+   ulps of |F| in every singular value, as LAPACK's SVD behind numpy's null_space. */
+static int jacobi_svd(double *F, int r, int c, double *V, double *s) {
+    for (int i = 0; i < c; i++)
+        for (int j = 0; j < c; j++) V[i * c + j] = i == j ? 1.0 : 0.0;
+    /* a column of norm below c eps |F| is round-off (a dependent row's trace): rotating it against the others
+       only moves the round-off around, and the relative test below would never stop */
+    double noise = (double)c * DBL_EPSILON * sqrt(dot(F, F, r * c));
+    noise *= noise;
+    int sweep = 0;
+    for (; sweep < MAX_SWEEPS; sweep++) {
+        int rotated = 0;
+        for (int i = 0; i < c - 1; i++) {
+            for (int j = i + 1; j < c; j++) {
+                double alpha = 0.0, beta = 0.0, gamma = 0.0;
+                for (int k = 0; k < r; k++) {
+                    double a = F[k * c + i], b = F[k * c + j];
+                    alpha += a * a;
+                    beta += b * b;
+                    gamma += a * b;
+                }
+                if (gamma == 0.0 || fabs(gamma) <= DBL_EPSILON * sqrt(alpha * beta) || alpha <= noise || beta <= noise)
+                    continue;
+                rotated = 1;
+                double zeta = (beta - alpha) / (2.0 * gamma);
+                double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double cs = 1.0 / sqrt(1.0 + t * t), sn = cs * t;
+                for (int k = 0; k < r; k++) {
+                    double a = F[k * c + i], b = F[k * c + j];
+                    F[k * c + i] = cs * a - sn * b;
+                    F[k * c + j] = sn * a + cs * b;
+                }
+                for (int k = 0; k < c; k++) {
+                    double a = V[k * c + i], b = V[k * c + j];
+                    V[k * c + i] = cs * a - sn * b;
+                    V[k * c + j] = sn * a + cs * b;
+                }
+            }
+        }
+        if (!rotated) break;
+    }
+    if (sweep == MAX_SWEEPS) return -1;
+    for (int i = 0; i < c; i++) {
+        double norm = 0.0;
+        for (int k = 0; k < r; k++) norm += F[k * c + i] * F[k * c + i];
+        s[i] = sqrt(norm);
+    }
+    for (int i = 0; i < c; i++) { /* selection sort, decreasing, the columns of V with them */
+        int best = i;
+        for (int j = i + 1; j < c; j++)
+            if (s[j] > s[best]) best = j;
+        if (best != i) {
+            double t = s[i];
+            s[i] = s[best];
+            s[best] = t;
+            for (int k = 0; k < c; k++) {
+                t = V[k * c + i];
+                V[k * c + i] = V[k * c + best];
+                V[k * c + best] = t;
+            }
+        }
+    }
+    return 0;
+}
+
+/* _fixed: Z times the null space of the unit rows (count x n) projected on Z (hqp.linalg.null_space with
+   scale 1). Writes w->Z (and *nz); *identity cleared when Z is made. Returns -1 on a NaN or no convergence. */
+static int fix_rows(Work *w, int count, int *identity, int *nz, double rcond) {
+    int n = w->n, c = *identity ? n : *nz;
+    double *F = w->svd_U, *N = w->null_basis;
+    int r = 0;
+    for (int j = 0; j < count; j++) {
+        const double *row = w->fixed + (size_t)j * n;
+        double norm = sqrt(dot(row, row, n));
+        if (norm == 0.0) continue; /* a row of norm 0 (weight 0) fixes nothing; NaN kept */
+        double unit[64];
+        for (int i = 0; i < n; i++) unit[i] = row[i] / norm;
+        project(unit, *identity ? NULL : w->Z, n, c, F + (size_t)r * c);
+        r++;
+    }
+    if (!r) return 0;
+    for (int i = 0; i < r * c; i++)
+        if (!isfinite(F[i])) return -1;
+    int k; /* the null space's dimension; N is c x k */
+    if (r == 1) {
+        double norm = sqrt(dot(F, F, c));
+        if (!(norm > rcond * py_max(norm, 1.0))) return 0; /* rank 0: Z unchanged */
+        k = c - 1;
+        if (c == 2) { /* the plane: the perpendicular */
+            N[0] = -F[1] / norm;
+            N[1] = F[0] / norm;
+        } else { /* a Householder reflection's columns after the first */
+            double v[64];
+            for (int i = 0; i < c; i++) v[i] = F[i] / norm;
+            v[0] += v[0] >= 0.0 ? 1.0 : -1.0;
+            double scale = -2.0 / dot(v, v, c);
+            for (int i = 0; i < c; i++)
+                for (int j = 1; j < c; j++) N[i * k + j - 1] = v[i] * (v[j] * scale) + (i == j ? 1.0 : 0.0);
+        }
+    } else {
+        double *V = w->svd_V, *s = w->svd_s;
+        if (jacobi_svd(F, r, c, V, s) < 0) return -1;
+        double ref = py_max(1.0, s[0]);
+        int rank = 0;
+        for (int i = 0; i < c && i < r; i++)
+            if (s[i] > rcond * ref) rank++;
+        k = c - rank;
+        for (int i = 0; i < c; i++)
+            for (int j = 0; j < k; j++) N[i * k + j] = V[i * c + rank + j];
+    }
+    if (*identity) {
+        memcpy(w->Z, N, sizeof(double) * n * k);
+    } else {
+        for (int i = 0; i < n; i++)
+            for (int j = 0; j < k; j++) {
+                double s = 0.0;
+                for (int l = 0; l < c; l++) s += w->Z[i * c + l] * N[l * k + j];
+                w->Znew[i * k + j] = s;
+            }
+        memcpy(w->Z, w->Znew, sizeof(double) * n * k);
+    }
+    *identity = 0;
+    *nz = k;
+    return 0;
+}
+
+/* _hold: what the level fixes for the levels below (a smaller Z) and the rows it met (held as unit rows). */
+static int hold(Work *w, const LevelData *L, int *identity, int *nz, double tolerance, double rcond) {
+    int n = w->n, count = 0;
+    for (int j = 0; j < L->m; j++) { /* the weighted equality rows */
+        double s = L->wa ? sqrt(L->wa[j]) : 1.0;
+        for (int i = 0; i < n; i++) w->fixed[(size_t)count * n + i] = L->A[(size_t)j * n + i] * s;
+        count++;
+    }
+    for (int j = 0; j < L->p; j++) {
+        if (L->wg && !(L->wg[j] > 0.0)) continue; /* weight 0: the row is off */
+        const double *g = L->G + (size_t)j * n;
+        double v = dot(g, w->u, n) - L->h[j];
+        if (v > VIOLATED * tolerance * (1.0 + fabs(L->h[j]))) { /* violated: fixed, as an equality */
+            memcpy(w->fixed + (size_t)count * n, g, sizeof(double) * n);
+            count++;
+        } else {
+            double norm = sqrt(dot(g, g, n));
+            if (norm == 0.0) norm = 1.0;
+            double *unit = w->held_g + (size_t)w->held_count * n;
+            for (int i = 0; i < n; i++) unit[i] = g[i] / norm;
+            w->held_h[w->held_count] = (L->h[j] + (v > 0.0 ? v : 0.0)) / norm;
+            w->held_count++;
+        }
+    }
+    return count ? fix_rows(w, count, identity, nz, rcond) : 0;
+}
+
+static double now(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* ---- the Python interface ---- */
+
+static const char *CAPSULE = "hqp._small_cascade.settings";
+
+static void free_settings(PyObject *capsule) { free(PyCapsule_GetPointer(capsule, CAPSULE)); }
+
+#define DOUBLE_SETTING(name) {#name, offsetof(DAQPSettings, name), 1}
+#define INT_SETTING(name) {#name, offsetof(DAQPSettings, name), 0}
+static const struct {
+    const char *name;
+    size_t offset;
+    int is_double;
+} SETTINGS[] = {
+    DOUBLE_SETTING(primal_tol), DOUBLE_SETTING(dual_tol),     DOUBLE_SETTING(zero_tol),
+    DOUBLE_SETTING(pivot_tol),  DOUBLE_SETTING(progress_tol), INT_SETTING(cycle_tol),
+    INT_SETTING(iter_limit),    DOUBLE_SETTING(fval_bound),   DOUBLE_SETTING(eps_prox),
+    DOUBLE_SETTING(eta_prox),   DOUBLE_SETTING(rho_soft),     DOUBLE_SETTING(rel_subopt),
+    DOUBLE_SETTING(abs_subopt), DOUBLE_SETTING(sing_tol),     DOUBLE_SETTING(refactor_tol),
+    DOUBLE_SETTING(time_limit), DOUBLE_SETTING(w_soft),       INT_SETTING(eq_reduction),
+    INT_SETTING(presolve),
+};
+
+/* settings(dict) -> capsule: DAQP's defaults (daqp_default_settings, as daqp.solve's) with the dict's keys. */
+static PyObject *py_settings(PyObject *self, PyObject *arg) {
+    if (!PyDict_Check(arg)) {
+        PyErr_SetString(PyExc_TypeError, "settings: a dict of DAQP settings");
+        return NULL;
+    }
+    DAQPSettings *s = malloc(sizeof(DAQPSettings));
+    if (!s) return PyErr_NoMemory();
+    daqp_default_settings(s);
+    PyObject *key, *value;
+    Py_ssize_t pos = 0;
+    while (PyDict_Next(arg, &pos, &key, &value)) {
+        const char *name = PyUnicode_Check(key) ? PyUnicode_AsUTF8(key) : NULL;
+        size_t i = 0, count = sizeof(SETTINGS) / sizeof(SETTINGS[0]);
+        while (name && i < count && strcmp(SETTINGS[i].name, name)) i++;
+        if (!name || i == count) {
+            free(s);
+            PyErr_Format(PyExc_KeyError, "not a DAQP setting the compiled cascade knows: %R", key);
+            return NULL;
+        }
+        char *field = (char *)s + SETTINGS[i].offset;
+        if (SETTINGS[i].is_double) {
+            double v = PyFloat_AsDouble(value);
+            if (v == -1.0 && PyErr_Occurred()) goto bad;
+            *(double *)field = v;
+        } else {
+            long v = PyLong_AsLong(value);
+            if (v == -1 && PyErr_Occurred()) goto bad;
+            *(int *)field = (int)v;
+        }
+    }
+    return PyCapsule_New(s, CAPSULE, free_settings);
+bad:
+    free(s);
+    return NULL;
+}
+
+/* A float64 C-contiguous buffer of `count` values (count < 0: any), or Py_None when allowed. */
+static int take(PyObject *obj, Py_buffer *view, Py_ssize_t count, int writable, const char *what) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) return -1;
+    if (strcmp(view->format, "d") || (count >= 0 && view->len != count * (Py_ssize_t)sizeof(double))) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd float64 values", what, count);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+#define MAX_INPUTS 64 /* the stack rows above; the Python caller takes at most hqp.methods.small_cascade.SMALL */
+
+static PyObject *py_solve(PyObject *self, PyObject *args) {
+    PyObject *out_obj, *lb_obj, *ub_obj, *levels, *capsule;
+    double tolerance, gap, epsilon, rcond;
+    if (!PyArg_ParseTuple(args, "OOOO!Odddd", &out_obj, &lb_obj, &ub_obj, &PyTuple_Type, &levels, &capsule,
+                          &tolerance, &gap, &epsilon, &rcond))
+        return NULL;
+    DAQPSettings *settings = PyCapsule_GetPointer(capsule, CAPSULE);
+    if (!settings) return NULL;
+    Py_ssize_t count = PyTuple_GET_SIZE(levels);
+    /* 6 buffers a level, 3 more: released together at the end */
+    Py_buffer *views = PyMem_Calloc((size_t)(6 * count + 3), sizeof(Py_buffer));
+    LevelData *data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
+    unsigned char *used = PyMem_Calloc((size_t)count + 1, 1);
+    int taken = 0; /* views[0 .. taken) hold a buffer */
+    PyObject *result = NULL;
+    Work w = {0};
+    if (!views || !data || !used) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (take(out_obj, &views[taken], -1, 1, "out") < 0) goto done;
+    taken++;
+    double *out = views[0].buf;
+    int n = (int)(views[0].len / (Py_ssize_t)sizeof(double));
+    if (n < 1 || n > MAX_INPUTS) {
+        PyErr_Format(PyExc_ValueError, "out: 1 to %d inputs, got %d", MAX_INPUTS, n);
+        goto done;
+    }
+    int bounded = lb_obj != Py_None;
+    const double *lb = NULL, *ub = NULL;
+    if (bounded) {
+        if (take(lb_obj, &views[taken], n, 0, "lb") < 0) goto done;
+        lb = views[taken++].buf;
+        if (take(ub_obj, &views[taken], n, 0, "ub") < 0) goto done;
+        ub = views[taken++].buf;
+    }
+    int m_max = 0, p_max = 0, p_total = 0;
+    for (Py_ssize_t k = 0; k < count; k++) {
+        PyObject *level = PyTuple_GET_ITEM(levels, k);
+        if (!PyTuple_Check(level) || PyTuple_GET_SIZE(level) != 6) {
+            PyErr_SetString(PyExc_TypeError, "levels: tuples (A, b, wa, G, h, wg)");
+            goto done;
+        }
+        LevelData *L = &data[k];
+        const double **slot[6] = {&L->A, &L->b, &L->wa, &L->G, &L->h, &L->wg};
+        static const char *names[6] = {"A", "b", "wa", "G", "h", "wg"};
+        for (int i = 0; i < 6; i++) {
+            PyObject *item = PyTuple_GET_ITEM(level, i);
+            if (item == Py_None && (i == 2 || i == 5)) continue;
+            if (take(item, &views[taken], -1, 0, names[i]) < 0) goto done;
+            *slot[i] = views[taken].buf;
+            Py_ssize_t len = views[taken].len / (Py_ssize_t)sizeof(double);
+            taken++;
+            if (i == 0) L->m = (int)(len / n);
+            if (i == 3) L->p = (int)(len / n);
+        }
+        if (L->m > MAX_INPUTS || L->p > MAX_INPUTS) {
+            PyErr_Format(PyExc_ValueError, "level %zd: at most %d rows of each kind", k, MAX_INPUTS);
+            goto done;
+        }
+        m_max = L->m > m_max ? L->m : m_max;
+        p_max = L->p > p_max ? L->p : p_max;
+        p_total += L->p;
+    }
+    if (work_alloc(&w, n, m_max, p_max, p_total) < 0) {
+        PyErr_NoMemory();
+        goto done;
+    }
+
+    int identity = 1, nz = n, declined = 0, iterations = 0;
+    double solve_time = 0.0;
+    for (Py_ssize_t k = 0; k < count && !declined; k++) {
+        const LevelData *L = &data[k];
+        if (!identity && nz == 0) break; /* no freedom left: the levels below cannot move u */
+        int met = !L->m && L->p;
+        for (int i = 0; i < L->p; i++) {
+            w.Gu[i] = dot(L->G + (size_t)i * n, w.u, n);
+            int on = !L->wg || L->wg[i] > 0.0;
+            if (on && !(w.Gu[i] <= L->h[i])) met = 0;
+        }
+        if (met && k == 0 && bounded)
+            for (int i = 0; i < n; i++)
+                if (!(lb[i] <= 0.0 && 0.0 <= ub[i])) met = 0;
+        if (met) { /* every row met where the level starts: its QP's optimum is x = 0 */
+            used[k] = MET_AT_START;
+        } else {
+            const double *Z = identity ? NULL : w.Z;
+            build_qp(&w, L, Z, nz, bounded, lb, ub, epsilon, k == 0);
+            LevelQP *qp = &w.qp;
+            int m_all = qp->ms + qp->rows;
+            memcpy(qp->H_d, qp->P, sizeof(double) * qp->nx * qp->nx);
+            memcpy(qp->f_d, qp->q, sizeof(double) * qp->nx);
+            memcpy(qp->A_d, qp->R, sizeof(double) * qp->rows * qp->nx);
+            memcpy(qp->bu_d, qp->bu, sizeof(double) * m_all);
+            memcpy(qp->bl_d, qp->bl, sizeof(double) * m_all);
+            DAQPProblem problem = {0};
+            problem.n = qp->nx;
+            problem.m = m_all;
+            problem.ms = qp->ms;
+            problem.H = qp->H_d;
+            problem.f = qp->f_d;
+            problem.A = qp->rows ? qp->A_d : NULL;
+            problem.bupper = m_all ? qp->bu_d : NULL;
+            problem.blower = m_all ? qp->bl_d : NULL;
+            problem.sense = m_all ? qp->sense : NULL;
+            DAQPResult res = {0};
+            res.x = qp->x;
+            res.lam = m_all ? qp->lam : NULL;
+            double t0 = now();
+            daqp_quadprog(&res, &problem, settings);
+            solve_time += now() - t0;
+            if (res.exitflag != 1 && res.exitflag != DAQP_EXIT_INEXACT) {
+                declined = 1;
+                break;
+            }
+            iterations += res.iter;
+            if (!certified(&w, epsilon, gap)) {
+                declined = 1;
+                break;
+            }
+            if (Z) {
+                for (int i = 0; i < n; i++) w.u[i] += dot(Z + (size_t)i * nz, qp->x, nz);
+            } else {
+                for (int i = 0; i < n; i++) w.u[i] += qp->x[i];
+            }
+            used[k] = SOLVED;
+        }
+        if (k < count - 1 && hold(&w, L, &identity, &nz, tolerance, rcond) < 0) declined = 1;
+    }
+    if (!declined) {
+        double total = 0.0, worst = 0.0;
+        for (int i = 0; i < n; i++) total += w.u[i];
+        if (!isfinite(total)) declined = 1;
+        if (bounded) {
+            for (int i = 0; i < n; i++) worst = py_max(worst, py_max(lb[i] - w.u[i], w.u[i] - ub[i]));
+            if (worst > tolerance) declined = 1; /* the bounds at the end: the general cascade's check names it */
+        }
+    }
+    if (declined) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    memcpy(out, w.u, sizeof(double) * n);
+    PyObject *codes = PyBytes_FromStringAndSize((const char *)used, count);
+    if (codes) result = Py_BuildValue("(Ndi)", codes, solve_time, iterations);
+done:
+    for (int i = 0; i < taken; i++) PyBuffer_Release(&views[i]);
+    PyMem_Free(views);
+    PyMem_Free(data);
+    PyMem_Free(used);
+    free(w.block);
+    return result;
+}
+
+/* The constants the Python modules hold, checked against this file's at import. */
+static PyObject *py_constants(PyObject *self, PyObject *unused) {
+    return Py_BuildValue("{sdsdsdsd}", "EXACT", EXACT, "PRUNE", PRUNE, "VIOLATED", VIOLATED, "FAR", FAR);
+}
+
+static PyMethodDef METHODS[] = {
+    {"settings", py_settings, METH_O, "DAQP's settings (a dict) as the capsule solve() takes."},
+    {"solve", py_solve, METH_VARARGS, "The small cascade (hqp.methods.compiled_cascade.solve_compiled_cascade)."},
+    {"constants", py_constants, METH_NOARGS, "The tolerances compiled in (EXACT, PRUNE, VIOLATED, FAR)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef MODULE = {
+    PyModuleDef_HEAD_INIT, "_small_cascade",
+    "hqp.methods.small_cascade's cascade in C on DAQP's C API (see hqp.methods.compiled_cascade).", -1, METHODS,
+};
+
+PyMODINIT_FUNC PyInit__small_cascade(void) { return PyModule_Create(&MODULE); }

@@ -1,0 +1,110 @@
+r"""The small cascade (:mod:`hqp.methods.small_cascade`) compiled: the same steps in C, on DAQP's C API.
+
+The Python module's arithmetic on two or three numbers costs some hundred microseconds
+a solve, four times DAQP's own work through ``daqp.solve``. The extension
+``hqp.methods._small_cascade`` (``hqp/_native/small_cascade.c``) runs the same cascade
+in C and calls ``daqp_quadprog`` of DAQP 0.11's C sources (``hqp/_native/daqp``, MIT),
+built with the package when a C compiler is there (an optional build: without one the
+install succeeds and the Python small cascade answers, :data:`STATUS` says why).
+
+The same math as the Python module, step by step (the module docstring of
+:mod:`hqp.methods.small_cascade`): the level QPs, DAQP's exit flags accepted (1 and 4),
+the certificate's bound against the preset's gap, every side within
+:data:`~hqp.methods.attempts.EXACT`; anything else declines and the general cascade
+solves the hierarchy from its start (``Solution.cascade`` says so). One difference in
+how, not what: a null space of several rows is taken from a one-sided Jacobi SVD
+instead of LAPACK's, an orthonormal basis of the same space (the levels below see the
+same freedom; their points agree to the tolerance, ``tests/test_compiled_cascade.py``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..problem import Hierarchy
+from .attempts import EXACT
+from .cascade import MET, PRUNE, VIOLATED, CascadeResult
+from .small_cascade import _FAR
+
+try:
+    from . import _small_cascade as _native
+except ImportError as exc:  # not built (no C compiler at install): the Python small cascade answers
+    _native = None
+    #: why the compiled cascade is not used, or ``"built"``
+    STATUS = f"not built ({exc}); the Python small cascade answers"
+else:
+    _compiled_in = _native.constants()
+    _ours = {"EXACT": EXACT, "PRUNE": PRUNE, "VIOLATED": VIOLATED, "FAR": _FAR}
+    if _compiled_in != _ours:  # an extension built from other sources than these modules: not used
+        _native = None
+        STATUS = f"built with other tolerances ({_compiled_in} against {_ours}): not used; rebuild the package"
+    else:
+        STATUS = "built"
+
+#: what :func:`solve_compiled_cascade` returns for rows it cannot read in place (not C-contiguous float64)
+UNREADABLE = "unreadable"
+
+#: the labels of the extension's codes a level: not reached (no freedom left), met where it starts, solved
+_USED = (None, MET, "daqp")
+
+
+def available() -> bool:
+    """Whether the compiled small cascade is built and used (:data:`STATUS` says why not)."""
+    return _native is not None
+
+
+def compiled_settings(settings: dict[str, Any]) -> Any | None:
+    """DAQP's ``settings`` (the back-end's keyword settings) made once for :func:`solve_compiled_cascade`.
+
+    ``None`` when the extension is not built, or a setting is not one of DAQP's C settings
+    (the Python small cascade then takes them as ``daqp.solve`` does).
+    """
+    if _native is None:
+        return None
+    try:
+        return _native.settings(dict(settings))
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def solve_compiled_cascade(
+    hierarchy: Hierarchy, settings: Any, tolerance: float, gap: float, *, epsilon: float, rcond: float
+) -> CascadeResult | str | None:
+    """:func:`hqp.methods.small_cascade.solve_small_cascade` in C; ``None`` when it declines.
+
+    :data:`UNREADABLE` when a level's arrays are not C-contiguous float64 (a caller's
+    :meth:`hqp.Level.from_arrays`): the Python small cascade then takes the hierarchy.
+
+    ``settings``: from :func:`compiled_settings`; ``tolerance`` and ``gap``: the preset's;
+    ``epsilon`` the regularisation, also the certificate's lower bound of every Hessian;
+    ``rcond`` the rank test's. The hierarchy must be one :func:`~hqp.methods.small_cascade.fits`
+    takes (dense float64 rows, at most ``SMALL`` inputs and rows of each kind a level).
+    """
+    levels = []
+    for level in hierarchy.levels:
+        wa, wg = level.weights()
+        levels.append((level.A, level.b, wa, level.G, level.h, wg))
+    u = np.empty(hierarchy.n)
+    bounded = hierarchy.bounds is not None
+    try:
+        out = _native.solve(
+            u,
+            hierarchy.lb if bounded else None,
+            hierarchy.ub if bounded else None,
+            tuple(levels),
+            settings,
+            tolerance,
+            gap,
+            epsilon,
+            rcond,
+        )
+    except (BufferError, TypeError, ValueError):
+        return UNREADABLE
+    if out is None:
+        return None
+    codes, solve_time, iterations = out
+    used = tuple(_USED[c] for c in codes)
+    optimised = [name is not None for name in used]
+    return CascadeResult(u, optimised, used, (), solve_time, iterations, 0.0, ())
