@@ -226,6 +226,14 @@ class Level:
             )
         return level
 
+    @property
+    def is_sparse(self) -> bool:
+        """Whether ``A`` or ``G`` is a scipy sparse matrix (a dense method makes it dense; counted once)."""
+        flag = self.__dict__.get("_is_sparse")
+        if flag is None:
+            flag = self.__dict__["_is_sparse"] = sparse.issparse(self.A) or sparse.issparse(self.G)
+        return flag
+
     def sparse(self) -> tuple[sparse.csr_matrix, sparse.csr_matrix]:
         """``(A, G)`` in CSR: a sparse input as it came, else the dense rows converted once (cached)."""
         given = self.__dict__.get("_sparse", (None, None))

@@ -289,8 +289,13 @@ def pinv(M: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
 
 
 def finite(u: Array) -> bool:
-    """Whether every entry of ``u`` is finite (a sum of Python floats for a small ``u``: cheaper there)."""
-    return math.isfinite(sum(u.tolist())) if u.shape[0] <= 16 else bool(np.isfinite(u).all())
+    """Whether every entry of ``u`` is finite (a sum of Python floats for a small ``u``: cheaper there).
+
+    A sum that is not finite is looked at entry by entry: finite entries can overflow it.
+    """
+    if u.shape[0] <= 16 and math.isfinite(sum(u.tolist())):
+        return True
+    return bool(np.isfinite(u).all())
 
 
 def frobenius(A: Array) -> float:

@@ -95,7 +95,7 @@ class Hierarchy:
 
     def dense(self) -> Hierarchy:
         """The hierarchy with every sparse row matrix made dense (for the dense methods); itself when none is."""
-        if not any(sparse.issparse(level.A) or sparse.issparse(level.G) for level in self.levels):
+        if not any(level.is_sparse for level in self.levels):
             return self
         levels = tuple(_with_rows(level, _dense(level.A), level.b, _dense(level.G), level.h) for level in self.levels)
         return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
@@ -194,7 +194,7 @@ def check_bounds(lb: ArrayLike | None, ub: ArrayLike | None, n: int) -> Bounds |
         return None
     lower = lb_ if lb_ is not None else _infinite(n, -np.inf)
     upper = ub_ if ub_ is not None else _infinite(n, np.inf)
-    if lb_ is not None and ub_ is not None and (lb_ > ub_).any():
+    if lb_ is not None and ub_ is not None and _crossed(lb_, ub_):
         i = int(np.argmax(lb_ > ub_))
         raise InputError(f"bounds: lb[{i}] = {lb_[i]} is above ub[{i}] = {ub_[i]}")
     finite = (None, None) if lb_finite and ub_finite else (np.isfinite(upper), np.isfinite(lower))
@@ -245,19 +245,34 @@ def _hard_rows(G: ArrayLike | None, h: ArrayLike | None, n: int) -> tuple[Array 
     return G_, h_
 
 
+#: up to this many inputs the bounds are checked in Python floats: a numpy reduction's cost (1-3 us) is then its work
+_FEW = 16
+
+
+def _crossed(lb: Array, ub: Array) -> bool:
+    """Whether some ``lb[i] > ub[i]``."""
+    if lb.shape[0] <= _FEW:
+        return any(lo > hi for lo, hi in zip(lb.tolist(), ub.tolist()))
+    return bool((lb > ub).any())
+
+
 def _bound(value: ArrayLike | None, what: str, n: int, infinite: float) -> tuple[Array | None, bool]:
     """Checked bound vector, ``None`` when absent or infinite everywhere; and whether every entry is finite."""
     if value is None:
         return None, False
     try:
-        arr = np.asarray(value, dtype=np.float64).reshape(-1)
+        arr = value if type(value) is np.ndarray and value.dtype == np.float64 else np.asarray(value, dtype=np.float64)
+        if arr.ndim != 1:
+            arr = arr.reshape(-1)
     except (TypeError, ValueError):
         raise InputError(f"bounds: {what} must be a numeric vector, got {type(value).__name__}") from None
     if arr.size == 1 and n > 1:
         arr = np.full(n, arr[0])
     if arr.shape[0] != n:
         raise InputError(f"bounds: {what} has {arr.shape[0]} entries, expected {n}")
-    if math.isfinite(float(arr.sum())):  # a finite sum: every entry finite (one NaN or inf makes it NaN or inf)
+    # a finite sum: every entry finite (one NaN or inf makes it NaN or inf); Python's sum for a control
+    # step's few inputs (a numpy reduction costs more there)
+    if math.isfinite(sum(arr.tolist()) if n <= _FEW else float(arr.sum())):
         return arr, True
     # one comparison rejects NaN and the wrong infinity (lb = +inf, ub = -inf) together
     ok = (arr < np.inf) if infinite < 0 else (arr > -np.inf)

@@ -274,28 +274,13 @@ class HierarchySolver:
         if method in ("nsb", "strict"):
             u, optimised, scale = self._closed_form(hierarchy)
             return Solution._closed_form(u, method, hierarchy.levels, optimised, time.perf_counter() - t0, scale)
-        fields: dict[str, Any] = {}
+        if method == "hqp" and self._path != "hierarchical":
+            return self._cascade(hierarchy, t0)
         if method == "weighted":
             u, fields = self._weighted(hierarchy)
             optimised = [True] * len(hierarchy.levels)
-        elif self._path == "hierarchical":
+        else:
             u, optimised, fields = self._daqp_hierarchy(hierarchy.well_scaled())
-        else:  # each level's rows of about one size: the QPs' regularisation and tolerances are absolute
-            res, cascade = self._sparse_or_dense(hierarchy.well_scaled())
-            u, optimised = res.u, res.optimised
-            fields.update(
-                cascade=cascade,
-                solve_time=res.solve_time,
-                iterations=res.iterations,
-                recovered=res.recovered,
-                level_solvers=res.level_solvers,
-                hold_tolerance=res.hold_margin,
-                refined=res.refined,
-                not_met_below=res.not_met_below,
-            )
-            sparse_path = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), None)
-            if sparse_path is not None:  # the back-end that answered, not the dense one the solver was made with
-                fields["solver"] = sparse_path
         solve_time = fields.get("solve_time", 0.0)
         base = {
             "solver": self._attempts.backend.name if self._attempts is not None else "numpy",
@@ -319,6 +304,38 @@ class HierarchySolver:
             optimised=optimised,
             build_time=time.perf_counter() - t0 - solve_time,
             **base,
+        )
+
+    def _cascade(self, hierarchy: Hierarchy, t0: float) -> Solution:
+        """Method ``hqp``: the cascade and its Solution (built field by field: this runs every control step).
+
+        Each level's rows are brought to about one size first: the QPs' regularisation and
+        tolerances are absolute.
+        """
+        res, cascade = self._sparse_or_dense(hierarchy.well_scaled())
+        solver = self._attempts.backend.name
+        if cascade == SPARSE:  # the back-end that answered, not the dense one the solver was made with
+            solver = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), solver)
+        u = res.u
+        if not finite(u):
+            raise not_finite(self.method, solver)
+        return Solution._of(
+            u=u,
+            method="hqp",
+            solver=solver,
+            status=Status.OPTIMAL,
+            inputs=hierarchy.levels,
+            optimised=res.optimised,
+            build_time=time.perf_counter() - t0 - res.solve_time,
+            hold_tolerance=res.hold_margin,
+            saturation_scale=1.0,
+            iterations=res.iterations,
+            recovered=res.recovered,
+            level_solvers=res.level_solvers,
+            solve_time=res.solve_time,
+            refined=res.refined,
+            not_met_below=res.not_met_below,
+            cascade=cascade,
         )
 
     def _sparse_or_dense(self, hierarchy: Hierarchy) -> tuple[Any, str]:

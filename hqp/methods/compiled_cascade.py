@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..level import Level
 from ..problem import Hierarchy
 from .attempts import EXACT
 from .cascade import MET, PRUNE, VIOLATED, CascadeResult
@@ -82,10 +83,7 @@ def solve_compiled_cascade(
     ``rcond`` the rank test's. The hierarchy must be one :func:`~hqp.methods.small_cascade.fits`
     takes (dense float64 rows, at most ``SMALL`` inputs and rows of each kind a level).
     """
-    levels = []
-    for level in hierarchy.levels:
-        wa, wg = level.weights()
-        levels.append((level.A, level.b, wa, level.G, level.h, wg))
+    levels = tuple(_rows(level) for level in hierarchy.levels)
     u = np.empty(hierarchy.n)
     bounded = hierarchy.bounds is not None
     try:
@@ -93,7 +91,7 @@ def solve_compiled_cascade(
             u,
             hierarchy.lb if bounded else None,
             hierarchy.ub if bounded else None,
-            tuple(levels),
+            levels,
             settings,
             tolerance,
             gap,
@@ -105,6 +103,20 @@ def solve_compiled_cascade(
     if out is None:
         return None
     codes, solve_time, iterations = out
-    used = tuple(_USED[c] for c in codes)
-    optimised = [name is not None for name in used]
-    return CascadeResult(u, optimised, used, (), solve_time, iterations, 0.0, ())
+    used = _LABELS.get(codes)
+    if used is None:
+        used = _LABELS[codes] = tuple(_USED[c] for c in codes)
+    return CascadeResult(u, [name is not None for name in used], used, (), solve_time, iterations, 0.0, ())
+
+
+#: the levels' labels by the extension's codes (a control loop's hierarchy gives the same few, every step)
+_LABELS: dict[bytes, tuple[str | None, ...]] = {}
+
+
+def _rows(level: Level) -> tuple:
+    """``(A, b, wa, G, h, wg)`` as the extension reads a level (kept on the level: its arrays never change)."""
+    rows = level.__dict__.get("_compiled_rows")
+    if rows is None:
+        wa, wg = level.weights()
+        rows = level.__dict__["_compiled_rows"] = (level.A, level.b, wa, level.G, level.h, wg)
+    return rows

@@ -45,7 +45,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import sparse
 
 from ..backends.base import Preset
 from ..backends.direct import INEXACT, no_rows
@@ -68,10 +67,10 @@ def fits(hierarchy: Hierarchy) -> bool:
     """The hierarchy is one this module solves: few inputs, levels of few dense rows, no hard rows."""
     if hierarchy.n > SMALL or hierarchy.G is not None:
         return False
-    return all(
-        level.m <= SMALL and level.p <= SMALL and not (sparse.issparse(level.A) or sparse.issparse(level.G))
-        for level in hierarchy.levels
-    )
+    for level in hierarchy.levels:  # noqa: SIM110 (a loop: all() over a generator costs a frame a call)
+        if level.m > SMALL or level.p > SMALL or level.is_sparse:
+            return False
+    return True
 
 
 def solve_small_cascade(
