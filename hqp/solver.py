@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -19,7 +21,7 @@ from .linalg import RCOND, finite
 from .methods.attempts import Attempts
 from .methods.cascade import solve_cascade
 from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
-from .methods.compiled_cascade import UNREADABLE, compiled_settings, solve_compiled_cascade
+from .methods.compiled_cascade import UNREADABLE, compiled_settings, solve_compiled_cascade, wanted
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.small_cascade import fits, solve_small_cascade
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
@@ -180,7 +182,7 @@ class HierarchySolver:
             #: DAQP's call for the small cascade (:mod:`hqp.methods.small_cascade`): the plain DAQP back-end only
             self._small = backend.daqp_solve if type(backend) is DaqpBackend and self._path != "hierarchical" else None
             #: its DAQP settings for the compiled small cascade (:mod:`hqp.methods.compiled_cascade`), when built
-            self._compiled = compiled_settings(backend.settings) if self._small is not None else None
+            self._compiled = compiled_settings(backend.settings) if self._small is not None and wanted() else None
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -236,9 +238,10 @@ class HierarchySolver:
             sparse_cascade.prepare()
 
     def reset(self) -> None:
-        """Drop the back-ends' workspaces: the next solve starts cold."""
+        """Drop the back-ends' workspaces and what the sparse cascade learnt: the next solve starts cold."""
         if self._attempts is not None:
             self._attempts.reset()
+        self._speculation = None
 
     def solve(
         self,
@@ -509,5 +512,34 @@ def solve(
         levels = [hqp.Level(A=J1, b=r1), hqp.Level(A=J2, b=r2, G=G2, h=h2)]
         sol = hqp.solve(levels, method="hqp", solver="proxqp", lb=lb, ub=ub)
         sol.u
+
+    The solver is made once per thread for each set of arguments (a string back-end, hashable
+    options) and :meth:`HierarchySolver.reset` before each call: the call starts cold, as with a
+    new solver, without finding the back-ends again (15-20 us, the cost of the solve itself on the
+    paper's case). A back-end instance, ``daqp_hierarchical`` (its warning is the caller's each
+    time) or unhashable options make a new solver every call.
     """
-    return HierarchySolver(method, solver, **options).solve(levels, lb=lb, ub=ub, G=G, h=h)
+    key: tuple | None = None
+    if isinstance(solver, str | None) and solver != HIERARCHICAL:
+        try:
+            env = os.environ
+            key = (method, solver, env.get("HQP_BLAS_THREADS"), env.get("HQP_COMPILED"), *sorted(options.items()))
+            cached = _one_shot.__dict__.get(key)  # raises TypeError when an option is unhashable
+        except TypeError:
+            key, cached = None, None
+        if cached is not None:
+            cached.reset()
+            return cached.solve(levels, lb=lb, ub=ub, G=G, h=h)
+    made = HierarchySolver(method, solver, **options)
+    if key is not None:
+        cache = _one_shot.__dict__
+        if len(cache) >= _ONE_SHOT_KEPT:
+            cache.clear()
+        cache[key] = made
+    return made.solve(levels, lb=lb, ub=ub, G=G, h=h)
+
+
+#: :func:`solve`'s solvers of this thread by their arguments (one solver per thread: workspaces are not shared)
+_one_shot = threading.local()
+#: at most this many kept a thread (a program that varies its options is not kept for)
+_ONE_SHOT_KEPT = 32

@@ -203,7 +203,8 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
         ("nsb", "numpy"),
         ("strict", "numpy"),
         ("by hand", "daqp (the floor)"),
-        ("hqp", "daqp (2 calls, H f)"),
+        ("hqp", "daqp (small (compiled))"),  # the baseline row says which cascade ran: C here
+        ("hqp", "daqp (small)"),  # the same in Python (HQP_COMPILED=0), beside it
         ("hqp", "daqp"),
         ("hqp", "quadprog"),
     ]
@@ -214,6 +215,7 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     baseline = rows[6]  # issue 20's: both the loop and the one-shot, paired against two plain daqp.solve calls
     assert baseline.paired is not None
     assert baseline.paired_one_shot is not None
+    assert rows[7].paired is not None  # the Python small cascade, paired against the same two calls
     report = overhead.format_report(rows)
     assert "2 bare daqp calls" in report
     assert "2 daqp.solve, H, f built" in report

@@ -15,7 +15,7 @@ from hqp.methods.attempts import Attempts
 from hqp.methods.cascade import solve_cascade
 from hqp.methods.small_cascade import SMALL, fits, solve_small_cascade
 from hqp.problem import build_hierarchy
-from hqp.solution import DENSE_AFTER_SMALL
+from hqp.solution import DENSE_AFTER_SMALL, SMALL_COMPILED
 from hqp.solution import SMALL as SMALL_CASCADE
 from hqp.solver import EPSILON
 
@@ -59,7 +59,8 @@ def test_the_small_cascade_is_the_lexicographic_optimum_and_the_general_cascades
 
 
 @pytest.mark.parametrize("inequalities", [False, True])
-def test_the_small_cascade_answers_nearly_every_tiny_hierarchy(inequalities):
+def test_the_small_cascade_answers_nearly_every_tiny_hierarchy(inequalities, monkeypatch):
+    monkeypatch.setenv("HQP_COMPILED", "0")  # the Python cascade through the solver (tests/test_compiled_cascade.py: C)
     """Its speed is worth something only if it is taken: declines go to the general cascade (and its recoveries)."""
     rng = np.random.default_rng(20261220)
     cases = [make_case(rng, inequalities=inequalities, hard_rows=False) for _ in range(300)]
@@ -76,6 +77,7 @@ def test_the_paper_case_takes_the_small_cascade_through_the_solver():
 
     levels, lb, ub = paper_levels(), np.full(2, -BOUND), np.full(2, BOUND)
     sol = hqp.HierarchySolver("hqp", "daqp").solve(levels, lb=lb, ub=ub)
+    assert sol.cascade in (SMALL_CASCADE, SMALL_COMPILED)
     reference = _general(build_hierarchy(levels, lb=lb, ub=ub))
     np.testing.assert_allclose(sol.u, reference.u, atol=1e-12)
     assert sol.level_solvers == ("daqp", "daqp")

@@ -51,7 +51,7 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     assert sparse_.solver == "piqp (sparse)"  # the report names the back-end that answered
     assert dense.solver == "daqp"
     assert sparse_.cascade == "sparse"  # and the cascade that ran (3 robots: 6 inputs, the small cascade's)
-    assert dense.cascade == ("small" if n <= 8 else "dense")
+    assert dense.cascade == ("small (compiled)" if n <= 8 else "dense")
     assert not sparse_.recovered
     for c, r in zip(sparse_.costs, dense.costs):
         assert abs(c - r) <= TOL * (1 + abs(r))

@@ -25,9 +25,11 @@ tasks, NSB) against the same controller written by hand in numpy
 from __future__ import annotations
 
 import math
+import os
 import statistics
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +38,7 @@ import numpy as np
 from .. import HierarchySolver, Level, installed_solvers, solve
 from ..backends import QP, Backend, make_backend
 from ..backends.direct import BIG, daqp_arguments, quadprog_arguments, stacked_rows
+from ..methods.compiled_cascade import STATUS as compiled_status_text
 
 #: robot position and paper's numbers [m, m/s]
 P, P_OBSTACLE, P_GOAL, SAFE, LAMBDA1 = (0.13, -0.045), (0.20, -0.05), (0.40, -0.03), 0.08, 10.0
@@ -460,12 +463,15 @@ def _whole_run(path: Path, repeat: int) -> Row:
 def _against_two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray, repeat: int, number: int) -> list[Row]:
     """The cascade by hand, and ``hqp`` on DAQP persistent and one-shot, paired with two bare ``daqp.solve`` calls."""
     persistent = HierarchySolver("hqp", "daqp")
-    bare, loop, one, floor = interleaved_batches(
+    with _compiled("0"):  # the same cascade in Python, beside it (HQP_COMPILED is read when a solver is made)
+        python = HierarchySolver("hqp", "daqp")
+    bare, loop, one, floor, in_python = interleaved_batches(
         [
             two_daqp_calls(levels, lb, ub),
             lambda: persistent.solve(levels, lb=lb, ub=ub),
             lambda: solve(levels, solver="daqp", lb=lb, ub=ub),
             cascade_by_hand(levels, lb, ub),
+            lambda: python.solve(levels, lb=lb, ub=ub),
         ],
         repeat=repeat,
         number=number,
@@ -483,7 +489,7 @@ def _against_two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray,
         by_hand,
         Row(
             "hqp",
-            "daqp (2 calls, H f)",
+            f"daqp ({persistent.solve(levels, lb=lb, ub=ub).cascade})",
             statistics.median(loop),
             statistics.median(one),
             statistics.median(bare),
@@ -491,7 +497,30 @@ def _against_two_daqp_calls(levels: list[Level], lb: np.ndarray, ub: np.ndarray,
             paired_ratio(loop, bare),
             paired_ratio(one, bare),
         ),
+        Row(
+            "hqp",
+            f"daqp ({python.solve(levels, lb=lb, ub=ub).cascade})",
+            statistics.median(in_python),
+            float("nan"),
+            statistics.median(bare),
+            "2 daqp.solve, H, f built",
+            paired_ratio(in_python, bare),
+        ),
     ]
+
+
+@contextmanager
+def _compiled(value: str) -> Iterator[None]:
+    """``HQP_COMPILED`` set to ``value`` while solvers are made (:func:`hqp.methods.compiled_cascade.wanted`)."""
+    saved = os.environ.get("HQP_COMPILED")
+    os.environ["HQP_COMPILED"] = value
+    try:
+        yield
+    finally:
+        if saved is None:
+            del os.environ["HQP_COMPILED"]
+        else:
+            os.environ["HQP_COMPILED"] = saved
 
 
 def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) -> float:
@@ -509,7 +538,7 @@ def _bare_daqp_hierarchy(levels: list[Level], lb: np.ndarray, ub: np.ndarray) ->
 def format_report(rows: list[Row]) -> str:
     """The table printed by ``hqp overhead``."""
     head = (
-        f"{'method':<8} {'solver':<22} {'loop [us]':>10} {'one-shot [us]':>14} {'bare [us]':>10} "
+        f"{'method':<8} {'solver':<24} {'loop [us]':>10} {'one-shot [us]':>14} {'bare [us]':>10} "
         f"{'ratio':>6} {'one-shot':>8}  bare"
     )
     lines = [head, "-" * len(head)]
@@ -517,7 +546,7 @@ def format_report(rows: list[Row]) -> str:
         one_shot = "-" if r.one_shot != r.one_shot else f"{r.one_shot * 1e6:.1f}"  # NaN: not measured
         one_ratio = "-" if r.one_shot_ratio != r.one_shot_ratio else f"{r.one_shot_ratio:.2f}"
         lines.append(
-            f"{r.method:<8} {r.solver:<22} {r.library * 1e6:>10.1f} {one_shot:>14} "
+            f"{r.method:<8} {r.solver:<24} {r.library * 1e6:>10.1f} {one_shot:>14} "
             f"{r.bare * 1e6:>10.1f} {r.ratio:>6.2f} {one_ratio:>8}  {r.bare_what}"
         )
     lines.append("")
@@ -532,7 +561,9 @@ def format_report(rows: list[Row]) -> str:
     lines.append(
         "daqp (2 calls, H f): against two daqp.solve calls with H = A'A + eps I and f = -A'b built from each "
         "level's rows, no cascade around them (issue 20's baseline), batches interleaved; hqp on daqp runs the "
-        "small cascade here (hqp.methods.small_cascade: 2 inputs, Python floats), the other back-ends the general one"
+        "small cascade here (2 inputs): 'small (compiled)' in C on DAQP's C API (hqp.methods.compiled_cascade: "
+        f"{compiled_status_text}), 'small' the same steps in Python floats (HQP_COMPILED=0); the other back-ends "
+        "the general cascade"
     )
     lines.append("step/* ratio: the median of the ratios of batches run back to back (the load's drift cancels)")
     for r in rows:

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import HQPError, InputError
-from ..solution import SMALL
+from ..solution import SMALL, SMALL_COMPILED
 from ..solver import HierarchySolver
 from .metrics import TOLERANCE, lexicographic_success
 from .problems import Hier, Problem
@@ -164,7 +164,7 @@ def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
         t_warm += time.perf_counter() - t0
         solved += 1
         recovered += bool(sol.recovered)
-        small += sol.cascade == SMALL  # hqp on DAQP: the small cascade's answer (Solution.cascade)
+        small += sol.cascade in (SMALL, SMALL_COMPILED)  # hqp on DAQP: the small cascade's answer, C or Python
         hard = max(hard, _hard_violation(hr, sol.u))
         if ref is not None:
             ok, err = lexicographic_success(sol.costs, ref, tol)

@@ -19,10 +19,12 @@ same freedom; their points agree to the tolerance, ``tests/test_compiled_cascade
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from ..level import Level
 from ..problem import Hierarchy
 from .attempts import EXACT
@@ -52,8 +54,19 @@ _USED = (None, MET, "daqp")
 
 
 def available() -> bool:
-    """Whether the compiled small cascade is built and used (:data:`STATUS` says why not)."""
+    """Whether the compiled small cascade is built and can be used (:data:`STATUS` says why not)."""
     return _native is not None
+
+
+def wanted() -> bool:
+    """``HQP_COMPILED``: ``1`` (or unset) uses the compiled small cascade where it is built, ``0`` the Python one.
+
+    Read when a :class:`hqp.HierarchySolver` is made (to compare the two, or to rule the C out).
+    """
+    value = os.environ.get("HQP_COMPILED", "1").strip()
+    if value not in ("0", "1"):
+        raise InputError(f"HQP_COMPILED: expected 0 or 1, found {value!r}")
+    return value == "1"
 
 
 def compiled_settings(settings: dict[str, Any]) -> Any | None:

@@ -1,0 +1,164 @@
+"""The compiled small cascade (C, DAQP's C API) against the Python one, the general cascade and a reference."""
+
+import daqp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from reference import conditional_optima
+from strategies import hierarchies, make_case
+
+import hqp
+from hqp.backends import make_backend
+from hqp.methods import compiled_cascade
+from hqp.methods.compiled_cascade import UNREADABLE, compiled_settings, solve_compiled_cascade
+from hqp.methods.small_cascade import SMALL, fits, solve_small_cascade
+from hqp.problem import Hierarchy, build_hierarchy
+from hqp.solution import DENSE_AFTER_SMALL, SMALL_COMPILED
+from hqp.solution import SMALL as PYTHON_SMALL
+from hqp.solver import EPSILON
+
+BACKEND, PRESET = make_backend("daqp", "high", {})
+
+
+def test_the_extension_is_built_with_the_python_modules_tolerances():
+    # the package's install builds it wherever a C compiler is (CI's clean clone included); STATUS says why not
+    assert compiled_cascade.available(), compiled_cascade.STATUS
+    assert compiled_cascade.STATUS == "built"
+
+
+def _hierarchy(case):
+    return build_hierarchy(case.levels(), lb=case.lb, ub=case.ub, G=case.G0, h=case.h0).well_scaled()
+
+
+def _compiled(hierarchy, gap=PRESET.gap, epsilon=EPSILON):
+    native = compiled_settings(BACKEND.settings)
+    return solve_compiled_cascade(hierarchy, native, PRESET.tolerance, gap, epsilon=epsilon, rcond=1e-10)
+
+
+def _python(hierarchy, epsilon=EPSILON):
+    return solve_small_cascade(hierarchy, daqp.solve, BACKEND.settings, PRESET, epsilon=epsilon, rcond=1e-10)
+
+
+@settings(max_examples=300)
+@given(case=hierarchies(hard_rows=False, max_n=SMALL))
+def test_the_compiled_cascade_is_the_lexicographic_optimum_and_the_python_cascades_answer(case):
+    h = _hierarchy(case)
+    assert fits(h)
+    compiled = _compiled(h)
+    if compiled is None:  # declined: the general cascade answers (counted by the next test)
+        return
+    best = conditional_optima(case.rows, case.n, compiled.u, case.lb, case.ub)
+    python = _python(h)
+    for k, level in enumerate(case.levels()):
+        cost, reachable = level.cost(compiled.u), best[k]
+        assert cost <= reachable + 1e-6 * (1 + abs(reachable)), f"level {k}: {cost:.10g} > {reachable:.10g}"
+        if python is not None:  # each level's residuals are unique: its cost is the Python cascade's
+            other = level.cost(python.u)
+            assert abs(cost - other) <= 1e-6 * (1 + abs(other)), f"level {k}: {cost:.10g} against {other:.10g}"
+    if python is not None:
+        assert compiled.level_solvers == python.level_solvers
+        assert compiled.optimised == python.optimised
+    if case.lb is not None:
+        assert np.all(compiled.u >= case.lb - 1e-9)
+        assert np.all(compiled.u <= case.ub + 1e-9)
+
+
+@pytest.mark.parametrize("inequalities", [False, True])
+def test_it_answers_nearly_every_tiny_hierarchy_and_the_solution_says_which_cascade_did(inequalities):
+    rng = np.random.default_rng(20261221)
+    cases = [make_case(rng, inequalities=inequalities, hard_rows=False, max_n=SMALL) for _ in range(300)]
+    taken = [_compiled(_hierarchy(c)) is not None for c in cases]
+    assert sum(taken) >= 0.9 * len(cases), sum(taken)
+    solver = hqp.HierarchySolver("hqp", "daqp")
+    said = [solver.solve(c.levels(), lb=c.lb, ub=c.ub).cascade for c in cases]
+    assert said == [SMALL_COMPILED if took else DENSE_AFTER_SMALL for took in taken]
+
+
+def test_the_paper_case_through_the_solver_is_the_box_vertex():
+    from hqp.bench.overhead import BOUND, paper_levels
+
+    levels, lb, ub = paper_levels(), np.full(2, -BOUND), np.full(2, BOUND)
+    sol = hqp.HierarchySolver("hqp", "daqp").solve(levels, lb=lb, ub=ub)
+    assert sol.cascade == SMALL_COMPILED
+    assert sol.level_solvers == ("daqp", "daqp")
+    assert sol.iterations > 0  # DAQP's C calls, counted
+    assert sol.solve_time > 0.0  # and timed
+    # by hand (tests/test_small_cascade.py): the obstacle row asks more than the box gives; the nearest point is
+    # the box's vertex sign(rhat) 0.05
+    p, po = np.array([0.13, -0.045]), np.array([0.20, -0.05])
+    rhat = (p - po) / np.linalg.norm(p - po)
+    np.testing.assert_allclose(sol.u, np.sign(rhat) * BOUND, atol=1e-9)
+    assert hqp.solve(levels, lb=lb, ub=ub).cascade == SMALL_COMPILED  # the one-shot call too
+
+
+def test_dependent_rows_fix_one_direction_in_the_null_space():
+    """Three rows of rank two (the third the sum of the others) take the Jacobi SVD's path and its rank test."""
+    rng = np.random.default_rng(8)
+    A = rng.standard_normal((2, 5))
+    A = np.vstack([A, A[0] + A[1]])
+    b = np.array([1.0, -0.5, 0.5])  # consistent: the third side the sum of the others
+    goal = rng.standard_normal(5)
+    levels = [hqp.Level(A=A, b=b), hqp.Level(A=np.eye(5), b=goal)]
+    h = build_hierarchy(levels)
+    compiled = _compiled(h)
+    assert compiled is not None
+    # closed form: u = A+ b + (I - A+ A) goal (the first level met exactly, the goal's projection on its null space)
+    pinv = np.linalg.pinv(A)
+    expected = pinv @ b + (np.eye(5) - pinv @ A) @ goal
+    np.testing.assert_allclose(compiled.u, expected, atol=1e-7)
+
+
+def test_rows_it_cannot_read_in_place_go_to_the_python_small_cascade():
+    A = np.asfortranarray(np.array([[1.0, 2.0], [3.0, 4.0]]))  # not C-contiguous
+    level = hqp.Level.from_arrays(A, np.ones(2), np.zeros((0, 2)), np.zeros(0))
+    h = Hierarchy((level,), 2, None, None, None)
+    assert _compiled(h) is UNREADABLE
+    sol = hqp.HierarchySolver("hqp", "daqp").solve_hierarchy(h)
+    assert sol.cascade == PYTHON_SMALL
+    np.testing.assert_allclose(sol.u, np.linalg.solve(A, np.ones(2)), atol=1e-7)
+
+
+def test_hqp_compiled_0_takes_the_python_small_cascade(monkeypatch):
+    from hqp.bench.overhead import BOUND, paper_levels
+
+    levels, lb, ub = paper_levels(), np.full(2, -BOUND), np.full(2, BOUND)
+    monkeypatch.setenv("HQP_COMPILED", "0")
+    python = hqp.HierarchySolver("hqp", "daqp").solve(levels, lb=lb, ub=ub)
+    assert python.cascade == PYTHON_SMALL
+    assert hqp.solve(levels, lb=lb, ub=ub).cascade == PYTHON_SMALL  # the one-shot's kept solvers know it too
+    monkeypatch.setenv("HQP_COMPILED", "1")
+    compiled = hqp.HierarchySolver("hqp", "daqp").solve(levels, lb=lb, ub=ub)
+    assert compiled.cascade == SMALL_COMPILED
+    np.testing.assert_allclose(compiled.u, python.u, atol=1e-12)
+    monkeypatch.setenv("HQP_COMPILED", "yes")
+    with pytest.raises(hqp.InputError, match="HQP_COMPILED: expected 0 or 1, found 'yes'"):
+        hqp.HierarchySolver("hqp", "daqp")
+
+
+def test_the_back_ends_settings_reach_daqps_c_call():
+    """One iteration is too few for the paper's case: the C call stops, the cascade declines, the general one solves."""
+    from hqp.bench.overhead import BOUND, paper_levels
+
+    levels, lb, ub = paper_levels(), np.full(2, -BOUND), np.full(2, BOUND)
+    sol = hqp.HierarchySolver("hqp", "daqp", iter_limit=1).solve(levels, lb=lb, ub=ub)
+    assert sol.cascade == DENSE_AFTER_SMALL
+    assert compiled_settings({"not_a_daqp_setting": 1}) is None  # the Python small cascade then takes them
+
+
+def test_a_certificate_it_cannot_meet_or_a_nan_declines():
+    case = make_case(np.random.default_rng(3), inequalities=False, hard_rows=False)
+    h = _hierarchy(case)
+    assert _compiled(h) is not None
+    assert _compiled(h, gap=0.0) is None  # no gap: no point is certified
+    level = hqp.Level.from_arrays(np.array([[np.nan, 1.0]]), np.zeros(1), np.zeros((0, 2)), np.zeros(0), check=False)
+    assert _compiled(Hierarchy((level,), 2, None, None, None)) is None
+
+
+def test_damping_is_the_regularisation_of_every_level():
+    case = make_case(np.random.default_rng(11), inequalities=False, hard_rows=False)
+    h = _hierarchy(case)
+    eps = 0.1**2 + EPSILON
+    compiled, python = _compiled(h, epsilon=eps), _python(h, epsilon=eps)
+    assert compiled is not None
+    assert python is not None
+    np.testing.assert_allclose(compiled.u, python.u, atol=1e-7)
