@@ -21,7 +21,7 @@ from .linalg import RCOND, finite
 from .methods.attempts import Attempts
 from .methods.cascade import solve_cascade
 from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
-from .methods.compiled_cascade import UNREADABLE, compiled_settings, solve_compiled_cascade, wanted
+from .methods.compiled_cascade import UNREADABLE, compiled_fits, compiled_settings, solve_compiled_cascade, wanted
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.small_cascade import fits, solve_small_cascade
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
@@ -365,26 +365,27 @@ class HierarchySolver:
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
                 return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE
         path = DENSE
-        if self._small is not None and fits(hierarchy):
-            att = self._attempts
-            res, path = UNREADABLE, SMALL_COMPILED
-            if self._compiled is not None:
+        if self._small is not None:
+            att, res = self._attempts, UNREADABLE
+            if self._compiled is not None and compiled_fits(hierarchy):
                 preset = att.preset
                 res = solve_compiled_cascade(
                     hierarchy, self._compiled, preset.tolerance, preset.gap, epsilon=self.epsilon, rcond=self.rcond
                 )
-            if res is UNREADABLE:  # not built, or rows it cannot read in place: the same cascade in Python
-                res, path = (
-                    solve_small_cascade(
-                        hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
-                    ),
-                    SMALL,
+                path = SMALL_COMPILED
+            if res is UNREADABLE and fits(hierarchy):  # not built, or rows it cannot read in place: in Python
+                res = solve_small_cascade(
+                    hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
                 )
-            if res is not None:
-                return res, path
-            # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
-            # recovers (a polish, a margin, another back-end) and records what it did
-            path = DENSE_AFTER_SMALL
+                path = SMALL
+            if res is UNREADABLE:
+                path = DENSE
+            else:
+                if res is not None:
+                    return res, path
+                # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
+                # recovers (a polish, a margin, another back-end) and records what it did
+                path = DENSE_AFTER_SMALL
         return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond), path
 
     def saturation_scale(self, u: Array, lb: Array | None, ub: Array | None) -> float:

@@ -17,6 +17,7 @@ from hqp.bench import lexicographic_success, shifted_geometric_mean
 from hqp.bench.problems import random_problem, team_problem
 from hqp.bench.runner import COLUMNS, Cell, ResultsFile, read_results, reference_costs, run_cells
 from hqp.cli import main
+from hqp.methods.compiled_cascade import COMPILED_UP_TO
 
 
 def test_planted_failure_at_level_two_fails():
@@ -104,13 +105,15 @@ def test_quick_bench_writes_results_and_report(tmp_path):
         assert part in report
     day = datetime.datetime.now(datetime.UTC).date()  # the report says its day (a run may span midnight)
     assert any(f"- made: {d:%Y-%m-%d} (UTC)" in report for d in (day, day - datetime.timedelta(days=1)))
-    # the small cascade answers tiny hierarchies on DAQP only; its count is of the hierarchies solved
+    # the small cascade (compiled: up to COMPILED_UP_TO inputs) answers on DAQP only; its count is of those solved
     for r in rows:
         small, solved = int(r["small_cascade"]), int(r["solved"])
         assert 0 <= small <= solved
-        if r["method"] != "hqp" or r["solver"] != "daqp" or int(r["n"]) > 8:
+        if r["method"] != "hqp" or r["solver"] != "daqp" or int(r["n"]) > COMPILED_UP_TO:
             assert small == 0, r
     assert any(int(r["small_cascade"]) > 0 for r in rows if r["solver"] == "daqp" and int(r["n"]) <= 8)
+    # compiled, it takes up to COMPILED_UP_TO inputs: the random set's n = 10 too
+    assert any(int(r["small_cascade"]) > 0 for r in rows if r["solver"] == "daqp" and 8 < int(r["n"]) <= COMPILED_UP_TO)
     # rerunning resumes: nothing is redone, the report is rewritten, and --compare works
     res = CliRunner().invoke(
         main,

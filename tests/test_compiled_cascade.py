@@ -10,7 +10,15 @@ from strategies import hierarchies, make_case
 import hqp
 from hqp.backends import make_backend
 from hqp.methods import compiled_cascade
-from hqp.methods.compiled_cascade import UNREADABLE, compiled_settings, solve_compiled_cascade
+from hqp.methods.attempts import Attempts
+from hqp.methods.cascade import solve_cascade
+from hqp.methods.compiled_cascade import (
+    COMPILED_UP_TO,
+    UNREADABLE,
+    compiled_fits,
+    compiled_settings,
+    solve_compiled_cascade,
+)
 from hqp.methods.small_cascade import SMALL, fits, solve_small_cascade
 from hqp.problem import Hierarchy, build_hierarchy
 from hqp.solution import DENSE_AFTER_SMALL, SMALL_COMPILED
@@ -61,6 +69,64 @@ def test_the_compiled_cascade_is_the_lexicographic_optimum_and_the_python_cascad
     if case.lb is not None:
         assert np.all(compiled.u >= case.lb - 1e-9)
         assert np.all(compiled.u <= case.ub + 1e-9)
+
+
+@settings(max_examples=150, deadline=None)
+@given(case=hierarchies(hard_rows=True, max_n=16))
+def test_with_hard_rows_and_more_inputs_it_is_the_lexicographic_optimum_under_them(case):
+    """More than the Python cascade takes: hard rows G u <= h under every level, up to COMPILED_UP_TO inputs."""
+    h = _hierarchy(case)
+    assert compiled_fits(h)
+    compiled = _compiled(h)
+    if compiled is None:
+        return
+    best = conditional_optima(case.rows, case.n, compiled.u, case.lb, case.ub, case.G0, case.h0)
+    for k, level in enumerate(case.levels()):
+        cost, reachable = level.cost(compiled.u), best[k]
+        assert cost <= reachable + 1e-6 * (1 + abs(reachable)), f"level {k}: {cost:.10g} > {reachable:.10g}"
+    if case.G0 is not None:
+        assert np.all(case.G0 @ compiled.u <= case.h0 + 1e-7 * np.linalg.norm(case.G0, axis=1))
+    if case.lb is not None:
+        assert np.all(compiled.u >= case.lb - 1e-9)
+        assert np.all(compiled.u <= case.ub + 1e-9)
+
+
+@pytest.mark.parametrize("n", [24, COMPILED_UP_TO])
+def test_at_its_largest_it_is_the_general_cascades_answer(n):
+    rng = np.random.default_rng([20261221, n])
+    taken = 0
+    for _ in range(12):
+        case = make_case(rng, hard_rows=True, max_n=n)
+        h = _hierarchy(case)
+        compiled = _compiled(h)
+        if compiled is None:
+            continue
+        taken += 1
+        general = solve_cascade(h, Attempts(BACKEND, PRESET, "high", mu=EPSILON), epsilon=EPSILON, rcond=1e-10)
+        for k, level in enumerate(case.levels()):
+            cost, other = level.cost(compiled.u), level.cost(general.u)
+            assert abs(cost - other) <= 1e-6 * (1 + abs(other)), f"level {k}: {cost:.10g} against {other:.10g}"
+    assert taken >= 10
+
+
+def test_what_it_takes_and_what_it_leaves_to_the_general_cascade():
+    rng = np.random.default_rng(6)
+    wide = rng.standard_normal((2, COMPILED_UP_TO))
+    assert compiled_fits(build_hierarchy([hqp.Level(A=wide, b=[1.0, 2.0])], G=wide[:1], h=[1.0]))
+    wider = rng.standard_normal((1, COMPILED_UP_TO + 1))
+    assert not compiled_fits(build_hierarchy([hqp.Level(A=wider, b=[1.0])]))
+    tall = rng.standard_normal((COMPILED_UP_TO + 1, 3))
+    assert not compiled_fits(build_hierarchy([hqp.Level(G=tall, h=np.ones(COMPILED_UP_TO + 1))]))
+    level = hqp.Level(A=rng.standard_normal((1, 12)), b=[1.0])
+    sol = hqp.HierarchySolver("hqp", "daqp").solve([level], G=-np.eye(12)[:1], h=[0.0])  # 12 inputs, a hard row
+    assert sol.cascade == SMALL_COMPILED
+
+
+def test_hard_rows_that_admit_no_u_are_the_general_cascades_to_prove():
+    """u1 <= -1 and -u1 <= -1: DAQP finds no point, the compiled cascade declines, the general one names the rows."""
+    level = hqp.Level(A=np.eye(2), b=[0.0, 0.0])
+    with pytest.raises(hqp.InfeasibleError, match="rows 0, 1 of G u <= h"):
+        hqp.HierarchySolver("hqp", "daqp").solve([level], G=[[1.0, 0.0], [-1.0, 0.0]], h=[-1.0, -1.0])
 
 
 @pytest.mark.parametrize("inequalities", [False, True])

@@ -12,6 +12,7 @@ import hqp
 from hqp.bench.problems import team_hierarchy_levels
 from hqp.errors import InputError
 from hqp.methods.cascade import MET, MET_BELOW
+from hqp.methods.compiled_cascade import COMPILED_UP_TO
 from hqp.methods.sparse_cascade import Speculation
 from hqp.solver import SPARSE_FROM
 
@@ -50,8 +51,8 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     assert all(s in ("piqp (sparse)", MET, MET_BELOW) for s in sparse_.level_solvers)
     assert sparse_.solver == "piqp (sparse)"  # the report names the back-end that answered
     assert dense.solver == "daqp"
-    assert sparse_.cascade == "sparse"  # and the cascade that ran (3 robots: 6 inputs, the small cascade's)
-    assert dense.cascade == ("small (compiled)" if n <= 8 else "dense")
+    assert sparse_.cascade == "sparse"  # and the cascade that ran (up to 24 robots: the compiled small cascade's)
+    assert dense.cascade == ("small (compiled)" if n <= COMPILED_UP_TO else "dense")
     assert not sparse_.recovered
     for c, r in zip(sparse_.costs, dense.costs):
         assert abs(c - r) <= TOL * (1 + abs(r))

@@ -17,9 +17,10 @@
  *
  * Python interface (hqp.methods.compiled_cascade calls it):
  *   settings(dict) -> capsule            DAQP's settings, made once per back-end
- *   solve(out, lb, ub, levels, settings, tolerance, gap, epsilon, rcond)
+ *   solve(out, lb, ub, G, h, levels, settings, tolerance, gap, epsilon, rcond)
  *       -> None (declined) or (used, solve_time, iterations)
- *   out: float64[n], written with u; lb, ub: float64[n] or None; levels: a tuple of
+ *   out: float64[n], written with u; lb, ub: float64[n] or None; G (r, n), h (r,): the hard rows G u <= h
+ *   held under every level, or None; levels: a tuple of
  *   (A, b, wa, G, h, wg) with A (m, n), G (p, n) C-contiguous float64, wa, wg float64 or None;
  *   used: one code a level: 0 not reached (no freedom left), 1 met where it starts, 2 DAQP.
  */
@@ -86,20 +87,21 @@ typedef struct {
 
 /* The buffers of one solve, sized from the hierarchy (one allocation). */
 typedef struct {
-    int n, held_count;
-    double *u, *Z, *Znew, *Gu, *held_g, *held_h, *fixed, *svd_U, *svd_V, *svd_s, *null_basis, *rowbuf, *rho;
+    int n, held_count, hard_count;
+    double *u, *Z, *Znew, *Gu, *held_g, *held_h, *hard_g, *hard_h, *fixed, *svd_U, *svd_V, *svd_s, *null_basis, *rowbuf, *rho;
     LevelQP qp;
     void *block;
 } Work;
 
-static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total) {
+static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int hard) {
     int nx = n + p_max;
-    int rows = p_max + p_total + n;
+    int rows = p_max + p_total + hard + n;
     int fixed_rows = m_max + p_max;
     size_t doubles = (size_t)n                      /* u */
                      + 2 * (size_t)n * n            /* Z, Znew */
                      + p_max                        /* Gu */
                      + (size_t)(p_total + 1) * n + p_total + 1 /* held */
+                     + (size_t)(hard + 1) * n + hard + 1     /* hard */
                      + (size_t)fixed_rows * n       /* fixed */
                      + (size_t)fixed_rows * n + (size_t)n * n + n /* svd U, V, s */
                      + (size_t)n * n                /* null basis */
@@ -120,6 +122,8 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total) {
     TAKE(w->Gu, p_max);
     TAKE(w->held_g, (size_t)(p_total + 1) * n);
     TAKE(w->held_h, p_total + 1);
+    TAKE(w->hard_g, (size_t)(hard + 1) * n);
+    TAKE(w->hard_h, hard + 1);
     TAKE(w->fixed, (size_t)fixed_rows * n);
     TAKE(w->svd_U, (size_t)fixed_rows * n);
     TAKE(w->svd_V, (size_t)n * n);
@@ -143,6 +147,7 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total) {
     w->qp.sense = (int *)d;
     w->n = n;
     w->held_count = 0;
+    w->hard_count = hard;
     return 0;
 }
 
@@ -207,6 +212,18 @@ static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int b
         if (Z && dot(row, row, nz) <= PRUNE * PRUNE) continue; /* it cannot move any more */
         double side = w->held_h[j] - dot(g, w->u, n);
         bu[ms + rows] = side > 0.0 ? side : 0.0;
+        bl[ms + rows] = -INFINITY;
+        rows++;
+    }
+    /* the hard rows G u <= h (unit rows): as they are at the first level (u = 0), their sides moved onto u after */
+    for (int j = 0; j < w->hard_count; j++) {
+        const double *g = w->hard_g + (size_t)j * n;
+        double *row = qp->R + (size_t)rows * nx;
+        memset(row, 0, sizeof(double) * nx);
+        project(g, Z, n, nz, row);
+        if (Z && dot(row, row, nz) <= PRUNE * PRUNE) continue; /* it cannot move any more: the final check reads it */
+        double side = w->hard_h[j] - dot(g, w->u, n);
+        bu[ms + rows] = first ? side : (side > 0.0 ? side : 0.0);
         bl[ms + rows] = -INFINITY;
         rows++;
     }
@@ -515,16 +532,16 @@ static int take(PyObject *obj, Py_buffer *view, Py_ssize_t count, int writable, 
 #define MAX_INPUTS 64 /* the stack rows above; the Python caller takes at most hqp.methods.small_cascade.SMALL */
 
 static PyObject *py_solve(PyObject *self, PyObject *args) {
-    PyObject *out_obj, *lb_obj, *ub_obj, *levels, *capsule;
+    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *capsule;
     double tolerance, gap, epsilon, rcond;
-    if (!PyArg_ParseTuple(args, "OOOO!Odddd", &out_obj, &lb_obj, &ub_obj, &PyTuple_Type, &levels, &capsule,
-                          &tolerance, &gap, &epsilon, &rcond))
+    if (!PyArg_ParseTuple(args, "OOOOOO!Odddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type, &levels,
+                          &capsule, &tolerance, &gap, &epsilon, &rcond))
         return NULL;
     DAQPSettings *settings = PyCapsule_GetPointer(capsule, CAPSULE);
     if (!settings) return NULL;
     Py_ssize_t count = PyTuple_GET_SIZE(levels);
-    /* 6 buffers a level, 3 more: released together at the end */
-    Py_buffer *views = PyMem_Calloc((size_t)(6 * count + 3), sizeof(Py_buffer));
+    /* 6 buffers a level, 5 more: released together at the end */
+    Py_buffer *views = PyMem_Calloc((size_t)(6 * count + 5), sizeof(Py_buffer));
     LevelData *data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
     unsigned char *used = PyMem_Calloc((size_t)count + 1, 1);
     int taken = 0; /* views[0 .. taken) hold a buffer */
@@ -549,6 +566,19 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         lb = views[taken++].buf;
         if (take(ub_obj, &views[taken], n, 0, "ub") < 0) goto done;
         ub = views[taken++].buf;
+    }
+    const double *G0 = NULL, *h0 = NULL; /* the hard rows G0 u <= h0, or none */
+    int hard = 0;
+    if (G0_obj != Py_None) {
+        if (take(h0_obj, &views[taken], -1, 0, "h") < 0) goto done;
+        h0 = views[taken].buf;
+        hard = (int)(views[taken++].len / (Py_ssize_t)sizeof(double));
+        if (take(G0_obj, &views[taken], (Py_ssize_t)hard * n, 0, "G") < 0) goto done;
+        G0 = views[taken++].buf;
+        if (hard > MAX_INPUTS) {
+            PyErr_Format(PyExc_ValueError, "G: at most %d hard rows", MAX_INPUTS);
+            goto done;
+        }
     }
     int m_max = 0, p_max = 0, p_total = 0;
     for (Py_ssize_t k = 0; k < count; k++) {
@@ -578,9 +608,16 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         p_max = L->p > p_max ? L->p : p_max;
         p_total += L->p;
     }
-    if (work_alloc(&w, n, m_max, p_max, p_total) < 0) {
+    if (work_alloc(&w, n, m_max, p_max, p_total, hard) < 0) {
         PyErr_NoMemory();
         goto done;
+    }
+    for (int j = 0; j < hard; j++) { /* unit rows (hqp.methods.cascade._unit_rows: a zero row kept as it is) */
+        const double *g = G0 + (size_t)j * n;
+        double norm = sqrt(dot(g, g, n));
+        if (norm == 0.0) norm = 1.0;
+        for (int i = 0; i < n; i++) w.hard_g[(size_t)j * n + i] = g[i] / norm;
+        w.hard_h[j] = h0[j] / norm;
     }
 
     int identity = 1, nz = n, declined = 0, iterations = 0;
@@ -594,9 +631,12 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
             int on = !L->wg || L->wg[i] > 0.0;
             if (on && !(w.Gu[i] <= L->h[i])) met = 0;
         }
-        if (met && k == 0 && bounded)
-            for (int i = 0; i < n; i++)
+        if (met && k == 0) { /* u = 0 must meet the bounds and the hard rows too */
+            for (int i = 0; bounded && i < n; i++)
                 if (!(lb[i] <= 0.0 && 0.0 <= ub[i])) met = 0;
+            for (int j = 0; j < hard; j++)
+                if (!(w.hard_h[j] >= 0.0)) met = 0;
+        }
         if (met) { /* every row met where the level starts: its QP's optimum is x = 0 */
             used[k] = MET_AT_START;
         } else {
@@ -647,10 +687,10 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         double total = 0.0, worst = 0.0;
         for (int i = 0; i < n; i++) total += w.u[i];
         if (!isfinite(total)) declined = 1;
-        if (bounded) {
-            for (int i = 0; i < n; i++) worst = py_max(worst, py_max(lb[i] - w.u[i], w.u[i] - ub[i]));
-            if (worst > tolerance) declined = 1; /* the bounds at the end: the general cascade's check names it */
-        }
+        for (int i = 0; bounded && i < n; i++) worst = py_max(worst, py_max(lb[i] - w.u[i], w.u[i] - ub[i]));
+        for (int j = 0; j < hard; j++) worst = py_max(worst, dot(w.hard_g + (size_t)j * n, w.u, n) - w.hard_h[j]);
+        /* the bounds and hard rows at the end: the general cascade's check (hqp.methods.cascade._check_hard) names it */
+        if (!(worst <= tolerance)) declined = 1;
     }
     if (declined) {
         result = Py_NewRef(Py_None);

@@ -8,7 +8,11 @@ built with the package when a C compiler is there (an optional build: without on
 install succeeds and the Python small cascade answers, :data:`STATUS` says why).
 
 The same math as the Python module, step by step (the module docstring of
-:mod:`hqp.methods.small_cascade`): the level QPs, DAQP's exit flags accepted (1 and 4),
+:mod:`hqp.methods.small_cascade`), for more hierarchies (:func:`compiled_fits`): up to
+:data:`COMPILED_UP_TO` inputs and rows, and hard rows :math:`G u \le h` under every level
+(unit rows, as the general cascade holds them: as they are at the first level, their sides
+moved onto ``u`` where ``u`` meets them only within the tolerance after, checked at the
+end). The level QPs, DAQP's exit flags accepted (1 and 4),
 the certificate's bound against the preset's gap, every side within
 :data:`~hqp.methods.attempts.EXACT`; anything else declines and the general cascade
 solves the hierarchy from its start (``Solution.cascade`` says so). One difference in
@@ -23,6 +27,7 @@ import os
 from typing import Any
 
 import numpy as np
+from scipy import sparse
 
 from ..errors import InputError
 from ..level import Level
@@ -45,6 +50,27 @@ else:
         STATUS = f"built with other tolerances ({_compiled_in} against {_ours}): not used; rebuild the package"
     else:
         STATUS = "built"
+
+#: the most inputs, rows of each kind a level and hard rows the compiled cascade takes: the measured crossover.
+#: On random hierarchies (tests/strategies.make_case, 30 a size) the general cascade took 26x its time at 8
+#: inputs (median), 12x at 16, 4.3x at 32, 3.1x at 48 and 1.5x at 64 (the least 0.62x there): AMD EPYC, 2026-12-21
+COMPILED_UP_TO = 48
+
+
+def compiled_fits(hierarchy: Hierarchy) -> bool:
+    """The hierarchy is one the compiled cascade takes: dense rows, at most :data:`COMPILED_UP_TO` of everything.
+
+    More than the Python small cascade (:func:`hqp.methods.small_cascade.fits`): larger, and with hard rows.
+    """
+    if hierarchy.n > COMPILED_UP_TO or (hierarchy.G is not None and hierarchy.G.shape[0] > COMPILED_UP_TO):
+        return False
+    if hierarchy.G is not None and sparse.issparse(hierarchy.G):
+        return False
+    for level in hierarchy.levels:  # a loop: all() over a generator costs a frame a call
+        if level.m > COMPILED_UP_TO or level.p > COMPILED_UP_TO or level.is_sparse:
+            return False
+    return True
+
 
 #: what :func:`solve_compiled_cascade` returns for rows it cannot read in place (not C-contiguous float64)
 UNREADABLE = "unreadable"
@@ -97,6 +123,7 @@ def solve_compiled_cascade(
     takes (dense float64 rows, at most ``SMALL`` inputs and rows of each kind a level).
     """
     levels = tuple(_rows(level) for level in hierarchy.levels)
+    hard = hierarchy.G is not None
     u = np.empty(hierarchy.n)
     bounded = hierarchy.bounds is not None
     try:
@@ -104,6 +131,8 @@ def solve_compiled_cascade(
             u,
             hierarchy.lb if bounded else None,
             hierarchy.ub if bounded else None,
+            hierarchy.G if hard else None,
+            hierarchy.h if hard else None,
             levels,
             settings,
             tolerance,
