@@ -158,6 +158,9 @@ class Solution:
             path was not taken: the general cascade solved the hierarchy from its start),
             ``"dense (the sparse cascade missed)"``; empty for the other methods and for
             DAQP's own hierarchical solver.
+        declined: where ``cascade`` is ``"dense (the small cascade declined)"``, why: the
+            level and what was not accepted (DAQP's exit flag, the certificate, the null
+            space, the bounds or hard rows at the end); ``""`` otherwise.
 
     """
 
@@ -178,6 +181,7 @@ class Solution:
     not_met_below: tuple[int, ...] = ()
     activation_unsettled: bool = False
     cascade: str = ""
+    declined: str = ""
 
     @property
     def saturated(self) -> bool:

@@ -19,9 +19,16 @@ from .errors import AccuracyWarning, InputError, SolverError, not_finite
 from .level import Level
 from .linalg import RCOND, finite
 from .methods.attempts import Attempts
-from .methods.cascade import solve_cascade
+from .methods.cascade import CascadeResult, solve_cascade
 from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
-from .methods.compiled_cascade import UNREADABLE, compiled_fits, compiled_settings, solve_compiled_cascade, wanted
+from .methods.compiled_cascade import (
+    UNREADABLE,
+    Declined,
+    compiled_fits,
+    compiled_settings,
+    solve_compiled_cascade,
+    wanted,
+)
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
 from .methods.small_cascade import fits, solve_small_cascade
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
@@ -315,7 +322,7 @@ class HierarchySolver:
         Each level's rows are brought to about one size first: the QPs' regularisation and
         tolerances are absolute.
         """
-        res, cascade = self._sparse_or_dense(hierarchy.well_scaled())
+        res, cascade, declined = self._sparse_or_dense(hierarchy.well_scaled())
         solver = self._attempts.backend.name
         if cascade == SPARSE:  # the back-end that answered, not the dense one the solver was made with
             solver = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), solver)
@@ -339,12 +346,14 @@ class HierarchySolver:
             refined=res.refined,
             not_met_below=res.not_met_below,
             cascade=cascade,
+            declined=declined,
         )
 
-    def _sparse_or_dense(self, hierarchy: Hierarchy) -> tuple[Any, str]:
+    def _sparse_or_dense(self, hierarchy: Hierarchy) -> tuple[Any, str, str]:
         """The sparse cascade when :meth:`uses_sparse`; the dense one otherwise, or when it misses (recorded).
 
-        Returns the result and which cascade gave it (:attr:`hqp.Solution.cascade`).
+        Returns the result, which cascade gave it (:attr:`hqp.Solution.cascade`) and why the small
+        cascade declined the hierarchy (:attr:`hqp.Solution.declined`, ``""`` when it did not).
         """
         if self.uses_sparse(hierarchy):
             from .methods.sparse_cascade import Speculation, solve_sparse_cascade
@@ -355,7 +364,7 @@ class HierarchySolver:
                 cascade = solve_sparse_cascade(
                     hierarchy, self.sparse_solvers, epsilon=self.epsilon, speculation=self._speculation
                 )
-                return cascade, SPARSE
+                return cascade, SPARSE, ""
             except SolverError as exc:
                 if not self._attempts.recover:
                     raise
@@ -363,7 +372,7 @@ class HierarchySolver:
                     dense = solve_cascade(hierarchy.dense(), self._attempts, epsilon=self.epsilon, rcond=self.rcond)
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
-                return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE
+                return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE, ""
         path = DENSE
         if self._small is not None:
             att, res = self._attempts, UNREADABLE
@@ -380,13 +389,15 @@ class HierarchySolver:
                 path = SMALL
             if res is UNREADABLE:
                 path = DENSE
+            elif isinstance(res, CascadeResult):
+                return res, path, ""
             else:
-                if res is not None:
-                    return res, path
                 # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
                 # recovers (a polish, a margin, another back-end) and records what it did
-                path = DENSE_AFTER_SMALL
-        return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond), path
+                declined = res.reason if isinstance(res, Declined) else "the Python small cascade declined"
+                general = solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+                return general, DENSE_AFTER_SMALL, declined
+        return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond), path, ""
 
     def saturation_scale(self, u: Array, lb: Array | None, ub: Array | None) -> float:
         """The factor that brings the closed forms' ``u`` into the bounds (``saturation="scale"``)."""

@@ -15,6 +15,7 @@ from hqp.methods.cascade import solve_cascade
 from hqp.methods.compiled_cascade import (
     COMPILED_UP_TO,
     UNREADABLE,
+    Declined,
     compiled_fits,
     compiled_settings,
     solve_compiled_cascade,
@@ -39,8 +40,13 @@ def _hierarchy(case):
 
 
 def _compiled(hierarchy, gap=PRESET.gap, epsilon=EPSILON):
+    """The compiled cascade's CascadeResult, or None where it declined (the reason checked to be said)."""
     native = compiled_settings(BACKEND.settings)
-    return solve_compiled_cascade(hierarchy, native, PRESET.tolerance, gap, epsilon=epsilon, rcond=1e-10)
+    out = solve_compiled_cascade(hierarchy, native, PRESET.tolerance, gap, epsilon=epsilon, rcond=1e-10)
+    if isinstance(out, Declined):
+        assert out.reason  # a decline says why (Solution.declined)
+        return None
+    return out
 
 
 def _python(hierarchy, epsilon=EPSILON):
@@ -208,6 +214,7 @@ def test_the_back_ends_settings_reach_daqps_c_call():
     levels, lb, ub = paper_levels(), np.full(2, -BOUND), np.full(2, BOUND)
     sol = hqp.HierarchySolver("hqp", "daqp", iter_limit=1).solve(levels, lb=lb, ub=ub)
     assert sol.cascade == DENSE_AFTER_SMALL
+    assert sol.declined.startswith("level 0: DAQP's exit flag -")  # DAQP's iteration limit, named
     assert compiled_settings({"not_a_daqp_setting": 1}) is None  # the Python small cascade then takes them
 
 
@@ -216,6 +223,9 @@ def test_a_certificate_it_cannot_meet_or_a_nan_declines():
     h = _hierarchy(case)
     assert _compiled(h) is not None
     assert _compiled(h, gap=0.0) is None  # no gap: no point is certified
+    native = compiled_settings(BACKEND.settings)
+    said = solve_compiled_cascade(h, native, PRESET.tolerance, 0.0, epsilon=EPSILON, rcond=1e-10)
+    assert said == Declined("level 0: its point not certified as DAQP gave it")
     level = hqp.Level.from_arrays(np.array([[np.nan, 1.0]]), np.zeros(1), np.zeros((0, 2)), np.zeros(0), check=False)
     assert _compiled(Hierarchy((level,), 2, None, None, None)) is None
 

@@ -18,7 +18,7 @@
  * Python interface (hqp.methods.compiled_cascade calls it):
  *   settings(dict) -> capsule            DAQP's settings, made once per back-end
  *   solve(out, lb, ub, G, h, levels, settings, tolerance, gap, epsilon, rcond)
- *       -> None (declined) or (used, solve_time, iterations)
+ *       -> (used, solve_time, iterations), or a str: why it declined
  *   out: float64[n], written with u; lb, ub: float64[n] or None; G (r, n), h (r,): the hard rows G u <= h
  *   held under every level, or None; levels: a tuple of
  *   (A, b, wa, G, h, wg) with A (m, n), G (p, n) C-contiguous float64, wa, wg float64 or None;
@@ -42,7 +42,6 @@
 #define VIOLATED 10.0
 #define FAR 1e150
 #define DAQP_EXIT_INEXACT 4
-#define MAX_SWEEPS 60
 
 enum { NOT_REACHED = 0, MET_AT_START = 1, SOLVED = 2 };
 
@@ -88,7 +87,7 @@ typedef struct {
 /* The buffers of one solve, sized from the hierarchy (one allocation). */
 typedef struct {
     int n, held_count, hard_count;
-    double *u, *Z, *Znew, *Gu, *held_g, *held_h, *hard_g, *hard_h, *fixed, *svd_U, *svd_V, *svd_s, *null_basis, *rowbuf, *rho;
+    double *u, *Z, *Znew, *Gu, *held_g, *held_h, *hard_g, *hard_h, *fixed, *rows_F, *qr_V, *qr_vv, *null_basis, *rowbuf, *rho, *scratch;
     LevelQP qp;
     void *block;
 } Work;
@@ -103,9 +102,9 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
                      + (size_t)(p_total + 1) * n + p_total + 1 /* held */
                      + (size_t)(hard + 1) * n + hard + 1     /* hard */
                      + (size_t)fixed_rows * n       /* fixed */
-                     + (size_t)fixed_rows * n + (size_t)n * n + n /* svd U, V, s */
+                     + (size_t)fixed_rows * n + (size_t)n * n + n /* the rows F, the reflections V, vv */
                      + (size_t)n * n                /* null basis */
-                     + nx + nx                      /* rowbuf, rho */
+                     + nx + nx + n                  /* rowbuf, rho, scratch */
                      + (size_t)nx * nx + nx         /* P, q */
                      + (size_t)rows * nx            /* R */
                      + 2 * (size_t)(nx + rows)      /* bu, bl */
@@ -125,12 +124,13 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
     TAKE(w->hard_g, (size_t)(hard + 1) * n);
     TAKE(w->hard_h, hard + 1);
     TAKE(w->fixed, (size_t)fixed_rows * n);
-    TAKE(w->svd_U, (size_t)fixed_rows * n);
-    TAKE(w->svd_V, (size_t)n * n);
-    TAKE(w->svd_s, n);
+    TAKE(w->rows_F, (size_t)fixed_rows * n);
+    TAKE(w->qr_V, (size_t)n * n);
+    TAKE(w->qr_vv, n);
     TAKE(w->null_basis, (size_t)n * n);
     TAKE(w->rowbuf, nx);
     TAKE(w->rho, nx);
+    TAKE(w->scratch, n);
     TAKE(w->qp.P, (size_t)nx * nx);
     TAKE(w->qp.q, nx);
     TAKE(w->qp.R, (size_t)rows * nx);
@@ -172,7 +172,7 @@ static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int b
     /* the equality rows weighted by sqrt(wa) (hqp.linalg.weighted_equality_rows), r = b - A u */
     for (int j = 0; j < L->m; j++) {
         double s = L->wa ? sqrt(L->wa[j]) : 1.0;
-        double arow[64];
+        double *arow = w->scratch;
         const double *src = L->A + (size_t)j * n;
         for (int i = 0; i < n; i++) arow[i] = L->wa ? src[i] * s : src[i];
         double r = (L->wa ? L->b[j] * s : L->b[j]) - dot(arow, w->u, n);
@@ -298,83 +298,80 @@ static int certified(Work *w, double mu, double gap) {
     return bound <= gap * (1.0 + fabs(value));
 }
 
-/* The right singular vectors of F (r x c, row-major; overwritten) by one-sided Jacobi
-   (Hestenes): V (c x c) and the singular values s, sorted decreasing. Accurate to a few
-   ulps of |F| in every singular value, as LAPACK's SVD behind numpy's null_space. */
-static int jacobi_svd(double *F, int r, int c, double *V, double *s) {
-    for (int i = 0; i < c; i++)
-        for (int j = 0; j < c; j++) V[i * c + j] = i == j ? 1.0 : 0.0;
-    /* a column of norm below c eps |F| is round-off (a dependent row's trace): rotating it against the others
-       only moves the round-off around, and the relative test below would never stop */
-    double noise = (double)c * DBL_EPSILON * sqrt(dot(F, F, r * c));
-    noise *= noise;
-    int sweep = 0;
-    for (; sweep < MAX_SWEEPS; sweep++) {
-        int rotated = 0;
-        for (int i = 0; i < c - 1; i++) {
-            for (int j = i + 1; j < c; j++) {
-                double alpha = 0.0, beta = 0.0, gamma = 0.0;
-                for (int k = 0; k < r; k++) {
-                    double a = F[k * c + i], b = F[k * c + j];
-                    alpha += a * a;
-                    beta += b * b;
-                    gamma += a * b;
-                }
-                if (gamma == 0.0 || fabs(gamma) <= DBL_EPSILON * sqrt(alpha * beta) || alpha <= noise || beta <= noise)
-                    continue;
-                rotated = 1;
-                double zeta = (beta - alpha) / (2.0 * gamma);
-                double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
-                double cs = 1.0 / sqrt(1.0 + t * t), sn = cs * t;
-                for (int k = 0; k < r; k++) {
-                    double a = F[k * c + i], b = F[k * c + j];
-                    F[k * c + i] = cs * a - sn * b;
-                    F[k * c + j] = sn * a + cs * b;
-                }
-                for (int k = 0; k < c; k++) {
-                    double a = V[k * c + i], b = V[k * c + j];
-                    V[k * c + i] = cs * a - sn * b;
-                    V[k * c + j] = sn * a + cs * b;
-                }
+/* An orthonormal basis N (c x k, row-major) of the null space of F (r x c, row-major; overwritten) and its
+   dimension k, by Householder QR with column pivoting of F^T (LAPACK's dgeqp3, by hand at this size): the
+   columns of F^T are F's rows, each contiguous. At step j the row of largest trailing norm is pivoted in, and
+   a reflection H_j maps its trailing part onto e_j; the rank is the number of pivots above rcond * max(1, the
+   first pivot) (the rows are unit rows projected on an orthonormal Z: their norms are at most 1, the scale of
+   hqp.linalg.null_space's rank test). F^T = H_0 ... H_{rank-1} R, so the last c - rank columns of that
+   product span N(F). V (rank x c) holds the reflections' vectors, vv their squared norms, y is c values of
+   room: O(c r^2) work. */
+static int null_space_qr(double *F, int r, int c, double rcond, double *V, double *vv, double *N, double *y) {
+    int rank = 0;
+    double ref = 1.0;
+    for (int j = 0; j < r && j < c; j++) {
+        int best = j;
+        double top = -1.0;
+        for (int i = j; i < r; i++) { /* the pivot: the largest trailing norm */
+            const double *f = F + (size_t)i * c;
+            double norm = 0.0;
+            for (int l = j; l < c; l++) norm += f[l] * f[l];
+            if (norm > top) {
+                top = norm;
+                best = i;
             }
         }
-        if (!rotated) break;
-    }
-    if (sweep == MAX_SWEEPS) return -1;
-    for (int i = 0; i < c; i++) {
-        double norm = 0.0;
-        for (int k = 0; k < r; k++) norm += F[k * c + i] * F[k * c + i];
-        s[i] = sqrt(norm);
-    }
-    for (int i = 0; i < c; i++) { /* selection sort, decreasing, the columns of V with them */
-        int best = i;
-        for (int j = i + 1; j < c; j++)
-            if (s[j] > s[best]) best = j;
-        if (best != i) {
-            double t = s[i];
-            s[i] = s[best];
-            s[best] = t;
-            for (int k = 0; k < c; k++) {
-                t = V[k * c + i];
-                V[k * c + i] = V[k * c + best];
-                V[k * c + best] = t;
+        if (best != j)
+            for (int l = 0; l < c; l++) {
+                double t = F[(size_t)j * c + l];
+                F[(size_t)j * c + l] = F[(size_t)best * c + l];
+                F[(size_t)best * c + l] = t;
             }
+        double normx = sqrt(top);
+        if (j == 0) ref = py_max(1.0, normx);
+        if (!(normx > rcond * ref)) break; /* the rest is round-off: rank j */
+        double *f = F + (size_t)j * c, *v = V + (size_t)j * c;
+        double alpha = f[j] >= 0.0 ? -normx : normx;
+        for (int l = 0; l < j; l++) v[l] = 0.0;
+        for (int l = j; l < c; l++) v[l] = f[l];
+        v[j] -= alpha;
+        double squared = 0.0;
+        for (int l = j; l < c; l++) squared += v[l] * v[l];
+        vv[j] = squared;
+        for (int i = j + 1; i < r; i++) { /* the other rows' trailing parts reflected */
+            double *g = F + (size_t)i * c, d = 0.0;
+            for (int l = j; l < c; l++) d += v[l] * g[l];
+            d *= 2.0 / squared;
+            for (int l = j; l < c; l++) g[l] -= d * v[l];
         }
+        rank = j + 1;
     }
-    return 0;
+    int k = c - rank;
+    for (int col = 0; col < k; col++) { /* N e_col = H_0 ... H_{rank-1} e_{rank + col} */
+        for (int l = 0; l < c; l++) y[l] = l == rank + col ? 1.0 : 0.0;
+        for (int j = rank - 1; j >= 0; j--) {
+            const double *v = V + (size_t)j * c;
+            double d = 0.0;
+            for (int l = j; l < c; l++) d += v[l] * y[l];
+            d *= 2.0 / vv[j];
+            for (int l = j; l < c; l++) y[l] -= d * v[l];
+        }
+        for (int l = 0; l < c; l++) N[(size_t)l * k + col] = y[l];
+    }
+    return k;
 }
 
 /* _fixed: Z times the null space of the unit rows (count x n) projected on Z (hqp.linalg.null_space with
-   scale 1). Writes w->Z (and *nz); *identity cleared when Z is made. Returns -1 on a NaN or no convergence. */
+   scale 1). Writes w->Z (and *nz); *identity cleared when Z is made. Returns -1 on a NaN. */
 static int fix_rows(Work *w, int count, int *identity, int *nz, double rcond) {
     int n = w->n, c = *identity ? n : *nz;
-    double *F = w->svd_U, *N = w->null_basis;
+    double *F = w->rows_F, *N = w->null_basis;
     int r = 0;
     for (int j = 0; j < count; j++) {
         const double *row = w->fixed + (size_t)j * n;
         double norm = sqrt(dot(row, row, n));
         if (norm == 0.0) continue; /* a row of norm 0 (weight 0) fixes nothing; NaN kept */
-        double unit[64];
+        double *unit = w->scratch;
         for (int i = 0; i < n; i++) unit[i] = row[i] / norm;
         project(unit, *identity ? NULL : w->Z, n, c, F + (size_t)r * c);
         r++;
@@ -391,7 +388,7 @@ static int fix_rows(Work *w, int count, int *identity, int *nz, double rcond) {
             N[0] = -F[1] / norm;
             N[1] = F[0] / norm;
         } else { /* a Householder reflection's columns after the first */
-            double v[64];
+            double *v = w->scratch;
             for (int i = 0; i < c; i++) v[i] = F[i] / norm;
             v[0] += v[0] >= 0.0 ? 1.0 : -1.0;
             double scale = -2.0 / dot(v, v, c);
@@ -399,15 +396,7 @@ static int fix_rows(Work *w, int count, int *identity, int *nz, double rcond) {
                 for (int j = 1; j < c; j++) N[i * k + j - 1] = v[i] * (v[j] * scale) + (i == j ? 1.0 : 0.0);
         }
     } else {
-        double *V = w->svd_V, *s = w->svd_s;
-        if (jacobi_svd(F, r, c, V, s) < 0) return -1;
-        double ref = py_max(1.0, s[0]);
-        int rank = 0;
-        for (int i = 0; i < c && i < r; i++)
-            if (s[i] > rcond * ref) rank++;
-        k = c - rank;
-        for (int i = 0; i < c; i++)
-            for (int j = 0; j < k; j++) N[i * k + j] = V[i * c + rank + j];
+        k = null_space_qr(F, r, c, rcond, w->qr_V, w->qr_vv, N, w->scratch);
     }
     if (*identity) {
         memcpy(w->Z, N, sizeof(double) * n * k);
@@ -529,7 +518,7 @@ static int take(PyObject *obj, Py_buffer *view, Py_ssize_t count, int writable, 
     return 0;
 }
 
-#define MAX_INPUTS 64 /* the stack rows above; the Python caller takes at most hqp.methods.small_cascade.SMALL */
+#define MAX_INPUTS 4096 /* a bound on what one call allocates (the Python caller takes far fewer: COMPILED_UP_TO) */
 
 static PyObject *py_solve(PyObject *self, PyObject *args) {
     PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *capsule;
@@ -621,6 +610,7 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
     }
 
     int identity = 1, nz = n, declined = 0, iterations = 0;
+    PyObject *reason = NULL;
     double solve_time = 0.0;
     for (Py_ssize_t k = 0; k < count && !declined; k++) {
         const LevelData *L = &data[k];
@@ -666,11 +656,13 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
             daqp_quadprog(&res, &problem, settings);
             solve_time += now() - t0;
             if (res.exitflag != 1 && res.exitflag != DAQP_EXIT_INEXACT) {
+                reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d", k, res.exitflag);
                 declined = 1;
                 break;
             }
             iterations += res.iter;
             if (!certified(&w, epsilon, gap)) {
+                reason = PyUnicode_FromFormat("level %zd: its point not certified as DAQP gave it", k);
                 declined = 1;
                 break;
             }
@@ -681,19 +673,28 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
             }
             used[k] = SOLVED;
         }
-        if (k < count - 1 && hold(&w, L, &identity, &nz, tolerance, rcond) < 0) declined = 1;
+        if (k < count - 1 && hold(&w, L, &identity, &nz, tolerance, rcond) < 0) {
+            reason = PyUnicode_FromFormat("level %zd: the null space of its rows not found (a NaN)", k);
+            declined = 1;
+        }
     }
     if (!declined) {
         double total = 0.0, worst = 0.0;
         for (int i = 0; i < n; i++) total += w.u[i];
-        if (!isfinite(total)) declined = 1;
+        if (!isfinite(total)) {
+            reason = PyUnicode_FromString("u not finite");
+            declined = 1;
+        }
         for (int i = 0; bounded && i < n; i++) worst = py_max(worst, py_max(lb[i] - w.u[i], w.u[i] - ub[i]));
         for (int j = 0; j < hard; j++) worst = py_max(worst, dot(w.hard_g + (size_t)j * n, w.u, n) - w.hard_h[j]);
         /* the bounds and hard rows at the end: the general cascade's check (hqp.methods.cascade._check_hard) names it */
-        if (!(worst <= tolerance)) declined = 1;
+        if (!declined && !(worst <= tolerance)) {
+            reason = PyUnicode_FromString("the bounds or hard rows not met at the end");
+            declined = 1;
+        }
     }
-    if (declined) {
-        result = Py_NewRef(Py_None);
+    if (declined) { /* the reason, for Solution.declined */
+        result = reason;
         goto done;
     }
     memcpy(out, w.u, sizeof(double) * n);

@@ -16,15 +16,15 @@ end). The level QPs, DAQP's exit flags accepted (1 and 4),
 the certificate's bound against the preset's gap, every side within
 :data:`~hqp.methods.attempts.EXACT`; anything else declines and the general cascade
 solves the hierarchy from its start (``Solution.cascade`` says so). One difference in
-how, not what: a null space of several rows is taken from a one-sided Jacobi SVD
-instead of LAPACK's, an orthonormal basis of the same space (the levels below see the
-same freedom; their points agree to the tolerance, ``tests/test_compiled_cascade.py``).
+how, not what: a null space of several rows is taken from a Householder QR with column
+pivoting instead of LAPACK's SVD, an orthonormal basis of the same space (the levels below
+see the same freedom; their costs agree to the tolerance, ``tests/test_compiled_cascade.py``).
 """
 
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import sparse
@@ -52,9 +52,10 @@ else:
         STATUS = "built"
 
 #: the most inputs, rows of each kind a level and hard rows the compiled cascade takes: the measured crossover.
-#: On random hierarchies (tests/strategies.make_case, 30 a size) the general cascade took 26x its time at 8
-#: inputs (median), 12x at 16, 4.3x at 32, 3.1x at 48 and 1.5x at 64 (the least 0.62x there): AMD EPYC, 2026-12-21
-COMPILED_UP_TO = 48
+#: On ``hqp bench``'s random hierarchies (hqp.bench.problems.random_problem, 12 a size, depths 2-6) the general
+#: cascade took 33x its time at 10 inputs (median), 13x at 20, 5.2x at 32, 2.2x at 50, 1.5x at 64 (1.34x at the
+#: least), 0.84x at 100 and 0.55x at 200 (BLAS's products win there): AMD EPYC, one BLAS thread, 2026-12-21
+COMPILED_UP_TO = 64
 
 
 def compiled_fits(hierarchy: Hierarchy) -> bool:
@@ -111,8 +112,8 @@ def compiled_settings(settings: dict[str, Any]) -> Any | None:
 
 def solve_compiled_cascade(
     hierarchy: Hierarchy, settings: Any, tolerance: float, gap: float, *, epsilon: float, rcond: float
-) -> CascadeResult | str | None:
-    """:func:`hqp.methods.small_cascade.solve_small_cascade` in C; ``None`` when it declines.
+) -> CascadeResult | Declined | str:
+    """:func:`hqp.methods.small_cascade.solve_small_cascade` in C; :class:`Declined` when it declines.
 
     :data:`UNREADABLE` when a level's arrays are not C-contiguous float64 (a caller's
     :meth:`hqp.Level.from_arrays`): the Python small cascade then takes the hierarchy.
@@ -142,13 +143,19 @@ def solve_compiled_cascade(
         )
     except (BufferError, TypeError, ValueError):
         return UNREADABLE
-    if out is None:
-        return None
+    if type(out) is str:
+        return Declined(out)
     codes, solve_time, iterations = out
     used = _LABELS.get(codes)
     if used is None:
         used = _LABELS[codes] = tuple(_USED[c] for c in codes)
     return CascadeResult(u, [name is not None for name in used], used, (), solve_time, iterations, 0.0, ())
+
+
+class Declined(NamedTuple):
+    """The compiled cascade did not take the hierarchy as DAQP answered it: why (:attr:`hqp.Solution.declined`)."""
+
+    reason: str
 
 
 #: the levels' labels by the extension's codes (a control loop's hierarchy gives the same few, every step)
