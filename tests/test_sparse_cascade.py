@@ -51,8 +51,9 @@ def test_team_hierarchies_sparse_and_dense_agree_and_are_certified(robots):
     assert all(s in ("piqp (sparse)", MET, MET_BELOW) for s in sparse_.level_solvers)
     assert sparse_.solver == "piqp (sparse)"  # the report names the back-end that answered
     assert dense.solver == "daqp"
-    assert sparse_.cascade == "sparse"  # and the cascade that ran (up to 24 robots: the compiled small cascade's)
-    assert dense.cascade == ("small (compiled)" if n <= COMPILED_UP_TO else "dense")
+    assert sparse_.cascade == "sparse"  # and the cascade that ran (the compiled small cascade's up to 64 rows)
+    rows = max(max(level.m, level.p) for level in levels)
+    assert dense.cascade == ("small (compiled)" if max(n, rows) <= COMPILED_UP_TO else "dense")
     assert not sparse_.recovered
     for c, r in zip(sparse_.costs, dense.costs):
         assert abs(c - r) <= TOL * (1 + abs(r))
