@@ -190,6 +190,14 @@ def test_rows_it_cannot_read_in_place_go_to_the_python_small_cascade():
     np.testing.assert_allclose(sol.u, np.linalg.solve(A, np.ones(2)), atol=1e-7)
 
 
+def test_arrays_of_sizes_that_do_not_match_are_not_read_past_their_end():
+    """Level.from_arrays trusts its caller: a b shorter than A's rows is refused by the C, not read beyond."""
+    level = hqp.Level.from_arrays(np.ones((2, 2)), np.ones(1), np.zeros((0, 2)), np.zeros(0), check=False)
+    assert _compiled(Hierarchy((level,), 2, None, None, None)) is UNREADABLE
+    weights = hqp.Level.from_arrays(np.ones((2, 2)), np.ones(2), np.zeros((0, 2)), np.zeros(0), row_weights=np.ones(1))
+    assert _compiled(Hierarchy((weights,), 2, None, None, None)) is UNREADABLE
+
+
 def test_hqp_compiled_0_takes_the_python_small_cascade(monkeypatch):
     from hqp.bench.overhead import BOUND, paper_levels
 

@@ -579,15 +579,23 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         LevelData *L = &data[k];
         const double **slot[6] = {&L->A, &L->b, &L->wa, &L->G, &L->h, &L->wg};
         static const char *names[6] = {"A", "b", "wa", "G", "h", "wg"};
+        Py_ssize_t len[6] = {0};
         for (int i = 0; i < 6; i++) {
             PyObject *item = PyTuple_GET_ITEM(level, i);
             if (item == Py_None && (i == 2 || i == 5)) continue;
             if (take(item, &views[taken], -1, 0, names[i]) < 0) goto done;
             *slot[i] = views[taken].buf;
-            Py_ssize_t len = views[taken].len / (Py_ssize_t)sizeof(double);
+            len[i] = views[taken].len / (Py_ssize_t)sizeof(double);
             taken++;
-            if (i == 0) L->m = (int)(len / n);
-            if (i == 3) L->p = (int)(len / n);
+        }
+        L->m = (int)(len[0] / n);
+        L->p = (int)(len[3] / n);
+        /* every array its level's size (a level made by Level.from_arrays is its caller's promise): read no further */
+        if (len[0] != (Py_ssize_t)L->m * n || len[1] != L->m || (L->wa && len[2] != L->m) ||
+            len[3] != (Py_ssize_t)L->p * n || len[4] != L->p || (L->wg && len[5] != L->p)) {
+            PyErr_Format(PyExc_ValueError, "level %zd: its arrays' sizes do not match (m = %d, p = %d, n = %d)", k,
+                         L->m, L->p, n);
+            goto done;
         }
         if (L->m > MAX_INPUTS || L->p > MAX_INPUTS) {
             PyErr_Format(PyExc_ValueError, "level %zd: at most %d rows of each kind", k, MAX_INPUTS);
