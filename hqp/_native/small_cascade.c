@@ -1,11 +1,12 @@
 /* The small cascade of hqp.methods.small_cascade in C, on DAQP's C API (daqp_quadprog).
  *
- * The same steps as the Python module, in the same order, for a hierarchy of a few dense
- * levels over at most a few inputs: level k over x = (z, w), z the step in the null space
- * Z of the levels above, w the slacks of the level's own inequality rows,
+ * The same steps as the Python module, in the same order, for a hierarchy of dense levels
+ * over up to hqp.methods.compiled_cascade.COMPILED_UP_TO inputs, with hard rows too: level k
+ * over x = (z, w), z the step in the null space Z of the levels above, w the slacks of the
+ * level's own inequality rows,
  *
  *     min 1/2 |A_k (u + Z z) - b_k|^2 + 1/2 sum_i wg_i w_i^2 + 1/2 eps |x|^2
- *     s.t. G_k (u + Z z) - w <= h_k,  g_j^T (u + Z z) <= h_j (held),  lb <= u + Z z <= ub,
+ *     s.t. G_k (u + Z z) - w <= h_k,  g_j^T (u + Z z) <= h_j (held and hard),  lb <= u + Z z <= ub,
  *
  * the bounds DAQP's simple bounds while Z = I and two-sided rows after. A level's point is
  * accepted only when DAQP found it (exit flag 1 or 4), it holds the QP's sides within EXACT
@@ -36,7 +37,7 @@
 #include "api.h"
 
 /* hqp.methods.attempts.EXACT, hqp.methods.cascade.PRUNE and VIOLATED, the certificate's _FAR:
-   the Python module passes its own values to check_constants() at import */
+   hqp.methods.compiled_cascade compares them with its own (constants()) at import */
 #define EXACT 1e-12
 #define PRUNE 1e-10
 #define VIOLATED 10.0

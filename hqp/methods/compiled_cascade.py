@@ -73,7 +73,8 @@ def compiled_fits(hierarchy: Hierarchy) -> bool:
     return True
 
 
-#: what :func:`solve_compiled_cascade` returns for rows it cannot read in place (not C-contiguous float64)
+#: what :func:`solve_compiled_cascade` returns for rows it cannot read in place (not C-contiguous float64, or not
+#: of the level's sizes)
 UNREADABLE = "unreadable"
 
 #: the labels of the extension's codes a level: not reached (no freedom left), met where it starts, solved
@@ -115,13 +116,13 @@ def solve_compiled_cascade(
 ) -> CascadeResult | Declined | str:
     """:func:`hqp.methods.small_cascade.solve_small_cascade` in C; :class:`Declined` when it declines.
 
-    :data:`UNREADABLE` when a level's arrays are not C-contiguous float64 (a caller's
-    :meth:`hqp.Level.from_arrays`): the Python small cascade then takes the hierarchy.
+    :data:`UNREADABLE` when a level's arrays are not C-contiguous float64, or not of its
+    sizes (a caller's :meth:`hqp.Level.from_arrays`): the Python small cascade then takes
+    the hierarchy where it fits it, else the general cascade.
 
     ``settings``: from :func:`compiled_settings`; ``tolerance`` and ``gap``: the preset's;
     ``epsilon`` the regularisation, also the certificate's lower bound of every Hessian;
-    ``rcond`` the rank test's. The hierarchy must be one :func:`~hqp.methods.small_cascade.fits`
-    takes (dense float64 rows, at most ``SMALL`` inputs and rows of each kind a level).
+    ``rcond`` the rank test's. The hierarchy must be one :func:`compiled_fits` takes.
     """
     levels = tuple(_rows(level) for level in hierarchy.levels)
     hard = hierarchy.G is not None
@@ -163,7 +164,7 @@ _LABELS: dict[bytes, tuple[str | None, ...]] = {}
 
 
 def _rows(level: Level) -> tuple:
-    """``(A, b, wa, G, h, wg)`` as the extension reads a level (kept on the level: its arrays never change)."""
+    """``(A, b, wa, G, h, wg)`` as the extension reads a level (kept on the level: the same arrays every solve)."""
     rows = level.__dict__.get("_compiled_rows")
     if rows is None:
         wa, wg = level.weights()
