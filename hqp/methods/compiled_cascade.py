@@ -51,7 +51,7 @@ else:
     else:
         STATUS = "built"
 
-#: the most inputs, rows of each kind a level and hard rows the compiled cascade takes: the measured crossover.
+#: the most inputs, rows of each kind a level and hard rows the compiled cascade takes, the measured crossover.
 #: On ``hqp bench``'s random hierarchies (hqp.bench.problems.random_problem, 12 a size, depths 2-6) the general
 #: cascade took 33x its time at 10 inputs (median), 13x at 20, 5.2x at 32, 2.2x at 50, 1.5x at 64 (1.34x at the
 #: least), 0.84x at 100 and 0.55x at 200 (BLAS's products win there): AMD EPYC, one BLAS thread, 2026-12-21
