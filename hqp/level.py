@@ -71,6 +71,25 @@ def _matrix(value: ArrayLike | None, what: str, label: str) -> Array | None:
     return arr
 
 
+#: up to this many entries an array is summed and searched in Python floats: a numpy reduction (1-2 us) costs
+#: more than its work there (a control step's levels, made every step)
+_FEW = 64
+
+
+def _finite_sum(arr: Array) -> bool:
+    """Whether the sum of ``arr``'s entries is finite (every entry is then finite; a NaN or inf makes it not)."""
+    if arr.size <= _FEW and type(arr) is np.ndarray:
+        return math.isfinite(sum(arr.ravel().tolist()))
+    return math.isfinite(float(arr.sum()))
+
+
+def _largest_entry(rows: list[list[float]], weights: list[float] | None) -> float:
+    """The largest ``|entry|`` of the rows, each row's scaled by the square root of its weight (``None``: 1)."""
+    if weights is None:
+        return max(max(map(abs, row)) for row in rows)
+    return max(max(map(abs, row)) * math.sqrt(w) for row, w in zip(rows, weights))
+
+
 def _row_maxima(rows: sparse.csr_matrix) -> Array:
     """Each row's largest stored magnitude (0 for a row with none), from the CSR arrays in one pass."""
     out = np.zeros(rows.shape[0])
@@ -205,7 +224,7 @@ class Level:
                 arr = arr.data if sparse.issparse(arr) else arr  # a sparse matrix's stored entries
                 # a finite sum means finite entries (one NaN or inf makes it NaN or inf): one cheap
                 # test first, the exact one only when it fails (or a sum overflowed)
-                if arr.size and not math.isfinite(float(arr.sum())) and not np.isfinite(arr).all():
+                if arr.size and not _finite_sum(arr) and not np.isfinite(arr).all():
                     raise InputError(f"{_label(name)}: {what} contains NaN or inf")
         level = object.__new__(cls)
         level.__dict__.update(
@@ -272,6 +291,11 @@ class Level:
             for rows, stored, w in ((self.A, given[0], wa), (self.G, given[1], None)):
                 if not rows.size:
                     continue
+                if stored is None and rows.size <= _FEW and type(rows) is np.ndarray:  # a control step's rows
+                    flat = rows.tolist()
+                    if math.isfinite(sum(map(sum, flat))):  # (a NaN: numpy's max below, which keeps it)
+                        size = max(size, _largest_entry(flat, None if w is None else w.tolist()))
+                        continue
                 per_row = _row_maxima(stored) if stored is not None else np.abs(rows).max(axis=1)
                 size = max(size, float(np.max(per_row if w is None else per_row * np.sqrt(w))))
             self.__dict__["_row_size"] = size

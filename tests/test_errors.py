@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import hqp
 
@@ -158,3 +160,29 @@ def test_a_backend_instance_takes_no_settings():
 def test_prepare_takes_a_number_of_inputs(n):
     with pytest.raises(hqp.InputError, match=r"HierarchySolver.prepare: n must be an integer >= 0 \(the inputs\), got"):
         hqp.HierarchySolver("hqp").prepare(n)
+
+
+@settings(max_examples=200)
+@given(
+    shape=st.tuples(st.integers(1, 6), st.integers(1, 9)),
+    exponent=st.floats(-8, 8),
+    weighted=st.booleans(),
+    bad=st.sampled_from([None, np.nan, np.inf, -np.inf]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_from_arrays_checks_and_row_size_in_python_floats_are_numpys(shape, exponent, weighted, bad, seed):
+    """A control step's small rows are checked and measured in Python floats: the same verdicts as numpy's."""
+    rng = np.random.default_rng(seed)
+    m, n = shape
+    A = rng.standard_normal((m, n)) * 10.0**exponent
+    G = rng.standard_normal((2, n))
+    weights = rng.uniform(0.0, 3.0, m + 2) if weighted else None
+    if bad is not None:
+        A[rng.integers(m), rng.integers(n)] = bad
+        with pytest.raises(hqp.InputError, match="A contains NaN or inf"):
+            hqp.Level.from_arrays(A, np.ones(m), G, np.ones(2), row_weights=weights)
+        return
+    level = hqp.Level.from_arrays(A, np.ones(m), G, np.ones(2), row_weights=weights)
+    scale = np.ones(m) if weights is None else np.sqrt(weights[:m])
+    expected = max(float(np.max(np.abs(A).max(axis=1) * scale)), float(np.abs(G).max()))
+    assert level.row_size == expected
