@@ -83,6 +83,16 @@ def _finite_sum(arr: Array) -> bool:
     return math.isfinite(float(arr.sum()))
 
 
+def _all_finite_few(*arrays: object) -> bool:
+    """Whether these arrays, all dense and :data:`_FEW` entries or fewer, have a finite sum; ``False`` otherwise."""
+    total = 0.0
+    for arr in arrays:
+        if type(arr) is not np.ndarray or arr.size > _FEW:
+            return False
+        total += sum(arr.ravel().tolist())
+    return math.isfinite(total)
+
+
 def _largest_entry(rows: list[list[float]], weights: list[float] | None) -> float:
     """The largest ``|entry|`` of the rows, each row's scaled by the square root of its weight (``None``: 1)."""
     if weights is None:
@@ -219,9 +229,10 @@ class Level:
         looked for (a task can produce them; ``check=False`` when the caller has), anything
         else is the caller's promise.
         """
-        if check:
+        if check and not _all_finite_few(A, b, G, h):  # one test of the four first; each, to name it, only then
             for what, arr in (("A", A), ("b", b), ("G", G), ("h", h)):
-                arr = arr.data if sparse.issparse(arr) else arr  # a sparse matrix's stored entries
+                if type(arr) is not np.ndarray and sparse.issparse(arr):  # (`type` first: issparse costs 0.7 us)
+                    arr = arr.data  # a sparse matrix's stored entries
                 # a finite sum means finite entries (one NaN or inf makes it NaN or inf): one cheap
                 # test first, the exact one only when it fails (or a sum overflowed)
                 if arr.size and not _finite_sum(arr) and not np.isfinite(arr).all():
@@ -239,7 +250,9 @@ class Level:
             m=A.shape[0],
             p=G.shape[0],
         )
-        if sparse.issparse(A) or sparse.issparse(G):  # read as they came (sparse(), row_size), not converted again
+        is_sparse = not (type(A) is np.ndarray and type(G) is np.ndarray) and (sparse.issparse(A) or sparse.issparse(G))
+        level.__dict__["_is_sparse"] = is_sparse  # (Level.is_sparse, known here)
+        if is_sparse:  # read as they came (sparse(), row_size), not converted again
             level.__dict__["_sparse"] = tuple(
                 (M if M.format == "csr" else M.tocsr()) if sparse.issparse(M) else None for M in (A, G)
             )
