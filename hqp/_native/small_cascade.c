@@ -158,6 +158,28 @@ typedef struct {
     const double *A, *b, *wa, *G, *h, *wg;
 } LevelData;
 
+/* Unit rows g_j^T (u + Z z) <= h_j appended to the level's QP from row `rows` on; the new count returned. Below the
+   first level the sides are moved onto u where u meets them only within the tolerance (z = 0 feasible); at the first
+   (u = 0: only hard rows, nothing is held yet) they are as given. A row whose projection on Z vanished cannot move
+   any more and is left out (a hard one is read by the final check). */
+static int unit_rows(Work *w, const double *G, const double *h, int count, const double *Z, int nz, int ms, int rows,
+                     int first) {
+    LevelQP *qp = &w->qp;
+    int n = w->n, nx = qp->nx;
+    for (int j = 0; j < count; j++) {
+        const double *g = G + (size_t)j * n;
+        double *row = qp->R + (size_t)rows * nx;
+        memset(row, 0, sizeof(double) * nx);
+        project(g, Z, n, nz, row);
+        if (Z && dot(row, row, nz) <= PRUNE * PRUNE) continue;
+        double side = h[j] - dot(g, w->u, n);
+        qp->bu[ms + rows] = first ? side : (side > 0.0 ? side : 0.0);
+        qp->bl[ms + rows] = -INFINITY;
+        rows++;
+    }
+    return rows;
+}
+
 /* _LevelQP.__init__ of the Python module: P, q, c, the rows and the box. */
 static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int bounded, const double *lb,
                      const double *ub, double epsilon, int first) {
@@ -204,30 +226,9 @@ static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int b
         bl[ms + rows] = -INFINITY;
         rows++;
     }
-    /* held rows, met at u within the tolerance above: their sides moved onto u (z = 0 feasible) */
-    for (int j = 0; j < w->held_count; j++) {
-        const double *g = w->held_g + (size_t)j * n;
-        double *row = qp->R + (size_t)rows * nx;
-        memset(row, 0, sizeof(double) * nx);
-        project(g, Z, n, nz, row);
-        if (Z && dot(row, row, nz) <= PRUNE * PRUNE) continue; /* it cannot move any more */
-        double side = w->held_h[j] - dot(g, w->u, n);
-        bu[ms + rows] = side > 0.0 ? side : 0.0;
-        bl[ms + rows] = -INFINITY;
-        rows++;
-    }
-    /* the hard rows G u <= h (unit rows): as they are at the first level (u = 0), their sides moved onto u after */
-    for (int j = 0; j < w->hard_count; j++) {
-        const double *g = w->hard_g + (size_t)j * n;
-        double *row = qp->R + (size_t)rows * nx;
-        memset(row, 0, sizeof(double) * nx);
-        project(g, Z, n, nz, row);
-        if (Z && dot(row, row, nz) <= PRUNE * PRUNE) continue; /* it cannot move any more: the final check reads it */
-        double side = w->hard_h[j] - dot(g, w->u, n);
-        bu[ms + rows] = first ? side : (side > 0.0 ? side : 0.0);
-        bl[ms + rows] = -INFINITY;
-        rows++;
-    }
+    /* held rows, met at u within the tolerance above, then the hard rows G u <= h (unit rows both) */
+    rows = unit_rows(w, w->held_g, w->held_h, w->held_count, Z, nz, ms, rows, first);
+    rows = unit_rows(w, w->hard_g, w->hard_h, w->hard_count, Z, nz, ms, rows, first);
     if (box) { /* DAQP's simple bounds on z, the slacks free */
         for (int i = 0; i < n; i++) {
             double v = w->u[i];
