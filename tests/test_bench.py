@@ -46,6 +46,33 @@ def test_planted_failure_through_the_runner():
     assert good["success_rate"] == 1.0
 
 
+def test_the_framework_share_compares_the_same_warm_solves(monkeypatch):
+    """time_median and solve_median come from the same timed solves: each is the median of its own series.
+
+    The solver here records every solve's wall time, back-end time and build time; the
+    row's medians must be those of the timed solves (not of the first, cold one).
+    """
+    from hqp.bench import runner
+
+    problem = random_problem(10, 3, 1)
+    seen: list[tuple[float, float]] = []
+
+    class Recording(hqp.HierarchySolver):
+        def solve(self, *args, **kwargs):
+            sol = super().solve(*args, **kwargs)
+            seen.append((sol.solve_time, sol.build_time))
+            return sol
+
+    monkeypatch.setattr(runner, "_make", lambda cell: Recording("hqp", "daqp", accuracy="high", structure="dense"))
+    row = runner.run_cell(Cell(problem.id, "hqp", "daqp", "high"), problem, reference_costs(problem), budget=5.0)
+    # the check's solve, the warm-up, the 7 timed solves, the cold solve of a new solver
+    assert len(seen) == 10
+    timed = seen[2:9]
+    assert row["solve_median"] == statistics.median(b for b, _ in timed)
+    assert row["build_median"] == statistics.median(r for _, r in timed)
+    assert row["solve_median"] <= row["time_median"]  # a solve's back-end calls are inside its time
+
+
 def test_shifted_geometric_mean_by_hand():
     x, s = [1e-5, 4e-5, 1.6e-4], 1e-5
     by_hand = math.exp((math.log(2e-5) + math.log(5e-5) + math.log(1.7e-4)) / 3) - 1e-5

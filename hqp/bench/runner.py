@@ -117,7 +117,7 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
     checks = _check(cell, warm_solver, hiers, reference)
     # timing: the first hierarchy (or, for sequences, a sample of them), repeated after a warm-up
     sample = hiers if len(hiers) == 1 else hiers[:: max(1, len(hiers) // 20)]
-    per_call = _warm_times(warm_solver, sample, budget)
+    per_call, builds, solves = _warm_times(warm_solver, sample, budget)
     # cold: a new solver for every hierarchy of the sample (what a one-shot hqp.solve pays)
     t_cold = 0.0
     cold_n = 0
@@ -128,7 +128,6 @@ def run_cell(cell: Cell, problem: Problem, reference: list, *, budget: float = 2
         t_cold += time.perf_counter() - t0
         cold_n += 1
     nan = float("nan")
-    builds, solves = checks.pop("builds"), checks.pop("solves")
     return {
         **_identity(cell, problem),
         **checks,
@@ -149,7 +148,6 @@ def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
     tol = TOLERANCE.get(cell.preset, TOLERANCE["high"])  # closed forms: judged at the high tolerance
     solved = successes = recovered = small = checked = 0
     worst = hard = t_warm = 0.0
-    builds, solves = [], []
     for hr, ref in zip(hiers, reference):
         if t_warm > CHECK_BUDGET:
             break
@@ -170,8 +168,6 @@ def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
             ok, err = lexicographic_success(sol.costs, ref, tol)
             successes += ok and hard <= max(tol, 1e-6)
             worst = max(worst, err)
-        builds.append(sol.build_time)
-        solves.append(sol.solve_time)
     return {
         "solved": solved,
         "recovered": recovered,
@@ -180,14 +176,19 @@ def _check(cell: Cell, warm_solver, hiers: list, reference: list) -> dict:
         "max_level_error": worst,
         "hard_violation": hard,
         "warm_total": t_warm / max(checked, 1),
-        "builds": builds,
-        "solves": solves,
     }
 
 
-def _warm_times(warm_solver, sample: list, budget: float) -> list[float]:
-    """Per hierarchy of ``sample``, the median of up to 7 solves after a warm-up, within ``budget`` [s] in all."""
-    per_call = []
+def _warm_times(warm_solver, sample: list, budget: float) -> tuple[list[float], list[float], list[float]]:
+    """Per hierarchy of ``sample``, the medians of up to 7 solves after a warm-up, within ``budget`` [s] in all.
+
+    Three lists: the time per solve, the time of its back-end calls (``Solution.solve_time``)
+    and the rest (``Solution.build_time``), each from the same timed solves — so that the
+    framework's share (time / back-end) compares the same calls, warm both.
+    """
+    per_call: list[float] = []
+    builds: list[float] = []
+    solves: list[float] = []
     start = time.perf_counter()
     for hr in sample:
         levels, bounds = hr.as_levels(), hr.bounds()
@@ -195,21 +196,25 @@ def _warm_times(warm_solver, sample: list, budget: float) -> list[float]:
             warm_solver.solve(levels, **bounds)  # warm-up
         except Exception:
             continue
-        reps = []
+        reps, inside, around = [], [], []
         for _ in range(7):
             t0 = time.perf_counter()
             try:
-                warm_solver.solve(levels, **bounds)
+                sol = warm_solver.solve(levels, **bounds)
             except Exception:
                 break
             reps.append(time.perf_counter() - t0)
+            inside.append(sol.solve_time)
+            around.append(sol.build_time)
             if time.perf_counter() - start > budget:
                 break
         if reps:
             per_call.append(statistics.median(reps))
+            solves.append(statistics.median(inside))
+            builds.append(statistics.median(around))
         if time.perf_counter() - start > budget:
             break
-    return per_call
+    return per_call, builds, solves
 
 
 def _identity(cell: Cell, problem: Problem) -> dict:
