@@ -271,11 +271,20 @@ class HierarchySolver:
         if t0 is None:
             t0 = time.perf_counter()
         # BLAS threads limited (hqp.threads) for the dense paths; the sparse cascade's products are scipy's
-        # sparse kernels and PIQP's own, no BLAS (the limit cost 0.1-0.2 ms a solve); its dense fallback limits them
-        if hierarchy.n >= threads.LIMIT_FROM and not (self.method == "hqp" and self.uses_sparse(hierarchy)):
+        # sparse kernels and PIQP's own, the compiled small cascade's its own C loops: no BLAS (the limit
+        # cost 0.1-0.2 ms a solve); where either falls back to the general cascade, that one limits them
+        if hierarchy.n >= threads.LIMIT_FROM and not self._calls_no_blas(hierarchy):
             with threads.limit(hierarchy.n, self.blas_threads):
                 return self._solve_hierarchy(hierarchy, t0)
         return self._solve_hierarchy(hierarchy, t0)
+
+    def _calls_no_blas(self, hierarchy: Hierarchy) -> bool:
+        """Method ``hqp`` on the sparse cascade, or on the compiled small cascade (which takes it first)."""
+        if self.method != "hqp":
+            return False
+        if self.uses_sparse(hierarchy):
+            return True
+        return self._compiled is not None and self._small is not None and compiled_fits(hierarchy)
 
     def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float) -> Solution:
         method = self.method
@@ -368,8 +377,7 @@ class HierarchySolver:
             except SolverError as exc:
                 if not self._attempts.recover:
                     raise
-                with threads.limit(hierarchy.n, self.blas_threads):
-                    dense = solve_cascade(hierarchy.dense(), self._attempts, epsilon=self.epsilon, rcond=self.rcond)
+                dense = self._general(hierarchy.dense())
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
                 return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE, ""
@@ -395,9 +403,13 @@ class HierarchySolver:
                 # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
                 # recovers (a polish, a margin, another back-end) and records what it did
                 declined = res.reason if isinstance(res, Declined) else "the Python small cascade declined"
-                general = solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
-                return general, DENSE_AFTER_SMALL, declined
-        return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond), path, ""
+                return self._general(hierarchy), DENSE_AFTER_SMALL, declined
+        return self._general(hierarchy), path, ""
+
+    def _general(self, hierarchy: Hierarchy) -> CascadeResult:
+        """The general dense cascade, under the BLAS thread limit (already set when the whole solve is under it)."""
+        with threads.limit(hierarchy.n, self.blas_threads):
+            return solve_cascade(hierarchy, self._attempts, epsilon=self.epsilon, rcond=self.rcond)
 
     def saturation_scale(self, u: Array, lb: Array | None, ub: Array | None) -> float:
         """The factor that brings the closed forms' ``u`` into the bounds (``saturation="scale"``)."""

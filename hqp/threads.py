@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager, nullcontext
+from contextlib import nullcontext
 from functools import cache
 
 from .errors import InputError
@@ -64,14 +63,41 @@ def _controller():
 _inside = threading.local()  # a limit already set in this thread (a Controller's step around its solve)
 
 
-@contextmanager
-def _limited(threads: int) -> Iterator[None]:
-    _inside.on = True
-    try:
-        with _controller().limit(limits=threads, user_api="blas"):
-            yield
-    finally:
-        _inside.on = False
+@cache
+def _blas_libraries() -> tuple:
+    """The controller threadpoolctl made of each BLAS library loaded (numpy's and scipy's OpenBLAS: two here)."""
+    return tuple(_controller().select(user_api="blas").lib_controllers)
+
+
+class _Limited:
+    """``threads`` BLAS threads inside, each library's own count given back after.
+
+    Each library's ``get_num_threads`` and ``set_num_threads`` (threadpoolctl's
+    ``LibController``), not ``ThreadpoolController.limit``: that one re-reads every
+    library's full info on entry and exit, 32 us a solve here against about 9 us.
+    """
+
+    __slots__ = ("before", "threads")
+
+    def __init__(self, threads: int) -> None:
+        self.threads = threads
+        self.before: list[int] = []
+
+    def __enter__(self) -> None:
+        _inside.on = True
+        libraries = _blas_libraries()
+        self.before = [lib.get_num_threads() for lib in libraries]
+        for lib, count in zip(libraries, self.before):
+            if count != self.threads:
+                lib.set_num_threads(self.threads)
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            for lib, count in zip(_blas_libraries(), self.before):
+                if count != self.threads:
+                    lib.set_num_threads(count)
+        finally:
+            _inside.on = False
 
 
 def prepare(n: int, threads: int | None) -> None:
@@ -81,11 +107,11 @@ def prepare(n: int, threads: int | None) -> None:
     pays it at set-up, not in its first step (:meth:`hqp.HierarchySolver.prepare`).
     """
     if threads is not None and n >= LIMIT_FROM:
-        _controller()
+        _blas_libraries()
 
 
 def limit(n: int, threads: int | None):
     """The context a solve of ``n`` inputs runs in: ``threads`` BLAS threads from :data:`LIMIT_FROM` on."""
     if threads is None or n < LIMIT_FROM or getattr(_inside, "on", False):
         return nullcontext()
-    return _limited(threads)
+    return _Limited(threads)

@@ -77,3 +77,34 @@ def test_auto_takes_the_sparse_path_for_sparse_rows_only():
 def test_the_limit_is_only_taken_from_its_size_on():
     assert threads.limit(threads.LIMIT_FROM - 1, 1).__class__.__name__ == "nullcontext"
     assert threads.limit(threads.LIMIT_FROM, None).__class__.__name__ == "nullcontext"
+
+
+def test_the_limit_sets_each_library_and_gives_its_own_count_back_after_an_error():
+    before = blas_threads_now()
+    seen = []
+
+    def limited_then_failing():
+        with threads.limit(threads.LIMIT_FROM, 1):
+            seen.append(blas_threads_now())
+            with threads.limit(threads.LIMIT_FROM, 2):  # inside a limit: the outer one stands
+                seen.append(blas_threads_now())
+            raise RuntimeError("inside")
+
+    with pytest.raises(RuntimeError, match="inside"):
+        limited_then_failing()
+    assert seen == [1, 1]
+    assert blas_threads_now() == before
+
+
+def test_the_compiled_small_cascade_and_the_sparse_one_take_no_limit_the_general_one_does(monkeypatch):
+    from hqp.methods import compiled_cascade
+
+    levels, lb, ub = team_hierarchy_levels(10)  # n = 20, dense: the compiled cascade's when it is built
+    hierarchy = hqp.problem.build_hierarchy(levels, lb=lb, ub=ub)
+    solver = hqp.HierarchySolver("hqp", "daqp")
+    assert solver._calls_no_blas(hierarchy) == compiled_cascade.available()
+    expected = "small (compiled)" if compiled_cascade.available() else "dense"
+    assert solver.solve(levels, lb=lb, ub=ub).cascade == expected
+    monkeypatch.setenv("HQP_COMPILED", "0")
+    assert not hqp.HierarchySolver("hqp", "daqp")._calls_no_blas(hierarchy)  # the general cascade: BLAS
+    assert not hqp.HierarchySolver("hqp", "quadprog")._calls_no_blas(hierarchy)
