@@ -161,6 +161,47 @@ def null_space(M: Array, *, rcond: float = RCOND, scale: float | None = None) ->
     return Vt[rank_of(s, rcond, scale) :].T
 
 
+def restricted_basis(Z: Array | None, F: Array, *, rcond: float = RCOND, scale: float | None = None) -> Array:
+    r""":math:`Z N`, :math:`N` an orthonormal basis of :math:`\mathcal N(F)`: the inputs left free by rows ``F``.
+
+    ``F`` is ``(r, c)`` over the current free coordinates ``z`` (``u = u_0 + Z z``; ``Z``
+    ``(n, c)`` with orthonormal columns, ``None`` for the identity). Several rows take a
+    QR factorisation with column pivoting of :math:`F^T` (LAPACK's ``dgeqp3``):
+    :math:`F^T P = Q R` with :math:`|R_{jj}|` non-increasing, the rank the number of
+    :math:`|R_{jj}|` above ``rcond * max(scale, |R_00|)`` (:func:`rank_of`'s test, with
+    :math:`R`'s diagonal for the singular values: both reveal the rank of unit rows),
+    and :math:`Z Q` formed by applying :math:`Q`'s reflections to ``Z`` (``dormqr``),
+    whose last ``c - rank`` columns are :math:`Z N` — O(n c r) and O(c r^2), where an
+    SVD of ``F`` with all of :math:`V` and the product :math:`Z V_{r+1:c}` cost
+    O(c^3 + n c^2) (2.5-3x this at c = 40-200, n = 50-200). One row keeps
+    :func:`null_space`'s reflection (or the plane's perpendicular).
+    """
+    r, c = F.shape
+    if r == 1 or r == 0:
+        null = null_space(F, rcond=rcond, scale=scale)
+        return null if Z is None else Z.dot(null)
+    if not np.isfinite(F).all():  # an overflow in the rows: as the SVD that took these rows before
+        raise np.linalg.LinAlgError("the rows to fix are not finite")
+    from scipy.linalg import lapack
+
+    qr, _, tau, _, info = lapack.dgeqp3(np.asfortranarray(F.T))
+    if info != 0:  # only a wrong argument (dgeqp3 cannot fail otherwise)
+        raise ValueError(f"LAPACK dgeqp3: argument {-info} invalid")
+    d = np.abs(np.diagonal(qr))
+    ref = float(d[0]) if scale is None else max(scale, float(d[0]))
+    below = np.flatnonzero(~(d > rcond * ref)) if ref > 0.0 else np.zeros(1, dtype=np.intp)
+    rank = int(below[0]) if below.size else d.size  # the leading pivots above the threshold
+    if rank == 0:
+        return np.eye(c) if Z is None else Z
+    # Z Q (or Q itself): the reflections applied from the right; the work size n * 64, LAPACK's block size
+    target = np.eye(c) if Z is None else np.asfortranarray(Z)
+    reflections = qr[:, : tau.size]  # more rows than columns (r > c): c reflections, the first c columns
+    ZQ, _, info = lapack.dormqr("R", "N", reflections, tau, target, max(1, target.shape[0]) * 64, overwrite_c=1)
+    if info != 0:
+        raise ValueError(f"LAPACK dormqr: argument {-info} invalid")
+    return ZQ[:, rank:]
+
+
 def pinv_solve(M: Array, r: Array, *, damping: float = 0.0, rcond: float = RCOND) -> Array:
     r""":math:`M^{\#} r`, the minimum-norm (damped) least-squares solution, without forming :math:`M^{\#}`.
 

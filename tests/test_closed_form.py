@@ -146,6 +146,45 @@ def test_the_cascades_null_space_matches_scipy():
         np.testing.assert_allclose(Z @ Z.T, np.eye(3), atol=1e-12)  # the whole space is left free
 
 
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(2, 40),
+    free=st.floats(0.2, 1.0),
+    r=st.integers(0, 12),
+    dependent=st.integers(0, 4),
+    identity=st.booleans(),
+)
+def test_the_cascades_restricted_basis_is_z_times_the_svds_null_space(seed, n, free, r, dependent, identity):
+    """restricted_basis(Z, F) (QR with pivoting) spans what Z times F's SVD null space spans, and is orthonormal.
+
+    Rows some of which are combinations of the others (the rank below the count), or of
+    round-off size (no direction): the rank judged against scale 1 as the SVD's.
+    """
+    from hqp.linalg import rank_of, restricted_basis
+
+    rng = np.random.default_rng(seed)
+    c = n if identity else max(1, round(free * n))
+    Z = None if identity else np.linalg.qr(rng.standard_normal((n, c)))[0]
+    F = rng.standard_normal((r, c))
+    if r and dependent:
+        F = np.vstack([F, rng.standard_normal((dependent, r)) @ F])  # in the span of the rows above
+    if F.shape[0] and rng.random() < 0.2:
+        F[0] = 1e-14 * rng.standard_normal(c)  # a round-off row: no direction (judged against scale 1)
+    if F.shape[0]:
+        F /= np.maximum(np.linalg.norm(F, axis=1), 1e-300)[:, None] * (1.0 if rng.random() < 0.8 else 1e14)
+    got = restricted_basis(Z, F, rcond=1e-10, scale=1.0)
+    s = np.linalg.svd(F, compute_uv=False) if F.shape[0] else np.zeros(0)
+    k = c - rank_of(s, 1e-10, 1.0)
+    assert got.shape == (n, k)
+    np.testing.assert_allclose(got.T @ got, np.eye(k), atol=1e-11)
+    _, _, Vt = np.linalg.svd(F) if F.shape[0] else (None, None, np.eye(c))
+    ref = Vt[c - k :].T  # the right singular vectors of the singular values judged zero
+    ref = ref if Z is None else Z @ ref
+    np.testing.assert_allclose(got @ got.T, ref @ ref.T, atol=1e-9)  # one subspace: equal projectors
+    if F.shape[0] and s[0] > 1e-6:  # unit rows (not all round-off): each fixed row is orthogonal to what is left
+        np.testing.assert_allclose(F @ (got if Z is None else Z.T @ got), 0.0, atol=1e-9)
+
+
 def test_the_closed_forms_of_pinv_solve_are_the_svds_answer():
     from hqp.linalg import pinv, pinv_solve
 

@@ -204,11 +204,13 @@ static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int b
         for (int i = 0; i < nz; i++) {
             double a = M[i];
             if (a != 0.0) {
-                for (int k = 0; k < nz; k++) P[i * nx + k] += a * M[k];
+                for (int k = i; k < nz; k++) P[i * nx + k] += a * M[k]; /* the upper triangle, mirrored below */
                 q[i] -= a * r;
             }
         }
     }
+    for (int i = 0; i < nz; i++)
+        for (int k = i + 1; k < nz; k++) P[k * nx + i] = P[i * nx + k];
     for (int i = 0; i < p; i++) P[(nz + i) * nx + nz + i] = L->wg ? L->wg[i] : 1.0;
     for (int i = 0; i < nx; i++) P[i * nx + i] += epsilon;
 
@@ -300,15 +302,14 @@ static int certified(Work *w, double mu, double gap) {
     return bound <= gap * (1.0 + fabs(value));
 }
 
-/* An orthonormal basis N (c x k, row-major) of the null space of F (r x c, row-major; overwritten) and its
-   dimension k, by Householder QR with column pivoting of F^T (LAPACK's dgeqp3, by hand at this size): the
-   columns of F^T are F's rows, each contiguous. At step j the row of largest trailing norm is pivoted in, and
-   a reflection H_j maps its trailing part onto e_j; the rank is the number of pivots above rcond * max(1, the
-   first pivot) (the rows are unit rows projected on an orthonormal Z: their norms are at most 1, the scale of
-   hqp.linalg.null_space's rank test). F^T = H_0 ... H_{rank-1} R, so the last c - rank columns of that
-   product span N(F). V (rank x c) holds the reflections' vectors, vv their squared norms, y is c values of
-   room: O(c r^2) work. */
-static int null_space_qr(double *F, int r, int c, double rcond, double *V, double *vv, double *N, double *y) {
+/* The null space of F (r x c, row-major; overwritten) by Householder QR with column pivoting of F^T (LAPACK's
+   dgeqp3, by hand at this size): the columns of F^T are F's rows, each contiguous. At step j the row of largest
+   trailing norm is pivoted in, and a reflection H_j = I - 2 v_j v_j^T / |v_j|^2 maps its trailing part onto e_j;
+   the rank is the number of pivots above rcond * max(1, the first pivot) (the rows are unit rows projected on an
+   orthonormal Z: their norms are at most 1, the scale of hqp.linalg.null_space's rank test). F^T = Q R with
+   Q = H_0 ... H_{rank-1}, so Q's last c - rank columns are an orthonormal basis of N(F). V (rank x c) gets the
+   reflections' vectors, vv their squared norms; the rank is returned. O(c r^2) work. */
+static int householder_qrcp(double *F, int r, int c, double rcond, double *V, double *vv) {
     int rank = 0;
     double ref = 1.0;
     for (int j = 0; j < r && j < c; j++) {
@@ -348,26 +349,37 @@ static int null_space_qr(double *F, int r, int c, double rcond, double *V, doubl
         }
         rank = j + 1;
     }
+    return rank;
+}
+
+/* Znew = Z Q[:, rank:] (n x k, k = c - rank; Z n x c, or the identity): each row of Z reflected by H_0, ...,
+   H_{rank-1} in turn and its first rank entries dropped. O(n c rank), not the O(n c k) of forming the basis
+   and multiplying (k is most of c: a level fixes few directions). y: c values of room. */
+static void reflect_rows(const double *Z, int n, int c, int rank, const double *V, const double *vv, double *Znew,
+                         double *y) {
     int k = c - rank;
-    for (int col = 0; col < k; col++) { /* N e_col = H_0 ... H_{rank-1} e_{rank + col} */
-        for (int l = 0; l < c; l++) y[l] = l == rank + col ? 1.0 : 0.0;
-        for (int j = rank - 1; j >= 0; j--) {
+    for (int i = 0; i < n; i++) {
+        if (Z) {
+            memcpy(y, Z + (size_t)i * c, sizeof(double) * c);
+        } else {
+            for (int l = 0; l < c; l++) y[l] = l == i ? 1.0 : 0.0;
+        }
+        for (int j = 0; j < rank; j++) {
             const double *v = V + (size_t)j * c;
             double d = 0.0;
             for (int l = j; l < c; l++) d += v[l] * y[l];
             d *= 2.0 / vv[j];
             for (int l = j; l < c; l++) y[l] -= d * v[l];
         }
-        for (int l = 0; l < c; l++) N[(size_t)l * k + col] = y[l];
+        memcpy(Znew + (size_t)i * k, y + rank, sizeof(double) * k);
     }
-    return k;
 }
 
 /* _fixed: Z times the null space of the unit rows (count x n) projected on Z (hqp.linalg.null_space with
    scale 1). Writes w->Z (and *nz); *identity cleared when Z is made. Returns -1 on a NaN. */
 static int fix_rows(Work *w, int count, int *identity, int *nz, double rcond) {
     int n = w->n, c = *identity ? n : *nz;
-    double *F = w->rows_F, *N = w->null_basis;
+    double *F = w->rows_F;
     int r = 0;
     for (int j = 0; j < count; j++) {
         const double *row = w->fixed + (size_t)j * n;
@@ -381,34 +393,25 @@ static int fix_rows(Work *w, int count, int *identity, int *nz, double rcond) {
     if (!r) return 0;
     for (int i = 0; i < r * c; i++)
         if (!isfinite(F[i])) return -1;
-    int k; /* the null space's dimension; N is c x k */
-    if (r == 1) {
+    int k; /* the null space's dimension */
+    if (r == 1 && c == 2) { /* the plane: the perpendicular, N = (-f1, f0) / |f| */
         double norm = sqrt(dot(F, F, c));
         if (!(norm > rcond * py_max(norm, 1.0))) return 0; /* rank 0: Z unchanged */
-        k = c - 1;
-        if (c == 2) { /* the plane: the perpendicular */
-            N[0] = -F[1] / norm;
-            N[1] = F[0] / norm;
-        } else { /* a Householder reflection's columns after the first */
-            double *v = w->scratch;
-            for (int i = 0; i < c; i++) v[i] = F[i] / norm;
-            v[0] += v[0] >= 0.0 ? 1.0 : -1.0;
-            double scale = -2.0 / dot(v, v, c);
-            for (int i = 0; i < c; i++)
-                for (int j = 1; j < c; j++) N[i * k + j - 1] = v[i] * (v[j] * scale) + (i == j ? 1.0 : 0.0);
+        double *N = w->null_basis;
+        N[0] = -F[1] / norm;
+        N[1] = F[0] / norm;
+        k = 1;
+        if (*identity) {
+            memcpy(w->Z, N, sizeof(double) * n);
+        } else {
+            for (int i = 0; i < n; i++) w->Znew[i] = w->Z[i * c] * N[0] + w->Z[i * c + 1] * N[1];
+            memcpy(w->Z, w->Znew, sizeof(double) * n);
         }
     } else {
-        k = null_space_qr(F, r, c, rcond, w->qr_V, w->qr_vv, N, w->scratch);
-    }
-    if (*identity) {
-        memcpy(w->Z, N, sizeof(double) * n * k);
-    } else {
-        for (int i = 0; i < n; i++)
-            for (int j = 0; j < k; j++) {
-                double s = 0.0;
-                for (int l = 0; l < c; l++) s += w->Z[i * c + l] * N[l * k + j];
-                w->Znew[i * k + j] = s;
-            }
+        int rank = householder_qrcp(F, r, c, rcond, w->qr_V, w->qr_vv);
+        if (!rank) return 0; /* nothing fixed above round-off: Z unchanged */
+        k = c - rank;
+        reflect_rows(*identity ? NULL : w->Z, n, c, rank, w->qr_V, w->qr_vv, w->Znew, w->scratch);
         memcpy(w->Z, w->Znew, sizeof(double) * n * k);
     }
     *identity = 0;

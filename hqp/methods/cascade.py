@@ -54,7 +54,7 @@ from scipy import sparse
 from ..backends import QP
 from ..errors import SolverError
 from ..level import Level
-from ..linalg import null_space, weighted_equality_rows
+from ..linalg import restricted_basis, weighted_equality_rows
 from ..problem import Hierarchy
 from ..solution import Recovery
 from .attempts import MARGIN, Attempts
@@ -395,8 +395,7 @@ def _hold(level: Level, u: Array, Z: Array | None, held: _Rows | None, tolerance
         # unit rows: the rank test is against 1, whatever the rows' scales
         F = fixed / norms[:, None] if Z is None else (fixed / norms[:, None]).dot(Z)
         if F.shape[0]:
-            null = null_space(F, rcond=rcond, scale=1.0)
-            Z = null if Z is None else Z.dot(null)
+            Z = restricted_basis(Z, F, rcond=rcond, scale=1.0)
     return Z, held
 
 
