@@ -164,6 +164,9 @@ class OverChannels:
 def advance(t: float, dt: float, vision: Vision, link: Link, move: Callable[[float, float], None]) -> None:
     """From ``t`` to ``t + dt``: ``move(tau, h)`` between command arrivals and vision frames, each applied on time."""
     end = t + dt
+    if vision.period is None and not any(link.queues):  # no frame and no arrival inside the step: one piece
+        move(t, end - t)  # the loop's one pass, to the bit (its h is end - t, not dt)
+        return
     tau = t
     while tau < end - EPS:
         link.update(tau)
