@@ -204,6 +204,11 @@ class Controller:
         return [[task.label for task in tasks] for tasks in self._kept]
 
     @property
+    def active_labels(self) -> list[str]:
+        """:attr:`active` flattened: the labels of the tasks in at the last solve, highest priority first."""
+        return [task.label for tasks in self._kept for task in tasks]
+
+    @property
     def active_tasks(self) -> list[list[Task]]:
         """The tasks that were in at the last solve, per level, highest priority first."""
         return [list(tasks) for tasks in self._kept]

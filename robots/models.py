@@ -142,7 +142,7 @@ class UnicycleModel(RobotModel):
         return np.array([v, w])
 
     def step(self, state: Array, command: Array, dt: float) -> Array:
-        v, w = self.executed(state, command)
+        v, w = self.executed(state, command).tolist()  # unpacking the array itself ends on an IndexError, every step
         return arc_step(state, v, w, dt)
 
 

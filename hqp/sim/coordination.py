@@ -122,8 +122,7 @@ class Coordinator:
         m = self.method
         if m in ("nsb", "strict", "hqp"):
             sol = ctrl.solve(point)
-            names = [name for level in ctrl.active for name in level]
-            return Decision(sol.u, names, sol.recovered, sol.activation_unsettled)
+            return Decision(sol.u, ctrl.active_labels, sol.recovered, sol.activation_unsettled)
         levels = ctrl.levels(point)
         if not levels:
             return Decision(np.zeros(point.n), [])
