@@ -5,11 +5,11 @@ decompositions of a control step are small, so the threads bring nothing on a qu
 machine and, on a loaded one (a robot's computer, a shared CI runner), wait for a core:
 a 60-robot team hierarchy took 52 ms with OpenBLAS's two threads under load against
 17 ms with one, a 100-robot swap's step 9.4 s against 0.1 s (docs/benchmark.md). So the
-engine runs its dense solves of :data:`LIMIT_FROM` inputs or more (the sparse cascade calls
-no BLAS) with ``blas_threads`` BLAS threads (1 unless told otherwise), through
-threadpoolctl, and gives the threads back
-after; smaller solves are left alone (their calls are single-threaded anyway, and the
-limit costs a few microseconds).
+engine runs its dense solves of :data:`LIMIT_FROM` inputs or more (the sparse cascade and
+the compiled small cascade call no BLAS) with ``blas_threads`` BLAS threads (1 unless told
+otherwise), through threadpoolctl's controller of each BLAS library, and gives each its
+own count back after; smaller solves are left alone (their calls are single-threaded
+anyway, and the limit costs about 9 us).
 
 Choose per solver (``HierarchySolver(..., blas_threads=2)``, the same on a ``Controller``;
 ``None`` leaves BLAS as it is) or per process (``HQP_BLAS_THREADS=2``, or ``all``).
@@ -84,20 +84,25 @@ class _Limited:
         self.before: list[int] = []
 
     def __enter__(self) -> None:
-        _inside.on = True
         libraries = _blas_libraries()
         self.before = [lib.get_num_threads() for lib in libraries]
-        for lib, count in zip(libraries, self.before):
-            if count != self.threads:
-                lib.set_num_threads(self.threads)
+        try:
+            for lib, count in zip(libraries, self.before):
+                if count is not None and count != self.threads:  # None: a library that cannot say (left alone)
+                    lib.set_num_threads(self.threads)
+        except BaseException:  # a stop signal in the middle: the counts set so far given back
+            self._restore()
+            raise
+        _inside.on = True
 
     def __exit__(self, *exc: object) -> None:
-        try:
-            for lib, count in zip(_blas_libraries(), self.before):
-                if count != self.threads:
-                    lib.set_num_threads(count)
-        finally:
-            _inside.on = False
+        _inside.on = False
+        self._restore()
+
+    def _restore(self) -> None:
+        for lib, count in zip(_blas_libraries(), self.before):
+            if count is not None and count != self.threads:
+                lib.set_num_threads(count)
 
 
 def prepare(n: int, threads: int | None) -> None:

@@ -108,3 +108,30 @@ def test_the_compiled_small_cascade_and_the_sparse_one_take_no_limit_the_general
     monkeypatch.setenv("HQP_COMPILED", "0")
     assert not hqp.HierarchySolver("hqp", "daqp")._calls_no_blas(hierarchy)  # the general cascade: BLAS
     assert not hqp.HierarchySolver("hqp", "quadprog")._calls_no_blas(hierarchy)
+
+
+def test_a_stop_while_the_limit_is_set_gives_back_what_it_set(monkeypatch):
+    """A signal that lands between two libraries' counts: the first's given back, no limit left marked as set."""
+
+    class Library:
+        def __init__(self, count, fail=False):
+            self.count, self.fail = count, fail
+
+        def get_num_threads(self):
+            return self.count
+
+        def set_num_threads(self, count):
+            if self.fail:
+                raise KeyboardInterrupt
+            self.count = count
+
+    first, second = Library(2), Library(2, fail=True)
+    monkeypatch.setattr(threads, "_blas_libraries", lambda: (first, second))
+    with pytest.raises(KeyboardInterrupt):
+        threads.limit(threads.LIMIT_FROM, 1).__enter__()
+    assert first.count == 2
+    assert threads.limit(threads.LIMIT_FROM, 1).__class__.__name__ != "nullcontext"  # not marked as inside one
+    unknown = Library(None)
+    monkeypatch.setattr(threads, "_blas_libraries", lambda: (unknown,))
+    with threads.limit(threads.LIMIT_FROM, 1):
+        assert unknown.count is None  # a library that cannot say its count is left alone
