@@ -340,8 +340,12 @@ def _run_into(folder: Path, spec, sim, mission: str, *, quiet: bool, sets, anima
         try:
             trace, stopped, code = _simulate(sim, mission, quiet, on_row=writer, request=request)
         finally:
-            with request.critical():
-                stopped, code = _closed(writer, sim.trace, stopped, code)
+            try:
+                with request.critical():
+                    stopped, code = _closed(writer, sim.trace, stopped, code)
+            except KeyboardInterrupt as exc:  # a stop that waited for the last rows (they are whole): it ends the run
+                stop = stopping.stopped_by(exc)
+                stopped, code = stopped or stop.reason, stop.exit_code
         summary = summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
         summary["overrides"] = list(sets)  # what the run changed from the file
         code = _summary_written(summary, folder, len(trace.t), request) or code

@@ -624,6 +624,28 @@ def test_a_changed_irsim_world_changes_what_a_sweep_resumes_with(tmp_path):
     assert before["mission_sha256"] == after["mission_sha256"]
 
 
+def test_a_stop_that_waited_for_the_trajectorys_last_rows_is_in_the_summary(tmp_path, monkeypatch):
+    """A signal while trajectory.csv is being closed (the run over): the file whole, then summary.json says so."""
+    import signal
+
+    from hqp.sim.files import StreamingCsv
+
+    close = StreamingCsv.close
+
+    def close_under_a_signal(self):
+        os.kill(os.getpid(), signal.SIGTERM)  # lands in the critical section around the close: it waits for it
+        close(self)
+
+    monkeypatch.setattr(StreamingCsv, "close", close_under_a_signal)
+    out = tmp_path / "out"
+    args = ["run", str(MOVE), "--set", "simulation.duration=0.5", "--out", str(out), "--quiet", "--no-animation"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 128 + signal.SIGTERM, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped"] == "interrupted (SIGTERM)"
+    assert summary["steps"] == len((out / "trajectory.csv").read_text().splitlines()) - 1 == 11
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowing itself, on purpose
 def test_a_stop_swallowed_where_it_landed_is_raised_at_the_next_whole_step():
     """A signal raised inside a weakref callback (an import's lock cleanup) is swallowed by Python; not the stop."""
