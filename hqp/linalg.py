@@ -195,8 +195,9 @@ def restricted_basis(Z: Array | None, F: Array, *, rcond: float = RCOND, scale: 
         return np.eye(c) if Z is None else Z
     # Z Q (or Q itself): the reflections applied from the right; the work size n * 64, LAPACK's block size
     target = np.eye(c) if Z is None else np.asfortranarray(Z)
+    ours = target is not Z  # a copy made here may be overwritten; the caller's Z (already Fortran-ordered) not
     reflections = qr[:, : tau.size]  # more rows than columns (r > c): c reflections, the first c columns
-    ZQ, _, info = lapack.dormqr("R", "N", reflections, tau, target, max(1, target.shape[0]) * 64, overwrite_c=1)
+    ZQ, _, info = lapack.dormqr("R", "N", reflections, tau, target, max(1, target.shape[0]) * 64, overwrite_c=ours)
     if info != 0:
         raise ValueError(f"LAPACK dormqr: argument {-info} invalid")
     return ZQ[:, rank:]

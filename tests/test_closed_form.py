@@ -344,3 +344,17 @@ def test_solve_and_null_space_by_independent_blocks_is_the_whole_svds_answer(cas
     assert Z.shape == N.shape
     np.testing.assert_allclose(Z.T @ Z, np.eye(Z.shape[1]), atol=1e-12)  # orthonormal
     np.testing.assert_allclose(Z @ Z.T, N @ N.T, atol=1e-12 * kappa)  # the same subspace
+
+
+def test_the_restricted_basis_leaves_the_callers_basis_as_it_was():
+    """Z is read, never written: a Fortran-ordered Z (a previous level's answer) is not overwritten in place."""
+    from hqp.linalg import restricted_basis
+
+    rng = np.random.default_rng(3)
+    Z = np.asfortranarray(np.linalg.qr(rng.standard_normal((12, 9)))[0])
+    before = Z.copy()
+    F = rng.standard_normal((3, 9))
+    got = restricted_basis(Z, F / np.linalg.norm(F, axis=1)[:, None], rcond=1e-10, scale=1.0)
+    np.testing.assert_array_equal(Z, before)
+    assert got.shape == (12, 6)
+    assert not np.shares_memory(got, Z)
