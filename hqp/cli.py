@@ -346,7 +346,16 @@ def _run_into(folder: Path, spec, sim, mission: str, *, quiet: bool, sets, anima
             except KeyboardInterrupt as exc:  # a stop that waited for the last rows (they are whole): it ends the run
                 stop = stopping.stopped_by(exc)
                 stopped, code = stopped or stop.reason, stop.exit_code
-        summary = summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
+        summary = None
+        try:
+            with request.critical():  # a stop waits for the summary's making, then is recorded in it
+                summary = summarize(spec, trace, sim.method, sim.solver_name, sim.seed, stopped=stopped)
+        except KeyboardInterrupt as exc:
+            if summary is None:  # a second signal, at once: no summary to record it in
+                raise
+            stop = stopping.stopped_by(exc)
+            summary["stopped"] = summary["stopped"] or stop.reason
+            code = stop.exit_code
         summary["overrides"] = list(sets)  # what the run changed from the file
         code = _summary_written(summary, folder, len(trace.t), request) or code
     written = ["trajectory.csv"] + (["summary.json"] if code != 2 else [])

@@ -646,6 +646,26 @@ def test_a_stop_that_waited_for_the_trajectorys_last_rows_is_in_the_summary(tmp_
     assert summary["steps"] == len((out / "trajectory.csv").read_text().splitlines()) - 1 == 11
 
 
+def test_a_stop_while_the_summary_is_made_is_in_the_summary(tmp_path, monkeypatch):
+    """A signal while the run's summary is computed (the run over): it waits for it, then summary.json says so."""
+    import signal
+
+    from hqp.sim import summary as summaries
+
+    summarize = summaries.summarize
+
+    def summarize_under_a_signal(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGHUP)
+        return summarize(*args, **kwargs)
+
+    monkeypatch.setattr(summaries, "summarize", summarize_under_a_signal)
+    out = tmp_path / "out"
+    args = ["run", str(MOVE), "--set", "simulation.duration=0.5", "--out", str(out), "--quiet", "--no-animation"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 128 + signal.SIGHUP, result.output
+    assert json.loads((out / "summary.json").read_text())["stopped"] == "interrupted (SIGHUP)"
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowing itself, on purpose
 def test_a_stop_swallowed_where_it_landed_is_raised_at_the_next_whole_step():
     """A signal raised inside a weakref callback (an import's lock cleanup) is swallowed by Python; not the stop."""
