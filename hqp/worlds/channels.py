@@ -165,7 +165,8 @@ def advance(t: float, dt: float, vision: Vision, link: Link, move: Callable[[flo
     """From ``t`` to ``t + dt``: ``move(tau, h)`` between command arrivals and vision frames, each applied on time."""
     end = t + dt
     if vision.period is None and not any(link.queues):  # no frame and no arrival inside the step: one piece
-        move(t, end - t)  # the loop's one pass, to the bit (its h is end - t, not dt)
+        if t < end - EPS:  # the loop's one pass, to the bit (its h is end - t, not dt)
+            move(t, end - t)
         return
     tau = t
     while tau < end - EPS:
