@@ -121,6 +121,12 @@ def _simulate(sim, path: str, quiet: bool, on_row=None, request: stopping.Deferr
             stopped, code = str(exc), 1
         except OSError as exc:  # trajectory.csv could not be written on (a full disk, a device gone)
             stopped, code = f"failed writing {getattr(exc, 'filename', None) or 'an output'}: {exc.strerror or exc}", 2
+        except ImportError as exc:  # a stop that landed in a native module's import, which made it an ImportError
+            behind = stopping.stop_behind(exc)
+            if behind is None:
+                raise
+            stop = stopping.stopped_by(behind)
+            stopped, code = stop.reason, stop.exit_code
     return sim.trace, stopped, code
 
 

@@ -56,4 +56,11 @@ def main() -> None:
         stop = stopping.stopped_by(exc)
         sys.stderr.write(f"{stop.reason}\n")
         sys.exit(stop.exit_code)
+    except ImportError as exc:  # a stop inside a native module's import (stopping.stop_behind)
+        behind = stopping.stop_behind(exc)
+        if behind is None:
+            raise
+        stop = stopping.stopped_by(behind)
+        sys.stderr.write(f"{stop.reason}\n")
+        sys.exit(stop.exit_code)
     sys.exit(code if isinstance(code, int) else 0)

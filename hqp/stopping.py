@@ -45,6 +45,22 @@ def stopped_by(exc: BaseException) -> Stopped:
     return exc if isinstance(exc, Stopped) else Stopped(signal.SIGINT)
 
 
+def stop_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The stop ``exc`` was raised from, or ``None`` (a stop inside a native module's import becomes an ImportError).
+
+    pybind11's module initialisation (scipy's HiGHS wrapper, imported the first time a run
+    needs it) catches whatever its import raised and raises ``ImportError("initialization
+    failed")`` from it: a signal that lands there is still a stop.
+    """
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def _raise(signum: int, frame: object) -> None:
     _UNCAUGHT[:] = [signum]
     raise Stopped(signum)

@@ -666,6 +666,36 @@ def test_a_stop_while_the_summary_is_made_is_in_the_summary(tmp_path, monkeypatc
     assert json.loads((out / "summary.json").read_text())["stopped"] == "interrupted (SIGHUP)"
 
 
+def test_a_stop_that_a_native_import_made_an_import_error_is_still_a_stop(tmp_path, monkeypatch):
+    """pybind11 turns a stop inside a module's initialisation into ImportError("initialization failed")."""
+    import signal
+
+    from hqp import stopping
+    from hqp.sim.control import MissionControl
+
+    step = MissionControl.step
+    calls = []
+
+    def step_then_an_import_stopped(self, sensed, truth):
+        calls.append(sensed.t)
+        if len(calls) == 5:  # as scipy's HiGHS wrapper raised it, 3 s into the flock, in CI
+            try:
+                raise stopping.Stopped(signal.SIGTERM)
+            except stopping.Stopped as stop:
+                raise ImportError("initialization failed") from stop
+        return step(self, sensed, truth)
+
+    monkeypatch.setattr(MissionControl, "step", step_then_an_import_stopped)
+    out = tmp_path / "out"
+    args = ["run", str(MOVE), "--out", str(out), "--quiet", "--no-animation"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 128 + signal.SIGTERM, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped"] == "interrupted (SIGTERM)"
+    assert summary["steps"] == 4 == len((out / "trajectory.csv").read_text().splitlines()) - 1
+    assert stopping.stop_behind(ImportError("no module named x")) is None  # a plain ImportError is not a stop
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowing itself, on purpose
 def test_a_stop_swallowed_where_it_landed_is_raised_at_the_next_whole_step():
     """A signal raised inside a weakref callback (an import's lock cleanup) is swallowed by Python; not the stop."""
