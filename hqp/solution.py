@@ -160,7 +160,8 @@ class Solution:
             DAQP's own hierarchical solver.
         declined: where ``cascade`` is ``"dense (the small cascade declined)"``, why: the
             level and what was not accepted (DAQP's exit flag, the certificate, the null
-            space, the bounds or hard rows at the end); ``""`` otherwise.
+            space, the bounds or hard rows at the end); where the compiled cascade could not
+            read a level's arrays in place (another cascade answered), that; ``""`` otherwise.
 
     """
 

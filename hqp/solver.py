@@ -79,6 +79,10 @@ def _check_options(method: str, solver: object, damping: object, rcond: object, 
         raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
 
 
+#: Solution.declined where the compiled cascade could not read a level's arrays in place
+UNREAD = "the compiled cascade could not read the rows in place (C-contiguous float64 of the level's sizes expected)"
+
+
 class HierarchySolver:
     r"""Solves hierarchies again and again with the same method and back-end.
 
@@ -381,7 +385,7 @@ class HierarchySolver:
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
                 return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE, ""
-        path = DENSE
+        path, unread = DENSE, ""
         if self._small is not None:
             att, res = self._attempts, UNREADABLE
             if self._compiled is not None and compiled_fits(hierarchy):
@@ -390,6 +394,8 @@ class HierarchySolver:
                     hierarchy, self._compiled, preset.tolerance, preset.gap, epsilon=self.epsilon, rcond=self.rcond
                 )
                 path = SMALL_COMPILED
+                if res is UNREADABLE:  # said, whichever cascade answers instead
+                    unread = UNREAD
             if res is UNREADABLE and fits(hierarchy):  # not built, or rows it cannot read in place: in Python
                 res = solve_small_cascade(
                     hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
@@ -398,13 +404,13 @@ class HierarchySolver:
             if res is UNREADABLE:
                 path = DENSE
             elif isinstance(res, CascadeResult):
-                return res, path, ""
+                return res, path, unread
             else:
                 # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
                 # recovers (a polish, a margin, another back-end) and records what it did
                 declined = res.reason if isinstance(res, Declined) else "the Python small cascade declined"
                 return self._general(hierarchy), DENSE_AFTER_SMALL, declined
-        return self._general(hierarchy), path, ""
+        return self._general(hierarchy), path, unread
 
     def _general(self, hierarchy: Hierarchy) -> CascadeResult:
         """The general dense cascade, under the BLAS thread limit (already set when the whole solve is under it)."""

@@ -187,7 +187,14 @@ def test_rows_it_cannot_read_in_place_go_to_the_python_small_cascade():
     assert _compiled(h) is UNREADABLE
     sol = hqp.HierarchySolver("hqp", "daqp").solve_hierarchy(h)
     assert sol.cascade == PYTHON_SMALL
+    assert "could not read the rows in place" in sol.declined  # the fallback is said
     np.testing.assert_allclose(sol.u, np.linalg.solve(A, np.ones(2)), atol=1e-7)
+    wide = np.asfortranarray(np.eye(12))  # beyond the Python small cascade: the general one, said too
+    big = hqp.Level.from_arrays(wide, np.ones(12), np.zeros((0, 12)), np.zeros(0))
+    sol = hqp.HierarchySolver("hqp", "daqp").solve_hierarchy(Hierarchy((big,), 12, None, None, None))
+    assert sol.cascade == "dense"
+    assert "could not read the rows in place" in sol.declined
+    np.testing.assert_allclose(sol.u, np.ones(12), atol=1e-7)
 
 
 def test_arrays_of_sizes_that_do_not_match_are_not_read_past_their_end():
