@@ -41,10 +41,12 @@ def row_scale(level: Level) -> float:
 
     1 for a level of rows about one in size, as the tasks' Jacobians are (its QP then stays as it is).
     """
-    top = level.row_size
-    if top == 0.0 or WELL_SCALED[0] <= top <= WELL_SCALED[1]:
-        return 1.0
-    return math.ldexp(1.0, -math.frexp(top)[1])
+    scale = level.__dict__.get("_row_scale")  # (counted once a level, as its row size)
+    if scale is None:
+        top = level.row_size
+        scale = 1.0 if top == 0.0 or WELL_SCALED[0] <= top <= WELL_SCALED[1] else math.ldexp(1.0, -math.frexp(top)[1])
+        level.__dict__["_row_scale"] = scale
+    return scale
 
 
 class Hierarchy:
@@ -84,14 +86,25 @@ class Hierarchy:
         tolerances are absolute, so they mean the same at every level only when the rows
         are of about one size. A power of two changes no digit. Itself when no level needs it.
         """
-        scales = [row_scale(level) for level in self.levels]
-        if all(s == 1.0 for s in scales):
+        scales = self.row_scales()
+        if scales is None:
             return self
         levels = tuple(
             level if s == 1.0 else _with_rows(level, level.A * s, level.b * s, level.G * s, level.h * s)
             for level, s in zip(self.levels, scales)
         )
         return Hierarchy(levels, self.n, self.bounds, self.G, self.h, self.groups)
+
+    def row_scales(self) -> tuple[float, ...] | None:
+        """Each level's :func:`row_scale`, the factors :meth:`well_scaled` applies; ``None`` when all are 1."""
+        scales = None
+        for k, level in enumerate(self.levels):  # a loop: a control step's levels are all scaled 1
+            s = row_scale(level)
+            if s != 1.0 and scales is None:
+                scales = [1.0] * len(self.levels)
+            if scales is not None:
+                scales[k] = s
+        return None if scales is None else tuple(scales)
 
     def dense(self) -> Hierarchy:
         """The hierarchy with every sparse row matrix made dense (for the dense methods); itself when none is."""

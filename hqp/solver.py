@@ -24,8 +24,9 @@ from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solv
 from .methods.compiled_cascade import (
     UNREADABLE,
     Declined,
-    compiled_fits,
+    View,
     compiled_settings,
+    compiled_view,
     solve_compiled_cascade,
     wanted,
 )
@@ -78,6 +79,9 @@ def _check_options(method: str, solver: object, damping: object, rcond: object, 
     if solver == HIERARCHICAL and method != "hqp":
         raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
 
+
+#: method 'hqp''s routes (HierarchySolver._route): the sparse cascade, the compiled small cascade, the dense ones
+_SPARSE, _COMPILED, _DENSE = "sparse", "compiled", "dense"
 
 #: Solution.declined where the compiled cascade could not read a level's arrays in place
 UNREAD = "the compiled cascade could not read the rows in place (C-contiguous float64 of the level's sizes expected)"
@@ -274,31 +278,40 @@ class HierarchySolver:
         """
         if t0 is None:
             t0 = time.perf_counter()
+        route, view = self._route(hierarchy)
         # BLAS threads limited (hqp.threads) for the dense paths; the sparse cascade's products are scipy's
         # sparse kernels and PIQP's own, the compiled small cascade's its own C loops: no BLAS (the limit
         # cost 0.1-0.2 ms a solve); where either falls back to the general cascade, that one limits them
-        if hierarchy.n >= threads.LIMIT_FROM and not self._calls_no_blas(hierarchy):
+        if hierarchy.n >= threads.LIMIT_FROM and route is not _SPARSE and route is not _COMPILED:
             with threads.limit(hierarchy.n, self.blas_threads):
-                return self._solve_hierarchy(hierarchy, t0)
-        return self._solve_hierarchy(hierarchy, t0)
+                return self._solve_hierarchy(hierarchy, t0, route, view)
+        return self._solve_hierarchy(hierarchy, t0, route, view)
+
+    def _route(self, hierarchy: Hierarchy) -> tuple[str | None, View | None]:
+        """Method ``hqp``'s cascade for ``hierarchy``, decided once a solve: sparse, compiled or dense (else None).
+
+        With the compiled cascade's :class:`~hqp.methods.compiled_cascade.View` of it where that is the route.
+        """
+        if self.method != "hqp" or self._path == "hierarchical":
+            return None, None
+        if self.uses_sparse(hierarchy):
+            return _SPARSE, None
+        view = compiled_view(hierarchy) if self._compiled is not None else None
+        return (_DENSE, None) if view is None else (_COMPILED, view)
 
     def _calls_no_blas(self, hierarchy: Hierarchy) -> bool:
         """Method ``hqp`` on the sparse cascade, or on the compiled small cascade (which takes it first)."""
-        if self.method != "hqp":
-            return False
-        if self.uses_sparse(hierarchy):
-            return True
-        return self._compiled is not None and self._small is not None and compiled_fits(hierarchy)
+        return self._route(hierarchy)[0] in (_SPARSE, _COMPILED)
 
-    def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float) -> Solution:
+    def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float, route: str | None, view: View | None) -> Solution:
         method = self.method
-        if not (method == "hqp" and self._path != "hierarchical" and self.uses_sparse(hierarchy)):
+        if route is not _SPARSE and route is not _COMPILED:  # (the compiled cascade's fit: no sparse rows)
             hierarchy = hierarchy.dense()  # sparse rows (a large team's pairs) for a dense method: made dense
         if method in ("nsb", "strict"):
             u, optimised, scale = self._closed_form(hierarchy)
             return Solution._closed_form(u, method, hierarchy.levels, optimised, time.perf_counter() - t0, scale)
-        if method == "hqp" and self._path != "hierarchical":
-            return self._cascade(hierarchy, t0)
+        if route is not None:
+            return self._cascade(hierarchy, t0, route, view)
         if method == "weighted":
             u, fields = self._weighted(hierarchy)
             optimised = [True] * len(hierarchy.levels)
@@ -329,18 +342,19 @@ class HierarchySolver:
             **base,
         )
 
-    def _cascade(self, hierarchy: Hierarchy, t0: float) -> Solution:
+    def _cascade(self, hierarchy: Hierarchy, t0: float, route: str, view: View | None) -> Solution:
         """Method ``hqp``: the cascade and its Solution (built field by field: this runs every control step).
 
-        Each level's rows are brought to about one size first: the QPs' regularisation and
-        tolerances are absolute.
+        Each level's rows are brought to about one size first (:meth:`Hierarchy.well_scaled`): the
+        QPs' regularisation and tolerances are absolute.
         """
-        res, cascade, declined = self._sparse_or_dense(hierarchy.well_scaled())
+        res, cascade, declined = self._sparse_or_dense(hierarchy, route, view)
         solver = self._attempts.backend.name
         if cascade == SPARSE:  # the back-end that answered, not the dense one the solver was made with
             solver = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), solver)
         u = res.u
-        if not finite(u):
+        # (the compiled cascade declines a u that is not finite: its answers need no second look)
+        if cascade is not SMALL_COMPILED and not finite(u):
             raise not_finite(self.method, solver)
         return Solution._of(
             u=u,
@@ -362,15 +376,17 @@ class HierarchySolver:
             declined=declined,
         )
 
-    def _sparse_or_dense(self, hierarchy: Hierarchy) -> tuple[Any, str, str]:
-        """The sparse cascade when :meth:`uses_sparse`; the dense one otherwise, or when it misses (recorded).
+    def _sparse_or_dense(self, hierarchy: Hierarchy, route: str, view: View | None) -> tuple[Any, str, str]:
+        """The cascade ``route`` names; the general dense one where it misses or declines (recorded).
 
         Returns the result, which cascade gave it (:attr:`hqp.Solution.cascade`) and why the small
         cascade declined the hierarchy (:attr:`hqp.Solution.declined`, ``""`` when it did not).
+        The compiled cascade reads the rows scaled (its ``view``); the others get the levels made so.
         """
-        if self.uses_sparse(hierarchy):
+        if route is _SPARSE:
             from .methods.sparse_cascade import Speculation, solve_sparse_cascade
 
+            hierarchy = hierarchy.well_scaled()
             if self._speculation is None:
                 self._speculation = Speculation()
             try:
@@ -385,32 +401,37 @@ class HierarchySolver:
                 k = exc.level or 0
                 miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
                 return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE, ""
-        path, unread = DENSE, ""
-        if self._small is not None:
-            att, res = self._attempts, UNREADABLE
-            if self._compiled is not None and compiled_fits(hierarchy):
-                preset = att.preset
-                res = solve_compiled_cascade(
-                    hierarchy, self._compiled, preset.tolerance, preset.gap, epsilon=self.epsilon, rcond=self.rcond
-                )
-                path = SMALL_COMPILED
-                if res is UNREADABLE:  # said, whichever cascade answers instead
-                    unread = UNREAD
-            if res is UNREADABLE and fits(hierarchy):  # not built, or rows it cannot read in place: in Python
-                res = solve_small_cascade(
-                    hierarchy, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
-                )
-                path = SMALL
-            if res is UNREADABLE:
-                path = DENSE
-            elif isinstance(res, CascadeResult):
-                return res, path, unread
-            else:
-                # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
-                # recovers (a polish, a margin, another back-end) and records what it did
-                declined = res.reason if isinstance(res, Declined) else "the Python small cascade declined"
-                return self._general(hierarchy), DENSE_AFTER_SMALL, declined
-        return self._general(hierarchy), path, unread
+        res: Any = UNREADABLE
+        unread = ""
+        att = self._attempts
+        if route is _COMPILED:
+            preset = att.preset
+            res = solve_compiled_cascade(
+                hierarchy,
+                self._compiled,
+                preset.tolerance,
+                preset.gap,
+                epsilon=self.epsilon,
+                rcond=self.rcond,
+                view=view,
+            )
+            if type(res) is CascadeResult:
+                return res, SMALL_COMPILED, ""
+            if res is UNREADABLE:  # said, whichever cascade answers instead
+                unread = UNREAD
+        scaled = hierarchy.well_scaled()
+        if self._small is not None and res is UNREADABLE and fits(scaled):  # not built, or rows it cannot read
+            res = solve_small_cascade(
+                scaled, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
+            )
+            if isinstance(res, CascadeResult):
+                return res, SMALL, unread
+            res = Declined("the Python small cascade declined")
+        if isinstance(res, Declined):
+            # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
+            # recovers (a polish, a margin, another back-end) and records what it did
+            return self._general(scaled), DENSE_AFTER_SMALL, "; ".join(filter(None, (unread, res.reason)))
+        return self._general(scaled), DENSE, unread
 
     def _general(self, hierarchy: Hierarchy) -> CascadeResult:
         """The general dense cascade, under the BLAS thread limit (already set when the whole solve is under it)."""

@@ -4,6 +4,7 @@ import daqp
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 from reference import conditional_optima
 from strategies import hierarchies, make_case
 
@@ -18,6 +19,7 @@ from hqp.methods.compiled_cascade import (
     Declined,
     compiled_fits,
     compiled_settings,
+    compiled_view,
     solve_compiled_cascade,
 )
 from hqp.methods.small_cascade import SMALL, fits, solve_small_cascade
@@ -95,6 +97,29 @@ def test_with_hard_rows_and_more_inputs_it_is_the_lexicographic_optimum_under_th
     if case.lb is not None:
         assert np.all(compiled.u >= case.lb - 1e-9)
         assert np.all(compiled.u <= case.ub + 1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(case=hierarchies(hard_rows=True, max_n=16), exponents=st.lists(st.integers(-40, 40), min_size=6, max_size=6))
+def test_rows_read_scaled_give_the_scaled_hierarchys_answer_to_the_bit(case, exponents):
+    """The rows read scaled (the solver's path: no scaled levels made) against the levels ``well_scaled`` makes."""
+    levels = [
+        hqp.Level(A=lv.A * 2.0**e, b=lv.b * 2.0**e, G=lv.G * 2.0**e, h=lv.h * 2.0**e, row_weights=lv.row_weights)
+        for lv, e in zip(case.levels(), exponents)
+    ]
+    given_rows = build_hierarchy(levels, lb=case.lb, ub=case.ub, G=case.G0, h=case.h0)
+    made = given_rows.well_scaled()
+    assert (compiled_view(given_rows).scales is None) == (made is given_rows)
+    assert compiled_view(made).scales is None  # its levels' rows are of about one size
+    native = compiled_settings(BACKEND.settings)
+    read = solve_compiled_cascade(given_rows, native, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=1e-10)
+    ref = solve_compiled_cascade(made, native, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=1e-10)
+    assert type(read) is type(ref)
+    if isinstance(ref, Declined):
+        assert read == ref
+    else:
+        assert read.u.tobytes() == ref.u.tobytes()
+        assert (read.level_solvers, read.iterations) == (ref.level_solvers, ref.iterations)
 
 
 @pytest.mark.parametrize("n", [24, COMPILED_UP_TO])

@@ -155,8 +155,31 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
 /* One level as the caller gave it (borrowed from its buffers). */
 typedef struct {
     int m, p;
+    double scale; /* the level's row scale (hqp.problem.row_scale): its A, b, G, h are read multiplied by it */
     const double *A, *b, *wa, *G, *h, *wg;
 } LevelData;
+
+/* Hierarchy.well_scaled in place of the caller's arrays: each level of scale s != 1 reads s A, s b, s G, s h from
+   one new buffer of `total` values (*out; the caller frees it). A power of two: the same bits as numpy's products. */
+static int scale_rows(LevelData *data, Py_ssize_t count, int n, size_t total, double **out) {
+    double *d = PyMem_Malloc(total * sizeof(double));
+    if (!d) return -1;
+    *out = d;
+    for (Py_ssize_t k = 0; k < count; k++) {
+        LevelData *L = &data[k];
+        double s = L->scale;
+        if (s == 1.0) continue;
+        const double *src[4] = {L->A, L->b, L->G, L->h};
+        const double **dst[4] = {&L->A, &L->b, &L->G, &L->h};
+        size_t len[4] = {(size_t)L->m * n, (size_t)L->m, (size_t)L->p * n, (size_t)L->p};
+        for (int a = 0; a < 4; a++) {
+            for (size_t i = 0; i < len[a]; i++) d[i] = src[a][i] * s;
+            *dst[a] = d;
+            d += len[a];
+        }
+    }
+    return 0;
+}
 
 /* Unit rows g_j^T (u + Z z) <= h_j appended to the level's QP from row `rows` on; the new count returned. Below the
    first level the sides are moved onto u where u meets them only within the tolerance (z = 0 feasible); at the first
@@ -526,10 +549,10 @@ static int take(PyObject *obj, Py_buffer *view, Py_ssize_t count, int writable, 
 #define MAX_INPUTS 4096 /* a bound on what one call allocates (the Python caller takes far fewer: COMPILED_UP_TO) */
 
 static PyObject *py_solve(PyObject *self, PyObject *args) {
-    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *capsule;
+    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *scales, *capsule;
     double tolerance, gap, epsilon, rcond;
-    if (!PyArg_ParseTuple(args, "OOOOOO!Odddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type, &levels,
-                          &capsule, &tolerance, &gap, &epsilon, &rcond))
+    if (!PyArg_ParseTuple(args, "OOOOOO!OOdddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type, &levels,
+                          &scales, &capsule, &tolerance, &gap, &epsilon, &rcond))
         return NULL;
     DAQPSettings *settings = PyCapsule_GetPointer(capsule, CAPSULE);
     if (!settings) return NULL;
@@ -538,11 +561,16 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
     Py_buffer *views = PyMem_Calloc((size_t)(6 * count + 5), sizeof(Py_buffer));
     LevelData *data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
     unsigned char *used = PyMem_Calloc((size_t)count + 1, 1);
+    double *scaled = NULL; /* the rows of the levels whose scale is not 1, multiplied by it */
     int taken = 0; /* views[0 .. taken) hold a buffer */
     PyObject *result = NULL;
     Work w = {0};
     if (!views || !data || !used) {
         PyErr_NoMemory();
+        goto done;
+    }
+    if (scales != Py_None && (!PyTuple_Check(scales) || PyTuple_GET_SIZE(scales) != count)) {
+        PyErr_SetString(PyExc_TypeError, "scales: None or a float a level");
         goto done;
     }
     if (take(out_obj, &views[taken], -1, 1, "out") < 0) goto done;
@@ -575,6 +603,7 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         }
     }
     int m_max = 0, p_max = 0, p_total = 0;
+    size_t scaled_count = 0;
     for (Py_ssize_t k = 0; k < count; k++) {
         PyObject *level = PyTuple_GET_ITEM(levels, k);
         if (!PyTuple_Check(level) || PyTuple_GET_SIZE(level) != 6) {
@@ -609,6 +638,20 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         m_max = L->m > m_max ? L->m : m_max;
         p_max = L->p > p_max ? L->p : p_max;
         p_total += L->p;
+        L->scale = 1.0;
+        if (scales != Py_None) {
+            L->scale = PyFloat_AsDouble(PyTuple_GET_ITEM(scales, k));
+            if (L->scale == -1.0 && PyErr_Occurred()) goto done;
+            if (!(L->scale > 0.0) || !isfinite(L->scale)) {
+                PyErr_Format(PyExc_ValueError, "level %zd: its scale must be finite and > 0", k);
+                goto done;
+            }
+        }
+        if (L->scale != 1.0) scaled_count += (size_t)(L->m + L->p) * (n + 1);
+    }
+    if (scaled_count && scale_rows(data, count, n, scaled_count, &scaled) < 0) {
+        PyErr_NoMemory();
+        goto done;
     }
     if (work_alloc(&w, n, m_max, p_max, p_total, hard) < 0) {
         PyErr_NoMemory();
@@ -718,6 +761,7 @@ done:
     PyMem_Free(views);
     PyMem_Free(data);
     PyMem_Free(used);
+    PyMem_Free(scaled);
     free(w.block);
     return result;
 }

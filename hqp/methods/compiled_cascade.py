@@ -27,11 +27,10 @@ import os
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy import sparse
 
 from ..errors import InputError
 from ..level import Level
-from ..problem import Hierarchy
+from ..problem import Hierarchy, row_scale
 from .attempts import EXACT
 from .cascade import MET, PRUNE, VIOLATED, CascadeResult
 from .small_cascade import _FAR
@@ -63,14 +62,46 @@ def compiled_fits(hierarchy: Hierarchy) -> bool:
 
     More than the Python small cascade (:func:`hqp.methods.small_cascade.fits`): larger, and with hard rows.
     """
-    if hierarchy.n > COMPILED_UP_TO or (hierarchy.G is not None and hierarchy.G.shape[0] > COMPILED_UP_TO):
+    return compiled_view(hierarchy) is not None
+
+
+class View(NamedTuple):
+    """A hierarchy as the extension reads it: each level's arrays and the factors its rows are read scaled by."""
+
+    levels: tuple[tuple, ...]  #: ``(A, b, wa, G, h, wg)`` a level
+    scales: tuple[float, ...] | None  #: :meth:`hqp.problem.Hierarchy.row_scales` (``None``: all 1)
+
+
+def compiled_view(hierarchy: Hierarchy) -> View | None:
+    """The :class:`View` of a hierarchy :func:`compiled_fits` takes; ``None`` for one it does not.
+
+    One pass over the levels, each level's part made once and kept on it (a control loop's
+    levels are solved again; a new level costs its part once).
+    """
+    G = hierarchy.G
+    if hierarchy.n > COMPILED_UP_TO or (G is not None and (type(G) is not np.ndarray or G.shape[0] > COMPILED_UP_TO)):
+        return None
+    rows, scales = [], None
+    for k, level in enumerate(hierarchy.levels):  # a loop: all() over a generator costs a frame a call
+        part = level.__dict__.get("_compiled")
+        if part is None:
+            part = level.__dict__["_compiled"] = _part(level)
+        if part is False:
+            return None
+        rows.append(part[0])
+        if part[1] != 1.0 and scales is None:
+            scales = [1.0] * len(hierarchy.levels)
+        if scales is not None:
+            scales[k] = part[1]
+    return View(tuple(rows), None if scales is None else tuple(scales))
+
+
+def _part(level: Level) -> tuple[tuple, float] | bool:
+    """A level's part of a :class:`View` (its arrays, its row scale), ``False`` when the extension does not take it."""
+    if level.m > COMPILED_UP_TO or level.p > COMPILED_UP_TO or level.is_sparse:
         return False
-    if hierarchy.G is not None and sparse.issparse(hierarchy.G):
-        return False
-    for level in hierarchy.levels:  # a loop: all() over a generator costs a frame a call
-        if level.m > COMPILED_UP_TO or level.p > COMPILED_UP_TO or level.is_sparse:
-            return False
-    return True
+    wa, wg = level.weights()
+    return (level.A, level.b, wa, level.G, level.h, wg), row_scale(level)
 
 
 #: what :func:`solve_compiled_cascade` returns for rows it cannot read in place (not C-contiguous float64, or not
@@ -112,9 +143,20 @@ def compiled_settings(settings: dict[str, Any]) -> Any | None:
 
 
 def solve_compiled_cascade(
-    hierarchy: Hierarchy, settings: Any, tolerance: float, gap: float, *, epsilon: float, rcond: float
+    hierarchy: Hierarchy,
+    settings: Any,
+    tolerance: float,
+    gap: float,
+    *,
+    epsilon: float,
+    rcond: float,
+    view: View | None = None,
 ) -> CascadeResult | Declined | str:
     """:func:`hqp.methods.small_cascade.solve_small_cascade` in C; :class:`Declined` when it declines.
+
+    Solves ``hierarchy.well_scaled()`` (:meth:`hqp.problem.Hierarchy.well_scaled`) without
+    making its levels: the extension reads each level's rows multiplied by its scale, a power
+    of two (the same bits).
 
     :data:`UNREADABLE` when a level's arrays are not C-contiguous float64, or not of its
     sizes (a caller's :meth:`hqp.Level.from_arrays`): the Python small cascade then takes
@@ -122,9 +164,11 @@ def solve_compiled_cascade(
 
     ``settings``: from :func:`compiled_settings`; ``tolerance`` and ``gap``: the preset's;
     ``epsilon`` the regularisation, also the certificate's lower bound of every Hessian;
-    ``rcond`` the rank test's. The hierarchy must be one :func:`compiled_fits` takes.
+    ``rcond`` the rank test's; ``view``: :func:`compiled_view`'s (made here when not given).
+    The hierarchy must be one :func:`compiled_fits` takes.
     """
-    levels = tuple(_rows(level) for level in hierarchy.levels)
+    if view is None:
+        view = compiled_view(hierarchy)
     hard = hierarchy.G is not None
     u = np.empty(hierarchy.n)
     bounded = hierarchy.bounds is not None
@@ -135,7 +179,8 @@ def solve_compiled_cascade(
             hierarchy.ub if bounded else None,
             hierarchy.G if hard else None,
             hierarchy.h if hard else None,
-            levels,
+            view.levels,
+            view.scales,
             settings,
             tolerance,
             gap,
@@ -161,12 +206,3 @@ class Declined(NamedTuple):
 
 #: the levels' labels by the extension's codes (a control loop's hierarchy gives the same few, every step)
 _LABELS: dict[bytes, tuple[str | None, ...]] = {}
-
-
-def _rows(level: Level) -> tuple:
-    """``(A, b, wa, G, h, wg)`` as the extension reads a level (kept on the level: the same arrays every solve)."""
-    rows = level.__dict__.get("_compiled_rows")
-    if rows is None:
-        wa, wg = level.weights()
-        rows = level.__dict__["_compiled_rows"] = (level.A, level.b, wa, level.G, level.h, wg)
-    return rows
