@@ -28,6 +28,7 @@ from .methods.compiled_cascade import (
     compiled_settings,
     compiled_view,
     solve_compiled_cascade,
+    solve_levels,
     wanted,
 )
 from .methods.daqp_hierarchy import solve_daqp_hierarchy
@@ -79,6 +80,8 @@ def _check_options(method: str, solver: object, damping: object, rcond: object, 
     if solver == HIERARCHICAL and method != "hqp":
         raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
 
+
+_OPTIMAL = Status.OPTIMAL  # (an enum member read from its class costs 0.14 us, every solve)
 
 #: method 'hqp''s routes (HierarchySolver._route): the sparse cascade, the compiled small cascade, the dense ones
 _SPARSE, _COMPILED, _DENSE = "sparse", "compiled", "dense"
@@ -182,6 +185,9 @@ class HierarchySolver:
         self._small: Any = None
         self._compiled: Any = None
         self._speculation: Any = None  # what the sparse cascade learnt of this solver's hierarchies (made on first use)
+        #: :meth:`solve` tries the compiled cascade on its arguments as they lie (solve_levels) before checking
+        #: them: method hqp's dense path on it (below SPARSE_FROM inputs, where it takes hierarchies, never sparse)
+        self._in_place = False
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
             if self._path == "hierarchical":
@@ -198,6 +204,7 @@ class HierarchySolver:
             self._small = backend.daqp_solve if type(backend) is DaqpBackend and self._path != "hierarchical" else None
             #: its DAQP settings for the compiled small cascade (:mod:`hqp.methods.compiled_cascade`), when built
             self._compiled = compiled_settings(backend.settings) if self._small is not None and wanted() else None
+            self._in_place = method == "hqp" and self._compiled is not None and structure != "sparse"
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -269,6 +276,26 @@ class HierarchySolver:
     ) -> Solution:
         """Solve one hierarchy; ``lb <= u <= ub`` and ``G u <= h`` hold under every level."""
         t0 = time.perf_counter()
+        if self._in_place:  # the compiled cascade reads the arguments where they lie, if it takes them as they are
+            preset = self._attempts.preset
+            res = solve_levels(
+                levels,
+                lb,
+                ub,
+                G,
+                h,
+                self._compiled,
+                preset.tolerance,
+                preset.gap,
+                epsilon=self.epsilon,
+                rcond=self.rcond,
+            )
+            if type(res) is CascadeResult:
+                inputs = levels if type(levels) is tuple else tuple(levels)
+                return self._solution(inputs, res, SMALL_COMPILED, "", t0)
+            if res is not None:  # declined: the general cascade, as the checked hierarchy's route would go
+                hierarchy = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
+                return self._solution(hierarchy.levels, *self._after_decline(hierarchy, res, ""), t0)
         return self.solve_hierarchy(build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h), t0=t0)
 
     def solve_hierarchy(self, hierarchy: Hierarchy, *, t0: float | None = None) -> Solution:
@@ -334,12 +361,14 @@ class HierarchySolver:
         if not finite(u):
             raise not_finite(method, base["solver"])
         return Solution._of(
-            u=u,
-            method=method,
-            inputs=hierarchy.levels,
-            optimised=optimised,
-            build_time=time.perf_counter() - t0 - solve_time,
-            **base,
+            {
+                "u": u,
+                "method": method,
+                "inputs": hierarchy.levels,
+                "optimised": optimised,
+                "build_time": time.perf_counter() - t0 - solve_time,
+                **base,
+            }
         )
 
     def _cascade(self, hierarchy: Hierarchy, t0: float, route: str, view: View | None) -> Solution:
@@ -348,7 +377,10 @@ class HierarchySolver:
         Each level's rows are brought to about one size first (:meth:`Hierarchy.well_scaled`): the
         QPs' regularisation and tolerances are absolute.
         """
-        res, cascade, declined = self._sparse_or_dense(hierarchy, route, view)
+        return self._solution(hierarchy.levels, *self._sparse_or_dense(hierarchy, route, view), t0)
+
+    def _solution(self, inputs: tuple[Level, ...], res: Any, cascade: str, declined: str, t0: float) -> Solution:
+        """Method ``hqp``'s :class:`Solution` of a cascade's result (``cascade``: which gave it)."""
         solver = self._attempts.backend.name
         if cascade == SPARSE:  # the back-end that answered, not the dense one the solver was made with
             solver = next((s for s in res.level_solvers if s and s.endswith("(sparse)")), solver)
@@ -357,23 +389,25 @@ class HierarchySolver:
         if cascade is not SMALL_COMPILED and not finite(u):
             raise not_finite(self.method, solver)
         return Solution._of(
-            u=u,
-            method="hqp",
-            solver=solver,
-            status=Status.OPTIMAL,
-            inputs=hierarchy.levels,
-            optimised=res.optimised,
-            build_time=time.perf_counter() - t0 - res.solve_time,
-            hold_tolerance=res.hold_margin,
-            saturation_scale=1.0,
-            iterations=res.iterations,
-            recovered=res.recovered,
-            level_solvers=res.level_solvers,
-            solve_time=res.solve_time,
-            refined=res.refined,
-            not_met_below=res.not_met_below,
-            cascade=cascade,
-            declined=declined,
+            {
+                "u": u,
+                "method": "hqp",
+                "solver": solver,
+                "status": _OPTIMAL,
+                "inputs": inputs,
+                "optimised": res.optimised,
+                "build_time": time.perf_counter() - t0 - res.solve_time,
+                "hold_tolerance": res.hold_margin,
+                "saturation_scale": 1.0,
+                "iterations": res.iterations,
+                "recovered": res.recovered,
+                "level_solvers": res.level_solvers,
+                "solve_time": res.solve_time,
+                "refined": res.refined,
+                "not_met_below": res.not_met_below,
+                "cascade": cascade,
+                "declined": declined,
+            }
         )
 
     def _sparse_or_dense(self, hierarchy: Hierarchy, route: str, view: View | None) -> tuple[Any, str, str]:
@@ -428,10 +462,18 @@ class HierarchySolver:
                 return res, SMALL, unread
             res = Declined("the Python small cascade declined")
         if isinstance(res, Declined):
-            # a level's point it does not accept as DAQP gave it: the general cascade from the start, which
-            # recovers (a polish, a margin, another back-end) and records what it did
-            return self._general(scaled), DENSE_AFTER_SMALL, "; ".join(filter(None, (unread, res.reason)))
+            return self._after_decline(scaled, res, unread)
         return self._general(scaled), DENSE, unread
+
+    def _after_decline(self, hierarchy: Hierarchy, declined: Declined, unread: str) -> tuple[CascadeResult, str, str]:
+        """A level's point the small cascade did not accept as DAQP gave it: the general cascade from the start.
+
+        It recovers (a polish, a margin, another back-end) and records what it did; the
+        result says why the small cascade declined (``unread``: and that the compiled one
+        could not read the rows).
+        """
+        reason = "; ".join(filter(None, (unread, declined.reason)))
+        return self._general(hierarchy.well_scaled()), DENSE_AFTER_SMALL, reason
 
     def _general(self, hierarchy: Hierarchy) -> CascadeResult:
         """The general dense cascade, under the BLAS thread limit (already set when the whole solve is under it)."""

@@ -548,128 +548,46 @@ static int take(PyObject *obj, Py_buffer *view, Py_ssize_t count, int writable, 
 
 #define MAX_INPUTS 4096 /* a bound on what one call allocates (the Python caller takes far fewer: COMPILED_UP_TO) */
 
-static PyObject *py_solve(PyObject *self, PyObject *args) {
-    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *scales, *capsule;
-    double tolerance, gap, epsilon, rcond;
-    if (!PyArg_ParseTuple(args, "OOOOOO!OOdddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type, &levels,
-                          &scales, &capsule, &tolerance, &gap, &epsilon, &rcond))
-        return NULL;
-    DAQPSettings *settings = PyCapsule_GetPointer(capsule, CAPSULE);
-    if (!settings) return NULL;
-    Py_ssize_t count = PyTuple_GET_SIZE(levels);
-    /* 6 buffers a level, 5 more: released together at the end */
-    Py_buffer *views = PyMem_Calloc((size_t)(6 * count + 5), sizeof(Py_buffer));
-    LevelData *data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
-    unsigned char *used = PyMem_Calloc((size_t)count + 1, 1);
-    double *scaled = NULL; /* the rows of the levels whose scale is not 1, multiplied by it */
-    int taken = 0; /* views[0 .. taken) hold a buffer */
-    PyObject *result = NULL;
-    Work w = {0};
-    if (!views || !data || !used) {
-        PyErr_NoMemory();
-        goto done;
-    }
-    if (scales != Py_None && (!PyTuple_Check(scales) || PyTuple_GET_SIZE(scales) != count)) {
-        PyErr_SetString(PyExc_TypeError, "scales: None or a float a level");
-        goto done;
-    }
-    if (take(out_obj, &views[taken], -1, 1, "out") < 0) goto done;
-    taken++;
-    double *out = views[0].buf;
-    int n = (int)(views[0].len / (Py_ssize_t)sizeof(double));
-    if (n < 1 || n > MAX_INPUTS) {
-        PyErr_Format(PyExc_ValueError, "out: 1 to %d inputs, got %d", MAX_INPUTS, n);
-        goto done;
-    }
-    int bounded = lb_obj != Py_None;
-    const double *lb = NULL, *ub = NULL;
-    if (bounded) {
-        if (take(lb_obj, &views[taken], n, 0, "lb") < 0) goto done;
-        lb = views[taken++].buf;
-        if (take(ub_obj, &views[taken], n, 0, "ub") < 0) goto done;
-        ub = views[taken++].buf;
-    }
-    const double *G0 = NULL, *h0 = NULL; /* the hard rows G0 u <= h0, or none */
-    int hard = 0;
-    if (G0_obj != Py_None) {
-        if (take(h0_obj, &views[taken], -1, 0, "h") < 0) goto done;
-        h0 = views[taken].buf;
-        hard = (int)(views[taken++].len / (Py_ssize_t)sizeof(double));
-        if (take(G0_obj, &views[taken], (Py_ssize_t)hard * n, 0, "G") < 0) goto done;
-        G0 = views[taken++].buf;
-        if (hard > MAX_INPUTS) {
-            PyErr_Format(PyExc_ValueError, "G: at most %d hard rows", MAX_INPUTS);
-            goto done;
-        }
-    }
+/* A hierarchy as the cascade reads it, borrowed from the caller's buffers. */
+typedef struct {
+    int n, bounded, hard;
+    Py_ssize_t count;
+    const double *lb, *ub, *G0, *h0; /* the box (or none), the hard rows G0 u <= h0 (hard of them) */
+    LevelData *data;                 /* count levels */
+} Hier;
+
+/* The cascade over H: u written to out, a code a level to used. 0: solved; 1: declined, *reason says why (a new
+   str); -1: a Python error (memory). */
+static int cascade(const Hier *H, const DAQPSettings *settings, double tolerance, double gap, double epsilon,
+                   double rcond, double *out, unsigned char *used, double *solve_time_out, int *iterations_out,
+                   PyObject **reason) {
+    int n = H->n, bounded = H->bounded, hard = H->hard;
+    Py_ssize_t count = H->count;
+    const double *lb = H->lb, *ub = H->ub;
     int m_max = 0, p_max = 0, p_total = 0;
-    size_t scaled_count = 0;
     for (Py_ssize_t k = 0; k < count; k++) {
-        PyObject *level = PyTuple_GET_ITEM(levels, k);
-        if (!PyTuple_Check(level) || PyTuple_GET_SIZE(level) != 6) {
-            PyErr_SetString(PyExc_TypeError, "levels: tuples (A, b, wa, G, h, wg)");
-            goto done;
-        }
-        LevelData *L = &data[k];
-        const double **slot[6] = {&L->A, &L->b, &L->wa, &L->G, &L->h, &L->wg};
-        static const char *names[6] = {"A", "b", "wa", "G", "h", "wg"};
-        Py_ssize_t len[6] = {0};
-        for (int i = 0; i < 6; i++) {
-            PyObject *item = PyTuple_GET_ITEM(level, i);
-            if (item == Py_None && (i == 2 || i == 5)) continue;
-            if (take(item, &views[taken], -1, 0, names[i]) < 0) goto done;
-            *slot[i] = views[taken].buf;
-            len[i] = views[taken].len / (Py_ssize_t)sizeof(double);
-            taken++;
-        }
-        L->m = (int)(len[0] / n);
-        L->p = (int)(len[3] / n);
-        /* every array its level's size (a level made by Level.from_arrays is its caller's promise): read no further */
-        if (len[0] != (Py_ssize_t)L->m * n || len[1] != L->m || (L->wa && len[2] != L->m) ||
-            len[3] != (Py_ssize_t)L->p * n || len[4] != L->p || (L->wg && len[5] != L->p)) {
-            PyErr_Format(PyExc_ValueError, "level %zd: its arrays' sizes do not match (m = %d, p = %d, n = %d)", k,
-                         L->m, L->p, n);
-            goto done;
-        }
-        if (L->m > MAX_INPUTS || L->p > MAX_INPUTS) {
-            PyErr_Format(PyExc_ValueError, "level %zd: at most %d rows of each kind", k, MAX_INPUTS);
-            goto done;
-        }
-        m_max = L->m > m_max ? L->m : m_max;
-        p_max = L->p > p_max ? L->p : p_max;
-        p_total += L->p;
-        L->scale = 1.0;
-        if (scales != Py_None) {
-            L->scale = PyFloat_AsDouble(PyTuple_GET_ITEM(scales, k));
-            if (L->scale == -1.0 && PyErr_Occurred()) goto done;
-            if (!(L->scale > 0.0) || !isfinite(L->scale)) {
-                PyErr_Format(PyExc_ValueError, "level %zd: its scale must be finite and > 0", k);
-                goto done;
-            }
-        }
-        if (L->scale != 1.0) scaled_count += (size_t)(L->m + L->p) * (n + 1);
+        m_max = H->data[k].m > m_max ? H->data[k].m : m_max;
+        p_max = H->data[k].p > p_max ? H->data[k].p : p_max;
+        p_total += H->data[k].p;
     }
-    if (scaled_count && scale_rows(data, count, n, scaled_count, &scaled) < 0) {
-        PyErr_NoMemory();
-        goto done;
-    }
+    Work w = {0};
     if (work_alloc(&w, n, m_max, p_max, p_total, hard) < 0) {
         PyErr_NoMemory();
-        goto done;
+        return -1;
     }
     for (int j = 0; j < hard; j++) { /* unit rows (hqp.methods.cascade._unit_rows: a zero row kept as it is) */
-        const double *g = G0 + (size_t)j * n;
+        const double *g = H->G0 + (size_t)j * n;
         double norm = sqrt(dot(g, g, n));
         if (norm == 0.0) norm = 1.0;
         for (int i = 0; i < n; i++) w.hard_g[(size_t)j * n + i] = g[i] / norm;
-        w.hard_h[j] = h0[j] / norm;
+        w.hard_h[j] = H->h0[j] / norm;
     }
 
     int identity = 1, nz = n, declined = 0, iterations = 0;
-    PyObject *reason = NULL;
     double solve_time = 0.0;
+    memset(used, 0, (size_t)count);
     for (Py_ssize_t k = 0; k < count && !declined; k++) {
-        const LevelData *L = &data[k];
+        const LevelData *L = &H->data[k];
         if (!identity && nz == 0) break; /* no freedom left: the levels below cannot move u */
         int met = !L->m && L->p;
         for (int i = 0; i < L->p; i++) {
@@ -709,16 +627,16 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
             res.x = qp->x;
             res.lam = m_all ? qp->lam : NULL;
             double t0 = now();
-            daqp_quadprog(&res, &problem, settings);
+            daqp_quadprog(&res, &problem, (DAQPSettings *)settings);
             solve_time += now() - t0;
             if (res.exitflag != 1 && res.exitflag != DAQP_EXIT_INEXACT) {
-                reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d", k, res.exitflag);
+                *reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d", k, res.exitflag);
                 declined = 1;
                 break;
             }
             iterations += res.iter;
             if (!certified(&w, epsilon, gap)) {
-                reason = PyUnicode_FromFormat("level %zd: its point not certified as DAQP gave it", k);
+                *reason = PyUnicode_FromFormat("level %zd: its point not certified as DAQP gave it", k);
                 declined = 1;
                 break;
             }
@@ -730,7 +648,7 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
             used[k] = SOLVED;
         }
         if (k < count - 1 && hold(&w, L, &identity, &nz, tolerance, rcond) < 0) {
-            reason = PyUnicode_FromFormat("level %zd: the null space of its rows not found (a NaN)", k);
+            *reason = PyUnicode_FromFormat("level %zd: the null space of its rows not found (a NaN)", k);
             declined = 1;
         }
     }
@@ -738,31 +656,351 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         double total = 0.0, worst = 0.0;
         for (int i = 0; i < n; i++) total += w.u[i];
         if (!isfinite(total)) {
-            reason = PyUnicode_FromString("u not finite");
+            *reason = PyUnicode_FromString("u not finite");
             declined = 1;
         }
         for (int i = 0; bounded && i < n; i++) worst = py_max(worst, py_max(lb[i] - w.u[i], w.u[i] - ub[i]));
         for (int j = 0; j < hard; j++) worst = py_max(worst, dot(w.hard_g + (size_t)j * n, w.u, n) - w.hard_h[j]);
         /* the bounds and hard rows at the end: the general cascade's check (hqp.methods.cascade._check_hard) names it */
         if (!declined && !(worst <= tolerance)) {
-            reason = PyUnicode_FromString("the bounds or hard rows not met at the end");
+            *reason = PyUnicode_FromString("the bounds or hard rows not met at the end");
             declined = 1;
         }
     }
-    if (declined) { /* the reason, for Solution.declined */
-        result = reason;
+    if (!declined) memcpy(out, w.u, sizeof(double) * n);
+    free(w.block);
+    *solve_time_out = solve_time;
+    *iterations_out = iterations;
+    if (declined) return *reason ? 1 : -1;
+    return 0;
+}
+
+/* The per-call state of both entries: the buffers taken (released together), the levels, the codes. */
+typedef struct {
+    Py_buffer *views;
+    int taken;
+    LevelData *data;
+    unsigned char *used;
+    double *scaled;        /* the rows of the levels whose scale is not 1, multiplied by it */
+    PyObject *array_type;  /* solve_levels: numpy.ndarray (borrowed for the call) */
+} Call;
+
+static int call_open(Call *c, Py_ssize_t count, int buffers) {
+    memset(c, 0, sizeof(*c));
+    c->views = PyMem_Calloc((size_t)buffers, sizeof(Py_buffer));
+    c->data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
+    c->used = PyMem_Calloc((size_t)count + 1, 1);
+    if (!c->views || !c->data || !c->used) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    return 0;
+}
+
+static void call_close(Call *c) {
+    for (int i = 0; i < c->taken; i++) PyBuffer_Release(&c->views[i]);
+    PyMem_Free(c->views);
+    PyMem_Free(c->data);
+    PyMem_Free(c->used);
+    PyMem_Free(c->scaled);
+}
+
+/* The scaled copies of the levels whose scale is not 1 (scale_rows), sized from their rows. */
+static int scale_levels(Call *c, Py_ssize_t count, int n) {
+    size_t total = 0;
+    for (Py_ssize_t k = 0; k < count; k++)
+        if (c->data[k].scale != 1.0) total += (size_t)(c->data[k].m + c->data[k].p) * (n + 1);
+    if (total && scale_rows(c->data, count, n, total, &c->scaled) < 0) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    return 0;
+}
+
+/* The cascade's answer as the entries return it: (codes, solve_time, iterations), or the reason it declined. */
+static PyObject *answer(const Hier *H, PyObject *settings_capsule, double tolerance, double gap, double epsilon,
+                        double rcond, double *out, unsigned char *used) {
+    DAQPSettings *settings = PyCapsule_GetPointer(settings_capsule, CAPSULE);
+    if (!settings) return NULL;
+    PyObject *reason = NULL;
+    double solve_time = 0.0;
+    int iterations = 0;
+    int status = cascade(H, settings, tolerance, gap, epsilon, rcond, out, used, &solve_time, &iterations, &reason);
+    if (status < 0) return NULL;
+    if (status > 0) return reason;
+    PyObject *codes = PyBytes_FromStringAndSize((const char *)used, H->count);
+    return codes ? Py_BuildValue("(Ndi)", codes, solve_time, iterations) : NULL;
+}
+
+static PyObject *py_solve(PyObject *self, PyObject *args) {
+    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *scales, *capsule;
+    double tolerance, gap, epsilon, rcond;
+    if (!PyArg_ParseTuple(args, "OOOOOO!OOdddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type, &levels,
+                          &scales, &capsule, &tolerance, &gap, &epsilon, &rcond))
+        return NULL;
+    Py_ssize_t count = PyTuple_GET_SIZE(levels);
+    Call c;
+    PyObject *result = NULL;
+    Hier H = {0};
+    if (call_open(&c, count, (int)(6 * count + 5)) < 0) goto done;
+    if (scales != Py_None && (!PyTuple_Check(scales) || PyTuple_GET_SIZE(scales) != count)) {
+        PyErr_SetString(PyExc_TypeError, "scales: None or a float a level");
         goto done;
     }
-    memcpy(out, w.u, sizeof(double) * n);
-    PyObject *codes = PyBytes_FromStringAndSize((const char *)used, count);
-    if (codes) result = Py_BuildValue("(Ndi)", codes, solve_time, iterations);
+    Py_buffer *views = c.views;
+    if (take(out_obj, &views[c.taken], -1, 1, "out") < 0) goto done;
+    c.taken++;
+    double *out = views[0].buf;
+    int n = (int)(views[0].len / (Py_ssize_t)sizeof(double));
+    if (n < 1 || n > MAX_INPUTS) {
+        PyErr_Format(PyExc_ValueError, "out: 1 to %d inputs, got %d", MAX_INPUTS, n);
+        goto done;
+    }
+    H.n = n;
+    H.count = count;
+    H.data = c.data;
+    H.bounded = lb_obj != Py_None;
+    if (H.bounded) {
+        if (take(lb_obj, &views[c.taken], n, 0, "lb") < 0) goto done;
+        H.lb = views[c.taken++].buf;
+        if (take(ub_obj, &views[c.taken], n, 0, "ub") < 0) goto done;
+        H.ub = views[c.taken++].buf;
+    }
+    if (G0_obj != Py_None) {
+        if (take(h0_obj, &views[c.taken], -1, 0, "h") < 0) goto done;
+        H.h0 = views[c.taken].buf;
+        H.hard = (int)(views[c.taken++].len / (Py_ssize_t)sizeof(double));
+        if (take(G0_obj, &views[c.taken], (Py_ssize_t)H.hard * n, 0, "G") < 0) goto done;
+        H.G0 = views[c.taken++].buf;
+        if (H.hard > MAX_INPUTS) {
+            PyErr_Format(PyExc_ValueError, "G: at most %d hard rows", MAX_INPUTS);
+            goto done;
+        }
+    }
+    for (Py_ssize_t k = 0; k < count; k++) {
+        PyObject *level = PyTuple_GET_ITEM(levels, k);
+        if (!PyTuple_Check(level) || PyTuple_GET_SIZE(level) != 6) {
+            PyErr_SetString(PyExc_TypeError, "levels: tuples (A, b, wa, G, h, wg)");
+            goto done;
+        }
+        LevelData *L = &c.data[k];
+        const double **slot[6] = {&L->A, &L->b, &L->wa, &L->G, &L->h, &L->wg};
+        static const char *names[6] = {"A", "b", "wa", "G", "h", "wg"};
+        Py_ssize_t len[6] = {0};
+        for (int i = 0; i < 6; i++) {
+            PyObject *item = PyTuple_GET_ITEM(level, i);
+            if (item == Py_None && (i == 2 || i == 5)) continue;
+            if (take(item, &views[c.taken], -1, 0, names[i]) < 0) goto done;
+            *slot[i] = views[c.taken].buf;
+            len[i] = views[c.taken].len / (Py_ssize_t)sizeof(double);
+            c.taken++;
+        }
+        L->m = (int)(len[0] / n);
+        L->p = (int)(len[3] / n);
+        /* every array its level's size (a level made by Level.from_arrays is its caller's promise): read no further */
+        if (len[0] != (Py_ssize_t)L->m * n || len[1] != L->m || (L->wa && len[2] != L->m) ||
+            len[3] != (Py_ssize_t)L->p * n || len[4] != L->p || (L->wg && len[5] != L->p)) {
+            PyErr_Format(PyExc_ValueError, "level %zd: its arrays' sizes do not match (m = %d, p = %d, n = %d)", k,
+                         L->m, L->p, n);
+            goto done;
+        }
+        if (L->m > MAX_INPUTS || L->p > MAX_INPUTS) {
+            PyErr_Format(PyExc_ValueError, "level %zd: at most %d rows of each kind", k, MAX_INPUTS);
+            goto done;
+        }
+        L->scale = 1.0;
+        if (scales != Py_None) {
+            L->scale = PyFloat_AsDouble(PyTuple_GET_ITEM(scales, k));
+            if (L->scale == -1.0 && PyErr_Occurred()) goto done;
+            if (!(L->scale > 0.0) || !isfinite(L->scale)) {
+                PyErr_Format(PyExc_ValueError, "level %zd: its scale must be finite and > 0", k);
+                goto done;
+            }
+        }
+    }
+    if (scale_levels(&c, count, n) < 0) goto done;
+    result = answer(&H, capsule, tolerance, gap, epsilon, rcond, out, c.used);
 done:
-    for (int i = 0; i < taken; i++) PyBuffer_Release(&views[i]);
-    PyMem_Free(views);
-    PyMem_Free(data);
-    PyMem_Free(used);
-    PyMem_Free(scaled);
-    free(w.block);
+    call_close(&c);
+    return result;
+}
+
+/* solve_levels's reading of its arguments: 1 read, 0 not one it takes (the Python path then checks and solves the
+   hierarchy, and says what is wrong with it), -1 a Python error. */
+#define NOT_MINE 0
+
+static PyObject *NAMES[5]; /* "A", "b", "G", "h", "row_weights", interned at import */
+
+/* An array the entry reads in place: a numpy.ndarray (no subclass: a masked array's buffer is its data without its
+   mask), float64, C-contiguous, of `ndim` dimensions (shape out); else NOT_MINE. */
+static int borrow(PyObject *obj, Call *c, int ndim, Py_ssize_t *shape) {
+    if ((PyObject *)Py_TYPE(obj) != c->array_type) return NOT_MINE;
+    Py_buffer *view = &c->views[c->taken];
+    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_ND) < 0) {
+        if (!PyErr_ExceptionMatches(PyExc_BufferError) && !PyErr_ExceptionMatches(PyExc_TypeError) &&
+            !PyErr_ExceptionMatches(PyExc_ValueError))
+            return -1;
+        PyErr_Clear();
+        return NOT_MINE;
+    }
+    c->taken++;
+    if (strcmp(view->format, "d") || view->ndim != ndim) return NOT_MINE;
+    for (int i = 0; i < ndim; i++) shape[i] = view->shape[i];
+    return 1;
+}
+
+/* Whether every one of `count` values is finite. */
+static int all_finite(const double *x, Py_ssize_t count) {
+    for (Py_ssize_t i = 0; i < count; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+/* The largest |entry| of a level's rows, each equality row's times the square root of its weight (Level.row_size);
+   -1 when an entry is not finite. Its row scale (hqp.problem.row_scale): 2^-e, 2^e about that entry, when it is
+   outside [0.25, 4]; else 1. */
+static double level_scale(const LevelData *L, int n) {
+    double top = 0.0;
+    for (int j = 0; j < L->m; j++) {
+        double big = 0.0;
+        for (int i = 0; i < n; i++) big = py_max(big, fabs(L->A[(size_t)j * n + i]));
+        top = py_max(top, L->wa ? big * sqrt(L->wa[j]) : big);
+    }
+    for (size_t i = 0; i < (size_t)L->p * n; i++) top = py_max(top, fabs(L->G[i]));
+    if (top == 0.0 || (0.25 <= top && top <= 4.0)) return 1.0;
+    int e;
+    frexp(top, &e);
+    return ldexp(1.0, -e);
+}
+
+/* One level (a Level of exactly level_type) read in place into L; its rows' count checked against at_most. */
+static int read_level(PyObject *level, PyObject *level_type, Call *c, LevelData *L, int *n, int at_most) {
+    if ((PyObject *)Py_TYPE(level) != level_type) return NOT_MINE;
+    PyObject *values[5] = {NULL};
+    int status = 1;
+    for (int i = 0; i < 5 && status == 1; i++) {
+        values[i] = PyObject_GetAttr(level, NAMES[i]);
+        if (!values[i]) status = -1;
+    }
+    Py_ssize_t A[2], b[1], G[2], h[1], w[1];
+    if (status == 1) status = borrow(values[0], c, 2, A);
+    if (status == 1) status = borrow(values[1], c, 1, b);
+    if (status == 1) status = borrow(values[2], c, 2, G);
+    if (status == 1) status = borrow(values[3], c, 1, h);
+    if (status == 1) {
+        L->A = c->views[c->taken - 4].buf;
+        L->b = c->views[c->taken - 3].buf;
+        L->G = c->views[c->taken - 2].buf;
+        L->h = c->views[c->taken - 1].buf;
+        L->m = (int)A[0];
+        L->p = (int)G[0];
+        if (*n < 0) *n = (int)A[1];
+        if (A[1] != *n || G[1] != *n || b[0] != A[0] || h[0] != G[0] || A[0] > at_most || G[0] > at_most)
+            status = NOT_MINE;
+    }
+    if (status == 1 && values[4] != Py_None) {
+        status = borrow(values[4], c, 1, w);
+        if (status == 1 && w[0] != L->m + L->p) status = NOT_MINE;
+        if (status == 1) {
+            L->wa = c->views[c->taken - 1].buf;
+            L->wg = L->wa + L->m;
+            if (!all_finite(L->wa, w[0])) status = NOT_MINE;
+            for (Py_ssize_t i = 0; status == 1 && i < w[0]; i++)
+                if (!(L->wa[i] >= 0.0)) status = NOT_MINE;
+        }
+    }
+    if (status == 1 && !(all_finite(L->A, (Py_ssize_t)L->m * *n) && all_finite(L->b, L->m) &&
+                         all_finite(L->G, (Py_ssize_t)L->p * *n) && all_finite(L->h, L->p)))
+        status = NOT_MINE;
+    if (status == 1) L->scale = level_scale(L, *n);
+    for (int i = 0; i < 5; i++) Py_XDECREF(values[i]);
+    return status;
+}
+
+/* The bounds and hard rows as the entry takes them: both sides or none, each float64[n] finite, lb <= ub; G (r, n)
+   and h (r,) finite, or neither. What hqp.problem.build_hierarchy would refuse (or make of another kind: an
+   infinite side, a list, a scalar) is NOT_MINE, and the Python path checks it and says why. */
+static int read_hard(PyObject *lb, PyObject *ub, PyObject *G, PyObject *h, Call *c, Hier *H, int at_most) {
+    int n = H->n, status;
+    Py_ssize_t shape[2];
+    if ((lb == Py_None) != (ub == Py_None) || (G == Py_None) != (h == Py_None)) return NOT_MINE;
+    if (lb != Py_None) {
+        if ((status = borrow(lb, c, 1, shape)) != 1 || shape[0] != n) return status < 0 ? -1 : NOT_MINE;
+        H->lb = c->views[c->taken - 1].buf;
+        if ((status = borrow(ub, c, 1, shape)) != 1 || shape[0] != n) return status < 0 ? -1 : NOT_MINE;
+        H->ub = c->views[c->taken - 1].buf;
+        if (!all_finite(H->lb, n) || !all_finite(H->ub, n)) return NOT_MINE;
+        for (int i = 0; i < n; i++)
+            if (H->lb[i] > H->ub[i]) return NOT_MINE;
+        H->bounded = 1;
+    }
+    if (G != Py_None) {
+        if ((status = borrow(G, c, 2, shape)) != 1 || shape[1] != n || shape[0] > at_most)
+            return status < 0 ? -1 : NOT_MINE;
+        H->G0 = c->views[c->taken - 1].buf;
+        H->hard = (int)shape[0];
+        if ((status = borrow(h, c, 1, shape)) != 1 || shape[0] != H->hard) return status < 0 ? -1 : NOT_MINE;
+        H->h0 = c->views[c->taken - 1].buf;
+        if (!all_finite(H->G0, (Py_ssize_t)H->hard * n) || !all_finite(H->h0, H->hard)) return NOT_MINE;
+    }
+    return 1;
+}
+
+/* solve_levels(levels, lb, ub, G, h, level_type, array_type, empty, at_most, settings, tolerance, gap, epsilon, rcond):
+   HierarchySolver.solve's hierarchy read where it lies, when it is one the compiled cascade takes as
+   hqp.problem.build_hierarchy would check it: a list or tuple of Level (exactly level_type), at most `at_most`
+   inputs and rows of each kind, dense float64 rows, finite, the bounds and hard rows as read_hard takes them. Returns
+   None where it is not (the Python path then solves it, or says what is wrong), the reason where the cascade declined
+   it, else (u, codes, solve_time, iterations), u from empty(n). The rows are read scaled (level_scale). */
+static PyObject *py_solve_levels(PyObject *self, PyObject *args) {
+    PyObject *levels, *lb, *ub, *G, *h, *level_type, *array_type, *empty, *capsule;
+    int at_most;
+    double tolerance, gap, epsilon, rcond;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOiOdddd", &levels, &lb, &ub, &G, &h, &level_type, &array_type, &empty,
+                          &at_most, &capsule, &tolerance, &gap, &epsilon, &rcond))
+        return NULL;
+    if (!PyList_CheckExact(levels) && !PyTuple_CheckExact(levels)) Py_RETURN_NONE;
+    Py_ssize_t count = PySequence_Fast_GET_SIZE(levels);
+    if (count < 1) Py_RETURN_NONE;
+    Call c;
+    PyObject *result = NULL, *u = NULL;
+    Hier H = {0};
+    int status = 1, n = -1;
+    if (call_open(&c, count, (int)(5 * count + 4)) < 0) goto done;
+    c.array_type = array_type;
+    for (Py_ssize_t k = 0; k < count && status == 1; k++)
+        status = read_level(PySequence_Fast_GET_ITEM(levels, k), level_type, &c, &c.data[k], &n, at_most);
+    if (status == 1 && (n < 1 || n > at_most)) status = NOT_MINE;
+    H.n = n;
+    H.count = count;
+    H.data = c.data;
+    if (status == 1) status = read_hard(lb, ub, G, h, &c, &H, at_most);
+    if (status < 0) goto done;
+    if (status == NOT_MINE) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    if (scale_levels(&c, count, n) < 0) goto done;
+    u = PyObject_CallFunction(empty, "i", n);
+    if (!u) goto done;
+    Py_buffer out;
+    if (PyObject_GetBuffer(u, &out, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) < 0) goto done;
+    if (strcmp(out.format, "d") || out.len != (Py_ssize_t)n * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(&out);
+        PyErr_SetString(PyExc_ValueError, "empty(n): float64[n] expected");
+        goto done;
+    }
+    PyObject *said = answer(&H, capsule, tolerance, gap, epsilon, rcond, out.buf, c.used);
+    PyBuffer_Release(&out);
+    if (said && PyTuple_Check(said)) {
+        result = PyTuple_Pack(4, u, PyTuple_GET_ITEM(said, 0), PyTuple_GET_ITEM(said, 1), PyTuple_GET_ITEM(said, 2));
+        Py_DECREF(said);
+    } else {
+        result = said; /* the reason it declined, or NULL */
+    }
+done:
+    Py_XDECREF(u);
+    call_close(&c);
     return result;
 }
 
@@ -774,6 +1012,7 @@ static PyObject *py_constants(PyObject *self, PyObject *unused) {
 static PyMethodDef METHODS[] = {
     {"settings", py_settings, METH_O, "DAQP's settings (a dict) as the capsule solve() takes."},
     {"solve", py_solve, METH_VARARGS, "The small cascade (hqp.methods.compiled_cascade.solve_compiled_cascade)."},
+    {"solve_levels", py_solve_levels, METH_VARARGS, "HierarchySolver.solve's levels read in place (solve_levels)."},
     {"constants", py_constants, METH_NOARGS, "The tolerances compiled in (EXACT, PRUNE, VIOLATED, FAR)."},
     {NULL, NULL, 0, NULL},
 };
@@ -783,4 +1022,9 @@ static struct PyModuleDef MODULE = {
     "hqp.methods.small_cascade's cascade in C on DAQP's C API (see hqp.methods.compiled_cascade).", -1, METHODS,
 };
 
-PyMODINIT_FUNC PyInit__small_cascade(void) { return PyModule_Create(&MODULE); }
+PyMODINIT_FUNC PyInit__small_cascade(void) {
+    static const char *names[5] = {"A", "b", "G", "h", "row_weights"};
+    for (int i = 0; i < 5; i++)
+        if (!NAMES[i] && !(NAMES[i] = PyUnicode_InternFromString(names[i]))) return NULL;
+    return PyModule_Create(&MODULE);
+}

@@ -191,7 +191,49 @@ def solve_compiled_cascade(
         return UNREADABLE
     if type(out) is str:
         return Declined(out)
-    codes, solve_time, iterations = out
+    return _result(u, *out)
+
+
+def solve_levels(
+    levels: Any,
+    lb: Any,
+    ub: Any,
+    G: Any,
+    h: Any,
+    settings: Any,
+    tolerance: float,
+    gap: float,
+    *,
+    epsilon: float,
+    rcond: float,
+) -> CascadeResult | Declined | None:
+    """:meth:`hqp.HierarchySolver.solve`'s arguments solved by the compiled cascade where they lie.
+
+    Where :func:`hqp.problem.build_hierarchy` would take them as they are and
+    :func:`compiled_fits` the hierarchy: a list or tuple of :class:`hqp.Level`, dense
+    ``float64`` rows, the bounds ``float64[n]`` arrays (both or neither, finite,
+    ``lb <= ub``), ``G``, ``h`` ``float64`` arrays (finite, or neither), all C-contiguous.
+    The extension reads them in place and each level's rows multiplied by its
+    :func:`~hqp.problem.row_scale` (the answer of :func:`solve_compiled_cascade` on the
+    checked hierarchy, to the bit: ``tests/test_compiled_cascade.py``), without making the
+    hierarchy, its levels' views or their scaled copies.
+
+    ``None`` for anything else — the caller then checks the arguments (and says what is
+    wrong with them) and solves the hierarchy its usual way; :class:`Declined` where the
+    cascade declined it.
+    """
+    out = _native.solve_levels(
+        levels, lb, ub, G, h, Level, np.ndarray, np.empty, COMPILED_UP_TO, settings, tolerance, gap, epsilon, rcond
+    )
+    if out is None:
+        return None
+    if type(out) is str:
+        return Declined(out)
+    return _result(*out)
+
+
+def _result(u: np.ndarray, codes: bytes, solve_time: float, iterations: int) -> CascadeResult:
+    """The extension's answer as a :class:`~hqp.methods.cascade.CascadeResult` (``codes``: one a level)."""
     used = _LABELS.get(codes)
     if used is None:
         used = _LABELS[codes] = tuple(_USED[c] for c in codes)

@@ -1,0 +1,193 @@
+"""HierarchySolver.solve's in-place entry (the compiled cascade reads the arguments where they lie).
+
+Two promises: where it takes a hierarchy, its answer is the checked hierarchy's to the bit; and it
+takes nothing that :func:`hqp.problem.build_hierarchy` would refuse or make into something else
+(those reach the Python path, which says what is wrong).
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import sparse
+from strategies import hierarchies, make_case
+
+import hqp
+from hqp.methods import compiled_cascade
+from hqp.methods.compiled_cascade import COMPILED_UP_TO, Declined, compiled_settings, solve_compiled_cascade
+from hqp.problem import build_hierarchy
+from hqp.solution import SMALL_COMPILED
+from hqp.solver import EPSILON
+
+pytestmark = pytest.mark.skipif(not compiled_cascade.available(), reason=compiled_cascade.STATUS)
+
+SOLVER = hqp.HierarchySolver("hqp", "daqp")
+PRESET = SOLVER._attempts.preset
+NATIVE = compiled_settings(SOLVER._attempts.backend.settings)
+
+
+def _in_place(levels, lb=None, ub=None, G=None, h=None):
+    return compiled_cascade.solve_levels(
+        levels, lb, ub, G, h, NATIVE, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=SOLVER.rcond
+    )
+
+
+def _checked(levels, lb=None, ub=None, G=None, h=None):
+    hierarchy = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
+    return solve_compiled_cascade(hierarchy, NATIVE, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=SOLVER.rcond)
+
+
+def _scaled_levels(case, exponents, weighted):
+    """The case's levels with each level's rows times 2^e (badly scaled on purpose), some with row weights."""
+    out = []
+    for k, ((A, b, G, h), e) in enumerate(zip(case.rows, exponents)):
+        weights = np.linspace(0.5, 2.0, A.shape[0] + G.shape[0]) if weighted and k % 2 == 0 else None
+        s = 2.0**e
+        out.append(hqp.Level(A=A * s, b=b * s, G=G * s, h=h * s, row_weights=weights, name=f"L{k}"))
+    return out
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    case=hierarchies(hard_rows=True, max_n=12),
+    exponents=st.lists(st.integers(-30, 30), min_size=4, max_size=4),
+    weighted=st.booleans(),
+)
+def test_where_it_takes_a_hierarchy_its_answer_is_the_checked_hierarchys_to_the_bit(case, exponents, weighted):
+    levels = _scaled_levels(case, exponents, weighted)
+    args = (levels, case.lb, case.ub, case.G0, case.h0)
+    read, checked = _in_place(*args), _checked(*args)
+    assert read is not None  # float64 arrays, finite: it takes every one of these
+    assert type(read) is type(checked)
+    if isinstance(checked, Declined):
+        assert read == checked
+        return
+    assert read.u.tobytes() == checked.u.tobytes()
+    assert (read.level_solvers, read.optimised, read.iterations) == (
+        checked.level_solvers,
+        checked.optimised,
+        checked.iterations,
+    )
+    # and through the solver: the same Solution as solve_hierarchy's
+    sol, ref = (
+        SOLVER.solve(levels, lb=case.lb, ub=case.ub, G=case.G0, h=case.h0),
+        SOLVER.solve_hierarchy(build_hierarchy(*args[:1], lb=case.lb, ub=case.ub, G=case.G0, h=case.h0)),
+    )
+    assert sol.u.tobytes() == ref.u.tobytes()
+    assert (sol.cascade, sol.declined, sol.level_solvers, sol.recovered) == (
+        ref.cascade,
+        ref.declined,
+        ref.level_solvers,
+        ref.recovered,
+    )
+    assert sol.cascade == SMALL_COMPILED
+    assert tuple(sol.inputs) == tuple(levels)
+
+
+def _base():
+    case = make_case(np.random.default_rng(20261221), hard_rows=True, max_n=4)
+    while case.lb is None or case.G0 is None:  # a case with bounds and hard rows, to spoil each
+        case = make_case(np.random.default_rng(case.n * 7919 + len(case.rows)), hard_rows=True, max_n=4)
+    return case
+
+
+CASE = _base()
+N = CASE.n
+
+
+def _spoiled():
+    """Arguments build_hierarchy refuses, or takes only by making them into something else: (name, kwargs)."""
+    lv = CASE.levels()
+    ok = {"levels": lv, "lb": CASE.lb, "ub": CASE.ub, "G": CASE.G0, "h": CASE.h0}
+    nan_lb = CASE.lb.copy()
+    nan_lb[0] = np.nan
+    inf_ub = CASE.ub.copy()
+    inf_ub[-1] = np.inf
+    crossed = CASE.ub.copy()
+    crossed[0] = CASE.lb[0] - 1.0
+    nan_h = CASE.h0.copy()
+    nan_h[0] = np.nan
+    other_width = hqp.Level(A=np.ones((1, N + 1)), b=[0.0])
+
+    class Mine(hqp.Level):
+        pass
+
+    sub = Mine(A=np.ones((1, N)), b=[1.0])
+    sparse_level = hqp.Level.from_arrays(sparse.csr_matrix(np.ones((1, N))), np.ones(1), np.zeros((0, N)), np.zeros(0))
+    nan_level = hqp.Level.from_arrays(np.full((1, N), np.nan), np.ones(1), np.zeros((0, N)), np.zeros(0), check=False)
+    return [
+        ("NaN in lb", {**ok, "lb": nan_lb}),
+        ("an infinite side", {**ok, "ub": inf_ub}),
+        ("lb above ub", {**ok, "ub": crossed}),
+        ("lb as a list", {**ok, "lb": CASE.lb.tolist()}),
+        ("lb float32", {**ok, "lb": CASE.lb.astype(np.float32)}),
+        ("lb a column", {**ok, "lb": CASE.lb.reshape(-1, 1)}),
+        ("lb of another length", {**ok, "lb": np.append(CASE.lb, -1.0)}),
+        ("lb a scalar", {**ok, "lb": -1.0}),
+        ("lb without ub", {**ok, "ub": None}),
+        ("lb not contiguous", {**ok, "lb": np.repeat(CASE.lb, 2)[::2]}),
+        ("G without h", {**ok, "h": None}),
+        ("G one row as a vector", {**ok, "G": CASE.G0[0], "h": CASE.h0[:1]}),
+        ("G masked", {**ok, "G": np.ma.masked_array(CASE.G0, mask=np.zeros_like(CASE.G0, dtype=bool))}),
+        ("NaN in h", {**ok, "h": nan_h}),
+        ("G of another width", {**ok, "G": np.ones((1, N + 1)), "h": np.ones(1)}),
+        ("a level of another width", {**ok, "levels": [*lv, other_width]}),
+        ("not a Level", {**ok, "levels": [*lv, "rows"]}),
+        ("a Level subclass", {**ok, "levels": [*lv, sub]}),
+        ("a sparse level", {**ok, "levels": [*lv, sparse_level]}),
+        ("a NaN level (check=False)", {**ok, "levels": [*lv, nan_level]}),
+        ("no levels", {**ok, "levels": []}),
+        ("one Level, not a list", {**ok, "levels": lv[0]}),
+        ("too many inputs", {"levels": [hqp.Level(A=np.eye(COMPILED_UP_TO + 1), b=np.ones(COMPILED_UP_TO + 1))]}),
+    ]
+
+
+@pytest.mark.parametrize(("what", "kwargs"), _spoiled(), ids=[w for w, _ in _spoiled()])
+def test_what_the_check_would_refuse_or_change_is_left_to_it(what, kwargs):
+    kwargs = dict(kwargs)
+    levels = kwargs.pop("levels")
+    assert _in_place(levels, kwargs.get("lb"), kwargs.get("ub"), kwargs.get("G"), kwargs.get("h")) is None
+    # the solver's answer, or its error, is then the checked path's
+    expected, error = _checked_outcome(levels, kwargs)
+    if error is not None:
+        with pytest.raises(type(error)) as raised:
+            SOLVER.solve(levels, **kwargs)
+        assert str(raised.value) == str(error)
+        return
+    sol = SOLVER.solve(levels, **kwargs)
+    np.testing.assert_array_equal(sol.u, expected.u)
+    assert sol.cascade == expected.cascade
+
+
+def _checked_outcome(levels, kwargs):
+    """The checked path's Solution, or the error it raises."""
+    try:
+        return SOLVER.solve_hierarchy(build_hierarchy(levels, **kwargs)), None
+    except hqp.HQPError as exc:
+        return None, exc
+
+
+def test_the_unspoiled_arguments_are_taken():
+    """The spoiled cases above are refused for what was spoiled: the same arguments as they were are taken."""
+    assert _in_place(CASE.levels(), CASE.lb, CASE.ub, CASE.G0, CASE.h0) is not None
+    assert _in_place(tuple(CASE.levels()), CASE.lb, CASE.ub, None, None) is not None
+
+
+def test_levels_from_a_generator_are_checked_and_solved_as_a_list():
+    lv = CASE.levels()
+    assert _in_place((level for level in lv), CASE.lb, CASE.ub, None, None) is None
+    sol = SOLVER.solve((level for level in lv), lb=CASE.lb, ub=CASE.ub)
+    assert sol.u.tobytes() == SOLVER.solve(lv, lb=CASE.lb, ub=CASE.ub).u.tobytes()
+
+
+def test_a_decline_is_solved_by_the_general_cascade_and_said():
+    from hqp.bench.overhead import BOUND, paper_levels
+
+    levels, lb, ub = paper_levels(), np.full(2, -BOUND), np.full(2, BOUND)
+    tight = hqp.HierarchySolver("hqp", "daqp", iter_limit=1)
+    sol = tight.solve(levels, lb=lb, ub=ub)
+    ref = tight.solve_hierarchy(build_hierarchy(levels, lb=lb, ub=ub))
+    assert sol.cascade == ref.cascade == "dense (the small cascade declined)"
+    assert sol.declined == ref.declined
+    assert sol.declined.startswith("level 0: DAQP's exit flag -")
+    np.testing.assert_array_equal(sol.u, ref.u)
