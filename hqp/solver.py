@@ -24,7 +24,9 @@ from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solv
 from .methods.compiled_cascade import (
     UNREADABLE,
     Declined,
+    Retry,
     View,
+    compiled_retry,
     compiled_settings,
     compiled_view,
     solve_compiled_cascade,
@@ -188,6 +190,7 @@ class HierarchySolver:
         #: :meth:`solve` tries the compiled cascade on its arguments as they lie (solve_levels) before checking
         #: them: method hqp's dense path on it (below SPARSE_FROM inputs, where it takes hierarchies, never sparse)
         self._in_place = False
+        self._retry: Retry | None = None
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
             if self._path == "hierarchical":
@@ -205,6 +208,8 @@ class HierarchySolver:
             #: its DAQP settings for the compiled small cascade (:mod:`hqp.methods.compiled_cascade`), when built
             self._compiled = compiled_settings(backend.settings) if self._small is not None and wanted() else None
             self._in_place = method == "hqp" and self._compiled is not None and structure != "sparse"
+            #: the compiled cascade's retry of a level DAQP misses (the recovery's first step; none without recovery)
+            self._retry = compiled_retry(backend) if recover and self._compiled is not None else None
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -289,6 +294,7 @@ class HierarchySolver:
                 preset.gap,
                 epsilon=self.epsilon,
                 rcond=self.rcond,
+                retry=self._retry,
             )
             if type(res) is CascadeResult:
                 inputs = levels if type(levels) is tuple else tuple(levels)
@@ -448,6 +454,7 @@ class HierarchySolver:
                 epsilon=self.epsilon,
                 rcond=self.rcond,
                 view=view,
+                retry=self._retry,
             )
             if type(res) is CascadeResult:
                 return res, SMALL_COMPILED, ""

@@ -10,6 +10,7 @@ from strategies import hierarchies, make_case
 
 import hqp
 from hqp.backends import make_backend
+from hqp.backends.direct import DaqpBackend
 from hqp.methods import compiled_cascade
 from hqp.methods.attempts import Attempts
 from hqp.methods.cascade import solve_cascade
@@ -18,6 +19,7 @@ from hqp.methods.compiled_cascade import (
     UNREADABLE,
     Declined,
     compiled_fits,
+    compiled_retry,
     compiled_settings,
     compiled_view,
     solve_compiled_cascade,
@@ -41,10 +43,14 @@ def _hierarchy(case):
     return build_hierarchy(case.levels(), lb=case.lb, ub=case.ub, G=case.G0, h=case.h0).well_scaled()
 
 
-def _compiled(hierarchy, gap=PRESET.gap, epsilon=EPSILON):
+#: DAQP's retry of a level it misses, as a solver with recovery asks it
+RETRY = compiled_retry(BACKEND)
+
+
+def _compiled(hierarchy, gap=PRESET.gap, epsilon=EPSILON, retry=RETRY):
     """The compiled cascade's CascadeResult, or None where it declined (the reason checked to be said)."""
     native = compiled_settings(BACKEND.settings)
-    out = solve_compiled_cascade(hierarchy, native, PRESET.tolerance, gap, epsilon=epsilon, rcond=1e-10)
+    out = solve_compiled_cascade(hierarchy, native, PRESET.tolerance, gap, epsilon=epsilon, rcond=1e-10, retry=retry)
     if isinstance(out, Declined):
         assert out.reason  # a decline says why (Solution.declined)
         return None
@@ -278,3 +284,52 @@ def test_damping_is_the_regularisation_of_every_level():
     assert compiled is not None
     assert python is not None
     np.testing.assert_allclose(compiled.u, python.u, atol=1e-7)
+
+
+def _feasible_with_retries(count):
+    """Hierarchies of ``hqp.bench.problems.feasible_problem`` (seeds no other test uses) up to 64 inputs."""
+    from hqp.bench.problems import feasible_problem
+
+    return [feasible_problem(seed).hierarchies[0] for seed in range(91000, 91000 + count)]
+
+
+def test_a_level_daqp_misses_is_asked_again_with_its_retry_settings_and_the_solution_says_so():
+    """The general cascade's first recovery, in C: DAQP's proximal iterations where it called a level infeasible."""
+    solver = hqp.HierarchySolver("hqp", "daqp")
+    strict = hqp.HierarchySolver("hqp", "daqp", recover=False)
+    retried = 0
+    for hr in _feasible_with_retries(60):
+        levels, bounds = hr.as_levels(), hr.bounds()
+        sol = solver.solve(levels, **bounds)
+        if sol.cascade != SMALL_COMPILED or not sol.recovered:
+            continue
+        retried += 1
+        for rec in sol.recovered:  # as the general cascade's recovery words it
+            assert rec.failed[0].removeprefix("daqp: ") in {DaqpBackend.status(flag) for flag in range(-8, 0)}
+            assert rec.answered == "daqp with eps_prox=0.0001, eta_prox=1e-10"
+            assert sol.level_solvers[rec.level] == "daqp"
+        # the answer is the lexicographic optimum (the independent reference) ...
+        best = conditional_optima(hr.levels, hr.n, sol.u, hr.lb, hr.ub, hr.G, hr.h)
+        for k, level in enumerate(levels):
+            cost, reachable = level.cost(sol.u), best[k]
+            assert cost <= reachable + 1e-6 * (1 + abs(reachable)), f"level {k}: {cost:.10g} > {reachable:.10g}"
+        # ... and without recovery the compiled cascade does not retry: it declines the miss, and the general
+        # cascade (another null-space basis, where DAQP may not miss) answers without recovering, or raises
+        try:
+            other = strict.solve(levels, **bounds)
+        except hqp.SolverError:
+            continue
+        assert other.cascade == DENSE_AFTER_SMALL
+        assert other.recovered == ()
+    assert retried >= 5, retried  # the retry is exercised, not only allowed
+
+
+def test_a_miss_its_retry_does_not_answer_declines_and_says_both():
+    native = compiled_settings({**BACKEND.settings, "iter_limit": 1})
+    retry = compiled_retry(make_backend("daqp", "high", {"iter_limit": 1})[0])
+    from hqp.bench.overhead import BOUND, paper_levels
+
+    h = build_hierarchy(paper_levels(), lb=np.full(2, -BOUND), ub=np.full(2, BOUND))
+    said = solve_compiled_cascade(h, native, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=1e-10, retry=retry)
+    assert isinstance(said, Declined)
+    assert said.reason.startswith("level 0: DAQP's exit flag -4, and -4 with its retry settings"), said.reason

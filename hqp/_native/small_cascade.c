@@ -18,12 +18,20 @@
  *
  * Python interface (hqp.methods.compiled_cascade calls it):
  *   settings(dict) -> capsule            DAQP's settings, made once per back-end
- *   solve(out, lb, ub, G, h, levels, settings, tolerance, gap, epsilon, rcond)
- *       -> (used, solve_time, iterations), or a str: why it declined
+ *   solve(out, lb, ub, G, h, levels, scales, settings, retry, tolerance, gap, epsilon, rcond)
+ *       -> (used, solve_time, iterations, retried), or a str: why it declined
+ *   solve_levels(levels, lb, ub, G, h, ...): the same, reading hqp.Level objects in place (py_solve_levels)
  *   out: float64[n], written with u; lb, ub: float64[n] or None; G (r, n), h (r,): the hard rows G u <= h
  *   held under every level, or None; levels: a tuple of
- *   (A, b, wa, G, h, wg) with A (m, n), G (p, n) C-contiguous float64, wa, wg float64 or None;
- *   used: one code a level: 0 not reached (no freedom left), 1 met where it starts, 2 DAQP.
+ *   (A, b, wa, G, h, wg) with A (m, n), G (p, n) C-contiguous float64, wa, wg float64 or None; scales: a
+ *   factor a level its rows are read multiplied by (hqp.problem.row_scale), or None; settings, retry: capsules
+ *   from settings(), retry the settings a level's QP is asked again with when DAQP misses it (None: no retry);
+ *   used: one code a level: 0 not reached (no freedom left), 1 met where it starts, 2 DAQP;
+ *   retried: [(level, DAQP's first exit flag)] for the levels the retry answered.
+ *
+ * Beyond hqp.methods.small_cascade: a level DAQP calls infeasible or cycling is asked again with the retry
+ * settings (DAQP's proximal iterations), the first step of hqp.methods.attempts' recovery, and the caller
+ * records it (Solution.recovered) as that recovery does.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -556,11 +564,39 @@ typedef struct {
     LevelData *data;                 /* count levels */
 } Hier;
 
+/* One level's QP (w->qp as built) given to DAQP with `settings`, on copies (DAQP may scale or factor what it is
+   given in place; the certificate reads the originals); res->x, res->lam are the QP's. The seconds it took. */
+static double daqp_level(LevelQP *qp, const DAQPSettings *settings, DAQPResult *res) {
+    int m_all = qp->ms + qp->rows;
+    memcpy(qp->H_d, qp->P, sizeof(double) * qp->nx * qp->nx);
+    memcpy(qp->f_d, qp->q, sizeof(double) * qp->nx);
+    memcpy(qp->A_d, qp->R, sizeof(double) * qp->rows * qp->nx);
+    memcpy(qp->bu_d, qp->bu, sizeof(double) * m_all);
+    memcpy(qp->bl_d, qp->bl, sizeof(double) * m_all);
+    memset(qp->sense, 0, sizeof(int) * m_all);
+    DAQPProblem problem = {0};
+    problem.n = qp->nx;
+    problem.m = m_all;
+    problem.ms = qp->ms;
+    problem.H = qp->H_d;
+    problem.f = qp->f_d;
+    problem.A = qp->rows ? qp->A_d : NULL;
+    problem.bupper = m_all ? qp->bu_d : NULL;
+    problem.blower = m_all ? qp->bl_d : NULL;
+    problem.sense = m_all ? qp->sense : NULL;
+    memset(res, 0, sizeof(*res));
+    res->x = qp->x;
+    res->lam = m_all ? qp->lam : NULL;
+    double t0 = now();
+    daqp_quadprog(res, &problem, (DAQPSettings *)settings);
+    return now() - t0;
+}
+
 /* The cascade over H: u written to out, a code a level to used. 0: solved; 1: declined, *reason says why (a new
    str); -1: a Python error (memory). */
-static int cascade(const Hier *H, const DAQPSettings *settings, double tolerance, double gap, double epsilon,
-                   double rcond, double *out, unsigned char *used, double *solve_time_out, int *iterations_out,
-                   PyObject **reason) {
+static int cascade(const Hier *H, const DAQPSettings *settings, const DAQPSettings *retry, double tolerance,
+                   double gap, double epsilon, double rcond, double *out, unsigned char *used,
+                   signed char *first_flags, double *solve_time_out, int *iterations_out, PyObject **reason) {
     int n = H->n, bounded = H->bounded, hard = H->hard;
     Py_ssize_t count = H->count;
     const double *lb = H->lb, *ub = H->ub;
@@ -586,6 +622,7 @@ static int cascade(const Hier *H, const DAQPSettings *settings, double tolerance
     int identity = 1, nz = n, declined = 0, iterations = 0;
     double solve_time = 0.0;
     memset(used, 0, (size_t)count);
+    memset(first_flags, 0, (size_t)count);
     for (Py_ssize_t k = 0; k < count && !declined; k++) {
         const LevelData *L = &H->data[k];
         if (!identity && nz == 0) break; /* no freedom left: the levels below cannot move u */
@@ -607,30 +644,21 @@ static int cascade(const Hier *H, const DAQPSettings *settings, double tolerance
             const double *Z = identity ? NULL : w.Z;
             build_qp(&w, L, Z, nz, bounded, lb, ub, epsilon, k == 0);
             LevelQP *qp = &w.qp;
-            int m_all = qp->ms + qp->rows;
-            memcpy(qp->H_d, qp->P, sizeof(double) * qp->nx * qp->nx);
-            memcpy(qp->f_d, qp->q, sizeof(double) * qp->nx);
-            memcpy(qp->A_d, qp->R, sizeof(double) * qp->rows * qp->nx);
-            memcpy(qp->bu_d, qp->bu, sizeof(double) * m_all);
-            memcpy(qp->bl_d, qp->bl, sizeof(double) * m_all);
-            DAQPProblem problem = {0};
-            problem.n = qp->nx;
-            problem.m = m_all;
-            problem.ms = qp->ms;
-            problem.H = qp->H_d;
-            problem.f = qp->f_d;
-            problem.A = qp->rows ? qp->A_d : NULL;
-            problem.bupper = m_all ? qp->bu_d : NULL;
-            problem.blower = m_all ? qp->bl_d : NULL;
-            problem.sense = m_all ? qp->sense : NULL;
             DAQPResult res = {0};
-            res.x = qp->x;
-            res.lam = m_all ? qp->lam : NULL;
-            double t0 = now();
-            daqp_quadprog(&res, &problem, (DAQPSettings *)settings);
-            solve_time += now() - t0;
+            solve_time += daqp_level(qp, settings, &res);
+            if (res.exitflag != 1 && res.exitflag != DAQP_EXIT_INEXACT && retry) {
+                /* hqp.methods.attempts' next attempt: the same QP with DAQP's retry settings (its proximal
+                   iterations, for the nearly singular Hessians it calls infeasible), recorded */
+                first_flags[k] = (signed char)res.exitflag;
+                iterations += res.iter;
+                solve_time += daqp_level(qp, retry, &res);
+            }
             if (res.exitflag != 1 && res.exitflag != DAQP_EXIT_INEXACT) {
-                *reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d", k, res.exitflag);
+                if (first_flags[k])
+                    *reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d, and %d with its retry settings", k,
+                                                   first_flags[k], res.exitflag);
+                else
+                    *reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d", k, res.exitflag);
                 declined = 1;
                 break;
             }
@@ -681,6 +709,7 @@ typedef struct {
     int taken;
     LevelData *data;
     unsigned char *used;
+    signed char *flags;    /* DAQP's first exit flag a level, where its retry settings were asked (else 0) */
     double *scaled;        /* the rows of the levels whose scale is not 1, multiplied by it */
     PyObject *array_type;  /* solve_levels: numpy.ndarray (borrowed for the call) */
 } Call;
@@ -690,7 +719,8 @@ static int call_open(Call *c, Py_ssize_t count, int buffers) {
     c->views = PyMem_Calloc((size_t)buffers, sizeof(Py_buffer));
     c->data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
     c->used = PyMem_Calloc((size_t)count + 1, 1);
-    if (!c->views || !c->data || !c->used) {
+    c->flags = PyMem_Calloc((size_t)count + 1, 1);
+    if (!c->views || !c->data || !c->used || !c->flags) {
         PyErr_NoMemory();
         return -1;
     }
@@ -702,6 +732,7 @@ static void call_close(Call *c) {
     PyMem_Free(c->views);
     PyMem_Free(c->data);
     PyMem_Free(c->used);
+    PyMem_Free(c->flags);
     PyMem_Free(c->scaled);
 }
 
@@ -718,25 +749,42 @@ static int scale_levels(Call *c, Py_ssize_t count, int n) {
 }
 
 /* The cascade's answer as the entries return it: (codes, solve_time, iterations), or the reason it declined. */
-static PyObject *answer(const Hier *H, PyObject *settings_capsule, double tolerance, double gap, double epsilon,
-                        double rcond, double *out, unsigned char *used) {
-    DAQPSettings *settings = PyCapsule_GetPointer(settings_capsule, CAPSULE);
+/* The cascade's answer as the entries return it: (codes, solve_time, iterations, retried), retried the (level,
+   DAQP's first exit flag) of each level its retry settings answered; or the reason it declined. retry_capsule: the
+   settings of DAQP's retry (None: a miss declines at once, as recover=False asks). */
+static PyObject *answer(const Hier *H, PyObject *settings_capsule, PyObject *retry_capsule, double tolerance,
+                        double gap, double epsilon, double rcond, double *out, Call *c) {
+    DAQPSettings *settings = PyCapsule_GetPointer(settings_capsule, CAPSULE), *retry = NULL;
     if (!settings) return NULL;
+    if (retry_capsule != Py_None && !(retry = PyCapsule_GetPointer(retry_capsule, CAPSULE))) return NULL;
     PyObject *reason = NULL;
     double solve_time = 0.0;
     int iterations = 0;
-    int status = cascade(H, settings, tolerance, gap, epsilon, rcond, out, used, &solve_time, &iterations, &reason);
+    int status = cascade(H, settings, retry, tolerance, gap, epsilon, rcond, out, c->used, c->flags, &solve_time,
+                         &iterations, &reason);
     if (status < 0) return NULL;
     if (status > 0) return reason;
-    PyObject *codes = PyBytes_FromStringAndSize((const char *)used, H->count);
-    return codes ? Py_BuildValue("(Ndi)", codes, solve_time, iterations) : NULL;
+    PyObject *retried = PyList_New(0);
+    for (Py_ssize_t k = 0; retried && k < H->count; k++) {
+        if (!c->flags[k]) continue;
+        PyObject *pair = Py_BuildValue("(ni)", k, (int)c->flags[k]);
+        if (!pair || PyList_Append(retried, pair) < 0) Py_CLEAR(retried);
+        Py_XDECREF(pair);
+    }
+    PyObject *codes = PyBytes_FromStringAndSize((const char *)c->used, H->count);
+    if (!codes || !retried) {
+        Py_XDECREF(codes);
+        Py_XDECREF(retried);
+        return NULL;
+    }
+    return Py_BuildValue("(NdiN)", codes, solve_time, iterations, retried);
 }
 
 static PyObject *py_solve(PyObject *self, PyObject *args) {
-    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *scales, *capsule;
+    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *scales, *capsule, *retry;
     double tolerance, gap, epsilon, rcond;
-    if (!PyArg_ParseTuple(args, "OOOOOO!OOdddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type, &levels,
-                          &scales, &capsule, &tolerance, &gap, &epsilon, &rcond))
+    if (!PyArg_ParseTuple(args, "OOOOOO!OOOdddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type,
+                          &levels, &scales, &capsule, &retry, &tolerance, &gap, &epsilon, &rcond))
         return NULL;
     Py_ssize_t count = PyTuple_GET_SIZE(levels);
     Call c;
@@ -819,7 +867,7 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         }
     }
     if (scale_levels(&c, count, n) < 0) goto done;
-    result = answer(&H, capsule, tolerance, gap, epsilon, rcond, out, c.used);
+    result = answer(&H, capsule, retry, tolerance, gap, epsilon, rcond, out, &c);
 done:
     call_close(&c);
     return result;
@@ -946,18 +994,19 @@ static int read_hard(PyObject *lb, PyObject *ub, PyObject *G, PyObject *h, Call 
     return 1;
 }
 
-/* solve_levels(levels, lb, ub, G, h, level_type, array_type, empty, at_most, settings, tolerance, gap, epsilon, rcond):
+/* solve_levels(levels, lb, ub, G, h, level_type, array_type, empty, at_most, settings, retry, tolerance, gap, epsilon,
+   rcond):
    HierarchySolver.solve's hierarchy read where it lies, when it is one the compiled cascade takes as
    hqp.problem.build_hierarchy would check it: a list or tuple of Level (exactly level_type), at most `at_most`
    inputs and rows of each kind, dense float64 rows, finite, the bounds and hard rows as read_hard takes them. Returns
    None where it is not (the Python path then solves it, or says what is wrong), the reason where the cascade declined
-   it, else (u, codes, solve_time, iterations), u from empty(n). The rows are read scaled (level_scale). */
+   it, else (u, codes, solve_time, iterations, retried), u from empty(n). The rows are read scaled (level_scale). */
 static PyObject *py_solve_levels(PyObject *self, PyObject *args) {
-    PyObject *levels, *lb, *ub, *G, *h, *level_type, *array_type, *empty, *capsule;
+    PyObject *levels, *lb, *ub, *G, *h, *level_type, *array_type, *empty, *capsule, *retry;
     int at_most;
     double tolerance, gap, epsilon, rcond;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOiOdddd", &levels, &lb, &ub, &G, &h, &level_type, &array_type, &empty,
-                          &at_most, &capsule, &tolerance, &gap, &epsilon, &rcond))
+    if (!PyArg_ParseTuple(args, "OOOOOOOOiOOdddd", &levels, &lb, &ub, &G, &h, &level_type, &array_type, &empty,
+                          &at_most, &capsule, &retry, &tolerance, &gap, &epsilon, &rcond))
         return NULL;
     if (!PyList_CheckExact(levels) && !PyTuple_CheckExact(levels)) Py_RETURN_NONE;
     Py_ssize_t count = PySequence_Fast_GET_SIZE(levels);
@@ -990,10 +1039,11 @@ static PyObject *py_solve_levels(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "empty(n): float64[n] expected");
         goto done;
     }
-    PyObject *said = answer(&H, capsule, tolerance, gap, epsilon, rcond, out.buf, c.used);
+    PyObject *said = answer(&H, capsule, retry, tolerance, gap, epsilon, rcond, out.buf, &c);
     PyBuffer_Release(&out);
     if (said && PyTuple_Check(said)) {
-        result = PyTuple_Pack(4, u, PyTuple_GET_ITEM(said, 0), PyTuple_GET_ITEM(said, 1), PyTuple_GET_ITEM(said, 2));
+        result = PyTuple_Pack(5, u, PyTuple_GET_ITEM(said, 0), PyTuple_GET_ITEM(said, 1), PyTuple_GET_ITEM(said, 2),
+                              PyTuple_GET_ITEM(said, 3));
         Py_DECREF(said);
     } else {
         result = said; /* the reason it declined, or NULL */

@@ -177,6 +177,11 @@ class DaqpBackend(Backend):
         -8: "setup failed",
     }
 
+    @classmethod
+    def status(cls, flag: int) -> str:
+        """What DAQP's exit ``flag`` means, as a :class:`QPResult`'s ``status`` says it."""
+        return cls._STATUS.get(flag, f"exit flag {flag}")
+
     def __init__(self, settings: dict[str, Any] | None = None) -> None:
         super().__init__(settings)
         import daqp
@@ -192,7 +197,7 @@ class DaqpBackend(Backend):
         if flag == 1 or flag == INEXACT:  # inexact: the certificate judges x
             z, z_box = _split_multipliers(info["lam"], qp, qp.lb is not None or qp.ub is not None)
             return QPResult(x, True, self._STATUS[flag], dt, info["iterations"], z, z_box)
-        return QPResult(None, False, self._STATUS.get(flag, f"exit flag {flag}"), dt, info.get("iterations", 0))
+        return QPResult(None, False, self.status(flag), dt, info.get("iterations", 0))
 
 
 def _split_multipliers(lam: np.ndarray, qp: QP, box_first: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -14,8 +14,11 @@ The same math as the Python module, step by step (the module docstring of
 moved onto ``u`` where ``u`` meets them only within the tolerance after, checked at the
 end). The level QPs, DAQP's exit flags accepted (1 and 4),
 the certificate's bound against the preset's gap, every side within
-:data:`~hqp.methods.attempts.EXACT`; anything else declines and the general cascade
-solves the hierarchy from its start (``Solution.cascade`` says so). One difference in
+:data:`~hqp.methods.attempts.EXACT`. A level DAQP misses (it calls a feasible level QP
+infeasible on a nearly singular Hessian, or cycles) is asked again with DAQP's retry
+settings, the first step of :mod:`hqp.methods.attempts`' recovery, and recorded in
+``Solution.recovered`` as that step is (:class:`Retry`); anything else declines and the
+general cascade solves the hierarchy from its start (``Solution.cascade`` says so). One difference in
 how, not what: a null space of several rows is taken from a Householder QR with column
 pivoting instead of LAPACK's SVD, an orthonormal basis of the same space (the levels below
 see the same freedom; their costs agree to the tolerance, ``tests/test_compiled_cascade.py``).
@@ -28,10 +31,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..backends.direct import DaqpBackend
 from ..errors import InputError
 from ..level import Level
 from ..problem import Hierarchy, row_scale
-from .attempts import EXACT
+from ..solution import Recovery
+from .attempts import EXACT, _variants
 from .cascade import MET, PRUNE, VIOLATED, CascadeResult
 from .small_cascade import _FAR
 
@@ -142,6 +147,28 @@ def compiled_settings(settings: dict[str, Any]) -> Any | None:
         return None
 
 
+class Retry(NamedTuple):
+    """DAQP's retry of a level it missed (:mod:`hqp.methods.attempts`' first recovery), as the C cascade asks it."""
+
+    settings: Any  #: the back-end's settings with its retry settings, for the extension (:func:`compiled_settings`)
+    label: str  #: the attempt, as the general cascade's recovery names it (``"daqp with eps_prox=..."``)
+    backend: str  #: the back-end's name, for the failed attempt (``"daqp: infeasible"``)
+
+
+def compiled_retry(backend: Any) -> Retry | None:
+    """The :class:`Retry` of ``backend`` (a DAQP back-end): its first retry settings, ``None`` when it has none.
+
+    The same attempt, with the same label, as the general cascade's recovery tries after
+    the back-end's own miss (:func:`hqp.methods.attempts._variants`).
+    """
+    variants = _variants(backend, None)
+    next(variants)  # the back-end as made: the first attempt
+    for label, variant in variants:
+        settings = compiled_settings(variant.settings)
+        return None if settings is None else Retry(settings, label, backend.name)
+    return None
+
+
 def solve_compiled_cascade(
     hierarchy: Hierarchy,
     settings: Any,
@@ -151,6 +178,7 @@ def solve_compiled_cascade(
     epsilon: float,
     rcond: float,
     view: View | None = None,
+    retry: Retry | None = None,
 ) -> CascadeResult | Declined | str:
     """:func:`hqp.methods.small_cascade.solve_small_cascade` in C; :class:`Declined` when it declines.
 
@@ -165,7 +193,9 @@ def solve_compiled_cascade(
     ``settings``: from :func:`compiled_settings`; ``tolerance`` and ``gap``: the preset's;
     ``epsilon`` the regularisation, also the certificate's lower bound of every Hessian;
     ``rcond`` the rank test's; ``view``: :func:`compiled_view`'s (made here when not given).
-    The hierarchy must be one :func:`compiled_fits` takes.
+    ``retry``: a level DAQP misses is asked again so (:func:`compiled_retry`), and where
+    that answers, ``recovered`` says so as the general cascade's recovery would; ``None``:
+    a miss declines (``recover=False``). The hierarchy must be one :func:`compiled_fits` takes.
     """
     if view is None:
         view = compiled_view(hierarchy)
@@ -182,6 +212,7 @@ def solve_compiled_cascade(
             view.levels,
             view.scales,
             settings,
+            None if retry is None else retry.settings,
             tolerance,
             gap,
             epsilon,
@@ -191,7 +222,7 @@ def solve_compiled_cascade(
         return UNREADABLE
     if type(out) is str:
         return Declined(out)
-    return _result(u, *out)
+    return _result(u, *out, hierarchy.levels, retry)
 
 
 def solve_levels(
@@ -206,6 +237,7 @@ def solve_levels(
     *,
     epsilon: float,
     rcond: float,
+    retry: Retry | None = None,
 ) -> CascadeResult | Declined | None:
     """:meth:`hqp.HierarchySolver.solve`'s arguments solved by the compiled cascade where they lie.
 
@@ -215,29 +247,55 @@ def solve_levels(
     ``lb <= ub``), ``G``, ``h`` ``float64`` arrays (finite, or neither), all C-contiguous.
     The extension reads them in place and each level's rows multiplied by its
     :func:`~hqp.problem.row_scale` (the answer of :func:`solve_compiled_cascade` on the
-    checked hierarchy, to the bit: ``tests/test_compiled_cascade.py``), without making the
+    checked hierarchy, to the bit: ``tests/test_in_place.py``), without making the
     hierarchy, its levels' views or their scaled copies.
 
     ``None`` for anything else — the caller then checks the arguments (and says what is
     wrong with them) and solves the hierarchy its usual way; :class:`Declined` where the
-    cascade declined it.
+    cascade declined it. ``retry`` as :func:`solve_compiled_cascade`'s.
     """
     out = _native.solve_levels(
-        levels, lb, ub, G, h, Level, np.ndarray, np.empty, COMPILED_UP_TO, settings, tolerance, gap, epsilon, rcond
+        levels,
+        lb,
+        ub,
+        G,
+        h,
+        Level,
+        np.ndarray,
+        np.empty,
+        COMPILED_UP_TO,
+        settings,
+        None if retry is None else retry.settings,
+        tolerance,
+        gap,
+        epsilon,
+        rcond,
     )
     if out is None:
         return None
     if type(out) is str:
         return Declined(out)
-    return _result(*out)
+    return _result(*out, levels, retry)
 
 
-def _result(u: np.ndarray, codes: bytes, solve_time: float, iterations: int) -> CascadeResult:
-    """The extension's answer as a :class:`~hqp.methods.cascade.CascadeResult` (``codes``: one a level)."""
+def _result(
+    u: np.ndarray, codes: bytes, solve_time: float, iterations: int, retried: list, levels: Any, retry: Retry | None
+) -> CascadeResult:
+    """The extension's answer as a :class:`~hqp.methods.cascade.CascadeResult` (``codes``: one a level).
+
+    ``retried``: ``(level, DAQP's first exit flag)`` for each level the retry answered, each
+    a :class:`~hqp.Recovery` as the general cascade's recovery records it.
+    """
     used = _LABELS.get(codes)
     if used is None:
         used = _LABELS[codes] = tuple(_USED[c] for c in codes)
-    return CascadeResult(u, [name is not None for name in used], used, (), solve_time, iterations, 0.0, ())
+    recovered = ()
+    if retried:
+        recovered = tuple(
+            Recovery(k, levels[k].name or f"level {k}", (f"{retry.backend}: {DaqpBackend.status(flag)}",), retry.label)
+            for k, flag in retried
+        )
+    return CascadeResult(u, [name is not None for name in used], used, recovered, solve_time, iterations, 0.0, ())
 
 
 class Declined(NamedTuple):
