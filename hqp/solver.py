@@ -25,10 +25,9 @@ from .methods.compiled_cascade import (
     UNREADABLE,
     Declined,
     Retry,
-    View,
+    compiled_fits,
     compiled_retry,
     compiled_settings,
-    compiled_view,
     solve_compiled_cascade,
     solve_levels,
     wanted,
@@ -311,32 +310,28 @@ class HierarchySolver:
         """
         if t0 is None:
             t0 = time.perf_counter()
-        route, view = self._route(hierarchy)
+        route = self._route(hierarchy)
         # BLAS threads limited (hqp.threads) for the dense paths; the sparse cascade's products are scipy's
         # sparse kernels and PIQP's own, the compiled small cascade's its own C loops: no BLAS (the limit
         # cost 0.1-0.2 ms a solve); where either falls back to the general cascade, that one limits them
         if hierarchy.n >= threads.LIMIT_FROM and route is not _SPARSE and route is not _COMPILED:
             with threads.limit(hierarchy.n, self.blas_threads):
-                return self._solve_hierarchy(hierarchy, t0, route, view)
-        return self._solve_hierarchy(hierarchy, t0, route, view)
+                return self._solve_hierarchy(hierarchy, t0, route)
+        return self._solve_hierarchy(hierarchy, t0, route)
 
-    def _route(self, hierarchy: Hierarchy) -> tuple[str | None, View | None]:
-        """Method ``hqp``'s cascade for ``hierarchy``, decided once a solve: sparse, compiled or dense (else None).
-
-        With the compiled cascade's :class:`~hqp.methods.compiled_cascade.View` of it where that is the route.
-        """
+    def _route(self, hierarchy: Hierarchy) -> str | None:
+        """Method ``hqp``'s cascade for ``hierarchy``, decided once a solve: sparse, compiled or dense (else None)."""
         if self.method != "hqp" or self._path == "hierarchical":
-            return None, None
+            return None
         if self.uses_sparse(hierarchy):
-            return _SPARSE, None
-        view = compiled_view(hierarchy) if self._compiled is not None else None
-        return (_DENSE, None) if view is None else (_COMPILED, view)
+            return _SPARSE
+        return _COMPILED if self._compiled is not None and compiled_fits(hierarchy) else _DENSE
 
     def _calls_no_blas(self, hierarchy: Hierarchy) -> bool:
         """Method ``hqp`` on the sparse cascade, or on the compiled small cascade (which takes it first)."""
-        return self._route(hierarchy)[0] in (_SPARSE, _COMPILED)
+        return self._route(hierarchy) in (_SPARSE, _COMPILED)
 
-    def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float, route: str | None, view: View | None) -> Solution:
+    def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float, route: str | None) -> Solution:
         method = self.method
         if route is not _SPARSE and route is not _COMPILED:  # (the compiled cascade's fit: no sparse rows)
             hierarchy = hierarchy.dense()  # sparse rows (a large team's pairs) for a dense method: made dense
@@ -344,7 +339,7 @@ class HierarchySolver:
             u, optimised, scale = self._closed_form(hierarchy)
             return Solution._closed_form(u, method, hierarchy.levels, optimised, time.perf_counter() - t0, scale)
         if route is not None:
-            return self._cascade(hierarchy, t0, route, view)
+            return self._cascade(hierarchy, t0, route)
         if method == "weighted":
             u, fields = self._weighted(hierarchy)
             optimised = [True] * len(hierarchy.levels)
@@ -377,13 +372,13 @@ class HierarchySolver:
             }
         )
 
-    def _cascade(self, hierarchy: Hierarchy, t0: float, route: str, view: View | None) -> Solution:
+    def _cascade(self, hierarchy: Hierarchy, t0: float, route: str) -> Solution:
         """Method ``hqp``: the cascade and its Solution (built field by field: this runs every control step).
 
         Each level's rows are brought to about one size first (:meth:`Hierarchy.well_scaled`): the
         QPs' regularisation and tolerances are absolute.
         """
-        return self._solution(hierarchy.levels, *self._sparse_or_dense(hierarchy, route, view), t0)
+        return self._solution(hierarchy.levels, *self._sparse_or_dense(hierarchy, route), t0)
 
     def _solution(self, inputs: tuple[Level, ...], res: Any, cascade: str, declined: str, t0: float) -> Solution:
         """Method ``hqp``'s :class:`Solution` of a cascade's result (``cascade``: which gave it)."""
@@ -416,12 +411,12 @@ class HierarchySolver:
             }
         )
 
-    def _sparse_or_dense(self, hierarchy: Hierarchy, route: str, view: View | None) -> tuple[Any, str, str]:
+    def _sparse_or_dense(self, hierarchy: Hierarchy, route: str) -> tuple[Any, str, str]:
         """The cascade ``route`` names; the general dense one where it misses or declines (recorded).
 
         Returns the result, which cascade gave it (:attr:`hqp.Solution.cascade`) and why the small
         cascade declined the hierarchy (:attr:`hqp.Solution.declined`, ``""`` when it did not).
-        The compiled cascade reads the rows scaled (its ``view``); the others get the levels made so.
+        The compiled cascade reads the rows scaled where they lie; the others get the levels made so.
         """
         if route is _SPARSE:
             from .methods.sparse_cascade import Speculation, solve_sparse_cascade
@@ -446,16 +441,13 @@ class HierarchySolver:
         att = self._attempts
         if route is _COMPILED:
             preset = att.preset
-            res = solve_compiled_cascade(
-                hierarchy,
-                self._compiled,
-                preset.tolerance,
-                preset.gap,
-                epsilon=self.epsilon,
-                rcond=self.rcond,
-                view=view,
-                retry=self._retry,
+            tolerance, gap, eps, rcond, retry = preset.tolerance, preset.gap, self.epsilon, self.rcond, self._retry
+            h = hierarchy
+            res = solve_levels(
+                h.levels, h.lb, h.ub, h.G, h.h, self._compiled, tolerance, gap, epsilon=eps, rcond=rcond, retry=retry
             )
+            if res is None:  # read another way (an infinite side of the box, one side only): the levels' views
+                res = solve_compiled_cascade(h, self._compiled, tolerance, gap, epsilon=eps, rcond=rcond, retry=retry)
             if type(res) is CascadeResult:
                 return res, SMALL_COMPILED, ""
             if res is UNREADABLE:  # said, whichever cascade answers instead

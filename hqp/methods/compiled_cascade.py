@@ -67,7 +67,13 @@ def compiled_fits(hierarchy: Hierarchy) -> bool:
 
     More than the Python small cascade (:func:`hqp.methods.small_cascade.fits`): larger, and with hard rows.
     """
-    return compiled_view(hierarchy) is not None
+    G = hierarchy.G
+    if hierarchy.n > COMPILED_UP_TO or (G is not None and (type(G) is not np.ndarray or G.shape[0] > COMPILED_UP_TO)):
+        return False
+    for level in hierarchy.levels:  # a loop: all() over a generator costs a frame a call
+        if level.m > COMPILED_UP_TO or level.p > COMPILED_UP_TO or level.is_sparse:
+            return False
+    return True
 
 
 class View(NamedTuple):
@@ -83,16 +89,13 @@ def compiled_view(hierarchy: Hierarchy) -> View | None:
     One pass over the levels, each level's part made once and kept on it (a control loop's
     levels are solved again; a new level costs its part once).
     """
-    G = hierarchy.G
-    if hierarchy.n > COMPILED_UP_TO or (G is not None and (type(G) is not np.ndarray or G.shape[0] > COMPILED_UP_TO)):
+    if not compiled_fits(hierarchy):
         return None
     rows, scales = [], None
     for k, level in enumerate(hierarchy.levels):  # a loop: all() over a generator costs a frame a call
         part = level.__dict__.get("_compiled")
         if part is None:
             part = level.__dict__["_compiled"] = _part(level)
-        if part is False:
-            return None
         rows.append(part[0])
         if part[1] != 1.0 and scales is None:
             scales = [1.0] * len(hierarchy.levels)
@@ -101,10 +104,8 @@ def compiled_view(hierarchy: Hierarchy) -> View | None:
     return View(tuple(rows), None if scales is None else tuple(scales))
 
 
-def _part(level: Level) -> tuple[tuple, float] | bool:
-    """A level's part of a :class:`View` (its arrays, its row scale), ``False`` when the extension does not take it."""
-    if level.m > COMPILED_UP_TO or level.p > COMPILED_UP_TO or level.is_sparse:
-        return False
+def _part(level: Level) -> tuple[tuple, float]:
+    """A level's part of a :class:`View`: its arrays and its row scale."""
     wa, wg = level.weights()
     return (level.A, level.b, wa, level.G, level.h, wg), row_scale(level)
 
