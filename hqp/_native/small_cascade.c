@@ -27,7 +27,7 @@
  *   factor a level its rows are read multiplied by (hqp.problem.row_scale), or None; settings, retry: capsules
  *   from settings(), retry the settings a level's QP is asked again with when DAQP misses it (None: no retry);
  *   used: one code a level: 0 not reached (no freedom left), 1 met where it starts, 2 DAQP;
- *   retried: [(level, DAQP's first exit flag)] for the levels the retry answered.
+ *   retried: [(level, DAQP's first exit flag)] for the levels the retry answered, None for none.
  *
  * Beyond hqp.methods.small_cascade: a level DAQP calls infeasible or cycling is asked again with the retry
  * settings (DAQP's proximal iterations), the first step of hqp.methods.attempts' recovery, and the caller
@@ -718,9 +718,9 @@ static int call_open(Call *c, Py_ssize_t count, int buffers) {
     memset(c, 0, sizeof(*c));
     c->views = PyMem_Calloc((size_t)buffers, sizeof(Py_buffer));
     c->data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
-    c->used = PyMem_Calloc((size_t)count + 1, 1);
-    c->flags = PyMem_Calloc((size_t)count + 1, 1);
-    if (!c->views || !c->data || !c->used || !c->flags) {
+    c->used = PyMem_Calloc(2 * ((size_t)count + 1), 1); /* the codes, then the flags */
+    c->flags = c->used ? (signed char *)c->used + count + 1 : NULL;
+    if (!c->views || !c->data || !c->used) {
         PyErr_NoMemory();
         return -1;
     }
@@ -732,7 +732,6 @@ static void call_close(Call *c) {
     PyMem_Free(c->views);
     PyMem_Free(c->data);
     PyMem_Free(c->used);
-    PyMem_Free(c->flags);
     PyMem_Free(c->scaled);
 }
 
@@ -764,9 +763,13 @@ static PyObject *answer(const Hier *H, PyObject *settings_capsule, PyObject *ret
                          &iterations, &reason);
     if (status < 0) return NULL;
     if (status > 0) return reason;
-    PyObject *retried = PyList_New(0);
+    PyObject *retried = Py_NewRef(Py_None); /* a list only where a level was retried (rare: no list a solve) */
     for (Py_ssize_t k = 0; retried && k < H->count; k++) {
         if (!c->flags[k]) continue;
+        if (retried == Py_None) {
+            Py_DECREF(retried);
+            if (!(retried = PyList_New(0))) break;
+        }
         PyObject *pair = Py_BuildValue("(ni)", k, (int)c->flags[k]);
         if (!pair || PyList_Append(retried, pair) < 0) Py_CLEAR(retried);
         Py_XDECREF(pair);

@@ -280,11 +280,17 @@ def solve_levels(
 
 
 def _result(
-    u: np.ndarray, codes: bytes, solve_time: float, iterations: int, retried: list, levels: Any, retry: Retry | None
+    u: np.ndarray,
+    codes: bytes,
+    solve_time: float,
+    iterations: int,
+    retried: list | None,
+    levels: Any,
+    retry: Retry | None,
 ) -> CascadeResult:
     """The extension's answer as a :class:`~hqp.methods.cascade.CascadeResult` (``codes``: one a level).
 
-    ``retried``: ``(level, DAQP's first exit flag)`` for each level the retry answered, each
+    ``retried``: ``(level, DAQP's first exit flag)`` for each level the retry answered (``None``: none), each
     a :class:`~hqp.Recovery` as the general cascade's recovery records it.
     """
     used = _LABELS.get(codes)
