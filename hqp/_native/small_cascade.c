@@ -1012,16 +1012,22 @@ static PyObject *py_solve_levels(PyObject *self, PyObject *args) {
                           &at_most, &capsule, &retry, &tolerance, &gap, &epsilon, &rcond))
         return NULL;
     if (!PyList_CheckExact(levels) && !PyTuple_CheckExact(levels)) Py_RETURN_NONE;
-    Py_ssize_t count = PySequence_Fast_GET_SIZE(levels);
-    if (count < 1) Py_RETURN_NONE;
+    /* a list read as a tuple of its items: an allocation below may run a finalizer that changes the list */
+    PyObject *items = PyList_CheckExact(levels) ? PyList_AsTuple(levels) : Py_NewRef(levels);
+    if (!items) return NULL;
+    Py_ssize_t count = PyTuple_GET_SIZE(items);
     Call c;
     PyObject *result = NULL, *u = NULL;
+    if (count < 1) {
+        Py_DECREF(items);
+        Py_RETURN_NONE;
+    }
     Hier H = {0};
     int status = 1, n = -1;
     if (call_open(&c, count, (int)(5 * count + 4)) < 0) goto done;
     c.array_type = array_type;
     for (Py_ssize_t k = 0; k < count && status == 1; k++)
-        status = read_level(PySequence_Fast_GET_ITEM(levels, k), level_type, &c, &c.data[k], &n, at_most);
+        status = read_level(PyTuple_GET_ITEM(items, k), level_type, &c, &c.data[k], &n, at_most);
     if (status == 1 && (n < 1 || n > at_most)) status = NOT_MINE;
     H.n = n;
     H.count = count;
@@ -1054,6 +1060,7 @@ static PyObject *py_solve_levels(PyObject *self, PyObject *args) {
 done:
     Py_XDECREF(u);
     call_close(&c);
+    Py_DECREF(items);
     return result;
 }
 
