@@ -907,9 +907,9 @@ static int all_finite(const double *x, Py_ssize_t count) {
     return 1;
 }
 
-/* The largest |entry| of a level's rows, each equality row's times the square root of its weight (Level.row_size);
-   -1 when an entry is not finite. Its row scale (hqp.problem.row_scale): 2^-e, 2^e about that entry, when it is
-   outside [0.25, 4]; else 1. */
+/* A level's row scale (hqp.problem.row_scale) from its largest |entry|, each equality row's times the square root
+   of its weight (Level.row_size; the entries finite): 2^-e, 2^e about that entry, where it is outside [0.25, 4];
+   else 1. */
 static double level_scale(const LevelData *L, int n) {
     double top = 0.0;
     for (int j = 0; j < L->m; j++) {
