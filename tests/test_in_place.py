@@ -191,3 +191,85 @@ def test_a_decline_is_solved_by_the_general_cascade_and_said():
     assert sol.declined == ref.declined
     assert sol.declined.startswith("level 0: DAQP's exit flag -")
     np.testing.assert_array_equal(sol.u, ref.u)
+
+
+_MUTATIONS = (
+    "nan",
+    "inf",
+    "-inf",
+    "float32",
+    "list",
+    "column",
+    "longer",
+    "shorter",
+    "strided",
+    "none",
+    "scalar",
+)
+
+
+def _mutated(value, how, rng):
+    """``value`` (an array) spoiled one way."""
+    if how == "none":
+        return None
+    if how == "scalar":
+        return float(value.flat[0]) if value.size else 0.0
+    if how == "list":
+        return value.tolist()
+    if how == "float32":
+        return value.astype(np.float32)
+    if how == "column":
+        return value.reshape(-1, 1) if value.ndim == 1 else value.reshape(value.shape[0], value.shape[1], 1)
+    if how == "longer":
+        return np.concatenate([value, value[:1]]) if value.shape[0] else np.zeros((1, *value.shape[1:]))
+    if how == "shorter":
+        return value[:-1]
+    if how == "strided":
+        return np.repeat(value, 2, axis=0)[::2]  # the same values, not contiguous
+    out = value.copy()
+    if out.size:
+        out.flat[int(rng.integers(out.size))] = {"nan": np.nan, "inf": np.inf, "-inf": -np.inf}[how]
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    case=hierarchies(hard_rows=True, max_n=6),
+    which=st.sampled_from(["lb", "ub", "G", "h"]),
+    how=st.sampled_from(_MUTATIONS),
+    seed=st.integers(0, 2**16),
+)
+def test_it_never_takes_arguments_the_check_refuses(case, which, how, seed):
+    """Any one bound or hard-row argument spoiled: where build_hierarchy refuses it, the entry does not take it."""
+    kwargs = {"lb": case.lb, "ub": case.ub, "G": case.G0, "h": case.h0}
+    if kwargs[which] is None:
+        return
+    kwargs[which] = _mutated(kwargs[which], how, np.random.default_rng(seed))
+    levels = case.levels()
+    try:
+        build_hierarchy(levels, **kwargs)
+    except hqp.InputError:
+        assert _in_place(levels, kwargs["lb"], kwargs["ub"], kwargs["G"], kwargs["h"]) is None
+        with pytest.raises(hqp.InputError):
+            SOLVER.solve(levels, **kwargs)
+        return
+    # taken by the check: the solver's answer is the checked path's, whichever path read it
+    sol = SOLVER.solve(levels, **kwargs)
+    ref = SOLVER.solve_hierarchy(build_hierarchy(levels, **kwargs))
+    assert sol.u.tobytes() == ref.u.tobytes()
+    assert (sol.cascade, sol.recovered) == (ref.cascade, ref.recovered)
+
+
+@pytest.mark.parametrize("compiled", ["1", "0"])
+@pytest.mark.parametrize("n", [3, 12])
+def test_one_side_of_the_box_holds_on_the_small_cascades(n, compiled, monkeypatch):
+    """lb alone, or ub alone: the other side is infinite (until 2026-12-21 the compiled cascade dropped an ub given
+    alone, and the Python one failed on it with an AttributeError)."""
+    monkeypatch.setenv("HQP_COMPILED", compiled)
+    solver = hqp.HierarchySolver("hqp", "daqp")
+    levels = [hqp.Level(A=np.eye(n), b=np.ones(n))]  # u = 1 asked; the closed form of one side is the clipped 1
+    for kwargs, expected in (({"ub": np.full(n, 0.5)}, 0.5), ({"lb": np.full(n, 1.5)}, 1.5)):
+        for sol in (solver.solve(levels, **kwargs), solver.solve_hierarchy(build_hierarchy(levels, **kwargs))):
+            np.testing.assert_allclose(sol.u, np.full(n, expected), atol=1e-9)
+            if n <= 8 or compiled == "1":
+                assert sol.cascade.startswith("small"), sol.cascade

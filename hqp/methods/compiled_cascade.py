@@ -206,8 +206,8 @@ def solve_compiled_cascade(
     try:
         out = _native.solve(
             u,
-            hierarchy.lb if bounded else None,
-            hierarchy.ub if bounded else None,
+            hierarchy.bounds.lower if bounded else None,  # both sides, +-inf where one is absent
+            hierarchy.bounds.upper if bounded else None,
             hierarchy.G if hard else None,
             hierarchy.h if hard else None,
             view.levels,

@@ -84,8 +84,8 @@ def solve_small_cascade(
     """
     n = hierarchy.n
     bounded = hierarchy.bounds is not None
-    lb = hierarchy.lb.tolist() if bounded else []
-    ub = hierarchy.ub.tolist() if bounded else []
+    lb = hierarchy.bounds.lower.tolist() if bounded else []  # both sides, +-inf where one is absent
+    ub = hierarchy.bounds.upper.tolist() if bounded else []
     u = [0.0] * n
     Z: Array | None = None  # None: the identity
     held: list[tuple[list[float], float]] = []  # unit rows g^T u <= h the levels above met
