@@ -92,7 +92,11 @@ class HolonomicPoint:
         N = states.shape[0]
         J = np.zeros((N, 2, 2))
         J[:, 0, 0] = J[:, 1, 1] = 1.0  # each robot's I (np.broadcast_to's copy cost more, every step)
-        return states[:, :2].copy(), J, np.zeros((N, 2))
+        return self.positions(states), J, np.zeros((N, 2))
+
+    def positions(self, states: Array) -> Array:
+        """Every robot's point (N, 2) [m] from the poses (N, 3): :meth:`team`'s first part, without the Jacobians."""
+        return states[:, :2].copy()
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         """The heading does not depend on ``v_d`` at this level: zero."""
@@ -141,14 +145,23 @@ class OffsetPoint:
         """
         theta = states[:, 2]
         c, s, ell = np.cos(theta), np.sin(theta), self.offset
-        P = np.empty((states.shape[0], 2))
-        P[:, 0] = states[:, 0] + ell * c
-        P[:, 1] = states[:, 1] + ell * s
+        P = self._points(states, c, s)
         J = np.empty((states.shape[0], 2, 2))
         J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1] = c, -ell * s, s, ell * c
         turn = np.zeros((states.shape[0], 2))
         turn[:, 1] = 1.0  # each robot's (0, 1): omega turns the heading
         return P, J, turn
+
+    def positions(self, states: Array) -> Array:
+        """Every robot's point (N, 2) [m] from the poses (N, 3): :meth:`team`'s first part, without the Jacobians."""
+        theta = states[:, 2]
+        return self._points(states, np.cos(theta), np.sin(theta))
+
+    def _points(self, states: Array, c: Array, s: Array) -> Array:
+        P = np.empty((states.shape[0], 2))
+        P[:, 0] = states[:, 0] + self.offset * c
+        P[:, 1] = states[:, 1] + self.offset * s
+        return P
 
     def heading_jacobian(self, state: ArrayLike) -> Array:
         return _TURN
@@ -283,8 +296,8 @@ class WheelSpeeds:
 def shared_point(control_points: list) -> object | None:
     """The control point every robot of a team has (one kind, equal parameters), when it has ``team``; else ``None``.
 
-    Such a team's points and Jacobians are computed at once (``team(states)``): the controller's
-    and the kinematic world's per-robot loops are then one numpy pass.
+    Such a team's points and Jacobians are computed at once (``team(states)``, the points alone
+    ``positions(states)``): the controller's and the kinematic world's per-robot loops are then one numpy pass.
     """
     first = control_points[0] if control_points else None
     if first is None or not hasattr(first, "team"):

@@ -119,6 +119,7 @@ def test_a_teams_points_at_once_are_each_robots_own(states):
     poses = np.array(states, dtype=np.float64)
     for cp in (robots.OffsetPoint(offset=0.02), robots.HolonomicPoint(controller=robots.HeadingController(gain=10.0))):
         P, J, Jt = cp.team(poses)
+        np.testing.assert_array_equal(cp.positions(poses), P)  # the points alone: team's first part, to the bit
         assert P.shape == (len(states), 2)
         assert J.shape == (len(states), 2, cp.n)
         assert Jt.shape == (len(states), cp.n)

@@ -240,6 +240,8 @@ class MissionControl(Control):
         return [np.zeros(size) for size in self._sizes]
 
     def goals(self, sensed: Sensed) -> dict[str, Array]:
+        if not self._moving_goals:  # most missions: no goal moves (a comprehension's frame, every step, for nothing)
+            return {}
         return {name: spec.goal_point(self.mission, sensed) for name, spec in self._moving_goals.items()}
 
 

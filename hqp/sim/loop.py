@@ -142,7 +142,8 @@ class Simulation:
                     trace.note(t, step)
                 step_time = time.perf_counter() - tick
                 arrived, collided = world.flags()
-                trace.flag(t, arrived, collided)
+                if arrived or collided:  # (most steps neither: no call)
+                    trace.flag(t, arrived, collided)
                 last = k == world.steps
                 if control.finished(len(trace.arrived), len(trace.names)):
                     commands, last = control.zeros(), True

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ..robots.control_points import shared_point
+from ..robots.control_points import HolonomicPoint, shared_point
 from ..robots.models import plain_unicycles
 from ..robots.unicycle import arc_steps
 from .ball import Ball
@@ -45,6 +45,9 @@ class KinematicWorld(OverChannels, World):
         #: a team of plain unicycles of one set of limits is stepped at once (robots.models.plain_unicycles)
         self._fleet = plain_unicycles(self.models) if len(self.models) > 1 else None
         self._shared_point = shared_point(self.control_points)  # a team of one kind: its points at once
+        #: one robot on the holonomic point: its row's point is the pose's first two (the same bits, 4k fewer
+        #: instructions a step than position() of a pose's view, reshaped)
+        self._axle = len(self.models) == 1 and type(self._shared_point) is HolonomicPoint
         wb, w = mission.world.ball, mission.world
         self.ball = None
         if wb is not None:
@@ -62,12 +65,16 @@ class KinematicWorld(OverChannels, World):
 
     def row(self, t: float) -> Row:
         models, states, applied = self.models, self.states, self.link.applied
+        shared = self._shared_point
         if len(models) == 1:  # one robot: its point and command straight (a team's arrays cost more)
-            point = self.control_points[0].position(self.poses[0]).reshape(1, 2)
+            if self._axle:  # the axle midpoint (the paper's holonomic point): the pose's first two, at once
+                point = shared.positions(self.poses)
+            else:
+                point = self.control_points[0].position(self.poses[0]).reshape(1, 2)
             command = models[0].executed(states[0], applied[0]).reshape(1, 2)
         else:
-            if self._shared_point is not None:
-                point = self._shared_point.team(self.poses)[0]
+            if shared is not None:
+                point = shared.positions(self.poses)
             else:
                 point = np.array([cp.position(p) for cp, p in zip(self.control_points, self.poses)])
             if self._fleet is not None:
