@@ -945,7 +945,7 @@ static int read_level(PyObject *level, PyObject *level_type, Call *c, LevelData 
         L->h = c->views[c->taken - 1].buf;
         L->m = (int)A[0];
         L->p = (int)G[0];
-        if (*n < 0) *n = (int)A[1];
+        if (*n < 0) *n = A[1] <= at_most ? (int)A[1] : at_most + 1; /* too wide: refused at the first level */
         if (A[1] != *n || G[1] != *n || b[0] != A[0] || h[0] != G[0] || A[0] > at_most || G[0] > at_most)
             status = NOT_MINE;
     }
