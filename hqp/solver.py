@@ -86,6 +86,8 @@ _OPTIMAL = Status.OPTIMAL  # (an enum member read from its class costs 0.14 us, 
 
 #: method 'hqp''s routes (HierarchySolver._route): the sparse cascade, the compiled small cascade, the dense ones
 _SPARSE, _COMPILED, _DENSE = "sparse", "compiled", "dense"
+#: the routes that call no BLAS (the sparse kernels and PIQP's own, the compiled cascade's C loops): no thread limit
+_NO_BLAS = (_SPARSE, _COMPILED)
 
 #: Solution.declined where the compiled cascade could not read a level's arrays in place
 UNREAD = "the compiled cascade could not read the rows in place (C-contiguous float64 of the level's sizes expected)"
@@ -314,7 +316,7 @@ class HierarchySolver:
         # BLAS threads limited (hqp.threads) for the dense paths; the sparse cascade's products are scipy's
         # sparse kernels and PIQP's own, the compiled small cascade's its own C loops: no BLAS (the limit
         # cost 0.1-0.2 ms a solve); where either falls back to the general cascade, that one limits them
-        if hierarchy.n >= threads.LIMIT_FROM and route is not _SPARSE and route is not _COMPILED:
+        if hierarchy.n >= threads.LIMIT_FROM and route not in _NO_BLAS:
             with threads.limit(hierarchy.n, self.blas_threads):
                 return self._solve_hierarchy(hierarchy, t0, route)
         return self._solve_hierarchy(hierarchy, t0, route)
@@ -329,7 +331,7 @@ class HierarchySolver:
 
     def _calls_no_blas(self, hierarchy: Hierarchy) -> bool:
         """Method ``hqp`` on the sparse cascade, or on the compiled small cascade (which takes it first)."""
-        return self._route(hierarchy) in (_SPARSE, _COMPILED)
+        return self._route(hierarchy) in _NO_BLAS
 
     def _solve_hierarchy(self, hierarchy: Hierarchy, t0: float, route: str | None) -> Solution:
         method = self.method

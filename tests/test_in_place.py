@@ -68,7 +68,8 @@ def test_where_it_takes_a_hierarchy_its_answer_is_the_checked_hierarchys_to_the_
         checked.optimised,
         checked.iterations,
     )
-    # and through the solver: the same Solution as solve_hierarchy's
+    # and through the solver's two entries (both read in place now; the comparison above is the one with the
+    # levels' views): the answer, its cascade and its records carried into the Solution alike
     sol, ref = (
         SOLVER.solve(levels, lb=case.lb, ub=case.ub, G=case.G0, h=case.h0),
         SOLVER.solve_hierarchy(build_hierarchy(*args[:1], lb=case.lb, ub=case.ub, G=case.G0, h=case.h0)),
