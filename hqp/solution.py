@@ -104,6 +104,7 @@ class LazyLevels(Sequence):
 SMALL = "small"  #: the small cascade (hqp.methods.small_cascade): Python floats, a DAQP call a level
 #: the same small cascade compiled (hqp.methods.compiled_cascade): C, DAQP's C API
 SMALL_COMPILED = "small (compiled)"
+_OPTIMAL = Status.OPTIMAL  # (an enum member read from its class costs 0.14 us, every solve)
 DENSE = "dense"  #: the general dense cascade (hqp.methods.cascade)
 SPARSE = "sparse"  #: the sparse cascade (hqp.methods.sparse_cascade)
 #: the small cascade did not accept a level's point as DAQP gave it: the general one solved from the start
@@ -225,6 +226,37 @@ class Solution:
         d["optimised"] = optimised
         d["build_time"] = build_time
         d["saturation_scale"] = scale
+        return sol
+
+    @classmethod
+    def _small_compiled(
+        cls,
+        u: Array,
+        solver: str,
+        inputs: Sequence[Level],
+        optimised: list[bool],
+        level_solvers: tuple[str | None, ...],
+        iterations: int,
+        solve_time: float,
+        build_time: float,
+        recovered: tuple[Recovery, ...],
+    ) -> Solution:
+        """Method ``hqp``'s answer from the compiled small cascade (:data:`SMALL_COMPILED`), every control step."""
+        sol = object.__new__(cls)
+        d = sol.__dict__  # as _closed_form: the other fields keep their defaults (nothing held, refined, declined)
+        d["u"] = u
+        d["method"] = "hqp"
+        d["solver"] = solver
+        d["status"] = _OPTIMAL
+        d["inputs"] = inputs
+        d["optimised"] = optimised
+        d["build_time"] = build_time
+        d["solve_time"] = solve_time
+        d["iterations"] = iterations
+        d["level_solvers"] = level_solvers
+        d["cascade"] = SMALL_COMPILED
+        if recovered:
+            d["recovered"] = recovered
         return sol
 
     @cached_property

@@ -23,11 +23,16 @@ from .methods.cascade import CascadeResult, solve_cascade
 from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
 from .methods.compiled_cascade import (
     UNREADABLE,
+    Answer,
     Declined,
     Retry,
+    Setup,
     compiled_fits,
     compiled_retry,
     compiled_settings,
+    compiled_setup,
+    labels,
+    recoveries,
     solve_compiled_cascade,
     solve_levels,
     wanted,
@@ -37,6 +42,7 @@ from .methods.small_cascade import fits, solve_small_cascade
 from .methods.weighted import solve_weighted_closed_form, weighted_qp
 from .problem import Hierarchy, build_hierarchy
 from .solution import (
+    _OPTIMAL,
     DENSE,
     DENSE_AFTER_SMALL,
     DENSE_AFTER_SPARSE,
@@ -81,8 +87,6 @@ def _check_options(method: str, solver: object, damping: object, rcond: object, 
     if solver == HIERARCHICAL and method != "hqp":
         raise InputError(f"solver {HIERARCHICAL!r} solves a whole hierarchy: use it with method='hqp'")
 
-
-_OPTIMAL = Status.OPTIMAL  # (an enum member read from its class costs 0.14 us, every solve)
 
 #: method 'hqp''s routes (HierarchySolver._route): the sparse cascade, the compiled small cascade, the dense ones
 _SPARSE, _COMPILED, _DENSE = "sparse", "compiled", "dense"
@@ -192,6 +196,8 @@ class HierarchySolver:
         #: them: method hqp's dense path on it (below SPARSE_FROM inputs, where it takes hierarchies, never sparse)
         self._in_place = False
         self._retry: Retry | None = None
+        self._setup: Setup | None = None  # what the compiled cascade is handed every solve, made once
+        self._name = ""  # the back-end's name, for the compiled cascade's answers
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
             if self._path == "hierarchical":
@@ -211,6 +217,16 @@ class HierarchySolver:
             self._in_place = method == "hqp" and self._compiled is not None and structure != "sparse"
             #: the compiled cascade's retry of a level DAQP misses (the recovery's first step; none without recovery)
             self._retry = compiled_retry(backend) if recover and self._compiled is not None else None
+            if self._compiled is not None:
+                self._setup = compiled_setup(
+                    self._compiled,
+                    preset.tolerance,
+                    preset.gap,
+                    epsilon=self.epsilon,
+                    rcond=self.rcond,
+                    retry=self._retry,
+                )
+                self._name = backend.name
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -283,23 +299,9 @@ class HierarchySolver:
         """Solve one hierarchy; ``lb <= u <= ub`` and ``G u <= h`` hold under every level."""
         t0 = time.perf_counter()
         if self._in_place:  # the compiled cascade reads the arguments where they lie, if it takes them as they are
-            preset = self._attempts.preset
-            res = solve_levels(
-                levels,
-                lb,
-                ub,
-                G,
-                h,
-                self._compiled,
-                preset.tolerance,
-                preset.gap,
-                epsilon=self.epsilon,
-                rcond=self.rcond,
-                retry=self._retry,
-            )
-            if type(res) is CascadeResult:
-                inputs = levels if type(levels) is tuple else tuple(levels)
-                return self._solution(inputs, res, SMALL_COMPILED, "", t0)
+            res = solve_levels(levels, lb, ub, G, h, self._setup)
+            if type(res) is tuple:
+                return self._compiled_solution(levels if type(levels) is tuple else tuple(levels), res, t0)
             if res is not None:  # declined: the general cascade, as the checked hierarchy's route would go
                 hierarchy = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
                 return self._solution(hierarchy.levels, *self._after_decline(hierarchy, res, ""), t0)
@@ -375,12 +377,38 @@ class HierarchySolver:
         )
 
     def _cascade(self, hierarchy: Hierarchy, t0: float, route: str) -> Solution:
-        """Method ``hqp``: the cascade and its Solution (built field by field: this runs every control step).
+        """Method ``hqp``: the cascade ``route`` names and its Solution (this runs every control step).
 
         Each level's rows are brought to about one size first (:meth:`Hierarchy.well_scaled`): the
-        QPs' regularisation and tolerances are absolute.
+        QPs' regularisation and tolerances are absolute. The compiled cascade reads them scaled
+        where they lie; the others get the levels made so.
         """
-        return self._solution(hierarchy.levels, *self._sparse_or_dense(hierarchy, route), t0)
+        if route is _COMPILED:
+            h = hierarchy
+            res = solve_levels(h.levels, h.lb, h.ub, h.G, h.h, self._setup)
+            if type(res) is tuple:
+                return self._compiled_solution(h.levels, res, t0)
+            if res is None:  # read another way (an infinite side of the box, one side only): the levels' views
+                s = self._setup
+                res = solve_compiled_cascade(
+                    h, s.settings, s.tolerance, s.gap, epsilon=s.epsilon, rcond=s.rcond, retry=self._retry
+                )
+                if type(res) is CascadeResult:
+                    return self._solution(h.levels, res, SMALL_COMPILED, "", t0)
+            return self._solution(h.levels, *self._dense(h, res), t0)
+        if route is _SPARSE:
+            return self._solution(hierarchy.levels, *self._sparse(hierarchy), t0)
+        return self._solution(hierarchy.levels, *self._dense(hierarchy, None), t0)
+
+    def _compiled_solution(self, inputs: tuple[Level, ...], answer: Answer, t0: float) -> Solution:
+        """The :class:`Solution` of the compiled cascade's :data:`~hqp.methods.compiled_cascade.Answer`."""
+        u, codes, solve_time, iterations, retried = answer
+        used, optimised = labels(codes)
+        recovered = recoveries(retried, inputs, self._retry) if retried else ()
+        build_time = time.perf_counter() - t0 - solve_time
+        return Solution._small_compiled(
+            u, self._name, inputs, list(optimised), used, iterations, solve_time, build_time, recovered
+        )
 
     def _solution(self, inputs: tuple[Level, ...], res: Any, cascade: str, declined: str, t0: float) -> Solution:
         """Method ``hqp``'s :class:`Solution` of a cascade's result (``cascade``: which gave it)."""
@@ -413,49 +441,43 @@ class HierarchySolver:
             }
         )
 
-    def _sparse_or_dense(self, hierarchy: Hierarchy, route: str) -> tuple[Any, str, str]:
-        """The cascade ``route`` names; the general dense one where it misses or declines (recorded).
+    def _sparse(self, hierarchy: Hierarchy) -> tuple[CascadeResult, str, str]:
+        """The sparse cascade; the general dense one where it misses (recorded).
 
-        Returns the result, which cascade gave it (:attr:`hqp.Solution.cascade`) and why the small
-        cascade declined the hierarchy (:attr:`hqp.Solution.declined`, ``""`` when it did not).
-        The compiled cascade reads the rows scaled where they lie; the others get the levels made so.
+        Returns the result, which cascade gave it (:attr:`hqp.Solution.cascade`) and ``""``
+        (:attr:`hqp.Solution.declined`: no small cascade was asked).
         """
-        if route is _SPARSE:
-            from .methods.sparse_cascade import Speculation, solve_sparse_cascade
+        from .methods.sparse_cascade import Speculation, solve_sparse_cascade
 
-            hierarchy = hierarchy.well_scaled()
-            if self._speculation is None:
-                self._speculation = Speculation()
-            try:
-                cascade = solve_sparse_cascade(
-                    hierarchy, self.sparse_solvers, epsilon=self.epsilon, speculation=self._speculation
-                )
-                return cascade, SPARSE, ""
-            except SolverError as exc:
-                if not self._attempts.recover:
-                    raise
-                dense = self._general(hierarchy.dense())
-                k = exc.level or 0
-                miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
-                return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE, ""
-        res: Any = UNREADABLE
-        unread = ""
-        att = self._attempts
-        if route is _COMPILED:
-            preset = att.preset
-            tolerance, gap, eps, rcond, retry = preset.tolerance, preset.gap, self.epsilon, self.rcond, self._retry
-            h = hierarchy
-            res = solve_levels(
-                h.levels, h.lb, h.ub, h.G, h.h, self._compiled, tolerance, gap, epsilon=eps, rcond=rcond, retry=retry
+        hierarchy = hierarchy.well_scaled()
+        if self._speculation is None:
+            self._speculation = Speculation()
+        try:
+            cascade = solve_sparse_cascade(
+                hierarchy, self.sparse_solvers, epsilon=self.epsilon, speculation=self._speculation
             )
-            if res is None:  # read another way (an infinite side of the box, one side only): the levels' views
-                res = solve_compiled_cascade(h, self._compiled, tolerance, gap, epsilon=eps, rcond=rcond, retry=retry)
-            if type(res) is CascadeResult:
-                return res, SMALL_COMPILED, ""
-            if res is UNREADABLE:  # said, whichever cascade answers instead
-                unread = UNREAD
+            return cascade, SPARSE, ""
+        except SolverError as exc:
+            if not self._attempts.recover:
+                raise
+            dense = self._general(hierarchy.dense())
+            k = exc.level or 0
+            miss = Recovery(k, hierarchy.names[k], (*exc.attempts, str(exc))[-3:], f"dense cascade ({self.solver})")
+            return dense._replace(recovered=(miss, *dense.recovered)), DENSE_AFTER_SPARSE, ""
+
+    def _dense(self, hierarchy: Hierarchy, compiled: Declined | str | None) -> tuple[CascadeResult, str, str]:
+        """The Python small cascade where it fits, else the general dense one; after a decline, the general one.
+
+        ``compiled``: what the compiled cascade said (its :class:`Declined`, or :data:`UNREADABLE`
+        for rows it could not read), ``None`` where it was not asked. Returns the result, which
+        cascade gave it (:attr:`hqp.Solution.cascade`) and why the small cascade declined the
+        hierarchy (:attr:`hqp.Solution.declined`, ``""`` when it did not).
+        """
+        unread = UNREAD if compiled is UNREADABLE else ""  # said, whichever cascade answers instead
         scaled = hierarchy.well_scaled()
-        if self._small is not None and res is UNREADABLE and fits(scaled):  # not built, or rows it cannot read
+        res = compiled
+        if self._small is not None and (compiled is None or compiled is UNREADABLE) and fits(scaled):
+            att = self._attempts
             res = solve_small_cascade(
                 scaled, self._small, att.backend.settings, att.preset, epsilon=self.epsilon, rcond=self.rcond
             )

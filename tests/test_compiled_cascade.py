@@ -294,10 +294,13 @@ def _feasible_with_retries(count):
 
 
 def test_a_level_daqp_misses_is_asked_again_with_its_retry_settings_and_the_solution_says_so():
-    """The general cascade's first recovery, in C: DAQP's proximal iterations where it called a level infeasible."""
+    """The general cascade's first recovery, in C: DAQP's proximal iterations where it called a level infeasible,
+    or gave a point the certificate did not accept."""
     solver = hqp.HierarchySolver("hqp", "daqp")
     strict = hqp.HierarchySolver("hqp", "daqp", recover=False)
     retried = 0
+    missed = {DaqpBackend.status(flag) for flag in range(-8, 0)} | {"optimality not certified"}
+    seen = set()
     for hr in _feasible_with_retries(60):
         levels, bounds = hr.as_levels(), hr.bounds()
         sol = solver.solve(levels, **bounds)
@@ -305,7 +308,9 @@ def test_a_level_daqp_misses_is_asked_again_with_its_retry_settings_and_the_solu
             continue
         retried += 1
         for rec in sol.recovered:  # as the general cascade's recovery words it
-            assert rec.failed[0].removeprefix("daqp: ") in {DaqpBackend.status(flag) for flag in range(-8, 0)}
+            first = rec.failed[0].removeprefix("daqp: ")
+            assert first in missed
+            seen.add(first)
             assert rec.answered == "daqp with eps_prox=0.0001, eta_prox=1e-10"
             assert sol.level_solvers[rec.level] == "daqp"
         # the answer is the lexicographic optimum (the independent reference) ...
@@ -322,6 +327,7 @@ def test_a_level_daqp_misses_is_asked_again_with_its_retry_settings_and_the_solu
         assert other.cascade == DENSE_AFTER_SMALL
         assert other.recovered == ()
     assert retried >= 5, retried  # the retry is exercised, not only allowed
+    assert {"infeasible", "optimality not certified"} <= seen, seen  # for both kinds of miss
 
 
 def test_a_miss_its_retry_does_not_answer_declines_and_says_both():
@@ -332,4 +338,5 @@ def test_a_miss_its_retry_does_not_answer_declines_and_says_both():
     h = build_hierarchy(paper_levels(), lb=np.full(2, -BOUND), ub=np.full(2, BOUND))
     said = solve_compiled_cascade(h, native, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=1e-10, retry=retry)
     assert isinstance(said, Declined)
-    assert said.reason.startswith("level 0: DAQP's exit flag -4, and -4 with its retry settings"), said.reason
+    both = "level 0: DAQP's exit flag -4, and DAQP's exit flag -4 with its retry settings"
+    assert said.reason.startswith(both), said.reason

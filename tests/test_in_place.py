@@ -14,7 +14,13 @@ from strategies import hierarchies, make_case
 
 import hqp
 from hqp.methods import compiled_cascade
-from hqp.methods.compiled_cascade import COMPILED_UP_TO, Declined, compiled_settings, solve_compiled_cascade
+from hqp.methods.compiled_cascade import (
+    COMPILED_UP_TO,
+    Declined,
+    compiled_settings,
+    compiled_setup,
+    solve_compiled_cascade,
+)
 from hqp.problem import build_hierarchy
 from hqp.solution import SMALL_COMPILED
 from hqp.solver import EPSILON
@@ -26,10 +32,13 @@ PRESET = SOLVER._attempts.preset
 NATIVE = compiled_settings(SOLVER._attempts.backend.settings)
 
 
+SETUP = compiled_setup(NATIVE, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=SOLVER.rcond)
+
+
 def _in_place(levels, lb=None, ub=None, G=None, h=None):
-    return compiled_cascade.solve_levels(
-        levels, lb, ub, G, h, NATIVE, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=SOLVER.rcond
-    )
+    """The in-place entry's answer as a CascadeResult (as the views' entry gives it), its Declined or None."""
+    out = compiled_cascade.solve_levels(levels, lb, ub, G, h, SETUP)
+    return compiled_cascade.result(out, levels, None) if type(out) is tuple else out
 
 
 def _checked(levels, lb=None, ub=None, G=None, h=None):

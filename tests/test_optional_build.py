@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_a_wheel_built_without_a_c_compiler_works_and_says_so(tmp_path):
     source = tmp_path / "src"
     source.mkdir()
-    for part in ("pyproject.toml", "README.md"):
+    for part in ("pyproject.toml", "setup.py", "README.md"):
         shutil.copy(ROOT / part, source / part)
     ignore = shutil.ignore_patterns("*.so", "__pycache__", "build")
     for folder in ("hqp", "robots"):

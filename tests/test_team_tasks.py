@@ -369,8 +369,15 @@ def test_a_large_teams_sparse_pair_rows_are_the_dense_ones(N, w, k, seed):
     rows = _sparse_pair_rows(team, a, b, d)
     assert rows is not None
     assert rows.has_canonical_format
-    dense = _pair_rows(team, list(zip(a.tolist(), b.tolist())), d)
-    np.testing.assert_allclose(rows.toarray(), dense, rtol=1e-15, atol=0)
+    pairs = list(zip(a.tolist(), b.tolist()))
+    dense = _pair_rows(team, pairs, d)
+    # entry for entry, to the rounding of a two-term product: numpy's matmul may fuse the multiply and the add
+    # (OpenBLAS's FMA kernels) where the sparse product does not, an ulp apart (1.4e-15 relative, seen here)
+    J = team.jacobian
+    bound = np.array(
+        [np.abs(d[q]) @ np.abs(J[2 * i : 2 * i + 2] - J[2 * j : 2 * j + 2]) for q, (i, j) in enumerate(pairs)]
+    )
+    assert np.all(np.abs(rows.toarray() - dense) <= 2 * np.finfo(float).eps * bound.reshape(dense.shape))  # k = 0
     assert robot_blocks(team) is not None
     J = team.jacobian.copy()
     J[0, w] = 1.0  # robot 0's point moved by robot 1's first input: not block-diagonal

@@ -18,14 +18,15 @@
  *
  * Python interface (hqp.methods.compiled_cascade calls it):
  *   settings(dict) -> capsule            DAQP's settings, made once per back-end
- *   solve(out, lb, ub, G, h, levels, scales, settings, retry, tolerance, gap, epsilon, rcond)
+ *   solve(out, lb, ub, G, h, levels, scales, setup)
  *       -> (used, solve_time, iterations, retried), or a str: why it declined
  *   solve_levels(levels, lb, ub, G, h, ...): the same, reading hqp.Level objects in place (py_solve_levels)
  *   out: float64[n], written with u; lb, ub: float64[n] or None; G (r, n), h (r,): the hard rows G u <= h
  *   held under every level, or None; levels: a tuple of
  *   (A, b, wa, G, h, wg) with A (m, n), G (p, n) C-contiguous float64, wa, wg float64 or None; scales: a
- *   factor a level its rows are read multiplied by (hqp.problem.row_scale), or None; settings, retry: capsules
- *   from settings(), retry the settings a level's QP is asked again with when DAQP misses it (None: no retry);
+ *   factor a level its rows are read multiplied by (hqp.problem.row_scale), or None; setup: a
+ *   compiled_cascade.Setup (settings, retry, tolerance, gap, epsilon, rcond), settings and retry capsules from
+ *   settings(), retry the settings a level's QP is asked again with when DAQP misses it (None: no retry);
  *   used: one code a level: 0 not reached (no freedom left), 1 met where it starts, 2 DAQP;
  *   retried: [(level, DAQP's first exit flag)] for the levels the retry answered, None for none.
  *
@@ -35,9 +36,13 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+/* numpy's C API (NPY_NO_DEPRECATED_API is setup.py's, the import PyInit's): an array's type, flags, shape and
+   data read from the array itself, a few instructions where the buffer protocol took ~600 an array */
+#include <numpy/arrayobject.h>
 
 #include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -51,6 +56,9 @@
 #define VIOLATED 10.0
 #define FAR 1e150
 #define DAQP_EXIT_INEXACT 4
+/* a level's first miss, where its retry settings answered: DAQP found a point the certificate did not accept (none
+   of DAQP's exit flags; hqp.methods.compiled_cascade reads it from constants()) */
+#define NOT_CERTIFIED 100
 
 enum { NOT_REACHED = 0, MET_AT_START = 1, SOLVED = 2 };
 
@@ -99,7 +107,42 @@ typedef struct {
     double *u, *Z, *Znew, *Gu, *held_g, *held_h, *hard_g, *hard_h, *fixed, *rows_F, *qr_V, *qr_vv, *null_basis, *rowbuf, *rho, *scratch;
     LevelQP qp;
     void *block;
+    int spare; /* the block is SPARE's (returned by work_free), else its own */
 } Work;
+
+/* One block kept between solves (a control loop solves the same sizes every step: no allocation a solve), used
+   by one solve at a time; a solve that finds it in use (a finalizer solving during an allocation), or that needs
+   more than SPARE_MAX, allocates its own. Not zeroed: every buffer but u is written before it is read (work_alloc
+   zeroes u). Checked by filling the block with NaN before each solve: the answers to hqp bench's random, feasible,
+   missions and team-missions hierarchies were the same bits. */
+#define SPARE_MAX ((size_t)1 << 20)
+static struct {
+    void *block;
+    size_t bytes;
+    int busy;
+} SPARE;
+
+static void *work_block(Work *w, size_t bytes) {
+    w->spare = 0;
+    if (SPARE.busy || bytes > SPARE_MAX) return malloc(bytes);
+    if (SPARE.bytes < bytes) {
+        void *grown = malloc(bytes);
+        if (!grown) return NULL;
+        free(SPARE.block);
+        SPARE.block = grown;
+        SPARE.bytes = bytes;
+    }
+    SPARE.busy = w->spare = 1;
+    return SPARE.block;
+}
+
+static void work_free(Work *w) {
+    if (w->spare)
+        SPARE.busy = 0;
+    else
+        free(w->block);
+    w->block = NULL;
+}
 
 static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int hard) {
     int nx = n + p_max;
@@ -120,7 +163,7 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
                      + nx + (nx + rows)             /* x, lam */
                      + (size_t)nx * nx + nx + (size_t)rows * nx + 2 * (size_t)(nx + rows); /* DAQP's copies */
     size_t ints = (size_t)(nx + rows);
-    w->block = calloc(doubles * sizeof(double) + ints * sizeof(int), 1);
+    w->block = work_block(w, doubles * sizeof(double) + ints * sizeof(int));
     if (!w->block) return -1;
     double *d = (double *)w->block;
 #define TAKE(ptr, count) (ptr) = d; d += (count)
@@ -154,6 +197,7 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
     TAKE(w->qp.bl_d, nx + rows);
 #undef TAKE
     w->qp.sense = (int *)d;
+    memset(w->u, 0, sizeof(double) * n); /* the cascade starts at u = 0 */
     w->n = n;
     w->held_count = 0;
     w->hard_count = hard;
@@ -542,16 +586,16 @@ bad:
     return NULL;
 }
 
-/* A float64 C-contiguous buffer of `count` values (count < 0: any), or Py_None when allowed. */
-static int take(PyObject *obj, Py_buffer *view, Py_ssize_t count, int writable, const char *what) {
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0) return -1;
-    if (strcmp(view->format, "d") || (count >= 0 && view->len != count * (Py_ssize_t)sizeof(double))) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd float64 values", what, count);
-        PyBuffer_Release(view);
-        return -1;
+/* An ndarray of `count` float64 values (count < 0: any), C-contiguous, aligned, in native byte order, writable
+   when asked: its data; else NULL with a ValueError (solve_compiled_cascade then reads the levels another way). */
+static double *take(PyObject *obj, Py_ssize_t count, int writable, const char *what) {
+    PyArrayObject *a = (PyArrayObject *)obj;
+    if (!PyArray_Check(obj) || PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISCARRAY_RO(a) ||
+        (writable && !PyArray_ISWRITEABLE(a)) || (count >= 0 && PyArray_SIZE(a) != count)) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd float64 values, C-contiguous", what, count);
+        return NULL;
     }
-    return 0;
+    return PyArray_DATA(a);
 }
 
 #define MAX_INPUTS 4096 /* a bound on what one call allocates (the Python caller takes far fewer: COMPILED_UP_TO) */
@@ -590,6 +634,32 @@ static double daqp_level(LevelQP *qp, const DAQPSettings *settings, DAQPResult *
     double t0 = now();
     daqp_quadprog(res, &problem, (DAQPSettings *)settings);
     return now() - t0;
+}
+
+/* What is wrong with a level's answer as DAQP gave it (res, on w->qp): 0 nothing, DAQP's exit flag where it did
+   not find the point (not 1, 4), else NOT_CERTIFIED (the certificate's bound above the gap, or a side not met). */
+static int level_miss(Work *w, const DAQPResult *res, double epsilon, double gap) {
+    if (res->exitflag != 1 && res->exitflag != DAQP_EXIT_INEXACT) return res->exitflag;
+    return certified(w, epsilon, gap) ? 0 : NOT_CERTIFIED;
+}
+
+/* A level_miss in words. */
+static void describe(int miss, char *out, size_t size) {
+    if (miss == NOT_CERTIFIED)
+        snprintf(out, size, "its point not certified");
+    else
+        snprintf(out, size, "DAQP's exit flag %d", miss);
+}
+
+/* Why level k was declined (a new str): its miss as DAQP gave it, and again (its miss with the retry settings;
+   0: not asked). */
+static PyObject *miss_reason(Py_ssize_t k, int miss, int again) {
+    char first[48], second[48];
+    describe(miss, first, sizeof(first));
+    if (!again)
+        return PyUnicode_FromFormat(miss == NOT_CERTIFIED ? "level %zd: %s as DAQP gave it" : "level %zd: %s", k, first);
+    describe(again, second, sizeof(second));
+    return PyUnicode_FromFormat("level %zd: %s, and %s with its retry settings", k, first, second);
 }
 
 /* The cascade over H: u written to out, a code a level to used. 0: solved; 1: declined, *reason says why (a new
@@ -646,25 +716,22 @@ static int cascade(const Hier *H, const DAQPSettings *settings, const DAQPSettin
             LevelQP *qp = &w.qp;
             DAQPResult res = {0};
             solve_time += daqp_level(qp, settings, &res);
-            if (res.exitflag != 1 && res.exitflag != DAQP_EXIT_INEXACT && retry) {
-                /* hqp.methods.attempts' next attempt: the same QP with DAQP's retry settings (its proximal
-                   iterations, for the nearly singular Hessians it calls infeasible), recorded */
-                first_flags[k] = (signed char)res.exitflag;
-                iterations += res.iter;
-                solve_time += daqp_level(qp, retry, &res);
-            }
-            if (res.exitflag != 1 && res.exitflag != DAQP_EXIT_INEXACT) {
-                if (first_flags[k])
-                    *reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d, and %d with its retry settings", k,
-                                                   first_flags[k], res.exitflag);
-                else
-                    *reason = PyUnicode_FromFormat("level %zd: DAQP's exit flag %d", k, res.exitflag);
-                declined = 1;
-                break;
-            }
             iterations += res.iter;
-            if (!certified(&w, epsilon, gap)) {
-                *reason = PyUnicode_FromFormat("level %zd: its point not certified as DAQP gave it", k);
+            int miss = level_miss(&w, &res, epsilon, gap);
+            if (miss && retry) {
+                /* hqp.methods.attempts' next attempt: the same QP with DAQP's retry settings (its proximal
+                   iterations, for the nearly singular Hessians it calls infeasible or answers inexactly), recorded */
+                first_flags[k] = (signed char)miss;
+                solve_time += daqp_level(qp, retry, &res);
+                iterations += res.iter;
+                int again = level_miss(&w, &res, epsilon, gap);
+                if (again) {
+                    *reason = miss_reason(k, miss, again);
+                    declined = 1;
+                    break;
+                }
+            } else if (miss) {
+                *reason = miss_reason(k, miss, 0);
                 declined = 1;
                 break;
             }
@@ -696,42 +763,59 @@ static int cascade(const Hier *H, const DAQPSettings *settings, const DAQPSettin
         }
     }
     if (!declined) memcpy(out, w.u, sizeof(double) * n);
-    free(w.block);
+    work_free(&w);
     *solve_time_out = solve_time;
     *iterations_out = iterations;
     if (declined) return *reason ? 1 : -1;
     return 0;
 }
 
-/* The per-call state of both entries: the buffers taken (released together), the levels, the codes. */
+/* The per-call state of both entries: the levels, their codes, and the arrays solve_levels read (references held
+   to the end of the call: no finalizer an allocation runs can free one). Up to INLINE levels in the struct itself
+   (on the stack: nothing allocated a call), more in one block. */
+#define INLINE 16
 typedef struct {
-    Py_buffer *views;
-    int taken;
     LevelData *data;
     unsigned char *used;
-    signed char *flags;    /* DAQP's first exit flag a level, where its retry settings were asked (else 0) */
-    double *scaled;        /* the rows of the levels whose scale is not 1, multiplied by it */
-    PyObject *array_type;  /* solve_levels: numpy.ndarray (borrowed for the call) */
+    signed char *flags; /* DAQP's first exit flag a level, where its retry settings were asked (else 0) */
+    PyObject **held;
+    int taken;
+    double *scaled; /* the rows of the levels whose scale is not 1, multiplied by it */
+    void *block;    /* data, held, used: where INLINE levels are too few */
+    LevelData data_in[INLINE + 1];
+    PyObject *held_in[5 * INLINE];
+    unsigned char used_in[2 * (INLINE + 1)];
 } Call;
 
-static int call_open(Call *c, Py_ssize_t count, int buffers) {
-    memset(c, 0, sizeof(*c));
-    c->views = PyMem_Calloc((size_t)buffers, sizeof(Py_buffer));
-    c->data = PyMem_Calloc((size_t)count + 1, sizeof(LevelData));
-    c->used = PyMem_Calloc(2 * ((size_t)count + 1), 1); /* the codes, then the flags */
-    c->flags = c->used ? (signed char *)c->used + count + 1 : NULL;
-    if (!c->views || !c->data || !c->used) {
-        PyErr_NoMemory();
-        return -1;
+/* The state of a call over `count` levels that holds up to `held` arrays. */
+static int call_open(Call *c, Py_ssize_t count, Py_ssize_t held) {
+    c->taken = 0;
+    c->scaled = NULL;
+    c->block = NULL;
+    size_t levels = (size_t)count + 1;
+    if (count <= INLINE && held <= 5 * INLINE) {
+        c->data = c->data_in;
+        c->held = c->held_in;
+        c->used = c->used_in;
+    } else {
+        c->block = PyMem_Malloc(levels * sizeof(LevelData) + (size_t)held * sizeof(PyObject *) + 2 * levels);
+        if (!c->block) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        c->data = c->block;
+        c->held = (PyObject **)(c->data + levels);
+        c->used = (unsigned char *)(c->held + held);
     }
+    memset(c->data, 0, levels * sizeof(LevelData));
+    memset(c->used, 0, 2 * levels); /* the codes, then the flags */
+    c->flags = (signed char *)c->used + levels;
     return 0;
 }
 
 static void call_close(Call *c) {
-    for (int i = 0; i < c->taken; i++) PyBuffer_Release(&c->views[i]);
-    PyMem_Free(c->views);
-    PyMem_Free(c->data);
-    PyMem_Free(c->used);
+    for (int i = 0; i < c->taken; i++) Py_DECREF(c->held[i]);
+    PyMem_Free(c->block);
     PyMem_Free(c->scaled);
 }
 
@@ -747,20 +831,42 @@ static int scale_levels(Call *c, Py_ssize_t count, int n) {
     return 0;
 }
 
-/* The cascade's answer as the entries return it: (codes, solve_time, iterations), or the reason it declined. */
+/* A solver's setup (hqp.methods.compiled_cascade.Setup: settings, retry, tolerance, gap, epsilon, rcond), read. */
+typedef struct {
+    const DAQPSettings *settings, *retry; /* retry NULL: a level DAQP misses declines at once (recover=False) */
+    double tolerance, gap, epsilon, rcond;
+} Setup;
+
+static int read_setup(PyObject *obj, Setup *s) {
+    /* item by item, not PyArg_ParseTuple (a format string parsed every solve); compiled_setup makes the floats */
+    if (!PyTuple_Check(obj) || PyTuple_GET_SIZE(obj) != 6) {
+        PyErr_SetString(PyExc_TypeError, "setup: a compiled_cascade.Setup");
+        return -1;
+    }
+    double *values[4] = {&s->tolerance, &s->gap, &s->epsilon, &s->rcond};
+    for (int i = 0; i < 4; i++) {
+        PyObject *item = PyTuple_GET_ITEM(obj, 2 + i);
+        if (!PyFloat_CheckExact(item)) {
+            PyErr_SetString(PyExc_TypeError, "setup: tolerance, gap, epsilon and rcond floats");
+            return -1;
+        }
+        *values[i] = PyFloat_AS_DOUBLE(item);
+    }
+    PyObject *retry = PyTuple_GET_ITEM(obj, 1);
+    if (!(s->settings = PyCapsule_GetPointer(PyTuple_GET_ITEM(obj, 0), CAPSULE))) return -1;
+    s->retry = NULL;
+    if (retry != Py_None && !(s->retry = PyCapsule_GetPointer(retry, CAPSULE))) return -1;
+    return 0;
+}
+
 /* The cascade's answer as the entries return it: (codes, solve_time, iterations, retried), retried the (level,
-   DAQP's first exit flag) of each level its retry settings answered; or the reason it declined. retry_capsule: the
-   settings of DAQP's retry (None: a miss declines at once, as recover=False asks). */
-static PyObject *answer(const Hier *H, PyObject *settings_capsule, PyObject *retry_capsule, double tolerance,
-                        double gap, double epsilon, double rcond, double *out, Call *c) {
-    DAQPSettings *settings = PyCapsule_GetPointer(settings_capsule, CAPSULE), *retry = NULL;
-    if (!settings) return NULL;
-    if (retry_capsule != Py_None && !(retry = PyCapsule_GetPointer(retry_capsule, CAPSULE))) return NULL;
+   DAQP's first exit flag) of each level its retry settings answered (None: none); or the reason it declined. */
+static PyObject *answer(const Hier *H, const Setup *s, double *out, Call *c) {
     PyObject *reason = NULL;
     double solve_time = 0.0;
     int iterations = 0;
-    int status = cascade(H, settings, retry, tolerance, gap, epsilon, rcond, out, c->used, c->flags, &solve_time,
-                         &iterations, &reason);
+    int status = cascade(H, s->settings, s->retry, s->tolerance, s->gap, s->epsilon, s->rcond, out, c->used, c->flags,
+                         &solve_time, &iterations, &reason);
     if (status < 0) return NULL;
     if (status > 0) return reason;
     PyObject *retried = Py_NewRef(Py_None); /* a list only where a level was retried (rare: no list a solve) */
@@ -783,26 +889,27 @@ static PyObject *answer(const Hier *H, PyObject *settings_capsule, PyObject *ret
     return Py_BuildValue("(NdiN)", codes, solve_time, iterations, retried);
 }
 
+/* solve(out, lb, ub, G, h, levels, scales, setup): the hierarchy as solve_compiled_cascade's view gives it (the
+   header's comment); (codes, solve_time, iterations, retried), or the reason it declined. */
 static PyObject *py_solve(PyObject *self, PyObject *args) {
-    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *scales, *capsule, *retry;
-    double tolerance, gap, epsilon, rcond;
-    if (!PyArg_ParseTuple(args, "OOOOOO!OOOdddd", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type,
-                          &levels, &scales, &capsule, &retry, &tolerance, &gap, &epsilon, &rcond))
+    PyObject *out_obj, *lb_obj, *ub_obj, *G0_obj, *h0_obj, *levels, *scales, *setup_obj;
+    Setup setup;
+    if (!PyArg_ParseTuple(args, "OOOOOO!OO", &out_obj, &lb_obj, &ub_obj, &G0_obj, &h0_obj, &PyTuple_Type, &levels,
+                          &scales, &setup_obj) ||
+        read_setup(setup_obj, &setup) < 0)
         return NULL;
     Py_ssize_t count = PyTuple_GET_SIZE(levels);
     Call c;
     PyObject *result = NULL;
     Hier H = {0};
-    if (call_open(&c, count, (int)(6 * count + 5)) < 0) goto done;
+    if (call_open(&c, count, 0) < 0) goto done;
     if (scales != Py_None && (!PyTuple_Check(scales) || PyTuple_GET_SIZE(scales) != count)) {
         PyErr_SetString(PyExc_TypeError, "scales: None or a float a level");
         goto done;
     }
-    Py_buffer *views = c.views;
-    if (take(out_obj, &views[c.taken], -1, 1, "out") < 0) goto done;
-    c.taken++;
-    double *out = views[0].buf;
-    int n = (int)(views[0].len / (Py_ssize_t)sizeof(double));
+    double *out = take(out_obj, -1, 1, "out");
+    if (!out) goto done;
+    int n = (int)PyArray_SIZE((PyArrayObject *)out_obj);
     if (n < 1 || n > MAX_INPUTS) {
         PyErr_Format(PyExc_ValueError, "out: 1 to %d inputs, got %d", MAX_INPUTS, n);
         goto done;
@@ -812,17 +919,12 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
     H.data = c.data;
     H.bounded = lb_obj != Py_None;
     if (H.bounded) {
-        if (take(lb_obj, &views[c.taken], n, 0, "lb") < 0) goto done;
-        H.lb = views[c.taken++].buf;
-        if (take(ub_obj, &views[c.taken], n, 0, "ub") < 0) goto done;
-        H.ub = views[c.taken++].buf;
+        if (!(H.lb = take(lb_obj, n, 0, "lb")) || !(H.ub = take(ub_obj, n, 0, "ub"))) goto done;
     }
     if (G0_obj != Py_None) {
-        if (take(h0_obj, &views[c.taken], -1, 0, "h") < 0) goto done;
-        H.h0 = views[c.taken].buf;
-        H.hard = (int)(views[c.taken++].len / (Py_ssize_t)sizeof(double));
-        if (take(G0_obj, &views[c.taken], (Py_ssize_t)H.hard * n, 0, "G") < 0) goto done;
-        H.G0 = views[c.taken++].buf;
+        if (!(H.h0 = take(h0_obj, -1, 0, "h"))) goto done;
+        H.hard = (int)PyArray_SIZE((PyArrayObject *)h0_obj);
+        if (!(H.G0 = take(G0_obj, (Py_ssize_t)H.hard * n, 0, "G"))) goto done;
         if (H.hard > MAX_INPUTS) {
             PyErr_Format(PyExc_ValueError, "G: at most %d hard rows", MAX_INPUTS);
             goto done;
@@ -841,10 +943,8 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         for (int i = 0; i < 6; i++) {
             PyObject *item = PyTuple_GET_ITEM(level, i);
             if (item == Py_None && (i == 2 || i == 5)) continue;
-            if (take(item, &views[c.taken], -1, 0, names[i]) < 0) goto done;
-            *slot[i] = views[c.taken].buf;
-            len[i] = views[c.taken].len / (Py_ssize_t)sizeof(double);
-            c.taken++;
+            if (!(*slot[i] = take(item, -1, 0, names[i]))) goto done;
+            len[i] = PyArray_SIZE((PyArrayObject *)item);
         }
         L->m = (int)(len[0] / n);
         L->p = (int)(len[3] / n);
@@ -870,7 +970,7 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         }
     }
     if (scale_levels(&c, count, n) < 0) goto done;
-    result = answer(&H, capsule, retry, tolerance, gap, epsilon, rcond, out, &c);
+    result = answer(&H, &setup, out, &c);
 done:
     call_close(&c);
     return result;
@@ -882,21 +982,14 @@ done:
 
 static PyObject *NAMES[5]; /* "A", "b", "G", "h", "row_weights", interned at import */
 
-/* An array the entry reads in place: a numpy.ndarray (no subclass: a masked array's buffer is its data without its
-   mask), float64, C-contiguous, of `ndim` dimensions (shape out); else NOT_MINE. */
-static int borrow(PyObject *obj, Call *c, int ndim, Py_ssize_t *shape) {
-    if ((PyObject *)Py_TYPE(obj) != c->array_type) return NOT_MINE;
-    Py_buffer *view = &c->views[c->taken];
-    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_ND) < 0) {
-        if (!PyErr_ExceptionMatches(PyExc_BufferError) && !PyErr_ExceptionMatches(PyExc_TypeError) &&
-            !PyErr_ExceptionMatches(PyExc_ValueError))
-            return -1;
-        PyErr_Clear();
-        return NOT_MINE;
-    }
-    c->taken++;
-    if (strcmp(view->format, "d") || view->ndim != ndim) return NOT_MINE;
-    for (int i = 0; i < ndim; i++) shape[i] = view->shape[i];
+/* An array the entry reads in place: a numpy.ndarray (no subclass: a masked array's data is without its mask),
+   float64 in native byte order, C-contiguous and aligned, of `ndim` dimensions: its shape and data; else NOT_MINE. */
+static int borrow(PyObject *obj, int ndim, npy_intp *shape, const double **data) {
+    if (!PyArray_CheckExact(obj)) return NOT_MINE;
+    PyArrayObject *a = (PyArrayObject *)obj;
+    if (PyArray_NDIM(a) != ndim || PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISCARRAY_RO(a)) return NOT_MINE;
+    for (int i = 0; i < ndim; i++) shape[i] = PyArray_DIM(a, i);
+    *data = PyArray_DATA(a);
     return 1;
 }
 
@@ -924,93 +1017,91 @@ static double level_scale(const LevelData *L, int n) {
     return ldexp(1.0, -e);
 }
 
-/* One level (a Level of exactly level_type) read in place into L; its rows' count checked against at_most. */
+/* One level (a Level of exactly level_type) read in place into L; its rows' count checked against at_most. Its
+   arrays are held in c (call_close lets them go). */
 static int read_level(PyObject *level, PyObject *level_type, Call *c, LevelData *L, int *n, int at_most) {
     if ((PyObject *)Py_TYPE(level) != level_type) return NOT_MINE;
-    PyObject *values[5] = {NULL};
-    int status = 1;
-    for (int i = 0; i < 5 && status == 1; i++) {
-        values[i] = PyObject_GetAttr(level, NAMES[i]);
-        if (!values[i]) status = -1;
-    }
-    Py_ssize_t A[2], b[1], G[2], h[1], w[1];
-    if (status == 1) status = borrow(values[0], c, 2, A);
-    if (status == 1) status = borrow(values[1], c, 1, b);
-    if (status == 1) status = borrow(values[2], c, 2, G);
-    if (status == 1) status = borrow(values[3], c, 1, h);
-    if (status == 1) {
-        L->A = c->views[c->taken - 4].buf;
-        L->b = c->views[c->taken - 3].buf;
-        L->G = c->views[c->taken - 2].buf;
-        L->h = c->views[c->taken - 1].buf;
-        L->m = (int)A[0];
-        L->p = (int)G[0];
-        if (*n < 0) *n = A[1] <= at_most ? (int)A[1] : at_most + 1; /* too wide: refused at the first level */
-        if (A[1] != *n || G[1] != *n || b[0] != A[0] || h[0] != G[0] || A[0] > at_most || G[0] > at_most)
-            status = NOT_MINE;
-    }
-    if (status == 1 && values[4] != Py_None) {
-        status = borrow(values[4], c, 1, w);
-        if (status == 1 && w[0] != L->m + L->p) status = NOT_MINE;
-        if (status == 1) {
-            L->wa = c->views[c->taken - 1].buf;
-            L->wg = L->wa + L->m;
-            if (!all_finite(L->wa, w[0])) status = NOT_MINE;
-            for (Py_ssize_t i = 0; status == 1 && i < w[0]; i++)
-                if (!(L->wa[i] >= 0.0)) status = NOT_MINE;
+    /* its fields from its __dict__ (a dataclass's, which its __init__ fills): a fifth of what PyObject_GetAttr
+       costs, which looks for a descriptor on the type first */
+    PyObject *fields = PyObject_GenericGetDict(level, NULL);
+    if (!fields) return -1;
+    PyObject **values = c->held + c->taken;
+    for (int i = 0; i < 5; i++) {
+        values[i] = PyDict_GetItemWithError(fields, NAMES[i]);
+        if (!values[i]) {
+            Py_DECREF(fields);
+            return PyErr_Occurred() ? -1 : NOT_MINE;
         }
+        Py_INCREF(values[i]);
+        c->taken++;
     }
-    if (status == 1 && !(all_finite(L->A, (Py_ssize_t)L->m * *n) && all_finite(L->b, L->m) &&
-                         all_finite(L->G, (Py_ssize_t)L->p * *n) && all_finite(L->h, L->p)))
-        status = NOT_MINE;
-    if (status == 1) L->scale = level_scale(L, *n);
-    for (int i = 0; i < 5; i++) Py_XDECREF(values[i]);
-    return status;
+    Py_DECREF(fields);
+    npy_intp A[2], b[1], G[2], h[1], w[1];
+    if (borrow(values[0], 2, A, &L->A) != 1 || borrow(values[1], 1, b, &L->b) != 1 ||
+        borrow(values[2], 2, G, &L->G) != 1 || borrow(values[3], 1, h, &L->h) != 1)
+        return NOT_MINE;
+    if (*n < 0) *n = A[1] <= at_most ? (int)A[1] : at_most + 1; /* too wide: refused at the first level */
+    if (A[1] != *n || G[1] != *n || b[0] != A[0] || h[0] != G[0] || A[0] > at_most || G[0] > at_most) return NOT_MINE;
+    L->m = (int)A[0];
+    L->p = (int)G[0];
+    if (values[4] != Py_None) {
+        const double *wa;
+        if (borrow(values[4], 1, w, &wa) != 1 || w[0] != L->m + L->p || !all_finite(wa, w[0])) return NOT_MINE;
+        for (npy_intp i = 0; i < w[0]; i++)
+            if (!(wa[i] >= 0.0)) return NOT_MINE;
+        L->wa = wa;
+        L->wg = wa + L->m;
+    }
+    if (!(all_finite(L->A, (Py_ssize_t)L->m * *n) && all_finite(L->b, L->m) && all_finite(L->G, (Py_ssize_t)L->p * *n) &&
+          all_finite(L->h, L->p)))
+        return NOT_MINE;
+    L->scale = level_scale(L, *n);
+    return 1;
 }
 
 /* The bounds and hard rows as the entry takes them: both sides or none, each float64[n] finite, lb <= ub; G (r, n)
    and h (r,) finite, or neither. What hqp.problem.build_hierarchy would refuse (or make of another kind: an
    infinite side, a list, a scalar) is NOT_MINE, and the Python path checks it and says why. */
-static int read_hard(PyObject *lb, PyObject *ub, PyObject *G, PyObject *h, Call *c, Hier *H, int at_most) {
-    int n = H->n, status;
-    Py_ssize_t shape[2];
+static int read_hard(PyObject *lb, PyObject *ub, PyObject *G, PyObject *h, Hier *H, int at_most) {
+    int n = H->n;
+    npy_intp shape[2];
     if ((lb == Py_None) != (ub == Py_None) || (G == Py_None) != (h == Py_None)) return NOT_MINE;
     if (lb != Py_None) {
-        if ((status = borrow(lb, c, 1, shape)) != 1 || shape[0] != n) return status < 0 ? -1 : NOT_MINE;
-        H->lb = c->views[c->taken - 1].buf;
-        if ((status = borrow(ub, c, 1, shape)) != 1 || shape[0] != n) return status < 0 ? -1 : NOT_MINE;
-        H->ub = c->views[c->taken - 1].buf;
+        if (borrow(lb, 1, shape, &H->lb) != 1 || shape[0] != n || borrow(ub, 1, shape, &H->ub) != 1 || shape[0] != n)
+            return NOT_MINE;
         if (!all_finite(H->lb, n) || !all_finite(H->ub, n)) return NOT_MINE;
         for (int i = 0; i < n; i++)
             if (H->lb[i] > H->ub[i]) return NOT_MINE;
         H->bounded = 1;
     }
     if (G != Py_None) {
-        if ((status = borrow(G, c, 2, shape)) != 1 || shape[1] != n || shape[0] > at_most)
-            return status < 0 ? -1 : NOT_MINE;
-        H->G0 = c->views[c->taken - 1].buf;
+        if (borrow(G, 2, shape, &H->G0) != 1 || shape[1] != n || shape[0] > at_most) return NOT_MINE;
         H->hard = (int)shape[0];
-        if ((status = borrow(h, c, 1, shape)) != 1 || shape[0] != H->hard) return status < 0 ? -1 : NOT_MINE;
-        H->h0 = c->views[c->taken - 1].buf;
+        if (borrow(h, 1, shape, &H->h0) != 1 || shape[0] != H->hard) return NOT_MINE;
         if (!all_finite(H->G0, (Py_ssize_t)H->hard * n) || !all_finite(H->h0, H->hard)) return NOT_MINE;
     }
     return 1;
 }
 
-/* solve_levels(levels, lb, ub, G, h, level_type, array_type, empty, at_most, settings, retry, tolerance, gap, epsilon,
-   rcond):
+/* solve_levels(levels, lb, ub, G, h, level_type, at_most, setup):
    HierarchySolver.solve's hierarchy read where it lies, when it is one the compiled cascade takes as
    hqp.problem.build_hierarchy would check it: a list or tuple of Level (exactly level_type), at most `at_most`
    inputs and rows of each kind, dense float64 rows, finite, the bounds and hard rows as read_hard takes them. Returns
    None where it is not (the Python path then solves it, or says what is wrong), the reason where the cascade declined
-   it, else (u, codes, solve_time, iterations, retried), u from empty(n). The rows are read scaled (level_scale). */
-static PyObject *py_solve_levels(PyObject *self, PyObject *args) {
-    PyObject *levels, *lb, *ub, *G, *h, *level_type, *array_type, *empty, *capsule, *retry;
-    int at_most;
-    double tolerance, gap, epsilon, rcond;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOiOOdddd", &levels, &lb, &ub, &G, &h, &level_type, &array_type, &empty,
-                          &at_most, &capsule, &retry, &tolerance, &gap, &epsilon, &rcond))
+   it, else (u, codes, solve_time, iterations, retried), u a new float64[n]. The rows are read scaled (level_scale). */
+static PyObject *py_solve_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Setup setup;
+    if (nargs != 8) {
+        PyErr_Format(PyExc_TypeError, "solve_levels: 8 arguments, got %zd", nargs);
         return NULL;
+    }
+    PyObject *levels = args[0], *lb = args[1], *ub = args[2], *G = args[3], *h = args[4], *level_type = args[5];
+    long at_most = PyLong_AsLong(args[6]);
+    if ((at_most == -1 && PyErr_Occurred()) || read_setup(args[7], &setup) < 0) return NULL;
+    if (at_most < 1 || at_most > MAX_INPUTS) {
+        PyErr_Format(PyExc_ValueError, "solve_levels: at_most 1 to %d, got %ld", MAX_INPUTS, at_most);
+        return NULL;
+    }
     if (!PyList_CheckExact(levels) && !PyTuple_CheckExact(levels)) Py_RETURN_NONE;
     /* a list read as a tuple of its items: an allocation below may run a finalizer that changes the list */
     PyObject *items = PyList_CheckExact(levels) ? PyList_AsTuple(levels) : Py_NewRef(levels);
@@ -1024,32 +1115,26 @@ static PyObject *py_solve_levels(PyObject *self, PyObject *args) {
     }
     Hier H = {0};
     int status = 1, n = -1;
-    if (call_open(&c, count, (int)(5 * count + 4)) < 0) goto done;
-    c.array_type = array_type;
+    if (call_open(&c, count, 5 * count) < 0) {
+        Py_DECREF(items);
+        return NULL;
+    }
     for (Py_ssize_t k = 0; k < count && status == 1; k++)
         status = read_level(PyTuple_GET_ITEM(items, k), level_type, &c, &c.data[k], &n, at_most);
     if (status == 1 && (n < 1 || n > at_most)) status = NOT_MINE;
     H.n = n;
     H.count = count;
     H.data = c.data;
-    if (status == 1) status = read_hard(lb, ub, G, h, &c, &H, at_most);
+    if (status == 1) status = read_hard(lb, ub, G, h, &H, at_most);
     if (status < 0) goto done;
     if (status == NOT_MINE) {
         result = Py_NewRef(Py_None);
         goto done;
     }
     if (scale_levels(&c, count, n) < 0) goto done;
-    u = PyObject_CallFunction(empty, "i", n);
-    if (!u) goto done;
-    Py_buffer out;
-    if (PyObject_GetBuffer(u, &out, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) < 0) goto done;
-    if (strcmp(out.format, "d") || out.len != (Py_ssize_t)n * (Py_ssize_t)sizeof(double)) {
-        PyBuffer_Release(&out);
-        PyErr_SetString(PyExc_ValueError, "empty(n): float64[n] expected");
-        goto done;
-    }
-    PyObject *said = answer(&H, capsule, retry, tolerance, gap, epsilon, rcond, out.buf, &c);
-    PyBuffer_Release(&out);
+    npy_intp size = n;
+    if (!(u = PyArray_SimpleNew(1, &size, NPY_DOUBLE))) goto done;
+    PyObject *said = answer(&H, &setup, PyArray_DATA((PyArrayObject *)u), &c);
     if (said && PyTuple_Check(said)) {
         result = PyTuple_Pack(5, u, PyTuple_GET_ITEM(said, 0), PyTuple_GET_ITEM(said, 1), PyTuple_GET_ITEM(said, 2),
                               PyTuple_GET_ITEM(said, 3));
@@ -1066,13 +1151,15 @@ done:
 
 /* The constants the Python modules hold, checked against this file's at import. */
 static PyObject *py_constants(PyObject *self, PyObject *unused) {
-    return Py_BuildValue("{sdsdsdsd}", "EXACT", EXACT, "PRUNE", PRUNE, "VIOLATED", VIOLATED, "FAR", FAR);
+    return Py_BuildValue("{sdsdsdsdsi}", "EXACT", EXACT, "PRUNE", PRUNE, "VIOLATED", VIOLATED, "FAR", FAR,
+                         "NOT_CERTIFIED", NOT_CERTIFIED);
 }
 
 static PyMethodDef METHODS[] = {
     {"settings", py_settings, METH_O, "DAQP's settings (a dict) as the capsule solve() takes."},
     {"solve", py_solve, METH_VARARGS, "The small cascade (hqp.methods.compiled_cascade.solve_compiled_cascade)."},
-    {"solve_levels", py_solve_levels, METH_VARARGS, "HierarchySolver.solve's levels read in place (solve_levels)."},
+    {"solve_levels", (PyCFunction)(void (*)(void))py_solve_levels, METH_FASTCALL,
+     "HierarchySolver.solve's levels read in place (solve_levels)."},
     {"constants", py_constants, METH_NOARGS, "The tolerances compiled in (EXACT, PRUNE, VIOLATED, FAR)."},
     {NULL, NULL, 0, NULL},
 };
@@ -1083,6 +1170,7 @@ static struct PyModuleDef MODULE = {
 };
 
 PyMODINIT_FUNC PyInit__small_cascade(void) {
+    import_array();
     static const char *names[5] = {"A", "b", "G", "h", "row_weights"};
     for (int i = 0; i < 5; i++)
         if (!NAMES[i] && !(NAMES[i] = PyUnicode_InternFromString(names[i]))) return NULL;

@@ -40,6 +40,10 @@ from .attempts import EXACT, _variants
 from .cascade import MET, PRUNE, VIOLATED, CascadeResult
 from .small_cascade import _FAR
 
+#: the extension's code of a level whose point DAQP found but the certificate did not accept (no DAQP exit flag)
+NOT_CERTIFIED = 100
+
+
 try:
     from . import _small_cascade as _native
 except ImportError as exc:  # not built (no C compiler at install): the Python small cascade answers
@@ -48,7 +52,7 @@ except ImportError as exc:  # not built (no C compiler at install): the Python s
     STATUS = f"not built ({exc}); the Python small cascade answers"
 else:
     _compiled_in = _native.constants()
-    _ours = {"EXACT": EXACT, "PRUNE": PRUNE, "VIOLATED": VIOLATED, "FAR": _FAR}
+    _ours = {"EXACT": EXACT, "PRUNE": PRUNE, "VIOLATED": VIOLATED, "FAR": _FAR, "NOT_CERTIFIED": NOT_CERTIFIED}
     if _compiled_in != _ours:  # an extension built from other sources than these modules: not used
         _native = None
         STATUS = f"built with other tolerances ({_compiled_in} against {_ours}): not used; rebuild the package"
@@ -170,6 +174,31 @@ def compiled_retry(backend: Any) -> Retry | None:
     return None
 
 
+class Setup(NamedTuple):
+    """What every solve hands the extension besides the hierarchy, made once a solver (:func:`compiled_setup`)."""
+
+    settings: Any  #: DAQP's settings (:func:`compiled_settings`)
+    retry: Any  #: DAQP's retry settings (:attr:`Retry.settings`); ``None``: a level DAQP misses declines
+    tolerance: float  #: the preset's
+    gap: float  #: the preset's certificate gap
+    epsilon: float  #: the regularisation, also the certificate's lower bound of every Hessian
+    rcond: float  #: the rank test's
+
+
+def compiled_setup(
+    settings: Any, tolerance: float, gap: float, *, epsilon: float, rcond: float, retry: Retry | None = None
+) -> Setup:
+    """A solver's :class:`Setup`: ``settings`` from :func:`compiled_settings`, ``retry`` :func:`compiled_retry`'s."""
+    retried = None if retry is None else retry.settings
+    return Setup(settings, retried, float(tolerance), float(gap), float(epsilon), float(rcond))
+
+
+#: The extension's answer: ``(u, codes, solve_time, iterations, retried)``; ``codes`` one byte a level (a
+#: label of :func:`labels`), ``solve_time`` [s] DAQP's own, ``retried`` ``(level, DAQP's first exit flag)`` for each
+#: level the retry answered, or ``None`` (:func:`recoveries`).
+Answer = tuple
+
+
 def solve_compiled_cascade(
     hierarchy: Hierarchy,
     settings: Any,
@@ -203,6 +232,7 @@ def solve_compiled_cascade(
     hard = hierarchy.G is not None
     u = np.empty(hierarchy.n)
     bounded = hierarchy.bounds is not None
+    setup = compiled_setup(settings, tolerance, gap, epsilon=epsilon, rcond=rcond, retry=retry)
     try:
         out = _native.solve(
             u,
@@ -212,34 +242,16 @@ def solve_compiled_cascade(
             hierarchy.h if hard else None,
             view.levels,
             view.scales,
-            settings,
-            None if retry is None else retry.settings,
-            tolerance,
-            gap,
-            epsilon,
-            rcond,
+            setup,
         )
-    except (BufferError, TypeError, ValueError):
+    except (TypeError, ValueError):
         return UNREADABLE
     if type(out) is str:
         return Declined(out)
-    return _result(u, *out, hierarchy.levels, retry)
+    return result((u, *out), hierarchy.levels, retry)
 
 
-def solve_levels(
-    levels: Any,
-    lb: Any,
-    ub: Any,
-    G: Any,
-    h: Any,
-    settings: Any,
-    tolerance: float,
-    gap: float,
-    *,
-    epsilon: float,
-    rcond: float,
-    retry: Retry | None = None,
-) -> CascadeResult | Declined | None:
+def solve_levels(levels: Any, lb: Any, ub: Any, G: Any, h: Any, setup: Setup) -> Answer | Declined | None:
     """:meth:`hqp.HierarchySolver.solve`'s arguments solved by the compiled cascade where they lie.
 
     Where :func:`hqp.problem.build_hierarchy` would take them as they are and
@@ -251,58 +263,46 @@ def solve_levels(
     checked hierarchy, to the bit: ``tests/test_in_place.py``), without making the
     hierarchy, its levels' views or their scaled copies.
 
-    ``None`` for anything else — the caller then checks the arguments (and says what is
-    wrong with them) and solves the hierarchy its usual way; :class:`Declined` where the
-    cascade declined it. ``retry`` as :func:`solve_compiled_cascade`'s.
+    The extension's :data:`Answer` (:func:`result` makes it a
+    :class:`~hqp.methods.cascade.CascadeResult`); ``None`` for anything else — the caller then
+    checks the arguments (and says what is wrong with them) and solves the hierarchy its usual
+    way; :class:`Declined` where the cascade declined it.
     """
-    out = _native.solve_levels(
-        levels,
-        lb,
-        ub,
-        G,
-        h,
-        Level,
-        np.ndarray,
-        np.empty,
-        COMPILED_UP_TO,
-        settings,
-        None if retry is None else retry.settings,
-        tolerance,
-        gap,
-        epsilon,
-        rcond,
-    )
-    if out is None:
-        return None
+    out = _native.solve_levels(levels, lb, ub, G, h, Level, COMPILED_UP_TO, setup)
     if type(out) is str:
         return Declined(out)
-    return _result(*out, levels, retry)
+    return out
 
 
-def _result(
-    u: np.ndarray,
-    codes: bytes,
-    solve_time: float,
-    iterations: int,
-    retried: list | None,
-    levels: Any,
-    retry: Retry | None,
-) -> CascadeResult:
-    """The extension's answer as a :class:`~hqp.methods.cascade.CascadeResult` (``codes``: one a level).
+def labels(codes: bytes) -> tuple[tuple[str | None, ...], tuple[bool, ...]]:
+    """The levels' labels (:attr:`hqp.Solution.level_solvers`) and which were optimised, of the extension's codes."""
+    known = _LABELS.get(codes)
+    if known is None:
+        used = tuple(_USED[c] for c in codes)
+        known = _LABELS[codes] = (used, tuple(name is not None for name in used))
+    return known
 
-    ``retried``: ``(level, DAQP's first exit flag)`` for each level the retry answered (``None``: none), each
-    a :class:`~hqp.Recovery` as the general cascade's recovery records it.
-    """
-    used = _LABELS.get(codes)
-    if used is None:
-        used = _LABELS[codes] = tuple(_USED[c] for c in codes)
-    recovered = ()
-    if retried:
-        recovered = tuple(
-            Recovery(k, levels[k].name or f"level {k}", (f"{retry.backend}: {DaqpBackend.status(flag)}",), retry.label)
-            for k, flag in retried
-        )
-    return CascadeResult(u, [name is not None for name in used], used, recovered, solve_time, iterations, 0.0, ())
+
+def recoveries(retried: list | None, levels: Any, retry: Retry | None) -> tuple[Recovery, ...]:
+    """``retried`` (an :data:`Answer`'s) as :class:`~hqp.Recovery` records, as the general cascade's recovery would."""
+    if not retried:
+        return ()
+    return tuple(
+        Recovery(k, levels[k].name or f"level {k}", (f"{retry.backend}: {_missed(flag)}",), retry.label)
+        for k, flag in retried
+    )
+
+
+def _missed(flag: int) -> str:
+    """A level's first miss (DAQP's exit flag, or :data:`NOT_CERTIFIED`) as the general cascade's recovery says it."""
+    return "optimality not certified" if flag == NOT_CERTIFIED else DaqpBackend.status(flag)
+
+
+def result(answer: Answer, levels: Any, retry: Retry | None) -> CascadeResult:
+    """The extension's :data:`Answer` as a :class:`~hqp.methods.cascade.CascadeResult`."""
+    u, codes, solve_time, iterations, retried = answer
+    used, optimised = labels(codes)
+    return CascadeResult(u, list(optimised), used, recoveries(retried, levels, retry), solve_time, iterations, 0.0, ())
 
 
 class Declined(NamedTuple):
@@ -312,4 +312,4 @@ class Declined(NamedTuple):
 
 
 #: the levels' labels by the extension's codes (a control loop's hierarchy gives the same few, every step)
-_LABELS: dict[bytes, tuple[str | None, ...]] = {}
+_LABELS: dict[bytes, tuple[tuple[str | None, ...], tuple[bool, ...]]] = {}
