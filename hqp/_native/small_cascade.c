@@ -49,6 +49,13 @@
 
 #include "api.h"
 
+/* This file's arithmetic in the order it is written: DAQP's sources are built with its wheel's -fassociative-math
+   (setup.py), which would let the compiler reorder a sum here too; the blocked products below (project_rows, gram)
+   then give each entry the bits of its row-by-row sum. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("no-associative-math")
+#endif
+
 /* hqp.methods.attempts.EXACT, hqp.methods.cascade.PRUNE and VIOLATED, the certificate's _FAR:
    hqp.methods.compiled_cascade compares them with its own (constants()) at import */
 #define EXACT 1e-12
@@ -73,17 +80,75 @@ static double py_max(double a, double b) { return b > a ? b : a; }
 /* Python's min(a, b): b only when b < a. */
 static double py_min(double a, double b) { return b < a ? b : a; }
 
-/* row Z: a row over u (n) as a row over z (nz); Z row-major n x nz, NULL the identity */
-static void project(const double *row, const double *Z, int n, int nz, double *out) {
+/* project for R <= 4 rows (stride ldr) into out (stride ldo): R rows times four columns held in registers over the
+   sum, Z read once for the R rows. Each entry sums its products over the inputs in order (the bits of a row
+   projected alone). */
+static inline void project_block(const double *rows, size_t ldr, int R, const double *Z, int n, int nz, double *out,
+                                 size_t ldo) {
+    int j = 0;
+    for (; j + 4 <= nz; j += 4) {
+        double acc[4][4] = {{0.0}};
+        const double *z = Z + j;
+        for (int i = 0; i < n; i++, z += nz)
+            for (int a = 0; a < R; a++) {
+                double b = rows[a * ldr + i];
+                for (int c = 0; c < 4; c++) acc[a][c] += b * z[c];
+            }
+        for (int a = 0; a < R; a++)
+            for (int c = 0; c < 4; c++) out[a * ldo + j + c] = acc[a][c];
+    }
+    for (; j < nz; j++) {
+        double acc[4] = {0.0};
+        for (int i = 0; i < n; i++) {
+            double z = Z[(size_t)i * nz + j];
+            for (int a = 0; a < R; a++) acc[a] += rows[a * ldr + i] * z;
+        }
+        for (int a = 0; a < R; a++) out[a * ldo + j] = acc[a];
+    }
+}
+
+/* project for `count` rows (stride ldr) into out (stride ldo; a row's first nz entries), four rows at a time: the
+   last four overlap the block before them where count is not a multiple of four (a row made twice, the same bits). */
+static void project_rows(const double *rows, int count, size_t ldr, const double *Z, int n, int nz, double *out,
+                         size_t ldo) {
     if (!Z) {
-        memcpy(out, row, sizeof(double) * n);
+        for (int r = 0; r < count; r++) memcpy(out + r * ldo, rows + r * ldr, sizeof(double) * n);
         return;
     }
-    for (int j = 0; j < nz; j++) out[j] = 0.0;
-    for (int i = 0; i < n; i++) {
-        double a = row[i];
-        if (a != 0.0)
-            for (int j = 0; j < nz; j++) out[j] += a * Z[i * nz + j];
+    if (count < 4) {
+        if (count < 1) return;
+        if (count >= 2) project_block(rows, ldr, 2, Z, n, nz, out, ldo);
+        if (count != 2) project_block(rows + (count - 1) * ldr, ldr, 1, Z, n, nz, out + (count - 1) * ldo, ldo);
+        return;
+    }
+    for (int r = 0;; r += 4) {
+        if (r + 4 > count) r = count - 4;
+        project_block(rows + r * ldr, ldr, 4, Z, n, nz, out + r * ldo, ldo);
+        if (r + 4 == count) break;
+    }
+}
+
+/* The upper triangle of P (stride ldp) += M^T M, M count x nz (stride ldm): entry (i, k) adds M[j][i] M[j][k] in
+   the order of j, as the rank-one updates row by row did (the same bits), four columns held in registers. */
+static void gram(const double *M, int count, size_t ldm, int nz, double *P, size_t ldp) {
+    for (int i = 0; i < nz; i++) {
+        double *Pi = P + i * ldp;
+        int k = i;
+        for (; k + 4 <= nz; k += 4) {
+            double s0 = Pi[k], s1 = Pi[k + 1], s2 = Pi[k + 2], s3 = Pi[k + 3];
+            const double *m = M;
+            for (int j = 0; j < count; j++, m += ldm) {
+                double a = m[i];
+                s0 += a * m[k], s1 += a * m[k + 1], s2 += a * m[k + 2], s3 += a * m[k + 3];
+            }
+            Pi[k] = s0, Pi[k + 1] = s1, Pi[k + 2] = s2, Pi[k + 3] = s3;
+        }
+        for (; k < nz; k++) {
+            double s0 = Pi[k];
+            const double *m = M;
+            for (int j = 0; j < count; j++, m += ldm) s0 += m[i] * m[k];
+            Pi[k] = s0;
+        }
     }
 }
 
@@ -104,7 +169,8 @@ typedef struct {
 /* The buffers of one solve, sized from the hierarchy (one allocation). */
 typedef struct {
     int n, held_count, hard_count;
-    double *u, *Z, *Znew, *Gu, *held_g, *held_h, *hard_g, *hard_h, *fixed, *rows_F, *qr_V, *qr_vv, *null_basis, *rowbuf, *rho, *scratch;
+    double *u, *Z, *Znew, *Gu, *held_g, *held_h, *hard_g, *hard_h, *fixed, *rows_F, *qr_V, *qr_vv, *null_basis, *rho, *scratch;
+    double *eq_rows, *eq_proj, *eq_r; /* a level's weighted equality rows, their projection on Z, their residuals */
     LevelQP qp;
     void *block;
     int spare; /* the block is SPARE's (returned by work_free), else its own */
@@ -156,7 +222,8 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
                      + (size_t)fixed_rows * n       /* fixed */
                      + (size_t)fixed_rows * n + (size_t)n * n + n /* the rows F, the reflections V, vv */
                      + (size_t)n * n                /* null basis */
-                     + nx + nx + n                  /* rowbuf, rho, scratch */
+                     + nx + n                       /* rho, scratch */
+                     + 2 * (size_t)m_max * n + m_max /* eq_rows, eq_proj, eq_r */
                      + (size_t)nx * nx + nx         /* P, q */
                      + (size_t)rows * nx            /* R */
                      + 2 * (size_t)(nx + rows)      /* bu, bl */
@@ -180,9 +247,11 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
     TAKE(w->qr_V, (size_t)n * n);
     TAKE(w->qr_vv, n);
     TAKE(w->null_basis, (size_t)n * n);
-    TAKE(w->rowbuf, nx);
     TAKE(w->rho, nx);
     TAKE(w->scratch, n);
+    TAKE(w->eq_rows, (size_t)m_max * n);
+    TAKE(w->eq_proj, (size_t)m_max * n);
+    TAKE(w->eq_r, m_max);
     TAKE(w->qp.P, (size_t)nx * nx);
     TAKE(w->qp.q, nx);
     TAKE(w->qp.R, (size_t)rows * nx);
@@ -241,12 +310,15 @@ static int unit_rows(Work *w, const double *G, const double *h, int count, const
                      int first) {
     LevelQP *qp = &w->qp;
     int n = w->n, nx = qp->nx;
-    for (int j = 0; j < count; j++) {
+    double *R = qp->R;
+    project_rows(G, count, n, Z, n, nz, R + (size_t)rows * nx, nx); /* all projected, the vanished left out below */
+    for (int j = 0, from = rows; j < count; j++) {
         const double *g = G + (size_t)j * n;
-        double *row = qp->R + (size_t)rows * nx;
-        memset(row, 0, sizeof(double) * nx);
-        project(g, Z, n, nz, row);
+        double *row = R + (size_t)(from + j) * nx;
         if (Z && dot(row, row, nz) <= PRUNE * PRUNE) continue;
+        double *kept = R + (size_t)rows * nx;
+        if (kept != row) memmove(kept, row, sizeof(double) * nz);
+        memset(kept + nz, 0, sizeof(double) * (nx - nz));
         double side = h[j] - dot(g, w->u, n);
         qp->bu[ms + rows] = first ? side : (side > 0.0 ? side : 0.0);
         qp->bl[ms + rows] = -INFINITY;
@@ -263,26 +335,37 @@ static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int b
     int nx = nz + p;
     qp->nz = nz;
     qp->nx = nx;
-    double *P = qp->P, *q = qp->q, *M = w->rowbuf;
+    double *P = qp->P, *q = qp->q, *r = w->eq_r;
     memset(P, 0, sizeof(double) * nx * nx);
     memset(q, 0, sizeof(double) * nx);
     qp->c = 0.0;
     /* the equality rows weighted by sqrt(wa) (hqp.linalg.weighted_equality_rows), r = b - A u */
-    for (int j = 0; j < L->m; j++) {
-        double s = L->wa ? sqrt(L->wa[j]) : 1.0;
-        double *arow = w->scratch;
-        const double *src = L->A + (size_t)j * n;
-        for (int i = 0; i < n; i++) arow[i] = L->wa ? src[i] * s : src[i];
-        double r = (L->wa ? L->b[j] * s : L->b[j]) - dot(arow, w->u, n);
-        qp->c += 0.5 * r * r;
-        project(arow, Z, n, nz, M);
-        for (int i = 0; i < nz; i++) {
-            double a = M[i];
-            if (a != 0.0) {
-                for (int k = i; k < nz; k++) P[i * nx + k] += a * M[k]; /* the upper triangle, mirrored below */
-                q[i] -= a * r;
-            }
+    int m = L->m;
+    const double *rows_A = L->A;
+    if (L->wa) {
+        for (int j = 0; j < m; j++) {
+            double s = sqrt(L->wa[j]);
+            for (int i = 0; i < n; i++) w->eq_rows[(size_t)j * n + i] = L->A[(size_t)j * n + i] * s;
         }
+        rows_A = w->eq_rows;
+    }
+    for (int j = 0; j < m; j++) {
+        r[j] = (L->wa ? L->b[j] * sqrt(L->wa[j]) : L->b[j]) - dot(rows_A + (size_t)j * n, w->u, n);
+        qp->c += 0.5 * r[j] * r[j];
+    }
+    /* their projection M = A Z (A where Z is the identity): P = M^T M (the upper triangle, mirrored below), q = -M^T r */
+    const double *M = rows_A;
+    size_t ldm = n;
+    if (Z) {
+        project_rows(rows_A, m, n, Z, n, nz, w->eq_proj, nz);
+        M = w->eq_proj;
+        ldm = nz;
+    }
+    gram(M, m, ldm, nz, P, nx);
+    for (int i = 0; i < nz; i++) {
+        double qi = q[i];
+        for (int j = 0; j < m; j++) qi -= M[j * ldm + i] * r[j];
+        q[i] = qi;
     }
     for (int i = 0; i < nz; i++)
         for (int k = i + 1; k < nz; k++) P[k * nx + i] = P[i * nx + k];
@@ -294,10 +377,10 @@ static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int b
     int ms = qp->ms, rows = 0;
     double *bu = qp->bu, *bl = qp->bl;
     /* the level's own rows over (z, w): G_k (u + Z z) - w <= h_k */
+    project_rows(L->G, p, n, Z, n, nz, qp->R, nx);
     for (int i = 0; i < p; i++) {
         double *row = qp->R + (size_t)rows * nx;
-        memset(row, 0, sizeof(double) * nx);
-        project(L->G + (size_t)i * n, Z, n, nz, row);
+        memset(row + nz, 0, sizeof(double) * p);
         row[nz + i] = -1.0;
         bu[ms + rows] = L->h[i] - w->Gu[i];
         bl[ms + rows] = -INFINITY;
@@ -456,16 +539,16 @@ static int fix_rows(Work *w, int count, int *identity, int *nz, double rcond) {
     int n = w->n, c = *identity ? n : *nz;
     double *F = w->rows_F;
     int r = 0;
-    for (int j = 0; j < count; j++) {
+    for (int j = 0; j < count; j++) { /* the rows made unit rows in place, those of norm 0 left out */
         const double *row = w->fixed + (size_t)j * n;
         double norm = sqrt(dot(row, row, n));
         if (norm == 0.0) continue; /* a row of norm 0 (weight 0) fixes nothing; NaN kept */
-        double *unit = w->scratch;
+        double *unit = w->fixed + (size_t)r * n;
         for (int i = 0; i < n; i++) unit[i] = row[i] / norm;
-        project(unit, *identity ? NULL : w->Z, n, c, F + (size_t)r * c);
         r++;
     }
     if (!r) return 0;
+    project_rows(w->fixed, r, n, *identity ? NULL : w->Z, n, c, F, c);
     for (int i = 0; i < r * c; i++)
         if (!isfinite(F[i])) return -1;
     int k; /* the null space's dimension */
