@@ -943,8 +943,9 @@ static int read_setup(PyObject *obj, Setup *s) {
 }
 
 /* The cascade's answer as the entries return it: (codes, solve_time, iterations, retried), retried the (level,
-   DAQP's first exit flag) of each level its retry settings answered (None: none); or the reason it declined. */
-static PyObject *answer(const Hier *H, const Setup *s, double *out, Call *c) {
+   DAQP's first exit flag) of each level its retry settings answered (None: none), with u first where u is given
+   (out its data); or the reason it declined. */
+static PyObject *answer(const Hier *H, const Setup *s, double *out, Call *c, PyObject *u) {
     PyObject *reason = NULL;
     double solve_time = 0.0;
     int iterations = 0;
@@ -964,12 +965,22 @@ static PyObject *answer(const Hier *H, const Setup *s, double *out, Call *c) {
         Py_XDECREF(pair);
     }
     PyObject *codes = PyBytes_FromStringAndSize((const char *)c->used, H->count);
-    if (!codes || !retried) {
+    PyObject *seconds = PyFloat_FromDouble(solve_time), *count = PyLong_FromLong(iterations);
+    PyObject *said = codes && seconds && count && retried ? PyTuple_New(u ? 5 : 4) : NULL;
+    if (!said) {
         Py_XDECREF(codes);
+        Py_XDECREF(seconds);
+        Py_XDECREF(count);
         Py_XDECREF(retried);
         return NULL;
     }
-    return Py_BuildValue("(NdiN)", codes, solve_time, iterations, retried);
+    int i = 0; /* the tuple takes the references */
+    if (u) PyTuple_SET_ITEM(said, i++, Py_NewRef(u));
+    PyTuple_SET_ITEM(said, i++, codes);
+    PyTuple_SET_ITEM(said, i++, seconds);
+    PyTuple_SET_ITEM(said, i++, count);
+    PyTuple_SET_ITEM(said, i, retried);
+    return said;
 }
 
 /* solve(out, lb, ub, G, h, levels, scales, setup): the hierarchy as solve_compiled_cascade's view gives it (the
@@ -1053,7 +1064,7 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         }
     }
     if (scale_levels(&c, count, n) < 0) goto done;
-    result = answer(&H, &setup, out, &c);
+    result = answer(&H, &setup, out, &c, NULL);
 done:
     call_close(&c);
     return result;
@@ -1217,14 +1228,7 @@ static PyObject *py_solve_levels(PyObject *self, PyObject *const *args, Py_ssize
     if (scale_levels(&c, count, n) < 0) goto done;
     npy_intp size = n;
     if (!(u = PyArray_SimpleNew(1, &size, NPY_DOUBLE))) goto done;
-    PyObject *said = answer(&H, &setup, PyArray_DATA((PyArrayObject *)u), &c);
-    if (said && PyTuple_Check(said)) {
-        result = PyTuple_Pack(5, u, PyTuple_GET_ITEM(said, 0), PyTuple_GET_ITEM(said, 1), PyTuple_GET_ITEM(said, 2),
-                              PyTuple_GET_ITEM(said, 3));
-        Py_DECREF(said);
-    } else {
-        result = said; /* the reason it declined, or NULL */
-    }
+    result = answer(&H, &setup, PyArray_DATA((PyArrayObject *)u), &c, u); /* or the reason it declined, or NULL */
 done:
     Py_XDECREF(u);
     call_close(&c);
