@@ -272,6 +272,9 @@ def test_a_certificate_it_cannot_meet_or_a_nan_declines():
     native = compiled_settings(BACKEND.settings)
     said = solve_compiled_cascade(h, native, PRESET.tolerance, 0.0, epsilon=EPSILON, rcond=1e-10)
     assert said == Declined("level 0: its point not certified as DAQP gave it")
+    # with DAQP's retry asked: a point its retry gives is held to the same certificate, and declined alike
+    said = solve_compiled_cascade(h, native, PRESET.tolerance, 0.0, epsilon=EPSILON, rcond=1e-10, retry=RETRY)
+    assert said == Declined("level 0: its point not certified, and its point not certified with its retry settings")
     level = hqp.Level.from_arrays(np.array([[np.nan, 1.0]]), np.zeros(1), np.zeros((0, 2)), np.zeros(0), check=False)
     assert _compiled(Hierarchy((level,), 2, None, None, None)) is None
 

@@ -283,3 +283,20 @@ def test_one_side_of_the_box_holds_on_the_small_cascades(n, compiled, monkeypatc
             np.testing.assert_allclose(sol.u, np.full(n, expected), atol=1e-9)
             if n <= 8 or compiled == "1":
                 assert sol.cascade.startswith("small"), sol.cascade
+
+
+def test_more_levels_than_a_call_keeps_on_the_stack_are_read_and_solved():
+    """Past 16 levels the extension's per-call state is allocated: the same answer both entries, and the
+    lexicographic optimum as the general cascade on Clarabel finds it (another back-end, another cascade)."""
+    rng = np.random.default_rng(5)
+    levels = [
+        hqp.Level(A=rng.normal(size=(1, 6)), b=rng.normal(size=1), G=rng.normal(size=(1, 6)), h=rng.normal(size=1))
+        for _ in range(40)
+    ]
+    lb, ub = -np.ones(6), np.ones(6)
+    sol = SOLVER.solve(levels, lb=lb, ub=ub)
+    assert sol.cascade == SMALL_COMPILED
+    ref = SOLVER.solve_hierarchy(build_hierarchy(levels, lb=lb, ub=ub))
+    assert sol.u.tobytes() == ref.u.tobytes()
+    other = hqp.HierarchySolver("hqp", "clarabel").solve(levels, lb=lb, ub=ub)
+    np.testing.assert_allclose(sol.costs, other.costs, atol=1e-6)
