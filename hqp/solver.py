@@ -388,7 +388,7 @@ class HierarchySolver:
             res = solve_levels(h.levels, h.lb, h.ub, h.G, h.h, self._setup)
             if type(res) is tuple:
                 return self._compiled_solution(h.levels, res, t0)
-            if res is None:  # read another way (an infinite side of the box, one side only): the levels' views
+            if res is None:  # read another way (one side of the box only): the levels' views
                 s = self._setup
                 res = solve_compiled_cascade(
                     h, s.settings, s.tolerance, s.gap, epsilon=s.epsilon, rcond=s.rcond, retry=self._retry

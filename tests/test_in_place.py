@@ -111,8 +111,8 @@ def _spoiled():
     ok = {"levels": lv, "lb": CASE.lb, "ub": CASE.ub, "G": CASE.G0, "h": CASE.h0}
     nan_lb = CASE.lb.copy()
     nan_lb[0] = np.nan
-    inf_ub = CASE.ub.copy()
-    inf_ub[-1] = np.inf
+    wrong_lb, wrong_ub = CASE.lb.copy(), CASE.ub.copy()
+    wrong_lb[-1], wrong_ub[0] = np.inf, -np.inf
     crossed = CASE.ub.copy()
     crossed[0] = CASE.lb[0] - 1.0
     nan_h = CASE.h0.copy()
@@ -127,7 +127,8 @@ def _spoiled():
     nan_level = hqp.Level.from_arrays(np.full((1, N), np.nan), np.ones(1), np.zeros((0, N)), np.zeros(0), check=False)
     return [
         ("NaN in lb", {**ok, "lb": nan_lb}),
-        ("an infinite side", {**ok, "ub": inf_ub}),
+        ("lb +inf", {**ok, "lb": wrong_lb}),
+        ("ub -inf", {**ok, "ub": wrong_ub}),
         ("lb above ub", {**ok, "ub": crossed}),
         ("lb as a list", {**ok, "lb": CASE.lb.tolist()}),
         ("lb float32", {**ok, "lb": CASE.lb.astype(np.float32)}),
@@ -175,6 +176,37 @@ def _checked_outcome(levels, kwargs):
         return SOLVER.solve_hierarchy(build_hierarchy(levels, **kwargs)), None
     except hqp.HQPError as exc:
         return None, exc
+
+
+@pytest.mark.parametrize(
+    "sides",
+    ["an entry of each side", "lb infinite everywhere", "ub infinite everywhere", "both infinite everywhere"],
+)
+def test_a_sides_own_infinity_is_taken_and_answered_as_the_checked_box(sides):
+    """lb -inf or ub +inf: that input unbounded on that side (a control point with no omega_max, say). The entry
+    takes them, and its answer is the checked hierarchy's through the levels' views, to the bit; infinite
+    everywhere on both sides, the check makes no box of them, and neither does the entry."""
+    lb, ub = CASE.lb.copy(), CASE.ub.copy()
+    if sides == "an entry of each side":
+        lb[0], ub[-1] = -np.inf, np.inf
+    if sides in ("lb infinite everywhere", "both infinite everywhere"):
+        lb[:] = -np.inf
+    if sides in ("ub infinite everywhere", "both infinite everywhere"):
+        ub[:] = np.inf
+    levels = CASE.levels()
+    read, checked = _in_place(levels, lb, ub, CASE.G0, CASE.h0), _checked(levels, lb, ub, CASE.G0, CASE.h0)
+    assert read is not None
+    assert type(read) is type(checked)
+    if isinstance(checked, Declined):
+        assert read == checked
+    else:
+        assert read.u.tobytes() == checked.u.tobytes()
+        assert (read.level_solvers, read.iterations) == (checked.level_solvers, checked.iterations)
+    if sides == "both infinite everywhere":  # and that is the unbounded hierarchy's answer
+        free = _in_place(levels, None, None, CASE.G0, CASE.h0)
+        assert type(free) is type(read)
+        if not isinstance(free, Declined):
+            assert free.u.tobytes() == read.u.tobytes()
 
 
 def test_the_unspoiled_arguments_are_taken():

@@ -1153,9 +1153,11 @@ static int read_level(PyObject *level, PyObject *level_type, Call *c, LevelData 
     return 1;
 }
 
-/* The bounds and hard rows as the entry takes them: both sides or none, each float64[n] finite, lb <= ub; G (r, n)
-   and h (r,) finite, or neither. What hqp.problem.build_hierarchy would refuse (or make of another kind: an
-   infinite side, a list, a scalar) is NOT_MINE, and the Python path checks it and says why. */
+/* The bounds and hard rows as the entry takes them: both sides or none, each float64[n], lb <= ub, no NaN, an
+   infinity only of a side's own sign (lb -inf, ub +inf: that input unbounded there, as hqp.problem.check_bounds
+   takes it; both sides infinite everywhere: no box, as it makes them); G (r, n) and h (r,) finite, or neither.
+   What build_hierarchy would refuse (or make of another kind: a list, a scalar) is NOT_MINE, and the Python path
+   checks it and says why. */
 static int read_hard(PyObject *lb, PyObject *ub, PyObject *G, PyObject *h, Hier *H, int at_most) {
     int n = H->n;
     npy_intp shape[2];
@@ -1163,10 +1165,13 @@ static int read_hard(PyObject *lb, PyObject *ub, PyObject *G, PyObject *h, Hier 
     if (lb != Py_None) {
         if (borrow(lb, 1, shape, &H->lb) != 1 || shape[0] != n || borrow(ub, 1, shape, &H->ub) != 1 || shape[0] != n)
             return NOT_MINE;
-        if (!all_finite(H->lb, n) || !all_finite(H->ub, n)) return NOT_MINE;
-        for (int i = 0; i < n; i++)
-            if (H->lb[i] > H->ub[i]) return NOT_MINE;
-        H->bounded = 1;
+        int sided = 0; /* a finite entry on either side */
+        for (int i = 0; i < n; i++) {
+            double l = H->lb[i], u = H->ub[i];
+            if (!(l < INFINITY) || !(u > -INFINITY) || l > u) return NOT_MINE; /* NaN, the wrong infinity, crossed */
+            sided |= l > -INFINITY || u < INFINITY;
+        }
+        H->bounded = sided;
     }
     if (G != Py_None) {
         if (borrow(G, 2, shape, &H->G0) != 1 || shape[1] != n || shape[0] > at_most) return NOT_MINE;

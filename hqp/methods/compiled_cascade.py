@@ -256,8 +256,9 @@ def solve_levels(levels: Any, lb: Any, ub: Any, G: Any, h: Any, setup: Setup) ->
 
     Where :func:`hqp.problem.build_hierarchy` would take them as they are and
     :func:`compiled_fits` the hierarchy: a list or tuple of :class:`hqp.Level`, dense
-    ``float64`` rows, the bounds ``float64[n]`` arrays (both or neither, finite,
-    ``lb <= ub``), ``G``, ``h`` ``float64`` arrays (finite, or neither), all C-contiguous.
+    ``float64`` rows, the bounds ``float64[n]`` arrays (both or neither, ``lb <= ub``, no NaN,
+    an infinity only of a side's own sign), ``G``, ``h`` ``float64`` arrays (finite, or
+    neither), all C-contiguous.
     The extension reads them in place and each level's rows multiplied by its
     :func:`~hqp.problem.row_scale` (the answer of :func:`solve_compiled_cascade` on the
     checked hierarchy, to the bit: ``tests/test_in_place.py``), without making the
