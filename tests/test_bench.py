@@ -73,6 +73,39 @@ def test_the_framework_share_compares_the_same_warm_solves(monkeypatch):
     assert row["solve_median"] <= row["time_median"]  # a solve's back-end calls are inside its time
 
 
+def test_the_framework_share_is_reported_per_set_and_by_inputs_on_random():
+    """Rows made by hand: the report's ratios are their geometric means, per set and per size of random."""
+    from hqp.bench.report import framework_share
+
+    def row(set_name, n, t, b, solver="daqp"):
+        return {
+            "set": set_name,
+            "n": str(n),
+            "method": "hqp",
+            "solver": solver,
+            "preset": "high",
+            "time_median": str(t),
+            "solve_median": str(b),
+            "solved": "1",
+            "small_cascade": "1",
+        }
+
+    rows = [
+        row("random", 2, 9e-6, 3e-6),  # 3
+        row("random", 2, 16e-6, 4e-6),  # 4
+        row("random", 50, 2e-4, 1e-4),  # 2
+        row("feasible", 7, 5e-5, 5e-5),  # 1
+        row("random", 2, 1.0, 1e-9, solver="quadprog"),  # another back-end: not in daqp's share
+    ]
+    lines = framework_share(rows)
+    random_line = next(line for line in lines if line.startswith("| `random`"))
+    assert random_line.split("|")[5].strip() == f"{(3 * 4 * 2) ** (1 / 3):.1f}"  # 2.9
+    assert next(line for line in lines if line.startswith("| `feasible`")).split("|")[5].strip() == "1.0"
+    header, _, shares = lines[-3:]
+    assert header == "| inputs | 2 | 50 |"
+    assert shares == f"| time / back-end | {math.sqrt(12):.2f} | 2.00 |"
+
+
 def test_shifted_geometric_mean_by_hand():
     x, s = [1e-5, 4e-5, 1.6e-4], 1e-5
     by_hand = math.exp((math.log(2e-5) + math.log(5e-5) + math.log(1.7e-4)) / 3) - 1e-5

@@ -243,7 +243,7 @@ def framework_share(rows: list[dict], solver: str = "daqp") -> list[str]:
         "| set | problems | time per hierarchy | inside the back-end | time / back-end | small cascade |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    any_row = False
+    by_set = {}
     for s in SETS:
         cells = [
             r
@@ -257,17 +257,36 @@ def framework_share(rows: list[dict], solver: str = "daqp") -> list[str]:
         ]
         if not cells:
             continue
-        any_row = True
+        by_set[s] = cells
         t = np.array([_f(r, "time_median") for r in cells])
         b = np.array([_f(r, "solve_median") for r in cells])
-        ratio = float(np.exp(np.mean(np.log(t / b))))
         solved = sum(_f(r, "solved") for r in cells)
         small = f"{100 * sum(_f(r, 'small_cascade') for r in cells) / solved:.0f} %" if solved else "-"
         out.append(
-            f"| `{s}` | {len(cells)} | {1e6 * np.median(t):.0f} µs | {1e6 * np.median(b):.0f} µs | {ratio:.1f} "
-            f"| {small} |"
+            f"| `{s}` | {len(cells)} | {1e6 * np.median(t):.0f} µs | {1e6 * np.median(b):.0f} µs "
+            f"| {_share(cells):.1f} | {small} |"
         )
-    return out if any_row else []
+    if "random" in by_set:  # where the share comes from: by the hierarchies' size
+        sizes: dict[int, list[dict]] = defaultdict(list)
+        for r in by_set["random"]:
+            sizes[int(r["n"])].append(r)
+        ns = sorted(sizes)
+        out += [
+            "",
+            "On `random`, by inputs (the same ratios' geometric mean over the hierarchies of each size):",
+            "",
+            "| inputs | " + " | ".join(str(n) for n in ns) + " |",
+            "| --- | " + " | ".join("---" for _ in ns) + " |",
+            "| time / back-end | " + " | ".join(f"{_share(sizes[n]):.2f}" for n in ns) + " |",
+        ]
+    return out if by_set else []
+
+
+def _share(cells: list[dict]) -> float:
+    """The geometric mean over ``cells`` of (time per hierarchy) / (back-end time per hierarchy)."""
+    t = np.array([_f(r, "time_median") for r in cells])
+    b = np.array([_f(r, "solve_median") for r in cells])
+    return float(np.exp(np.mean(np.log(t / b))))
 
 
 def plots(rows: list[dict], folder: Path) -> list[str]:
