@@ -6,6 +6,7 @@ IR-SIM worlds included). Cases that could hang or eat memory run in a fresh proc
 time and a memory limit.
 """
 
+import functools
 import json
 import os
 import re
@@ -383,29 +384,47 @@ def test_an_unknown_solver_setting_is_refused():
 FLOCK = ROOT / "missions" / "flock.yaml"
 
 
-def interrupted_run(tmp_path: Path, signum: int, after: float) -> tuple[int, Path, str]:
-    """``hqp run`` of the 30-robot flock, ``signum`` sent ``after`` seconds in: its exit code, folder, stderr."""
+def _flock_run(out: Path) -> list[str]:
+    """The command of ``hqp run`` of the 30-robot flock into ``out`` (it ends when the flock has crossed)."""
+    return [
+        sys.executable,
+        "-m",
+        "hqp",
+        "run",
+        str(FLOCK),
+        "--set",
+        "simulation.duration=120",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-animation",
+    ]
+
+
+@functools.cache
+def flock_seconds() -> float:
+    """The wall time of that run left alone (the interpreter's start, the run, its outputs), measured once.
+
+    The stops are timed as fractions of it, so that they land inside the run whatever this machine's speed
+    (with absolute times, a faster engine once finished the run before a stop sent 5.8 s in).
+    """
+    import tempfile
+    import time
+
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        subprocess.run(_flock_run(Path(folder) / "out"), check=True, capture_output=True, timeout=300)
+        return time.perf_counter() - start
+
+
+def interrupted_run(tmp_path: Path, signum: int, at: float) -> tuple[int, Path, str]:
+    """The flock's run, ``signum`` sent ``at`` of :func:`flock_seconds` in: its exit code, folder, stderr."""
     import signal
     import time
 
+    after = at * flock_seconds()
     out = tmp_path / f"out-{signum}-{after:.2f}"
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "hqp",
-            "run",
-            str(FLOCK),
-            "--set",
-            "simulation.duration=120",
-            "--out",
-            str(out),
-            "--quiet",
-            "--no-animation",
-        ],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    process = subprocess.Popen(_flock_run(out), stderr=subprocess.PIPE, text=True)
     time.sleep(after)
     process.send_signal(signum) if signum != signal.SIGKILL else process.kill()
     _, err = process.communicate(timeout=60)
@@ -439,7 +458,7 @@ def test_a_stop_signal_leaves_whole_steps_and_a_summary_that_says_so(tmp_path, s
     import signal
 
     signum = getattr(signal, signame)
-    check_stopped(*interrupted_run(tmp_path, signum, 3.0), signum)
+    check_stopped(*interrupted_run(tmp_path, signum, 0.5), signum)
 
 
 @pytest.mark.slow
@@ -449,14 +468,14 @@ def test_twenty_stop_signals_at_random_moments(tmp_path):
     rng = np.random.default_rng(2026)
     for k in range(20):
         signum = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP][k % 3]
-        after = float(rng.uniform(0.3, 6.0))
-        check_stopped(*interrupted_run(tmp_path, signum, after), signum)
+        at = float(rng.uniform(0.05, 0.8))  # from the interpreter's start to late in the run
+        check_stopped(*interrupted_run(tmp_path, signum, at), signum)
 
 
 def test_kill_9_leaves_a_trajectory_of_whole_steps(tmp_path):
     import signal
 
-    code, out, _ = interrupted_run(tmp_path, signal.SIGKILL, 4.0)
+    code, out, _ = interrupted_run(tmp_path, signal.SIGKILL, 0.65)
     assert code == -signal.SIGKILL
     assert whole_steps(out / "trajectory.csv") > 0
 
