@@ -384,11 +384,12 @@ class HierarchySolver:
         where they lie; the others get the levels made so.
         """
         if route is _COMPILED:
-            h = hierarchy
-            res = solve_levels(h.levels, h.lb, h.ub, h.G, h.h, self._setup)
+            h, box = hierarchy, hierarchy.bounds
+            lb, ub = (None, None) if box is None else (box.lower, box.upper)  # +-inf where a side is absent
+            res = solve_levels(h.levels, lb, ub, h.G, h.h, self._setup)
             if type(res) is tuple:
                 return self._compiled_solution(h.levels, res, t0)
-            if res is None:  # read another way (one side of the box only): the levels' views
+            if res is None:  # rows it does not read in place (a caller's Level.from_arrays): the levels' views
                 s = self._setup
                 res = solve_compiled_cascade(
                     h, s.settings, s.tolerance, s.gap, epsilon=s.epsilon, rcond=s.rcond, retry=self._retry

@@ -46,6 +46,22 @@ def _checked(levels, lb=None, ub=None, G=None, h=None):
     return solve_compiled_cascade(hierarchy, NATIVE, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=SOLVER.rcond)
 
 
+def _assert_same_answer(read, checked):
+    """The in-place entry's outcome is the checked hierarchy's: the same decline, or u to the bit and the same
+    levels' records."""
+    assert read is not None
+    assert type(read) is type(checked)
+    if isinstance(checked, Declined):
+        assert read == checked
+        return
+    assert read.u.tobytes() == checked.u.tobytes()
+    assert (read.level_solvers, read.optimised, read.iterations) == (
+        checked.level_solvers,
+        checked.optimised,
+        checked.iterations,
+    )
+
+
 def _scaled_levels(case, exponents, weighted):
     """The case's levels with each level's rows times 2^e (badly scaled on purpose), some with row weights."""
     out = []
@@ -66,17 +82,9 @@ def test_where_it_takes_a_hierarchy_its_answer_is_the_checked_hierarchys_to_the_
     levels = _scaled_levels(case, exponents, weighted)
     args = (levels, case.lb, case.ub, case.G0, case.h0)
     read, checked = _in_place(*args), _checked(*args)
-    assert read is not None  # float64 arrays, finite: it takes every one of these
-    assert type(read) is type(checked)
+    _assert_same_answer(read, checked)  # float64 arrays, finite: it takes every one of these
     if isinstance(checked, Declined):
-        assert read == checked
         return
-    assert read.u.tobytes() == checked.u.tobytes()
-    assert (read.level_solvers, read.optimised, read.iterations) == (
-        checked.level_solvers,
-        checked.optimised,
-        checked.iterations,
-    )
     # and through the solver's two entries (both read in place now; the comparison above is the one with the
     # levels' views): the answer, its cascade and its records carried into the Solution alike
     sol, ref = (
@@ -195,13 +203,7 @@ def test_a_sides_own_infinity_is_taken_and_answered_as_the_checked_box(sides):
         ub[:] = np.inf
     levels = CASE.levels()
     read, checked = _in_place(levels, lb, ub, CASE.G0, CASE.h0), _checked(levels, lb, ub, CASE.G0, CASE.h0)
-    assert read is not None
-    assert type(read) is type(checked)
-    if isinstance(checked, Declined):
-        assert read == checked
-    else:
-        assert read.u.tobytes() == checked.u.tobytes()
-        assert (read.level_solvers, read.iterations) == (checked.level_solvers, checked.iterations)
+    _assert_same_answer(read, checked)
     if sides == "both infinite everywhere":  # and that is the unbounded hierarchy's answer
         free = _in_place(levels, None, None, CASE.G0, CASE.h0)
         assert type(free) is type(read)

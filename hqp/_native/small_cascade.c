@@ -166,7 +166,7 @@ typedef struct {
     double *H_d, *f_d, *A_d, *bu_d, *bl_d;
 } LevelQP;
 
-/* The buffers of one solve, sized from the hierarchy (one allocation). */
+/* The buffers of one solve, sized from the hierarchy: one block (work_block's, kept between solves). */
 typedef struct {
     int n, held_count, hard_count;
     double *u, *Z, *Znew, *Gu, *held_g, *held_h, *hard_g, *hard_h, *fixed, *rows_F, *qr_V, *qr_vv, *null_basis, *rho, *scratch;
