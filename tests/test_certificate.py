@@ -225,3 +225,27 @@ def test_the_small_qps_bound_in_floats_is_numpys(seed, two_sided, rows, box):
         assert a == pytest.approx(b, rel=1e-12, abs=1e-12) or (a == b == np.inf)
     x[0] = np.nan  # not finite: numpy's path, which the acceptance reads NaN from
     assert _small_bound(qp, x, z, z_box, MU) is None
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 40), rank=st.integers(0, 40))
+def test_the_exact_stationarity_is_half_rho_p_inverse_rho(seed, n, rank):
+    """By Cholesky where P factors: 1/2 rho^T P^-1 rho, against a dense solve of P y = rho."""
+    from hqp.methods.certificate import _exact_stationarity
+
+    rng = np.random.default_rng(seed)
+    M = rng.standard_normal((min(rank, n), n))
+    P = M.T @ M + MU * np.eye(n)  # the engine's Hessians: flat but for the regularisation
+    rho = rng.standard_normal(n)
+    expected = 0.5 * float(rho @ np.linalg.solve(P, rho))
+    assert _exact_stationarity(P, rho, MU) == pytest.approx(expected, rel=1e-8)
+
+
+def test_where_p_does_not_factor_the_exact_stationarity_floors_its_eigenvalues_at_mu():
+    """P = [[1, 1], [1, 1]] (eigenvalues 0 and 2) fails Cholesky; rho = (1, -1) lies on the zero one: |rho|^2 / 2mu."""
+    from hqp.methods.certificate import _exact_stationarity
+
+    P = np.ones((2, 2))
+    assert _exact_stationarity(P, np.array([1.0, -1.0]), MU) == pytest.approx(1.0 / MU, rel=1e-12)
+    # and along the eigenvalue 2: 1/2 * |rho|^2 / 2
+    assert _exact_stationarity(P, np.array([1.0, 1.0]), MU) == pytest.approx(0.5, rel=1e-12)
