@@ -249,3 +249,39 @@ def test_where_p_does_not_factor_the_exact_stationarity_floors_its_eigenvalues_a
     assert _exact_stationarity(P, np.array([1.0, -1.0]), MU) == pytest.approx(1.0 / MU, rel=1e-12)
     # and along the eigenvalue 2: 1/2 * |rho|^2 / 2
     assert _exact_stationarity(P, np.array([1.0, 1.0]), MU) == pytest.approx(0.5, rel=1e-12)
+
+
+def _kkt(rng: np.random.Generator, n: int, k: int, flat: int) -> np.ndarray:
+    """A polish's KKT matrix [[P, C^T], [C, 0]]: P flat but for MU in ``flat`` directions, C k random rows."""
+    M = rng.standard_normal((n - flat, n))
+    C = rng.standard_normal((k, n))
+    return np.block([[M.T @ M + MU * np.eye(n), C.T], [C, np.zeros((k, k))]])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 30), k=st.integers(0, 10), flat=st.integers(0, 30))
+def test_the_polishs_kkt_solve_is_a_dense_solve_where_the_matrix_is_regular(seed, n, k, flat):
+    from hqp.methods.certificate import _kkt_solve
+
+    rng = np.random.default_rng(seed)
+    K = _kkt(rng, n, min(k, n), min(flat, n - 1))
+    rhs = rng.standard_normal(K.shape[0])
+    expected = np.linalg.solve(K, rhs)
+    scale = np.linalg.cond(K) * np.finfo(float).eps  # the forward error of any backward-stable solve
+    np.testing.assert_allclose(_kkt_solve(K, rhs), expected, atol=1e3 * scale * np.abs(expected).max())
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 20), k=st.integers(1, 6))
+def test_where_active_rows_repeat_the_kkt_solve_is_the_least_norm_least_squares(seed, n, k):
+    """A row held twice makes K singular: the answer is the SVD's least-norm one (numpy's lstsq), not LU's noise."""
+    from hqp.methods.certificate import _kkt_solve
+
+    rng = np.random.default_rng(seed)
+    K = _kkt(rng, n, min(k, n - 1), 0)
+    rows = K.shape[0]
+    K = np.block([[K, K[:, n : n + 1]], [K[n : n + 1, :], np.zeros((1, 1))]])  # the first row again
+    rhs = rng.standard_normal(rows + 1)
+    rhs[-1] = rhs[n]  # consistent: the repeated row asks the same
+    expected = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    np.testing.assert_allclose(_kkt_solve(K, rhs), expected, atol=1e-8 * (1 + np.abs(expected).max()))
