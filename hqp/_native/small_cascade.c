@@ -75,6 +75,22 @@ static double dot(const double *a, const double *b, int n) {
     return s;
 }
 
+/* out[r] = rows_r . x for `count` rows (stride ld) of n entries: four rows' sums side by side, each in the order of
+   dot (its bits): a sum's additions wait on each other, four sums do not. */
+static void row_dots(const double *rows, size_t ld, int count, const double *x, int n, double *out) {
+    int r = 0;
+    for (; r + 4 <= count; r += 4) {
+        const double *a0 = rows + r * ld, *a1 = a0 + ld, *a2 = a1 + ld, *a3 = a2 + ld;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int i = 0; i < n; i++) {
+            double t = x[i];
+            s0 += a0[i] * t, s1 += a1[i] * t, s2 += a2[i] * t, s3 += a3[i] * t;
+        }
+        out[r] = s0, out[r + 1] = s1, out[r + 2] = s2, out[r + 3] = s3;
+    }
+    for (; r < count; r++) out[r] = dot(rows + r * ld, x, n);
+}
+
 /* Python's max(a, b) for floats: b only when b > a (a NaN b is ignored, a NaN a kept). */
 static double py_max(double a, double b) { return b > a ? b : a; }
 /* Python's min(a, b): b only when b < a. */
@@ -152,6 +168,33 @@ static void gram(const double *M, int count, size_t ldm, int nz, double *P, size
     }
 }
 
+/* y_a -= (2 v.y_a / vv) v over the entries [j, c) of R <= 4 vectors y_a (stride ldy): a Householder reflection
+   I - 2 v v^T / vv of each. The vectors' sums run side by side, each over l in order (the bits of one vector
+   reflected alone): a sum's additions wait on each other, four sums do not. */
+static inline void reflect(const double *v, double vv, int j, int c, double *y, size_t ldy, int R) {
+    double f = 2.0 / vv;
+    if (R == 4) {
+        double *y0 = y, *y1 = y + ldy, *y2 = y + 2 * ldy, *y3 = y + 3 * ldy;
+        double d0 = 0.0, d1 = 0.0, d2 = 0.0, d3 = 0.0;
+        for (int l = j; l < c; l++) {
+            double t = v[l];
+            d0 += t * y0[l], d1 += t * y1[l], d2 += t * y2[l], d3 += t * y3[l];
+        }
+        d0 *= f, d1 *= f, d2 *= f, d3 *= f;
+        for (int l = j; l < c; l++) {
+            double t = v[l];
+            y0[l] -= d0 * t, y1[l] -= d1 * t, y2[l] -= d2 * t, y3[l] -= d3 * t;
+        }
+        return;
+    }
+    for (int a = 0; a < R; a++) {
+        double *ya = y + a * ldy, d = 0.0;
+        for (int l = j; l < c; l++) d += v[l] * ya[l];
+        d *= f;
+        for (int l = j; l < c; l++) ya[l] -= d * v[l];
+    }
+}
+
 /* One level's QP in DAQP's layout: the box (ms = nx simple bounds, or none) first in bu/bl,
    then the rows of R (rows x nx). */
 typedef struct {
@@ -222,7 +265,7 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
                      + (size_t)fixed_rows * n       /* fixed */
                      + (size_t)fixed_rows * n + (size_t)n * n + n /* the rows F, the reflections V, vv */
                      + (size_t)n * n                /* null basis */
-                     + nx + n                       /* rho, scratch */
+                     + nx + 4 * (size_t)n           /* rho, scratch */
                      + 2 * (size_t)m_max * n + m_max /* eq_rows, eq_proj, eq_r */
                      + (size_t)nx * nx + nx         /* P, q */
                      + (size_t)rows * nx            /* R */
@@ -248,7 +291,7 @@ static int work_alloc(Work *w, int n, int m_max, int p_max, int p_total, int har
     TAKE(w->qr_vv, n);
     TAKE(w->null_basis, (size_t)n * n);
     TAKE(w->rho, nx);
-    TAKE(w->scratch, n);
+    TAKE(w->scratch, 4 * (size_t)n);
     TAKE(w->eq_rows, (size_t)m_max * n);
     TAKE(w->eq_proj, (size_t)m_max * n);
     TAKE(w->eq_r, m_max);
@@ -349,8 +392,9 @@ static void build_qp(Work *w, const LevelData *L, const double *Z, int nz, int b
         }
         rows_A = w->eq_rows;
     }
+    row_dots(rows_A, n, m, w->u, n, r);
     for (int j = 0; j < m; j++) {
-        r[j] = (L->wa ? L->b[j] * sqrt(L->wa[j]) : L->b[j]) - dot(rows_A + (size_t)j * n, w->u, n);
+        r[j] = (L->wa ? L->b[j] * sqrt(L->wa[j]) : L->b[j]) - r[j];
         qp->c += 0.5 * r[j] * r[j];
     }
     /* their projection M = A Z (A where Z is the identity): P = M^T M (the upper triangle, mirrored below), q = -M^T r */
@@ -424,9 +468,9 @@ static int certified(Work *w, double mu, double gap) {
     const double *x = qp->x, *lam = qp->lam;
     double *rho = w->rho;
     double value = qp->c;
+    row_dots(qp->P, nx, nx, x, nx, rho); /* P x, then rho = q + P x */
     for (int i = 0; i < nx; i++) {
-        double Px = 0.0;
-        for (int j = 0; j < nx; j++) Px += qp->P[i * nx + j] * x[j];
+        double Px = rho[i];
         rho[i] = qp->q[i] + Px;
         value += (0.5 * Px + qp->q[i]) * x[i];
     }
@@ -499,37 +543,31 @@ static int householder_qrcp(double *F, int r, int c, double rcond, double *V, do
         double squared = 0.0;
         for (int l = j; l < c; l++) squared += v[l] * v[l];
         vv[j] = squared;
-        for (int i = j + 1; i < r; i++) { /* the other rows' trailing parts reflected */
-            double *g = F + (size_t)i * c, d = 0.0;
-            for (int l = j; l < c; l++) d += v[l] * g[l];
-            d *= 2.0 / squared;
-            for (int l = j; l < c; l++) g[l] -= d * v[l];
-        }
+        for (int i = j + 1; i < r; i += 4) /* the other rows' trailing parts reflected, four at a time */
+            reflect(v, squared, j, c, F + (size_t)i * c, c, r - i < 4 ? r - i : 4);
         rank = j + 1;
     }
     return rank;
 }
 
 /* Znew = Z Q[:, rank:] (n x k, k = c - rank; Z n x c, or the identity): each row of Z reflected by H_0, ...,
-   H_{rank-1} in turn and its first rank entries dropped. O(n c rank), not the O(n c k) of forming the basis
-   and multiplying (k is most of c: a level fixes few directions). y: c values of room. */
+   H_{rank-1} in turn and its first rank entries dropped, four rows at a time. O(n c rank), not the O(n c k) of
+   forming the basis and multiplying (k is most of c: a level fixes few directions). y: 4 c values of room. */
 static void reflect_rows(const double *Z, int n, int c, int rank, const double *V, const double *vv, double *Znew,
                          double *y) {
     int k = c - rank;
-    for (int i = 0; i < n; i++) {
-        if (Z) {
-            memcpy(y, Z + (size_t)i * c, sizeof(double) * c);
-        } else {
-            for (int l = 0; l < c; l++) y[l] = l == i ? 1.0 : 0.0;
+    for (int i = 0; i < n; i += 4) {
+        int R = n - i < 4 ? n - i : 4;
+        for (int a = 0; a < R; a++) {
+            double *ya = y + (size_t)a * c;
+            if (Z) {
+                memcpy(ya, Z + (size_t)(i + a) * c, sizeof(double) * c);
+            } else {
+                for (int l = 0; l < c; l++) ya[l] = l == i + a ? 1.0 : 0.0;
+            }
         }
-        for (int j = 0; j < rank; j++) {
-            const double *v = V + (size_t)j * c;
-            double d = 0.0;
-            for (int l = j; l < c; l++) d += v[l] * y[l];
-            d *= 2.0 / vv[j];
-            for (int l = j; l < c; l++) y[l] -= d * v[l];
-        }
-        memcpy(Znew + (size_t)i * k, y + rank, sizeof(double) * k);
+        for (int j = 0; j < rank; j++) reflect(V + (size_t)j * c, vv[j], j, c, y, c, R);
+        for (int a = 0; a < R; a++) memcpy(Znew + (size_t)(i + a) * k, y + (size_t)a * c + rank, sizeof(double) * k);
     }
 }
 
@@ -780,8 +818,8 @@ static int cascade(const Hier *H, const DAQPSettings *settings, const DAQPSettin
         const LevelData *L = &H->data[k];
         if (!identity && nz == 0) break; /* no freedom left: the levels below cannot move u */
         int met = !L->m && L->p;
+        row_dots(L->G, n, L->p, w.u, n, w.Gu);
         for (int i = 0; i < L->p; i++) {
-            w.Gu[i] = dot(L->G + (size_t)i * n, w.u, n);
             int on = !L->wg || L->wg[i] > 0.0;
             if (on && !(w.Gu[i] <= L->h[i])) met = 0;
         }
@@ -819,7 +857,8 @@ static int cascade(const Hier *H, const DAQPSettings *settings, const DAQPSettin
                 break;
             }
             if (Z) {
-                for (int i = 0; i < n; i++) w.u[i] += dot(Z + (size_t)i * nz, qp->x, nz);
+                row_dots(Z, nz, n, qp->x, nz, w.scratch);
+                for (int i = 0; i < n; i++) w.u[i] += w.scratch[i];
             } else {
                 for (int i = 0; i < n; i++) w.u[i] += qp->x[i];
             }
