@@ -228,37 +228,6 @@ class Solution:
         d["saturation_scale"] = scale
         return sol
 
-    @classmethod
-    def _small_compiled(
-        cls,
-        u: Array,
-        solver: str,
-        inputs: Sequence[Level],
-        optimised: list[bool],
-        level_solvers: tuple[str | None, ...],
-        iterations: int,
-        solve_time: float,
-        build_time: float,
-        recovered: tuple[Recovery, ...],
-    ) -> Solution:
-        """Method ``hqp``'s answer from the compiled small cascade (:data:`SMALL_COMPILED`), every control step."""
-        sol = object.__new__(cls)
-        d = sol.__dict__  # as _closed_form: the other fields keep their defaults (nothing held, refined, declined)
-        d["u"] = u
-        d["method"] = "hqp"
-        d["solver"] = solver
-        d["status"] = _OPTIMAL
-        d["inputs"] = inputs
-        d["optimised"] = optimised
-        d["build_time"] = build_time
-        d["solve_time"] = solve_time
-        d["iterations"] = iterations
-        d["level_solvers"] = level_solvers
-        d["cascade"] = SMALL_COMPILED
-        if recovered:
-            d["recovered"] = recovered
-        return sol
-
     @cached_property
     def levels(self) -> list[LevelReport]:
         reports = []

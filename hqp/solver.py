@@ -23,7 +23,6 @@ from .methods.cascade import CascadeResult, solve_cascade
 from .methods.closed_form import coupled_blocks, saturate, saturate_blocks, solve_nsb, solve_strict
 from .methods.compiled_cascade import (
     UNREADABLE,
-    Answer,
     Declined,
     Retry,
     Setup,
@@ -31,8 +30,6 @@ from .methods.compiled_cascade import (
     compiled_retry,
     compiled_settings,
     compiled_setup,
-    labels,
-    recoveries,
     solve_compiled_cascade,
     solve_levels,
     wanted,
@@ -197,7 +194,6 @@ class HierarchySolver:
         self._in_place = False
         self._retry: Retry | None = None
         self._setup: Setup | None = None  # what the compiled cascade is handed every solve, made once
-        self._name = ""  # the back-end's name, for the compiled cascade's answers
         if self.solver is not None:
             self._path, _ = resolve(self.solver)
             if self._path == "hierarchical":
@@ -225,8 +221,8 @@ class HierarchySolver:
                     epsilon=self.epsilon,
                     rcond=self.rcond,
                     retry=self._retry,
+                    solver=backend.name,
                 )
-                self._name = backend.name
         elif solver_settings:
             raise InputError(f"solver settings {sorted(solver_settings)} given to closed-form method {method!r}")
         elif fallbacks is not None:
@@ -300,8 +296,9 @@ class HierarchySolver:
         t0 = time.perf_counter()
         if self._in_place:  # the compiled cascade reads the arguments where they lie, if it takes them as they are
             res = solve_levels(levels, lb, ub, G, h, self._setup)
-            if type(res) is tuple:
-                return self._compiled_solution(levels if type(levels) is tuple else tuple(levels), res, t0)
+            if type(res) is Solution:  # made by the extension (compiled_cascade.Reply): only its build time is ours
+                res.__dict__["build_time"] = time.perf_counter() - t0 - res.solve_time
+                return res
             if res is not None:  # declined: the general cascade, as the checked hierarchy's route would go
                 hierarchy = build_hierarchy(levels, lb=lb, ub=ub, G=G, h=h)
                 return self._solution(hierarchy.levels, *self._after_decline(hierarchy, res, ""), t0)
@@ -387,8 +384,9 @@ class HierarchySolver:
             h, box = hierarchy, hierarchy.bounds
             lb, ub = (None, None) if box is None else (box.lower, box.upper)  # +-inf where a side is absent
             res = solve_levels(h.levels, lb, ub, h.G, h.h, self._setup)
-            if type(res) is tuple:
-                return self._compiled_solution(h.levels, res, t0)
+            if type(res) is Solution:
+                res.__dict__["build_time"] = time.perf_counter() - t0 - res.solve_time
+                return res
             if res is None:  # rows it does not read in place (a caller's Level.from_arrays): the levels' views
                 s = self._setup
                 res = solve_compiled_cascade(
@@ -400,16 +398,6 @@ class HierarchySolver:
         if route is _SPARSE:
             return self._solution(hierarchy.levels, *self._sparse(hierarchy), t0)
         return self._solution(hierarchy.levels, *self._dense(hierarchy, None), t0)
-
-    def _compiled_solution(self, inputs: tuple[Level, ...], answer: Answer, t0: float) -> Solution:
-        """The :class:`Solution` of the compiled cascade's :data:`~hqp.methods.compiled_cascade.Answer`."""
-        u, codes, solve_time, iterations, retried = answer
-        used, optimised = labels(codes)
-        recovered = recoveries(retried, inputs, self._retry) if retried else ()
-        build_time = time.perf_counter() - t0 - solve_time
-        return Solution._small_compiled(
-            u, self._name, inputs, list(optimised), used, iterations, solve_time, build_time, recovered
-        )
 
     def _solution(self, inputs: tuple[Level, ...], res: Any, cascade: str, declined: str, t0: float) -> Solution:
         """Method ``hqp``'s :class:`Solution` of a cascade's result (``cascade``: which gave it)."""

@@ -5,6 +5,8 @@ takes nothing that :func:`hqp.problem.build_hierarchy` would refuse or make into
 (those reach the Python path, which says what is wrong).
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -334,3 +336,66 @@ def test_more_levels_than_a_call_keeps_on_the_stack_are_read_and_solved():
     assert sol.u.tobytes() == ref.u.tobytes()
     other = hqp.HierarchySolver("hqp", "clarabel").solve(levels, lb=lb, ub=ub)
     np.testing.assert_allclose(sol.costs, other.costs, atol=1e-6)
+
+
+RETRY = compiled_cascade.compiled_retry(SOLVER._attempts.backend)
+RAW = compiled_setup(NATIVE, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=SOLVER.rcond, retry=RETRY)
+MADE = compiled_setup(
+    NATIVE, PRESET.tolerance, PRESET.gap, epsilon=EPSILON, rcond=SOLVER.rcond, retry=RETRY, solver="daqp"
+)
+
+
+def _assert_made_as_the_answer_says(levels, lb, ub, G, h):
+    """The extension's Solution (a setup with a Reply) against the Answer tuple of the same solve, field by field:
+    the values the Python path built from that tuple, the dataclass's defaults for the rest."""
+    raw = compiled_cascade.solve_levels(levels, lb, ub, G, h, RAW)
+    sol = compiled_cascade.solve_levels(levels, lb, ub, G, h, MADE)
+    if type(raw) is not tuple:
+        assert sol == raw  # declined, or not read in place: the same either way
+        return False
+    u, codes, _, iterations, retried = raw
+    used, optimised = compiled_cascade.labels(codes)
+    expected = {
+        "method": "hqp",
+        "solver": "daqp",
+        "status": hqp.Status.OPTIMAL,
+        "inputs": tuple(levels),
+        "optimised": list(optimised),
+        "iterations": iterations,
+        "recovered": compiled_cascade.recoveries(retried, levels, RETRY),
+        "level_solvers": used,
+        "cascade": SMALL_COMPILED,
+    }
+    assert type(sol) is hqp.Solution
+    assert sol.u.tobytes() == u.tobytes()
+    assert sol.u.dtype == np.float64
+    for f in dataclasses.fields(hqp.Solution):
+        if f.name in ("u", "build_time", "solve_time"):
+            continue
+        want = expected.get(f.name, f.default)
+        assert getattr(sol, f.name) == want, f.name
+        assert type(getattr(sol, f.name)) is type(want), f.name
+    assert (sol.solve_time > 0.0) == ("daqp" in used)  # DAQP's own time
+    assert sol.build_time == 0.0  # the caller's to set
+    assert [r.name for r in sol.levels] == [lv.name or f"level {k}" for k, lv in enumerate(levels)]
+    return bool(retried)
+
+
+@settings(max_examples=100, deadline=None)
+@given(case=hierarchies(hard_rows=True, max_n=12), exponents=st.lists(st.integers(-30, 30), min_size=4, max_size=4))
+def test_the_solution_the_extension_makes_is_the_one_its_answer_gives(case, exponents):
+    levels = _scaled_levels(case, exponents, weighted=True)
+    _assert_made_as_the_answer_says(levels, case.lb, case.ub, case.G0, case.h0)
+
+
+def test_the_solution_the_extension_makes_records_its_retries_as_recoveries():
+    from hqp.bench.problems import feasible_problem
+
+    retried = 0
+    for seed in range(92000, 92040):  # seeds no other test uses; DAQP misses some of their levels
+        hr = feasible_problem(seed).hierarchies[0]
+        bounds = hr.bounds()
+        retried += _assert_made_as_the_answer_says(
+            hr.as_levels(), bounds.get("lb"), bounds.get("ub"), bounds.get("G"), bounds.get("h")
+        )
+    assert retried >= 3, retried  # the records are made, not only allowed

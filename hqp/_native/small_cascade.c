@@ -957,11 +957,12 @@ static int scale_levels(Call *c, Py_ssize_t count, int n) {
 typedef struct {
     const DAQPSettings *settings, *retry; /* retry NULL: a level DAQP misses declines at once (recover=False) */
     double tolerance, gap, epsilon, rcond;
+    PyObject *reply; /* compiled_cascade.Reply (borrowed from the setup), or NULL: the answer tuple */
 } Setup;
 
 static int read_setup(PyObject *obj, Setup *s) {
     /* item by item, not PyArg_ParseTuple (a format string parsed every solve); compiled_setup makes the floats */
-    if (!PyTuple_Check(obj) || PyTuple_GET_SIZE(obj) != 6) {
+    if (!PyTuple_Check(obj) || PyTuple_GET_SIZE(obj) != 7) {
         PyErr_SetString(PyExc_TypeError, "setup: a compiled_cascade.Setup");
         return -1;
     }
@@ -978,13 +979,62 @@ static int read_setup(PyObject *obj, Setup *s) {
     if (!(s->settings = PyCapsule_GetPointer(PyTuple_GET_ITEM(obj, 0), CAPSULE))) return -1;
     s->retry = NULL;
     if (retry != Py_None && !(s->retry = PyCapsule_GetPointer(retry, CAPSULE))) return -1;
+    PyObject *reply = PyTuple_GET_ITEM(obj, 6);
+    s->reply = NULL;
+    if (reply != Py_None) {
+        if (!PyTuple_Check(reply) || PyTuple_GET_SIZE(reply) != 4 || !PyType_Check(PyTuple_GET_ITEM(reply, 0)) ||
+            !PyDict_Check(PyTuple_GET_ITEM(reply, 1)) || !PyTuple_Check(PyTuple_GET_ITEM(reply, 2)) ||
+            PyTuple_GET_SIZE(PyTuple_GET_ITEM(reply, 2)) <= SOLVED || !PyCallable_Check(PyTuple_GET_ITEM(reply, 3))) {
+            PyErr_SetString(PyExc_TypeError, "setup: reply a compiled_cascade.Reply (type, dict, labels, callable)");
+            return -1;
+        }
+        s->reply = reply;
+    }
     return 0;
+}
+
+static PyObject *FIELDS[7]; /* "u", "inputs", "optimised", "level_solvers", "iterations", "solve_time", "recovered" */
+
+/* compiled_cascade.Reply's Solution (a new reference, or NULL with an error): made as the Python path makes one
+   (a new object of the type, no __init__), its __dict__ the reply's fields with this answer's values. */
+static PyObject *solution(PyObject *reply, PyObject *u, PyObject *levels, const unsigned char *used, Py_ssize_t count,
+                          double solve_time, int iterations, PyObject *retried) {
+    PyTypeObject *type = (PyTypeObject *)PyTuple_GET_ITEM(reply, 0);
+    PyObject *labels = PyTuple_GET_ITEM(reply, 2);
+    PyObject *sol = PyType_GenericNew(type, NULL, NULL);
+    /* a copy of the reply's fields, which hold every key set here but "recovered" (a value replaced, no key added:
+       the copy is made at its size) */
+    PyObject *fields = sol ? PyDict_Copy(PyTuple_GET_ITEM(reply, 1)) : NULL;
+    PyObject *names = PyTuple_New(count), *optimised = PyList_New(count);
+    PyObject *seconds = PyFloat_FromDouble(solve_time), *total = PyLong_FromLong(iterations);
+    int ok = fields && names && optimised && seconds && total;
+    for (Py_ssize_t k = 0; ok && k < count; k++) {
+        PyObject *name = PyTuple_GET_ITEM(labels, used[k]); /* a code is at most SOLVED: read_setup checked the size */
+        PyTuple_SET_ITEM(names, k, Py_NewRef(name));
+        PyList_SET_ITEM(optimised, k, PyBool_FromLong(name != Py_None));
+    }
+    PyObject *values[6] = {u, levels, optimised, names, total, seconds};
+    for (int i = 0; ok && i < 6; i++) ok = PyDict_SetItem(fields, FIELDS[i], values[i]) == 0;
+    if (ok && retried != Py_None) {
+        PyObject *records = PyObject_CallFunctionObjArgs(PyTuple_GET_ITEM(reply, 3), retried, levels, NULL);
+        ok = records && PyDict_SetItem(fields, FIELDS[6], records) == 0;
+        Py_XDECREF(records);
+    }
+    ok = ok && PyObject_GenericSetDict(sol, fields, NULL) == 0;
+    Py_XDECREF(fields);
+    Py_XDECREF(names);
+    Py_XDECREF(optimised);
+    Py_XDECREF(seconds);
+    Py_XDECREF(total);
+    if (!ok) Py_CLEAR(sol);
+    return sol;
 }
 
 /* The cascade's answer as the entries return it: (codes, solve_time, iterations, retried), retried the (level,
    DAQP's first exit flag) of each level its retry settings answered (None: none), with u first where u is given
-   (out its data); or the reason it declined. */
-static PyObject *answer(const Hier *H, const Setup *s, double *out, Call *c, PyObject *u) {
+   (out its data); where u is given and the setup has a reply, the Solution (solution()); or the reason it
+   declined. */
+static PyObject *answer(const Hier *H, const Setup *s, double *out, Call *c, PyObject *u, PyObject *levels) {
     PyObject *reason = NULL;
     double solve_time = 0.0;
     int iterations = 0;
@@ -1002,6 +1052,11 @@ static PyObject *answer(const Hier *H, const Setup *s, double *out, Call *c, PyO
         PyObject *pair = Py_BuildValue("(ni)", k, (int)c->flags[k]);
         if (!pair || PyList_Append(retried, pair) < 0) Py_CLEAR(retried);
         Py_XDECREF(pair);
+    }
+    if (retried && u && s->reply) {
+        PyObject *sol = solution(s->reply, u, levels, c->used, H->count, solve_time, iterations, retried);
+        Py_DECREF(retried);
+        return sol;
     }
     PyObject *codes = PyBytes_FromStringAndSize((const char *)c->used, H->count);
     PyObject *seconds = PyFloat_FromDouble(solve_time), *count = PyLong_FromLong(iterations);
@@ -1103,7 +1158,7 @@ static PyObject *py_solve(PyObject *self, PyObject *args) {
         }
     }
     if (scale_levels(&c, count, n) < 0) goto done;
-    result = answer(&H, &setup, out, &c, NULL);
+    result = answer(&H, &setup, out, &c, NULL, NULL);
 done:
     call_close(&c);
     return result;
@@ -1226,7 +1281,8 @@ static int read_hard(PyObject *lb, PyObject *ub, PyObject *G, PyObject *h, Hier 
    hqp.problem.build_hierarchy would check it: a list or tuple of Level (exactly level_type), at most `at_most`
    inputs and rows of each kind, dense float64 rows, finite, the bounds and hard rows as read_hard takes them. Returns
    None where it is not (the Python path then solves it, or says what is wrong), the reason where the cascade declined
-   it, else (u, codes, solve_time, iterations, retried), u a new float64[n]. The rows are read scaled (level_scale). */
+   it, else (u, codes, solve_time, iterations, retried), u a new float64[n], or the Solution where the setup has a
+   reply (answer()). The rows are read scaled (level_scale). */
 static PyObject *py_solve_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Setup setup;
     if (nargs != 8) {
@@ -1272,7 +1328,7 @@ static PyObject *py_solve_levels(PyObject *self, PyObject *const *args, Py_ssize
     if (scale_levels(&c, count, n) < 0) goto done;
     npy_intp size = n;
     if (!(u = PyArray_SimpleNew(1, &size, NPY_DOUBLE))) goto done;
-    result = answer(&H, &setup, PyArray_DATA((PyArrayObject *)u), &c, u); /* or the reason it declined, or NULL */
+    result = answer(&H, &setup, PyArray_DATA((PyArrayObject *)u), &c, u, items); /* or why it declined, or NULL */
 done:
     Py_XDECREF(u);
     call_close(&c);
@@ -1305,5 +1361,8 @@ PyMODINIT_FUNC PyInit__small_cascade(void) {
     static const char *names[5] = {"A", "b", "G", "h", "row_weights"};
     for (int i = 0; i < 5; i++)
         if (!NAMES[i] && !(NAMES[i] = PyUnicode_InternFromString(names[i]))) return NULL;
+    static const char *fields[7] = {"u", "inputs", "optimised", "level_solvers", "iterations", "solve_time", "recovered"};
+    for (int i = 0; i < 7; i++)
+        if (!FIELDS[i] && !(FIELDS[i] = PyUnicode_InternFromString(fields[i]))) return NULL;
     return PyModule_Create(&MODULE);
 }

@@ -27,6 +27,7 @@ see the same freedom; their costs agree to the tolerance, ``tests/test_compiled_
 from __future__ import annotations
 
 import os
+from functools import partial
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -35,7 +36,7 @@ from ..backends.direct import DaqpBackend
 from ..errors import InputError
 from ..level import Level
 from ..problem import Hierarchy, row_scale
-from ..solution import Recovery
+from ..solution import SMALL_COMPILED, Recovery, Solution, Status
 from .attempts import EXACT, _variants
 from .cascade import MET, PRUNE, VIOLATED, CascadeResult
 from .small_cascade import _FAR
@@ -174,6 +175,26 @@ def compiled_retry(backend: Any) -> Retry | None:
     return None
 
 
+class Reply(NamedTuple):
+    """How :func:`solve_levels` answers a solver's hierarchy: an :class:`hqp.Solution` the extension makes.
+
+    As ``Solution`` is made on the general path (no ``__init__``: its fields set on the new
+    object, the others left at their class defaults): a copy of ``fields`` with the values of
+    ``u``, ``inputs`` (the levels, a tuple), ``optimised``, ``level_solvers`` (``labels`` of
+    each level's code), ``iterations``, ``solve_time`` and, where a level was retried,
+    ``recovered`` (``recoveries(retried, inputs)``). ``build_time`` is the caller's to set:
+    only it knows when the solve began. Against building the :data:`Answer` tuple and then the
+    ``Solution`` in Python: 35.5k instructions a solve at 2 inputs → 30.2k, 13 % of the
+    time (2026-12-21).
+    """
+
+    solution: type  #: hqp.Solution
+    #: the fields every answer sets: the solver's (method, solver, status, cascade) and placeholders of the others
+    fields: dict
+    labels: tuple  #: Solution.level_solvers' entry of each code (_USED)
+    recoveries: Any  #: (retried, inputs) -> the Recovery records (:func:`recoveries` with the solver's retry)
+
+
 class Setup(NamedTuple):
     """What every solve hands the extension besides the hierarchy, made once a solver (:func:`compiled_setup`)."""
 
@@ -183,14 +204,42 @@ class Setup(NamedTuple):
     gap: float  #: the preset's certificate gap
     epsilon: float  #: the regularisation, also the certificate's lower bound of every Hessian
     rcond: float  #: the rank test's
+    reply: Reply | None = None  #: solve_levels' answer a Solution (:class:`Reply`); None: the :data:`Answer`
 
 
 def compiled_setup(
-    settings: Any, tolerance: float, gap: float, *, epsilon: float, rcond: float, retry: Retry | None = None
+    settings: Any,
+    tolerance: float,
+    gap: float,
+    *,
+    epsilon: float,
+    rcond: float,
+    retry: Retry | None = None,
+    solver: str | None = None,
 ) -> Setup:
-    """A solver's :class:`Setup`: ``settings`` from :func:`compiled_settings`, ``retry`` :func:`compiled_retry`'s."""
+    """A solver's :class:`Setup`: ``settings`` from :func:`compiled_settings`, ``retry`` :func:`compiled_retry`'s.
+
+    With ``solver`` (the back-end's name), :func:`solve_levels` answers an :class:`hqp.Solution`
+    of that solver (:class:`Reply`); without, the extension's :data:`Answer`.
+    """
     retried = None if retry is None else retry.settings
-    return Setup(settings, retried, float(tolerance), float(gap), float(epsilon), float(rcond))
+    reply = None
+    if solver is not None:
+        fields = {  # in the dataclass's order; the extension replaces the values of u ... solve_time
+            "u": None,
+            "method": "hqp",
+            "solver": solver,
+            "status": Status.OPTIMAL,
+            "inputs": (),
+            "optimised": [],
+            "build_time": 0.0,
+            "solve_time": 0.0,
+            "iterations": 0,
+            "level_solvers": (),
+            "cascade": SMALL_COMPILED,
+        }
+        reply = Reply(Solution, fields, _USED, partial(recoveries, retry=retry))
+    return Setup(settings, retried, float(tolerance), float(gap), float(epsilon), float(rcond), reply)
 
 
 #: The extension's answer: ``(u, codes, solve_time, iterations, retried)``; ``codes`` one byte a level (a
@@ -251,7 +300,7 @@ def solve_compiled_cascade(
     return result((u, *out), hierarchy.levels, retry)
 
 
-def solve_levels(levels: Any, lb: Any, ub: Any, G: Any, h: Any, setup: Setup) -> Answer | Declined | None:
+def solve_levels(levels: Any, lb: Any, ub: Any, G: Any, h: Any, setup: Setup) -> Solution | Answer | Declined | None:
     """:meth:`hqp.HierarchySolver.solve`'s arguments solved by the compiled cascade where they lie.
 
     Where :func:`hqp.problem.build_hierarchy` would take them as they are and
@@ -264,7 +313,8 @@ def solve_levels(levels: Any, lb: Any, ub: Any, G: Any, h: Any, setup: Setup) ->
     checked hierarchy, to the bit: ``tests/test_in_place.py``), without making the
     hierarchy, its levels' views or their scaled copies.
 
-    The extension's :data:`Answer` (:func:`result` makes it a
+    A :class:`hqp.Solution` where ``setup`` has a :class:`Reply` (its ``build_time`` left to the
+    caller), else the extension's :data:`Answer` (:func:`result` makes it a
     :class:`~hqp.methods.cascade.CascadeResult`); ``None`` for anything else — the caller then
     checks the arguments (and says what is wrong with them) and solves the hierarchy its usual
     way; :class:`Declined` where the cascade declined it.
