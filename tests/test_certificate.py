@@ -266,9 +266,13 @@ def test_the_polishs_kkt_solve_is_a_dense_solve_where_the_matrix_is_regular(seed
     rng = np.random.default_rng(seed)
     K = _kkt(rng, n, min(k, n), min(flat, n - 1))
     rhs = rng.standard_normal(K.shape[0])
-    expected = np.linalg.solve(K, rhs)
-    scale = np.linalg.cond(K) * np.finfo(float).eps  # the forward error of any backward-stable solve
-    np.testing.assert_allclose(_kkt_solve(K, rhs), expected, atol=1e3 * scale * np.abs(expected).max())
+    s = _kkt_solve(K, rhs)
+    # backward stable: the residual at round-off of |K| |s| (whatever K's condition) ...
+    eps = np.finfo(float).eps
+    assert np.abs(K @ s - rhs).max() <= 100 * K.shape[0] * eps * (np.abs(K).max() * np.abs(s).sum() + np.abs(rhs).max())
+    # ... and the SVD's solution within the forward error a backward-stable solve may have
+    expected = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    np.testing.assert_allclose(s, expected, atol=1e3 * np.linalg.cond(K) * eps * np.abs(expected).max())
 
 
 @settings(max_examples=30, deadline=None)

@@ -184,8 +184,8 @@ class Reply(NamedTuple):
     each level's code), ``iterations``, ``solve_time`` and, where a level was retried,
     ``recovered`` (``recoveries(retried, inputs)``). ``build_time`` is the caller's to set:
     only it knows when the solve began. Against building the :data:`Answer` tuple and then the
-    ``Solution`` in Python: 35.5k instructions a solve at 2 inputs → 30.2k, 13 % of the
-    time (2026-12-21).
+    ``Solution`` in Python: 35.5k instructions a solve at 2 inputs → 30.2k, and the time over
+    DAQP's own 3.0× → 2.6× (docs/benchmark.md, 2026-12-21).
     """
 
     solution: type  #: hqp.Solution
