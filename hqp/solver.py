@@ -264,9 +264,12 @@ class HierarchySolver:
 
         From :data:`SPARSE_FROM` inputs (or ``structure="sparse"``) the sparse back-ends
         (qpsolvers imports every one it finds: 100-200 ms), from
-        :data:`hqp.threads.LIMIT_FROM` the BLAS thread limit's view of the libraries (15 ms).
-        A control loop calls it before its first step, so that the first step's time is a
-        step's (:class:`hqp.Controller` does, for its bounds' size). Answers are the same.
+        :data:`hqp.threads.LIMIT_FROM` the BLAS thread limit's view of the libraries (15 ms);
+        with recovery on, the fallback back-ends (the same import of qpsolvers), which the first
+        miss that the first back-end's own retries do not answer would load (a 10-robot IR-SIM
+        swap's step at 0.8 s: 100-110 ms, against 2 ms a step).
+        A control loop calls it before its first step, so that no step pays a first use
+        (:class:`hqp.Controller` does, for its bounds' size). Answers are the same.
         """
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise InputError(f"HierarchySolver.prepare: n must be an integer >= 0 (the inputs), got {n!r}")
@@ -276,6 +279,8 @@ class HierarchySolver:
             from .methods import sparse_cascade
 
             sparse_cascade.prepare()
+        if self._attempts is not None and self._attempts.recover and self.method in ("hqp", "weighted"):
+            self._attempts.fallbacks()
 
     def reset(self) -> None:
         """Drop the back-ends' workspaces and what the sparse cascade learnt: the next solve starts cold."""

@@ -353,3 +353,47 @@ def test_infeasible_hard_rows_are_said_so_by_a_backend_that_refuses_with_no_fall
     G, h = [[1.0, 1.0]], [-1.0]
     with pytest.raises(hqp.InfeasibleError):
         hqp.solve(two_levels(), solver=Refusing(), lb=[0, 0], ub=[1, 1], G=G, h=h, fallbacks=[])
+
+
+_PREPARED = r"""
+import sys
+import numpy as np
+import hqp
+from hqp.backends import Backend, QPResult
+
+class Refusing(Backend):
+    name = "refusing"
+    def solve(self, qp, slot=0):
+        return QPResult(None, False, "infeasible")
+
+solver = hqp.HierarchySolver("hqp", Refusing())
+levels = [hqp.Level(A=[1.0, 1.0], b=[1.0], name="top"), hqp.Level(A=np.eye(2), b=[3.0, 0.0], name="goal")]
+if sys.argv[1] == "prepare":
+    solver.prepare(2)
+loaded = set(sys.modules)
+sol = solver.solve(levels, lb=np.full(2, -2.0), ub=np.full(2, 2.0))
+print(sol.level_solvers[0], len(set(sys.modules) - loaded), "qpsolvers" in loaded)
+"""
+
+
+@pytest.mark.parametrize("prepared", [True, False])
+def test_prepare_finds_the_fallbacks_so_that_no_step_imports_them(prepared):
+    """The first miss the first back-end's retries do not answer needs the fallbacks, whose discovery imports
+    qpsolvers (0.1-0.2 s): a control loop's prepare() takes that, not its step (a fresh interpreter each)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", _PREPARED, "prepare" if prepared else "cold"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    ).stdout.split()
+    answered, new_modules, before = out[0], int(out[1]), out[2] == "True"
+    assert answered == "daqp"  # the first fallback answered the refused level
+    assert before == prepared
+    if prepared:
+        assert new_modules == 0
+    else:
+        assert new_modules > 10  # what prepare() took: the step paid for it here

@@ -213,15 +213,23 @@ class Attempts:
 
     def _plan(self, relaxable: bool):
         """Every attempt in the module docstring's order: ``(back-end, preset, margin, label, variant)``."""
-        backends = [(self.backend, self.preset), *self.fallbacks()]
-        for backend, preset in backends:
+        for backend, preset in self._backends():
             for margin in (None, MARGIN) if relaxable else (None,):
                 for label, variant in _variants(backend, margin):
                     yield backend, preset, margin, label, variant
         if relaxable:
-            for backend, preset in backends:
+            for backend, preset in self._backends():
                 for label, variant in _variants(backend, preset.tolerance):
                     yield backend, preset, preset.tolerance, label, variant
+
+    def _backends(self):
+        """The first back-end, then the fallbacks, found only when reached.
+
+        Finding them imports qpsolvers, which imports every back-end it knows (0.1-0.2 s, once a
+        process), and the first back-end's own retries answer most misses.
+        """
+        yield self.backend, self.preset
+        yield from self.fallbacks()
 
 
 def _variants(backend: Backend, margin: float | None):
