@@ -264,10 +264,11 @@ class HierarchySolver:
 
         From :data:`SPARSE_FROM` inputs (or ``structure="sparse"``) the sparse back-ends
         (qpsolvers imports every one it finds: 100-200 ms), from
-        :data:`hqp.threads.LIMIT_FROM` the BLAS thread limit's view of the libraries (15 ms);
+        :data:`hqp.threads.LIMIT_FROM` the BLAS thread limit's view of the libraries (15 ms) and,
         with recovery on, the fallback back-ends (the same import of qpsolvers), which the first
         miss that the first back-end's own retries do not answer would load (a 10-robot IR-SIM
-        swap's step at 0.8 s: 100-110 ms, against 2 ms a step).
+        swap's step at 0.8 s: 100-110 ms, against 2 ms a step). A team's hierarchies are where
+        DAQP's retries miss; one robot's (fewer inputs) keep the short start and load none of it.
         A control loop calls it before its first step, so that no step pays a first use
         (:class:`hqp.Controller` does, for its bounds' size). Answers are the same.
         """
@@ -279,7 +280,7 @@ class HierarchySolver:
             from .methods import sparse_cascade
 
             sparse_cascade.prepare()
-        if self._attempts is not None and self._attempts.recover and self.method in ("hqp", "weighted"):
+        if n >= threads.LIMIT_FROM and self._attempts is not None and self._attempts.recover:
             self._attempts.fallbacks()
 
     def reset(self) -> None:

@@ -366,12 +366,13 @@ class Refusing(Backend):
     def solve(self, qp, slot=0):
         return QPResult(None, False, "infeasible")
 
+n = 20  # a team's size (one robot's controller loads none of it: tests/test_install.py)
 solver = hqp.HierarchySolver("hqp", Refusing())
-levels = [hqp.Level(A=[1.0, 1.0], b=[1.0], name="top"), hqp.Level(A=np.eye(2), b=[3.0, 0.0], name="goal")]
+levels = [hqp.Level(A=np.ones((1, n)), b=[1.0], name="top"), hqp.Level(A=np.eye(n), b=np.arange(n), name="goal")]
 if sys.argv[1] == "prepare":
-    solver.prepare(2)
+    solver.prepare(n)
 loaded = set(sys.modules)
-sol = solver.solve(levels, lb=np.full(2, -2.0), ub=np.full(2, 2.0))
+sol = solver.solve(levels, lb=np.full(n, -2.0), ub=np.full(n, 2.0))
 print(sol.level_solvers[0], len(set(sys.modules) - loaded), "qpsolvers" in loaded)
 """
 
@@ -379,7 +380,7 @@ print(sol.level_solvers[0], len(set(sys.modules) - loaded), "qpsolvers" in loade
 @pytest.mark.parametrize("prepared", [True, False])
 def test_prepare_finds_the_fallbacks_so_that_no_step_imports_them(prepared):
     """The first miss the first back-end's retries do not answer needs the fallbacks, whose discovery imports
-    qpsolvers (0.1-0.2 s): a control loop's prepare() takes that, not its step (a fresh interpreter each)."""
+    qpsolvers (0.1-0.2 s): a team's control loop's prepare() takes that, not its step (a fresh interpreter each)."""
     import subprocess
     import sys
 
