@@ -236,7 +236,7 @@ def framework_share(rows: list[dict], solver: str = "daqp") -> list[str]:
         f"Time per hierarchy over the time spent inside `{solver}`'s own calls, per problem, "
         "and their geometric mean per set: what the engine adds around the back-end (the level QPs, the "
         'certificate of each answer, what a level fixes for the next). "Small cascade": the share of the '
-        "hierarchies solved that the small cascade answered (`Solution.cascade`, DAQP only: up to 64 inputs "
+        "hierarchies solved that the small cascade answered (`Solution.cascade`, DAQP only: up to 100 inputs "
         "compiled, up to eight in Python). The compiled cascade calls DAQP's C API, so its back-end time is "
         "DAQP's own work, without the Python wrapper that `daqp.solve` adds to every call.",
         "",

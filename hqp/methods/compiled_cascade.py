@@ -62,9 +62,11 @@ else:
 
 #: the most inputs, rows of each kind a level and hard rows the compiled cascade takes, the measured crossover.
 #: On ``hqp bench``'s random hierarchies (hqp.bench.problems.random_problem, 12 a size, depths 2-6) the general
-#: cascade took 33x its time at 10 inputs (median), 13x at 20, 5.2x at 32, 2.2x at 50, 1.5x at 64 (1.34x at the
-#: least), 0.84x at 100 and 0.55x at 200 (BLAS's products win there): AMD EPYC, one BLAS thread, 2026-12-21
-COMPILED_UP_TO = 64
+#: cascade took 33x its time at 10 inputs (median), 13x at 20, 5.2x at 32, 2.2x at 50, 1.5x at 64 (AMD EPYC, one
+#: BLAS thread, 2026-12-21). Since the C's independent sums run side by side (the same day, later; seeds 500-502,
+#: interleaved): the compiled cascade took 0.64x the general cascade's time at 80 inputs (median; 0.50-0.81),
+#: 0.83x at 100 (0.73-1.06), 0.97x at 128 (0.64-1.15) and 1.13x at 160 (1.01-1.46: BLAS's products win there)
+COMPILED_UP_TO = 100
 
 
 def compiled_fits(hierarchy: Hierarchy) -> bool:
