@@ -101,14 +101,14 @@ class Controller:
             if not isinstance(limit, Limit):
                 raise InputError(f"controller: limits holds {type(limit).__name__}, not an hqp.tasks.Limit")
         self.limits = tuple(limits)
-        self.lb = None if lb is None else np.asarray(lb, dtype=np.float64)
-        self.ub = None if ub is None else np.asarray(ub, dtype=np.float64)
+        self.lb, self.ub = _bound_vector(lb, "lb"), _bound_vector(ub, "ub")
         self.solver = HierarchySolver(method, solver, **options)
-        if self.lb is not None or self.ub is not None:  # what its first step would import, imported now
-            n = (self.lb if self.lb is not None else self.ub).shape[0]
+        self._bounds: dict[int, Bounds | None] = {}  # checked once per input size
+        n = _input_size(self.lb, self.ub)
+        if n is not None:  # what its first step would import and check, done now
             self.solver.prepare(n)  # a team's sparse back-ends
             prepare_pair_search([task for tasks in self.stack for task in tasks], n)
-        self._bounds: dict[int, Bounds | None] = {}  # checked once per input size
+            self._bounds_for(n)  # bad bounds are told here, not at the first step
         # Eq. (6) straight on the rows (Controller._solve_nsb), while the solver is this nsb one: a solver
         # assigned later (Coordinator.use_solver, a recorder) is called as it is
         self._nsb_solver = self.solver if method == "nsb" else None
@@ -123,12 +123,14 @@ class Controller:
 
     def set_bounds(self, lb: ArrayLike | None, ub: ArrayLike | None) -> None:
         """New bounds ``lb <= u <= ub`` from the next solve on (a robot held still: its bounds 0)."""
-        lb = None if lb is None else np.asarray(lb, dtype=np.float64)
-        ub = None if ub is None else np.asarray(ub, dtype=np.float64)
+        lb, ub = _bound_vector(lb, "lb"), _bound_vector(ub, "ub")
         if _same(lb, self.lb) and _same(ub, self.ub):
             return  # the usual step: nothing changed, the checked bounds stay
         self.lb, self.ub = lb, ub
         self._bounds.clear()
+        n = _input_size(lb, ub)
+        if n is not None:
+            self._bounds_for(n)  # told here, by the call that set them
 
     def reset(self) -> None:
         """Forget the activations' hysteresis and the back-ends' workspaces."""
@@ -440,6 +442,22 @@ def input_groups(point: Any) -> Array | None:
         groups = groups.copy()
         groups[still] = positions.shape[0] + np.arange(int(still.sum()))
     return groups
+
+
+def _bound_vector(value: ArrayLike | None, what: str) -> Array | None:
+    """``value`` as a float array (``None`` stays ``None``); an :class:`InputError` naming ``what`` if not numeric."""
+    if value is None:
+        return None
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"controller: {what} must be a numeric vector, got {type(value).__name__}") from None
+
+
+def _input_size(lb: Array | None, ub: Array | None) -> int | None:
+    """The number of inputs the bounds give; ``None`` for none, or a scalar's (the same bound on every input)."""
+    sizes = [b.size for b in (lb, ub) if b is not None and b.size > 1]
+    return sizes[0] if sizes else None
 
 
 def _same(a: Array | None, b: Array | None) -> bool:

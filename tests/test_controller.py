@@ -312,3 +312,29 @@ def test_a_still_robot_is_closing_on_an_obstacle_that_comes_at_it():
     obstacle.moving([0.5, 0.0])
     ctrl.solve(team)
     assert avoid.label not in [name for level in ctrl.active for name in level]
+
+
+@pytest.mark.parametrize(
+    ("bounds", "message"),
+    [
+        ({"lb": "fast"}, "controller: lb must be a numeric vector, got str"),
+        ({"ub": [0.1, None, object()]}, "controller: ub must be a numeric vector, got list"),
+        ({"lb": [0.2, 0.0], "ub": [0.1, 0.1]}, r"bounds: lb\[0\] = 0.2 is above ub\[0\] = 0.1"),
+        ({"ub": [np.nan, 1.0]}, "bounds: ub contains NaN"),
+    ],
+)
+def test_a_controller_refuses_bad_bounds_when_it_is_built_and_when_they_are_set(bounds, message):
+    with pytest.raises(hqp.InputError, match=message):
+        hqp.Controller([MoveToGoal(goal=GOAL)], **bounds)
+    controller = hqp.Controller([MoveToGoal(goal=GOAL)])
+    with pytest.raises(hqp.InputError, match=message):
+        controller.set_bounds(bounds.get("lb"), bounds.get("ub"))
+
+
+@given(st.floats(0.01, 1.0), st.tuples(st.floats(-1, 1), st.floats(-1, 1)))
+@settings(max_examples=30, deadline=None)
+def test_a_scalar_bound_is_the_same_bound_on_every_input(bound, p):
+    """lb = -s, ub = s as scalars: the goal's velocity clipped componentwise, as by hand (one level, J = I)."""
+    u = hqp.Controller([MoveToGoal(goal=GOAL)], method="hqp", solver="daqp", lb=-bound, ub=bound).solve(holonomic(p)).u
+    expected = np.clip(GOAL - np.asarray(p), -bound, bound)  # one level, J = I: each component apart
+    np.testing.assert_allclose(u, expected, atol=1e-6)
