@@ -10,10 +10,23 @@ so a run stopped at any moment leaves lists of one length — and the world move
 
 A world and a seed give the same run, byte for byte: everything random is the world's,
 drawn from one generator seeded by the run.
+
+Before the first timed step, a spare control — built as the run's, sharing none of its
+state — is stepped on the first sensing and dropped (:meth:`Simulation._warm_up`): the
+first steps then find the step's code specialised by the interpreter and its code and
+data in the CPU's caches, as a robot's controller is warmed up before it is switched on.
+Its time is the trace's ``warm_up_time`` (``summary.json``'s ``timing``); the run's
+steps are the same, byte for byte, with or without it (``Simulation(warm_up=False)``).
+
+Python's garbage collector is held off during each control step and let run after it:
+a collection that falls due inside a step runs once the step is timed, with the world's
+work, as a controller on a robot keeps its control step free of the collector. The
+run's wall time and real-time factor still hold every collection.
 """
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
@@ -36,6 +49,10 @@ def control_for(mission: Any, method: str, solver: str | None) -> Control:
 
 
 _NO_GUARD = nullcontext()
+
+#: the spare's steps at most (CPython 3.11 specialises a function's code from its eighth call) and its time
+#: budget [s]: no more steps once spent (a large team's step is long, and its cold start a small part of it)
+WARM_UP_STEPS, WARM_UP_BUDGET = 10, 0.02
 
 
 def _unguarded() -> AbstractContextManager:
@@ -62,8 +79,10 @@ class Simulation:
         seed: int | None = None,
         coordination: str | None = None,
         solver: str | None = None,
+        warm_up: bool = True,
     ) -> None:
         self.m = mission
+        self.warm_up = warm_up  #: step a spare control before the first timed step (module docstring)
         check_engine(mission)
         self.method, self.solver_name, self.seed = run_settings(mission, seed, coordination, solver)
         self.control: Control = control_for(mission, self.method, self.solver_name)
@@ -123,11 +142,16 @@ class Simulation:
         policy = getattr(self.m.coordination, "on_solver_failure", "stop")
         duration = world.steps * world.dt
         commands = control.zeros()
+        collector = gc.isenabled()  # the garbage collector waits out each control step (module docstring)
         start = time.perf_counter()
         try:
             for k in range(world.steps + 1):
                 t = k * world.dt
                 sensed = world.sense(t)
+                if k == 0 and self.warm_up:
+                    trace.warm_up_time = self._warm_up(world, sensed)
+                if collector:
+                    gc.disable()
                 tick = time.perf_counter()
                 try:
                     step = control.step(sensed, world.truth())
@@ -141,6 +165,8 @@ class Simulation:
                     commands, active = step.commands, step.active
                     trace.note(t, step)
                 step_time = time.perf_counter() - tick
+                if collector:
+                    gc.enable()
                 arrived, collided = world.flags()
                 if arrived or collided:  # (most steps neither: no call)
                     trace.flag(t, arrived, collided)
@@ -162,6 +188,28 @@ class Simulation:
                 self._advance(world, t)
         finally:
             trace.wall_time = time.perf_counter() - start
+            if collector:
+                gc.enable()
+
+    def _warm_up(self, world: World, sensed: Any) -> float:
+        """A spare control stepped on the first sensing, its commands dropped; the time it took [s].
+
+        At most :data:`WARM_UP_STEPS` steps, and none once :data:`WARM_UP_BUDGET` is spent.
+        A step the spare cannot solve ends the warm-up: the run's first step, which solves the
+        same stack, then fails by the run's policy and says so.
+        """
+        start = time.perf_counter()
+        spare = control_for(self.m, self.method, self.solver_name)
+        spare.attach(world)
+        truth = world.truth()
+        for _ in range(WARM_UP_STEPS):
+            try:
+                spare.step(sensed, truth)
+            except HQPError:
+                break
+            if time.perf_counter() - start > WARM_UP_BUDGET:
+                break
+        return time.perf_counter() - start
 
     def _advance(self, world: World, t: float) -> None:
         try:

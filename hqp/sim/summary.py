@@ -40,6 +40,7 @@ def summarize(
             "mean_step_time": float(np.mean(trace.step_times)) if steps else None,
             **step_time_quantiles(trace.step_times),
             "wall_time": trace.wall_time,
+            "warm_up_time": trace.warm_up_time,
             "realtime_factor": trace.t[-1] / trace.wall_time if steps and trace.wall_time > 0 else None,
         },
     }

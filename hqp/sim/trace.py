@@ -38,6 +38,7 @@ class Trace:
     step_times: list[float] = field(default_factory=list)  #: the controller's wall time per step [s]
     world_step_times: list[float] = field(default_factory=list)  #: the world's own step, where it is timed [s]
     wall_time: float = 0.0
+    warm_up_time: float = 0.0  #: the spare control's steps before the first timed one [s] (hqp.sim.loop)
     #: (t, what) for each QP the first back-end missed and recovery answered
     recoveries: list[tuple[float, str]] = field(default_factory=list)
     #: (t, why) for each step whose stack could not be solved (policy hold or zero)

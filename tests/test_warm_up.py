@@ -1,0 +1,116 @@
+"""The loop's warm-up (hqp.sim.loop): a spare control stepped before the first timed step changes nothing of the run.
+
+The spare is built as the run's control and stepped on the run's first sensing. If it
+shared any state with the run's control (a supervisor, a task that moves, a hysteresis,
+a back-end's warm start, the world's random draws), the run would differ from the same
+run without the warm-up. Each mission below is run both ways and compared exactly.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hqp.cli import main
+from hqp.mission import load_mission, parse_mission
+from hqp.sim import Simulation
+from hqp.sim.loop import WARM_UP_STEPS
+
+MISSIONS = Path(__file__).parent.parent / "missions"
+
+CASES = [
+    ("move_to_goal.yaml", None, []),  # the paper's: the obstacle's hysteresis
+    ("move_to_goal.yaml", "hqp", []),  # DAQP's workspaces, the compiled cascade
+    ("kick_to_goal.yaml", None, ["simulation.duration=6"]),  # the supervisor, a moving goal, noisy vision
+    ("formation.yaml", None, ["simulation.duration=4"]),  # a team, one hierarchy
+    ("flock.yaml", None, ["simulation.duration=3", "coordination.solving=decentralised"]),  # a hierarchy a robot
+    ("irsim_solo.yaml", None, ["simulation.duration=3"]),  # an IR-SIM world's robot and its lidar
+]
+
+
+@pytest.mark.parametrize(("name", "coordination", "overrides"), CASES, ids=[f"{c[0]}-{c[1]}" for c in CASES])
+def test_the_warm_up_changes_nothing_of_the_run(name, coordination, overrides):
+    mission = load_mission(MISSIONS / name, overrides)
+    warm = Simulation(mission, coordination=coordination)
+    cold = Simulation(mission, coordination=coordination, warm_up=False)
+    a, b = warm.run(), cold.run()
+    assert a.warm_up_time > 0.0
+    assert b.warm_up_time == 0.0
+    assert len(a.t) == len(b.t) > 10
+    for field in ("pose", "point", "command", "ball"):
+        np.testing.assert_array_equal(np.array(getattr(a, field)), np.array(getattr(b, field)), err_msg=field)
+    assert (a.state, a.active, a.kicks, a.recoveries, a.failures) == (
+        b.state,
+        b.active,
+        b.kicks,
+        b.recoveries,
+        b.failures,
+    )
+
+
+#: move_to_goal with a chain of states whose transitions hold at once: each step moves one state on, so a
+#: warm-up that stepped the run's own supervisor would start the run further down the chain
+CHAIN = """
+  initial: a
+  states:
+    a: {stack: [[obstacle_avoidance], [move_to_goal]]}
+    b: {stack: [[obstacle_avoidance], [move_to_goal]]}
+    c: {stack: [[obstacle_avoidance], [move_to_goal]]}
+  transitions:
+    - {from: a, to: b, when: {not: {timer: 1.0}}}
+    - {from: b, to: c, when: {not: {timer: 1.0}}}
+"""
+
+
+def test_the_warm_up_steps_a_supervisor_of_its_own():
+    text = (MISSIONS / "move_to_goal.yaml").read_text()
+    head, rest = text.split("supervisor:\n", 1)
+    mission = parse_mission(head + "supervisor:" + CHAIN + "\nsimulation:" + rest.split("simulation:", 1)[1])
+    trace = Simulation(mission).run()
+    assert trace.warm_up_time > 0.0
+    assert trace.state[:3] == ["b", "c", "c"]  # as without a warm-up: one transition a step, from a
+
+
+def test_the_warm_up_is_timed_and_said_in_the_summary(tmp_path):
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["run", str(MISSIONS / "move_to_goal.yaml"), "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    timing = json.loads((out / "summary.json").read_text())["timing"]
+    # a spare control's construction and up to WARM_UP_STEPS steps: more than nothing, within the run's wall time
+    assert 0.0 < timing["warm_up_time"] < timing["wall_time"]
+    assert WARM_UP_STEPS >= 8  # CPython 3.11 specialises a function's code from its eighth call
+
+
+def test_no_garbage_collection_runs_inside_a_control_step():
+    """The collector, made to run every 5 allocations, runs between the steps and never inside one."""
+    import gc
+    import inspect
+
+    from hqp.sim.control import MissionControl
+
+    step_code = MissionControl.step.__code__
+    inside: list[bool] = []
+
+    def callback(phase: str, info: dict) -> None:
+        if phase == "start":
+            frame = inspect.currentframe()
+            while frame is not None and frame.f_code is not step_code:
+                frame = frame.f_back
+            inside.append(frame is not None)
+
+    threshold = gc.get_threshold()
+    gc.set_threshold(5)
+    gc.callbacks.append(callback)
+    try:
+        # without the warm-up: its spare's steps, untimed, let the collector run
+        Simulation(load_mission(MISSIONS / "move_to_goal.yaml", ["simulation.duration=5"]), warm_up=False).run()
+    finally:
+        gc.callbacks.remove(callback)
+        gc.set_threshold(*threshold)
+    assert len(inside) > 100  # the collector ran, often
+    assert not any(inside)
+    assert gc.isenabled()  # and the run left it on
