@@ -285,6 +285,26 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     assert "by hand" in report
     assert "ratio" in report
     assert f"{rows[2].realtime:.0f}x real time" in report
+    tail = rows[2].tail  # the run's p99/p50, with and without the warm-up, and the machine's own beside it
+    assert len(tail.runs) == len(tail.cold) == len(tail.floor) == 5
+    assert len(tail.fresh) == 3
+    assert len(tail.fresh_profile) == 401
+    assert all(r >= 1.0 for r in [*tail.fresh, *tail.runs, *tail.cold, *tail.floor])
+    assert tail.gaps[3] > 0.0  # the machine's interruptions were watched
+    assert len(tail.profile) == 401  # the run's own steps, one a step
+    assert "the machine's interruptions on top" in report
+
+
+def test_a_run_of_401_steps_has_its_p99_at_its_fifth_slowest_step():
+    """What the tail's figures mean: four slow steps leave p99 at the median's, a fifth sets it."""
+    from hqp.bench.tail import floor_times, tail_ratio
+
+    assert tail_ratio([1.0] * 397 + [10.0] * 4) == 1.0
+    assert tail_ratio([1.0] * 396 + [10.0] * 5) == 10.0
+    durations = [50e-6] * 20 + [120e-6] * 10
+    times = floor_times(durations)
+    assert len(times) == 30
+    assert all(t >= d for t, d in zip(times, durations))  # each work lasts its duration; interruptions only add
 
 
 def test_the_cascade_by_hand_gives_the_library_s_u():
