@@ -114,3 +114,38 @@ def test_no_garbage_collection_runs_inside_a_control_step():
     assert len(inside) > 100  # the collector ran, often
     assert not any(inside)
     assert gc.isenabled()  # and the run left it on
+
+
+def test_the_objects_from_before_a_run_are_frozen_for_it_and_only_for_it():
+    """During the run a collection leaves the process's older objects alone; after it they are collected again."""
+    import gc
+
+    frozen: list[int] = []
+
+    def callback(phase: str, info: dict) -> None:
+        if phase == "start":
+            frozen.append(gc.get_freeze_count())
+
+    threshold = gc.get_threshold()
+    gc.set_threshold(5)
+    gc.callbacks.append(callback)
+    try:
+        before = len(gc.get_objects())
+        Simulation(load_mission(MISSIONS / "move_to_goal.yaml", ["simulation.duration=2"]), warm_up=False).run()
+    finally:
+        gc.callbacks.remove(callback)
+        gc.set_threshold(*threshold)
+    assert max(frozen) >= before // 2  # the collector ran in the loop with the older objects frozen
+    assert gc.get_freeze_count() == 0  # and none is left frozen
+
+
+def test_a_freeze_made_by_the_caller_is_left_to_the_caller():
+    import gc
+
+    gc.freeze()
+    try:
+        mine = gc.get_freeze_count()
+        Simulation(load_mission(MISSIONS / "move_to_goal.yaml", ["simulation.duration=1"])).run()
+        assert gc.get_freeze_count() > mine // 2  # still frozen (less what was freed meanwhile)
+    finally:
+        gc.unfreeze()

@@ -20,8 +20,12 @@ steps are the same, byte for byte, with or without it (``Simulation(warm_up=Fals
 
 Python's garbage collector is held off during each control step and let run after it:
 a collection that falls due inside a step runs once the step is timed, with the world's
-work, as a controller on a robot keeps its control step free of the collector. The
-run's wall time and real-time factor still hold every collection.
+work, as a controller on a robot keeps its control step free of the collector. And the
+objects that existed before the run (a process's imports: about 110 000 under ``hqp
+run``) are frozen for the run (:func:`gc.freeze`, undone at its end): a full collection
+then walks the run's own objects only, where it walked them all and left the next step
+to find the CPU's caches cold (move_to_goal's step 183 under ``hqp run``: 85-170 µs
+against 22). The run's wall time and real-time factor still hold every collection.
 """
 
 from __future__ import annotations
@@ -143,6 +147,9 @@ class Simulation:
         duration = world.steps * world.dt
         commands = control.zeros()
         collector = gc.isenabled()  # the garbage collector waits out each control step (module docstring)
+        freeze = collector and gc.get_freeze_count() == 0  # (one frozen by the caller is the caller's to undo)
+        if freeze:
+            gc.freeze()  # the objects from before the run, left out of its collections (module docstring)
         start = time.perf_counter()
         try:
             for k in range(world.steps + 1):
@@ -190,6 +197,8 @@ class Simulation:
             trace.wall_time = time.perf_counter() - start
             if collector:
                 gc.enable()
+            if freeze:
+                gc.unfreeze()
 
     def _warm_up(self, world: World, sensed: Any) -> float:
         """A spare control stepped on the first sensing, its commands dropped; the time it took [s].
