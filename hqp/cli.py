@@ -727,7 +727,8 @@ def bench(out, quick, sets, solvers, presets, workers, dask_address, compare_wit
 @click.option("--solver", "solvers", multiple=True, help="Only these back-ends (repeatable).")
 def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
     """Time hqp.solve against the bare computation it wraps, on the paper's 2-variable case."""
-    from .bench.overhead import format_report, run
+    from .bench.overhead import MISSION, format_report, run
+    from .bench.tail import measure as measure_tail
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # qpsolvers' sparse-conversion notices
@@ -739,6 +740,9 @@ def overhead(repeat: int, number: int, solvers: tuple[str, ...]) -> None:
                 progress=lambda what: click.echo(f"timing {what} ...", err=True),
             )
     click.echo(format_report(rows))
+    if MISSION.is_file():  # the paper's mission, in the repository: its runs' tail (hqp.bench.tail)
+        click.echo("timing the tail of move_to_goal's runs ...", err=True)
+        click.echo("\n" + "\n".join(measure_tail(MISSION, max(repeat, 5), fresh=max(3, repeat // 2)).lines()))
 
 
 @main.command()

@@ -285,14 +285,21 @@ def test_overhead_measures_the_library_next_to_the_same_qps_bare():
     assert "by hand" in report
     assert "ratio" in report
     assert f"{rows[2].realtime:.0f}x real time" in report
-    tail = rows[2].tail  # the run's p99/p50, with and without the warm-up, and the machine's own beside it
-    assert len(tail.runs) == len(tail.cold) == len(tail.floor) == 5
-    assert len(tail.fresh) == 3
-    assert len(tail.fresh_profile) == 401
+
+
+def test_the_tail_measures_each_kind_of_run_and_the_machine():
+    from hqp.bench.overhead import MISSION
+    from hqp.bench.tail import measure
+
+    tail = measure(MISSION, 3, fresh=2, watch=0.05, profile_runs=3)
+    assert len(tail.runs) == len(tail.cold) == len(tail.floor) == 3
+    assert len(tail.fresh) == 2
+    assert len(tail.profile) == len(tail.fresh_profile) == 401  # the run's own steps, one a step
     assert all(r >= 1.0 for r in [*tail.fresh, *tail.runs, *tail.cold, *tail.floor])
-    assert tail.gaps[3] > 0.0  # the machine's interruptions were watched
-    assert len(tail.profile) == 401  # the run's own steps, one a step
-    assert "the machine's interruptions on top" in report
+    assert tail.gaps[3] == 0.05  # the machine's interruptions were watched that long
+    text = "\n".join(tail.lines())
+    assert "the machine's interruptions on top" in text
+    assert "fresh processes, as hqp run" in text
 
 
 def test_a_run_of_401_steps_has_its_p99_at_its_fifth_slowest_step():

@@ -697,7 +697,9 @@ def test_a_stop_that_a_native_import_made_an_import_error_is_still_a_stop(tmp_pa
 
     def step_then_an_import_stopped(self, sensed, truth):
         calls.append(sensed.t)
-        if len(calls) == 5:  # as scipy's HiGHS wrapper raised it, 3 s into the flock, in CI
+        # the fifth step (t = 0.2 s: the loop's warm-up steps a spare control at t = 0 first), as scipy's HiGHS
+        # wrapper raised it, 3 s into the flock, in CI
+        if sensed.t > 0.15 + 1e-9:
             try:
                 raise stopping.Stopped(signal.SIGTERM)
             except stopping.Stopped as stop:

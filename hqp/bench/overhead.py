@@ -32,7 +32,6 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -40,9 +39,6 @@ from .. import HierarchySolver, Level, installed_solvers, solve
 from ..backends import QP, Backend, make_backend
 from ..backends.direct import BIG, daqp_arguments, quadprog_arguments, stacked_rows
 from ..methods.compiled_cascade import STATUS as compiled_status_text
-
-if TYPE_CHECKING:
-    from .tail import Tail
 
 #: robot position and paper's numbers [m, m/s]
 P, P_OBSTACLE, P_GOAL, SAFE, LAMBDA1 = (0.13, -0.045), (0.20, -0.05), (0.40, -0.03), 0.08, 10.0
@@ -265,7 +261,6 @@ class Row:
     paired: float | None = None  # the batch-by-batch ratio (paired_ratio), where the batches were interleaved
     paired_one_shot: float | None = None  # the same for the one-shot call, where measured so
     realtime: float | None = None  # a whole run's simulated time over its wall time, where one was timed
-    tail: Tail | None = None  # the runs' p99 over p50 (hqp.bench.tail), where a whole run was timed
 
     @property
     def ratio(self) -> float:
@@ -436,11 +431,9 @@ def _whole_run(path: Path, repeat: int) -> Row:
 
     Paired with the hand-written loop's 400 steps run just before each run: the run's own
     clock (``Trace.wall_time``, the loop without building the simulation) over its steps.
-    The row carries the runs' tail, measured after them (:func:`hqp.bench.tail.measure`).
     """
     from ..mission import load_mission
     from ..sim import simulation_for
-    from .tail import measure
 
     mission = load_mission(path)
     hand = episode(hand_written_step())
@@ -464,7 +457,6 @@ def _whole_run(path: Path, repeat: int) -> Row:
         "by hand",
         paired,
         realtime=mission.simulation.dt / step,
-        tail=measure(path, max(repeat, 5), fresh=max(3, repeat // 2)),
     )
 
 
@@ -585,7 +577,4 @@ def format_report(rows: list[Row]) -> str:
         "step/*: the whole control step (point, tasks, activation, hierarchy, solve, heading controller, "
         "saturation, exact arc) through hqp.Controller, against the same step written by hand in numpy"
     )
-    for r in rows:
-        if r.tail is not None:
-            lines += ["", *r.tail.lines()]
     return "\n".join(lines)
