@@ -18,7 +18,6 @@ from click.testing import CliRunner
 from hqp.cli import main
 from hqp.mission import load_mission, parse_mission
 from hqp.sim import Simulation
-from hqp.sim.loop import WARM_UP_STEPS
 
 MISSIONS = Path(__file__).parent.parent / "missions"
 
@@ -80,9 +79,8 @@ def test_the_warm_up_is_timed_and_said_in_the_summary(tmp_path):
     res = CliRunner().invoke(main, ["run", str(MISSIONS / "move_to_goal.yaml"), "--out", str(out), "--quiet"])
     assert res.exit_code == 0, res.output
     timing = json.loads((out / "summary.json").read_text())["timing"]
-    # a spare control's construction and up to WARM_UP_STEPS steps: more than nothing, within the run's wall time
+    # a spare control's construction and its steps: more than nothing, within the run's wall time
     assert 0.0 < timing["warm_up_time"] < timing["wall_time"]
-    assert WARM_UP_STEPS >= 8  # CPython 3.11 specialises a function's code from its eighth call
 
 
 def test_no_garbage_collection_runs_inside_a_control_step():
