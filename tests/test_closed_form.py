@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import scipy.linalg
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import hierarchies
 
@@ -358,3 +358,51 @@ def test_the_restricted_basis_leaves_the_callers_basis_as_it_was():
     np.testing.assert_array_equal(Z, before)
     assert got.shape == (12, 6)
     assert not np.shares_memory(got, Z)
+
+
+def _blocks_by_hand(rows: np.ndarray, groups: np.ndarray) -> list[set[int]]:
+    """The robots joined by rows, directly or in a chain, by union-find over each row's robots."""
+    parent = list(range(int(groups.max()) + 1))
+
+    def root(r: int) -> int:
+        while parent[r] != r:
+            r = parent[r]
+        return r
+
+    for row in rows:
+        robots = sorted({int(groups[j]) for j in np.flatnonzero(row)})
+        for other in robots[1:]:
+            parent[root(other)] = root(robots[0])
+    out: dict[int, set[int]] = {}
+    for r in range(len(parent)):
+        out.setdefault(root(r), set()).add(r)
+    return sorted(out.values(), key=min)
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(2, 90), st.integers(0, 40), st.sampled_from(["dense", "sparse"]))
+@settings(max_examples=60, deadline=None)
+def test_coupled_blocks_are_the_robots_rows_join(seed, robots, pair_rows, kind):
+    """Both paths (dense arrays up to DENSE_ROBOTS robots; scipy.sparse beyond, or for sparse rows) by union-find."""
+    from scipy import sparse
+
+    from hqp.methods.closed_form import coupled_blocks
+
+    rng = np.random.default_rng(seed)
+    groups = np.repeat(np.arange(robots), 2)
+    rows = np.zeros((pair_rows, 2 * robots))
+    for k in range(pair_rows):  # a pair row: two robots' inputs
+        i, j = rng.choice(robots, size=2, replace=False)
+        rows[k, 2 * i : 2 * i + 2] = rng.normal(size=2)
+        rows[k, 2 * j] = rng.normal()
+    goals = np.eye(2 * robots)[rng.permutation(2 * robots)[:robots]]  # some robots' own rows, joining none
+    matrices = [rows, goals] if kind == "dense" else [sparse.csr_matrix(rows), sparse.csr_matrix(goals)]
+    labels = coupled_blocks(matrices, groups)
+    expected = _blocks_by_hand(np.vstack([rows, goals]), groups)
+    if labels is None:
+        assert len(expected) == 1
+        return
+    found = {}
+    for r in range(robots):
+        assert labels[2 * r] == labels[2 * r + 1]  # a robot's inputs are one block
+        found.setdefault(int(labels[2 * r]), set()).add(r)
+    assert sorted(found.values(), key=min) == expected

@@ -73,6 +73,11 @@ def solve_strict(hierarchy: Hierarchy, *, damping: float, rcond: float) -> tuple
     return u, optimised
 
 
+#: robots up to which the blocks are found on dense arrays (scipy.sparse's constructors and its connected
+#: components cost 70-100 µs each: 700 µs a step for a 10-robot team)
+DENSE_ROBOTS = 64
+
+
 def coupled_blocks(matrices: Sequence[Any], groups: Array | None) -> Array | None:
     """A block label per input: the robots (``groups``, a label per input) a row of ``matrices`` joins are one block.
 
@@ -87,22 +92,41 @@ def coupled_blocks(matrices: Sequence[Any], groups: Array | None) -> Array | Non
     count = int(groups.max()) + 1 if groups.size else 0
     if count <= 1:
         return None
-    from scipy.sparse import csr_matrix, vstack
-    from scipy.sparse.csgraph import connected_components
-
-    parts = [csr_matrix(A) for A in matrices if A.shape[0]]
+    parts = [A for A in matrices if A.shape[0]]
     if not parts:
-        labels = groups
-    else:
-        touch = vstack(parts).tocsr()
+        return groups
+    if count <= DENSE_ROBOTS and all(type(A) is np.ndarray for A in parts):
+        member = np.eye(count)[groups]  # inputs x robots: each input's robot
+        by_robot = (np.vstack(parts) != 0.0) @ member  # rows x robots: how many of a robot's inputs each row has
+        blocks = _components((by_robot.T @ by_robot) != 0.0)  # robots x robots: a row joins them
+        found = int(blocks.max()) + 1
+    else:  # a large or sparse team: the same products on the rows' pattern, sparse
+        from scipy.sparse import csr_matrix, vstack
+        from scipy.sparse.csgraph import connected_components
+
+        touch = vstack([csr_matrix(A) for A in parts]).tocsr()
         touch.data = np.ones_like(touch.data)
         member = csr_matrix((np.ones(groups.size), (np.arange(groups.size), groups)), shape=(groups.size, count))
-        by_robot = touch @ member  # rows x robots: which robots each row touches
-        found, robot_block = connected_components(by_robot.T @ by_robot, directed=False)
-        if found == 1:
-            return None
-        labels = robot_block[groups]
-    return labels
+        by_robot = touch @ member
+        found, blocks = connected_components(by_robot.T @ by_robot, directed=False)
+    return None if found == 1 else blocks[groups]
+
+
+def _components(joined: Array) -> Array:
+    """Each robot's block, numbered from 0 by its least robot, from a robots x robots boolean ``joined``.
+
+    A robot takes the least label among the robots it is joined to, and then that label's
+    own label, until nothing changes: each label is then the least robot of its block.
+    """
+    count = joined.shape[0]
+    joined = joined | np.eye(count, dtype=bool)  # a robot no row touches is a block of its own
+    labels = np.arange(count)
+    while True:
+        least = np.where(joined, labels, count).min(axis=1)  # the least label among its robots (itself too)
+        least = least[least]  # and that label's own (a label is never above its robot: labels only shrink)
+        if np.array_equal(least, labels):
+            return np.unique(labels, return_inverse=True)[1]
+        labels = least
 
 
 def saturate_blocks(u: Array, lb: Array | None, ub: Array | None, labels: Array | None) -> tuple[Array, float]:

@@ -41,6 +41,7 @@ rows within the detection distance are in.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -335,6 +336,15 @@ def prepare_pair_search(tasks: Sequence[Task], n: int) -> None:
         import scipy.spatial  # noqa: F401
 
 
+@functools.lru_cache(maxsize=8)
+def _all_pairs(N: int) -> tuple[Array, Array]:
+    """``np.triu_indices(N, 1)``, read-only, made once per team size (65 µs a call, every pair task every step)."""
+    a, b = np.triu_indices(N, k=1)
+    a.setflags(write=False)
+    b.setflags(write=False)
+    return a, b
+
+
 def _candidate_pairs(p: Array, reach: float) -> tuple[Array, Array]:
     """Index arrays ``(a, b)``, ``a < b``, in row-major order: every pair of ``p`` within ``reach`` [m], and maybe more.
 
@@ -342,7 +352,7 @@ def _candidate_pairs(p: Array, reach: float) -> tuple[Array, Array]:
     """
     N = p.shape[0]
     if N < TREE_FROM or not np.isfinite(p).all():  # NaN: all pairs, so that the rows carry it to the level's check
-        return np.triu_indices(N, k=1)
+        return _all_pairs(N)
     from scipy.spatial import cKDTree  # here, not at import: a run without a team never loads scipy.spatial
 
     pairs = cKDTree(p).query_pairs(reach * (1 + 1e-9) + 1e-12, output_type="ndarray")  # a hair wider: round-off
