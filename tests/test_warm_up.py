@@ -147,3 +147,14 @@ def test_a_freeze_made_by_the_caller_is_left_to_the_caller():
         assert gc.get_freeze_count() > mine // 2  # still frozen (less what was freed meanwhile)
     finally:
         gc.unfreeze()
+
+
+def test_a_large_team_is_not_warmed_up():
+    """Beyond WARM_UP_ROBOTS robots the first step is a step like the others: no spare is built, and the run says 0."""
+    from hqp.bench.mission_scaling import flock_overrides
+    from hqp.sim.loop import WARM_UP_ROBOTS
+
+    large = load_mission(MISSIONS / "flock.yaml", flock_overrides(WARM_UP_ROBOTS + 14, "central", 0.1))
+    assert Simulation(large).run().warm_up_time == 0.0
+    small = load_mission(MISSIONS / "flock.yaml", flock_overrides(WARM_UP_ROBOTS - 14, "central", 0.1))
+    assert Simulation(small).run().warm_up_time > 0.0

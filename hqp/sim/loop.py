@@ -11,10 +11,11 @@ so a run stopped at any moment leaves lists of one length — and the world move
 A world and a seed give the same run, byte for byte: everything random is the world's,
 drawn from one generator seeded by the run.
 
-Before the first timed step, a spare control — built as the run's, sharing none of its
-state — is stepped on the first sensing and dropped (:meth:`Simulation._warm_up`): the
-first steps then find the step's code specialised by the interpreter and its code and
-data in the CPU's caches, as a robot's controller is warmed up before it is switched on.
+Before the first timed step of a run of up to :data:`WARM_UP_ROBOTS` robots, a spare
+control — built as the run's, sharing none of its state — is stepped on the first
+sensing and dropped (:meth:`Simulation._warm_up`): the first steps then find the step's
+code specialised by the interpreter and its code and data in the CPU's caches, as a
+robot's controller is warmed up before it is switched on.
 Its time is the trace's ``warm_up_time`` (``summary.json``'s ``timing``); the run's
 steps are the same, byte for byte, with or without it (``Simulation(warm_up=False)``).
 
@@ -57,6 +58,9 @@ _NO_GUARD = nullcontext()
 #: the spare's steps at most (CPython 3.11 specialises a function's code from its eighth call) and its time
 #: budget [s]: no more steps once spent (a large team's step is long, and its cold start a small part of it)
 WARM_UP_STEPS, WARM_UP_BUDGET = 10, 0.02
+#: the most robots a run warms up for: a 100-robot flock's first step is already its median one (6.1 against
+#: 6.0 ms), and at 1000 robots the warm-up's one step and spare cost 160-190 ms for nothing
+WARM_UP_ROBOTS = 50
 
 
 def _unguarded() -> AbstractContextManager:
@@ -155,7 +159,7 @@ class Simulation:
             for k in range(world.steps + 1):
                 t = k * world.dt
                 sensed = world.sense(t)
-                if k == 0 and self.warm_up:
+                if k == 0 and self.warm_up and len(trace.names) <= WARM_UP_ROBOTS:
                     trace.warm_up_time = self._warm_up(world, sensed)
                 if collector:
                     gc.disable()
