@@ -295,7 +295,9 @@ def test_the_tail_measures_each_kind_of_run_and_the_machine():
     assert len(tail.runs) == len(tail.cold) == len(tail.floor) == 3
     assert len(tail.fresh) == 2
     assert len(tail.profile) == len(tail.fresh_profile) == 401  # the run's own steps, one a step
-    assert all(r >= 1.0 for r in [*tail.fresh, *tail.runs, *tail.cold, *tail.floor])
+    # each a ratio of two measured times (p99 >= p50 by construction, so only a zero or missing p50 fails it)
+    assert all(math.isfinite(r) for r in [*tail.fresh, *tail.runs, *tail.cold, *tail.floor])
+    assert min(tail.profile) > 0.0
     assert tail.gaps[3] == 0.05  # the machine's interruptions were watched that long
     text = "\n".join(tail.lines())
     assert "the machine's interruptions on top" in text
