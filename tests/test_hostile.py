@@ -422,10 +422,17 @@ def interrupted_run(tmp_path: Path, signum: int, at: float) -> tuple[int, Path, 
     import signal
     import time
 
-    after = at * flock_seconds()
-    out = tmp_path / f"out-{signum}-{after:.2f}"
-    process = subprocess.Popen(_flock_run(out), stderr=subprocess.PIPE, text=True)
-    time.sleep(after)
+    while True:
+        after = at * flock_seconds()
+        out = tmp_path / f"out-{signum}-{after:.2f}"
+        process = subprocess.Popen(_flock_run(out), stderr=subprocess.PIPE, text=True)
+        time.sleep(after)
+        if process.poll() is None:
+            break
+        # the run ended before its stop was due (faster than the run flock_seconds timed: a CI run once was, by
+        # 20 %): it says nothing of a stop, and the same stop is tried earlier in a new run
+        process.communicate(timeout=60)
+        at *= 0.7
     process.send_signal(signum) if signum != signal.SIGKILL else process.kill()
     _, err = process.communicate(timeout=60)
     return process.returncode, out, err
